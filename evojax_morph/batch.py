@@ -1,0 +1,171 @@
+"""A population of genomes -> one batched ``mjx.Model`` of fixed structure.
+
+Each genome is written in the padded template form (``mjcf.to_mjcf(..., capacity)``),
+compiled by MuJoCo on the host (so MuJoCo computes masses, inertias, ``*_invweight0``
+and every other derived field), put on the device and stacked along a leading
+population axis. All genomes of one template share every *static* field of
+``mjx.Model`` (the tree structure JAX hashes into compiled programs), so replacing the
+population between generations reuses the same compiled program.
+
+Besides the model the batch carries the per-body masks the environment and learner
+need: which actions and observation entries are real (``BatchedBodies``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Sequence
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from flax import struct
+from mujoco import mjx
+
+from evojax_morph import genome as G
+from evojax_morph import mjcf
+
+
+@struct.dataclass
+class Bodies:
+    """Everything body-specific the jitted programs read, with a leading ``(pop,)`` axis
+    when batched (``vmap`` gives one body's slice).
+
+    model: the padded template ``mjx.Model``
+    action_mask: (act,) 1.0 where the slot holds a real segment (one action per slot)
+    obs_mask: (obs,) 1.0 for observation entries that belong to real parts
+    slot_hinge / slot_ball: (act,) 1.0 where the slot's segment is a hinge / a ball
+    """
+
+    model: mjx.Model
+    action_mask: jax.Array
+    obs_mask: jax.Array
+    slot_hinge: jax.Array
+    slot_ball: jax.Array
+
+
+@dataclasses.dataclass(frozen=True)
+class Template:
+    """Index maps of the padded template (identical for every genome of a capacity)."""
+
+    capacity: G.Capacity
+    physics: mjcf.Physics
+    nq: int
+    nv: int
+    nu: int
+    nbody: int
+    hinge_jnt: np.ndarray  # (slots,) joint id of each slot's hinge
+    hinge_qpos: np.ndarray  # (slots,) qpos index of each slot's hinge
+    ball_qpos: np.ndarray  # (slots,) first of the 4 quaternion entries of each slot's ball
+    hinge_dof: np.ndarray  # (slots,)
+    ball_dof: np.ndarray  # (slots,) first of 3 dofs
+    hinge_act: np.ndarray  # (slots,) actuator index of each slot's hinge motor
+    ball_act: np.ndarray  # (slots,)
+    slot_body: np.ndarray  # (slots,) body id of each slot
+    leg_of_slot: np.ndarray  # (slots,) leg index of each slot
+
+    @property
+    def slots(self) -> int:
+        return self.capacity.slots
+
+
+def template(capacity: G.Capacity, physics: mjcf.Physics) -> Template:
+    """Read the index maps off the template compiled for any genome (here: one leg)."""
+    probe = G.Genome(G.Body("sphere", 0.25), (G.Leg((0.3, 0.0, 0.0), (G.Segment(0.2, 0.08, "hinge", (0, 0, 1)),)),))
+    m = mjcf.compile_model(probe, physics, capacity)
+
+    def idx(kind, name):
+        i = mujoco.mj_name2id(m, kind, name)
+        assert i >= 0, name
+        return i
+
+    names = [f"leg{i}_seg{j}" for i in range(capacity.max_legs) for j in range(capacity.max_segments)]
+    J, A, B = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_ACTUATOR, mujoco.mjtObj.mjOBJ_BODY
+    hinge_j = np.array([idx(J, n + "_hinge") for n in names])
+    ball_j = np.array([idx(J, n + "_ball") for n in names])
+    return Template(
+        capacity=capacity,
+        physics=physics,
+        nq=m.nq,
+        nv=m.nv,
+        nu=m.nu,
+        nbody=m.nbody,
+        hinge_jnt=hinge_j,
+        hinge_qpos=m.jnt_qposadr[hinge_j],
+        ball_qpos=m.jnt_qposadr[ball_j],
+        hinge_dof=m.jnt_dofadr[hinge_j],
+        ball_dof=m.jnt_dofadr[ball_j],
+        hinge_act=np.array([idx(A, n + "_hinge") for n in names]),
+        ball_act=np.array([idx(A, n + "_ball") for n in names]),
+        slot_body=np.array([idx(B, n) for n in names]),
+        leg_of_slot=np.repeat(np.arange(capacity.max_legs), capacity.max_segments),
+    )
+
+
+def slot_masks(genome: G.Genome, capacity: G.Capacity) -> tuple[np.ndarray, np.ndarray]:
+    """(hinge, ball) float masks of shape (slots,): which slots hold which joint."""
+    hinge = np.zeros(capacity.slots, np.float32)
+    ball = np.zeros(capacity.slots, np.float32)
+    for i, leg in enumerate(genome.legs):
+        for j, seg in enumerate(leg.segments):
+            (hinge if seg.joint == "hinge" else ball)[i * capacity.max_segments + j] = 1.0
+    return hinge, ball
+
+
+def compile_padded(genome: G.Genome, tmpl: Template) -> mujoco.MjModel:
+    """MuJoCo model of one genome in the template (raises GenomeError if it can't be built)."""
+    xml = mjcf.to_mjcf(genome, tmpl.physics, tmpl.capacity)
+    return mjcf.compile_model_from_xml(xml, "padded genome")
+
+
+# Static numpy fields that differ between genomes but that MJX never reads in a step:
+# geom_rbound_hfield (height fields only; we have none) and the *_sameframe flags
+# (a MuJoCo C shortcut). Zeroing them keeps the compiled structure identical.
+_IGNORED_STATIC = ("body_sameframe", "geom_sameframe", "site_sameframe")
+
+
+def _canonical(mx: mjx.Model) -> mjx.Model:
+    impl = mx._impl.replace(geom_rbound_hfield=np.zeros_like(mx._impl.geom_rbound_hfield))
+    fields = {f: np.zeros_like(getattr(mx, f)) for f in _IGNORED_STATIC if hasattr(mx, f)}
+    return mx.replace(_impl=impl, **fields)
+
+
+def put(models: Sequence[mujoco.MjModel]) -> mjx.Model:
+    """Stack compiled padded MuJoCo models into one batched mjx.Model (leading pop axis)."""
+    mxs = [_canonical(mjx.put_model(m)) for m in models]
+    ref_def = jax.tree_util.tree_structure(mxs[0])
+    for k, mx in enumerate(mxs[1:], 1):
+        if jax.tree_util.tree_structure(mx) != ref_def:
+            raise ValueError(f"genome {k}: static model fields differ from genome 0: {_static_diff(mxs[0], mx)}")
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *mxs)
+
+
+def _static_diff(a: mjx.Model, b: mjx.Model) -> list[str]:
+    out = []
+    for obj_a, obj_b, prefix in ((a, b, ""), (a._impl, b._impl, "_impl.")):
+        for f in dataclasses.fields(obj_a):
+            va, vb = getattr(obj_a, f.name), getattr(obj_b, f.name)
+            if isinstance(va, np.ndarray) and (va.shape != vb.shape or not np.array_equal(va, vb, equal_nan=True)):
+                out.append(prefix + f.name)
+            elif not isinstance(va, (np.ndarray, jax.Array)) and not dataclasses.is_dataclass(va) and va != vb:
+                out.append(prefix + f.name)
+    return out
+
+
+def build(genomes: Sequence[G.Genome], tmpl: Template, obs_mask_fn) -> Bodies:
+    """Compile a population into the batched ``Bodies`` pytree.
+
+    ``obs_mask_fn(hinge_mask, ball_mask) -> (obs,) mask`` comes from the environment,
+    which owns the observation layout.
+    """
+    models = [compile_padded(g, tmpl) for g in genomes]
+    hinge, ball = zip(*(slot_masks(g, tmpl.capacity) for g in genomes))
+    hinge, ball = np.stack(hinge), np.stack(ball)
+    return Bodies(
+        model=put(models),
+        action_mask=jnp.asarray(hinge + ball),
+        obs_mask=jnp.asarray(np.stack([obs_mask_fn(h, b) for h, b in zip(hinge, ball)])),
+        slot_hinge=jnp.asarray(hinge),
+        slot_ball=jnp.asarray(ball),
+    )

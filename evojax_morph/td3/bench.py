@@ -1,0 +1,108 @@
+"""Learner-only throughput of population TD3 (dev tool): ``python -m evojax_morph.td3.bench``.
+
+Uses a trivial built-in env (linear dynamics, ~free) so the numbers are the learner's cost:
+collect + store + sample + update per vector step, vmapped over the population, with the
+shared-counter conds (``population``) or plain ``jax.vmap`` (``plain``: conds become
+selects). Warm-up is 0, so every vector step updates.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from .config import TD3Config
+from .train import init, state_axes, train_chunk
+
+
+@struct.dataclass
+class _Body:
+    action_mask: jax.Array
+    gain: jax.Array
+
+
+@struct.dataclass
+class _State:
+    obs: jax.Array
+    reward: jax.Array
+    done: jax.Array
+    info: dict
+    metrics: dict
+    t: jax.Array
+
+
+@dataclass(frozen=True)
+class LinearEnv:
+    """obs' = 0.9 obs + gain * pad(action); reward = obs'[0]; truncation every 1000."""
+
+    observation_size: int = 100
+    action_size: int = 18
+
+    def reset(self, body, keys):
+        e = keys.shape[0]
+        obs = jax.vmap(lambda k: 0.1 * jax.random.normal(k, (self.observation_size,)))(keys)
+        z = jnp.zeros((e,))
+        return _State(obs, z, z, {"truncation": z, "final_obs": obs}, {}, jnp.zeros((e,), int))
+
+    def step(self, body, s, action):
+        a = jnp.zeros_like(s.obs).at[:, : self.action_size].set(action * body.action_mask)
+        obs = 0.9 * s.obs + body.gain * a
+        t = s.t + 1
+        done = (t >= 1000).astype(jnp.float32)
+        return _State(jnp.where(done[:, None] > 0, 0.0, obs), obs[:, 0], done,
+                      {"truncation": done, "final_obs": obs}, {}, jnp.where(done > 0, 0, t))
+
+
+def bench(cfg: TD3Config, pop: int, steps: int, plain: bool = False, env=None) -> dict:
+    env = env or LinearEnv()
+    bodies = _Body(jnp.ones((pop, env.action_size)), jnp.linspace(0.5, 1.5, pop)[:, None])
+    keys = jax.random.split(jax.random.PRNGKey(0), pop)
+    ax = 0 if plain else state_axes()
+    init_fn = jax.jit(jax.vmap(lambda k, b: init(k, env, b, cfg), out_axes=ax))
+    chunk = jax.jit(jax.vmap(lambda s, b: train_chunk(s, b, env, cfg, steps),
+                             in_axes=(ax, 0), out_axes=(ax, 0)), donate_argnums=0)
+    s = init_fn(keys, bodies)
+    t0 = time.perf_counter()
+    s, m = chunk(s, bodies)
+    jax.block_until_ready(s)
+    compile_s = time.perf_counter() - t0
+    times = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        s, m = chunk(s, bodies)
+        jax.block_until_ready(s)
+        times.append(time.perf_counter() - t0)
+    dt = sorted(times)[1]
+    u = steps * cfg.updates_per_vector_step
+    return dict(pop=pop, plain=plain, batch=cfg.batch_size, envs=cfg.num_envs, u=u,
+                first_s=compile_s, chunk_s=dt, updates_per_s=u / dt,
+                agent_updates_per_s=pop * u / dt,
+                agent_env_steps_per_s=pop * steps * cfg.num_envs / dt,
+                finite=bool(jnp.all(jnp.isfinite(m["critic_loss"]))))
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--pops", default="16,128")
+    p.add_argument("--steps", type=int, default=500)
+    p.add_argument("--fast", action="store_true")
+    p.add_argument("--plain", action="store_true", help="also time plain vmap")
+    p.add_argument("--buffer", type=int, default=100_000)
+    a = p.parse_args()
+    base = TD3Config.fast() if a.fast else TD3Config()
+    cfg = base.replace(warmup_steps=0, buffer_size=a.buffer)
+    print(jax.devices()[0].device_kind, "fast" if a.fast else "default", cfg)
+    for pop in map(int, a.pops.split(",")):
+        for plain in ((False, True) if a.plain else (False,)):
+            r = bench(cfg, pop, a.steps, plain)
+            print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                           for k, v in r.items()), flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,189 @@
+"""TD3 settings: one frozen dataclass, validated on construction.
+
+Two recipes:
+
+* ``TD3Config()`` — faithful to Fujimoto's reference TD3 as the seed project used it
+  (25k random warm-up steps, batch 256, one gradient step per env step, 256-256 ReLU,
+  Adam 3e-4, 1e6 replay, policy delay 2, eval every 5k steps over 10 episodes,
+  fitness = max over the evaluation history). Use it to reproduce the paper or for a
+  handful of bodies: every env step costs one full update, so learning, not physics,
+  dominates (one update ≈ 0.5 GFLOP at these sizes) and a 500k-step body needs 500k
+  *sequential* updates.
+* ``TD3Config.fast()`` — a FastTD3-style recipe for large populations on one GPU: many
+  parallel envs per body, few but large updates per vector step (here 32 envs, 2 updates
+  of batch 4096 per vector step, i.e. 1/16 update per env step), faster target tracking,
+  bfloat16 replay storage. The number of sequential updates per body drops ~16×, so wall
+  time is bounded by the simulator's latency instead. Sample efficiency per env step is
+  lower; use it when the population is large (tens to hundreds of bodies) or the budget
+  is wall-clock time, not env steps.
+
+All step counts are in *env* steps (one transition of one env). With ``num_envs`` E one
+vector step is E env steps and does ``updates_per_vector_step = int(E *
+updates_per_env_step)`` gradient updates (static, must be >= 1).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+FITNESS_MODES = ("max", "last", "mean_last_k")
+STORAGE_DTYPES = ("float32", "bfloat16")
+ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "silu")
+
+
+def _fail(field: str, msg: str, value) -> None:
+    raise ValueError(f"td3.{field}: {msg}, got {value!r}")
+
+
+def _is_int(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def _is_num(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+@dataclass(frozen=True)
+class TD3Config:
+    """Every TD3 setting. Defaults follow Fujimoto's reference implementation.
+
+    Fields (env steps = transitions of one env; E = ``num_envs``):
+      warmup_steps: env steps of uniform random (masked) actions before learning starts;
+        no gradient updates happen until more than this many transitions were collected.
+      expl_noise: std of the Gaussian exploration noise added to the policy (actions in
+        [-1, 1], so this is × max_action).
+      batch_size: transitions per gradient update (sampled uniformly with replacement).
+      discount, tau: TD discount and Polyak rate of the target networks.
+      policy_noise, noise_clip: target policy smoothing, noise N(0, policy_noise)
+        clipped to ±noise_clip.
+      policy_delay: actor and both targets are updated on every ``policy_delay``-th
+        critic update.
+      hidden, activation: hidden layer widths and activation of actor and critics
+        (the actor's output is tanh).
+      actor_lr, critic_lr: Adam learning rates. max_grad_norm: optional global-norm
+        gradient clipping (None = off, as in the reference).
+      buffer_size: replay capacity in transitions, per body.
+      storage_dtype: dtype of stored observations/actions ("float32" | "bfloat16";
+        rewards and flags stay float32/bool).
+      num_envs: parallel envs per body.
+      updates_per_env_step: gradient updates per env step; per vector step
+        ``int(num_envs * updates_per_env_step)`` updates are done (must be >= 1).
+      eval_every: env steps between evaluations (rounded up to whole vector steps).
+      eval_episodes: deterministic episodes per evaluation (run in parallel).
+      eval_seed: every evaluation of every body resets its envs from this fixed seed (as
+        the reference does); None = a fixed per-body key drawn from the init key.
+      episode_length: the longest evaluation episode in steps (the eval loop length).
+      fitness: "max" (over the whole history, t = 0 included, as the seed), "last", or
+        "mean_last_k" (mean of the last ``fitness_k`` evaluations).
+      history_length: evaluations kept in the per-body history ring (the running max
+        is exact regardless).
+    """
+
+    warmup_steps: int = 25_000
+    expl_noise: float = 0.1
+    batch_size: int = 256
+    discount: float = 0.99
+    tau: float = 0.005
+    policy_noise: float = 0.2
+    noise_clip: float = 0.5
+    policy_delay: int = 2
+    hidden: tuple[int, ...] = (256, 256)
+    activation: str = "relu"
+    actor_lr: float = 3e-4
+    critic_lr: float = 3e-4
+    max_grad_norm: Optional[float] = None
+    buffer_size: int = 1_000_000
+    storage_dtype: str = "float32"
+    num_envs: int = 1
+    updates_per_env_step: float = 1.0
+    eval_every: int = 5_000
+    eval_episodes: int = 10
+    eval_seed: Optional[int] = 100
+    episode_length: int = 1000
+    fitness: str = "max"
+    fitness_k: int = 5
+    history_length: int = 256
+
+    def __post_init__(self):
+        if isinstance(self.hidden, list):
+            object.__setattr__(self, "hidden", tuple(self.hidden))
+        for name in ("batch_size", "policy_delay", "buffer_size", "num_envs", "eval_every",
+                     "eval_episodes", "episode_length", "fitness_k", "history_length"):
+            v = getattr(self, name)
+            if not _is_int(v) or v < 1:
+                _fail(name, "must be an int >= 1", v)
+        if not _is_int(self.warmup_steps) or self.warmup_steps < 0:
+            _fail("warmup_steps", "must be an int >= 0", self.warmup_steps)
+        for name in ("expl_noise", "policy_noise", "noise_clip"):
+            v = getattr(self, name)
+            if not _is_num(v) or v < 0:
+                _fail(name, "must be a finite number >= 0", v)
+        if not _is_num(self.discount) or not 0 <= self.discount <= 1:
+            _fail("discount", "must be in [0, 1]", self.discount)
+        if not _is_num(self.tau) or not 0 < self.tau <= 1:
+            _fail("tau", "must be in (0, 1]", self.tau)
+        for name in ("actor_lr", "critic_lr"):
+            v = getattr(self, name)
+            if not _is_num(v) or v <= 0:
+                _fail(name, "must be a finite number > 0", v)
+        if self.eval_seed is not None and (not _is_int(self.eval_seed) or self.eval_seed < 0):
+            _fail("eval_seed", "must be None or an int >= 0", self.eval_seed)
+        if self.max_grad_norm is not None and (not _is_num(self.max_grad_norm)
+                                               or self.max_grad_norm <= 0):
+            _fail("max_grad_norm", "must be None or a number > 0", self.max_grad_norm)
+        if (not isinstance(self.hidden, tuple) or len(self.hidden) == 0
+                or not all(_is_int(h) and h >= 1 for h in self.hidden)):
+            _fail("hidden", "must be a non-empty tuple of ints >= 1", self.hidden)
+        if self.activation not in ACTIVATIONS:
+            _fail("activation", f"must be one of {ACTIVATIONS}", self.activation)
+        if self.storage_dtype not in STORAGE_DTYPES:
+            _fail("storage_dtype", f"must be one of {STORAGE_DTYPES}", self.storage_dtype)
+        if self.fitness not in FITNESS_MODES:
+            _fail("fitness", f"must be one of {FITNESS_MODES}", self.fitness)
+        if not _is_num(self.updates_per_env_step) or self.updates_per_env_step <= 0:
+            _fail("updates_per_env_step", "must be a finite number > 0",
+                  self.updates_per_env_step)
+        if self.updates_per_vector_step < 1:
+            _fail("updates_per_env_step",
+                  f"int(num_envs={self.num_envs} × updates_per_env_step) must be >= 1 "
+                  f"(at least one update per vector step)", self.updates_per_env_step)
+        if self.buffer_size < self.num_envs:
+            _fail("buffer_size", f"must be >= num_envs ({self.num_envs})", self.buffer_size)
+        if self.fitness == "mean_last_k" and self.fitness_k > self.history_length:
+            _fail("fitness_k", f"must be <= history_length ({self.history_length})",
+                  self.fitness_k)
+
+    # ---- derived (static) quantities -------------------------------------------------
+    @property
+    def updates_per_vector_step(self) -> int:
+        """Gradient updates per vector step: ``int(num_envs × updates_per_env_step)``."""
+        return int(self.num_envs * self.updates_per_env_step + 1e-9)
+
+    @property
+    def vector_steps_per_eval(self) -> int:
+        """Vector steps in one train chunk: ``ceil(eval_every / num_envs)``."""
+        return -(-self.eval_every // self.num_envs)
+
+    def replace(self, **changes) -> "TD3Config":
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def fast(cls, **overrides) -> "TD3Config":
+        """FastTD3-style preset for large populations (see the module docstring).
+
+        32 envs per body, 2 updates of batch 4096 per vector step (1/16 per env step),
+        tau 0.1, 500k-transition bfloat16 replay per body. Any field can be overridden.
+        """
+        base = dict(
+            num_envs=32,
+            batch_size=4096,
+            updates_per_env_step=2 / 32,
+            tau=0.1,
+            buffer_size=500_000,
+            storage_dtype="bfloat16",
+        )
+        base.update(overrides)
+        return cls(**base)

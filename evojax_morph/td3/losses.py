@@ -1,0 +1,50 @@
+"""TD3 losses for ONE body (pure functions; B = batch, A = action size).
+
+Critic: clipped double-Q with target policy smoothing,
+    a' = clip(pi_targ(s') + clip(N(0, policy_noise), ±noise_clip) * mask, -1, 1)
+    y  = r + discount * (1 - terminated) * min(Q1'(s', a'), Q2'(s', a'))
+    L  = mean((Q1(s, a) - y)^2) + mean((Q2(s, a) - y)^2)
+``terminated`` excludes time-limit truncation, so truncated transitions bootstrap.
+Actor: L = -mean(Q1(s, pi(s))).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from .config import TD3Config
+from .networks import Networks
+from .replay import Transition
+
+
+def td_target(reward, terminated, next_q1, next_q2, discount: float):
+    """(B,) x4 -> (B,): r + discount * (1 - terminated) * min(Q1', Q2')."""
+    return reward + discount * (1.0 - terminated) * jnp.minimum(next_q1, next_q2)
+
+
+def target_action(next_pi, key, mask, policy_noise: float, noise_clip: float):
+    """Smoothed target action (B, A): clip(pi' + clip(eps, ±noise_clip) * mask, -1, 1)."""
+    eps = jnp.clip(jax.random.normal(key, next_pi.shape, next_pi.dtype) * policy_noise,
+                   -noise_clip, noise_clip)
+    return jnp.clip(next_pi + eps * mask, -1.0, 1.0)
+
+
+def critic_loss(critic_params, target_actor_params, target_critic_params, batch: Transition,
+                key, mask, nets: Networks, cfg: TD3Config):
+    """Twin-critic TD loss. Returns (loss (), aux dict of scalars)."""
+    next_pi = nets.actor.apply(target_actor_params, batch.next_obs, mask)
+    next_a = target_action(next_pi, key, mask, cfg.policy_noise, cfg.noise_clip)
+    next_q = nets.critic.apply(target_critic_params, batch.next_obs, next_a)  # (2, B)
+    y = jax.lax.stop_gradient(
+        td_target(batch.reward, batch.terminated, next_q[0], next_q[1], cfg.discount))
+    q = nets.critic.apply(critic_params, batch.obs, batch.action)  # (2, B)
+    loss = jnp.mean((q - y[None]) ** 2, axis=-1).sum()
+    return loss, {"critic_loss": loss, "q1": q[0].mean(), "target": y.mean()}
+
+
+def actor_loss(actor_params, critic_params, obs, mask, nets: Networks):
+    """Deterministic policy gradient loss -mean(Q1(s, pi(s))). obs (B, obs) -> ()."""
+    a = nets.actor.apply(actor_params, obs, mask)
+    loss = -nets.q1(critic_params, obs, a).mean()
+    return loss, {"actor_loss": loss}

@@ -1,0 +1,168 @@
+"""Actor, twin critics and the agent's parameter/optimiser state, for ONE body.
+
+Shapes (B = any batch of observations; leading axes broadcast):
+  Actor:        (B, obs), mask (act,)      -> (B, act) in [-1, 1], exactly 0 where mask == 0
+  DoubleCritic: (B, obs), (B, act)         -> (2, B)  (Q1, Q2 as one batched network)
+
+Layers use PyTorch's default initialisation (uniform ±1/sqrt(fan_in) for weights and
+biases), as Fujimoto's reference implementation does.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, NamedTuple, Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from .config import TD3Config
+
+_ACTIVATIONS: dict[str, Callable] = {
+    "relu": nn.relu, "tanh": jnp.tanh, "elu": nn.elu, "gelu": nn.gelu, "silu": nn.silu,
+}
+
+
+def _uniform(bound: float):
+    def init(key, shape, dtype=jnp.float32):
+        return jax.random.uniform(key, shape, dtype, -bound, bound)
+    return init
+
+
+def _dense(features: int, fan_in: int, name: str) -> nn.Dense:
+    """nn.Dense with torch.nn.Linear's default init."""
+    return nn.Dense(features, name=name,
+                    kernel_init=nn.initializers.variance_scaling(1 / 3, "fan_in", "uniform"),
+                    bias_init=_uniform(1 / math.sqrt(fan_in)))
+
+
+class MLP(nn.Module):
+    hidden: Sequence[int]
+    out: int
+    activation: str = "relu"
+
+    @nn.compact
+    def __call__(self, x):
+        act = _ACTIVATIONS[self.activation]
+        for i, h in enumerate(self.hidden):
+            x = act(_dense(h, x.shape[-1], f"hidden_{i}")(x))
+        return _dense(self.out, x.shape[-1], "out")(x)
+
+
+class Actor(nn.Module):
+    """Deterministic policy ``tanh(MLP(obs)) * mask``: (..., obs), (act,) -> (..., act).
+
+    Multiplying by the 0/1 mask makes padded action entries exactly 0 and stops every
+    gradient through them.
+    """
+
+    hidden: Sequence[int]
+    action_size: int
+    activation: str = "relu"
+
+    @nn.compact
+    def __call__(self, obs, mask):
+        a = jnp.tanh(MLP(self.hidden, self.action_size, self.activation, name="mlp")(obs))
+        return a * mask
+
+
+class QNetwork(nn.Module):
+    """One critic: (..., obs), (..., act) -> (...,)."""
+
+    hidden: Sequence[int]
+    activation: str = "relu"
+
+    @nn.compact
+    def __call__(self, obs, action):
+        x = jnp.concatenate([obs, action], axis=-1)
+        return MLP(self.hidden, 1, self.activation, name="mlp")(x)[..., 0]
+
+
+class DoubleCritic(nn.Module):
+    """Twin critics as one module: params carry a leading ensemble axis of 2, so both
+    critics run as one batched matmul. (..., obs), (..., act) -> (2, ...)."""
+
+    hidden: Sequence[int]
+    activation: str = "relu"
+
+    @nn.compact
+    def __call__(self, obs, action):
+        ensemble = nn.vmap(QNetwork, variable_axes={"params": 0}, split_rngs={"params": True},
+                           in_axes=None, out_axes=0, axis_size=2)
+        return ensemble(self.hidden, self.activation, name="ensemble")(obs, action)
+
+
+class Networks(NamedTuple):
+    actor: Actor
+    critic: DoubleCritic
+    actor_opt: optax.GradientTransformation
+    critic_opt: optax.GradientTransformation
+
+    def q1(self, critic_params, obs, action):
+        """Q1 alone (half the work of ``critic.apply``): (..., obs), (..., act) -> (...,)."""
+        p1 = jax.tree.map(lambda p: p[0], critic_params["params"]["ensemble"])
+        return QNetwork(self.critic.hidden, self.critic.activation).apply(
+            {"params": p1}, obs, action)
+
+
+def _adam(lr: float, max_grad_norm) -> optax.GradientTransformation:
+    opt = optax.adam(lr)  # eps 1e-8 as torch.optim.Adam
+    if max_grad_norm is not None:
+        opt = optax.chain(optax.clip_by_global_norm(max_grad_norm), opt)
+    return opt
+
+
+def make_networks(cfg: TD3Config, action_size: int) -> Networks:
+    """Flax modules and optax optimisers for the config (cheap; call anywhere)."""
+    return Networks(
+        actor=Actor(tuple(cfg.hidden), action_size, cfg.activation),
+        critic=DoubleCritic(tuple(cfg.hidden), cfg.activation),
+        actor_opt=_adam(cfg.actor_lr, cfg.max_grad_norm),
+        critic_opt=_adam(cfg.critic_lr, cfg.max_grad_norm),
+    )
+
+
+@struct.dataclass
+class AgentState:
+    """Online and target parameters and Adam states of one body's agent."""
+
+    actor_params: Any
+    critic_params: Any  # leaves have a leading axis of 2 (the twin critics)
+    target_actor_params: Any
+    target_critic_params: Any
+    actor_opt_state: Any
+    critic_opt_state: Any
+
+
+def init_agent(key: jax.Array, obs_size: int, action_size: int, cfg: TD3Config) -> AgentState:
+    """Fresh agent; targets start as copies of the online networks."""
+    nets = make_networks(cfg, action_size)
+    k_actor, k_critic = jax.random.split(key)
+    obs = jnp.zeros((1, obs_size), jnp.float32)
+    act = jnp.zeros((1, action_size), jnp.float32)
+    actor_params = nets.actor.init(k_actor, obs, jnp.ones((action_size,)))
+    critic_params = nets.critic.init(k_critic, obs, act)
+    return AgentState(
+        actor_params=actor_params,
+        critic_params=critic_params,
+        target_actor_params=jax.tree.map(jnp.copy, actor_params),
+        target_critic_params=jax.tree.map(jnp.copy, critic_params),
+        actor_opt_state=nets.actor_opt.init(actor_params),
+        critic_opt_state=nets.critic_opt.init(critic_params),
+    )
+
+
+def param_count(obs_size: int, action_size: int, cfg: TD3Config) -> int:
+    """Number of online parameters (actor + both critics) — for memory estimates."""
+    def mlp(n_in, n_out):
+        sizes = (n_in, *cfg.hidden, n_out)
+        return sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:]))
+    return mlp(obs_size, action_size) + 2 * mlp(obs_size + action_size, 1)
+
+
+def polyak(target, online, tau: float):
+    """target <- tau * online + (1 - tau) * target (leafwise)."""
+    return jax.tree.map(lambda t, o: t + tau * (o - t), target, online)

@@ -1,0 +1,174 @@
+"""The batched walking environment: mixed populations in one compiled program."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from evojax_morph import genome as G
+from evojax_morph.cpu import CpuWalker
+from evojax_morph.env import EnvConfig, WalkEnv
+
+S = G.Segment
+POP, ENVS = 4, 2
+
+
+def _mixed_population() -> list[G.Genome]:
+    """Hinge and ball joints, sphere and capsule bodies, restricted and free ranges, the Ant."""
+    return [
+        G.ant(),
+        G.Genome(
+            G.Body("capsule", 0.08, 0.75),
+            (
+                G.Leg((0.4, 0.1, 0.0), (S(0.3, 0.08, "ball", None, (0, 60)), S(0.3, 0.08, "hinge", (1, 2, 0.5)))),
+                G.Leg((-0.4, -0.1, -0.1), (S(0.4, 0.08, "ball"),)),
+                G.Leg((0.0, 0.3, 0.1), (S(0.2, 0.08, "hinge", (0, 0, 1), (-40, 50)), S(0.2, 0.08, "ball", None, (0, 30)))),
+            ),
+        ),
+        G.Genome(
+            G.Body("sphere", 0.2),
+            (
+                G.Leg((0.25, 0, 0), (S(0.4, 0.08, "hinge", (0, 1, 0)),)),
+                G.Leg((-0.2, 0.1, 0), (S(0.4, 0.08, "hinge", (0.3, 1, 1)), S(0.2, 0.08, "hinge", (1, 0, 0), (-20, 20)))),
+            ),
+        ),
+        G.Genome(G.Body("sphere", 0.3), (G.Leg((0.0, -0.3, 0.05), (S(0.5, 0.08, "ball", None, (0, 90)),) * 3),)),
+    ]
+
+
+@pytest.fixture(scope="module")
+def setup():
+    env = WalkEnv(EnvConfig(episode_length=6))
+    genomes = _mixed_population()
+    bodies = env.bodies(genomes)
+    reset = jax.jit(env.vmap_reset)
+    step = jax.jit(env.vmap_step)
+    keys = jax.random.split(jax.random.key(0), POP * ENVS).reshape(POP, ENVS)
+    return env, genomes, bodies, reset, step, keys
+
+
+def _actions(seed, env):
+    return jax.random.uniform(jax.random.key(seed), (POP, ENVS, env.action_size), minval=-1, maxval=1)
+
+
+def test_mixed_population_steps(setup):
+    env, genomes, bodies, reset, step, keys = setup
+    state = reset(bodies, keys)
+    assert state.obs.shape == (POP, ENVS, env.observation_size)
+    for t in range(3):
+        state = step(bodies, state, _actions(t, env))
+    assert np.all(np.isfinite(state.obs)) and np.all(np.isfinite(state.reward))
+    # bodies differ, so do their trajectories
+    z = np.asarray(state.pipeline_state.qpos[:, 0, 2])
+    assert len(set(np.round(z, 6))) == POP
+    # masked observation entries are exactly zero
+    assert np.all(np.asarray(state.obs) * (1 - np.asarray(bodies.obs_mask))[:, None] == 0)
+
+
+def test_new_genomes_do_not_recompile(setup):
+    env, genomes, bodies, reset, step, keys = setup
+    state = step(bodies, reset(bodies, keys), _actions(0, env))
+    before = step._cache_size(), reset._cache_size()
+    rng = np.random.default_rng(3)
+    from evojax_morph import evolve
+
+    others = evolve.init_population(rng, evolve.EvolveConfig())[:POP]
+    new_bodies = env.bodies(others)
+    state = step(new_bodies, reset(new_bodies, keys), _actions(1, env))
+    jax.block_until_ready(state)
+    assert (step._cache_size(), reset._cache_size()) == before
+
+
+def test_padded_actions_have_no_effect(setup):
+    env, genomes, bodies, reset, step, keys = setup
+    a = _actions(5, env)
+    mask = bodies.action_mask[:, None, :]
+    garbage = jax.random.uniform(jax.random.key(9), a.shape, minval=-1, maxval=1)
+    s1 = s2 = reset(bodies, keys)
+    for _ in range(3):
+        s1 = step(bodies, s1, a * mask)
+        s2 = step(bodies, s2, a * mask + garbage * (1 - mask))
+    np.testing.assert_array_equal(s1.pipeline_state.qpos, s2.pipeline_state.qpos)
+    np.testing.assert_array_equal(s1.reward, s2.reward)
+
+
+def test_reward_terms_add_up(setup):
+    env, genomes, bodies, reset, step, keys = setup
+    state = reset(bodies, keys)
+    a = _actions(2, env) * bodies.action_mask[:, None, :]
+    x0 = state.pipeline_state.qpos[..., 0]
+    nxt = step(bodies, state, a)
+    m = nxt.metrics
+    np.testing.assert_allclose(m["forward_reward"], (nxt.pipeline_state.qpos[..., 0] - x0) / env.cfg.dt, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(m["ctrl_cost"], 0.05 * jnp.sum(a**2, -1), rtol=1e-5)
+    assert np.all(np.asarray(m["contact_cost"]) >= 0)
+    np.testing.assert_allclose(nxt.reward, m["forward_reward"] - m["ctrl_cost"] - m["contact_cost"], rtol=1e-5, atol=1e-6)
+
+
+def test_termination_truncation_and_auto_reset(setup):
+    env, genomes, bodies, reset, step, keys = setup
+    state = reset(bodies, keys)
+    # lift body 1's torso above the healthy range: it terminates (not truncates) and resets
+    qpos = state.pipeline_state.qpos.at[1, :, 2].set(5.0)
+    state = state.replace(pipeline_state=state.pipeline_state.replace(qpos=qpos))
+    zero = jnp.zeros((POP, ENVS, env.action_size))
+    nxt = step(bodies, state, zero)
+    assert np.all(nxt.done[1] == 1) and np.all(nxt.info["truncation"][1] == 0)
+    assert np.all(nxt.pipeline_state.qpos[1, :, 2] < 2.0)  # reset happened
+    assert np.all(nxt.info["final_obs"][1, :, 0] > 4.0)  # the true next obs is kept
+    # the others run to the time limit (6 steps) and are truncated, not terminated
+    s = nxt
+    for t in range(5):
+        s = step(bodies, s, zero)
+    healthy = np.array([0, 2, 3])
+    assert np.all(s.done[healthy] == 1) and np.all(s.info["truncation"][healthy] == 1)
+    assert np.all(s.info["steps"][healthy] == 0)
+
+
+def test_nonfinite_body_is_isolated(setup):
+    env, genomes, bodies, reset, step, keys = setup
+    state = reset(bodies, keys)
+    a = _actions(4, env) * bodies.action_mask[:, None, :]
+    clean = step(bodies, state, a)
+    qvel = state.pipeline_state.qvel.at[2, 0, 0].set(jnp.nan)
+    poisoned = state.replace(pipeline_state=state.pipeline_state.replace(qvel=qvel))
+    out = step(bodies, poisoned, a)
+    assert out.metrics["nonfinite"][2, 0] == 1 and out.done[2, 0] == 1
+    assert np.all(np.isfinite(out.obs)) and np.all(np.isfinite(out.reward))
+    assert np.all(np.isfinite(out.pipeline_state.qpos))
+    others = np.array([0, 1, 3])
+    np.testing.assert_array_equal(out.pipeline_state.qpos[others], clean.pipeline_state.qpos[others])
+    np.testing.assert_array_equal(out.reward[others], clean.reward[others])
+    # the other env of the same body is untouched too
+    np.testing.assert_array_equal(out.pipeline_state.qpos[2, 1], clean.pipeline_state.qpos[2, 1])
+
+
+def test_fidelity_against_cpu_mujoco(setup):
+    """Each genome inside the padded batch follows its own MJCF stepped by CPU MuJoCo:
+    torso position within 1 mm over the first 0.5 s (10 control steps)."""
+    env, genomes, bodies, reset, step, keys = setup
+    cfg = EnvConfig(episode_length=6, reset_noise=0.0)
+    walkers = [CpuWalker(g, cfg) for g in genomes]
+    for w in walkers:
+        w.reset()
+    # start the batch from the same noise-free pose
+    state = reset(bodies, keys)
+    from mujoco import mjx
+
+    def clean(body):
+        d = mjx.forward(body.model, mjx.make_data(body.model))
+        return mjx.rne_postconstraint(body.model, d)
+
+    d0 = jax.jit(jax.vmap(clean))(bodies)
+    data = jax.tree.map(lambda x: jnp.repeat(x[:, None], ENVS, axis=1), d0)
+    state = state.replace(pipeline_state=data, info={**state.info, "steps": jnp.full((POP, ENVS), -100.0)})
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for t in range(10):
+        a = rng.uniform(-1, 1, (POP, env.action_size)) * np.asarray(bodies.action_mask)
+        state = step(bodies, state, jnp.repeat(jnp.asarray(a, jnp.float32)[:, None], ENVS, axis=1))
+        for i, w in enumerate(walkers):
+            w.step(a[i])
+            gap = np.linalg.norm(np.asarray(state.pipeline_state.qpos[i, 0, :3]) - w.data.qpos[:3])
+            worst = max(worst, gap)
+    assert worst < 1e-3, f"torso position diverged by {worst * 1000:.3f} mm within 0.5 s"

@@ -1,0 +1,433 @@
+"""Tests of evojax_morph.td3 on CPU with tiny networks and the toy env (tests/toy_env.py)."""
+
+from __future__ import annotations
+
+import re
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from evojax_morph.td3 import (TD3Config, bytes_per_transition, check_memory, fitness,
+                              make_population_train, td_target, target_action)
+from evojax_morph.td3 import losses, networks, replay
+from evojax_morph.td3 import train as T
+from toy_env import ToyEnv, make_body, stack_bodies
+
+OBS, ACT = 9, 4
+MASK = jnp.array([1.0, 1.0, 1.0, 0.0])
+
+
+def tiny_cfg(**kw) -> TD3Config:
+    base = dict(hidden=(64, 64), batch_size=64, buffer_size=4096, warmup_steps=400,
+                num_envs=4, eval_every=400, eval_episodes=4, episode_length=50,
+                actor_lr=1e-3, critic_lr=1e-3, history_length=16)
+    base.update(kw)
+    return TD3Config(**base)
+
+
+def tree_equal(a, b) -> bool:
+    return all(bool(jnp.array_equal(x, y)) for x, y in
+               zip(jax.tree.leaves(a), jax.tree.leaves(b)))
+
+
+def tree_close(a, b, atol=1e-5) -> bool:
+    return all(np.allclose(np.asarray(x, np.float32), np.asarray(y, np.float32), atol=atol)
+               for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
+
+
+def random_batch(key, n=32, obs=OBS, act=ACT, mask=MASK):
+    k = jax.random.split(key, 5)
+    return replay.Transition(
+        obs=jax.random.normal(k[0], (n, obs)),
+        action=jax.random.uniform(k[1], (n, act), minval=-1, maxval=1) * mask,
+        reward=jax.random.normal(k[2], (n,)),
+        next_obs=jax.random.normal(k[3], (n, obs)),
+        terminated=(jax.random.uniform(k[4], (n,)) < 0.3).astype(jnp.float32))
+
+
+# ---- config ---------------------------------------------------------------------------
+
+def test_config_defaults_are_faithful():
+    c = TD3Config()
+    assert (c.warmup_steps, c.expl_noise, c.batch_size, c.discount, c.tau) == \
+        (25_000, 0.1, 256, 0.99, 0.005)
+    assert (c.policy_noise, c.noise_clip, c.policy_delay, c.hidden) == (0.2, 0.5, 2, (256, 256))
+    assert (c.actor_lr, c.critic_lr, c.buffer_size, c.updates_per_vector_step) == \
+        (3e-4, 3e-4, 1_000_000, 1)
+    assert (c.eval_every, c.eval_episodes, c.episode_length, c.fitness) == \
+        (5_000, 10, 1000, "max")
+    f = TD3Config.fast()
+    assert f.num_envs >= 16 and f.batch_size >= 4096 and f.updates_per_env_step < 1
+    assert f.updates_per_vector_step >= 1
+    assert TD3Config.fast(num_envs=64).num_envs == 64
+
+
+@pytest.mark.parametrize("kw, msg", [
+    (dict(batch_size=0), "td3.batch_size: must be an int >= 1, got 0"),
+    (dict(policy_delay=0), "td3.policy_delay:"),
+    (dict(warmup_steps=-1), "td3.warmup_steps:"),
+    (dict(discount=1.5), "td3.discount:"),
+    (dict(tau=0.0), "td3.tau:"),
+    (dict(actor_lr=-1.0), "td3.actor_lr:"),
+    (dict(hidden=()), "td3.hidden:"),
+    (dict(storage_dtype="float16"), "td3.storage_dtype:"),
+    (dict(fitness="median"), "td3.fitness:"),
+    (dict(num_envs=4, updates_per_env_step=0.1), "td3.updates_per_env_step:"),
+    (dict(buffer_size=2, num_envs=4), "td3.buffer_size:"),
+    (dict(fitness="mean_last_k", fitness_k=10, history_length=5), "td3.fitness_k:"),
+    (dict(expl_noise=float("nan")), "td3.expl_noise:"),
+    (dict(batch_size=True), "td3.batch_size:"),
+])
+def test_config_validation(kw, msg):
+    with pytest.raises(ValueError, match=re.escape(msg)):
+        TD3Config(**kw)
+
+
+# ---- losses ---------------------------------------------------------------------------
+
+def test_td_target_matches_hand_computed():
+    r = np.array([1.0, -0.5, 2.0, 0.0], np.float32)
+    term = np.array([0.0, 1.0, 0.0, 1.0], np.float32)
+    q1 = np.array([10.0, 3.0, -1.0, 7.0], np.float32)
+    q2 = np.array([8.0, 4.0, -2.0, 9.0], np.float32)
+    # by hand: 1 + .99*8 = 8.92; -0.5 (terminal); 2 + .99*(-2) = 0.02; 0 (terminal)
+    expect = np.array([8.92, -0.5, 0.02, 0.0], np.float32)
+    got = td_target(r, term, q1, q2, 0.99)
+    np.testing.assert_allclose(np.asarray(got), expect, rtol=1e-6, atol=1e-6)
+
+
+def test_critic_loss_matches_numpy_recomputation():
+    cfg = tiny_cfg(policy_noise=0.0)
+    nets = networks.make_networks(cfg, ACT)
+    agent = networks.init_agent(jax.random.PRNGKey(0), OBS, ACT, cfg)
+    # targets differ from online nets, so the test sees which params are used where
+    tgt = networks.init_agent(jax.random.PRNGKey(1), OBS, ACT, cfg)
+    b = random_batch(jax.random.PRNGKey(2))
+    loss, _ = losses.critic_loss(agent.critic_params, tgt.actor_params, tgt.critic_params, b,
+                                 jax.random.PRNGKey(3), MASK, nets, cfg)
+    a2 = np.asarray(nets.actor.apply(tgt.actor_params, b.next_obs, MASK))
+    q_next = np.asarray(nets.critic.apply(tgt.critic_params, b.next_obs, a2))
+    y = np.asarray(b.reward) + 0.99 * (1 - np.asarray(b.terminated)) * q_next.min(0)
+    q = np.asarray(nets.critic.apply(agent.critic_params, b.obs, b.action))
+    expect = ((q[0] - y) ** 2).mean() + ((q[1] - y) ** 2).mean()
+    np.testing.assert_allclose(float(loss), expect, rtol=1e-5)
+    # twin critics are two different networks
+    assert not np.allclose(q[0], q[1])
+
+
+def test_target_policy_noise_is_clipped_and_masked():
+    pi = jnp.zeros((4000, ACT))
+    a = np.asarray(target_action(pi, jax.random.PRNGKey(0), MASK, 1.0, 0.5))
+    assert np.all(np.abs(a[:, :3]) <= 0.5) and np.all(a[:, 3] == 0.0)
+    assert np.mean(np.abs(a[:, :3]) == 0.5) > 0.5  # std 1 noise: most samples are clipped
+    a = np.asarray(target_action(pi + 0.9 * MASK, jax.random.PRNGKey(1), MASK, 0.2, 0.5))
+    assert a.max() == 1.0 and a[:, :3].min() >= 0.4 - 1e-6 and np.all(a[:, 3] == 0.0)
+
+
+def test_truncation_bootstraps_termination_does_not():
+    class Next:  # the env's step output, as the protocol defines it
+        reward = jnp.array([1.0, 1.0, 1.0])
+        done = jnp.array([1.0, 1.0, 0.0])
+        info = {"truncation": jnp.array([1.0, 0.0, 0.0]),
+                "final_obs": jnp.arange(3.0)[:, None] * jnp.ones((3, OBS))}
+    tr = T.make_transition(jnp.zeros((3, OBS)), jnp.zeros((3, ACT)), Next)
+    np.testing.assert_array_equal(np.asarray(tr.terminated), [0.0, 1.0, 0.0])
+    np.testing.assert_array_equal(np.asarray(tr.next_obs), np.asarray(Next.info["final_obs"]))
+    y = td_target(tr.reward, tr.terminated, jnp.full(3, 5.0), jnp.full(3, 6.0), 0.9)
+    np.testing.assert_allclose(np.asarray(y), [1 + 0.9 * 5, 1.0, 1 + 0.9 * 5])
+
+
+def test_toy_env_truncation_and_termination_flags():
+    env = ToyEnv(episode_length=10, y_limit=0.2)
+    body = make_body()
+    st = env.reset(body, jax.random.split(jax.random.PRNGKey(0), 2))
+    step = jax.jit(lambda s, a: env.step(body, s, a))
+    # env 0 idles until the time limit; env 1 pushes sideways and leaves |y| <= 0.2
+    a = jnp.array([[0.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
+    flags = []
+    for _ in range(10):
+        prev = st
+        st = step(st, a)
+        tr = T.make_transition(prev.obs, a, st)
+        flags.append((np.asarray(st.done), np.asarray(tr.terminated), tr, st))
+    done, term, tr, last = flags[-1]
+    assert done[0] == 1.0 and term[0] == 0.0  # truncated at the limit: bootstraps
+    assert not np.allclose(np.asarray(tr.next_obs[0]), np.asarray(last.obs[0]))  # auto-reset
+    ended = [f for f in flags if f[0][1] == 1.0]
+    assert ended and ended[0][1][1] == 1.0  # terminated (fell off): no bootstrap
+    assert np.all(np.asarray(last.obs[:, -2:]) == 0.0)  # padded obs constant 0
+
+
+# ---- masking --------------------------------------------------------------------------
+
+def test_actor_masks_padded_actions_and_their_gradients():
+    cfg = tiny_cfg()
+    nets = networks.make_networks(cfg, ACT)
+    agent = networks.init_agent(jax.random.PRNGKey(0), OBS, ACT, cfg)
+    obs = 10 * jax.random.normal(jax.random.PRNGKey(1), (64, OBS))
+    a = np.asarray(nets.actor.apply(agent.actor_params, obs, MASK))
+    assert np.all(a[:, 3] == 0.0) and np.all(a[:, :3] != 0.0)
+    g = jax.grad(lambda p: losses.actor_loss(p, agent.critic_params, obs, MASK, nets)[0])(
+        agent.actor_params)
+    out = g["params"]["mlp"]["out"]
+    assert np.all(np.asarray(out["kernel"])[:, 3] == 0.0) and float(out["bias"][3]) == 0.0
+    assert np.any(np.asarray(out["kernel"])[:, :3] != 0.0)
+    # exploration: warm-up random actions and policy noise are masked
+    for steps in (0, 10_000):
+        act = np.asarray(T.exploration_action(agent.actor_params, obs, MASK,
+                                              jax.random.PRNGKey(2), steps, cfg, nets))
+        assert np.all(act[:, 3] == 0.0) and np.all(np.abs(act) <= 1.0)
+        assert np.all(act[:, :3] != 0.0)
+
+
+# ---- replay ---------------------------------------------------------------------------
+
+def _rows(values, act=2, obs=3):
+    v = jnp.asarray(values, jnp.float32)
+    return replay.Transition(obs=v[:, None] * jnp.ones((1, obs)),
+                             action=v[:, None] * jnp.ones((1, act)), reward=v,
+                             next_obs=-v[:, None] * jnp.ones((1, obs)),
+                             terminated=jnp.zeros_like(v))
+
+
+def test_replay_ring_wraparound_and_drop():
+    buf = replay.init_buffer(5, 3, 2)
+    buf = replay.add(buf, _rows([1, 2]))
+    buf = replay.add(buf, _rows([3, jnp.nan, 4]), jnp.array([True, False, True]))
+    assert (int(buf.ptr), int(buf.count)) == (4, 4)
+    np.testing.assert_array_equal(np.asarray(buf.data.reward), [1, 2, 3, 4, 0])
+    buf = replay.add(buf, _rows([5, 6, 7]))  # wraps: slots 4, 0, 1
+    assert (int(buf.ptr), int(buf.count)) == (2, 5)
+    np.testing.assert_array_equal(np.asarray(buf.data.reward), [6, 7, 3, 4, 5])
+    buf = replay.add(buf, _rows([jnp.nan, 8]), jnp.array([False, True]))  # invalid never lands
+    np.testing.assert_array_equal(np.asarray(buf.data.reward), [6, 7, 8, 4, 5])
+    np.testing.assert_array_equal(np.asarray(buf.data.next_obs[:, 0]), [-6, -7, -8, -4, -5])
+    assert np.all(np.isfinite(np.asarray(buf.data.obs)))
+    s = replay.sample(buf, jax.random.PRNGKey(0), 256)
+    assert s.obs.dtype == jnp.float32 and set(np.asarray(s.reward).tolist()) == {4, 5, 6, 7, 8}
+
+
+def test_replay_bfloat16_storage_and_partial_fill_sampling():
+    buf = replay.init_buffer(100, 3, 2, "bfloat16")
+    assert buf.data.obs.dtype == jnp.bfloat16 and buf.data.reward.dtype == jnp.float32
+    buf = replay.add(buf, _rows([1.5, 2.5, 3.5]))
+    s = replay.sample(buf, jax.random.PRNGKey(0), 500)
+    assert s.obs.dtype == jnp.float32
+    assert set(np.asarray(s.reward).tolist()) == {1.5, 2.5, 3.5}  # only filled rows
+    cfg32, cfg16 = TD3Config(), TD3Config(storage_dtype="bfloat16")
+    assert bytes_per_transition(100, 20, cfg32) == 220 * 4 + 5
+    assert bytes_per_transition(100, 20, cfg16) == 220 * 2 + 5
+
+
+def test_memory_check_refuses_before_allocation():
+    cfg = TD3Config()
+    with pytest.raises(ValueError) as e:
+        check_memory(256, 300, 20, cfg, device_bytes=80e9, device="cuda:0")
+    msg = str(e.value)
+    assert re.search(r"^256 bodies × 1,000,000 transitions × 2,485 B = 636 GB .*"
+                     r"> 72 GB usable \(90% of 80 GB on cuda:0\); at most 28 bodies fit; "
+                     r"lower td3.buffer_size to ≤ [\d,]+ or use storage bfloat16$", msg), msg
+    max_buf = int(re.search(r"≤ ([\d,]+)", msg).group(1).replace(",", ""))
+    check_memory(256, 300, 20, cfg.replace(buffer_size=max_buf), device_bytes=80e9)
+    check_memory(28, 300, 20, cfg, device_bytes=80e9)
+    with pytest.raises(ValueError, match="at most 28 bodies"):
+        check_memory(29, 300, 20, cfg, device_bytes=80e9)
+    with pytest.raises(ValueError) as e:
+        check_memory(256, 300, 20, cfg.replace(storage_dtype="bfloat16"), device_bytes=80e9)
+    assert "bfloat16" not in str(e.value)
+    # the population trainer checks before compiling or allocating anything
+    pt = make_population_train(ToyEnv(), tiny_cfg(buffer_size=10**6), device_bytes=10**6)
+    with pytest.raises(ValueError, match="bodies fit"):
+        pt.init(jax.random.split(jax.random.PRNGKey(0), 3), None)
+
+
+# ---- fitness ----------------------------------------------------------------------------
+
+def test_fitness_modes_and_history_ring():
+    h = T.init_history(3)
+    for mode in ("max", "last", "mean_last_k"):
+        assert float(fitness(h, tiny_cfg(fitness=mode, fitness_k=2))) == -np.inf
+    for r in (1.0, 5.0, 3.0):
+        h = T.record_eval(h, r, 0)
+    assert float(fitness(h, tiny_cfg(fitness="max"))) == 5.0
+    assert float(fitness(h, tiny_cfg(fitness="last"))) == 3.0
+    assert float(fitness(h, tiny_cfg(fitness="mean_last_k", fitness_k=2))) == 4.0
+    h = T.record_eval(T.record_eval(h, 2.0, 0), 0.0, 0)  # ring (3) now holds 3, 2, 0
+    assert float(fitness(h, tiny_cfg(fitness="max"))) == 5.0  # running max is exact
+    assert float(fitness(h, tiny_cfg(fitness="mean_last_k", fitness_k=3))) == \
+        pytest.approx(5 / 3)
+    h = T.record_eval(h, jnp.nan, 0)
+    assert float(fitness(h, tiny_cfg(fitness="last"))) == -np.inf
+    assert float(fitness(h, tiny_cfg(fitness="max"))) == 5.0
+
+
+# ---- delayed updates ----------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def filled():
+    cfg = tiny_cfg()
+    agent = networks.init_agent(jax.random.PRNGKey(0), OBS, ACT, cfg)
+    buf = replay.add(replay.init_buffer(256, OBS, ACT),
+                     random_batch(jax.random.PRNGKey(1), 256))
+    return cfg, agent, buf
+
+
+def test_delayed_actor_and_target_updates(filled):
+    cfg, agent, buf = filled
+    upd = jax.jit(lambda a, k, i: T.update(a, buf, k, MASK, i, cfg))
+    changed = []
+    for i in range(6):
+        new, m = upd(agent, jax.random.PRNGKey(10 + i), jnp.int32(i))
+        changed.append(tuple(not tree_equal(getattr(new, f), getattr(agent, f)) for f in
+                             ("critic_params", "actor_params", "target_actor_params",
+                              "target_critic_params", "actor_opt_state")))
+        assert float(m["critic_updates"]) == 1.0
+        assert float(m["actor_updates"]) == float(i % 2 == 1)
+        agent = new
+    for i, c in enumerate(changed):
+        actor_step = (i + 1) % cfg.policy_delay == 0
+        assert c == (True, actor_step, actor_step, actor_step, actor_step), (i, c)
+
+
+@pytest.mark.parametrize("num_envs, start, n_actor", [(4, 0, 2), (3, 0, 1), (3, 1, 2)])
+def test_update_many_counts_delayed_steps(filled, num_envs, start, n_actor):
+    """U = 4 (static block path) and U = 3 (cond path, phase depends on the counter)."""
+    cfg, agent, buf = filled
+    cfg = cfg.replace(num_envs=num_envs)
+    nets = networks.make_networks(cfg, ACT)
+    _, m = jax.jit(lambda a: T.update_many(a, buf, jax.random.PRNGKey(0), MASK, start, cfg,
+                                           nets))(agent)
+    assert float(m["critic_updates"]) == num_envs and float(m["actor_updates"]) == n_actor
+
+
+# ---- population training on the toy env -------------------------------------------------
+
+CLEAN = [make_body((1, 1, 1, 0), 1.5), make_body((1, 1, 0, 0), 1.0),
+         make_body((1, 1, 1, 1), 1.0)]
+POISONED = CLEAN[:2] + [make_body((1, 1, 1, 1), 1.0, nan_reward=True)]
+NUM_EVALS = 4
+
+
+@pytest.fixture(scope="module")
+def pop():
+    env = ToyEnv(episode_length=50)
+    cfg = tiny_cfg()
+    pt = make_population_train(env, cfg, donate=False)
+    keys = jax.random.split(jax.random.PRNGKey(42), 3)
+    out = {}
+    for name, bodies in (("clean", CLEAN), ("poisoned", POISONED)):
+        b = stack_bodies(bodies)
+        s0 = pt.init(keys, b)
+        s, log = s0, []
+        for _ in range(NUM_EVALS):
+            s, m = pt.step(s, b)
+            log.append(jax.tree.map(np.asarray, m))
+        out[name] = (s0, s, log, b)
+    return env, cfg, pt, keys, out
+
+
+def _random_policy_returns(env, cfg, bodies, key):
+    """(pop,) mean return of masked uniform random actions, eval protocol otherwise."""
+    def run(body, key):
+        k0, k1 = jax.random.split(key)
+        es = env.reset(body, jax.random.split(k0, cfg.eval_episodes))
+
+        def step(c, k):
+            es, ret, alive = c
+            a = jax.random.uniform(k, (cfg.eval_episodes, env.action_size), minval=-1,
+                                   maxval=1) * body.action_mask
+            es = env.step(body, es, a)
+            return (es, ret + jnp.where(alive, es.reward, 0), alive & (es.done == 0)), None
+        c0 = (es, jnp.zeros(cfg.eval_episodes), jnp.ones(cfg.eval_episodes, bool))
+        (_, ret, _), _ = jax.lax.scan(step, c0, jax.random.split(k1, cfg.episode_length))
+        return ret.mean()
+    return np.asarray(jax.jit(jax.vmap(run, in_axes=(0, None)))(bodies, key))
+
+
+def test_population_learns_on_toy_env(pop):
+    env, cfg, pt, keys, out = pop
+    s0, s, log, bodies = out["clean"]
+    ev = np.stack([m["eval_return"] for m in log])  # (evals, pop)
+    init_ret = np.asarray(s0.history.returns[:, 0])
+    rand = _random_policy_returns(env, cfg, bodies, jax.random.PRNGKey(7))
+    print(f"random {rand}, initial {init_ret}, evals {ev.T}")
+    # every body clearly beats a random policy and its own initial policy after 1.2k updates
+    # (the toy's optimum is ~35 / ~38 / ~73 for these bodies, random ~0)
+    assert np.all(ev.max(0) > np.maximum(rand, init_ret) + 15), (ev, rand, init_ret)
+    assert np.mean(ev[-1]) > np.mean(rand) + 15
+    assert int(s.env_steps) == NUM_EVALS * cfg.vector_steps_per_eval * cfg.num_envs
+    expect_updates = (NUM_EVALS * cfg.eval_every - cfg.warmup_steps) // cfg.num_envs * \
+        cfg.updates_per_vector_step
+    assert int(s.num_updates) == expect_updates
+    np.testing.assert_array_equal(log[-1]["critic_updates"], [400, 400, 400])
+    np.testing.assert_array_equal(log[-1]["actor_updates"], [200, 200, 200])
+    np.testing.assert_array_equal(log[0]["critic_updates"], [0, 0, 0])  # warm-up chunk
+    # history and fitness (max over evaluations, t = 0 included)
+    assert np.all(np.asarray(s.history.count) == NUM_EVALS + 1)
+    np.testing.assert_allclose(np.asarray(pt.fitness(s)),
+                               np.maximum(init_ret, ev.max(0)), rtol=1e-6)
+    # evaluation is deterministic (fixed eval key)
+    np.testing.assert_allclose(np.asarray(pt.evaluate(s, bodies)), ev[-1], rtol=1e-5)
+    # padded action entries never reach the buffer (warm-up and exploration)
+    n = int(s.env_steps)
+    assert np.all(np.asarray(s.buffer.count) == n)
+    acts = np.asarray(s.buffer.data.action)[:, :n]
+    assert np.all(acts[0, :, 3] == 0) and np.all(acts[1, :, 2:] == 0)
+    assert np.all(acts[0, :, :3] != 0) and np.all(acts[2] != 0)
+
+
+def test_nan_rewards_do_not_poison_other_bodies(pop):
+    env, cfg, pt, keys, out = pop
+    _, clean, _, _ = out["clean"]
+    s0, bad, log, _ = out["poisoned"]
+    # bodies 0 and 1 are exactly as if body 2 were a clean body
+    for i in (0, 1):
+        sl = lambda t: jax.tree.map(lambda x: x[i], t)  # noqa: E731
+        assert tree_close(sl(bad.agent), sl(clean.agent), atol=1e-6)
+        assert bool(jnp.all(jnp.isfinite(sl(bad.agent.actor_params)["params"]["mlp"]["out"]
+                                         ["kernel"])))
+    # body 2: every transition dropped, so no update ever ran; fitness -inf
+    assert int(bad.buffer.count[2]) == 0
+    assert sum(m["dropped_transitions"][2] for m in log) == NUM_EVALS * cfg.eval_every
+    assert tree_equal(jax.tree.map(lambda x: x[2], bad.agent),
+                      jax.tree.map(lambda x: x[2], s0.agent))
+    assert all(np.isfinite(x).all() for x in jax.tree.leaves(
+        jax.tree.map(lambda x: np.asarray(x[2], np.float32), bad.agent)))
+    f = np.asarray(pt.fitness(bad))
+    assert f[2] == -np.inf and np.all(np.isfinite(f[:2]))
+
+
+def test_plain_vmap_matches_population_step(pop):
+    """vmap(train_chunk) with batched counters (cond -> select) gives the same result as
+    the population step with shared counters (real conds)."""
+    env, cfg, pt, keys, out = pop
+    s0, _, _, bodies = out["clean"]
+    s, _ = pt.step(s0, bodies)  # one chunk from t = 0 (warm-up) ...
+    s, _ = pt.step(s, bodies)   # ... and one with updates
+    n = cfg.vector_steps_per_eval
+    bcast = lambda x: jnp.broadcast_to(x, (3,) + x.shape)  # noqa: E731
+    naive = s0.replace(env_steps=bcast(s0.env_steps), num_updates=bcast(s0.num_updates))
+    chunk = jax.jit(jax.vmap(lambda st, b: T.train_chunk(st, b, env, cfg, n)))
+    naive, _ = chunk(naive, bodies)
+    naive, _ = chunk(naive, bodies)
+    assert tree_close(naive.agent, s.agent, atol=1e-5)
+    assert tree_close(naive.buffer, s.buffer, atol=1e-5)
+    np.testing.assert_array_equal(np.asarray(naive.num_updates), [int(s.num_updates)] * 3)
+
+
+def test_single_body_with_new_style_keys():
+    """The unvmapped API on one body, with typed PRNG keys (protocol: keys (E,))."""
+    env = ToyEnv(episode_length=20)
+    cfg = tiny_cfg(warmup_steps=8, eval_episodes=2, episode_length=20)
+    body = make_body((1, 0, 1, 0))
+    s = jax.jit(lambda k: T.init(k, env, body, cfg))(jax.random.key(0))
+    assert s.env_state.obs.shape == (cfg.num_envs, env.observation_size)
+    s, m = jax.jit(lambda s: T.train_chunk(s, body, env, cfg, 5))(s)
+    assert int(s.env_steps) == 20 and int(s.num_updates) == 3 * cfg.num_envs
+    assert float(m["critic_updates"]) == 12 and float(m["actor_updates"]) == 6
+    acts = np.asarray(s.buffer.data.action[:20])
+    assert np.all(acts[:, [1, 3]] == 0) and np.all(acts[:, [0, 2]] != 0)
+    s, ret = jax.jit(lambda s: T.evaluate_and_record(s, body, env, cfg))(s)
+    assert np.isfinite(float(ret)) and int(s.history.count) == 1
