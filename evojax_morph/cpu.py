@@ -112,7 +112,7 @@ class CpuWalker:
         reward = cfg.forward_weight * (d.qpos[0] - x_before) / cfg.dt - cfg.ctrl_cost_weight * np.sum(a**2)
         if cfg.contact_forces:
             reward -= cfg.contact_cost_weight * np.sum(np.clip(d.cfrc_ext, -1, 1) ** 2)
-        finite = np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
+        finite = np.all(np.isfinite(d.qpos)) and np.all(np.abs(d.qvel) < cfg.max_velocity)
         healthy = finite and cfg.healthy_z[0] <= d.qpos[2] <= cfg.healthy_z[1]
         reward += cfg.healthy_reward * healthy
         self.steps += 1

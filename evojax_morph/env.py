@@ -22,8 +22,9 @@ Observation (fixed size for every body; entries of absent parts are exactly 0):
 Actions: one per segment slot, in [-1, 1]; each drives the slot's hinge or ball motor.
 Actions on absent slots change nothing (their motors have gear 0 and are masked).
 
-A body whose state goes non-finite is terminated, its observation and reward zeroed,
-counted in ``metrics["nonfinite"]`` and reset; vmap keeps every body's numbers apart.
+A body whose state goes non-finite (or blows up: any |qvel| above ``max_velocity``) is
+terminated, its observation and reward zeroed, counted in ``metrics["nonfinite"]`` and
+reset; vmap keeps every body's numbers apart.
 """
 
 from __future__ import annotations
@@ -58,6 +59,7 @@ class EnvConfig:
     healthy_z: tuple[float, float] = (0.0, 2.0)
     reset_noise: float = 0.1
     contact_forces: bool = True  # in the observation and the contact cost (needs rne_postconstraint)
+    max_velocity: float = 1e3  # |qvel| beyond this counts as a blown-up simulation, like NaN
 
     def __post_init__(self):
         if self.frame_skip < 1:
@@ -191,7 +193,10 @@ class WalkEnv:
         if cfg.contact_forces:
             contact_cost = cfg.contact_cost_weight * jnp.sum(jnp.clip(data._impl.cfrc_ext, -1.0, 1.0) ** 2)
         obs = self._obs(body, data)
-        finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)) & jnp.all(jnp.isfinite(obs))
+        # A diverging simulation can stay finite for many steps while its velocity (and so
+        # the reward) explodes; treat it like NaN so it can't win on numerical error.
+        finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(obs))
+        finite = finite & jnp.all(jnp.abs(data.qvel) < cfg.max_velocity)
         z = data.qpos[2]
         healthy = (z >= cfg.healthy_z[0]) & (z <= cfg.healthy_z[1]) & finite
         reward = forward - ctrl_cost - contact_cost + cfg.healthy_reward * healthy

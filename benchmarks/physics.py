@@ -1,0 +1,328 @@
+"""MJX physics throughput of a mixed population vs. the homogeneous Ant.
+
+For every P bodies x E envs (``--pop``, ``--envs``: lists, every combination is run) and
+every physics preset (``--physics``), two populations are timed at the same total batch:
+
+* mixed: ``evolve.init_population`` with a fixed numpy seed (``--seed``), in the padded
+  template (more than 10 genomes are drawn by calling it again on the same generator);
+* ant:   ``genome.ant()`` repeated P times, in the same padded template.
+
+Per row: compile time of the jitted ``vmap_reset`` and ``vmap_step`` (trace + XLA compile,
+reported separately), then the steady state: a jitted ``lax.scan`` of K env steps
+(``--steps``) with random actions, timed with ``block_until_ready``, median of
+``--repeats`` runs. physics steps/s = P*E*frame_skip*K / wall; control steps/s = P*E*K /
+wall. The env step includes the auto-reset (``WalkEnv.step`` computes a fresh reset for
+every env each step and selects it where an episode ended), as in training. The last
+table gives mixed/ant throughput ratios from the same run.
+
+Usage (CPU defaults are tiny):
+    python benchmarks/physics.py                              # P=4, E=2, default physics
+    python benchmarks/physics.py --pop 256 --envs 4 16 32     # on the GPU
+    python benchmarks/physics.py --physics default rk4 newton8 'my=solver=CG,iterations=2'
+    python benchmarks/physics.py --self-collision --no-contact-forces
+    python benchmarks/physics.py --sweep --pop 64 --envs 16   # every preset and variant, one size
+    python benchmarks/physics.py --json rows.json
+
+A custom preset is ``NAME=k=v,k=v`` with ``mjcf.Physics`` fields as keys (e.g.
+``integrator``, ``solver``, ``iterations``, ``ls_iterations``, ``timestep``, ``eulerdamp``),
+applied on top of ``EnvConfig``'s default physics.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib.metadata
+import json
+import os
+import statistics
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from evojax_morph import evolve  # noqa: E402
+from evojax_morph import genome as G  # noqa: E402
+from evojax_morph import mjcf  # noqa: E402
+from evojax_morph.env import EnvConfig, WalkEnv  # noqa: E402
+
+# -- physics presets (shared with benchmarks/fidelity.py) ----------------------------------
+
+# Each preset is a set of mjcf.Physics overrides on top of EnvConfig's default physics.
+PRESETS: dict[str, dict] = {
+    "default": {},  # EnvConfig's (currently Euler, Newton 1 iteration / 4 line search, no eulerdamp)
+    "rk4": {"integrator": "RK4"},
+    "newton1": {"solver": "Newton", "iterations": 1, "ls_iterations": 4},
+    "newton8": {"solver": "Newton", "iterations": 8, "ls_iterations": 16},
+    "cg4": {"solver": "CG", "iterations": 4, "ls_iterations": 8},
+}
+
+_KNOB_TYPES = {f.name: f.type for f in dataclasses.fields(mjcf.Physics)}
+
+
+def _parse_value(key: str, text: str):
+    if key not in _KNOB_TYPES:
+        raise argparse.ArgumentTypeError(f"unknown physics knob {key!r} (known: {', '.join(_KNOB_TYPES)})")
+    kind = str(_KNOB_TYPES[key])
+    if "bool" in kind:
+        if text.lower() not in ("1", "0", "true", "false", "yes", "no"):
+            raise argparse.ArgumentTypeError(f"{key}: expected a boolean, got {text!r}")
+        return text.lower() in ("1", "true", "yes")
+    if "int" in kind:
+        return int(text)
+    if "float" in kind:
+        return float(text)
+    return text
+
+
+def parse_preset(spec: str) -> tuple[str, dict]:
+    """``NAME`` (a known preset) or ``NAME=k=v,k=v`` (a custom one)."""
+    if "=" not in spec:
+        if spec not in PRESETS:
+            raise argparse.ArgumentTypeError(f"unknown preset {spec!r} (known: {', '.join(PRESETS)}; or NAME=k=v,...)")
+        return spec, dict(PRESETS[spec])
+    name, body = spec.split("=", 1)
+    knobs = {}
+    for item in filter(None, body.split(",")):
+        if "=" not in item:
+            raise argparse.ArgumentTypeError(f"preset {name!r}: expected k=v, got {item!r}")
+        k, v = item.split("=", 1)
+        knobs[k.strip()] = _parse_value(k.strip(), v.strip())
+    return name, knobs
+
+
+def make_physics(knobs: dict, self_collision: bool = False) -> mjcf.Physics:
+    base = EnvConfig().physics
+    return dataclasses.replace(base, **knobs, **({"self_collision": True} if self_collision else {}))
+
+
+def physics_label(p: mjcf.Physics) -> str:
+    s = f"{p.integrator} {p.solver} {p.iterations}/{p.ls_iterations}"
+    if p.integrator == "Euler" and not p.eulerdamp:
+        s += " nodamp"
+    return s
+
+
+def versions() -> str:
+    def v(pkg):
+        try:
+            return importlib.metadata.version(pkg)
+        except importlib.metadata.PackageNotFoundError:
+            return "?"
+
+    return (f"jax {jax.__version__}  jaxlib {v('jaxlib')}  mujoco {mujoco.__version__}  "
+            f"mujoco-mjx {v('mujoco-mjx')}  numpy {np.__version__}")
+
+
+def device_line() -> str:
+    d = jax.devices()[0]
+    return f"device: {d.device_kind} ({d.platform}, {jax.device_count()} device(s), using 1)"
+
+
+# -- populations --------------------------------------------------------------------------
+
+
+def mixed_genomes(pop: int, seed: int) -> list[G.Genome]:
+    """init_population on one generator, called again until there are ``pop`` genomes."""
+    rng = np.random.default_rng(seed)
+    out: list[G.Genome] = []
+    while len(out) < pop:
+        out += evolve.init_population(rng, evolve.EvolveConfig())
+    return out[:pop]
+
+
+def ant_bodies(env: WalkEnv, pop: int):
+    """The Ant compiled once and tiled along the population axis."""
+    one = env.bodies([G.ant()])
+    return jax.tree.map(lambda x: jnp.repeat(x, pop, axis=0), one)
+
+
+# -- timing -------------------------------------------------------------------------------
+
+
+def _compile(fn, *args):
+    t0 = time.perf_counter()
+    compiled = jax.jit(fn).lower(*args).compile()
+    return compiled, time.perf_counter() - t0
+
+
+class Programs:
+    """The compiled reset / step / K-step scan of one env at one (P, E).
+
+    Every genome of a template gives the same static model structure, so the mixed
+    population and the Ant run the very same executables (compiled once, here)."""
+
+    def __init__(self, env: WalkEnv, bodies, pop: int, envs: int, steps: int, step_compile: bool = True):
+        self.env, self.pop, self.envs, self.steps = env, pop, envs, steps
+        keys = self.keys()
+        self.reset, self.compile_reset_s = _compile(env.vmap_reset, bodies, keys)
+        state = jax.eval_shape(env.vmap_reset, bodies, keys)
+        act0 = jax.ShapeDtypeStruct((pop, envs, env.action_size), jnp.float32)
+        self.compile_step_s = None
+        if step_compile:
+            _, self.compile_step_s = _compile(env.vmap_step, bodies, state, act0)
+
+        def rollout(bodies, state, key):
+            def body(carry, _):
+                s, k, bad = carry
+                k, sub = jax.random.split(k)
+                a = jax.random.uniform(sub, (pop, envs, env.action_size), minval=-1.0, maxval=1.0)
+                s = env.vmap_step(bodies, s, a)
+                return (s, k, bad + jnp.sum(s.metrics["nonfinite"])), None
+
+            (state, key, bad), _ = jax.lax.scan(body, (state, key, jnp.zeros(())), None, length=steps)
+            return state, key, bad
+
+        self.scan, self.compile_scan_s = _compile(rollout, bodies, state, jax.random.key(1))
+
+    def keys(self, seed: int = 0):
+        return jax.random.split(jax.random.key(seed), self.pop * self.envs).reshape(self.pop, self.envs)
+
+    def time(self, bodies, repeats: int) -> dict:
+        state = self.reset(bodies, self.keys())
+        key = jax.random.key(1)
+        state, key, bad = self.scan(bodies, state, key)  # warm-up run (not timed)
+        jax.block_until_ready(state)
+        walls, nonfinite = [], float(bad)
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            state, key, bad = self.scan(bodies, state, key)
+            jax.block_until_ready((state, bad))
+            walls.append(time.perf_counter() - t0)
+            nonfinite += float(bad)
+        wall = statistics.median(walls)
+        ctrl = self.pop * self.envs * self.steps / wall
+        return {
+            "compile_reset_s": self.compile_reset_s,
+            "compile_step_s": self.compile_step_s,
+            "compile_scan_s": self.compile_scan_s,
+            "wall_s": wall,
+            "walls_s": walls,
+            "ctrl_steps_per_s": ctrl,
+            "physics_steps_per_s": ctrl * self.env.cfg.frame_skip,
+            "nonfinite_env_steps": nonfinite,
+        }
+
+
+# -- main ---------------------------------------------------------------------------------
+
+
+def _configs(args) -> list[tuple[str, mjcf.Physics, bool]]:
+    """(label, physics, contact_forces) for every configuration to run; a configuration
+    identical to an earlier one (e.g. newton1 while it equals EnvConfig's default) is dropped."""
+    out, seen = [], {}
+    for label, physics, cfrc in _all_configs(args):
+        if (physics, cfrc) in seen:
+            print(f"note: {label} is the same physics as {seen[(physics, cfrc)]}; not run twice")
+            continue
+        seen[(physics, cfrc)] = label
+        out.append((label, physics, cfrc))
+    return out
+
+
+def _all_configs(args) -> list[tuple[str, mjcf.Physics, bool]]:
+    if args.sweep:
+        out = [(name, make_physics(k), True) for name, k in PRESETS.items()]
+        out.append(("default+selfcoll", make_physics({}, True), True))
+        out.append(("default-cfrc", make_physics({}), False))
+        return out
+    out = []
+    for spec in args.physics:
+        name, knobs = parse_preset(spec)
+        label = name + ("+selfcoll" if args.self_collision else "") + ("-cfrc" if args.no_contact_forces else "")
+        out.append((label, make_physics(knobs, args.self_collision), not args.no_contact_forces))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--pop", type=int, nargs="+", default=[4], help="population sizes P (default 4)")
+    ap.add_argument("--envs", type=int, nargs="+", default=[2], help="envs per body E (default 2)")
+    ap.add_argument("--steps", type=int, default=20, help="env (control) steps K per timed scan (default 20)")
+    ap.add_argument("--repeats", type=int, default=3, help="timed scans; the median is reported (default 3)")
+    ap.add_argument("--seed", type=int, default=0, help="numpy seed of the mixed population (default 0)")
+    ap.add_argument("--physics", nargs="+", default=["default"], metavar="PRESET",
+                    help=f"presets ({', '.join(PRESETS)}) or NAME=k=v,k=v (default: default)")
+    ap.add_argument("--self-collision", action="store_true", help="Physics(self_collision=True)")
+    ap.add_argument("--no-contact-forces", action="store_true", help="EnvConfig(contact_forces=False)")
+    ap.add_argument("--sweep", action="store_true",
+                    help="every preset plus self-collision / no-contact-force variants, at the first --pop/--envs")
+    ap.add_argument("--only", choices=["mixed", "ant"], help="time only one population (no ratios)")
+    ap.add_argument("--no-step-compile", action="store_true",
+                    help="skip compiling vmap_step on its own (saves one compile per config; the scan is still timed)")
+    ap.add_argument("--json", metavar="OUT", help="write the rows (and run metadata) as JSON")
+    try:
+        args = ap.parse_args(argv)
+        configs = _configs(args)
+    except argparse.ArgumentTypeError as e:
+        ap.error(str(e))
+    sizes = [(p, e) for p in args.pop for e in args.envs]
+    if args.sweep:
+        sizes = sizes[:1]
+
+    print(device_line())
+    print(versions())
+    print(f"steps per timed scan K={args.steps}, repeats={args.repeats} (median), mixed seed={args.seed}")
+    print()
+    hdr = (f"{'config':<22} {'physics':<24} {'pop':<5} {'P':>5} {'E':>4} {'batch':>6} "
+           f"{'reset_c':>8} {'step_c':>7} {'scan_c':>7} {'wall':>7} {'phys/s':>10} {'ctrl/s':>9} {'nonfin':>6}")
+    print(hdr)
+    print("-" * len(hdr))
+    rows = []
+    kinds = [args.only] if args.only else ["mixed", "ant"]
+    for label, physics, cfrc in configs:
+        env = WalkEnv(EnvConfig(physics=physics, contact_forces=cfrc))
+        for pop, envs in sizes:
+            populations = {k: (env.bodies(mixed_genomes(pop, args.seed)) if k == "mixed" else ant_bodies(env, pop))
+                           for k in kinds}
+            progs = Programs(env, populations[kinds[0]], pop, envs, args.steps, not args.no_step_compile)
+            for kind, bodies in populations.items():
+                r = progs.time(bodies, args.repeats)
+                row = {"config": label, "physics": dataclasses.asdict(physics), "contact_forces": cfrc,
+                       "population": kind, "P": pop, "E": envs, "frame_skip": env.cfg.frame_skip,
+                       "steps": args.steps, **r}
+                rows.append(row)
+                step_c = "-" if r["compile_step_s"] is None else f"{r['compile_step_s']:.1f}"
+                print(f"{label:<22} {physics_label(physics):<24} {kind:<5} {pop:>5} {envs:>4} {pop * envs:>6} "
+                      f"{r['compile_reset_s']:>8.1f} {step_c:>7} {r['compile_scan_s']:>7.1f} "
+                      f"{r['wall_s']:>7.3f} {r['physics_steps_per_s']:>10.0f} {r['ctrl_steps_per_s']:>9.0f} "
+                      f"{r['nonfinite_env_steps']:>6.0f}", flush=True)
+            del populations, progs
+
+    ratios = []
+    if not args.only:
+        print()
+        print("mixed / ant physics steps/s (same run, same compiled programs; < 1: the mixed population is slower)")
+        rh = f"{'config':<22} {'P':>5} {'E':>4} {'mixed phys/s':>13} {'ant phys/s':>11} {'ratio':>7}"
+        print(rh)
+        print("-" * len(rh))
+        for m in rows:
+            if m["population"] != "mixed":
+                continue
+            a = next(r for r in rows if r["population"] == "ant" and r["config"] == m["config"]
+                     and r["P"] == m["P"] and r["E"] == m["E"])
+            ratio = m["physics_steps_per_s"] / a["physics_steps_per_s"]
+            ratios.append({"config": m["config"], "P": m["P"], "E": m["E"], "throughput_ratio": ratio})
+            print(f"{m['config']:<22} {m['P']:>5} {m['E']:>4} {m['physics_steps_per_s']:>13.0f} "
+                  f"{a['physics_steps_per_s']:>11.0f} {ratio:>7.3f}")
+    print()
+    print("columns: reset_c/step_c/scan_c = trace+compile seconds of vmap_reset / vmap_step / the K-step scan")
+    print("(compiled once per config and size; the Ant reuses the mixed population's executables);")
+    print("wall = median seconds per K-step scan; phys/s = P*E*frame_skip*K/wall; nonfin = non-finite env steps seen")
+
+    if args.json:
+        meta = {"device": jax.devices()[0].device_kind, "platform": jax.devices()[0].platform,
+                "versions": versions(), "argv": sys.argv[1:] if argv is None else list(argv)}
+        with open(args.json, "w") as f:
+            json.dump({"meta": meta, "rows": rows, "ratios": ratios}, f, indent=1)
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,561 @@
+"""The run directory: the one module that writes and reads it.
+
+Layout (``RUN`` is the run directory; ``GGG`` a zero-padded generation, ``II`` an
+individual, both as written by :func:`gen_dir` / :func:`ind_name`)::
+
+    RUN/config.json               resolved config: {"env": EnvConfig fields, "td3": ..., "evolve": ..., "run": ...}
+    RUN/metrics.csv               generation,best_fitness,mean_fitness,ant_fitness,wall_s,env_steps
+    RUN/best_vs_ant.png           (evojax_morph.plots)
+    RUN/gen_GGG/ind_II.json       genome file (genome.save)
+    RUN/gen_GGG/ind_II.xml        the genome's own MJCF (mjcf.to_mjcf(genome, physics))
+    RUN/gen_GGG/curves.csv        individual,eval_index,env_steps,eval_return
+    RUN/gen_GGG/lineage.json      [{"index", "parents", "ops"}, ...]
+    RUN/gen_GGG/actors.npz        "ind_II/<param path joined by '/'>" -> float32 array (no pickle)
+    RUN/gen_GGG/fitness.csv       individual,fitness,role   (written last: marks the generation complete)
+    RUN/gen_GGG/fitness_curves.png (evojax_morph.plots)
+
+Every file is written atomically (a temporary file, then ``os.replace``), so a reader never
+sees half a file; ``fitness.csv`` is written last, so a generation directory without it is
+an interrupted write and is not listed by :func:`generations`. Nothing is pickled: JSON,
+CSV and ``numpy.savez`` of plain float arrays, read back with ``allow_pickle=False``.
+
+Reading errors are :class:`RunDirError` with a one-line message that names the path.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import math
+import os
+import re
+import zipfile
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from evojax_morph import genome as G
+from evojax_morph import mjcf
+
+CONFIG = "config.json"
+METRICS = "metrics.csv"
+FITNESS = "fitness.csv"
+CURVES = "curves.csv"
+LINEAGE = "lineage.json"
+ACTORS = "actors.npz"
+METRICS_FIELDS = ("generation", "best_fitness", "mean_fitness", "ant_fitness", "wall_s", "env_steps")
+FITNESS_FIELDS = ("individual", "fitness", "role")
+CURVES_FIELDS = ("individual", "eval_index", "env_steps", "eval_return")
+ROLE_EVOLVED = "evolved"
+ROLE_ANT = "baseline:ant"
+
+_GEN_RE = re.compile(r"^gen_(\d+)$")
+
+
+class RunDirError(Exception):
+    """A directory is not a run directory, or one of its files is missing or damaged."""
+
+
+# ---------------------------------------------------------------------------------------
+# Names
+
+
+def gen_dir(run_dir: str | os.PathLike, gen: int) -> str:
+    return os.path.join(os.fspath(run_dir), f"gen_{gen:03d}")
+
+
+def ind_name(ind: int) -> str:
+    return f"ind_{ind:02d}"
+
+
+# ---------------------------------------------------------------------------------------
+# Atomic writes
+
+
+def _atomic_write(path: str, data: bytes | str) -> None:
+    tmp = f"{path}.tmp{os.getpid()}"
+    mode = "wb" if isinstance(data, bytes) else "w"
+    try:
+        with open(tmp, mode, **({} if mode == "wb" else {"newline": "", "encoding": "utf-8"})) as f:
+            f.write(data)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+def _csv_text(fields: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(fields)
+    w.writerows(rows)
+    return buf.getvalue()
+
+
+def _steps(x) -> str:
+    x = float(x)
+    return str(int(x)) if math.isfinite(x) and x == int(x) else repr(x)
+
+
+def _num(x) -> str:
+    """A float as CSV text that ``float()`` reads back exactly (nan, inf, -inf included)."""
+    return repr(float(x))
+
+
+# ---------------------------------------------------------------------------------------
+# Config
+
+
+def _jsonable(obj: Any) -> Any:
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: _jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
+
+
+def write_config(run_dir: str | os.PathLike, config: dict) -> str:
+    """Write ``RUN/config.json`` (creating RUN). Dataclass values (EnvConfig, TD3Config, ...)
+    are written as dicts of their fields. Returns the path."""
+    run_dir = os.fspath(run_dir)
+    os.makedirs(run_dir, exist_ok=True)
+    path = os.path.join(run_dir, CONFIG)
+    _atomic_write(path, json.dumps(_jsonable(config), indent=1, allow_nan=False) + "\n")
+    return path
+
+
+def check_run_dir(run_dir: str | os.PathLike) -> str:
+    """The path, if it is a run directory (a directory holding config.json)."""
+    run_dir = os.fspath(run_dir)
+    if not os.path.isdir(run_dir):
+        raise RunDirError(f"{run_dir}: not a run directory (no such directory)")
+    if not os.path.isfile(os.path.join(run_dir, CONFIG)):
+        raise RunDirError(f"{run_dir}: not a run directory (no {CONFIG})")
+    return run_dir
+
+
+def read_config(run_dir: str | os.PathLike) -> dict:
+    """The resolved config dict from ``RUN/config.json``."""
+    path = os.path.join(check_run_dir(run_dir), CONFIG)
+    data = _read_json(path)
+    if not isinstance(data, dict):
+        raise RunDirError(f"{path}: must hold a JSON object, got {type(data).__name__}")
+    return data
+
+
+def env_config(config: dict, source: str = CONFIG):
+    """Rebuild the run's ``EnvConfig`` from ``config["env"]`` (missing fields: defaults)."""
+    from evojax_morph.env import EnvConfig
+
+    env = config.get("env")
+    if not isinstance(env, dict):
+        raise RunDirError(f"{source}: env: missing or not an object")
+    kw = dict(env)
+    try:
+        if "capacity" in kw:
+            kw["capacity"] = G.Capacity(**kw["capacity"])
+        if "physics" in kw:
+            kw["physics"] = mjcf.Physics(**kw["physics"])
+        if "healthy_z" in kw:
+            kw["healthy_z"] = tuple(kw["healthy_z"])
+        return EnvConfig(**kw)
+    except (TypeError, ValueError, G.GenomeError) as e:
+        raise RunDirError(f"{source}: env: {_one_line(e)}") from None
+
+
+def td3_config(config: dict, source: str = CONFIG):
+    """Rebuild the run's ``TD3Config`` from ``config["td3"]`` (missing fields: defaults)."""
+    from evojax_morph.td3.config import TD3Config
+
+    td3 = config.get("td3", {})
+    if not isinstance(td3, dict):
+        raise RunDirError(f"{source}: td3: not an object")
+    try:
+        return TD3Config(**td3)
+    except (TypeError, ValueError) as e:
+        raise RunDirError(f"{source}: td3: {_one_line(e)}") from None
+
+
+def _capacity(run_dir: str) -> G.Capacity | None:
+    """The run's template capacity (genomes are checked against it), or None if unknown."""
+    try:
+        return G.Capacity(**read_config(run_dir)["env"]["capacity"])
+    except (RunDirError, KeyError, TypeError, G.GenomeError):
+        return None
+
+
+# ---------------------------------------------------------------------------------------
+# Writing a generation
+
+
+def _flatten_with_paths(tree) -> tuple[list[str], list[Any], Any]:
+    """Leaves of a pytree with their '/'-joined key paths, and the treedef."""
+    import jax
+
+    pairs, treedef = jax.tree_util.tree_flatten_with_path(tree)
+    names = ["/".join(_key_str(k) for k in path) for path, _ in pairs]
+    if len(set(names)) != len(names):
+        raise ValueError("actor params: two leaves flatten to the same path")
+    return names, [leaf for _, leaf in pairs], treedef
+
+
+def _key_str(k) -> str:
+    import jax
+
+    tu = jax.tree_util
+    if isinstance(k, tu.DictKey):
+        return str(k.key)
+    if isinstance(k, tu.SequenceKey):
+        return str(k.idx)
+    if isinstance(k, tu.GetAttrKey):
+        return k.name
+    if isinstance(k, tu.FlattenedIndexKey):
+        return str(k.key)
+    return str(k)
+
+
+def write_generation(
+    run_dir: str | os.PathLike,
+    gen: int,
+    genomes: Sequence[G.Genome],
+    fitness: Sequence[float],
+    curves,
+    env_steps,
+    lineage: Sequence[dict],
+    actor_params,
+    roles: Sequence[str] | None = None,
+    physics: mjcf.Physics | None = None,
+) -> str:
+    """Write ``RUN/gen_GGG/`` for one generation; returns that directory.
+
+    genomes: P genomes; fitness: (P,); curves: (P, n_evals) eval returns (NaN = no eval);
+    env_steps: (n_evals,) or (P, n_evals) env steps at each eval; lineage: P dicts
+    ``{"index", "parents", "ops"}``; actor_params: the actors' params pytree with a leading
+    axis of P on every leaf; roles: P strings ("evolved" or "baseline:ant"; default all
+    "evolved"); physics: written into every ind_II.xml (the run's ``EnvConfig.physics``;
+    None = read it from RUN/config.json, which must then exist).
+    Raises ValueError for inconsistent inputs (nothing is written then).
+    """
+    P = len(genomes)
+    fitness = np.asarray(fitness, dtype=np.float64).reshape(-1)
+    curves = np.asarray(curves, dtype=np.float64)
+    if curves.ndim == 1 and P == 1:
+        curves = curves[None]
+    env_steps = np.asarray(env_steps)
+    roles = [ROLE_EVOLVED] * P if roles is None else [str(r) for r in roles]
+    if P < 1:
+        raise ValueError("write_generation: no genomes")
+    if fitness.shape != (P,):
+        raise ValueError(f"write_generation: fitness has shape {fitness.shape}, expected ({P},)")
+    if curves.ndim != 2 or curves.shape[0] != P:
+        raise ValueError(f"write_generation: curves has shape {curves.shape}, expected ({P}, n_evals)")
+    try:
+        env_steps = np.broadcast_to(env_steps, curves.shape)
+    except ValueError:
+        raise ValueError(
+            f"write_generation: env_steps has shape {env_steps.shape}, expected ({curves.shape[1]},) or {curves.shape}"
+        ) from None
+    if len(lineage) != P or len(roles) != P:
+        raise ValueError(f"write_generation: {P} genomes but {len(lineage)} lineage entries and {len(roles)} roles")
+    for r in roles:
+        if not r or any(c in r for c in ",\n\r\""):
+            raise ValueError(f"write_generation: bad role {r!r}")
+    names, leaves, _ = _flatten_with_paths(actor_params)
+    arrays = {}
+    for name, leaf in zip(names, leaves):
+        a = np.asarray(leaf)
+        if a.ndim < 1 or a.shape[0] != P:
+            raise ValueError(f"write_generation: actor param {name!r} has shape {a.shape}, expected leading axis {P}")
+        if not np.issubdtype(a.dtype, np.floating):
+            raise ValueError(f"write_generation: actor param {name!r} has dtype {a.dtype}, expected floats")
+        for i in range(P):
+            arrays[f"{ind_name(i)}/{name}"] = np.ascontiguousarray(a[i], dtype=np.float32)
+    if physics is None:
+        try:
+            physics = env_config(read_config(run_dir)).physics
+        except RunDirError as e:
+            raise ValueError(f"write_generation: physics not given and not readable from the run's config: {e}") from None
+    lineage_json = json.dumps([_jsonable(dict(e)) for e in lineage], indent=1) + "\n"
+    xmls = [mjcf.to_mjcf(g, physics) for g in genomes]  # fails before anything is written
+
+    d = gen_dir(run_dir, gen)
+    os.makedirs(d, exist_ok=True)
+    stale = os.path.join(d, FITNESS)
+    if os.path.exists(stale):  # rewriting a generation: it is incomplete until fitness.csv is back
+        os.remove(stale)
+    for i, (g, xml) in enumerate(zip(genomes, xmls)):
+        G.save(g, os.path.join(d, ind_name(i) + ".json"))
+        _atomic_write(os.path.join(d, ind_name(i) + ".xml"), xml)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    _atomic_write(os.path.join(d, ACTORS), buf.getvalue())
+    _atomic_write(os.path.join(d, LINEAGE), lineage_json)
+    rows = [
+        (i, k, _steps(env_steps[i, k]), _num(curves[i, k])) for i in range(P) for k in range(curves.shape[1])
+    ]
+    _atomic_write(os.path.join(d, CURVES), _csv_text(CURVES_FIELDS, rows))
+    _atomic_write(os.path.join(d, FITNESS), _csv_text(FITNESS_FIELDS, [(i, _num(fitness[i]), roles[i]) for i in range(P)]))
+    return d
+
+
+def write_metrics(
+    run_dir: str | os.PathLike,
+    generation: int,
+    best_fitness: float,
+    mean_fitness: float,
+    ant_fitness: float,
+    wall_s: float,
+    env_steps: int,
+) -> str:
+    """Add (or replace) generation's row of ``RUN/metrics.csv``; rows stay sorted."""
+    run_dir = os.fspath(run_dir)
+    path = os.path.join(run_dir, METRICS)
+    rows = {r["generation"]: r for r in read_metrics(run_dir)} if os.path.exists(path) else {}
+    rows[int(generation)] = dict(
+        generation=int(generation), best_fitness=float(best_fitness), mean_fitness=float(mean_fitness),
+        ant_fitness=float(ant_fitness), wall_s=float(wall_s), env_steps=int(env_steps),
+    )
+    out = [
+        (r["generation"], _num(r["best_fitness"]), _num(r["mean_fitness"]), _num(r["ant_fitness"]), _num(r["wall_s"]),
+         r["env_steps"])
+        for _, r in sorted(rows.items())
+    ]
+    os.makedirs(run_dir, exist_ok=True)
+    _atomic_write(path, _csv_text(METRICS_FIELDS, out))
+    return path
+
+
+# ---------------------------------------------------------------------------------------
+# Reading
+
+
+@dataclass(frozen=True)
+class Generation:
+    """One generation read back. P individuals, n evaluations (rows padded with NaN)."""
+
+    run_dir: str
+    generation: int
+    genomes: list[G.Genome]
+    fitness: np.ndarray  # (P,) float64
+    roles: list[str]
+    curves: np.ndarray  # (P, n) eval returns, NaN where an individual has fewer evals
+    env_steps: np.ndarray  # (P, n) float64, NaN where absent
+    lineage: list[dict]
+
+    @property
+    def size(self) -> int:
+        return len(self.genomes)
+
+    def best(self, role: str | None = None) -> int:
+        """Index of the fittest individual (of ``role`` if given); NaN counts as -inf,
+        ties go to the lower index."""
+        f = np.where(np.isnan(self.fitness), -np.inf, self.fitness)
+        idx = [i for i in range(self.size) if role is None or self.roles[i] == role]
+        if not idx:
+            raise RunDirError(f"{gen_dir(self.run_dir, self.generation)}: no individual with role {role!r}")
+        return max(idx, key=lambda i: (f[i], -i))
+
+    def latest_eval(self, ind: int) -> tuple[float, float] | None:
+        """(env_steps, eval_return) of the individual's last recorded evaluation, or None."""
+        row = self.curves[ind]
+        ok = np.nonzero(~np.isnan(self.env_steps[ind]) & ~np.isnan(row))[0]
+        if len(ok) == 0:
+            return None
+        k = ok[-1]
+        return float(self.env_steps[ind, k]), float(row[k])
+
+
+def generations(run_dir: str | os.PathLike) -> list[int]:
+    """Complete generations (those with fitness.csv), ascending."""
+    run_dir = check_run_dir(run_dir)
+    out = []
+    for name in os.listdir(run_dir):
+        m = _GEN_RE.match(name)
+        if m and os.path.isfile(os.path.join(run_dir, name, FITNESS)):
+            out.append(int(m.group(1)))
+    return sorted(out)
+
+
+def last_generation(run_dir: str | os.PathLike) -> int:
+    gens = generations(run_dir)
+    if not gens:
+        raise RunDirError(f"{os.fspath(run_dir)}: no complete generation yet (no gen_*/{FITNESS})")
+    return gens[-1]
+
+
+def _generation_dir(run_dir: str | os.PathLike, gen: int) -> str:
+    run_dir = check_run_dir(run_dir)
+    d = gen_dir(run_dir, gen)
+    if not os.path.isfile(os.path.join(d, FITNESS)):
+        have = generations(run_dir)
+        listing = f"generations: {have[0]}..{have[-1]}" if have else "no complete generation yet"
+        raise RunDirError(f"{d}: no such generation ({listing})")
+    return d
+
+
+def load_generation(run_dir: str | os.PathLike, gen: int) -> Generation:
+    """Read genomes, fitness, roles, curves and lineage of generation ``gen``."""
+    run_dir = os.fspath(run_dir)
+    d = _generation_dir(run_dir, gen)
+    capacity = _capacity(run_dir)
+
+    path = os.path.join(d, FITNESS)
+    rows = _read_csv(path, FITNESS_FIELDS)
+    P = len(rows)
+    if P == 0:
+        raise RunDirError(f"{path}: no individuals")
+    fitness, roles = np.empty(P), []
+    for k, r in enumerate(rows):
+        i = _int(r["individual"], path, k)
+        if i != k:
+            raise RunDirError(f"{path}: row {k + 2}: individual {i}, expected {k} (rows must be 0..P-1 in order)")
+        fitness[k] = _float(r["fitness"], path, k)
+        roles.append(r["role"])
+
+    genomes = []
+    for i in range(P):
+        gp = os.path.join(d, ind_name(i) + ".json")
+        if not os.path.isfile(gp):
+            raise RunDirError(f"{gp}: missing genome file ({FITNESS} lists {P} individuals)")
+        try:
+            genomes.append(G.load(gp, capacity))
+        except G.GenomeError as e:
+            raise RunDirError(_one_line(e)) from None
+
+    path = os.path.join(d, CURVES)
+    per: list[list[tuple[int, float, float]]] = [[] for _ in range(P)]
+    for k, r in enumerate(_read_csv(path, CURVES_FIELDS)):
+        i = _int(r["individual"], path, k)
+        if not 0 <= i < P:
+            raise RunDirError(f"{path}: row {k + 2}: individual {i} out of range 0..{P - 1}")
+        per[i].append((_int(r["eval_index"], path, k), _float(r["env_steps"], path, k), _float(r["eval_return"], path, k)))
+    n = max((len(p) for p in per), default=0)
+    curves, steps = np.full((P, n), np.nan), np.full((P, n), np.nan)
+    for i, p in enumerate(per):
+        p.sort()
+        for k, (_, s, ret) in enumerate(p):
+            steps[i, k], curves[i, k] = s, ret
+
+    path = os.path.join(d, LINEAGE)
+    lineage = _read_json(path)
+    if not isinstance(lineage, list) or len(lineage) != P or not all(isinstance(e, dict) for e in lineage):
+        raise RunDirError(f"{path}: must be a list of {P} objects")
+    return Generation(run_dir, gen, genomes, fitness, roles, curves, steps, lineage)
+
+
+def load_actor(run_dir: str | os.PathLike, gen: int, ind: int, template_params):
+    """One individual's actor params, rebuilt in the structure of ``template_params`` (e.g.
+    ``Actor.init(...)`` output for one body, or its ``jax.eval_shape``; no population
+    axis). Leaves are float32 numpy arrays of the template's shapes."""
+    d = _generation_dir(run_dir, gen)
+    path = os.path.join(d, ACTORS)
+    names, leaves, treedef = _flatten_with_paths(template_params)
+    prefix = ind_name(ind) + "/"
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            files = set(z.files)
+            if not any(f.startswith(prefix) for f in files):
+                raise RunDirError(f"{path}: no actor for individual {ind} (no '{prefix}*' arrays)")
+            out = []
+            for name, leaf in zip(names, leaves):
+                key = prefix + name
+                if key not in files:
+                    raise RunDirError(f"{path}: missing array {key!r} (actor saved with another network shape?)")
+                a = z[key]
+                want = tuple(leaf.shape) if hasattr(leaf, "shape") else np.shape(leaf)
+                if a.shape != want:
+                    raise RunDirError(f"{path}: {key!r} has shape {a.shape}, the network expects {want}")
+                out.append(a.astype(np.float32, copy=False))
+            extra = sorted(f for f in files if f.startswith(prefix) and f[len(prefix):] not in set(names))
+            if extra:
+                raise RunDirError(f"{path}: array {extra[0]!r} is not a parameter of the network")
+    except RunDirError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as e:
+        raise RunDirError(f"{path}: cannot read actor params: {_one_line(e)}") from None
+    import jax
+
+    return jax.tree_util.tree_unflatten(treedef, out)
+
+
+def read_metrics(run_dir: str | os.PathLike) -> list[dict]:
+    """Rows of ``RUN/metrics.csv`` as dicts (generation and env_steps ints, others floats)."""
+    path = os.path.join(os.fspath(run_dir), METRICS)
+    out = []
+    for k, r in enumerate(_read_csv(path, METRICS_FIELDS)):
+        row = {f: _float(r[f], path, k) for f in METRICS_FIELDS[1:-1]}
+        row["generation"], row["env_steps"] = _int(r["generation"], path, k), _int(r["env_steps"], path, k)
+        out.append({f: row[f] for f in METRICS_FIELDS})
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# Readers with one-line errors
+
+
+def _one_line(e: BaseException) -> str:
+    return " ".join(str(e).split()) or type(e).__name__
+
+
+def _read_text(path: str) -> str:
+    try:
+        with open(path, encoding="utf-8") as f:
+            return f.read()
+    except FileNotFoundError:
+        raise RunDirError(f"{path}: missing") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise RunDirError(f"{path}: cannot read: {_one_line(e)}") from None
+
+
+def _read_json(path: str) -> Any:
+    text = _read_text(path)
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise RunDirError(f"{path}: malformed JSON: {e.msg} (line {e.lineno}, column {e.colno})") from None
+    except (ValueError, RecursionError) as e:
+        raise RunDirError(f"{path}: malformed JSON: {_one_line(e)}") from None
+
+
+def _read_csv(path: str, fields: Sequence[str]) -> list[dict]:
+    text = _read_text(path)
+    try:
+        reader = csv.DictReader(io.StringIO(text))
+        if reader.fieldnames is None or tuple(reader.fieldnames) != tuple(fields):
+            raise RunDirError(f"{path}: header must be {','.join(fields)}, got {','.join(reader.fieldnames or [])!r}")
+        rows = []
+        for k, r in enumerate(reader):
+            if None in r or any(v is None for v in r.values()):
+                raise RunDirError(f"{path}: row {k + 2}: expected {len(fields)} columns")
+            rows.append(r)
+        return rows
+    except csv.Error as e:
+        raise RunDirError(f"{path}: malformed CSV: {_one_line(e)}") from None
+
+
+def _float(v: str, path: str, k: int) -> float:
+    try:
+        return float(v)
+    except ValueError:
+        raise RunDirError(f"{path}: row {k + 2}: not a number: {v!r}") from None
+
+
+def _int(v: str, path: str, k: int) -> int:
+    try:
+        return int(v)
+    except ValueError:
+        pass
+    try:
+        f = float(v)
+        if not math.isfinite(f) or f != int(f):
+            raise ValueError
+        return int(f)
+    except ValueError:
+        raise RunDirError(f"{path}: row {k + 2}: not an integer: {v!r}") from None

@@ -1,0 +1,263 @@
+"""``python -m evojax_morph.train``: evolve bodies, training every body of a generation at once.
+
+The loop (one screen):
+
+    population = Evolver.init(rng)                       # host, numpy
+    for generation g:
+        bodies = env.bodies(population [+ Ant])          # one batched mjx.Model, same structure
+        state = trainer.init(keys, bodies)               # jitted + vmapped over bodies
+        for each evaluation: state = trainer.step(state, bodies)   # eval_every env steps + eval
+        fitness = trainer.fitness(state)                 # max over the evaluation history
+        write the generation's artifacts; checkpoint atomically
+        population, lineage = Evolver.ask(population, fitness, rng)
+
+The compiled programs take the bodies as an argument, so every generation reuses them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import signal
+import sys
+import time
+
+import numpy as np
+
+from evojax_morph import config as C
+from evojax_morph import genome as G
+
+CHECKPOINT = "checkpoint.json"
+
+
+# ---------------------------------------------------------------------------------------
+# checkpoints: JSON only (no pickle), written atomically
+
+
+def write_json_atomic(path: str, obj) -> None:
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "w") as f:
+        json.dump(obj, f, indent=1)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def save_checkpoint(run_dir, generation, population, fitness, rng, lineage) -> None:
+    """Everything the next generation needs: the population about to be trained, the
+    survivors' fitness, the numpy Generator's state (JAX keys derive from the seed)."""
+    write_json_atomic(
+        os.path.join(run_dir, CHECKPOINT),
+        {
+            "format": "evojax-morph/checkpoint@1",
+            "generation": generation,
+            "population": [G.to_dict(g) for g in population],
+            "fitness": [None if f is None else float(f) for f in fitness],
+            "rng": rng.bit_generator.state,
+            "lineage": lineage,
+        },
+    )
+
+
+def load_checkpoint(run_dir: str, capacity: G.Capacity):
+    path = os.path.join(run_dir, CHECKPOINT)
+    try:
+        with open(path) as f:
+            ck = json.load(f)
+        if ck.get("format") != "evojax-morph/checkpoint@1":
+            raise ValueError("unknown format")
+        population = [G.from_dict(g, capacity) for g in ck["population"]]
+        rng = np.random.default_rng()
+        rng.bit_generator.state = ck["rng"]
+        fitness = [None if f is None else float(f) for f in ck["fitness"]]
+        return int(ck["generation"]), population, fitness, rng, ck["lineage"]
+    except FileNotFoundError:
+        raise C.ConfigError(f"{run_dir}: not a run directory (no {CHECKPOINT})") from None
+    except (ValueError, KeyError, TypeError, G.GenomeError) as e:
+        raise C.ConfigError(f"{path}: damaged checkpoint ({e})") from None
+
+
+# ---------------------------------------------------------------------------------------
+# one generation
+
+
+def train_generation(trainer, env, genomes, steps: int, key, progress=None):
+    """Train every genome at once for ``steps`` env steps each.
+
+    Returns (fitness (P,), curves (P, evals), curve_steps (P, evals), actor_params, metrics).
+    A genome that MuJoCo can't compile is replaced by a stand-in and gets fitness -inf.
+    """
+    import jax
+
+    from evojax_morph import batch
+
+    ok = []
+    for g in genomes:
+        try:
+            batch.compile_padded(g, env.template)
+            ok.append(True)
+        except G.GenomeError:
+            ok.append(False)
+    stand_in = next((g for g, good in zip(genomes, ok) if good), G.ant())
+    bodies = env.bodies([g if good else stand_in for g, good in zip(genomes, ok)])
+    keys = jax.random.split(key, len(genomes))
+    state = trainer.init(keys, bodies)
+    n_evals = max(1, -(-steps // trainer.cfg.eval_every))
+    for e in range(n_evals):
+        state, m = trainer.step(state, bodies)
+        if progress is not None:
+            progress(e + 1, n_evals, np.asarray(m["fitness"]))
+    fitness = np.asarray(trainer.fitness(state), np.float64)
+    fitness = np.where(np.isfinite(fitness) & np.asarray(ok), fitness, -np.inf)
+    h = state.history
+    count = int(np.asarray(h.count).max())
+    curves = np.asarray(h.returns)[:, :count]
+    curve_steps = np.asarray(h.steps)[:, :count]
+    return fitness, curves, curve_steps, state.agent.actor_params, {"compiled_ok": ok}
+
+
+# ---------------------------------------------------------------------------------------
+# the run
+
+
+def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None) -> int:
+    import jax
+
+    from evojax_morph import rundir
+    from evojax_morph.env import WalkEnv
+    from evojax_morph.evolve import Evolver
+    from evojax_morph.td3 import make_population_train
+
+    os.makedirs(run_dir, exist_ok=True)
+    evolver = Evolver(cfg.evolve)
+    if resume:
+        generation, population, fitness_prev, rng, lineage = load_checkpoint(run_dir, cfg.env.capacity)
+    else:
+        rng = np.random.default_rng(cfg.run.seed)
+        population = evolver.init(rng)
+        generation, fitness_prev = 0, [None] * len(population)
+        lineage = [{"index": i, "parents": [], "ops": ["init"]} for i in range(len(population))]
+        rundir.write_config(run_dir, C.to_dict(cfg))
+        save_checkpoint(run_dir, 0, population, fitness_prev, rng, lineage)
+
+    env = WalkEnv(cfg.env)
+    trainer = make_population_train(env, cfg.td3)
+    baseline = [G.ant()] if cfg.run.baseline == "ant" else []
+    say = console.print if console is not None else print
+    while generation < cfg.run.generations:
+        t0 = time.time()
+        genomes = population + baseline
+        steps = cfg.run.steps(generation)
+        key = jax.random.fold_in(jax.random.key(cfg.run.seed), generation)
+
+        def progress(e, n, fit):
+            best = np.max(fit[: len(population)])
+            say(f"gen {generation} eval {e}/{n}  env steps/body {min(e * cfg.td3.eval_every, steps):,}"
+                f"  best {best:.1f}  {time.time() - t0:.0f}s")
+
+        fitness, curves, curve_steps, actors, info = train_generation(trainer, env, genomes, steps, key, progress)
+        if cfg.run.survivors == "keep":  # survivors keep the fitness they earned
+            for i, f in enumerate(fitness_prev):
+                if f is not None:
+                    fitness[i] = f
+        roles = ["evolved"] * len(population) + ["baseline:ant"] * len(baseline)
+        wall = time.time() - t0
+        rundir.write_generation(
+            run_dir, generation, genomes, fitness, curves, curve_steps,
+            lineage + _baseline_lineage(baseline, len(population)), actors, roles, cfg.env.physics,
+        )
+        evolved = fitness[: len(population)]
+        ant = float(fitness[len(population)]) if baseline else float("nan")
+        finite = evolved[np.isfinite(evolved)]
+        rundir.write_metrics(run_dir, generation, float(np.max(evolved)), float(np.mean(finite)) if finite.size else float("-inf"),
+                             ant, wall, steps)
+        _plots(run_dir, generation, say)
+        say(f"generation {generation}: best {np.max(evolved):.1f}  mean {np.mean(evolved[np.isfinite(evolved)]):.1f}"
+            f"  ant {ant:.1f}  best/ant {np.max(evolved) / ant if baseline else float('nan'):.2f}  {wall:.0f}s")
+        population, lineage = evolver.ask(population, evolved, rng)
+        survivors = {i for i, e in enumerate(lineage) if not e["parents"]}
+        fitness_prev = [float(evolved[i]) if i in survivors else None for i in range(len(population))]
+        generation += 1
+        save_checkpoint(run_dir, generation, population, fitness_prev, rng, lineage)
+    return 0
+
+
+def _plots(run_dir, generation, say) -> None:
+    try:
+        from evojax_morph import plots
+    except ImportError as e:  # matplotlib missing (e.g. a bare GPU image): the data is saved
+        say(f"plots skipped: {e}")
+        return
+    plots.fitness_curves(run_dir, generation)
+    plots.best_vs_ant(run_dir)
+
+
+def _baseline_lineage(baseline, offset):
+    return [{"index": offset + k, "parents": [], "ops": ["baseline:ant"]} for k in range(len(baseline))]
+
+
+# ---------------------------------------------------------------------------------------
+# command line
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m evojax_morph.train",
+        description="Evolve walking bodies; every body of a generation trains at once with TD3 on MJX.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--preset", default="smoke", help=f"starting configuration: {', '.join(C.PRESETS)}")
+    p.add_argument("--config", help="JSON file of overrides, nested like config.json of a run")
+    p.add_argument("--run-dir", help="where the run is written (default: runs/<preset>-<time>)")
+    p.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its checkpoint")
+    p.add_argument("--baseline", choices=["ant", "none"], help="shortcut for --run.baseline")
+    fields = p.add_argument_group("config fields (defaults shown are the smoke preset's)")
+    for path, value, hint in C.leaf_fields(C.preset("smoke")):
+        fields.add_argument(f"--{path}", dest=f"field:{path}", metavar="V", default=None,
+                            help=f"(default: {json.dumps(C.to_dict(value))})")
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        overrides = {}
+        smoke = C.preset("smoke")
+        hints = {path: hint for path, _, hint in C.leaf_fields(smoke)}
+        for k, v in vars(args).items():
+            if k.startswith("field:") and v is not None:
+                path = k[len("field:"):]
+                overrides[path] = C.parse_cli_value(v, hints[path], path)
+        if args.baseline:
+            overrides["run.baseline"] = args.baseline
+        if args.resume:
+            run_dir = args.resume
+            path = os.path.join(run_dir, "config.json")
+            if not os.path.isfile(path):
+                raise C.ConfigError(f"{run_dir}: not a run directory (no config.json)")
+            cfg = C.from_dict(C.RunConfig, C.load_file(path), C.RunConfig())
+        else:
+            file_data = C.load_file(args.config) if args.config else None
+            cfg = C.resolve(args.preset, file_data, overrides)
+            run_dir = args.run_dir or os.path.join("runs", f"{args.preset}-{time.strftime('%Y%m%d-%H%M%S')}")
+            if os.path.exists(os.path.join(run_dir, CHECKPOINT)):
+                raise C.ConfigError(f"{run_dir}: already holds a run (use --resume {run_dir} to continue it)")
+    except (C.ConfigError, G.GenomeError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(f"run directory: {run_dir}")
+    try:
+        return run(cfg, run_dir, resume=bool(args.resume))
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: the last completed generation is saved; continue with "
+              f"python -m evojax_morph.train --resume {run_dir}", file=sys.stderr)
+        return 130
+    except C.ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,147 @@
+"""``python -m evojax_morph.train`` end to end on the smoke preset: artifacts, resume after
+kill -9, Ctrl-C, bad input, and the render command on a trained body."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "osmesa")}
+
+
+def _train(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "evojax_morph.train", *args], cwd=ROOT, env=ENV,
+                          capture_output=True, text=True, **kw)
+
+
+def _start(*args):
+    return subprocess.Popen([sys.executable, "-m", "evojax_morph.train", *args], cwd=ROOT, env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for(path, proc, timeout=900):
+    t = time.time()
+    while not os.path.exists(path):
+        assert proc.poll() is None, proc.communicate()
+        assert time.time() - t < timeout, f"{path} never appeared"
+        time.sleep(0.5)
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    run_dir = str(tmp_path_factory.mktemp("smoke") / "run")
+    out = _train("--preset", "smoke", "--run-dir", run_dir, timeout=1500)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return run_dir, out
+
+
+def _checkpoint(run_dir):
+    with open(os.path.join(run_dir, "checkpoint.json")) as f:
+        return json.load(f)
+
+
+def test_smoke_run_leaves_every_artifact(smoke_run):
+    run_dir, out = smoke_run
+    for name in ("config.json", "checkpoint.json", "metrics.csv", "best_vs_ant.png"):
+        assert os.path.isfile(os.path.join(run_dir, name)), name
+    for gen in (0, 1):
+        g = os.path.join(run_dir, f"gen_{gen:03d}")
+        for name in ("fitness.csv", "curves.csv", "lineage.json", "actors.npz", "fitness_curves.png",
+                     "ind_00.json", "ind_00.xml", "ind_04.json"):  # ind_04 = the Ant baseline
+            assert os.path.isfile(os.path.join(g, name)), (gen, name)
+    from evojax_morph import rundir
+
+    gen1 = rundir.load_generation(run_dir, 1)
+    assert len(gen1.genomes) == 5 and np.isfinite(gen1.fitness[-1])
+    assert _checkpoint(run_dir)["generation"] == 2
+    with np.load(os.path.join(run_dir, "gen_001", "actors.npz"), allow_pickle=False) as z:
+        assert len(z.files) > 0
+    assert "generation 1:" in out.stdout and "best/ant" in out.stdout
+
+
+def test_kill_9_then_resume_reproduces_the_run(smoke_run, tmp_path):
+    run_dir, _ = smoke_run
+    other = str(tmp_path / "killed")
+    proc = _start("--preset", "smoke", "--run-dir", other)
+    _wait_for(os.path.join(other, "gen_000", "lineage.json"), proc)
+    # wait until generation 1 started (checkpoint of gen 1 written), then kill mid-generation
+    t = time.time()
+    while _checkpoint(other)["generation"] < 1 and time.time() - t < 300:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    out = _train("--resume", other, timeout=1500)
+    assert out.returncode == 0, out.stderr[-3000:]
+    a, b = _checkpoint(run_dir), _checkpoint(other)
+    assert a["population"] == b["population"]
+    assert a["fitness"] == b["fitness"]
+    for gen in (0, 1):
+        fa = open(os.path.join(run_dir, f"gen_{gen:03d}", "fitness.csv")).read()
+        fb = open(os.path.join(other, f"gen_{gen:03d}", "fitness.csv")).read()
+        assert fa == fb
+
+
+def test_ctrl_c_stops_cleanly_and_keeps_the_checkpoint(tmp_path):
+    run_dir = str(tmp_path / "interrupted")
+    proc = _start("--preset", "smoke", "--run-dir", run_dir)
+    _wait_for(os.path.join(run_dir, "checkpoint.json"), proc)
+    time.sleep(3)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr[-2000:]
+    assert "--resume" in stderr and "Traceback" not in stderr
+    assert _checkpoint(run_dir)["generation"] == 0
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--td3.batch_size", "0"], "td3.batch_size"),
+        (["--preset", "nope"], "--preset"),
+        (["--env.physics.integrator", "Leapfrog"], "physics.integrator"),
+        (["--resume", "/nonexistent/run"], "not a run directory"),
+        (["--config", "/nonexistent.json"], "/nonexistent.json"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(args, needle):
+    out = _train(*args, timeout=120)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and lines[0].startswith("error:"), out.stderr
+
+
+def test_damaged_checkpoint_is_refused_and_kept(tmp_path, smoke_run):
+    run_dir, _ = smoke_run
+    damaged = tmp_path / "damaged"
+    damaged.mkdir()
+    (damaged / "config.json").write_text(open(os.path.join(run_dir, "config.json")).read())
+    (damaged / "checkpoint.json").write_text('{"format": "evojax-morph/checkpoint@1", "generation": ')
+    before = (damaged / "checkpoint.json").read_text()
+    out = _train("--resume", str(damaged), timeout=300)
+    assert out.returncode == 2 and "damaged checkpoint" in out.stderr
+    assert (damaged / "checkpoint.json").read_text() == before
+
+
+def test_help_documents_every_option():
+    out = _train("--help", timeout=120)
+    assert out.returncode == 0
+    for opt in ("--preset", "--resume", "--run-dir", "--td3.batch_size", "--env.physics.integrator",
+                "--evolve.p_add_leg", "--run.survivors"):
+        assert opt in out.stdout
+
+
+def test_render_replays_a_trained_smoke_body(smoke_run, tmp_path):
+    run_dir, _ = smoke_run
+    out = subprocess.run([sys.executable, "-m", "evojax_morph.render", run_dir, "--generation", "1",
+                          "--individual", "4", "--out", str(tmp_path), "--frames", "20"],
+                         cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    files = os.listdir(tmp_path)
+    assert any(f.endswith(".png") for f in files) and any(f.endswith(".gif") for f in files)
+    assert "agree: yes" in out.stdout, out.stdout
