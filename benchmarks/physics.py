@@ -22,6 +22,7 @@ Usage (CPU defaults are tiny):
     python benchmarks/physics.py --self-collision --no-contact-forces
     python benchmarks/physics.py --sweep --pop 64 --envs 16   # every preset and variant, one size
     python benchmarks/physics.py --json rows.json
+    python benchmarks/physics.py --cone elliptic            # diagnostic: elliptic friction cones
 
 A custom preset is ``NAME=k=v,k=v`` with ``mjcf.Physics`` fields as keys (e.g.
 ``integrator``, ``solver``, ``iterations``, ``ls_iterations``, ``timestep``, ``eulerdamp``),
@@ -99,6 +100,25 @@ def parse_preset(spec: str) -> tuple[str, dict]:
 def make_physics(knobs: dict, self_collision: bool = False) -> mjcf.Physics:
     base = EnvConfig().physics
     return dataclasses.replace(base, **knobs, **({"self_collision": True} if self_collision else {}))
+
+
+_ORIGINAL_TO_MJCF = mjcf.to_mjcf
+
+
+def set_cone(cone: str) -> None:
+    """Diagnostic, not a library option: make every MJCF that ``mjcf.to_mjcf`` writes (the
+    padded batch, CpuWalker, compile_model) use friction cone ``cone`` by patching the
+    ``<option>`` element of its output. ``pyramidal`` (MuJoCo's default) restores it."""
+    if cone == "pyramidal":
+        mjcf.to_mjcf = _ORIGINAL_TO_MJCF
+        return
+
+    def to_mjcf(*args, **kwargs):
+        xml = _ORIGINAL_TO_MJCF(*args, **kwargs)
+        assert "<option " in xml
+        return xml.replace("<option ", f'<option cone="{cone}" ', 1)
+
+    mjcf.to_mjcf = to_mjcf
 
 
 def physics_label(p: mjcf.Physics) -> str:
@@ -255,19 +275,30 @@ def main(argv=None) -> int:
     ap.add_argument("--only", choices=["mixed", "ant"], help="time only one population (no ratios)")
     ap.add_argument("--no-step-compile", action="store_true",
                     help="skip compiling vmap_step on its own (saves one compile per config; the scan is still timed)")
+    ap.add_argument("--cone", choices=["pyramidal", "elliptic"], default="pyramidal",
+                    help="friction cone (diagnostic: patches the generated MJCF; default MuJoCo's pyramidal)")
+    ap.add_argument("--dry-run", action="store_true", help="list the configurations and sizes, run nothing")
     ap.add_argument("--json", metavar="OUT", help="write the rows (and run metadata) as JSON")
     try:
         args = ap.parse_args(argv)
         configs = _configs(args)
-    except argparse.ArgumentTypeError as e:
+    except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
         ap.error(str(e))
     sizes = [(p, e) for p in args.pop for e in args.envs]
     if args.sweep:
         sizes = sizes[:1]
 
+    set_cone(args.cone)
+    if args.dry_run:
+        for label, physics, cfrc in configs:
+            print(f"{label:<22} {physics_label(physics):<24} contact_forces={cfrc} {physics}")
+        print("sizes (P, E):", sizes)
+        return 0
+
     print(device_line())
     print(versions())
-    print(f"steps per timed scan K={args.steps}, repeats={args.repeats} (median), mixed seed={args.seed}")
+    print(f"steps per timed scan K={args.steps}, repeats={args.repeats} (median), mixed seed={args.seed}, "
+          f"friction cone {args.cone}")
     print()
     hdr = (f"{'config':<22} {'physics':<24} {'pop':<5} {'P':>5} {'E':>4} {'batch':>6} "
            f"{'reset_c':>8} {'step_c':>7} {'scan_c':>7} {'wall':>7} {'phys/s':>10} {'ctrl/s':>9} {'nonfin':>6}")
@@ -316,7 +347,7 @@ def main(argv=None) -> int:
     print("wall = median seconds per K-step scan; phys/s = P*E*frame_skip*K/wall; nonfin = non-finite env steps seen")
 
     if args.json:
-        meta = {"device": jax.devices()[0].device_kind, "platform": jax.devices()[0].platform,
+        meta = {"device": jax.devices()[0].device_kind, "platform": jax.devices()[0].platform, "cone": args.cone,
                 "versions": versions(), "argv": sys.argv[1:] if argv is None else list(argv)}
         with open(args.json, "w") as f:
             json.dump({"meta": meta, "rows": rows, "ratios": ratios}, f, indent=1)

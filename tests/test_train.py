@@ -93,7 +93,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_the_checkpoint(tmp_path):
     _wait_for(os.path.join(run_dir, "checkpoint.json"), proc)
     time.sleep(3)
     proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=120)
+    stdout, stderr = proc.communicate(timeout=600)  # a signal lands once XLA compilation returns
     assert proc.returncode == 130, stderr[-2000:]
     assert "--resume" in stderr and "Traceback" not in stderr
     assert _checkpoint(run_dir)["generation"] == 0
