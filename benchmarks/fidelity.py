@@ -25,7 +25,7 @@ Usage:
     python benchmarks/fidelity.py --physics default newton8
     python benchmarks/fidelity.py --x64                    # MJX in float64
     python benchmarks/fidelity.py --seconds 4 --json fid.json
-    python benchmarks/fidelity.py --cone elliptic          # diagnostic: elliptic friction cones
+    python benchmarks/fidelity.py --cone pyramidal         # every preset with pyramidal friction cones
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ from evojax_morph import mjcf  # noqa: E402
 from evojax_morph.cpu import CpuWalker  # noqa: E402
 from evojax_morph.env import EnvConfig, WalkEnv  # noqa: E402
 
-from physics import PRESETS, device_line, make_physics, parse_preset, physics_label, set_cone, versions  # noqa: E402
+from physics import PRESETS, device_line, make_physics, parse_preset, physics_label, versions  # noqa: E402
 
 S = G.Segment
 CHECK_TIMES = (0.5, 1.0, 2.0)
@@ -202,27 +202,26 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds", type=float, default=max(CHECK_TIMES), help="simulated time (default 2)")
     ap.add_argument("--seed", type=int, default=0, help="numpy seed of the slot actions (default 0)")
     ap.add_argument("--x64", action="store_true", help="run MJX in float64 (jax_enable_x64)")
-    ap.add_argument("--cone", choices=["pyramidal", "elliptic"], default="pyramidal",
-                    help="friction cone of every model (diagnostic: patches the generated MJCF; default pyramidal)")
+    ap.add_argument("--cone", choices=["pyramidal", "elliptic"],
+                    help="override the friction cone of every preset (default: EnvConfig's)")
     ap.add_argument("--json", metavar="OUT", help="write the results as JSON")
     args = ap.parse_args(argv)
     try:
         presets = [parse_preset(p) for p in args.physics]
         for _, knobs in presets:
-            make_physics(knobs)
+            make_physics(knobs, cone=args.cone)
     except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
         ap.error(str(e))
 
-    set_cone(args.cone)
     print(device_line())
     print(versions())
-    print(f"friction cone {args.cone}; MJX dtype: {'float64' if jax.config.jax_enable_x64 else 'float32'}; actions: default_rng({args.seed}) "
+    print(f"MJX dtype: {'float64' if jax.config.jax_enable_x64 else 'float32'}; actions: default_rng({args.seed}) "
           f"uniform [-1, 1] per slot, masked; start: noise-free init pose")
     names = args.genomes
     genomes = [GENOMES[n]() for n in names]
     results, done = [], {}
     for pname, knobs in presets:
-        physics = make_physics(knobs)
+        physics = make_physics(knobs, cone=args.cone)
         cfg = EnvConfig(physics=physics, reset_noise=0.0)
         steps = int(round(args.seconds / cfg.dt))
         print()
@@ -258,7 +257,7 @@ def main(argv=None) -> int:
                 print(f"{gname if k == 0 else '':<13} {comp:<17} "
                       + " ".join(f"{_fmt_mm(s['mm'].get(f'{t:g}s', float('nan'))):>9}" for t in CHECK_TIMES)
                       + f" {over:>8} {_fmt_mm(s['max_mm']):>8}  {nonfinite if k == 0 else '':<22} {lim:>5}")
-            results.append({"preset": pname, "cone": args.cone, "physics": dataclasses.asdict(physics), "genome": gname,
+            results.append({"preset": pname, "physics": dataclasses.asdict(physics), "genome": gname,
                             "x64": bool(jax.config.jax_enable_x64), "nonfinite": bad, "first_limit_s": t_lim,
                             "comparisons": rows})
     print()

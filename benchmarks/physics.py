@@ -22,10 +22,10 @@ Usage (CPU defaults are tiny):
     python benchmarks/physics.py --self-collision --no-contact-forces
     python benchmarks/physics.py --sweep --pop 64 --envs 16   # every preset and variant, one size
     python benchmarks/physics.py --json rows.json
-    python benchmarks/physics.py --cone elliptic            # diagnostic: elliptic friction cones
+    python benchmarks/physics.py --cone pyramidal           # every preset with pyramidal friction cones
 
 A custom preset is ``NAME=k=v,k=v`` with ``mjcf.Physics`` fields as keys (e.g.
-``integrator``, ``solver``, ``iterations``, ``ls_iterations``, ``timestep``, ``eulerdamp``),
+``integrator``, ``solver``, ``cone``, ``iterations``, ``ls_iterations``, ``timestep``, ``eulerdamp``),
 applied on top of ``EnvConfig``'s default physics.
 """
 
@@ -56,7 +56,7 @@ from evojax_morph.env import EnvConfig, WalkEnv  # noqa: E402
 
 # Each preset is a set of mjcf.Physics overrides on top of EnvConfig's default physics.
 PRESETS: dict[str, dict] = {
-    "default": {},  # EnvConfig's (currently Euler, Newton 1 iteration / 4 line search, no eulerdamp)
+    "default": {},  # EnvConfig's (at the time of writing: Euler, Newton 4/8, elliptic cones)
     "rk4": {"integrator": "RK4"},
     "newton1": {"solver": "Newton", "iterations": 1, "ls_iterations": 4},
     "newton8": {"solver": "Newton", "iterations": 8, "ls_iterations": 16},
@@ -97,35 +97,22 @@ def parse_preset(spec: str) -> tuple[str, dict]:
     return name, knobs
 
 
-def make_physics(knobs: dict, self_collision: bool = False) -> mjcf.Physics:
-    base = EnvConfig().physics
-    return dataclasses.replace(base, **knobs, **({"self_collision": True} if self_collision else {}))
-
-
-_ORIGINAL_TO_MJCF = mjcf.to_mjcf
-
-
-def set_cone(cone: str) -> None:
-    """Diagnostic, not a library option: make every MJCF that ``mjcf.to_mjcf`` writes (the
-    padded batch, CpuWalker, compile_model) use friction cone ``cone`` by patching the
-    ``<option>`` element of its output. ``pyramidal`` (MuJoCo's default) restores it."""
-    if cone == "pyramidal":
-        mjcf.to_mjcf = _ORIGINAL_TO_MJCF
-        return
-
-    def to_mjcf(*args, **kwargs):
-        xml = _ORIGINAL_TO_MJCF(*args, **kwargs)
-        assert "<option " in xml
-        return xml.replace("<option ", f'<option cone="{cone}" ', 1)
-
-    mjcf.to_mjcf = to_mjcf
+def make_physics(knobs: dict, self_collision: bool = False, cone: str | None = None) -> mjcf.Physics:
+    """EnvConfig's default physics with a preset's knobs (and the command-line overrides)."""
+    extra = dict(knobs)
+    if self_collision:
+        extra["self_collision"] = True
+    if cone is not None:
+        extra["cone"] = cone
+    return dataclasses.replace(EnvConfig().physics, **extra)
 
 
 def physics_label(p: mjcf.Physics) -> str:
     s = f"{p.integrator} {p.solver} {p.iterations}/{p.ls_iterations}"
     if p.integrator == "Euler" and not p.eulerdamp:
         s += " nodamp"
-    return s
+    cone = getattr(p, "cone", "pyramidal")
+    return s + (" ell" if cone == "elliptic" else " pyr")
 
 
 def versions() -> str:
@@ -246,16 +233,20 @@ def _configs(args) -> list[tuple[str, mjcf.Physics, bool]]:
 
 
 def _all_configs(args) -> list[tuple[str, mjcf.Physics, bool]]:
+    cone = args.cone
     if args.sweep:
-        out = [(name, make_physics(k), True) for name, k in PRESETS.items()]
-        out.append(("default+selfcoll", make_physics({}, True), True))
-        out.append(("default-cfrc", make_physics({}), False))
+        out = [(name, make_physics(k, cone=cone), True) for name, k in PRESETS.items()]
+        out.append(("default+selfcoll", make_physics({}, True, cone), True))
+        out.append(("default-noforce", make_physics({}, cone=cone), False))
+        other = "pyramidal" if make_physics({}, cone=cone).cone == "elliptic" else "elliptic"
+        out.append((f"default+{other}", make_physics({}, cone=other), True))
         return out
     out = []
     for spec in args.physics:
         name, knobs = parse_preset(spec)
-        label = name + ("+selfcoll" if args.self_collision else "") + ("-cfrc" if args.no_contact_forces else "")
-        out.append((label, make_physics(knobs, args.self_collision), not args.no_contact_forces))
+        label = (name + ("+selfcoll" if args.self_collision else "") + (f"+{cone}" if cone else "")
+                 + ("-noforce" if args.no_contact_forces else ""))
+        out.append((label, make_physics(knobs, args.self_collision, cone), not args.no_contact_forces))
     return out
 
 
@@ -275,8 +266,8 @@ def main(argv=None) -> int:
     ap.add_argument("--only", choices=["mixed", "ant"], help="time only one population (no ratios)")
     ap.add_argument("--no-step-compile", action="store_true",
                     help="skip compiling vmap_step on its own (saves one compile per config; the scan is still timed)")
-    ap.add_argument("--cone", choices=["pyramidal", "elliptic"], default="pyramidal",
-                    help="friction cone (diagnostic: patches the generated MJCF; default MuJoCo's pyramidal)")
+    ap.add_argument("--cone", choices=["pyramidal", "elliptic"],
+                    help="override the friction cone of every preset (default: EnvConfig's)")
     ap.add_argument("--dry-run", action="store_true", help="list the configurations and sizes, run nothing")
     ap.add_argument("--json", metavar="OUT", help="write the rows (and run metadata) as JSON")
     try:
@@ -288,7 +279,6 @@ def main(argv=None) -> int:
     if args.sweep:
         sizes = sizes[:1]
 
-    set_cone(args.cone)
     if args.dry_run:
         for label, physics, cfrc in configs:
             print(f"{label:<22} {physics_label(physics):<24} contact_forces={cfrc} {physics}")
@@ -297,8 +287,7 @@ def main(argv=None) -> int:
 
     print(device_line())
     print(versions())
-    print(f"steps per timed scan K={args.steps}, repeats={args.repeats} (median), mixed seed={args.seed}, "
-          f"friction cone {args.cone}")
+    print(f"steps per timed scan K={args.steps}, repeats={args.repeats} (median), mixed seed={args.seed}")
     print()
     hdr = (f"{'config':<22} {'physics':<24} {'pop':<5} {'P':>5} {'E':>4} {'batch':>6} "
            f"{'reset_c':>8} {'step_c':>7} {'scan_c':>7} {'wall':>7} {'phys/s':>10} {'ctrl/s':>9} {'nonfin':>6}")
@@ -347,7 +336,7 @@ def main(argv=None) -> int:
     print("wall = median seconds per K-step scan; phys/s = P*E*frame_skip*K/wall; nonfin = non-finite env steps seen")
 
     if args.json:
-        meta = {"device": jax.devices()[0].device_kind, "platform": jax.devices()[0].platform, "cone": args.cone,
+        meta = {"device": jax.devices()[0].device_kind, "platform": jax.devices()[0].platform,
                 "versions": versions(), "argv": sys.argv[1:] if argv is None else list(argv)}
         with open(args.json, "w") as f:
             json.dump({"meta": meta, "rows": rows, "ratios": ratios}, f, indent=1)

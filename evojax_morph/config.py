@@ -92,7 +92,8 @@ PRESETS = {
     "paper-static": lambda: RunConfig(run=Run(budget="static", steps_per_generation=500_000)),
     "large": lambda: RunConfig(
         run=Run(generations=20, budget="static", steps_per_generation=200_000),
-        td3=TD3Config.fast(),
+        # 256 bodies x 100k bfloat16 transitions x 1.6 kB = 40 GB of replay on one 80 GB card
+        td3=TD3Config.fast(buffer_size=100_000),
         evolve=EvolveConfig(population=256, num_parents=64, breeds=64),
     ),
 }

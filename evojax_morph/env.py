@@ -49,7 +49,7 @@ class EnvConfig:
     (measured in benchmarks/RESULTS.md); ``physics=mjcf.Physics()`` gives the seed's RK4."""
 
     capacity: G.Capacity = G.Capacity()
-    physics: mjcf.Physics = mjcf.Physics(integrator="Euler", iterations=1, ls_iterations=4, eulerdamp=False)
+    physics: mjcf.Physics = mjcf.Physics(integrator="Euler", iterations=4, ls_iterations=8)
     frame_skip: int = 5
     episode_length: int = 1000
     forward_weight: float = 1.0

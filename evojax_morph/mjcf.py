@@ -51,6 +51,10 @@ class Physics:
     timestep: float = 0.01
     integrator: str = "RK4"  # Euler | RK4 | implicitfast
     solver: str = "Newton"  # Newton | CG
+    # Elliptic friction cones: a pyramidal cone depends on the contact's tangent frame,
+    # which MJX and MuJoCo C choose differently for capsule-plane contacts, so an exported
+    # model would not replay what the batch simulated (the seed used MuJoCo's pyramidal).
+    cone: str = "elliptic"  # elliptic | pyramidal
     iterations: int = 100
     ls_iterations: int = 50
     self_collision: bool = False  # seed: True (segments collide with everything)
@@ -60,6 +64,8 @@ class Physics:
     def __post_init__(self):
         if self.integrator not in ("Euler", "RK4", "implicitfast"):
             raise ValueError(f"physics.integrator: must be Euler, RK4 or implicitfast, got {self.integrator!r}")
+        if self.cone not in ("elliptic", "pyramidal"):
+            raise ValueError(f"physics.cone: must be elliptic or pyramidal, got {self.cone!r}")
         if self.solver not in ("Newton", "CG"):
             raise ValueError(f"physics.solver: must be Newton or CG, got {self.solver!r}")
         if not self.timestep > 0:
@@ -106,6 +112,7 @@ def to_mjcf(genome: G.Genome, physics: Physics = Physics(), capacity: G.Capacity
         timestep=repr(physics.timestep),
         integrator=physics.integrator,
         solver=physics.solver,
+        cone=physics.cone,
         iterations=str(physics.iterations),
         ls_iterations=str(physics.ls_iterations),
     )

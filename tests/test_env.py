@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from evojax_morph import genome as G
-from evojax_morph import mjcf
 from evojax_morph.cpu import CpuWalker
 from evojax_morph.env import EnvConfig, WalkEnv
 
@@ -144,19 +143,14 @@ def test_nonfinite_body_is_isolated(setup):
     np.testing.assert_array_equal(out.pipeline_state.qpos[2, 1], clean.pipeline_state.qpos[2, 1])
 
 
-CONVERGED = mjcf.Physics(integrator="Euler", iterations=50, ls_iterations=20, eulerdamp=False)
-
-
 @pytest.fixture(scope="module")
 def fidelity_gaps():
     """Torso-position gap (m) per genome over the first 0.5 s (10 control steps) between the
-    padded batch and the genome's own MJCF in CPU MuJoCo, same actions, converged solver.
-
-    (With the batch's default 4 solver iterations, MJX and MuJoCo C stop at different
-    unconverged solutions; benchmarks/fidelity.py measures that.)"""
+    padded batch (MJX, float32) and the genome's own MJCF in CPU MuJoCo, same actions, same
+    physics options (the batch's defaults)."""
     from mujoco import mjx
 
-    cfg = EnvConfig(physics=CONVERGED, reset_noise=0.0)
+    cfg = EnvConfig(reset_noise=0.0)
     env = WalkEnv(cfg)
     genomes = _mixed_population()
     bodies = env.bodies(genomes)
@@ -182,13 +176,7 @@ def fidelity_gaps():
 
 
 def test_fidelity_against_cpu_mujoco(fidelity_gaps):
-    """Ball and hinge joints, sphere and capsule bodies, restricted and free ranges: each
-    genome inside the padded batch follows its own MJCF within 1 mm over 0.5 s."""
-    gaps_mm = fidelity_gaps[1:] * 1000
+    """The Ant, ball and hinge joints, sphere and capsule bodies, restricted and free ranges:
+    each genome inside the padded batch follows its own MJCF within 1 mm over 0.5 s."""
+    gaps_mm = fidelity_gaps * 1000
     assert np.all(gaps_mm < 1.0), f"torso gap (mm) within 0.5 s: {gaps_mm}"
-
-
-@pytest.mark.xfail(strict=True, reason="open: the Ant in MJX departs from MuJoCo C once its "
-                   "joint limits engage (also unpadded); see benchmarks/RESULTS.md")
-def test_fidelity_of_the_ant(fidelity_gaps):
-    assert fidelity_gaps[0] * 1000 < 1.0, f"Ant torso gap {fidelity_gaps[0] * 1000:.1f} mm"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import re
 
 import jax
@@ -37,6 +38,9 @@ def tree_close(a, b, atol=1e-5) -> bool:
                for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
 
 
+_init_agent = jax.jit(networks.init_agent, static_argnums=(1, 2, 3))
+
+
 def random_batch(key, n=32, obs=OBS, act=ACT, mask=MASK):
     k = jax.random.split(key, 5)
     return replay.Transition(
@@ -65,7 +69,7 @@ def test_config_defaults_are_faithful():
 
 
 @pytest.mark.parametrize("kw, msg", [
-    (dict(batch_size=0), "td3.batch_size: must be an int >= 1, got 0"),
+    (dict(batch_size=0), "td3.batch_size: must be >= 1, got 0"),
     (dict(policy_delay=0), "td3.policy_delay:"),
     (dict(warmup_steps=-1), "td3.warmup_steps:"),
     (dict(discount=1.5), "td3.discount:"),
@@ -78,7 +82,7 @@ def test_config_defaults_are_faithful():
     (dict(buffer_size=2, num_envs=4), "td3.buffer_size:"),
     (dict(fitness="mean_last_k", fitness_k=10, history_length=5), "td3.fitness_k:"),
     (dict(expl_noise=float("nan")), "td3.expl_noise:"),
-    (dict(batch_size=True), "td3.batch_size:"),
+    (dict(batch_size=True), "td3.batch_size: must be an int, got True"),
 ])
 def test_config_validation(kw, msg):
     with pytest.raises(ValueError, match=re.escape(msg)):
@@ -101,16 +105,18 @@ def test_td_target_matches_hand_computed():
 def test_critic_loss_matches_numpy_recomputation():
     cfg = tiny_cfg(policy_noise=0.0)
     nets = networks.make_networks(cfg, ACT)
-    agent = networks.init_agent(jax.random.PRNGKey(0), OBS, ACT, cfg)
+    agent = _init_agent(jax.random.PRNGKey(0), OBS, ACT, cfg)
     # targets differ from online nets, so the test sees which params are used where
-    tgt = networks.init_agent(jax.random.PRNGKey(1), OBS, ACT, cfg)
+    tgt = _init_agent(jax.random.PRNGKey(1), OBS, ACT, cfg)
     b = random_batch(jax.random.PRNGKey(2))
-    loss, _ = losses.critic_loss(agent.critic_params, tgt.actor_params, tgt.critic_params, b,
-                                 jax.random.PRNGKey(3), MASK, nets, cfg)
-    a2 = np.asarray(nets.actor.apply(tgt.actor_params, b.next_obs, MASK))
-    q_next = np.asarray(nets.critic.apply(tgt.critic_params, b.next_obs, a2))
+    loss_fn = jax.jit(lambda *a: losses.critic_loss(*a, nets, cfg)[0])
+    loss = loss_fn(agent.critic_params, tgt.actor_params, tgt.critic_params, b,
+                   jax.random.PRNGKey(3), MASK)
+    actor, critic = jax.jit(nets.actor.apply), jax.jit(nets.critic.apply)
+    a2 = np.asarray(actor(tgt.actor_params, b.next_obs, MASK))
+    q_next = np.asarray(critic(tgt.critic_params, b.next_obs, a2))
     y = np.asarray(b.reward) + 0.99 * (1 - np.asarray(b.terminated)) * q_next.min(0)
-    q = np.asarray(nets.critic.apply(agent.critic_params, b.obs, b.action))
+    q = np.asarray(critic(agent.critic_params, b.obs, b.action))
     expect = ((q[0] - y) ** 2).mean() + ((q[1] - y) ** 2).mean()
     np.testing.assert_allclose(float(loss), expect, rtol=1e-5)
     # twin critics are two different networks
@@ -165,7 +171,7 @@ def test_toy_env_truncation_and_termination_flags():
 def test_actor_masks_padded_actions_and_their_gradients():
     cfg = tiny_cfg()
     nets = networks.make_networks(cfg, ACT)
-    agent = networks.init_agent(jax.random.PRNGKey(0), OBS, ACT, cfg)
+    agent = _init_agent(jax.random.PRNGKey(0), OBS, ACT, cfg)
     obs = 10 * jax.random.normal(jax.random.PRNGKey(1), (64, OBS))
     a = np.asarray(nets.actor.apply(agent.actor_params, obs, MASK))
     assert np.all(a[:, 3] == 0.0) and np.all(a[:, :3] != 0.0)
@@ -268,7 +274,7 @@ def test_fitness_modes_and_history_ring():
 @pytest.fixture(scope="module")
 def filled():
     cfg = tiny_cfg()
-    agent = networks.init_agent(jax.random.PRNGKey(0), OBS, ACT, cfg)
+    agent = _init_agent(jax.random.PRNGKey(0), OBS, ACT, cfg)
     buf = replay.add(replay.init_buffer(256, OBS, ACT),
                      random_batch(jax.random.PRNGKey(1), 256))
     return cfg, agent, buf
@@ -291,14 +297,18 @@ def test_delayed_actor_and_target_updates(filled):
         assert c == (True, actor_step, actor_step, actor_step, actor_step), (i, c)
 
 
+@functools.lru_cache(maxsize=None)
+def _update_many_fn(cfg):
+    nets = networks.make_networks(cfg, ACT)
+    return jax.jit(lambda a, buf, start: T.update_many(a, buf, jax.random.PRNGKey(0), MASK,
+                                                       start, cfg, nets))
+
+
 @pytest.mark.parametrize("num_envs, start, n_actor", [(4, 0, 2), (3, 0, 1), (3, 1, 2)])
 def test_update_many_counts_delayed_steps(filled, num_envs, start, n_actor):
     """U = 4 (static block path) and U = 3 (cond path, phase depends on the counter)."""
     cfg, agent, buf = filled
-    cfg = cfg.replace(num_envs=num_envs)
-    nets = networks.make_networks(cfg, ACT)
-    _, m = jax.jit(lambda a: T.update_many(a, buf, jax.random.PRNGKey(0), MASK, start, cfg,
-                                           nets))(agent)
+    _, m = _update_many_fn(cfg.replace(num_envs=num_envs))(agent, buf, jnp.int32(start))
     assert float(m["critic_updates"]) == num_envs and float(m["actor_updates"]) == n_actor
 
 

@@ -113,10 +113,14 @@ class TD3Config:
         for name in ("batch_size", "policy_delay", "buffer_size", "num_envs", "eval_every",
                      "eval_episodes", "episode_length", "fitness_k", "history_length"):
             v = getattr(self, name)
-            if not _is_int(v) or v < 1:
-                _fail(name, "must be an int >= 1", v)
-        if not _is_int(self.warmup_steps) or self.warmup_steps < 0:
-            _fail("warmup_steps", "must be an int >= 0", self.warmup_steps)
+            if not _is_int(v):
+                _fail(name, "must be an int", v)
+            if v < 1:
+                _fail(name, "must be >= 1", v)
+        if not _is_int(self.warmup_steps):
+            _fail("warmup_steps", "must be an int", self.warmup_steps)
+        if self.warmup_steps < 0:
+            _fail("warmup_steps", "must be >= 0", self.warmup_steps)
         for name in ("expl_noise", "policy_noise", "noise_clip"):
             v = getattr(self, name)
             if not _is_num(v) or v < 0:
