@@ -108,7 +108,7 @@ def train_generation(trainer, env, genomes, steps: int, key, progress=None):
     for e in range(n_evals):
         state, m = trainer.step(state, bodies)
         if progress is not None:
-            progress(e + 1, n_evals, np.asarray(m["fitness"]))
+            progress(e + 1, int(np.asarray(m["env_steps"]).max()), np.asarray(m["fitness"]))
     fitness = np.asarray(trainer.fitness(state), np.float64)
     fitness = np.where(np.isfinite(fitness) & np.asarray(ok), fitness, -np.inf)
     h = state.history
@@ -123,11 +123,13 @@ def train_generation(trainer, env, genomes, steps: int, key, progress=None):
 
 
 def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None) -> int:
+    """Run (or resume) the evolution in ``run_dir``; see the module docstring."""
     import jax
 
     from evojax_morph import rundir
     from evojax_morph.env import WalkEnv
     from evojax_morph.evolve import Evolver
+    from evojax_morph.progress import Reporter
     from evojax_morph.td3 import make_population_train
 
     os.makedirs(run_dir, exist_ok=True)
@@ -145,42 +147,38 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None) -> i
     env = WalkEnv(cfg.env)
     trainer = make_population_train(env, cfg.td3)
     baseline = [G.ant()] if cfg.run.baseline == "ant" else []
-    say = console.print if console is not None else print
-    while generation < cfg.run.generations:
-        t0 = time.time()
-        genomes = population + baseline
-        steps = cfg.run.steps(generation)
-        key = jax.random.fold_in(jax.random.key(cfg.run.seed), generation)
+    roles = ["evolved"] * len(population) + ["baseline:ant"] * len(baseline)
+    with Reporter(run_dir, cfg.run.generations, console) as report:
+        while generation < cfg.run.generations:
+            t0 = time.time()
+            genomes, steps = population + baseline, cfg.run.steps(generation)
+            key = jax.random.fold_in(jax.random.key(cfg.run.seed), generation)
+            report.start_generation(generation, max(1, -(-steps // cfg.td3.eval_every)), len(genomes))
 
-        def progress(e, n, fit):
-            best = np.max(fit[: len(population)])
-            say(f"gen {generation} eval {e}/{n}  env steps/body {min(e * cfg.td3.eval_every, steps):,}"
-                f"  best {best:.1f}  {time.time() - t0:.0f}s")
+            def progress(evals, env_steps, fit):
+                report.eval_done(evals, env_steps, fit, len(population))
 
-        fitness, curves, curve_steps, actors, info = train_generation(trainer, env, genomes, steps, key, progress)
-        if cfg.run.survivors == "keep":  # survivors keep the fitness they earned
-            for i, f in enumerate(fitness_prev):
-                if f is not None:
-                    fitness[i] = f
-        roles = ["evolved"] * len(population) + ["baseline:ant"] * len(baseline)
-        wall = time.time() - t0
-        rundir.write_generation(
-            run_dir, generation, genomes, fitness, curves, curve_steps,
-            lineage + _baseline_lineage(baseline, len(population)), actors, roles, cfg.env.physics,
-        )
-        evolved = fitness[: len(population)]
-        ant = float(fitness[len(population)]) if baseline else float("nan")
-        finite = evolved[np.isfinite(evolved)]
-        rundir.write_metrics(run_dir, generation, float(np.max(evolved)), float(np.mean(finite)) if finite.size else float("-inf"),
-                             ant, wall, steps)
-        _plots(run_dir, generation, say)
-        say(f"generation {generation}: best {np.max(evolved):.1f}  mean {np.mean(evolved[np.isfinite(evolved)]):.1f}"
-            f"  ant {ant:.1f}  best/ant {np.max(evolved) / ant if baseline else float('nan'):.2f}  {wall:.0f}s")
-        population, lineage = evolver.ask(population, evolved, rng)
-        survivors = {i for i, e in enumerate(lineage) if not e["parents"]}
-        fitness_prev = [float(evolved[i]) if i in survivors else None for i in range(len(population))]
-        generation += 1
-        save_checkpoint(run_dir, generation, population, fitness_prev, rng, lineage)
+            fitness, curves, curve_steps, actors, _ = train_generation(trainer, env, genomes, steps, key, progress)
+            if cfg.run.survivors == "keep":  # survivors keep the fitness they earned
+                for i, f in enumerate(fitness_prev):
+                    if f is not None:
+                        fitness[i] = f
+            wall = time.time() - t0
+            full_lineage = lineage + _baseline_lineage(baseline, len(population))
+            rundir.write_generation(run_dir, generation, genomes, fitness, curves, curve_steps, full_lineage,
+                                    actors, roles, cfg.env.physics)
+            evolved = fitness[: len(population)]
+            ant = float(fitness[len(population)]) if baseline else float("nan")
+            finite = evolved[np.isfinite(evolved)]
+            rundir.write_metrics(run_dir, generation, float(np.max(evolved)),
+                                 float(np.mean(finite)) if finite.size else float("-inf"), ant, wall, steps)
+            _plots(run_dir, generation, report.print)
+            report.end_generation(generation, fitness, roles, full_lineage, wall, steps)
+            population, lineage = evolver.ask(population, evolved, rng)
+            survivors = {i for i, e in enumerate(lineage) if not e["parents"]}
+            fitness_prev = [float(evolved[i]) if i in survivors else None for i in range(len(population))]
+            generation += 1
+            save_checkpoint(run_dir, generation, population, fitness_prev, rng, lineage)
     return 0
 
 

@@ -1,0 +1,261 @@
+"""A run directory as one self-contained HTML page, to share a run as a page and pictures.
+
+    python -m evojax_morph.report RUN_DIR [-o report.html] [--frames N] [--no-render]
+
+The page (every image inline as a base64 ``data:`` URI; no network, no other file) holds:
+the run's headline numbers; its resolved config (collapsible); the per-generation summary
+table (fitness.csv, with metrics.csv's env steps and wall time); the best-vs-Ant figure and
+the Ant comparison table (best / Ant per generation); the paper's fitness-curve figure of
+every generation (redrawn from curves.csv into memory); a lineage tree of the whole run
+(inline SVG: generations as columns, bodies as nodes, parent -> child edges, survivors
+linked across generations, the Ant marked, the best body's ancestry in red) with a table of
+every birth and its operators; a MuJoCo still of every body of the last generation; and a
+GIF of the best body's policy walking (CPU MuJoCo replay, see ``evojax_morph.render``).
+
+``--no-render`` leaves out the stills and the animation (no OpenGL needed). Default output:
+``RUN_DIR/report.html``. Exit status 0, or 2 with one line on stderr for a bad run
+directory, a damaged file or a rendering failure.
+
+A small script at the end of the page checks, once it has loaded, that every image decoded
+(``naturalWidth > 0``) and that the lineage SVG has nodes, and records the result as
+``data-*`` attributes (``<body data-check="ok">``, ``<img data-ok="1">``) so that a
+headless browser's ``--dump-dom`` shows whether the page rendered.
+"""
+
+from __future__ import annotations
+
+from evojax_morph import api  # first: picks the headless MuJoCo GL backend  # noqa: I001
+
+import argparse
+import datetime
+import html
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+from evojax_morph import genome as G
+from evojax_morph import render
+from evojax_morph import rundir as R
+
+SUMMARY_COLUMNS = ("generation", "bodies", "children", "best_individual", "best_fitness", "mean_fitness",
+                   "ant_fitness", "best_minus_ant", "best_over_ant", "env_steps", "wall_s")
+POPULATION_COLUMNS = ("individual", "role", "fitness", "origin", "parents", "ops", "body", "legs", "segments",
+                      "hinges", "balls")
+DEFAULT_FRAMES = 150
+
+_CSS = """
+body{font-family:-apple-system,Segoe UI,Helvetica,Arial,sans-serif;margin:24px;color:#222;max-width:1150px}
+h1{font-size:22px;margin:0 0 4px} h2{font-size:17px;margin:28px 0 8px;border-bottom:1px solid #ddd}
+.muted{color:#666;font-size:12px} pre{background:#f6f6f6;padding:8px;font-size:11px;overflow:auto}
+.kpi{display:flex;gap:24px;flex-wrap:wrap;margin:10px 0} .kpi div{background:#f3f6fa;padding:8px 14px;border-radius:6px}
+.kpi b{display:block;font-size:18px} img.figure{max-width:100%;border:1px solid #eee}
+.figs img.figure{width:calc(50% - 8px);height:auto;box-sizing:border-box}
+.figs{display:flex;flex-wrap:wrap;gap:10px} .scroll{overflow-x:auto;border:1px solid #eee}
+table.ej-table tr:nth-child(even){background:#fafafa} details summary{cursor:pointer;font-weight:bold}
+"""
+
+_CHECK_JS = """
+(function () {
+  function check() {
+    var imgs = Array.prototype.slice.call(document.images), ok = 0;
+    imgs.forEach(function (im) {
+      var good = im.complete && im.naturalWidth > 0 && im.naturalHeight > 0;
+      im.setAttribute('data-ok', good ? '1' : '0');
+      if (good) ok++;
+    });
+    var svg = document.getElementById('lineage-tree');
+    var nodes = svg ? svg.querySelectorAll('g.node').length : 0;
+    var edges = svg ? svg.querySelectorAll('.edge').length : 0;
+    var drawn = false;
+    if (svg) { var b = svg.getBBox(); drawn = b.width > 0 && b.height > 0; }
+    var body = document.body;
+    body.setAttribute('data-images', imgs.length);
+    body.setAttribute('data-images-ok', ok);
+    body.setAttribute('data-lineage-nodes', nodes);
+    body.setAttribute('data-lineage-edges', edges);
+    body.setAttribute('data-lineage-drawn', drawn ? '1' : '0');
+    body.setAttribute('data-check', (imgs.length > 0 && ok === imgs.length && nodes > 0 && drawn) ? 'ok' : 'fail');
+  }
+  function run() {
+    var imgs = Array.prototype.slice.call(document.images);
+    Promise.all(imgs.map(function (im) { return im.decode ? im.decode().catch(function () {}) : null; }))
+      .then(check, check);
+  }
+  if (document.readyState === 'complete') run(); else window.addEventListener('load', run);
+})();
+"""
+
+
+class ReportError(Exception):
+    """A one-line reason the report could not be written."""
+
+
+def _section(sid: str, title: str, body: str) -> str:
+    return f'<section id="{sid}"><h2>{html.escape(title)}</h2>{body}</section>'
+
+
+def _img(data: bytes, img_id: str | None, alt: str, cls: str = "figure", mime: str = "image/png") -> str:
+    i = f' id="{img_id}"' if img_id else ""
+    return f'<img{i} class="{cls}" alt="{html.escape(alt)}" src="{api.data_uri(data, mime)}"/>'
+
+
+def _num(v, digits=1) -> str:
+    return "n/a" if v is None or (isinstance(v, float) and not np.isfinite(v)) else f"{v:.{digits}f}"
+
+
+def _config_html(config: dict) -> str:
+    parts = ['<details id="config"><summary>Config (config.json)</summary>']
+    for key in sorted(config, key=lambda k: (["run", "env", "td3", "evolve"] + [k]).index(k)):
+        parts.append(f'<details class="config-section" open><summary>{html.escape(key)}</summary>'
+                     f'<pre>{html.escape(json.dumps(config[key], indent=1))}</pre></details>')
+    parts.append("</details>")
+    return "".join(parts)
+
+
+def _ant_rows(summary: list[dict]) -> list[dict]:
+    return [{"generation": r["generation"], "best_evolved": r["best_fitness"], "ant": r["ant_fitness"],
+             "best_minus_ant": r["best_minus_ant"], "best_over_ant": r["best_over_ant"],
+             "beats_ant": None if r["best_fitness"] is None or r["ant_fitness"] is None
+             else bool(r["best_fitness"] > r["ant_fitness"])} for r in summary]
+
+
+def _births(lin: api.Lineage) -> list[dict]:
+    parents: dict = {}
+    for e in lin.edges:
+        if e["kind"] != "survived":
+            parents.setdefault(e["dst"], []).append(e["src"][1])
+    rows = []
+    for k in sorted(lin.nodes):
+        n = lin.nodes[k]
+        if n["origin"] == "child":
+            rows.append({"generation": k[0], "individual": k[1], "parents": parents.get(k, []),
+                         "ops": ", ".join(o for o in n["ops"]), "fitness": n["fitness"]})
+    return rows
+
+
+def build(run_dir: str | os.PathLike, frames: int = DEFAULT_FRAMES, pictures: bool = True, progress=None) -> str:
+    """The report of ``run_dir`` as an HTML string. ``pictures=False`` skips the MuJoCo
+    stills and the animation. Raises RunDirError, render.RenderError, GenomeError."""
+    say = progress or (lambda msg: None)
+    run_dir = os.fspath(run_dir)
+    config = R.read_config(run_dir)
+    gens = R.generations(run_dir)
+    if not gens:
+        raise R.RunDirError(f"{run_dir}: no complete generation yet (no gen_*/{R.FITNESS})")
+    last = gens[-1]
+    summary = api.summary(run_dir)
+    lin = api.lineage(run_dir)
+    g_last = R.load_generation(run_dir, last)
+    evolved = [i for i in range(g_last.size) if g_last.roles[i] == R.ROLE_EVOLVED]
+    best = g_last.best(R.ROLE_EVOLVED) if evolved else g_last.best()
+    s_last = summary[-1]
+    name = os.path.basename(os.path.abspath(run_dir))
+
+    parts = [f"<h1>evojax-morph run <code>{html.escape(name)}</code></h1>",
+             f'<div class="muted">{html.escape(os.path.abspath(run_dir))} · report written '
+             f'{datetime.datetime.now().strftime("%Y-%m-%d %H:%M")}</div>']
+    run_cfg = config.get("run", {}) if isinstance(config.get("run"), dict) else {}
+    parts.append('<div class="kpi" id="overview">'
+                 f'<div>generations<b>{len(gens)}{"" if "generations" not in run_cfg else " / " + str(run_cfg["generations"])}</b></div>'
+                 f'<div>bodies per generation<b>{s_last["bodies"]}</b></div>'
+                 f'<div>best fitness (gen {last})<b>{_num(s_last["best_fitness"])}</b></div>'
+                 f'<div>Ant (gen {last})<b>{_num(s_last["ant_fitness"])}</b></div>'
+                 f'<div>best / Ant<b>{_num(s_last["best_over_ant"], 2)}</b></div>'
+                 f'<div>env steps per body (gen {last})<b>{s_last["env_steps"] if s_last["env_steps"] is not None else "n/a"}</b></div>'
+                 "</div>")
+    parts.append(_section("run-config", "Config", _config_html(config)))
+    parts.append(_section("summary", "Per-generation summary",
+                          api.html_table(summary, SUMMARY_COLUMNS, table_id="summary-table")
+                          + '<p class="muted">best/mean over evolved bodies (mean of finite fitness); '
+                            'best_over_ant only when the Ant\'s fitness is positive; env_steps per body; '
+                            'wall_s from metrics.csv.</p>'))
+
+    say("figures")
+    ant_body = ('<div class="figs">' + _img(api.best_vs_ant_png(run_dir), "fig-best-vs-ant", "best evolved fitness vs the Ant")
+                + f'<div>{api.html_table(_ant_rows(summary), table_id="ant-table")}</div></div>')
+    parts.append(_section("ant", "Best evolved body vs the Ant", ant_body))
+    say("lineage")
+    svg = api.lineage_svg(lin, highlight=(last, best), svg_id="lineage-tree")
+    births = _births(lin)
+    lineage_body = (f'<p class="muted">Columns are generations, rows individual slots. Hover a node for its '
+                    f'fitness and operators; red: the ancestry of generation {last}\'s best body (individual {best}).</p>'
+                    f'<div class="scroll">{svg}</div>'
+                    f'<details id="births"><summary>Every birth ({len(births)}) and its operators</summary>'
+                    f'{api.html_table(births, table_id="births-table")}</details>')
+    parts.append(_section("lineage", "Lineage", lineage_body))
+
+    pop = api.population(run_dir, last)
+    bodies = api.html_table(pop, POPULATION_COLUMNS, table_id="population-table", highlight="best")
+    if pictures:
+        say(f"stills of {g_last.size} bodies")
+        env_cfg = R.env_config(config)
+        images = [api.body_image(g, env_cfg) for g in g_last.genomes]
+        caps = [f"ind {r['individual']}{' (Ant)' if r['role'] == R.ROLE_ANT else ''}{' best' if r['best'] else ''}: "
+                f"{_num(r['fitness'])}, {r['legs']} legs / {r['segments']} seg" for r in pop]
+        bodies = api.images_html(images, caps, img_class="body") + bodies
+    else:
+        bodies = '<p class="muted">(pictures left out: --no-render)</p>' + bodies
+    parts.append(_section("bodies", f"The bodies of generation {last}", bodies))
+
+    if pictures:
+        say(f"animation of individual {best}")
+        anim = api.animate(run_dir, last, best, frames=frames)
+        res = anim.result
+        agree = ("n/a" if res.agree is None else "yes" if res.agree else "no")
+        batch = "n/a" if res.batch_return is None else f"{res.batch_return:.1f}"
+        parts.append(_section(
+            "animation", f"The best body walking (generation {last}, individual {best})",
+            _img(anim.gif, "best-animation", "the best body's policy walking", cls="animation", mime="image/gif")
+            + f'<p class="muted">{res.frames} frames, CPU MuJoCo replay of the saved policy: return '
+              f'{res.cpu_return:.1f} vs batch evaluation {batch} (agree: {agree}).</p>'))
+    curves = "".join(_img(api.fitness_curves_png(run_dir, gen), f"fig-curves-{gen:03d}",
+                          f"fitness curves of generation {gen}") for gen in gens)
+    parts.append(_section("curves", "Fitness curves (evaluation return over training, per body)",
+                          f'<div class="figs">{curves}</div>'))
+
+    parts.append(f"<script>{_CHECK_JS}</script>")
+    return ("<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
+            f"<title>evojax-morph report: {html.escape(name)}</title><style>{_CSS}</style></head>"
+            f"<body>{''.join(parts)}</body></html>\n")
+
+
+def write(run_dir: str | os.PathLike, out: str | None = None, frames: int = DEFAULT_FRAMES, pictures: bool = True,
+          progress=None) -> str:
+    """Write the report (default ``RUN_DIR/report.html``, atomically); returns the path."""
+    page = build(run_dir, frames=frames, pictures=pictures, progress=progress)
+    out = out or os.path.join(os.fspath(run_dir), "report.html")
+    d = os.path.dirname(os.path.abspath(out))
+    os.makedirs(d, exist_ok=True)
+    R._atomic_write(out, page)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m evojax_morph.report",
+                                description="Write a run directory as one self-contained HTML page.")
+    p.add_argument("run_dir")
+    p.add_argument("-o", "--out", help="output file (default: RUN_DIR/report.html)")
+    p.add_argument("--frames", type=int, default=DEFAULT_FRAMES, help=f"animation frames at most (default {DEFAULT_FRAMES})")
+    p.add_argument("--no-render", action="store_true", help="leave out the MuJoCo stills and the animation")
+    args = p.parse_args(argv)
+    t0 = time.time()
+    try:
+        if args.frames < 1:
+            raise ReportError(f"--frames: must be >= 1, got {args.frames}")
+        path = write(args.run_dir, args.out, args.frames, not args.no_render,
+                     progress=lambda m: print(f"  {m} ({time.time() - t0:.0f}s)", flush=True))
+    except render.RenderError as e:
+        print(f"error: {' '.join(str(e).split())} (or leave the pictures out: --no-render)", file=sys.stderr)
+        return 2
+    except (R.RunDirError, G.GenomeError, ReportError, OSError) as e:
+        print(f"error: {' '.join(str(e).split())}", file=sys.stderr)
+        return 2
+    print(f"wrote {path} ({os.path.getsize(path) / 1e6:.1f} MB, {time.time() - t0:.0f}s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

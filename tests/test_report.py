@@ -1,0 +1,244 @@
+"""``python -m evojax_morph.report``: the HTML page of a run, opened in headless Chromium.
+
+The run directory is built without training: two generations of genomes from the evolver
+(generation 1 bred from generation 0 by ``Evolver.ask``, the Ant in both), random actors
+(td3's actor init), made-up fitness and curves, and the smoke preset's config. The report
+is then checked as a person would see it: Chromium takes a screenshot (kept as
+``test-artifacts/report.png``) and dumps the DOM after the page's own check script has
+looked at every image and the lineage SVG.
+"""
+
+from __future__ import annotations
+
+import ctypes.util
+import html.parser
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ARTIFACTS = os.path.join(ROOT, "test-artifacts")
+ENV = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": ROOT + os.pathsep + os.environ.get("PYTHONPATH", "")}
+ENV.setdefault("MUJOCO_GL", "osmesa" if ctypes.util.find_library("OSMesa") else "egl")
+
+from evojax_morph import api  # noqa: E402  (before mujoco: picks the GL backend)
+from evojax_morph import config as C  # noqa: E402
+from evojax_morph import genome as G  # noqa: E402
+from evojax_morph import render  # noqa: E402
+from evojax_morph import report  # noqa: E402
+from evojax_morph import rundir as R  # noqa: E402
+from evojax_morph.evolve import Evolver  # noqa: E402
+
+
+def _actors(td3_cfg, env_cfg, n: int, seed: int):
+    import jax
+    import jax.numpy as jnp
+
+    from evojax_morph.td3.networks import make_networks
+
+    slots = env_cfg.capacity.slots
+    nets = make_networks(td3_cfg, slots)
+    obs = jnp.zeros((1, render.obs_size(env_cfg)))
+    keys = jax.random.split(jax.random.key(seed), n)
+    return jax.vmap(lambda k: nets.actor.init(k, obs, jnp.ones((slots,))))(keys)
+
+
+def make_run(d: str, generations: int = 2) -> str:
+    """A fake (untrained) run directory of the smoke preset: evolved genomes, real lineage."""
+    cfg = C.preset("smoke")
+    R.write_config(d, C.to_dict(cfg))
+    evolver, rng = Evolver(cfg.evolve), np.random.default_rng(0)
+    pop = evolver.init(rng)
+    lineage = [{"index": i, "parents": [], "ops": ["init"]} for i in range(len(pop))]
+    P = len(pop)
+    steps = np.array([200, 400, 600])
+    for gen in range(generations):
+        genomes = pop + [G.ant()]
+        lin = lineage + [{"index": P, "parents": [], "ops": ["baseline:ant"]}]
+        curves = rng.normal(size=(P + 1, 3)).cumsum(axis=1) * 10 + 5 * gen
+        curves[0, 2] = np.nan  # a missing evaluation
+        fitness = np.nanmax(curves, axis=1)
+        roles = [R.ROLE_EVOLVED] * P + [R.ROLE_ANT]
+        R.write_generation(d, gen, genomes, fitness, curves, steps, lin, _actors(cfg.td3, cfg.env, P + 1, gen),
+                           roles, cfg.env.physics)
+        ev = fitness[:P]
+        R.write_metrics(d, gen, ev.max(), ev.mean(), fitness[P], 1.0 + gen, 600)
+        pop, lineage = evolver.ask(pop, ev, rng)
+    return d
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    return make_run(str(tmp_path_factory.mktemp("fake_run")))
+
+
+@pytest.fixture(scope="module")
+def report_file(run_dir, tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("report") / "report.html")
+    p = subprocess.run([sys.executable, "-m", "evojax_morph.report", run_dir, "-o", out, "--frames", "20"],
+                       capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=600)
+    assert p.returncode == 0, p.stderr
+    assert f"wrote {out}" in p.stdout
+    return out
+
+
+def test_api_tables_and_lineage(run_dir):
+    s = api.summary(run_dir)
+    assert [r["generation"] for r in s] == [0, 1]
+    assert s[0]["bodies"] == 4 and s[0]["children"] == 0 and s[1]["children"] == 2
+    g1 = R.load_generation(run_dir, 1)
+    assert s[1]["best_individual"] == g1.best(R.ROLE_EVOLVED)
+    assert s[1]["ant_fitness"] == pytest.approx(g1.fitness[4])
+    pop = api.population(run_dir, 1)
+    assert [r["role"] for r in pop] == [R.ROLE_EVOLVED] * 4 + [R.ROLE_ANT]
+    assert sorted(r["origin"] for r in pop) == ["baseline", "child", "child", "survivor", "survivor"]
+    assert sum(r["best"] for r in pop) == 1
+    lin = api.lineage(run_dir)
+    assert len(lin.nodes) == 10
+    kinds = [e["kind"] for e in lin.edges]
+    # 2 survivors + the Ant kept, 2 children with a parent and a co-parent each
+    assert kinds.count("survived") == 3 and kinds.count("parent") == 2 and kinds.count("co-parent") == 2
+    for e in lin.edges:
+        assert e["src"][0] == 0 and e["dst"][0] == 1
+    child = next(r["individual"] for r in pop if r["origin"] == "child")
+    anc = api.ancestry(run_dir, 1, child)
+    assert anc[0]["individual"] == child and anc[0]["origin"] == "child"
+    assert {r["generation"] for r in anc[1:]} == {0} and len(anc) == 3  # the child and its two parents
+    svg = api.lineage_svg(run_dir, highlight=(1, child))
+    assert svg.count('class="node') == 10 and svg.count('class="edge') == 7 and "#cc0000" in svg
+    assert api.describe_ops(["breed", "micro", "micro:length", "macro", "macro:add_leg"]) == "micro(length) macro(+leg)"
+    t = api.html_table(pop, ["individual", "fitness"], table_id="t")
+    assert t.startswith('<table class="ej-table" id="t"') and t.count("<tr") == 6
+
+
+def test_body_images(run_dir):
+    # in a fresh interpreter: MuJoCo fixes its GL backend when first imported
+    code = ("import sys; from evojax_morph import api; ims = api.body_images(sys.argv[1], 1, size=(64, 48)); "
+            "print(len(ims), ims[0].shape, ims[0].dtype, min(float(im.std()) for im in ims), "
+            "api.png_bytes(ims[0])[:8] == b'\\x89PNG\\r\\n\\x1a\\n')")
+    p = subprocess.run([sys.executable, "-c", code, run_dir], capture_output=True, text=True, env=ENV, cwd=ROOT,
+                       timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    n, shape, dtype, std, png = re.search(r"^(\d+) (\(.*\)) (\w+) ([\d.]+) (True|False)$", p.stdout, re.M).groups()
+    assert (n, shape, dtype, png) == ("5", "(48, 64, 3)", "uint8", "True")
+    assert float(std) > 1  # a body and a floor, not a blank frame
+
+
+def test_report_file_is_self_contained(report_file):
+    page = open(report_file, encoding="utf-8").read()
+    for element_id in ("overview", "config", "summary-table", "ant-table", "fig-best-vs-ant", "fig-curves-000",
+                       "fig-curves-001", "lineage-tree", "births-table", "population-table", "best-animation"):
+        assert f'id="{element_id}"' in page, element_id
+    srcs = re.findall(r'<img[^>]* src="([^"]*)"', page)
+    assert len(srcs) == 1 + 2 + 5 + 1  # best-vs-ant, 2 curves, 5 bodies, the animation
+    assert all(s.startswith(("data:image/png;base64,", "data:image/gif;base64,")) for s in srcs)
+    assert sum(s.startswith("data:image/gif") for s in srcs) == 1
+    assert not re.search(r'(src|href)="(https?:|file:|/)', page)  # nothing loaded from elsewhere
+    assert "<details" in page and "baseline:ant" in page
+
+
+def test_report_errors_are_one_line_exit_2(tmp_path, run_dir, capsys):
+    empty = tmp_path / "empty"
+    R.write_config(empty, C.to_dict(C.preset("smoke")))
+    cases = [([str(tmp_path / "nope")], "no such directory"), ([str(tmp_path)], "not a run directory"),
+             ([str(empty)], "no complete generation"), ([run_dir, "--frames", "0"], "--frames")]
+    for argv, msg in cases:
+        assert report.main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and msg in err and err.count("\n") == 1, err
+    p = subprocess.run([sys.executable, "-m", "evojax_morph.report", str(tmp_path / "nope")], capture_output=True,
+                       text=True, env=ENV, cwd=ROOT, timeout=120)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "no such directory" in p.stderr
+
+
+def test_no_render_report(run_dir, tmp_path):
+    out = tmp_path / "r.html"
+    assert report.main([run_dir, "-o", str(out), "--no-render"]) == 0
+    page = out.read_text()
+    assert 'id="lineage-tree"' in page and 'id="best-animation"' not in page and "--no-render" in page
+
+
+# ---------------------------------------------------------------------------------------
+# Headless Chromium
+
+
+def artifacts_dir() -> str:
+    """``test-artifacts/`` under the repository, ignored by git (it holds its own .gitignore)."""
+    os.makedirs(ARTIFACTS, exist_ok=True)
+    ignore = os.path.join(ARTIFACTS, ".gitignore")
+    if not os.path.exists(ignore):
+        with open(ignore, "w") as f:
+            f.write("# written by the tests: screenshots and executed notebooks, not sources\n*\n")
+    return ARTIFACTS
+
+
+def _chromium() -> str:
+    for name in ("chromium", "chromium-browser", "google-chrome", "chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    if os.environ.get("CI"):
+        pytest.fail("chromium is not installed; .ci/run installs it (apt-get install chromium)")
+    pytest.skip("chromium is not installed (apt-get install chromium); CI installs it")
+
+
+def _chrome(*args, timeout=180) -> subprocess.CompletedProcess:
+    profile = tempfile.mkdtemp(prefix="chromium-profile-")
+    try:
+        cmd = [_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+               "--disable-background-networking", "--disable-component-update", "--disable-sync",
+               "--disable-dev-shm-usage", "--hide-scrollbars", f"--user-data-dir={profile}", *args]
+        return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    finally:
+        shutil.rmtree(profile, ignore_errors=True)
+
+
+class _Elements(html.parser.HTMLParser):
+    """Attributes of every element, by tag."""
+
+    def __init__(self):
+        super().__init__()
+        self.tags: dict[str, list[dict]] = {}
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.setdefault(tag, []).append(dict(attrs))
+
+    handle_startendtag = handle_starttag
+
+
+def test_report_renders_in_chromium(report_file):
+    url = "file://" + os.path.abspath(report_file)
+    p = _chrome("--virtual-time-budget=20000", "--dump-dom", url)
+    assert p.returncode == 0, p.stderr[-2000:]
+    dom = _Elements()
+    dom.feed(p.stdout)
+    body = dom.tags["body"][0]
+    imgs = dom.tags.get("img", [])
+    assert body.get("data-check") == "ok", (body, [(i.get("id"), i.get("class"), i.get("data-ok")) for i in imgs])
+    assert int(body["data-images"]) == len(imgs) == 9 and int(body["data-images-ok"]) == 9
+    assert all(i.get("data-ok") == "1" for i in imgs)
+    ids = {i.get("id") for i in imgs}
+    assert {"fig-best-vs-ant", "fig-curves-000", "fig-curves-001", "best-animation"} <= ids
+    assert int(body["data-lineage-nodes"]) == 10 and int(body["data-lineage-edges"]) == 7
+    assert body["data-lineage-drawn"] == "1"
+
+    shot = os.path.join(artifacts_dir(), "report.png")
+    if os.path.exists(shot):
+        os.remove(shot)
+    p = _chrome("--virtual-time-budget=20000", f"--screenshot={shot}", "--window-size=1200,2400", url)
+    assert p.returncode == 0 and os.path.isfile(shot), p.stderr[-2000:]
+    import imageio.v3 as iio
+
+    im = iio.imread(shot)[..., :3]
+    assert im.shape[:2] == (2400, 1200), im.shape
+    assert im.std() > 10  # not a blank page
+    colors = np.unique(im.reshape(-1, 3)[::7], axis=0)
+    assert len(colors) > 200  # text, figures and photos, not a flat fill
+    # the figures band (below the tables) is not blank either
+    assert im[600:2400].std() > 10
