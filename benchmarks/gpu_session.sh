@@ -8,11 +8,11 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv | tee $OUT/
 python3 -c "import jax, mujoco; print('jax', jax.__version__, jax.devices(), 'mujoco', mujoco.__version__)" 2>&1 | grep -v -i warp | tee -a $OUT/gpu.txt
 case "$1" in
   physics)
-    timeout 150 python3 benchmarks/physics.py --pop 256 --envs 4 32 --steps 20 --json $OUT/physics.json 2>&1 | grep -v -i "warp\|deprecat\|cfrc" | tee $OUT/physics.txt
-    timeout 100 python3 benchmarks/physics.py --sweep --pop 256 --envs 8 --steps 10 2>&1 | grep -v -i "warp\|deprecat\|cfrc" | tee $OUT/physics_sweep.txt
-    timeout 120 python3 benchmarks/train_throughput.py --pop 10 256 --envs 1 --steps 200 --reference-steps 1000 2>&1 | grep -v -i "warp\|deprecat\|cfrc" | tee $OUT/train_a.txt
+    timeout 150 python3 benchmarks/physics.py --pop 256 --envs 4 32 --steps 20 --json $OUT/physics.json 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/physics.txt
+    timeout 240 python3 benchmarks/physics.py --sweep --no-step-compile --pop 256 --envs 8 --steps 10 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/physics_sweep.txt
+    timeout 120 python3 benchmarks/train_throughput.py --pop 10 256 --envs 1 --steps 200 --reference-steps 1000 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/train_a.txt
     ;;
   train)
-    timeout 330 python3 benchmarks/train_throughput.py --pop 1 64 --envs 1 16 --steps 200 --fast --reference-steps 1000 2>&1 | grep -v -i "warp\|deprecat\|cfrc" | tee $OUT/train_b.txt
+    timeout 330 python3 benchmarks/train_throughput.py --pop 1 64 --envs 1 16 --steps 200 --fast --reference-steps 1000 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/train_b.txt
     ;;
 esac
