@@ -35,8 +35,11 @@ class Run:
     survivors: str = "keep"  # "keep": survivors keep their fitness (published code); "retrain"
     baseline: str = "ant"  # "ant": train the hand-designed Ant in the same batch; "none"
     seed: int = 0
+    devices: int = 0  # devices the population is sharded over; 0 = every visible device (all hosts)
 
     def __post_init__(self):
+        if self.devices < 0:
+            raise ConfigError(f"run.devices: must be >= 0, got {self.devices}")
         if self.generations < 1:
             raise ConfigError(f"run.generations: must be >= 1, got {self.generations}")
         if self.budget not in ("linear", "static"):

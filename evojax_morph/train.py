@@ -91,7 +91,7 @@ def train_generation(trainer, env, genomes, steps: int, key, progress=None):
     """
     import jax
 
-    from evojax_morph import batch
+    from evojax_morph import batch, shard
 
     ok = []
     for g in genomes:
@@ -100,22 +100,27 @@ def train_generation(trainer, env, genomes, steps: int, key, progress=None):
             ok.append(True)
         except G.GenomeError:
             ok.append(False)
+    n = len(genomes)
+    # pad to a multiple of the device count with copies of genome 0 (results dropped)
+    idx = shard.pad_population(n, shard.num_devices(trainer))
+    genomes, ok = [genomes[i] for i in idx], [ok[i] for i in idx]
     stand_in = next((g for g, good in zip(genomes, ok) if good), G.ant())
-    bodies = env.bodies([g if good else stand_in for g, good in zip(genomes, ok)])
-    keys = jax.random.split(key, len(genomes))
+    bodies = shard.place_bodies(trainer, env.bodies([g if good else stand_in for g, good in zip(genomes, ok)]))
+    keys = jax.random.split(key, n)[idx]
     state = trainer.init(keys, bodies)
     n_evals = max(1, -(-steps // trainer.cfg.eval_every))
     for e in range(n_evals):
         state, m = trainer.step(state, bodies)
         if progress is not None:
-            progress(e + 1, int(np.asarray(m["env_steps"]).max()), np.asarray(m["fitness"]))
-    fitness = np.asarray(trainer.fitness(state), np.float64)
-    fitness = np.where(np.isfinite(fitness) & np.asarray(ok), fitness, -np.inf)
-    h = state.history
+            progress(e + 1, int(np.asarray(m["env_steps"]).max()), np.asarray(m["fitness"])[:n])
+    fitness = np.asarray(trainer.fitness(state), np.float64)[:n]
+    fitness = np.where(np.isfinite(fitness) & np.asarray(ok[:n]), fitness, -np.inf)
+    h = shard.unpad(shard.gather(state.history), n)
     count = int(np.asarray(h.count).max())
     curves = np.asarray(h.returns)[:, :count]
     curve_steps = np.asarray(h.steps)[:, :count]
-    return fitness, curves, curve_steps, state.agent.actor_params, {"compiled_ok": ok}
+    actors = shard.unpad(shard.gather(state.agent.actor_params), n)
+    return fitness, curves, curve_steps, actors, {"compiled_ok": ok[:n]}
 
 
 # ---------------------------------------------------------------------------------------
@@ -126,11 +131,12 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None) -> i
     """Run (or resume) the evolution in ``run_dir``; see the module docstring."""
     import jax
 
-    from evojax_morph import rundir
+    from evojax_morph import rundir, shard
+
+    shard.initialize_distributed_from_env()  # multi-host: before any other JAX computation
     from evojax_morph.env import WalkEnv
     from evojax_morph.evolve import Evolver
     from evojax_morph.progress import Reporter
-    from evojax_morph.td3 import make_population_train
 
     os.makedirs(run_dir, exist_ok=True)
     evolver = Evolver(cfg.evolve)
@@ -145,7 +151,7 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None) -> i
         save_checkpoint(run_dir, 0, population, fitness_prev, rng, lineage)
 
     env = WalkEnv(cfg.env)
-    trainer = make_population_train(env, cfg.td3)
+    trainer = shard.make_trainer(env, cfg.td3, cfg.run.devices)
     baseline = [G.ant()] if cfg.run.baseline == "ant" else []
     roles = ["evolved"] * len(population) + ["baseline:ant"] * len(baseline)
     with Reporter(run_dir, cfg.run.generations, console) as report:
@@ -211,6 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--run-dir", help="where the run is written (default: runs/<preset>-<time>)")
     p.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its checkpoint")
     p.add_argument("--baseline", choices=["ant", "none"], help="shortcut for --run.baseline")
+    p.add_argument("--devices", type=int, help="shortcut for --run.devices (0 = all visible devices)")
     fields = p.add_argument_group("config fields (defaults shown are the smoke preset's)")
     for path, value, hint in C.leaf_fields(C.preset("smoke")):
         fields.add_argument(f"--{path}", dest=f"field:{path}", metavar="V", default=None,
@@ -230,6 +237,8 @@ def main(argv=None) -> int:
                 overrides[path] = C.parse_cli_value(v, hints[path], path)
         if args.baseline:
             overrides["run.baseline"] = args.baseline
+        if args.devices is not None:
+            overrides["run.devices"] = args.devices
         if args.resume:
             run_dir = args.resume
             path = os.path.join(run_dir, "config.json")
