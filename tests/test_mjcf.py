@@ -296,7 +296,8 @@ def gym_ant():
 
 @pytest.fixture(scope="module")
 def our_ant():
-    return mjcf.compile_model(G.ant())
+    # Gymnasium's Ant uses MuJoCo's pyramidal cone; ours defaults to elliptic (see Physics)
+    return mjcf.compile_model(G.ant(), mjcf.Physics(cone="pyramidal"))
 
 
 def _forward(m):
