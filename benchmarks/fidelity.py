@@ -65,26 +65,7 @@ GAP_MM = 1.0
 
 
 def mixed_population() -> list[G.Genome]:
-    """Copied from tests/test_env.py ``_mixed_population()`` (kept in step by hand)."""
-    return [
-        G.ant(),
-        G.Genome(
-            G.Body("capsule", 0.08, 0.75),
-            (
-                G.Leg((0.4, 0.1, 0.0), (S(0.3, 0.08, "ball", None, (0, 60)), S(0.3, 0.08, "hinge", (1, 2, 0.5)))),
-                G.Leg((-0.4, -0.1, -0.1), (S(0.4, 0.08, "ball"),)),
-                G.Leg((0.0, 0.3, 0.1), (S(0.2, 0.08, "hinge", (0, 0, 1), (-40, 50)), S(0.2, 0.08, "ball", None, (0, 30)))),
-            ),
-        ),
-        G.Genome(
-            G.Body("sphere", 0.2),
-            (
-                G.Leg((0.25, 0, 0), (S(0.4, 0.08, "hinge", (0, 1, 0)),)),
-                G.Leg((-0.2, 0.1, 0), (S(0.4, 0.08, "hinge", (0.3, 1, 1)), S(0.2, 0.08, "hinge", (1, 0, 0), (-20, 20)))),
-            ),
-        ),
-        G.Genome(G.Body("sphere", 0.3), (G.Leg((0.0, -0.3, 0.05), (S(0.5, 0.08, "ball", None, (0, 90)),) * 3),)),
-    ]
+    return G.examples()
 
 
 def without_limits(g: G.Genome) -> G.Genome:

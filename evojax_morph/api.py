@@ -452,20 +452,7 @@ def lineage_svg(run_dir: str | os.PathLike | Lineage, highlight: tuple[int, int]
 # Pictures
 
 
-def _renderer(model, width: int, height: int):
-    import mujoco
-
-    g = model.vis.global_
-    g.offwidth, g.offheight = max(g.offwidth, width), max(g.offheight, height)
-    try:
-        return mujoco.Renderer(model, height, width)
-    except Exception as e:  # GL context failures come as many exception types
-        backend = os.environ.get("MUJOCO_GL", "glfw")
-        msg = " ".join(str(e).split()) or type(e).__name__
-        raise _render.RenderError(
-            f"cannot create a MuJoCo renderer with MUJOCO_GL={backend}: {msg} "
-            "(headless: MUJOCO_GL=egl on a GPU machine, MUJOCO_GL=osmesa with libosmesa6 elsewhere)"
-        ) from None
+_renderer = _render._renderer  # one place creates renderers (and words their errors)
 
 
 def body_image(genome: G.Genome, env_cfg=None, size: tuple[int, int] = BODY_SIZE) -> np.ndarray:

@@ -381,3 +381,29 @@ ANT_PATH = os.path.join(os.path.dirname(__file__), "assets", "ant.json")
 def ant() -> Genome:
     """Gymnasium's Ant as a genome (torso sphere 0.25, 4 legs of hip + ankle hinges, gear 150)."""
     return load(ANT_PATH)
+
+
+def examples() -> list[Genome]:
+    """Hand-made genomes covering every kind the template holds: the Ant; a capsule body
+    with ball and hinge joints, restricted and free; a sphere with free and restricted
+    hinges; a ball-only leg. Used by the fidelity tests and benchmarks."""
+    S = Segment
+    return [
+        ant(),
+        Genome(
+            Body("capsule", 0.08, 0.75),
+            (
+                Leg((0.4, 0.1, 0.0), (S(0.3, 0.08, "ball", None, (0, 60)), S(0.3, 0.08, "hinge", (1, 2, 0.5)))),
+                Leg((-0.4, -0.1, -0.1), (S(0.4, 0.08, "ball"),)),
+                Leg((0.0, 0.3, 0.1), (S(0.2, 0.08, "hinge", (0, 0, 1), (-40, 50)), S(0.2, 0.08, "ball", None, (0, 30)))),
+            ),
+        ),
+        Genome(
+            Body("sphere", 0.2),
+            (
+                Leg((0.25, 0, 0), (S(0.4, 0.08, "hinge", (0, 1, 0)),)),
+                Leg((-0.2, 0.1, 0), (S(0.4, 0.08, "hinge", (0.3, 1, 1)), S(0.2, 0.08, "hinge", (1, 0, 0), (-20, 20)))),
+            ),
+        ),
+        Genome(Body("sphere", 0.3), (Leg((0.0, -0.3, 0.05), (S(0.5, 0.08, "ball", None, (0, 90)),) * 3),)),
+    ]

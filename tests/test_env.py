@@ -9,31 +9,12 @@ from evojax_morph import genome as G
 from evojax_morph.cpu import CpuWalker
 from evojax_morph.env import EnvConfig, WalkEnv
 
-S = G.Segment
 POP, ENVS = 4, 2
 
 
 def _mixed_population() -> list[G.Genome]:
     """Hinge and ball joints, sphere and capsule bodies, restricted and free ranges, the Ant."""
-    return [
-        G.ant(),
-        G.Genome(
-            G.Body("capsule", 0.08, 0.75),
-            (
-                G.Leg((0.4, 0.1, 0.0), (S(0.3, 0.08, "ball", None, (0, 60)), S(0.3, 0.08, "hinge", (1, 2, 0.5)))),
-                G.Leg((-0.4, -0.1, -0.1), (S(0.4, 0.08, "ball"),)),
-                G.Leg((0.0, 0.3, 0.1), (S(0.2, 0.08, "hinge", (0, 0, 1), (-40, 50)), S(0.2, 0.08, "ball", None, (0, 30)))),
-            ),
-        ),
-        G.Genome(
-            G.Body("sphere", 0.2),
-            (
-                G.Leg((0.25, 0, 0), (S(0.4, 0.08, "hinge", (0, 1, 0)),)),
-                G.Leg((-0.2, 0.1, 0), (S(0.4, 0.08, "hinge", (0.3, 1, 1)), S(0.2, 0.08, "hinge", (1, 0, 0), (-20, 20)))),
-            ),
-        ),
-        G.Genome(G.Body("sphere", 0.3), (G.Leg((0.0, -0.3, 0.05), (S(0.5, 0.08, "ball", None, (0, 90)),) * 3),)),
-    ]
+    return G.examples()
 
 
 @pytest.fixture(scope="module")
