@@ -32,7 +32,10 @@ class Run:
     generations: int = 9
     budget: str = "linear"  # "linear": steps_per_generation x (generation + 1), as the paper; "static"
     steps_per_generation: int = 50_000  # env steps per body (linear: x generation number)
-    survivors: str = "keep"  # "keep": survivors keep their fitness (published code); "retrain"
+    # Survivors (bodies kept into the next generation): "keep" their fitness (published code);
+    # "retrain" from scratch; "continue" training their agent and replay buffer for the
+    # generation's budget (fitness from the new evaluations).
+    survivors: str = "keep"
     baseline: str = "ant"  # "ant": train the hand-designed Ant in the same batch; "none"
     seed: int = 0
     devices: int = 0  # devices the population is sharded over; 0 = every visible device (all hosts)
@@ -46,8 +49,8 @@ class Run:
             raise ConfigError(f"run.budget: must be 'linear' or 'static', got {self.budget!r}")
         if self.steps_per_generation < 1:
             raise ConfigError(f"run.steps_per_generation: must be >= 1, got {self.steps_per_generation}")
-        if self.survivors not in ("keep", "retrain"):
-            raise ConfigError(f"run.survivors: must be 'keep' or 'retrain', got {self.survivors!r}")
+        if self.survivors not in ("keep", "retrain", "continue"):
+            raise ConfigError(f"run.survivors: must be 'keep', 'retrain' or 'continue', got {self.survivors!r}")
         if self.baseline not in ("ant", "none"):
             raise ConfigError(f"run.baseline: must be 'ant' or 'none', got {self.baseline!r}")
 

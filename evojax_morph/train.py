@@ -83,15 +83,17 @@ def load_checkpoint(run_dir: str, capacity: G.Capacity):
 # one generation
 
 
-def train_generation(trainer, env, genomes, steps: int, key, progress=None):
+def train_generation(trainer, env, genomes, steps: int, key, progress=None, carried=None):
     """Train every genome at once for ``steps`` env steps each.
 
-    Returns (fitness (P,), curves (P, evals), curve_steps (P, evals), actor_params, metrics).
-    A genome that MuJoCo can't compile is replaced by a stand-in and gets fitness -inf.
+    ``carried`` ({index: rows}, see :mod:`evojax_morph.continuation`): survivors that
+    continue from where they stopped instead of starting afresh.
+    Returns (fitness (P,), curves (P, evals), curve_steps (P, evals), actor_params, metrics,
+    state). A genome that MuJoCo can't compile is replaced by a stand-in and gets fitness -inf.
     """
     import jax
 
-    from evojax_morph import batch, shard
+    from evojax_morph import batch, continuation, shard
 
     ok = []
     for g in genomes:
@@ -108,6 +110,11 @@ def train_generation(trainer, env, genomes, steps: int, key, progress=None):
     bodies = shard.place_bodies(trainer, env.bodies([g if good else stand_in for g, good in zip(genomes, ok)]))
     keys = jax.random.split(key, n)[idx]
     state = trainer.init(keys, bodies)
+    if callable(carried):  # resumed run: rows saved on disk, structured like this state
+        carried = carried(state)
+    if carried:  # init evaluated the fresh agents at t = 0: evaluate the carried ones instead
+        state = continuation.merge(state, carried)
+        state = continuation.redo_first_eval(state, list(carried), trainer.evaluate(state, bodies))
     n_evals = max(1, -(-steps // trainer.cfg.eval_every))
     for e in range(n_evals):
         state, m = trainer.step(state, bodies)
@@ -120,7 +127,7 @@ def train_generation(trainer, env, genomes, steps: int, key, progress=None):
     curves = np.asarray(h.returns)[:, :count]
     curve_steps = np.asarray(h.steps)[:, :count]
     actors = shard.unpad(shard.gather(state.agent.actor_params), n)
-    return fitness, curves, curve_steps, actors, {"compiled_ok": ok[:n]}
+    return fitness, curves, curve_steps, actors, {"compiled_ok": ok[:n]}, state
 
 
 # ---------------------------------------------------------------------------------------
@@ -131,7 +138,7 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None) -> i
     """Run (or resume) the evolution in ``run_dir``; see the module docstring."""
     import jax
 
-    from evojax_morph import rundir, shard
+    from evojax_morph import continuation, rundir, shard
 
     shard.initialize_distributed_from_env()  # multi-host: before any other JAX computation
     from evojax_morph.env import WalkEnv
@@ -154,6 +161,9 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None) -> i
     trainer = shard.make_trainer(env, cfg.td3, cfg.run.devices)
     baseline = [G.ant()] if cfg.run.baseline == "ant" else []
     roles = ["evolved"] * len(population) + ["baseline:ant"] * len(baseline)
+    carried = None  # survivors' training state, when they continue (continuation.py)
+    if resume and cfg.run.survivors == "continue" and os.path.exists(continuation.path(run_dir, generation)):
+        carried = lambda like, g=generation: continuation.load(run_dir, g, like)  # noqa: E731
     with Reporter(run_dir, cfg.run.generations, console) as report:
         while generation < cfg.run.generations:
             t0 = time.time()
@@ -164,7 +174,8 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None) -> i
             def progress(evals, env_steps, fit):
                 report.eval_done(evals, env_steps, fit, len(population))
 
-            fitness, curves, curve_steps, actors, _ = train_generation(trainer, env, genomes, steps, key, progress)
+            fitness, curves, curve_steps, actors, _, state = train_generation(
+                trainer, env, genomes, steps, key, progress, carried)
             if cfg.run.survivors == "keep":  # survivors keep the fitness they earned
                 for i, f in enumerate(fitness_prev):
                     if f is not None:
@@ -184,7 +195,13 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None) -> i
             survivors = {i for i, e in enumerate(lineage) if not e["parents"]}
             fitness_prev = [float(evolved[i]) if i in survivors else None for i in range(len(population))]
             generation += 1
+            if cfg.run.survivors == "continue":  # the Ant baseline continues too, for a fair ratio
+                keep = sorted(survivors) + list(range(len(population), len(genomes)))
+                carried = continuation.take(state, keep)
+                continuation.save(run_dir, generation, carried)
+            del state
             save_checkpoint(run_dir, generation, population, fitness_prev, rng, lineage)
+            continuation.remove_older(run_dir, generation)
     return 0
 
 
