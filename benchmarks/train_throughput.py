@@ -9,6 +9,12 @@ after a compile run, and prints agent-steps/s (= P * E * steps / wall), the time
 sequential step (env step of the whole population + its updates) and the ratio against
 ``benchmarks/reference_td3.py`` (one body, CPU MuJoCo + PyTorch TD3) measured in the same
 run. Compile time is reported separately. ``--fast`` adds the FastTD3-style recipe rows.
+
+``--rejax`` also times the peer ``benchmarks/rejax_td3.py`` (rejax TD3 on Brax's Ant, MJX,
+same learner settings; needs ``pip install -e .[peer]``) for every P at the first E, and
+adds its rows and an "x rejax" column: ours / rejax agent-steps/s at the same P and E.
+``--rejax-steps`` sets the env steps per agent of each timed rejax call (default: the same
+as one of our chunks, ``--steps`` x E).
 """
 
 from __future__ import annotations
@@ -74,18 +80,31 @@ def main() -> None:
     p.add_argument("--fast", action="store_true", help="also the fast recipe (TD3Config.fast)")
     p.add_argument("--reference-steps", type=int, default=500, help="0 skips the reference loop")
     p.add_argument("--reference-device", default="cuda" if jax.default_backend() == "gpu" else "cpu")
+    p.add_argument("--rejax", action="store_true", help="also time the rejax peer (rejax_td3.py) at the first E")
+    p.add_argument("--rejax-steps", type=int, default=None,
+                   help="env steps per agent of a timed rejax call (default: --steps x E)")
     args = p.parse_args()
 
     import mujoco
 
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    if args.rejax:
+        import rejax_td3  # imported up front so a missing optional extra fails before any compile
+
     print(f"device: {jax.devices()[0].device_kind} | jax {jax.__version__} | mujoco {mujoco.__version__}")
     env = WalkEnv(EnvConfig())
     rows = []
+    peer = {}  # P -> rejax row, at E = args.envs[0]
     for E in args.envs:
         cfg = TD3Config(warmup_steps=0, num_envs=E, buffer_size=args.buffer)
         for P in args.pop:
             rows.append(("faithful", measure(env, cfg, P, args.steps)))
             print(rows[-1], flush=True)
+            if args.rejax and E == args.envs[0]:
+                # right after ours, so a run cut short by a timeout still has whole pairs
+                peer[P] = rejax_td3.measure(P, args.rejax_steps or args.steps * E, E, args.buffer)
+                rows.append(("rejax", {**peer[P], "pop": P}))
+                print(rows[-1], flush=True)
     if args.fast:
         cfg = TD3Config.fast(warmup_steps=0, buffer_size=args.buffer)
         for P in args.pop:
@@ -94,20 +113,32 @@ def main() -> None:
 
     ref = None
     if args.reference_steps:
-        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
         import reference_td3
 
         ref = reference_td3.measure_steps_per_s(args.reference_steps, args.reference_device)
 
     print()
     print(f"{'recipe':9} {'P':>5} {'E':>4} {'batch':>6} {'upd/vs':>6} {'compile s':>10} {'seq step ms':>12} "
-          f"{'agent-steps/s':>14} {'agent-upd/s':>12} {'x reference':>12}")
+          f"{'agent-steps/s':>14} {'agent-upd/s':>12} {'x reference':>12} {'x rejax':>8}")
     for recipe, r in rows:
         ratio = f"{r['agent_steps_s'] / ref:12.1f}" if ref else f"{'-':>12}"
         print(f"{recipe:9} {r['pop']:5d} {r['envs']:4d} {r['batch']:6d} {r['updates/vstep']:6d} {r['compile_s']:10.1f} "
-              f"{r['seq_step_ms']:12.2f} {r['agent_steps_s']:14.0f} {r['agent_updates_s']:12.0f} {ratio}")
+              f"{r['seq_step_ms']:12.2f} {r['agent_steps_s']:14.0f} {r['agent_updates_s']:12.0f} {ratio} "
+              f"{_rejax_ratio(recipe, r, peer)}")
     if ref:
         print(f"reference loop (reference_td3.py, torch on {args.reference_device}): {ref:.1f} steps/s")
+    if peer:
+        steps = next(iter(peer.values()))["steps_per_call"]
+        print(f"rejax: rejax_td3.py, Brax Ant on MJX, {steps} env steps per agent per timed call; "
+              f"x rejax = ours / rejax agent-steps/s at the same P and E")
+
+
+def _rejax_ratio(recipe: str, r: dict, peer: dict) -> str:
+    """Our agent-steps/s over rejax's at the same P and E (faithful rows only), as a cell."""
+    other = peer.get(r["pop"])
+    if recipe != "faithful" or other is None or other["envs"] != r["envs"]:
+        return f"{'-':>8}"
+    return f"{r['agent_steps_s'] / other['agent_steps_s']:8.2f}"
 
 
 if __name__ == "__main__":
