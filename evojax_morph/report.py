@@ -79,11 +79,10 @@ _CHECK_JS = """
     body.setAttribute('data-lineage-drawn', drawn ? '1' : '0');
     body.setAttribute('data-check', (imgs.length > 0 && ok === imgs.length && nodes > 0 && drawn) ? 'ok' : 'fail');
   }
-  function run() {
-    var imgs = Array.prototype.slice.call(document.images);
-    Promise.all(imgs.map(function (im) { return im.decode ? im.decode().catch(function () {}) : null; }))
-      .then(check, check);
-  }
+  // Synchronously at 'load' (every image has loaded or failed by then): an asynchronous
+  // check (img.decode promises) sometimes ran after a headless --dump-dom had already
+  // dumped the page, leaving no verdict at all.
+  function run() { check(); }
   if (document.readyState === 'complete') run(); else window.addEventListener('load', run);
 })();
 """
