@@ -4,6 +4,11 @@ Uses a trivial built-in env (linear dynamics, ~free) so the numbers are the lear
 collect + store + sample + update per vector step, vmapped over the population, with the
 shared-counter conds (``population``) or plain ``jax.vmap`` (``plain``: conds become
 selects). Warm-up is 0, so every vector step updates.
+
+FLOPs: XLA's cost analysis of one compiled update of one agent (sample + critic step, and
+the same with the delayed actor/target step), averaged over ``policy_delay`` updates.
+Multiplied by the measured agent-updates/s it gives the learner's achieved FLOP/s, to set
+against the device's peak (``--peak-tflops``).
 """
 
 from __future__ import annotations
@@ -16,8 +21,10 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from . import replay
 from .config import TD3Config
-from .train import init, state_axes, train_chunk
+from .networks import init_agent, make_networks
+from .train import init, state_axes, train_chunk, update
 
 
 @struct.dataclass
@@ -86,6 +93,24 @@ def bench(cfg: TD3Config, pop: int, steps: int, plain: bool = False, env=None) -
                 finite=bool(jnp.all(jnp.isfinite(m["critic_loss"]))))
 
 
+def update_flops(cfg: TD3Config, obs_size: int, action_size: int) -> float:
+    """FLOPs of one TD3 update of one agent, averaged over a policy_delay cycle."""
+    nets = make_networks(cfg, action_size)
+    agent = init_agent(jax.random.PRNGKey(0), obs_size, action_size, cfg)
+    buf = replay.init_buffer(cfg.buffer_size, obs_size, action_size, cfg.storage_dtype)
+    buf = buf.replace(count=jnp.asarray(cfg.buffer_size, jnp.int32))
+    mask, key = jnp.ones((action_size,)), jax.random.PRNGKey(1)
+
+    def flops(actor_due: bool) -> float:
+        fn = jax.jit(lambda a, b, k: update(a, b, k, mask, None, cfg, nets, actor_due=actor_due))
+        cost = fn.lower(agent, buf, key).compile().cost_analysis()
+        cost = cost[0] if isinstance(cost, (list, tuple)) else cost  # older jax: one per device
+        return float(cost["flops"])
+
+    d = cfg.policy_delay
+    return ((d - 1) * flops(False) + flops(True)) / d
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--pops", default="16,128")
@@ -93,13 +118,22 @@ def main():
     p.add_argument("--fast", action="store_true")
     p.add_argument("--plain", action="store_true", help="also time plain vmap")
     p.add_argument("--buffer", type=int, default=100_000)
+    p.add_argument("--peak-tflops", type=float, default=None,
+                   help="device peak for the ratio (H100 SXM: 67 FP32, 495 TF32 dense)")
     a = p.parse_args()
     base = TD3Config.fast() if a.fast else TD3Config()
     cfg = base.replace(warmup_steps=0, buffer_size=a.buffer)
     print(jax.devices()[0].device_kind, "fast" if a.fast else "default", cfg)
+    env = LinearEnv()
+    per_update = update_flops(cfg, env.observation_size, env.action_size)
+    print(f"one update of one agent (obs {env.observation_size}, act {env.action_size}, batch "
+          f"{cfg.batch_size}, hidden {cfg.hidden}): {per_update / 1e6:.1f} MFLOP (XLA cost analysis)")
     for pop in map(int, a.pops.split(",")):
         for plain in ((False, True) if a.plain else (False,)):
-            r = bench(cfg, pop, a.steps, plain)
+            r = bench(cfg, pop, a.steps, plain, env)
+            r["achieved_tflops"] = r["agent_updates_per_s"] * per_update / 1e12
+            if a.peak_tflops:
+                r["fraction_of_peak"] = r["achieved_tflops"] / a.peak_tflops
             print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
                            for k, v in r.items()), flush=True)
 
