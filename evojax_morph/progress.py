@@ -17,8 +17,10 @@ from rich.table import Table
 
 
 class Reporter:
-    def __init__(self, run_dir: str, generations: int, console: Console | None = None):
-        self.console = console or Console()
+    """``quiet``: show and write nothing (the processes other than 0 of a multi-host run)."""
+
+    def __init__(self, run_dir: str, generations: int, console: Console | None = None, quiet: bool = False):
+        self.console = console or Console(quiet=quiet)
         self.generations = generations
         self.progress = Progress(
             TextColumn("gen {task.fields[gen]}/{task.fields[gens]}"),
@@ -32,7 +34,7 @@ class Reporter:
             console=self.console,
             transient=True,
         )
-        self.tb = _tensorboard(os.path.join(run_dir, "tb"))
+        self.tb = None if quiet else _tensorboard(os.path.join(run_dir, "tb"))
         self.total_steps = 0
 
     def __enter__(self):

@@ -145,6 +145,9 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None) -> i
     from evojax_morph.evolve import Evolver
     from evojax_morph.progress import Reporter
 
+    # Every process of a multi-host run runs this same loop (same seed, same genomes, the
+    # same gathered fitness); process 0 alone writes the run directory and reports.
+    writer = jax.process_index() == 0
     os.makedirs(run_dir, exist_ok=True)
     evolver = Evolver(cfg.evolve)
     if resume:
@@ -154,8 +157,9 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None) -> i
         population = evolver.init(rng)
         generation, fitness_prev = 0, [None] * len(population)
         lineage = [{"index": i, "parents": [], "ops": ["init"]} for i in range(len(population))]
-        rundir.write_config(run_dir, C.to_dict(cfg))
-        save_checkpoint(run_dir, 0, population, fitness_prev, rng, lineage)
+        if writer:
+            rundir.write_config(run_dir, C.to_dict(cfg))
+            save_checkpoint(run_dir, 0, population, fitness_prev, rng, lineage)
 
     env = WalkEnv(cfg.env)
     trainer = shard.make_trainer(env, cfg.td3, cfg.run.devices)
@@ -164,7 +168,7 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None) -> i
     carried = None  # survivors' training state, when they continue (continuation.py)
     if resume and cfg.run.survivors == "continue" and os.path.exists(continuation.path(run_dir, generation)):
         carried = lambda like, g=generation: continuation.load(run_dir, g, like)  # noqa: E731
-    with Reporter(run_dir, cfg.run.generations, console) as report:
+    with Reporter(run_dir, cfg.run.generations, console, quiet=not writer) as report:
         while generation < cfg.run.generations:
             t0 = time.time()
             genomes, steps = population + baseline, cfg.run.steps(generation)
@@ -182,14 +186,15 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None) -> i
                         fitness[i] = f
             wall = time.time() - t0
             full_lineage = lineage + _baseline_lineage(baseline, len(population))
-            rundir.write_generation(run_dir, generation, genomes, fitness, curves, curve_steps, full_lineage,
-                                    actors, roles, cfg.env.physics)
             evolved = fitness[: len(population)]
             ant = float(fitness[len(population)]) if baseline else float("nan")
             finite = evolved[np.isfinite(evolved)]
-            rundir.write_metrics(run_dir, generation, float(np.max(evolved)),
-                                 float(np.mean(finite)) if finite.size else float("-inf"), ant, wall, steps)
-            _plots(run_dir, generation, report.print)
+            if writer:
+                rundir.write_generation(run_dir, generation, genomes, fitness, curves, curve_steps, full_lineage,
+                                        actors, roles, cfg.env.physics)
+                rundir.write_metrics(run_dir, generation, float(np.max(evolved)),
+                                     float(np.mean(finite)) if finite.size else float("-inf"), ant, wall, steps)
+                _plots(run_dir, generation, report.print)
             report.end_generation(generation, fitness, roles, full_lineage, wall, steps)
             population, lineage = evolver.ask(population, evolved, rng)
             survivors = {i for i, e in enumerate(lineage) if not e["parents"]}
@@ -198,10 +203,12 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None) -> i
             if cfg.run.survivors == "continue":  # the Ant baseline continues too, for a fair ratio
                 keep = sorted(survivors) + list(range(len(population), len(genomes)))
                 carried = continuation.take(state, keep)
-                continuation.save(run_dir, generation, carried)
+                if writer:
+                    continuation.save(run_dir, generation, carried)
             del state
-            save_checkpoint(run_dir, generation, population, fitness_prev, rng, lineage)
-            continuation.remove_older(run_dir, generation)
+            if writer:
+                save_checkpoint(run_dir, generation, population, fitness_prev, rng, lineage)
+                continuation.remove_older(run_dir, generation)
     return 0
 
 

@@ -165,3 +165,29 @@ def test_survivors_continue_training(tmp_path):
     assert all(g1.fitness[i] == np.nanmax(g1.curves[i]) for i in survivors)
     # only the rows the next generation (2) would continue from are kept on disk
     assert sorted(f for f in os.listdir(run_dir) if f.startswith("survivors_")) == ["survivors_gen002.npz"]
+
+
+@pytest.mark.parametrize("process", [0, 1])
+def test_only_process_0_writes_the_run_directory(tmp_path, monkeypatch, process):
+    """Multi-host: every process runs the loop; only process 0 writes. Training is stubbed
+    (same shapes as train_generation's results) so no MJX program is compiled."""
+    import jax
+
+    from evojax_morph import config as C
+    from evojax_morph import train
+
+    def fake_generation(trainer, env, genomes, steps, key, progress=None, carried=None):
+        n = len(genomes)
+        fitness = np.arange(n, dtype=np.float64)
+        curves, curve_steps = np.zeros((n, 2)), np.tile([0.0, steps], (n, 1))
+        return fitness, curves, curve_steps, {"w": np.zeros((n, 3))}, {}, None
+
+    monkeypatch.setattr(train, "train_generation", fake_generation)
+    monkeypatch.setattr(jax, "process_index", lambda: process)
+    run_dir = tmp_path / "run"
+    assert train.run(C.preset("smoke"), str(run_dir)) == 0
+    written = sorted(p.name for p in run_dir.iterdir())
+    if process == 0:
+        assert {"config.json", "checkpoint.json", "metrics.csv", "gen_000", "gen_001"} <= set(written)
+    else:
+        assert written == [], written
