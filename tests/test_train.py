@@ -191,3 +191,50 @@ def test_only_process_0_writes_the_run_directory(tmp_path, monkeypatch, process)
         assert {"config.json", "checkpoint.json", "metrics.csv", "gen_000", "gen_001"} <= set(written)
     else:
         assert written == [], written
+
+
+def test_continue_mode_resume_reloads_the_carried_rows(tmp_path, monkeypatch):
+    """--run.survivors continue + --resume: the rows saved after generation 0 are what
+    generation 1 starts from after a restart (training stubbed: no MJX compile)."""
+    import dataclasses
+
+    import jax
+    import jax.numpy as jnp
+    from flax import struct
+
+    from evojax_morph import config as C
+    from evojax_morph import train
+
+    @struct.dataclass
+    class FakeState:
+        agent: dict
+        buffer: tuple
+        key: jax.Array
+
+    seen = []
+
+    def fake_generation(trainer, env, genomes, steps, key, progress=None, carried=None):
+        n = len(genomes)
+        g = len(seen)
+        state = FakeState(agent={"w": jnp.full((n, 2), float(g)) + jnp.arange(n)[:, None]},
+                          buffer=(jnp.arange(n) * 10 + g,), key=jax.random.split(jax.random.key(g), n))
+        seen.append(carried(state) if callable(carried) else carried)
+        fitness = np.arange(n, dtype=np.float64)
+        return fitness, np.zeros((n, 1)), np.zeros((n, 1)), {"w": np.zeros((n, 3))}, {}, state
+
+    monkeypatch.setattr(train, "train_generation", fake_generation)
+    cfg = C.preset("smoke")
+    one = dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, generations=1, survivors="continue"))
+    run_dir = str(tmp_path / "run")
+    assert train.run(one, run_dir) == 0
+    assert os.path.isfile(os.path.join(run_dir, "survivors_gen001.npz"))
+    two = dataclasses.replace(one, run=dataclasses.replace(one.run, generations=2))
+    assert train.run(two, run_dir, resume=True) == 0
+    assert seen[0] is None and seen[1]  # a fresh start carries nothing; the resumed one does
+    gen1 = json.load(open(os.path.join(run_dir, "gen_001", "lineage.json")))
+    survivors = sorted(e["index"] for e in gen1 if not e["parents"])  # the Ant included
+    assert sorted(seen[1]) == survivors
+    for i in survivors:  # generation 0's rows, as the stub built them
+        agent, buffer, _ = seen[1][i]
+        np.testing.assert_array_equal(agent["w"], np.full(2, float(i)))
+        np.testing.assert_array_equal(buffer[0], i * 10)
