@@ -15,11 +15,29 @@ same learner settings; needs ``pip install -e .[peer]``) for every P at the firs
 adds its rows and an "x rejax" column: ours / rejax agent-steps/s at the same P and E.
 ``--rejax-steps`` sets the env steps per agent of each timed rejax call (default: the same
 as one of our chunks, ``--steps`` x E).
+
+Memory: "MiB/body" is device memory per body of one configuration. On a GPU
+(``memory_stats``) it is the process's ``peak_bytes_in_use`` after the configuration minus
+``bytes_in_use`` before it, if the peak rose during it (a peak cannot be reset, so an
+earlier, larger configuration would hide it). Otherwise, and on CPU (no ``memory_stats``),
+it is the compiled chunk's ``memory_analysis()``: arguments + outputs + temporaries -
+aliased (donated) bytes; without donation (CPU) the state is counted in and out, so about
+twice the replay. The JSON's ``mem_source`` says which ("peak" or "compiled"). "replay
+MiB/body" is ``--buffer`` x ``td3.replay.bytes_per_transition``, the figure ``check_memory``
+uses.
+
+``--json PATH`` writes the rows; ``--plot PATH.png`` plots agent-steps/s and the per-body
+cost (ms per sequential step / P) against P, one line per recipe and E (log axes);
+``--from-json PATH`` re-plots the rows of an earlier ``--json`` without measuring (e.g. a
+GPU run's rows, plotted where matplotlib is installed). If a configuration fails (out of
+device memory at the largest P, say), the rows measured before it are still printed, saved
+and plotted, and the error is raised after.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -32,7 +50,7 @@ import numpy as np  # noqa: E402
 from evojax_morph import evolve  # noqa: E402
 from evojax_morph import genome as G  # noqa: E402
 from evojax_morph.env import EnvConfig, WalkEnv  # noqa: E402
-from evojax_morph.td3 import TD3Config, init, state_axes, train_chunk  # noqa: E402
+from evojax_morph.td3 import TD3Config, bytes_per_transition, init, state_axes, train_chunk  # noqa: E402
 
 
 def population(n: int) -> list[G.Genome]:
@@ -43,7 +61,27 @@ def population(n: int) -> list[G.Genome]:
     return out[:n]
 
 
+def _memory_stats() -> dict | None:
+    try:
+        return jax.devices()[0].memory_stats()
+    except Exception:  # noqa: BLE001 - backends without it (CPU) return None or raise
+        return None
+
+
+def memory_per_body(chunk, state, bodies, pop: int, before: dict | None) -> dict:
+    """MiB of device memory per body, and how it was measured (module docstring)."""
+    after = _memory_stats()
+    if before and after and after["peak_bytes_in_use"] > before["peak_bytes_in_use"]:
+        used, source = after["peak_bytes_in_use"] - before["bytes_in_use"], "peak"
+    else:  # the executable is cached from the timed calls, so this does not compile again
+        m = chunk.lower(state, bodies).compile().memory_analysis()
+        used = m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes - m.alias_size_in_bytes
+        source = "compiled"
+    return {"mib_body": used / pop / 2**20, "mem_source": source}
+
+
 def measure(env, cfg: TD3Config, pop: int, steps: int) -> dict:
+    before = _memory_stats()
     bodies = env.bodies(population(pop))
     axes = state_axes()
     init_fn = jax.jit(jax.vmap(lambda k, b: init(k, env, b, cfg), out_axes=axes))
@@ -68,7 +106,35 @@ def measure(env, cfg: TD3Config, pop: int, steps: int) -> dict:
         "compile_s": compile_s, "seq_step_ms": 1e3 * wall / steps,
         "agent_steps_s": pop * cfg.num_envs * steps / wall,
         "agent_updates_s": pop * cfg.updates_per_vector_step * steps / wall,
+        **memory_per_body(chunk, state, bodies, pop, before),
+        "replay_mib_body": cfg.buffer_size * bytes_per_transition(env.observation_size, env.action_size, cfg) / 2**20,
     }
+
+
+def plot(rows: list[dict], path: str, ref: float | None, title: str) -> None:
+    """agent-steps/s and ms per sequential step / P against P, one line per (recipe, E)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
+    for recipe, envs in sorted({(r["recipe"], r["envs"]) for r in rows}):
+        rs = sorted((r for r in rows if (r["recipe"], r["envs"]) == (recipe, envs)), key=lambda r: r["pop"])
+        pops = [r["pop"] for r in rs]
+        left.plot(pops, [r["agent_steps_s"] for r in rs], "o-", label=f"{recipe} E={envs}")
+        right.plot(pops, [r["seq_step_ms"] / r["pop"] for r in rs], "o-", label=f"{recipe} E={envs}")
+    if ref:  # one body of the reference pipeline: ref steps/s, 1000 / ref ms per step
+        left.axhline(ref, color="gray", ls="--", label="reference (1 body)")
+        right.axhline(1e3 / ref, color="gray", ls="--", label="reference (1 body)")
+    for ax, ylabel in ((left, "agent-steps/s"), (right, "ms per sequential step / P")):
+        ax.set(xscale="log", yscale="log", xlabel="P (bodies)", ylabel=ylabel)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def main() -> None:
@@ -83,7 +149,15 @@ def main() -> None:
     p.add_argument("--rejax", action="store_true", help="also time the rejax peer (rejax_td3.py) at the first E")
     p.add_argument("--rejax-steps", type=int, default=None,
                    help="env steps per agent of a timed rejax call (default: --steps x E)")
+    p.add_argument("--json", metavar="PATH", help="write the rows (and run metadata) as JSON")
+    p.add_argument("--plot", metavar="PATH.png", help="plot throughput and per-body cost against P")
+    p.add_argument("--from-json", metavar="PATH", help="only plot (--plot) the rows of an earlier --json")
     args = p.parse_args()
+    if args.from_json:
+        with open(args.from_json) as f:
+            saved = json.load(f)
+        plot(saved["rows"], args.plot or "scaling.png", saved["meta"]["reference_steps_s"], saved["meta"]["title"])
+        return
 
     import mujoco
 
@@ -95,21 +169,26 @@ def main() -> None:
     env = WalkEnv(EnvConfig())
     rows = []
     peer = {}  # P -> rejax row, at E = args.envs[0]
-    for E in args.envs:
-        cfg = TD3Config(warmup_steps=0, num_envs=E, buffer_size=args.buffer)
-        for P in args.pop:
-            rows.append(("faithful", measure(env, cfg, P, args.steps)))
-            print(rows[-1], flush=True)
-            if args.rejax and E == args.envs[0]:
-                # right after ours, so a run cut short by a timeout still has whole pairs
-                peer[P] = rejax_td3.measure(P, args.rejax_steps or args.steps * E, E, args.buffer)
-                rows.append(("rejax", {**peer[P], "pop": P}))
+    failed = None
+    try:
+        for E in args.envs:
+            cfg = TD3Config(warmup_steps=0, num_envs=E, buffer_size=args.buffer)
+            for P in args.pop:
+                rows.append(("faithful", measure(env, cfg, P, args.steps)))
                 print(rows[-1], flush=True)
-    if args.fast:
-        cfg = TD3Config.fast(warmup_steps=0, buffer_size=args.buffer)
-        for P in args.pop:
-            rows.append(("fast", measure(env, cfg, P, args.steps)))
-            print(rows[-1], flush=True)
+                if args.rejax and E == args.envs[0]:
+                    # right after ours, so a run cut short by a timeout still has whole pairs
+                    peer[P] = rejax_td3.measure(P, args.rejax_steps or args.steps * E, E, args.buffer)
+                    rows.append(("rejax", {**peer[P], "pop": P}))
+                    print(rows[-1], flush=True)
+        if args.fast:
+            cfg = TD3Config.fast(warmup_steps=0, buffer_size=args.buffer)
+            for P in args.pop:
+                rows.append(("fast", measure(env, cfg, P, args.steps)))
+                print(rows[-1], flush=True)
+    except Exception as e:  # noqa: BLE001 - e.g. out of memory at the largest P: keep the rows measured
+        failed = e
+        print(f"stopped: {type(e).__name__}: {' '.join(str(e).split())[:400]}", flush=True)
 
     ref = None
     if args.reference_steps:
@@ -119,18 +198,44 @@ def main() -> None:
 
     print()
     print(f"{'recipe':9} {'P':>5} {'E':>4} {'batch':>6} {'upd/vs':>6} {'compile s':>10} {'seq step ms':>12} "
-          f"{'agent-steps/s':>14} {'agent-upd/s':>12} {'x reference':>12} {'x rejax':>8}")
+          f"{'agent-steps/s':>14} {'agent-upd/s':>12} {'x reference':>12} {'x rejax':>8} {'MiB/body':>9} "
+          f"{'replay MiB/b':>12}")
     for recipe, r in rows:
         ratio = f"{r['agent_steps_s'] / ref:12.1f}" if ref else f"{'-':>12}"
         print(f"{recipe:9} {r['pop']:5d} {r['envs']:4d} {r['batch']:6d} {r['updates/vstep']:6d} {r['compile_s']:10.1f} "
               f"{r['seq_step_ms']:12.2f} {r['agent_steps_s']:14.0f} {r['agent_updates_s']:12.0f} {ratio} "
-              f"{_rejax_ratio(recipe, r, peer)}")
+              f"{_rejax_ratio(recipe, r, peer)} {_cell(r, 'mib_body', 9)} {_cell(r, 'replay_mib_body', 12)}")
     if ref:
         print(f"reference loop (reference_td3.py, torch on {args.reference_device}): {ref:.1f} steps/s")
     if peer:
         steps = next(iter(peer.values()))["steps_per_call"]
         print(f"rejax: rejax_td3.py, Brax Ant on MJX, {steps} env steps per agent per timed call; "
               f"x rejax = ours / rejax agent-steps/s at the same P and E")
+    sources = sorted({r["mem_source"] for _, r in rows if "mem_source" in r})
+    print(f"MiB/body: device memory per body ({' / '.join(sources)}: see the module docstring); "
+          f"replay MiB/b: --buffer {args.buffer:,} x bytes_per_transition (td3/replay.py)")
+
+    title = (f"{jax.devices()[0].device_kind}, jax {jax.__version__}: {args.steps} vector steps per chunk, "
+             f"replay {args.buffer:,}")
+    if args.json:
+        meta = {"device": jax.devices()[0].device_kind, "jax": jax.__version__, "mujoco": mujoco.__version__,
+                "argv": sys.argv[1:], "reference_steps_s": ref, "reference_device": args.reference_device,
+                "title": title}
+        with open(args.json, "w") as f:
+            json.dump({"meta": meta, "rows": [{"recipe": recipe, **r} for recipe, r in rows]}, f, indent=1)
+        print(f"wrote {args.json}")
+    if args.plot:
+        try:
+            plot([{"recipe": recipe, **r} for recipe, r in rows], args.plot, ref, title)
+            print(f"wrote {args.plot}")
+        except ImportError as e:  # a bare GPU image: the JSON has the rows, re-plot with --from-json
+            print(f"plot skipped: {e}")
+    if failed is not None:
+        raise failed
+
+
+def _cell(r: dict, key: str, width: int) -> str:
+    return f"{r[key]:{width}.1f}" if key in r else f"{'-':>{width}}"
 
 
 def _rejax_ratio(recipe: str, r: dict, peer: dict) -> str:

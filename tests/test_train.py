@@ -151,7 +151,9 @@ def test_survivors_continue_training(tmp_path):
     """--run.survivors continue: a survivor's first evaluation of generation 1 is its
     carried agent's (equal to its last of generation 0); children start afresh."""
     run_dir = str(tmp_path / "continue")
-    out = _train("--preset", "smoke", "--run-dir", run_dir, "--run.survivors", "continue", timeout=1500)
+    # 400 steps (2 evaluations) instead of 600: same compiled programs, a third less time
+    out = _train("--preset", "smoke", "--run-dir", run_dir, "--run.survivors", "continue",
+                 "--run.steps_per_generation", "400", timeout=1500)
     assert out.returncode == 0, out.stderr[-3000:]
     from evojax_morph import rundir
 
