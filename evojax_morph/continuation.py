@@ -39,9 +39,15 @@ def merge(state, carried: Carried):
         return state
     idx = np.array(sorted(carried))
     rows = [carried[i] for i in idx]
-    agent, buffer, key_data = jax.tree.map(lambda x, *r: x.at[idx].set(np.stack(r)), _parts(state), *rows)
-    key = jax.random.wrap_key_data(key_data, impl=jax.random.key_impl(state.key))
+    agent, buffer, key_data = jax.tree.map(lambda x, *r: _keep_sharding(x.at[idx].set(np.stack(r)), x),
+                                           _parts(state), *rows)
+    key = _keep_sharding(jax.random.wrap_key_data(key_data, impl=jax.random.key_impl(state.key)), state.key)
     return state.replace(agent=agent, buffer=buffer, key=key)
+
+
+def _keep_sharding(new, old):
+    # a population sharded over devices stays laid out as the compiled step expects
+    return jax.device_put(new, old.sharding)
 
 
 def redo_first_eval(state, indices, returns):
@@ -52,7 +58,8 @@ def redo_first_eval(state, indices, returns):
     idx = np.array(sorted(indices))
     r = jax.numpy.where(jax.numpy.isfinite(returns[idx]), returns[idx], -jax.numpy.inf)
     h = state.history
-    return state.replace(history=h.replace(returns=h.returns.at[idx, 0].set(r), best=h.best.at[idx].set(r)))
+    returns = _keep_sharding(h.returns.at[idx, 0].set(r), h.returns)
+    return state.replace(history=h.replace(returns=returns, best=_keep_sharding(h.best.at[idx].set(r), h.best)))
 
 
 def path(run_dir: str, generation: int) -> str:
