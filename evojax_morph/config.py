@@ -225,22 +225,27 @@ def load_file(path: str) -> dict:
         raise ConfigError(f"{path}: malformed JSON: {e.msg} (line {e.lineno})") from None
 
 
+def _follow(d: dict) -> dict:
+    """Fields that mirror another unless given themselves: td3.episode_length follows
+    env.episode_length, evolve.capacity follows env.capacity (a nested override dict)."""
+    out = {k: dict(v) if isinstance(v, dict) else v for k, v in d.items()}
+    env = d.get("env")
+    if not isinstance(env, dict):
+        return out
+    for key, section in (("episode_length", "td3"), ("capacity", "evolve")):
+        given = d.get(section, {})
+        if key in env and isinstance(given, dict) and key not in given:
+            out.setdefault(section, {})[key] = env[key]
+    return out
+
+
 def resolve(preset_name: str, file_data: dict | None, flat_overrides: dict[str, Any]) -> RunConfig:
     """preset, then config file, then CLI overrides; validated as a whole."""
     cfg = preset(preset_name)
     if file_data:
-        cfg = from_dict(RunConfig, file_data, cfg)
+        cfg = from_dict(RunConfig, _follow(file_data), cfg)
     if flat_overrides:
-        cfg = from_dict(RunConfig, nest(flat_overrides), cfg)
-    # capacity lives in env; evolve follows it unless set explicitly
-    if cfg.evolve.capacity != cfg.env.capacity:
-        touched = any(k.startswith("evolve.capacity") for k in flat_overrides) or (
-            file_data and "capacity" in file_data.get("evolve", {})
-        )
-        if not touched:
-            cfg = dataclasses.replace(cfg, evolve=dataclasses.replace(cfg.evolve, capacity=cfg.env.capacity))
-    if cfg.td3.episode_length != cfg.env.episode_length:
-        cfg = dataclasses.replace(cfg, td3=dataclasses.replace(cfg.td3, episode_length=cfg.env.episode_length))
+        cfg = from_dict(RunConfig, _follow(nest(flat_overrides)), cfg)
     try:
         return dataclasses.replace(cfg)
     except ConfigError:

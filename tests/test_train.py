@@ -240,3 +240,16 @@ def test_continue_mode_resume_reloads_the_carried_rows(tmp_path, monkeypatch):
         agent, buffer, _ = seen[1][i]
         np.testing.assert_array_equal(agent["w"], np.full(2, float(i)))
         np.testing.assert_array_equal(buffer[0], i * 10)
+
+
+def test_dependent_fields_follow_unless_given():
+    """--env.episode_length alone sets td3's too; capacity likewise; an explicit conflict
+    is still a one-line config error naming the field."""
+    from evojax_morph import config as C
+
+    cfg = C.resolve("smoke", None, {"env.episode_length": 50, "env.capacity.max_legs": 5})
+    assert cfg.td3.episode_length == 50 and cfg.evolve.capacity.max_legs == 5
+    cfg = C.resolve("smoke", {"env": {"episode_length": 70}}, {})
+    assert cfg.td3.episode_length == 70
+    with pytest.raises(C.ConfigError, match="td3.episode_length"):
+        C.resolve("smoke", None, {"env.episode_length": 50, "td3.episode_length": 60})
