@@ -17,7 +17,8 @@ case "$1" in
     # Ours vs the rejax peer (rejax_td3.py) at the same P, E = 1. Per P: one compile each
     # side, 3 chunks of 200 steps ours, 2 calls of 2000 env steps rejax (the first compiles
     # and does rejax's warm-up). Pairs print as they finish, so a timeout keeps whole pairs.
-    timeout 450 python3 benchmarks/train_throughput.py --pop 1 10 64 256 --envs 1 --steps 200 --reference-steps 1000 --rejax --rejax-steps 2000 --plot $OUT/scaling.png --json $OUT/train.json 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/train_rejax.txt
+    # Replay 50k per body: at 3.1 kB a float32 transition, 256 x 100k would not fit 80 GB.
+    timeout 450 python3 benchmarks/train_throughput.py --pop 1 10 64 256 --envs 1 --steps 200 --buffer 50000 --reference-steps 1000 --rejax --rejax-steps 2000 --plot $OUT/scaling.png --json $OUT/train.json 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/train_rejax.txt
     ;;
   train16)
     timeout 330 python3 benchmarks/train_throughput.py --pop 1 64 --envs 1 16 --steps 200 --fast --reference-steps 1000 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/train_b.txt
@@ -26,7 +27,8 @@ case "$1" in
     # Whole runs of the train loop (end_to_end.py). The paper's full experiment (9 generations,
     # 2.25M env steps per body, one update each) needs far more than one call, so each preset has a
     # budget (--max-wall: it stops before a chunk that would pass it, says PARTIAL and extrapolates
-    # the preset's full schedule). paper gets 330 s, to reach learning chunks past its 25k warm-up;
+    # the preset's full schedule). paper gets 330 s, meant to reach learning chunks past its 25k
+    # warm-up (no GPU speed is known yet; without one the extrapolation is blank);
     # paper-static's generation 0 (500k steps) starts with the same work, so its 150 s repeat the
     # compile and warm-up measurement. Each preset's tables print as soon as it stops.
     timeout 555 python3 benchmarks/end_to_end.py --preset paper paper-static --reference-steps 1000 --max-wall 330 150 --json $OUT/e2e.json 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/e2e.txt

@@ -23,8 +23,8 @@ earlier, larger configuration would hide it). Otherwise, and on CPU (no ``memory
 it is the compiled chunk's ``memory_analysis()``: arguments + outputs + temporaries -
 aliased (donated) bytes; without donation (CPU) the state is counted in and out, so about
 twice the replay. The JSON's ``mem_source`` says which ("peak" or "compiled"). "replay
-MiB/body" is ``--buffer`` x ``td3.replay.bytes_per_transition``, the figure ``check_memory``
-uses.
+MiB/b" is ``--buffer`` x ``td3.replay.bytes_per_transition``, the figure ``check_memory``
+uses. The JSON also keeps the compiled figure as ``mib_body_compiled``.
 
 ``--json PATH`` writes the rows; ``--plot PATH.png`` plots agent-steps/s and the per-body
 cost (ms per sequential step / P) against P, one line per recipe and E (log axes);
@@ -70,14 +70,14 @@ def _memory_stats() -> dict | None:
 
 def memory_per_body(chunk, state, bodies, pop: int, before: dict | None) -> dict:
     """MiB of device memory per body, and how it was measured (module docstring)."""
-    after = _memory_stats()
-    if before and after and after["peak_bytes_in_use"] > before["peak_bytes_in_use"]:
-        used, source = after["peak_bytes_in_use"] - before["bytes_in_use"], "peak"
-    else:  # the executable is cached from the timed calls, so this does not compile again
-        m = chunk.lower(state, bodies).compile().memory_analysis()
-        used = m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes - m.alias_size_in_bytes
-        source = "compiled"
-    return {"mib_body": used / pop / 2**20, "mem_source": source}
+    m = chunk.lower(state, bodies).compile().memory_analysis()  # cached from the timed calls: no compile
+    compiled = m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes - m.alias_size_in_bytes
+    after, peak = _memory_stats(), "peak_bytes_in_use"
+    if before and after and after.get(peak, 0) > before.get(peak, 0):
+        used, source = after[peak] - before["bytes_in_use"], "peak"
+    else:
+        used, source = compiled, "compiled"
+    return {"mib_body": used / pop / 2**20, "mem_source": source, "mib_body_compiled": compiled / pop / 2**20}
 
 
 def measure(env, cfg: TD3Config, pop: int, steps: int) -> dict:
@@ -117,6 +117,7 @@ def plot(rows: list[dict], path: str, ref: float | None, title: str) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
     for recipe, envs in sorted({(r["recipe"], r["envs"]) for r in rows}):
@@ -127,8 +128,11 @@ def plot(rows: list[dict], path: str, ref: float | None, title: str) -> None:
     if ref:  # one body of the reference pipeline: ref steps/s, 1000 / ref ms per step
         left.axhline(ref, color="gray", ls="--", label="reference (1 body)")
         right.axhline(1e3 / ref, color="gray", ls="--", label="reference (1 body)")
+    pops = sorted({r["pop"] for r in rows})
     for ax, ylabel in ((left, "agent-steps/s"), (right, "ms per sequential step / P")):
         ax.set(xscale="log", yscale="log", xlabel="P (bodies)", ylabel=ylabel)
+        ax.set_xticks(pops, [str(p) for p in pops])  # the measured P, not powers of ten
+        ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle(title, fontsize=10)
