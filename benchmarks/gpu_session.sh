@@ -22,6 +22,8 @@ case "$1" in
     ;;
   train16)
     timeout 330 python3 benchmarks/train_throughput.py --pop 1 64 --envs 1 16 --steps 200 --fast --reference-steps 1000 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/train_b.txt
+    # learner alone: FLOPs of one update (XLA cost analysis) and achieved TFLOP/s vs an H100's dense TF32
+    timeout 150 python3 -m evojax_morph.td3.bench --pops 1,10,16,64,256 --steps 500 --peak-tflops 495 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/learner.txt
     ;;
   e2e)
     # Whole runs of the train loop (end_to_end.py). The paper's full experiment (9 generations,
