@@ -35,4 +35,9 @@ case "$1" in
     # compile and warm-up measurement. Each preset's tables print as soon as it stops.
     timeout 555 python3 benchmarks/end_to_end.py --preset paper paper-static --reference-steps 1000 --max-wall 330 150 --json $OUT/e2e.json 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/e2e.txt
     ;;
+  parity)
+    # Our side of the learning parity (issue 4): the Ant, 3 seeds at once, faithful TD3, 100k
+    # steps. The CSVs are rewritten after every evaluation, so a timeout keeps the curve so far.
+    timeout 570 python3 benchmarks/parity.py ours --steps 100000 --seeds 0 1 2 --out $OUT 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/parity.txt
+    ;;
 esac
