@@ -243,9 +243,7 @@ def main(argv=None) -> int:
     unsupported = [k for k in ("config", "run_dir", "resume", "baseline", "devices") if getattr(ns, k) is not None]
     if unsupported:
         p.error(f"--{unsupported[0].replace('_', '-')} is not supported here; set --run.* fields instead")
-    hints = {path: hint for path, _, hint in C.leaf_fields(C.preset("smoke"))}
-    overrides = {k[6:]: C.parse_cli_value(v, hints[k[6:]], k[6:])
-                 for k, v in vars(ns).items() if k.startswith("field:") and v is not None}
+    overrides = T.field_overrides(ns)
     for path, v in (("run.generations", args.generations), ("run.steps_per_generation", args.steps_per_generation)):
         if v is not None:
             overrides[path] = v

@@ -117,10 +117,15 @@ def _bad(m, d) -> bool:
     return (not np.all(np.isfinite(d.qpos))) or d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
 
 
-def run_cpu(g: G.Genome, cfg: EnvConfig, actions: np.ndarray):
-    """The per-genome model via CpuWalker. actions (T, slots) -> (T+1, 3), ok, first limit time."""
+def run_cpu(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, qpos_eps: dict | None = None):
+    """The per-genome model via CpuWalker, qpos[i] moved by eps for each {i: eps} at t = 0.
+    actions (T, slots) -> (T+1, 3), ok, first limit time."""
     w = CpuWalker(g, cfg)
     w.reset()
+    if qpos_eps:
+        for i, eps in qpos_eps.items():
+            w.data.qpos[i] += eps
+        mujoco.mj_forward(w.model, w.data)
     pos, ok, t_lim = [w.data.qpos[:3].copy()], True, None
     for t, a in enumerate(actions):
         w.step(a)

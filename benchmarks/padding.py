@@ -36,7 +36,7 @@ from evojax_morph import genome as G  # noqa: E402
 from evojax_morph.cpu import CpuWalker  # noqa: E402
 from evojax_morph.env import EnvConfig  # noqa: E402
 
-from fidelity import GENOMES, run_cpu_padded  # noqa: E402
+from fidelity import GENOMES, run_cpu, run_cpu_padded  # noqa: E402
 
 HORIZON_S = 0.5
 
@@ -46,21 +46,6 @@ def hinge_qpos(g: G.Genome, cfg: EnvConfig) -> list[int]:
     return [int(m.jnt_qposadr[j]) for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
 
 
-def run_own(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, qpos_eps: dict | None = None) -> np.ndarray:
-    """The genome's own MJCF, qpos[i] moved by eps for each {i: eps}.
-    actions (T, slots) -> torso positions (T+1, 3)."""
-    w = CpuWalker(g, cfg)
-    w.reset()
-    for i, eps in (qpos_eps or {}).items():
-        w.data.qpos[i] += eps
-    mujoco.mj_forward(w.model, w.data)
-    pos = [w.data.qpos[:3].copy()]
-    for a in actions:
-        w.step(a)
-        pos.append(w.data.qpos[:3].copy())
-    return np.array(pos)
-
-
 def gaps(g: G.Genome, cfg: EnvConfig, seeds: int, eps: float) -> np.ndarray:
     """(seeds, 2) torso gap in mm at HORIZON_S: [padding, perturbed] per action sequence."""
     t = round(HORIZON_S / cfg.dt)
@@ -68,9 +53,9 @@ def gaps(g: G.Genome, cfg: EnvConfig, seeds: int, eps: float) -> np.ndarray:
     out = []
     for s in range(seeds):
         actions = np.random.default_rng(1000 + s).uniform(-1, 1, (t, cfg.capacity.slots))
-        own = run_own(g, cfg, actions)
+        own, _, _ = run_cpu(g, cfg, actions)
         padded, _ = run_cpu_padded(g, cfg, actions)
-        perturbed = [run_own(g, cfg, actions, {i: eps})[t] for i in hinges]
+        perturbed = [run_cpu(g, cfg, actions, {i: eps})[0][t] for i in hinges]
         out.append([1e3 * np.linalg.norm(padded[t] - own[t]),
                     max((1e3 * np.linalg.norm(q - own[t]) for q in perturbed), default=0.0)])
     return np.array(out)

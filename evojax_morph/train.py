@@ -249,16 +249,17 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def field_overrides(args: argparse.Namespace) -> dict:
+    """{field path: parsed value} of the ``--section.field V`` options given on the command line."""
+    hints = {path: hint for path, _, hint in C.leaf_fields(C.preset("smoke"))}
+    given = {k[len("field:"):]: v for k, v in vars(args).items() if k.startswith("field:") and v is not None}
+    return {path: C.parse_cli_value(v, hints[path], path) for path, v in given.items()}
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        overrides = {}
-        smoke = C.preset("smoke")
-        hints = {path: hint for path, _, hint in C.leaf_fields(smoke)}
-        for k, v in vars(args).items():
-            if k.startswith("field:") and v is not None:
-                path = k[len("field:"):]
-                overrides[path] = C.parse_cli_value(v, hints[path], path)
+        overrides = field_overrides(args)
         if args.baseline:
             overrides["run.baseline"] = args.baseline
         if args.devices is not None:
