@@ -15,11 +15,13 @@ import sys
 
 from evojax_morph import cli
 
-COMMANDS = {  # name: (module whose main() it runs, what it does)
+COMMANDS = {  # name: (module whose main() it runs, or module:function, what it does)
     "train": ("evojax_morph.cli", "evolve bodies, every body of a generation training at once (--help)"),
     "render": ("evojax_morph.render", "render a run's trained body and check its CPU replay"),
     "report": ("evojax_morph.report", "write a run directory as one HTML page"),
     "mjcf": ("evojax_morph.mjcf", "compile a genome file to MuJoCo MJCF"),
+    "pack": ("evojax_morph.archive:main_pack", "write a run directory as one archive (--part-mib N: in parts)"),
+    "unpack": ("evojax_morph.archive:main_unpack", "restore a run directory from an archive of pack"),
 }
 
 
@@ -47,7 +49,8 @@ def main(argv: list[str] | None = None) -> int:
     # the commands' own argparse parsers answer a mistake with one line too, as train's does
     argparse.ArgumentParser.error = _one_line_usage_errors
     try:
-        return importlib.import_module(COMMANDS[name][0]).main(rest)
+        module, _, function = COMMANDS[name][0].partition(":")
+        return getattr(importlib.import_module(module), function or "main")(rest)
     except SystemExit as e:  # a parser's --help (0) or error (2)
         return e.code if isinstance(e.code, int) else 2
     except cli.USER_ERRORS as e:

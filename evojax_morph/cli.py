@@ -82,6 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", metavar="RUN_DIR")
     p.add_argument("--baseline", choices=["ant", "none"])
     p.add_argument("--devices", type=int, metavar="N")
+    p.add_argument("--max-wall", type=float, metavar="SECONDS")
     for path, _, _ in C.leaf_fields(C.preset("smoke")):
         p.add_argument(f"--{path}", dest=f"field:{path}", metavar="V", default=None)
     return p
@@ -135,7 +136,7 @@ def short_help() -> str:
     fields = {path: (mv, text) for path, mv, text in _fields()}
     lines = [
         f"usage: {PROG} [--preset NAME] [--config FILE] [--run-dir DIR] [--section.field V ...]",
-        f"       {PROG} --resume RUN_DIR [--run.generations N] [--devices N]",
+        f"       {PROG} --resume RUN_DIR [--run.generations N] [--devices N] [--max-wall SECONDS]",
         "",
         "Evolve walking bodies: every body of a generation trains at once with TD3 on MJX.",
         "",
@@ -147,6 +148,7 @@ def short_help() -> str:
         _entry("--resume RUN_DIR", "continue a run from its checkpoint; only --run.generations and --devices may "
                                    "change"),
         _entry("--devices N", "devices the population is sharded over, 0 = every visible one (= --run.devices)"),
+        _entry("--max-wall SECONDS", f"this job's wall time: stop cleanly at a chunk's end, exit {stop.EXIT_BUDGET}"),
         _entry("--baseline {ant,none}", "train the Ant in the same batch, or not (= --run.baseline)"),
         _entry("--section.field V", "set any config field, e.g. --td3.batch_size 512 --env.physics.integrator RK4"),
         _entry("--help-all", "every field, with its description, default and allowed values"),
@@ -247,21 +249,37 @@ def gl_off_if_unusable() -> None:
         os.environ["MUJOCO_GL"] = "disable"
 
 
+def _budget(seconds, started: float):
+    """The stop.Budget of ``--max-wall SECONDS`` (None without it), its clock started at ``started``."""
+    if seconds is None:
+        return None
+    if not 0 < seconds < float("inf"):
+        raise C.ConfigError("--max-wall", f"must be a number of seconds > 0, got {seconds:g}")
+    return stop.Budget(seconds, start=started)
+
+
 def main(argv=None) -> int:
+    started = stop.now()  # a --max-wall budget counts from here
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as e:  # --help (0), or a usage error already printed as one line (2)
         return e.code if isinstance(e.code, int) else 2
     try:
         configured = configure(args)
+        budget = _budget(args.max_wall, started)
     except USER_ERRORS as e:
         return fail(e)
     if configured is None:
         return 0
     cfg, run_dir, resume = configured
+    refused = resume and budget and stop.refusal(run_dir, budget.seconds)
+    if refused:
+        stop.say(refused)
+        return stop.EXIT_TOO_LONG
     gl_off_if_unusable()
     print(f"run directory: {run_dir}", flush=True)
-    ctrl_c = stop.CtrlC(run_dir)
+    ctrl_c = stop.CtrlC(run_dir, budget=budget)
+    ctrl_c.total = cfg.run.generations
     ctrl_c.install()
     try:
         from evojax_morph import train
@@ -276,7 +294,10 @@ def main(argv=None) -> int:
     finally:
         with ctrl_c.lock:
             ctrl_c.finished = True
-    if rc == 130:
+    if rc == 130 and ctrl_c.by_budget:
+        rc, line = stop.budget_reached(run_dir, budget, cfg.run.generations, ctrl_c.hint())
+        stop.say(line)
+    elif rc == 130:
         stop.say(f"interrupted: {checkpoint.completed(run_dir)}/{cfg.run.generations} generations are saved; "
                  f"{ctrl_c.hint()}")
     ctrl_c.uninstall()
@@ -284,9 +305,9 @@ def main(argv=None) -> int:
 
 
 def end(code: int) -> None:
-    """End the process with ``code``; after a stop (130) without tearing down the runtime
-    under XLA's threads."""
-    if code == 130:
+    """End the process with ``code``; after a stop (130, or --max-wall's 3 and 4) without
+    tearing down the runtime under XLA's threads."""
+    if code in (130, stop.EXIT_BUDGET, stop.EXIT_TOO_LONG):
         stop.leave(code)
     sys.exit(code)
 

@@ -8,7 +8,11 @@ individual, both as written by :func:`gen_dir` / :func:`ind_name`)::
     RUN/survivors_genNNN.npz      --run.survivors continue: the rows generation NNN continues from
     RUN/inherit_genNNN.npz        --run.inherit parent: the agents generation NNN's children start from
     RUN/.lock                     held (flock) by the run writing RUN; a second one is refused
-    RUN/metrics.csv               generation,best_fitness,mean_fitness,ant_fitness,wall_s,env_steps
+    RUN/max_wall.json             the last --max-wall stop inside a generation: which, the budget, how many jobs
+                                  in a row stopped in it (stop.budget_reached; absent if none)
+    RUN/metrics.csv               generation,best_fitness,mean_fitness,ant_fitness,wall_s,env_steps,
+                                  distinct_legs,distinct_joints,genome_distance (evolve.diversity; files
+                                  written before have the first six columns, read as NaN for the others)
     RUN/tb/                       TensorBoard scalars (progress.py)
     RUN/best_vs_ant.png           (evojax_morph.plots)
     RUN/renders/, RUN/report.html (render, report)
@@ -57,6 +61,7 @@ from evojax_morph import mjcf
 CONFIG = "config.json"
 CHECKPOINT = "checkpoint.json"
 LOCK = ".lock"
+MAX_WALL = "max_wall.json"
 METRICS = "metrics.csv"
 TENSORBOARD = "tb"
 RENDERS = "renders"

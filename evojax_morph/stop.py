@@ -1,7 +1,9 @@
-"""Stopping a run: between evaluation chunks when asked, at once when asked twice.
+"""Stopping a run: between evaluation chunks when asked, at once when asked twice, or when a
+wall-time budget (``--max-wall``) would not cover the next chunk.
 
 :class:`StopRequest` is what :func:`evojax_morph.train.run` checks; :class:`CtrlC` is the
-command line's, which turns Ctrl-C into one.
+command line's, which turns Ctrl-C into one; :class:`Budget` is ``--max-wall SECONDS``
+(:func:`budget_reached` says what a budget stop left and writes ``RUN/max_wall.json``).
 """
 
 from __future__ import annotations
@@ -15,26 +17,124 @@ import time
 
 PROG = "python -m evojax_morph.train"
 STOP_GRACE_S = 5.0  # after a first Ctrl-C, the longest wait for the current evaluation chunk
+EXIT_BUDGET = 3  # --max-wall: stopped cleanly before the budget ran out; --resume continues the run
+EXIT_TOO_LONG = 4  # --max-wall: a generation cannot finish within one job of that budget
+RECORD_FORMAT = "evojax-morph/max-wall@1"
+
+
+def now() -> float:
+    """The clock a Budget reads (seconds; tests put a fake one here)."""
+    return time.monotonic()
 
 
 class Interrupted(Exception):
     """Raised between evaluation chunks once a stop was requested; ``train.run`` catches it."""
 
 
-class StopRequest:
-    """Asks ``train.run`` to stop: it checks :meth:`requested` between evaluation chunks and
-    before each generation, and then returns 130 without writing anything of the generation
-    it was training. ``lock`` is held while the run directory is written."""
+class Budget:
+    """``--max-wall SECONDS``: when a run must stop so that its job ends within its wall time.
 
-    def __init__(self):
+    The clock starts with the job (``start``: the command's first moment). ``train.run``
+    reports every point where it can stop (:meth:`StopRequest.boundary`): a generation's start
+    and the end of each of its evaluation chunks. The budget stops the run at the first such
+    point where what comes next would end past the budget, estimated from this job's own
+    chunks:
+
+    * before another chunk of the generation: the longest chunk so far that was not a
+      generation's first; while there is none, the first chunk itself, the job's start-up and
+      XLA compile included; before the generation's last chunk, plus the longest writing of a
+      generation so far;
+    * before a generation starts (not the job's first): the longest first chunk so far, start-up
+      and compile included (a new batch size or template compiles again).
+
+    A generation stopped in is trained again from its start by the next job (the loop is
+    deterministic given the checkpoint), so a split run ends as the unsplit one; a generation
+    that needs more than the budget never finishes (:func:`budget_reached` then says so)."""
+
+    def __init__(self, seconds: float, start: float | None = None, clock=None):
+        self.seconds = float(seconds)
+        self.clock = clock or now
+        self.start = self.clock() if start is None else start
+        self._last = self.start  # the last boundary (the job's start until the first chunk ends)
+        self.generation = None  # the generation in progress (its index)
+        self.chunk = self.chunks = 0  # its chunks done, of how many
+        self.openings, self.steady, self.writes = [], [], []  # durations: first chunks, other chunks, writing
+        self.completed = 0  # generations this job completed
+        self.next_s = None  # once reached: the estimate of what would have come next
+
+    def used(self) -> float:
+        return self.clock() - self.start
+
+    def begin(self, generation: int) -> bool:
+        """Generation ``generation`` is about to start; True: stop here."""
+        t = self.clock()
+        first = self.generation is None
+        if not first:  # the last one was written: the time since its last chunk
+            self.writes.append(t - self._last)
+            self.completed += 1
+            self._last = t
+        self.generation, self.chunk, self.chunks = generation, 0, 0
+        return not first and self._over(max(self.openings, default=0.0))
+
+    def chunk_done(self, generation: int, chunk: int, chunks: int) -> bool:
+        """Evaluation chunk ``chunk`` of ``chunks`` of the generation has ended; True: stop here
+        (never after the last: the generation is written next)."""
+        t = self.clock()
+        (self.openings if chunk == 1 else self.steady).append(t - self._last)
+        self._last = t
+        self.generation, self.chunk, self.chunks = generation, chunk, chunks
+        if chunk >= chunks:
+            return False
+        nxt = max(self.steady) if self.steady else max(self.openings)
+        if chunk + 1 == chunks:
+            nxt += max(self.writes, default=0.0)
+        return self._over(nxt)
+
+    def _over(self, nxt: float) -> bool:
+        if self.used() + nxt > self.seconds:
+            self.next_s = nxt
+            return True
+        return False
+
+    def generation_s(self) -> float | None:
+        """What one job needs for the generation in progress, estimated from this job: its start
+        to the end of its first chunk (start-up, compile), the other chunks at their mean, the
+        longest writing; None while unknown."""
+        if not self.openings or not self.chunks or (self.chunks > 1 and not self.steady):
+            return None
+        rest = (self.chunks - 1) * sum(self.steady) / len(self.steady) if self.chunks > 1 else 0.0
+        return self.openings[0] + rest + max(self.writes, default=0.0)
+
+
+class StopRequest:
+    """Asks ``train.run`` to stop: it calls :meth:`boundary` between evaluation chunks and
+    before each generation, and then returns 130 without writing anything of the generation
+    it was training. ``lock`` is held while the run directory is written. ``budget`` (a
+    :class:`Budget`): also stop where the budget would not cover what comes next
+    (``by_budget`` is then True)."""
+
+    def __init__(self, budget: Budget | None = None):
         self._event = threading.Event()
         self.lock = threading.RLock()
+        self.budget = budget
+        self.by_budget = False
 
     def request(self) -> None:
         self._event.set()
 
     def requested(self) -> bool:
         return self._event.is_set()
+
+    def boundary(self, generation: int, chunk: int = 0, chunks: int = 0) -> bool:
+        """Where ``train.run`` can stop: before generation ``generation`` (``chunk`` 0) or after
+        its evaluation chunk ``chunk`` of ``chunks``. Returns whether to stop there."""
+        if self.budget is not None:
+            over = (self.budget.begin(generation) if chunk == 0 else
+                    self.budget.chunk_done(generation, chunk, chunks))
+            if over and not self.requested():
+                self.by_budget = True
+                self.request()
+        return self.requested()
 
     @contextlib.contextmanager
     def writing(self):
@@ -59,12 +159,19 @@ class CtrlC(StopRequest):
 
     Leaving without writing is always safe: the checkpoint is replaced atomically, and a
     generation directory counts as complete only once its ``fitness.csv`` (written last) is
-    there, so an interrupted generation is trained again on ``--resume``."""
+    there, so an interrupted generation is trained again on ``--resume``.
 
-    def __init__(self, run_dir: str, grace: float = STOP_GRACE_S):
-        super().__init__()
+    With a budget, a watchdog thread also ends the process once the budget is spent without
+    the run having stopped (a chunk or a compile longer than estimated): as the grace period
+    does, as soon as no file of the run directory is being written, with the budget's exit
+    code and line (:func:`budget_reached`)."""
+
+    def __init__(self, run_dir: str, grace: float = STOP_GRACE_S, budget: Budget | None = None):
+        super().__init__(budget)
         self.run_dir, self.grace = run_dir, grace
         self.finished = False  # main is leaving on its own (set under self.lock)
+        self.total = None  # the run's generations, for the watchdog's line
+        self._done = threading.Event()
 
     def install(self) -> bool:
         """Take over SIGINT (main thread only; returns whether it did). :meth:`uninstall` undoes it."""
@@ -76,9 +183,12 @@ class CtrlC(StopRequest):
         self._previous_fd = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
         self._fd = w
         threading.Thread(target=self._watch, args=(r,), name="ctrl-c", daemon=True).start()
+        if self.budget is not None:
+            threading.Thread(target=self._watchdog, name="max-wall", daemon=True).start()
         return True
 
     def uninstall(self) -> None:
+        self._done.set()  # the watchdog ends
         if getattr(self, "_fd", None) is None:
             return
         signal.set_wakeup_fd(self._previous_fd)
@@ -87,7 +197,22 @@ class CtrlC(StopRequest):
         self._fd = None
 
     def hint(self) -> str:
-        return f"continue with {PROG} --resume {self.run_dir}"
+        budget = "" if self.budget is None else f" --max-wall {self.budget.seconds:g}"
+        return f"continue with {PROG} --resume {self.run_dir}{budget}"
+
+    def _watchdog(self) -> None:
+        if self._done.wait(max(0.0, self.budget.seconds - self.budget.used())):
+            return
+        with self.lock:  # never while the run directory is being written
+            if self.finished or self.requested():  # leaving already, or Ctrl-C's grace period runs
+                return
+            self.by_budget = True
+            try:
+                code, line = budget_reached(self.run_dir, self.budget, self.total, self.hint(), in_chunk=True)
+            except Exception as e:  # noqa: BLE001  (a full disk, say: leave all the same)
+                code, line = EXIT_BUDGET, f"budget reached (--max-wall {self.budget.seconds:g} s): {e}; {self.hint()}"
+            say(line)
+            leave(code)
 
     def _watch(self, fd: int) -> None:
         count = 0
@@ -116,6 +241,80 @@ class CtrlC(StopRequest):
                 say(f"quitting now (no evaluation chunk ended within {self.grace:.0f} s); the completed "
                     f"generations are saved; {self.hint()}")
                 leave(130)
+
+
+def _writer() -> bool:
+    """Whether this process writes the run directory (process 0 of a multi-host run)."""
+    jax = sys.modules.get("jax")
+    return jax is None or jax.process_index() == 0
+
+
+def read_record(run_dir: str) -> dict | None:
+    """``RUN/max_wall.json``: the last --max-wall stop inside a generation (None: none, or unreadable)."""
+    from evojax_morph import rundir
+
+    path = rundir.run_file(run_dir, rundir.MAX_WALL)
+    try:
+        data = rundir.read_json(path) if os.path.isfile(path) else None
+    except rundir.RunDirError:
+        return None
+    ok = isinstance(data, dict) and data.get("format") == RECORD_FORMAT
+    return data if ok and isinstance(data.get("generation"), int) and isinstance(data.get("strikes"), int) else None
+
+
+def _needs(seconds) -> str:
+    return "" if seconds is None else f" (one job needs about {seconds:.0f} s for it)"
+
+
+def budget_reached(run_dir: str, budget: Budget, total, hint: str, in_chunk: bool = False) -> tuple[int, str]:
+    """After a --max-wall stop (``in_chunk``: the watchdog's, in the middle of a chunk): the exit
+    code and the one line to say. A stop inside a generation is recorded in ``RUN/max_wall.json``;
+    when the last job with at least this budget stopped in the same generation too (so this one
+    completed none), the generation cannot finish in such a job: EXIT_TOO_LONG."""
+    from evojax_morph import checkpoint, rundir
+
+    done, used, seconds = checkpoint.completed(run_dir), budget.used(), budget.seconds
+    if budget.chunk == 0 and not in_chunk:  # before a generation started
+        return EXIT_BUDGET, (f"budget reached: {done}/{total} generations are saved; the next generation's first "
+                             f"evaluation chunk (about {budget.next_s:.0f} s) would end past --max-wall {seconds:g} s "
+                             f"({used:.0f} s used); {hint}")
+    gen = f"generation {done + 1} (gen_{done:03d})"
+    est = budget.generation_s()
+    last = read_record(run_dir)
+    again = last is not None and last["generation"] == done and last.get("max_wall_s", 0) >= seconds
+    strikes = last["strikes"] + 1 if again else 1
+    if _writer() and os.path.isfile(rundir.run_file(run_dir, rundir.CHECKPOINT)):
+        rundir.write_json(rundir.run_file(run_dir, rundir.MAX_WALL), {
+            "format": RECORD_FORMAT, "generation": done, "max_wall_s": seconds, "strikes": strikes,
+            "generation_s": est, "chunks_done": budget.chunk, "chunks": budget.chunks, "used_s": round(used, 3)})
+    if strikes >= 2:
+        return EXIT_TOO_LONG, (f"error: {gen} cannot finish within --max-wall {seconds:g} s: {strikes} jobs in a row "
+                               f"stopped in it{_needs(est)}; {done}/{total} generations are saved; give a larger "
+                               "--max-wall or more --devices")
+    if in_chunk:
+        where = (f"during its evaluation chunk {budget.chunk + 1} of {budget.chunks}" if budget.chunks else
+                 "before its first evaluation chunk ended")
+    else:
+        where = f"after {budget.chunk} of its {budget.chunks} evaluation chunks"
+    note = ""
+    if budget.completed == 0 and (est is None or est > seconds):
+        note = (f"; it needs {'more than' if est is None else 'about'} {max(est or 0, used):.0f} s in one job, "
+                f"more than the budget, so a job no faster than this one never finishes it")
+    return EXIT_BUDGET, (f"budget reached (--max-wall {seconds:g} s, {used:.0f} s used): {done}/{total} generations "
+                         f"are saved; {gen} stopped {where} and is trained again from its start{note}; {hint}")
+
+
+def refusal(run_dir: str, seconds: float) -> str | None:
+    """The line refusing a resumed job of ``seconds`` at once: two jobs in a row with at least
+    that budget stopped in the generation the checkpoint is at (RUN/max_wall.json)."""
+    from evojax_morph import checkpoint
+
+    last, done = read_record(run_dir), checkpoint.completed(run_dir)
+    if last is None or last["generation"] != done or last["strikes"] < 2 or seconds > last.get("max_wall_s", 0):
+        return None
+    return (f"error: generation {done + 1} (gen_{done:03d}) cannot finish within --max-wall {seconds:g} s: "
+            f"{last['strikes']} jobs in a row stopped in it{_needs(last.get('generation_s'))}; give a larger "
+            "--max-wall, more --devices, or no --max-wall")
 
 
 def say(line: str) -> None:

@@ -34,8 +34,9 @@ from evojax_morph.stop import Interrupted, StopRequest
 
 def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop: StopRequest | None = None) -> int:
     """Run (or resume) the evolution in ``run_dir``. Returns 0, or 130 once ``stop`` was
-    requested: the generation being trained is dropped (nothing of it is written) and the
-    checkpoint stays at the last completed one. A resumed run that is complete returns 0 at
+    requested (Ctrl-C, or its wall-time budget: ``stop.by_budget``): the generation being
+    trained is dropped (nothing of it is written) and the checkpoint stays at the last
+    completed one. A resumed run that is complete returns 0 at
     once and writes nothing; otherwise a resume writes ``cfg`` into config.json when it
     changed (``--resume`` may change ``C.RESUMABLE`` fields). Another run on ``run_dir``
     is refused (rundir.RunDirError)."""
@@ -72,7 +73,7 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop
         compiled: set = set()  # batch sizes this process has compiled the programs for
         with progress.Reporter(run_dir, cfg.run.generations, console, quiet=not writer) as report:
             while state.generation < cfg.run.generations:
-                if stop.requested():
+                if stop.boundary(state.generation):
                     return 130
                 t0 = time.time()
                 if env is None or env.spec != state.template:
@@ -129,7 +130,7 @@ def _train(trainer, env, cohort, cfg, generation, carried, report, stop, compile
     def progress(evals, env_steps, fitness):
         so_far[cohort.trained] = fitness
         report.eval_done(evals, env_steps, so_far, evolved)
-        if stop.requested() and evals < n_evals:  # after the last chunk the generation is written
+        if stop.boundary(generation, evals, n_evals) and evals < n_evals:  # after the last chunk it is written
             raise Interrupted
 
     key = jax.random.fold_in(jax.random.key(cfg.run.seed), generation)
