@@ -178,8 +178,8 @@ def from_dict(cls, data: dict, base=None, path: str = ""):
 
 def _plain(e: Exception, path: str) -> ConfigError:
     """A ConfigError for the plain ValueError of a dataclass that does not raise one
-    (EnvConfig, genome.Capacity): its message starts with a dotted path ("env.frame_skip:"),
-    or with the name of the section at ``path`` ("capacity:")."""
+    (genome.Capacity's GenomeError, shared with genome files): its message starts with a
+    dotted path, or with the name of the section at ``path`` ("capacity:")."""
     head, sep, rest = " ".join(str(e).split()).partition(": ")
     if sep and "." in head and " " not in head:
         return ConfigError(head, rest)
@@ -295,10 +295,7 @@ def _retire(data: dict, base: "RunConfig") -> dict:
 def task_env(task: str, preset_env: EnvConfig) -> EnvConfig:
     """``task``'s default env config with every field the preset set differently from walk's
     defaults (capacity, episode length, physics...) carried over."""
-    try:
-        base = tasks.get(task).default_config()
-    except ValueError as e:
-        raise _plain(e, "env.task") from None
+    base = tasks.get(task).default_config()  # ConfigError (env.task) for an unknown task
     walk = EnvConfig()
     changed = {f.name: getattr(preset_env, f.name) for f in dataclasses.fields(EnvConfig)
                if f.name != "task" and getattr(preset_env, f.name) != getattr(walk, f.name)}

@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 
 from evojax_morph import genome as G
+from evojax_morph.errors import ConfigError
 from evojax_morph import mjcf
 
 
@@ -35,19 +36,19 @@ class EnvConfig:
     def __post_init__(self):
         from evojax_morph import tasks  # here, not at the top: task modules import this one
 
-        tasks.get(self.task)  # ValueError naming the registered tasks
+        tasks.get(self.task)  # ConfigError naming the registered tasks
         if self.frame_skip < 1:
-            raise ValueError(f"env.frame_skip: must be >= 1, got {self.frame_skip}")
+            raise ConfigError("env.frame_skip", f"must be >= 1, got {self.frame_skip}")
         if self.episode_length < 1:
-            raise ValueError(f"env.episode_length: must be >= 1, got {self.episode_length}")
+            raise ConfigError("env.episode_length", f"must be >= 1, got {self.episode_length}")
         lo, hi = self.healthy_z
         if not lo < hi:
-            raise ValueError(f"env.healthy_z: lower must be < upper, got {self.healthy_z}")
+            raise ConfigError("env.healthy_z", f"lower must be < upper, got {self.healthy_z}")
         if self.reset_noise < 0:
-            raise ValueError(f"env.reset_noise: must be >= 0, got {self.reset_noise}")
+            raise ConfigError("env.reset_noise", f"must be >= 0, got {self.reset_noise}")
         lo, hi = self.goal_distance
         if not 0 <= lo <= hi:
-            raise ValueError(f"env.goal_distance: must be 0 <= lower <= upper, got {self.goal_distance}")
+            raise ConfigError("env.goal_distance", f"must be 0 <= lower <= upper, got {self.goal_distance}")
 
     @classmethod
     def ant_v5(cls, **kw) -> "EnvConfig":

@@ -9,6 +9,7 @@ batched env and the CPU twin both call; ``env.task`` in the config picks one by 
 
 from __future__ import annotations
 
+from evojax_morph.errors import ConfigError
 from evojax_morph.tasks import goal, jump, turn, walk
 from evojax_morph.tasks.base import Task
 
@@ -27,8 +28,8 @@ def names() -> tuple[str, ...]:
 
 
 def get(name: str) -> Task:
-    """The task registered as ``name``; ValueError naming the registered ones otherwise."""
+    """The task registered as ``name``; ConfigError (env.task) naming the registered ones otherwise."""
     try:
         return _TASKS[name]
     except (KeyError, TypeError):
-        raise ValueError(f"env.task: must be one of {', '.join(_TASKS)}, got {name!r}") from None
+        raise ConfigError("env.task", f"must be one of {', '.join(_TASKS)}, got {name!r}") from None
