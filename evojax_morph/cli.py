@@ -34,8 +34,15 @@ def fail(e: BaseException, code: int = 2) -> int:
 
 SECTIONS = {"run": "what the evolution loop does", "env": "the task (env.task) and the body template",
             "td3": "the TD3 learner of every body", "evolve": "the evolution operators"}
-COMMON_FIELDS = ("run.generations", "run.steps_per_generation", "run.survivors", "run.seed",
-                 "evolve.population", "td3.batch_size", "td3.num_envs")
+COMMON_FIELDS = ("run.generations", "run.steps_per_generation", "run.survivors", "run.seed", "env.task",
+                 "evolve.population", "evolve.selection", "run.inherit", "td3.batch_size", "td3.num_envs")
+# --help's one-line texts for common fields whose full description (--help-all) runs long
+SHORT_TEXT = {
+    "run.survivors": "the bodies kept: keep their fitness (the published code), retrain, or continue",
+    "env.task": "the task every body learns (each brings its own env defaults; README: Tasks)",
+    "evolve.selection": "who breeds and who leaves (README: Populations and selection)",
+    "run.inherit": "children start from their first parent's trained agent, or fresh",
+}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -127,6 +134,13 @@ def _fields():
         yield path, _metavar(path, hint), f"{text} ({default})"
 
 
+def _short(path: str, text: str) -> str:
+    """``text`` (a field's description and defaults) with SHORT_TEXT's description, if any."""
+    if path not in SHORT_TEXT:
+        return text
+    return f"{SHORT_TEXT[path]} ({text.rpartition(' (')[2]}"
+
+
 def _show(value) -> str:
     """A field value as the command line takes it."""
     return value if isinstance(value, str) else json.dumps(C.to_dict(value))
@@ -155,7 +169,7 @@ def short_help() -> str:
         _entry("-h, --help", "this help"),
         "",
         "common fields (every field: --help-all):",
-        *[_entry(f"--{p} {fields[p][0]}", fields[p][1]) for p in COMMON_FIELDS],
+        *[_entry(f"--{p} {fields[p][0]}", _short(p, fields[p][1])) for p in COMMON_FIELDS],
         "",
         "Ctrl-C stops after the current evaluation chunk (again: at once); completed generations stay saved.",
     ]

@@ -221,9 +221,11 @@ def test_help_is_short_and_help_all_documents_every_field(capsys):
 
     assert cli.main(["--help"]) == 0
     short = capsys.readouterr().out
-    assert len(short.splitlines()) <= 45
+    assert len(short.splitlines()) <= 52
     for opt in ("--preset", "--config", "--resume", "--run-dir", "--devices", "--baseline", "--help-all",
-                "--run.survivors {keep,retrain,continue}"):
+                "--max-wall", "--run.survivors {keep,retrain,continue}", "--run.inherit {none,parent}",
+                "--env.task {" + ",".join(C.tasks.names()) + "}",
+                "--evolve.selection {" + ",".join(C.SELECTIONS) + "}"):
         assert opt in short, opt
     for name, text in C.PRESET_HELP.items():
         assert f"    {name}" in short and text in short
