@@ -242,9 +242,22 @@ def parse_cli_value(text: str, hint, path: str):
         value = text
     if hint is float and isinstance(value, int):
         value = float(value)
+    if _is_tuple(hint) and isinstance(value, str) and "," in value:  # 1,4 as [1, 4]; ant,b.json
+        value = [_json_or_text(part.strip()) for part in value.split(",")]
     if typing.get_args(hint)[:1] == (str,) and typing.get_origin(hint) is tuple and isinstance(value, str):
         value = [value]  # one string for a list of strings: --evolve.seed_genomes ant
     return value
+
+
+def _is_tuple(hint) -> bool:
+    return typing.get_origin(hint) is tuple or any(typing.get_origin(a) is tuple for a in typing.get_args(hint))
+
+
+def _json_or_text(text: str):
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
 
 
 def nest(flat: dict[str, Any]) -> dict:

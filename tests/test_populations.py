@@ -130,6 +130,11 @@ def test_the_seeded_preset_and_the_command_line_forms():
     assert C.resolve("smoke", None, {"evolve.seed_genomes": one}).evolve.seed_genomes == ("ant",)
     two = C.parse_cli_value('["ant", "x.json"]', tuple[str, ...], "evolve.seed_genomes")
     assert C.resolve("smoke", None, {"evolve.seed_genomes": two}).evolve.seed_genomes == ("ant", "x.json")
+    commas = C.parse_cli_value("ant, x.json", tuple[str, ...], "evolve.seed_genomes")  # comma-separated
+    assert C.resolve("smoke", None, {"evolve.seed_genomes": commas}).evolve.seed_genomes == ("ant", "x.json")
+    for text in ("1,3", "[1, 3]"):  # a pair, either way
+        pair = C.parse_cli_value(text, tuple[int, int], "evolve.init_legs")
+        assert C.resolve("smoke", None, {"evolve.init_legs": pair}).evolve.init_legs == (1, 3)
 
 
 # ---------------------------------------------------------------------------------------
