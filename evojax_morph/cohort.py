@@ -8,7 +8,7 @@ rows that train are compiled by MuJoCo here, once each, in the generation's temp
 genome MuJoCo rejects trains as a stand-in (an accepted genome of the cohort, else the Ant, or
 a one-legged body where the template cannot hold the Ant) and gets fitness -inf. The batch is
 padded to a multiple of the device count with copies of its first body, whose results are
-dropped.
+dropped (and, with ``at_least``, to that many rows).
 """
 
 from __future__ import annotations
@@ -52,10 +52,12 @@ class Rows:
 
 class Cohort:
     """The bodies of one generation. ``genomes``/``roles``: every row; ``kept``: the rows
-    that do not train, with the row each keeps; ``devices``: what the batch is padded for."""
+    that do not train, with the row each keeps; ``devices``: what the batch is padded for;
+    ``at_least``: the batch's smallest size (``--run.batch first``: generation 0's, so the
+    compiled programs serve every generation)."""
 
     def __init__(self, genomes: Sequence[G.Genome], roles: Sequence[str], kept: Mapping[int, Row],
-                 template: batch.Template, devices: int = 1):
+                 template: batch.Template, devices: int = 1, at_least: int = 0):
         self.genomes, self.roles, self.kept = list(genomes), list(roles), dict(kept)
         self.trained = [i for i in range(len(self.genomes)) if i not in self.kept]
         self.template = template
@@ -68,7 +70,8 @@ class Cohort:
                 self.models.append(None)
                 self.ok.append(False)
         # the order of the trained rows in the batch: the rows, then padding copies of the first
-        self.order = shard.pad_population(len(self.trained), devices) if self.trained else np.zeros(0, np.int64)
+        self.order = (shard.pad_population(len(self.trained), devices, at_least) if self.trained
+                      else np.zeros(0, np.int64))
 
     def bodies(self, obs_mask) -> batch.Bodies:
         """The padded batch (``obs_mask``: the env's, see MorphEnv.obs_mask)."""

@@ -22,6 +22,7 @@ from evojax_morph import tasks
 from evojax_morph.env_config import EnvConfig
 from evojax_morph.errors import ConfigError
 from evojax_morph.template import MODES as TEMPLATE_MODES
+BATCH_MODES = ("exact", "first")
 from evojax_morph.evolve import SELECTIONS, EvolveConfig, check_capacity
 from evojax_morph.td3.config import ACTIVATIONS as TD3_ACTIVATIONS
 from evojax_morph.td3.config import FITNESS_MODES as TD3_FITNESS_MODES
@@ -50,6 +51,11 @@ class Run:
     # "fit": each generation's padded template fitted to its bodies, grown (never shrunk) when
     # a child needs more (evojax_morph.template); "full": always the env.capacity template
     template: str = "fit"
+    # "exact": a generation's batch holds the bodies that train (kept survivors leave it, so
+    # generation 1's smaller batch compiles once more); "first": every generation trains in a
+    # batch of generation 0's size, the kept survivors' slots padded with copies whose results
+    # are dropped: one compile per template, for more compute where the device is not latency-bound
+    batch: str = "exact"
     seed: int = 0
     devices: int = 0  # devices the population is sharded over; 0 = every visible device (all hosts)
 
@@ -70,6 +76,8 @@ class Run:
             raise ConfigError("run.baseline", f"must be 'ant' or 'none', got {self.baseline!r}")
         if self.template not in TEMPLATE_MODES:
             raise ConfigError("run.template", f"must be 'fit' or 'full', got {self.template!r}")
+        if self.batch not in BATCH_MODES:
+            raise ConfigError("run.batch", f"must be 'exact' or 'first', got {self.batch!r}")
 
     def steps(self, generation: int) -> int:
         """Env steps per body in generation ``generation`` (0-based)."""
@@ -91,7 +99,8 @@ class RunConfig:
 def _smoke() -> RunConfig:
     cap = G.Capacity(max_legs=4, max_segments=3)
     return RunConfig(
-        run=Run(generations=2, budget="static", steps_per_generation=600, baseline="ant"),
+        # batch "first": on a CPU compiling is most of a smoke run, and one compile is half of two
+        run=Run(generations=2, budget="static", steps_per_generation=600, baseline="ant", batch="first"),
         env=EnvConfig(capacity=cap, episode_length=100),
         td3=TD3Config(
             warmup_steps=200, batch_size=64, hidden=(64, 64), buffer_size=10_000, num_envs=2,
@@ -357,6 +366,10 @@ FIELD_HELP = {
     "run.inherit": "children: parent = start from the first parent's trained actor, critics and optimiser "
                    "states (replay buffer empty, warm-up kept; where the policy shapes match), none = fresh",
     "run.baseline": "ant: train the hand-designed Ant in the same batch, for best vs Ant; none (shortcut --baseline)",
+    "run.batch": "exact = a generation's batch holds only the bodies that train (kept survivors leave it: "
+                 "one more compile in generation 1); first = every generation pads to generation 0's batch "
+                 "size (the padding's results dropped): one compile per template, more compute per "
+                 "generation once survivors are kept",
     "run.template": "fit: the padded template sized to each generation's bodies (legs, segments, joint kinds, "
                     "torso shapes; grown, never shrunk, so a run compiles a program per growth); full: always "
                     "env.capacity's, with every part",
@@ -475,6 +488,7 @@ CHOICES = {
     "evolve.selection": SELECTIONS,
     "run.baseline": ("ant", "none"),
     "run.template": TEMPLATE_MODES,
+    "run.batch": BATCH_MODES,
     "env.physics.integrator": ("Euler", "RK4", "implicitfast"),
     "env.physics.solver": ("Newton", "CG"),
     "env.physics.cone": ("elliptic", "pyramidal"),

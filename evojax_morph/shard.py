@@ -101,16 +101,16 @@ def num_devices(trainer) -> int:
     return trainer.num_devices
 
 
-def pad_population(n: int, num_devices: int) -> np.ndarray:
-    """Index list for a population of ``n`` padded to a multiple of ``num_devices``:
-    ``[0, 1, ..., n-1]`` then copies of genome 0. Index genomes, ok-flags and keys with it
-    (``[genomes[i] for i in idx]``, ``keys[idx]``); drop the extra results with
-    :func:`unpad` (they are genome 0 trained again with genome 0's key)."""
+def pad_population(n: int, num_devices: int, at_least: int = 0) -> np.ndarray:
+    """Index list for a population of ``n`` padded to a multiple of ``num_devices`` (and to
+    at least ``at_least`` rows): ``[0, 1, ..., n-1]`` then copies of genome 0. Index genomes,
+    ok-flags and keys with it (``[genomes[i] for i in idx]``, ``keys[idx]``); drop the extra
+    results with :func:`unpad` (they are genome 0 trained again with genome 0's key)."""
     if n < 1:
         raise ValueError(f"population: must hold at least 1 genome, got {n}")
     if num_devices < 1:
         raise ValueError(f"devices: must be >= 1, got {num_devices}")
-    total = -(-n // num_devices) * num_devices
+    total = -(-max(n, at_least) // num_devices) * num_devices
     return np.concatenate([np.arange(n), np.zeros(total - n, np.int64)]).astype(np.int64)
 
 

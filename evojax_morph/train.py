@@ -82,7 +82,7 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop
                     report.print(f"template {state.template} (nv {env.template.nv}, observation "
                                  f"{env.observation_size}, action {env.action_size})")
                 cohort = Cohort(list(state.population) + baseline, roles, policy.kept, env.template,
-                                shard.num_devices(trainer))
+                                shard.num_devices(trainer), len(roles) if cfg.run.batch == "first" else 0)
                 try:
                     trained, train_state = _train(trainer, env, cohort, cfg, state.generation, policy.carried,
                                                   report, stop, compiled)

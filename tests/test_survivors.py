@@ -120,6 +120,20 @@ def test_keys_do_not_depend_on_the_device_count():
     assert four.shape == (4,) and np.array_equal(jax.random.key_data(four[:3]), jax.random.key_data(one))
 
 
+def test_a_batch_padded_to_a_size_keeps_the_rows_keys_and_results():
+    """Cohort(at_least=N) (--run.batch first): the trained rows, then copies of the first up
+    to N rows (a multiple of the devices); the trained rows' keys and results as unpadded."""
+    key = jax.random.key(3)
+    kept = {0: Row(5.0, np.array([5.0]), np.array([0.0]), {"w": np.full(3, 7.0)})}
+    exact = Cohort([G.ant()] * 4, ["evolved"] * 4, kept, TEMPLATE)
+    five = Cohort([G.ant()] * 4, ["evolved"] * 4, kept, TEMPLATE, at_least=4)
+    six = Cohort([G.ant()] * 4, ["evolved"] * 4, kept, TEMPLATE, devices=3, at_least=4)
+    assert list(exact.order) == [0, 1, 2] and list(five.order) == [0, 1, 2, 0] and list(six.order) == [0, 1, 2, 0, 0, 0]
+    assert np.array_equal(jax.random.key_data(five.keys(key)[:3]), jax.random.key_data(exact.keys(key)))
+    trained = Rows(np.array([1.0, 2.0, 3.0]), np.ones((3, 1)), np.zeros((3, 1)), {"w": np.ones((3, 3))})
+    np.testing.assert_array_equal(five.rows(trained).fitness, exact.rows(trained).fitness)
+
+
 @pytest.mark.parametrize("mode, cls", [("keep", survivors.Keep), ("retrain", survivors.Policy),
                                        ("continue", survivors.Continue)])
 def test_policy_per_mode(mode, cls):

@@ -512,6 +512,27 @@ def test_keep_survivors_are_not_trained_again_and_keep_what_earned_their_fitness
         assert x.keys() == y.keys() and all(np.array_equal(x[k], y[k]) for k in x)
 
 
+@pytest.mark.parametrize("mode, sizes", [("exact", [5, 3, 3]), ("first", [5, 5, 5])])
+def test_run_batch_first_keeps_generation_0s_batch_size(tmp_path, monkeypatch, mode, sizes):
+    """--run.batch first: every generation's batch has generation 0's size (one compile), the
+    same rows training as with exact; exact: kept survivors leave the batch."""
+    from evojax_morph import config as C
+    from evojax_morph import train
+
+    cfg = C.resolve("smoke", None, {"run.generations": 3, "run.batch": mode})
+    calls, batches = [], []
+    _stub_training(monkeypatch, calls)
+    stub = train.train_cohort
+
+    def recording(trainer, env, cohort, *a, **kw):
+        batches.append(len(cohort.order))
+        return stub(trainer, env, cohort, *a, **kw)
+
+    monkeypatch.setattr(train, "train_cohort", recording)
+    assert train.run(cfg, str(tmp_path / "run")) == 0
+    assert batches == sizes and [len(c) for c in calls] == [5, 3, 3]
+
+
 def _listing(run_dir):
     out = {}
     for root, _, files in os.walk(run_dir):
