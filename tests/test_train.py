@@ -212,13 +212,17 @@ def test_damaged_checkpoint_is_refused_and_kept(tmp_path, smoke_run):
     assert (damaged / "checkpoint.json").read_text() == before
 
 
-def test_help_is_short_and_help_all_documents_every_field(capsys):
+def test_help_is_short_and_help_all_documents_every_field(capsys, monkeypatch):
     """--help: the main options, every preset with what it is, how to list fields. --help-all:
     every field once, with its description, default and allowed values; the shortcuts are
     not listed as knobs of their own."""
     from evojax_morph import cli
     from evojax_morph import config as C
 
+    monkeypatch.setenv("COLUMNS", "80")  # the help wraps to the terminal: a narrow one
+    assert cli.main(["--help"]) == 0
+    assert len(capsys.readouterr().out.splitlines()) <= 66
+    monkeypatch.setenv("COLUMNS", "100")
     assert cli.main(["--help"]) == 0
     short = capsys.readouterr().out
     assert len(short.splitlines()) <= 52
