@@ -15,7 +15,7 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
 
 
 # the files whose tests train real runs (seconds on the 2-core CI machine, roughly), longest first
-SLOW_FILES = ("test_train.py", "test_notebook.py", "test_env.py", "test_brax_env.py", "test_tasks.py")
+SLOW_FILES = ("test_train.py", "test_survivors.py", "test_notebook.py", "test_env.py", "test_brax_env.py", "test_tasks.py")
 
 
 def pytest_collection_modifyitems(items):

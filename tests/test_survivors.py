@@ -1,6 +1,11 @@
 """survivors.py and cohort.py: survivors' rows taken from a population state, merged into
 a fresh one and saved / loaded without pickle, exactly; the keep policy's rows and
-lineage; a cohort compiles each genome once and puts results back in row order."""
+lineage; a cohort compiles each genome once and puts results back in row order; and a whole
+continue-mode smoke run on the command line."""
+
+import os
+import subprocess
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -12,6 +17,8 @@ from evojax_morph import batch, mjcf, rundir, survivors
 from evojax_morph import genome as G
 from evojax_morph.cohort import Cohort, Row, Rows
 from evojax_morph.evolve import EvolutionState
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 @struct.dataclass
@@ -148,3 +155,26 @@ def test_a_row_drops_missing_evaluations():
     rows = Rows(np.array([2.0]), np.array([[1.0, np.nan]]), np.array([[0.0, np.nan]]), {"w": np.ones((1, 2))})
     r = rows.row(0)
     assert r.fitness == 2.0 and list(r.curve) == [1.0] and list(r.steps) == [0.0]
+
+
+def test_survivors_continue_training(tmp_path):
+    """--run.survivors continue, a whole smoke run on the command line: a survivor's first
+    evaluation of generation 1 is its carried agent's (equal to its last of generation 0);
+    children start afresh."""
+    run_dir = str(tmp_path / "continue")
+    # 400 steps (2 evaluations) instead of 600: same compiled programs, a third less time
+    out = subprocess.run([sys.executable, "-m", "evojax_morph.train", "--preset", "smoke", "--run-dir", run_dir,
+                          "--run.survivors", "continue", "--run.steps_per_generation", "400"],
+                         cwd=ROOT, env={**os.environ, "PYTHONUNBUFFERED": "1"}, capture_output=True, text=True,
+                         timeout=1500)
+    assert out.returncode == 0, out.stderr[-3000:]
+    g0, g1 = rundir.load_generation(run_dir, 0), rundir.load_generation(run_dir, 1)
+    last0 = np.array([row[np.isfinite(row)][-1] for row in g0.curves])
+    kept = [e["index"] for e in g1.lineage if not e["parents"]]  # the Ant included
+    children = [e["index"] for e in g1.lineage if e["parents"]]
+    assert kept and children
+    np.testing.assert_allclose(g1.curves[kept, 0], last0[kept], rtol=1e-4, atol=1e-3)
+    # a survivor's fitness is from this generation's evaluations, not copied over
+    assert all(g1.fitness[i] == np.nanmax(g1.curves[i]) for i in kept)
+    # only the rows the next generation (2) would continue from are kept on disk
+    assert sorted(f for f in os.listdir(run_dir) if f.startswith("survivors_")) == ["survivors_gen002.npz"]

@@ -309,28 +309,6 @@ def test_render_replays_a_trained_smoke_body(smoke_run, tmp_path):
     assert "agree: yes" in out.stdout, out.stdout
 
 
-def test_survivors_continue_training(tmp_path):
-    """--run.survivors continue: a survivor's first evaluation of generation 1 is its
-    carried agent's (equal to its last of generation 0); children start afresh."""
-    run_dir = str(tmp_path / "continue")
-    # 400 steps (2 evaluations) instead of 600: same compiled programs, a third less time
-    out = _train("--preset", "smoke", "--run-dir", run_dir, "--run.survivors", "continue",
-                 "--run.steps_per_generation", "400", timeout=1500)
-    assert out.returncode == 0, out.stderr[-3000:]
-    from evojax_morph import rundir
-
-    g0, g1 = rundir.load_generation(run_dir, 0), rundir.load_generation(run_dir, 1)
-    last0 = np.array([row[np.isfinite(row)][-1] for row in g0.curves])
-    survivors = [e["index"] for e in g1.lineage if not e["parents"]]  # the Ant included
-    children = [e["index"] for e in g1.lineage if e["parents"]]
-    assert survivors and children
-    np.testing.assert_allclose(g1.curves[survivors, 0], last0[survivors], rtol=1e-4, atol=1e-3)
-    # a survivor's fitness is from this generation's evaluations, not copied over
-    assert all(g1.fitness[i] == np.nanmax(g1.curves[i]) for i in survivors)
-    # only the rows the next generation (2) would continue from are kept on disk
-    assert sorted(f for f in os.listdir(run_dir) if f.startswith("survivors_")) == ["survivors_gen002.npz"]
-
-
 @pytest.mark.parametrize("process", [0, 1])
 def test_only_process_0_writes_the_run_directory(tmp_path, monkeypatch, process):
     """Multi-host: every process runs the loop; only process 0 writes. Training is stubbed
