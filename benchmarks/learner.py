@@ -69,26 +69,36 @@ class LinearEnv:
                       {"truncation": done, "final_obs": obs}, {}, jnp.where(done > 0, 0, t))
 
 
+def time_chunks(env, cfg: TD3Config, bodies, steps: int, repeats: int, axes=None):
+    """Init a population (one row per body of ``bodies``) and time ``train_chunk`` of
+    ``steps`` vector steps, vmapped and jitted (the state donated off CPU), as the trainer
+    runs it. ``axes``: the state's vmap axes (default ``state_axes()``; 0 for plain vmap).
+    Returns (chunk, state, metrics of the last call, compile_s: init and the first call,
+    walls: the next ``repeats`` calls)."""
+    axes = state_axes() if axes is None else axes
+    init_fn = jax.jit(jax.vmap(lambda k, b: init(k, env, b, cfg), out_axes=axes))
+    chunk = jax.jit(
+        jax.vmap(lambda s, b: train_chunk(s, b, env, cfg, steps), in_axes=(axes, 0), out_axes=(axes, 0)),
+        donate_argnums=(0,) if jax.default_backend() != "cpu" else (),
+    )
+    t = time.perf_counter()
+    state = init_fn(jax.random.split(jax.random.key(0), jax.tree.leaves(bodies)[0].shape[0]), bodies)
+    state, m = chunk(state, bodies)
+    jax.block_until_ready(state)
+    compile_s, walls = time.perf_counter() - t, []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        state, m = chunk(state, bodies)
+        jax.block_until_ready(state)
+        walls.append(time.perf_counter() - t)
+    return chunk, state, m, compile_s, walls
+
+
 def bench(cfg: TD3Config, pop: int, steps: int, plain: bool = False, env=None) -> dict:
     env = env or LinearEnv()
     bodies = _Body(jnp.ones((pop, env.action_size)), jnp.linspace(0.5, 1.5, pop)[:, None])
-    keys = jax.random.split(jax.random.PRNGKey(0), pop)
-    ax = 0 if plain else state_axes()
-    init_fn = jax.jit(jax.vmap(lambda k, b: init(k, env, b, cfg), out_axes=ax))
-    chunk = jax.jit(jax.vmap(lambda s, b: train_chunk(s, b, env, cfg, steps),
-                             in_axes=(ax, 0), out_axes=(ax, 0)), donate_argnums=0)
-    s = init_fn(keys, bodies)
-    t0 = time.perf_counter()
-    s, m = chunk(s, bodies)
-    jax.block_until_ready(s)
-    compile_s = time.perf_counter() - t0
-    times = []
-    for _ in range(3):
-        t0 = time.perf_counter()
-        s, m = chunk(s, bodies)
-        jax.block_until_ready(s)
-        times.append(time.perf_counter() - t0)
-    dt = sorted(times)[1]
+    _, _, m, compile_s, walls = time_chunks(env, cfg, bodies, steps, 3, axes=0 if plain else None)
+    dt = sorted(walls)[1]
     u = steps * cfg.updates_per_vector_step
     return dict(pop=pop, plain=plain, batch=cfg.batch_size, envs=cfg.num_envs, u=u,
                 first_s=compile_s, chunk_s=dt, updates_per_s=u / dt,

@@ -40,7 +40,6 @@ import argparse
 import json
 import os
 import sys
-import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -50,7 +49,10 @@ import numpy as np  # noqa: E402
 from evojax_morph import evolve  # noqa: E402
 from evojax_morph import genome as G  # noqa: E402
 from evojax_morph.env import EnvConfig, WalkEnv  # noqa: E402
-from evojax_morph.td3 import TD3Config, bytes_per_transition, init, state_axes, train_chunk  # noqa: E402
+from evojax_morph.td3 import TD3Config, bytes_per_transition  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # the other benchmarks
+from learner import time_chunks  # noqa: E402
 
 
 def population(n: int) -> list[G.Genome]:
@@ -83,23 +85,7 @@ def memory_per_body(chunk, state, bodies, pop: int, before: dict | None) -> dict
 def measure(env, cfg: TD3Config, pop: int, steps: int) -> dict:
     before = _memory_stats()
     bodies = env.bodies(population(pop))
-    axes = state_axes()
-    init_fn = jax.jit(jax.vmap(lambda k, b: init(k, env, b, cfg), out_axes=axes))
-    chunk = jax.jit(
-        jax.vmap(lambda s, b: train_chunk(s, b, env, cfg, steps), in_axes=(axes, 0), out_axes=(axes, 0)),
-        donate_argnums=(0,) if jax.default_backend() != "cpu" else (),
-    )
-    t = time.perf_counter()
-    state = init_fn(jax.random.split(jax.random.key(0), pop), bodies)
-    state, _ = chunk(state, bodies)
-    jax.block_until_ready(state)
-    compile_s = time.perf_counter() - t
-    walls = []
-    for _ in range(2):
-        t = time.perf_counter()
-        state, m = chunk(state, bodies)
-        jax.block_until_ready(state)
-        walls.append(time.perf_counter() - t)
+    chunk, state, _, compile_s, walls = time_chunks(env, cfg, bodies, steps, 2)
     wall = min(walls)
     return {
         "pop": pop, "envs": cfg.num_envs, "batch": cfg.batch_size, "updates/vstep": cfg.updates_per_vector_step,
@@ -165,7 +151,6 @@ def main() -> None:
 
     import mujoco
 
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     if args.rejax:
         import rejax_td3  # imported up front so a missing optional extra fails before any compile
 
