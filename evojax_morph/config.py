@@ -22,7 +22,6 @@ from evojax_morph import tasks
 from evojax_morph.env_config import EnvConfig
 from evojax_morph.errors import ConfigError
 from evojax_morph.template import MODES as TEMPLATE_MODES
-BATCH_MODES = ("exact", "first")
 from evojax_morph.evolve import SELECTIONS, EvolveConfig, check_capacity
 from evojax_morph.td3.config import ACTIVATIONS as TD3_ACTIVATIONS
 from evojax_morph.td3.config import FITNESS_MODES as TD3_FITNESS_MODES
@@ -31,6 +30,18 @@ from evojax_morph.td3.config import TD3Config
 
 
 INHERIT = ("none", "parent")
+BUDGETS = ("linear", "static")
+SURVIVORS = ("keep", "retrain", "continue")
+BASELINES = ("ant", "none")
+BATCH_MODES = ("exact", "first")
+
+
+def _one_of(path: str, value, choices) -> None:
+    """ConfigError at ``path`` unless ``value`` is one of ``choices`` ("must be 'a', 'b' or 'c'")."""
+    if value not in choices:
+        names = [repr(c) for c in choices]
+        listed = names[0] if len(names) == 1 else f"{', '.join(names[:-1])} or {names[-1]}"
+        raise ConfigError(path, f"must be {listed}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -64,20 +75,11 @@ class Run:
             raise ConfigError("run.devices", f"must be >= 0, got {self.devices}")
         if self.generations < 1:
             raise ConfigError("run.generations", f"must be >= 1, got {self.generations}")
-        if self.budget not in ("linear", "static"):
-            raise ConfigError("run.budget", f"must be 'linear' or 'static', got {self.budget!r}")
         if self.steps_per_generation < 1:
             raise ConfigError("run.steps_per_generation", f"must be >= 1, got {self.steps_per_generation}")
-        if self.survivors not in ("keep", "retrain", "continue"):
-            raise ConfigError("run.survivors", f"must be 'keep', 'retrain' or 'continue', got {self.survivors!r}")
-        if self.inherit not in INHERIT:
-            raise ConfigError("run.inherit", f"must be {' or '.join(map(repr, INHERIT))}, got {self.inherit!r}")
-        if self.baseline not in ("ant", "none"):
-            raise ConfigError("run.baseline", f"must be 'ant' or 'none', got {self.baseline!r}")
-        if self.template not in TEMPLATE_MODES:
-            raise ConfigError("run.template", f"must be 'fit' or 'full', got {self.template!r}")
-        if self.batch not in BATCH_MODES:
-            raise ConfigError("run.batch", f"must be 'exact' or 'first', got {self.batch!r}")
+        for name, choices in (("budget", BUDGETS), ("survivors", SURVIVORS), ("inherit", INHERIT),
+                              ("baseline", BASELINES), ("template", TEMPLATE_MODES), ("batch", BATCH_MODES)):
+            _one_of(f"run.{name}", getattr(self, name), choices)
 
     def steps(self, generation: int) -> int:
         """Env steps per body in generation ``generation`` (0-based)."""
@@ -481,12 +483,12 @@ FIELD_HELP = {
 
 # Allowed values of the fields that take one of a few strings (the dataclasses refuse others).
 CHOICES = {
-    "run.budget": ("linear", "static"),
+    "run.budget": BUDGETS,
     "env.task": tasks.names(),
-    "run.survivors": ("keep", "retrain", "continue"),
+    "run.survivors": SURVIVORS,
     "run.inherit": INHERIT,
     "evolve.selection": SELECTIONS,
-    "run.baseline": ("ant", "none"),
+    "run.baseline": BASELINES,
     "run.template": TEMPLATE_MODES,
     "run.batch": BATCH_MODES,
     "env.physics.integrator": ("Euler", "RK4", "implicitfast"),

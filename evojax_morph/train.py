@@ -10,7 +10,8 @@
 
 The compiled programs take the bodies as an argument, so every generation reuses them (a
 new batch size compiles once more: with ``--run.survivors keep`` the survivors are not
-trained again, so generations after the first train a smaller batch). Each generation trains
+trained again, so generations after the first train a smaller batch, unless ``--run.batch
+first`` pads it to generation 0's size). Each generation trains
 in a padded template fitted to its bodies (``evojax_morph.template``; ``--run.template
 full``: the capacity's), which only grows: a growth builds a new env and learner, one more
 compile, and moves the survivors' rows into the new layout (``survivors.grow``). The command line is
@@ -118,12 +119,12 @@ def _train(trainer, env, cohort, cfg, generation, carried, report, stop, compile
     report.start_generation(generation, n_evals, len(cohort.trained))
     if not cohort.trained:
         return None, None
-    key = (cohort.template.spec, len(cohort.order))  # a new template or batch size compiles
-    if key not in compiled:
-        grew = compiled and all(spec != key[0] for spec, _ in compiled)
-        report.compiling("first generation only" if not compiled else f"the template grew to {key[0]}" if grew else
-                         f"{len(cohort.trained)} bodies: kept survivors are not trained again")
-        compiled.add(key)
+    program = (cohort.template.spec, len(cohort.order))  # a new template or batch size compiles
+    if program not in compiled:
+        grew = compiled and all(spec != program[0] for spec, _ in compiled)
+        report.compiling("first generation only" if not compiled else f"the template grew to {program[0]}" if grew
+                         else f"{len(cohort.trained)} bodies: kept survivors are not trained again")
+        compiled.add(program)
     so_far = np.array([cohort.kept[i].fitness if i in cohort.kept else -np.inf for i in range(len(cohort.genomes))])
     evolved = cohort.roles.count(rundir.ROLE_EVOLVED)
 
