@@ -49,7 +49,6 @@ from evojax_morph import rundir
 FORMAT = "evojax-morph/run-archive@1"
 MANIFEST = ".evojax-morph-archive.json"
 MIB = 1 << 20
-_TMP_RE = re.compile(r"^\..+\.\d+-[0-9a-f]{8}\.tmp$")  # rundir.atomic_write's temporaries
 _PART_RE = re.compile(r"^(.*)\.part(\d{3,})$")
 
 
@@ -80,7 +79,7 @@ def members(run_dir: str, resume_only: bool = False) -> list[str]:
             _check_plain(run_dir, prefix + name)
             out.append(prefix + name)
         for name in sorted(files):
-            if (not prefix and name == rundir.LOCK) or _TMP_RE.match(name):
+            if (not prefix and name == rundir.LOCK) or rundir.TEMP_RE.match(name):
                 continue
             _check_plain(run_dir, prefix + name)
             out.append(prefix + name)
@@ -105,7 +104,7 @@ def _resume_members(run_dir: str) -> list[str]:
                                f"generation {g})")
         out.append(last)
         for name in sorted(os.listdir(os.path.join(run_dir, last))):
-            if not _TMP_RE.match(name):
+            if not rundir.TEMP_RE.match(name):
                 _check_plain(run_dir, f"{last}/{name}")
                 out.append(f"{last}/{name}")
     return sorted(out, key=lambda p: p.split("/"))
@@ -149,7 +148,7 @@ class _Parts:
     def _next(self) -> None:
         self._close()
         final = self.out if self.limit is None else part_name(self.out, len(self.files))
-        tmp = os.path.join(self.directory, f".{os.path.basename(final)}.{os.getpid()}-{os.urandom(4).hex()}.tmp")
+        tmp = rundir.temp_path(final)
         self._f = open(tmp, "xb")
         self.files.append((tmp, final))
         self._size = 0

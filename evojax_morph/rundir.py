@@ -118,6 +118,16 @@ def inherit_path(run_dir: str | os.PathLike, generation: int) -> str:
 # Writing: one atomic routine for every file of a run
 
 
+TEMP_RE = re.compile(r"^\..+\.\d+-[0-9a-f]{8}\.tmp$")  # the names temp_path gives
+
+
+def temp_path(path: str) -> str:
+    """A fresh temporary name beside ``path`` (``.NAME.PID-RANDOM.tmp``): where a write goes
+    before it is renamed over ``path``; :data:`TEMP_RE` tells such leftovers apart."""
+    directory, name = os.path.split(path)
+    return os.path.join(directory or ".", f".{name}.{os.getpid()}-{os.urandom(4).hex()}.tmp")
+
+
 def atomic_write(path: str | os.PathLike, data: bytes | str) -> str:
     """Replace ``path`` with ``data`` (str: UTF-8) so that nothing ever sees a part of it.
 
@@ -127,9 +137,8 @@ def atomic_write(path: str | os.PathLike, data: bytes | str) -> str:
     file is removed, ``path`` keeps its old content, and the error is raised with the path.
     Returns ``path``."""
     path = os.fspath(path)
-    directory, name = os.path.split(path)
-    directory = directory or "."
-    tmp = os.path.join(directory, f".{name}.{os.getpid()}-{os.urandom(4).hex()}.tmp")
+    directory = os.path.dirname(path) or "."
+    tmp = temp_path(path)
     data = data.encode("utf-8") if isinstance(data, str) else bytes(data)
     try:
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
