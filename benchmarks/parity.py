@@ -1,24 +1,35 @@
-"""Learning parity with the reference pipeline: the Ant, same TD3 settings, same env steps.
+"""Learning parity: the Ant, the same TD3 settings and env steps as independent TD3s.
 
-    python benchmarks/parity.py ours --steps 100000 --seeds 0 1 2        # GPU (CPU: hours)
-    python benchmarks/parity.py compare                                  # prints the table + verdict
+    python benchmarks/parity.py ours --task walk --steps 200000 --seeds 0 1 2     # grows over several runs
+    python benchmarks/parity.py ours --task walk --recipe fast --steps 200000     # FastTD3-style recipe
+    python benchmarks/parity.py compare --task walk                               # the table + verdicts
+    python benchmarks/parity.py plot --out parity.png                             # every curve, both rewards
 
-The reference side is ``benchmarks/reference_td3.py`` (one body, CPU MuJoCo on the Ant's own
-MJCF, PyTorch TD3), one process per seed:
+Curves live in ``benchmarks/parity/<task>/<side>_ant_seedS.csv`` (``step,eval_return,wall_s``,
+one row per evaluation, t = 0 included). The sides:
 
-    python benchmarks/reference_td3.py --steps 100000 --seed S --out benchmarks/parity/reference_ant_seedS.csv
+* ``ours`` / ``ours-fast``: this script, the project's population TD3 (``TD3Config()`` or
+  ``TD3Config.fast()``), every seed at once (one Ant per seed in one batch), **in the Ant's own
+  fitted template** (``--template fit``, the default: 4 x 2 hinges, nv 14, the Ant's own model;
+  ``full``: the 6 x 4 capacity template);
+* ``reference``: ``benchmarks/reference_td3.py`` (the seed's loop: CPU MuJoCo on the Ant's own
+  MJCF, PyTorch TD3), one process per seed;
+* ``sb3``: ``benchmarks/sb3_td3.py`` (Stable-Baselines3's TD3 on Gymnasium's ``Ant-v5``,
+  Fujimoto settings; under ``walk`` with the seed's weights, under ``walk-ant-v5`` with
+  Ant-v5's defaults).
 
-``ours`` trains the same Ant genome with the faithful ``TD3Config()`` (25k random warm-up,
-batch 256, one update per env step, evaluation of 10 deterministic episodes every 5k steps)
-inside the padded batch, every seed at once (one body per seed), and writes
-``benchmarks/parity/ours_ant_seedS.csv`` in the reference's format (step, eval_return,
-wall_s since the start, compilation included). Seeds of the two sides are different random streams; parity is about the
-distribution over seeds, not the same curve.
+``ours`` is resumable: it saves its whole training state (agents, optimisers, the filled part
+of the replay, env states, keys, the evaluation history and the wall clock) beside the CSVs
+(``<side>_state.npz``, git-ignored) after every evaluation, so a later call with a larger
+``--steps`` continues the same curve, and ``--max-wall S`` stops after the last evaluation
+chunk that fits S seconds (a GPU call of 10 minutes, a CPU session). The curve of a resumed run
+is the one an uninterrupted run would have written (the state is saved whole, PRNG keys
+included), but for its wall clock.
 
-``compare`` prints, at every evaluation step both sides have, the mean and range over seeds
-of each side, then the verdict: parity when the seed-mean of ours over the last three
-evaluations lies within the range of the reference's per-seed means over those evaluations
-(or above it).
+``compare`` prints, at every evaluation step all sides have, the mean and range over seeds of
+each side, then per peer the verdict: **parity** when the seed-mean of ours over the last three
+common evaluations lies within the range of the peer's per-seed means over those evaluations,
+or above it.
 """
 
 from __future__ import annotations
@@ -26,6 +37,7 @@ from __future__ import annotations
 import argparse
 import csv
 import glob
+import json
 import os
 import sys
 import time
@@ -35,48 +47,168 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 HERE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "parity")
+TASKS = ("walk", "walk-ant-v5")
+PEERS = ("reference", "sb3")  # outside the project's TD3 (reference_td3.py is a separate PyTorch loop)
 LAST = 3
-CHECK_KNOBS = ("warmup_steps", "eval_every", "eval_episodes", "episode_length")
+CHECK_KNOBS = ("warmup_steps", "eval_every", "eval_episodes", "episode_length", "buffer_size")
 
 
-def run_ours(steps: int, seeds: list[int], out_dir: str, **td3) -> None:
-    """td3: TD3Config overrides and the env's episode_length (only to check the script on CPU
-    at tiny sizes)."""
+def side_name(recipe: str) -> str:
+    return "ours" if recipe == "faithful" else f"ours-{recipe}"
+
+
+def task_dir(out: str | None, task: str) -> str:
+    return out or os.path.join(HERE, task)
+
+
+# ---------------------------------------------------------------------------------------
+# Our side
+
+
+def build(task: str, recipe: str, template: str, seeds: list[int], knobs: dict):
+    """(env, trainer, bodies, keys, cfg) of one Ant per seed; ``knobs``: TD3Config fields and
+    the env's episode_length, only to check the script at tiny sizes."""
     import dataclasses
 
     import jax
 
     from evojax_morph import genome as G
-    from evojax_morph.env import EnvConfig, WalkEnv
+    from evojax_morph import tasks
+    from evojax_morph import template as T
+    from evojax_morph.env import make_env
     from evojax_morph.td3 import TD3Config
     from evojax_morph.td3.train import make_population_train
 
-    episode_length = td3.pop("episode_length", EnvConfig().episode_length)
-    cfg = TD3Config(**td3)
-    env = WalkEnv(dataclasses.replace(EnvConfig(), episode_length=episode_length))
+    knobs = dict(knobs)
+    env_cfg = tasks.get(task).default_config()
+    if "episode_length" in knobs:
+        env_cfg = dataclasses.replace(env_cfg, episode_length=knobs.pop("episode_length"))
+    cfg = TD3Config.fast(**knobs) if recipe == "fast" else TD3Config(**knobs)
+    ant = G.ant()
+    spec = T.grow(None, [ant], env_cfg.capacity, template)
+    env = make_env(env_cfg, spec)
     trainer = make_population_train(env, cfg)
-    bodies = env.bodies([G.ant()] * len(seeds))
+    bodies = env.bodies([ant] * len(seeds))
     keys = jax.numpy.stack([jax.random.key(s) for s in seeds])
-    t0 = time.time()
-    walls = [0.0]
+    return env, trainer, bodies, keys, cfg
 
-    def write(state) -> None:  # after every evaluation, so a call cut short keeps its curve
-        h = jax.device_get(state.history)
-        os.makedirs(out_dir, exist_ok=True)
-        for k, s in enumerate(seeds):
-            with open(os.path.join(out_dir, f"ours_ant_seed{s}.csv"), "w", newline="") as f:
-                w = csv.writer(f)
-                w.writerow(["step", "eval_return", "wall_s"])
-                for j in range(int(h.count[k])):
-                    w.writerow([int(h.steps[k, j]), f"{float(h.returns[k, j]):.4f}", f"{walls[j]:.3f}"])
 
-    def stamp(i, state, m):
-        walls.append(time.time() - t0)
-        write(state)
-        print(f"eval {i + 1}: env steps {int(np.asarray(m['env_steps']).max())}, "
-              f"best return so far {np.round(np.asarray(m['fitness']), 1)} ({walls[-1]:.0f} s)", flush=True)
+def _leaves(state) -> tuple[list[str], list]:
+    import jax
 
-    trainer.train(keys, bodies, -(-steps // cfg.eval_every), stamp)
+    flat, _ = jax.tree_util.tree_flatten_with_path(state)
+    return [jax.tree_util.keystr(p) for p, _ in flat], [x for _, x in flat]
+
+
+def save_state(path: str, state, meta: dict) -> None:
+    """The whole TrainState as .npz, the replay cut to its filled rows (a 1e6 buffer holding
+    200k transitions saves 200k), PRNG keys as their raw data; written atomically."""
+    import jax
+
+    names, leaves = _leaves(jax.device_get(state))
+    filled = int(np.max(np.asarray(state.buffer.count)))
+    arrays = {}
+    for name, x in zip(names, leaves):
+        if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key):
+            name, x = name + "#key", jax.random.key_data(x)
+        elif name.startswith(".buffer.data"):
+            x = x[:, :filled]  # (P, N, ...): rows >= every body's count are unused
+        arrays[name] = np.asarray(x)
+    tmp = path + ".tmp.npz"
+    np.savez(tmp, __meta__=np.array(json.dumps(meta)), **arrays)
+    os.replace(tmp, path)
+
+
+def load_state(path: str, fresh):
+    """(state, meta): ``fresh`` (a TrainState of the same config, from init) with every leaf
+    replaced by the saved one (the replay's saved rows written into its full-size buffer)."""
+    import jax
+    import jax.numpy as jnp
+
+    with np.load(path) as z:
+        meta = json.loads(str(z["__meta__"]))
+        names, leaves = _leaves(fresh)
+        out = []
+        for name, x in zip(names, leaves):
+            if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key):
+                out.append(jax.random.wrap_key_data(jnp.asarray(z[name + "#key"]), impl=jax.random.key_impl(x)))
+            elif name.startswith(".buffer.data"):
+                saved = jnp.asarray(z[name])
+                out.append(x.at[:, : saved.shape[1]].set(saved))
+            else:
+                out.append(jnp.asarray(z[name], dtype=x.dtype).reshape(x.shape))
+    # committed to the device as jit's outputs are: an uncommitted argument is another cache
+    # entry, so the first chunk after a resume would compile twice
+    state = jax.device_put(jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(fresh), out), jax.devices()[0])
+    return state, meta
+
+
+def write_curves(out_dir: str, side: str, seeds: list[int], state, walls: list[float]) -> None:
+    import jax
+
+    h = jax.device_get(state.history)
+    os.makedirs(out_dir, exist_ok=True)
+    for k, s in enumerate(seeds):
+        path = os.path.join(out_dir, f"{side}_ant_seed{s}.csv")
+        with open(path + ".tmp", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["step", "eval_return", "wall_s"])
+            for j in range(int(h.count[k])):
+                w.writerow([int(h.steps[k, j]), f"{float(h.returns[k, j]):.4f}", f"{walls[j]:.3f}"])
+        os.replace(path + ".tmp", path)
+
+
+def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int], out_dir: str,
+             max_wall: float | None = None, fresh: bool = False, knobs: dict | None = None) -> int:
+    """Train (or continue) our side to ``steps`` env steps per seed; 0 when it got there, 3 when
+    ``max_wall`` stopped it first (run it again to continue)."""
+    t_start = time.time()
+    knobs = knobs or {}
+    env, trainer, bodies, keys, cfg = build(task, recipe, template, seeds, knobs)
+    side = side_name(recipe)
+    path = os.path.join(out_dir, f"{side}_state.npz")
+    meta = {"task": task, "recipe": recipe, "template": template, "seeds": seeds, "knobs": knobs,
+            "spec": str(env.spec), "nv": int(env.template.nv)}
+    evals = -(-steps // cfg.eval_every)
+    if evals > cfg.history_length:
+        raise SystemExit(f"error: --steps {steps} needs {evals} evaluations, more than td3.history_length "
+                         f"{cfg.history_length}")
+    state = trainer.init(keys, bodies)  # evaluates at t = 0
+    walls, done = [time.time() - t_start], 0
+    if os.path.exists(path) and not fresh:
+        state, saved = load_state(path, state)
+        mismatch = {k: (saved.get(k), v) for k, v in meta.items() if saved.get(k) != v}
+        if mismatch:
+            raise SystemExit(f"error: {path} was trained with other settings {mismatch} (saved, now); "
+                             "--fresh starts over")
+        walls, done = saved["walls"], len(saved["walls"]) - 1
+        print(f"resumed {path}: {done} evaluations done ({done * cfg.eval_every} env steps), "
+              f"{walls[-1]:.0f} s of training so far", flush=True)
+    print(f"{side} on {task}: {len(seeds)} Ants in template {env.spec} (nv {env.template.nv}, observation "
+          f"{env.observation_size}, action {env.action_size}), {evals} evaluations of {cfg.eval_every} steps",
+          flush=True)
+    offset = walls[-1] - (time.time() - t_start)  # a resumed run's clock continues the saved one
+    chunk_s = []
+    for i in range(done, evals):
+        if max_wall is not None and chunk_s and time.time() - t_start + max(chunk_s) > max_wall:
+            print(f"stopped by --max-wall {max_wall:g}: {i}/{evals} evaluations; run again to continue", flush=True)
+            return 3
+        t = time.time()
+        state, m = trainer.step(state, bodies)
+        walls.append(time.time() - t_start + offset)
+        write_curves(out_dir, side, seeds, state, walls)
+        save_state(path, state, {**meta, "walls": walls})
+        chunk_s.append(time.time() - t)
+        print(f"eval {i + 1}/{evals}: env steps {int(np.asarray(m['env_steps']).max())}, return "
+              f"{np.round(np.asarray(m['eval_return']), 1)} ({walls[-1]:.0f} s)", flush=True)
+    if done >= evals:
+        write_curves(out_dir, side, seeds, state, walls)
+        print(f"{side}: already at {done * cfg.eval_every} env steps", flush=True)
+    return 0
+
+
+# ---------------------------------------------------------------------------------------
+# Comparing and plotting
 
 
 def read(side: str, directory: str) -> dict[int, dict[int, float]]:
@@ -89,52 +221,116 @@ def read(side: str, directory: str) -> dict[int, dict[int, float]]:
     return out
 
 
+def sides_in(directory: str) -> list[str]:
+    names = {os.path.basename(p).split("_ant_seed")[0] for p in glob.glob(os.path.join(directory, "*_ant_seed*.csv"))}
+    order = ["ours", "ours-fast", *PEERS]
+    return sorted(names, key=lambda n: (order.index(n) if n in order else len(order), n))
+
+
+def common_steps(curves: list[dict[int, dict[int, float]]]) -> list[int]:
+    sets = [set(c) for d in curves for c in d.values()]
+    return sorted(set.intersection(*sets)) if sets else []
+
+
+def verdict(ours: dict, peer: dict) -> tuple[str, str]:
+    """(parity | NO parity | too short, the line that says why) over the last LAST common steps."""
+    steps = common_steps([ours, peer])
+    if len(steps) < LAST:
+        return "too short", f"only {len(steps)} common evaluations"
+    last = steps[-LAST:]
+    peer_means = np.array([np.mean([c[t] for t in last]) for c in peer.values()])
+    ours_mean = float(np.mean([np.mean([c[t] for t in last]) for c in ours.values()]))
+    word = "parity" if ours_mean >= peer_means.min() else "NO parity"
+    return word, (f"steps {last[0]}-{last[-1]}: ours seed-mean {ours_mean:.1f}, peer per-seed means "
+                  f"{np.round(peer_means, 1).tolist()} (range [{peer_means.min():.1f}, {peer_means.max():.1f}])")
+
+
 def compare(directory: str) -> int:
-    ref, ours = read("reference", directory), read("ours", directory)
-    if not ref:
-        print(f"error: no reference_ant_seed*.csv in {directory}", file=sys.stderr)
+    names = sides_in(directory)
+    if not names:
+        print(f"error: no *_ant_seed*.csv in {directory}", file=sys.stderr)
         return 2
-    sides = [("reference", ref)] + ([("ours", ours)] if ours else [])
-    steps = sorted(set.intersection(*(set(c) for _, d in sides for c in d.values())))
-    print(f"{'step':>7} " + " ".join(f"{name + ' mean':>15} {'[min, max]':>18}" for name, _ in sides)
-          + f"   seeds: " + ", ".join(f"{name} {sorted(d)}" for name, d in sides))
+    data = {n: read(n, directory) for n in names}
+    steps = common_steps(list(data.values()))
+    print(f"{directory}: " + ", ".join(f"{n} seeds {sorted(d)} to {max(max(c) for c in d.values())} steps"
+                                       for n, d in data.items()))
+    print(f"{'step':>7} " + " ".join(f"{n + ' mean':>16} {'[min, max]':>18}" for n in names))
     for t in steps:
         cells = []
-        for _, d in sides:
-            v = np.array([c[t] for c in d.values()])
-            cells.append(f"{v.mean():15.1f} {f'[{v.min():.1f}, {v.max():.1f}]':>18}")
+        for n in names:
+            v = np.array([c[t] for c in data[n].values()])
+            cells.append(f"{v.mean():16.1f} {f'[{v.min():.1f}, {v.max():.1f}]':>18}")
         print(f"{t:7d} " + " ".join(cells))
-    last = steps[-LAST:]
-    ref_means = np.array([np.mean([c[t] for t in last]) for c in ref.values()])
-    print(f"\nlast {len(last)} evaluations ({last[0]}-{last[-1]} steps): reference per-seed means "
-          f"{np.round(ref_means, 1)}")
-    if not ours:
-        print("verdict: none yet (no ours_ant_seed*.csv; run `parity.py ours` on a GPU)")
-        return 0
-    ours_mean = float(np.mean([np.mean([c[t] for t in last]) for c in ours.values()]))
-    ok = ours_mean >= ref_means.min()
-    print(f"ours seed-mean {ours_mean:.1f}: {'parity' if ok else 'NO parity'} "
-          f"(within or above the reference's range [{ref_means.min():.1f}, {ref_means.max():.1f}])")
+    for ours in (n for n in names if n.startswith("ours")):
+        for peer in (n for n in names if not n.startswith("ours")):
+            word, why = verdict(data[ours], data[peer])
+            print(f"{ours} vs {peer}: {word} ({why})")
+    if "ours" in data and "ours-fast" in data:
+        word, why = verdict(data["ours-fast"], data["ours"])
+        print(f"ours-fast vs ours (faithful): {word} ({why})")
     return 0
+
+
+COLORS = {"ours": "C0", "ours-fast": "C2", "reference": "C1", "sb3": "C3"}
+
+
+def plot(root: str, path: str) -> None:
+    """One figure, a panel per reward: every side's seed-mean (line) and range (band)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = [t for t in TASKS if sides_in(os.path.join(root, t))]
+    fig, axes = plt.subplots(1, len(tasks), figsize=(6.5 * len(tasks), 4.2), squeeze=False)
+    for ax, task in zip(axes[0], tasks):
+        d = os.path.join(root, task)
+        for name in sides_in(d):
+            curves = read(name, d)
+            steps = common_steps([curves])
+            v = np.array([[c[t] for t in steps] for c in curves.values()])
+            ax.plot(steps, v.mean(0), color=COLORS.get(name), label=f"{name} ({len(curves)} seeds)")
+            ax.fill_between(steps, v.min(0), v.max(0), color=COLORS.get(name), alpha=0.2)
+        ax.set_title(f"the Ant, reward '{task}'")
+        ax.set_xlabel("env steps")
+        ax.set_ylabel("evaluation return (10 episodes)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    print(f"wrote {path}")
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
-    o = sub.add_parser("ours", help="train our side, one body per seed at once")
-    o.add_argument("--steps", type=int, default=100_000)
+    o = sub.add_parser("ours", help="train (or continue) our side, one Ant per seed at once")
+    o.add_argument("--task", choices=TASKS, default="walk")
+    o.add_argument("--recipe", choices=("faithful", "fast"), default="faithful")
+    o.add_argument("--template", choices=("fit", "full"), default="fit",
+                   help="fit: the Ant's own 4x2 template (default); full: the 6x4 capacity template")
+    o.add_argument("--steps", type=int, default=200_000)
     o.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    o.add_argument("--out", default=HERE)
-    for name in CHECK_KNOBS:  # to check the script on CPU at tiny sizes; default: TD3Config()'s
+    o.add_argument("--out", help="directory of the CSVs and the state (default benchmarks/parity/TASK)")
+    o.add_argument("--max-wall", type=float, metavar="S", help="stop after the last chunk that ends within S s")
+    o.add_argument("--fresh", action="store_true", help="ignore a saved state and start over")
+    for name in CHECK_KNOBS:  # to check the script at tiny sizes; default: the recipe's
         o.add_argument(f"--{name.replace('_', '-')}", type=int, dest=name)
-    c = sub.add_parser("compare", help="print both sides and the verdict")
-    c.add_argument("--dir", default=HERE)
+    c = sub.add_parser("compare", help="print every side and the verdicts")
+    c.add_argument("--task", choices=TASKS, default="walk")
+    c.add_argument("--dir", help="default benchmarks/parity/TASK")
+    g = sub.add_parser("plot", help="one PNG of every curve under both rewards")
+    g.add_argument("--root", default=HERE)
+    g.add_argument("--out", default=os.path.join(HERE, "parity.png"))
     a = p.parse_args(argv)
     if a.cmd == "ours":
-        over = {k: getattr(a, k) for k in CHECK_KNOBS if getattr(a, k) is not None}
-        run_ours(a.steps, a.seeds, a.out, **over)
+        knobs = {k: getattr(a, k) for k in CHECK_KNOBS if getattr(a, k) is not None}
+        return run_ours(a.task, a.recipe, a.template, a.steps, a.seeds, task_dir(a.out, a.task),
+                        a.max_wall, a.fresh, knobs)
+    if a.cmd == "plot":
+        plot(a.root, a.out)
         return 0
-    return compare(a.dir)
+    return compare(task_dir(a.dir, a.task))
 
 
 if __name__ == "__main__":

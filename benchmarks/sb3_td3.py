@@ -1,0 +1,110 @@
+"""A TD3 from outside the project: Stable-Baselines3 on Gymnasium's Ant-v5 (the peer of parity.py).
+
+    python benchmarks/sb3_td3.py --weights v5 --steps 200000 --seed 0 \
+        --out benchmarks/parity/walk-ant-v5/sb3_ant_seed0.csv
+    python benchmarks/sb3_td3.py --weights seed --steps 200000 --seed 1 \
+        --out benchmarks/parity/walk/sb3_ant_seed1.csv
+
+Needs ``pip install -e .[bench]`` (torch, stable-baselines3; gymnasium and mujoco come with the
+test extra and the package). Fujimoto's settings, as ``TD3Config()``: 256-256 ReLU actor and
+twin critics, Adam 3e-4, batch 256, replay 1e6, 25k random warm-up steps, Gaussian exploration
+noise 0.1, target noise 0.2 clipped at 0.5, policy delay 2, tau 0.005, gamma 0.99, one gradient
+step per env step. Evaluation: the mean return of 10 deterministic episodes on a separate env,
+at t = 0 and every 5k env steps (``step,eval_return,wall_s`` rows, as parity.py reads them).
+
+``--weights v5``: Ant-v5's defaults (ctrl cost 0.5, contact cost 5e-4, healthy reward 1,
+healthy z in [0.2, 1.0]), the ``walk-ant-v5`` task's; ``--weights seed``: the seed paper's
+(ctrl cost 0.05, contact cost 5e-4, healthy reward 0, z in [0, 2]), the ``walk`` task's. Both use
+Ant-v5's reset noise 0.1, frame skip 5 and 1000-step episodes, the time limit a truncation.
+Gymnasium's Ant model is its own ant.xml, not the project's MJCF of the Ant genome (the same
+design: 4 legs of 2 hinged segments, gear 150).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import sys
+import time
+
+import numpy as np
+
+WEIGHTS = {
+    "v5": {},  # Ant-v5's defaults
+    "seed": dict(ctrl_cost_weight=0.05, contact_cost_weight=5e-4, healthy_reward=0.0, healthy_z_range=(0.0, 2.0)),
+}
+
+
+def evaluate(model, env, episodes: int, seed: int) -> float:
+    """Mean return of ``episodes`` deterministic episodes, the env reseeded alike every time."""
+    total = 0.0
+    for e in range(episodes):
+        obs, _ = env.reset(seed=seed + e)
+        done, ret = False, 0.0
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, r, terminated, truncated, _ = env.step(action)
+            ret += float(r)
+            done = terminated or truncated
+        total += ret
+    return total / episodes
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--weights", choices=tuple(WEIGHTS), default="v5")
+    p.add_argument("--steps", type=int, default=200_000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--eval-every", type=int, default=5000)
+    p.add_argument("--eval-episodes", type=int, default=10)
+    p.add_argument("--start-steps", type=int, default=25_000)
+    p.add_argument("--out", help="write step,eval_return,wall_s rows to this CSV (rewritten after every evaluation)")
+    a = p.parse_args(argv)
+
+    try:
+        import gymnasium as gym
+        import torch
+        from stable_baselines3 import TD3
+        from stable_baselines3.common.callbacks import BaseCallback
+        from stable_baselines3.common.noise import NormalActionNoise
+    except ImportError as e:
+        print(f"error: {e} (pip install -e .[bench])", file=sys.stderr)
+        return 2
+
+    torch.set_num_threads(1)  # one core per seed, as reference_td3.py
+    env = gym.make("Ant-v5", **WEIGHTS[a.weights])
+    eval_env = gym.make("Ant-v5", **WEIGHTS[a.weights])
+    n_act = env.action_space.shape[0]
+    model = TD3("MlpPolicy", env, learning_rate=3e-4, buffer_size=1_000_000, learning_starts=a.start_steps,
+                batch_size=256, tau=0.005, gamma=0.99, train_freq=1, gradient_steps=1,
+                action_noise=NormalActionNoise(np.zeros(n_act), 0.1 * np.ones(n_act)), policy_delay=2,
+                target_policy_noise=0.2, target_noise_clip=0.5,
+                policy_kwargs=dict(net_arch=[256, 256]), seed=a.seed, device="cpu", verbose=0)
+    rows, t0 = [], time.time()
+
+    def record(step: int) -> None:
+        ret = evaluate(model, eval_env, a.eval_episodes, a.seed + 100)
+        rows.append((step, ret, time.time() - t0))
+        print(f"step {step}: eval return {ret:.1f} ({rows[-1][2]:.0f} s)", flush=True)
+        if a.out:
+            os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
+            with open(a.out + ".tmp", "w", newline="") as f:
+                w = csv.writer(f)
+                w.writerow(["step", "eval_return", "wall_s"])
+                w.writerows([(s, f"{r:.4f}", f"{t:.3f}") for s, r, t in rows])
+            os.replace(a.out + ".tmp", a.out)
+
+    class Every(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps % a.eval_every == 0:
+                record(self.num_timesteps)
+            return True
+
+    record(0)
+    model.learn(total_timesteps=a.steps, callback=Every())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
