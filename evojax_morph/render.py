@@ -23,11 +23,12 @@ simulation blew up), the command says why and when, and the video goes on to at 
 ``--min-seconds`` (2 s) with the body's physics continued past the end (the policy still
 acting; the last frame held if the state is not finite); those frames have a red border.
 
-It then compares the CPU replay with the batch: the mean return of the replayed episodes
-(the rendered one plus more, as many as the run's ``td3.eval_episodes`` by default) against
-the individual's latest evaluation in curves.csv, and prints
+It then compares the CPU replay with the batch (:class:`ReplayCheck`, which ``report`` and
+the notebook show too): the mean return of the replayed episodes (the rendered one plus
+more, as many as the run's ``td3.eval_episodes`` by default, reset noise from ``--seed``)
+against the individual's latest evaluation in curves.csv, and prints
 
-    replayed return R_cpu vs batch eval return R_batch (...) — agree: yes|no
+    replayed return R_cpu (CPU MuJoCo, mean of N episodes) vs batch evaluation R_batch (...); agree: yes|no (...)
 
 with agree = ``|R_cpu - R_batch| <= max(0.1 |R_batch|, 10)``. Reset noise differs (numpy vs
 JAX random numbers) and the batch steps the padded template, so only rough agreement is
@@ -141,30 +142,80 @@ def setup_gl() -> str:
 
 
 @dataclass(frozen=True)
+class ReplayCheck:
+    """The CPU replay of a saved policy against the batch's evaluation of it: the one rule
+    and the one wording of the replay check, for ``render``, ``report`` and the notebook.
+
+    ``cpu_returns``: the replayed episodes' returns (``render_individual``: as many as the
+    run's ``td3.eval_episodes`` by default, reset noise from ``numpy.random.default_rng(seed)``);
+    ``batch_return``: the individual's latest evaluation in curves.csv (None: none there).
+    They agree when ``|R_cpu - R_batch| <= max(0.1 |R_batch|, 10)``."""
+
+    cpu_returns: tuple[float, ...]
+    batch_return: float | None
+    batch_env_steps: float | None = None
+
+    @property
+    def cpu_return(self) -> float:
+        """The mean over the replayed episodes."""
+        return float(np.mean(self.cpu_returns))
+
+    @property
+    def allowed(self) -> float | None:
+        return None if self.agree is None else tolerance(self.batch_return)
+
+    @property
+    def agree(self) -> bool | None:
+        """None when there is no (finite) batch evaluation to compare with."""
+        if self.batch_return is None or not np.isfinite(self.batch_return):
+            return None
+        return agrees(self.cpu_return, self.batch_return)
+
+    def line(self) -> str:
+        """``replayed return R_cpu (...) vs batch evaluation R_batch (...); agree: yes|no|n/a (...)``."""
+        n = len(self.cpu_returns)
+        replayed = f"replayed return {self.cpu_return:.1f} (CPU MuJoCo, {'mean of ' if n > 1 else ''}{n} " \
+                   f"episode{'s' if n > 1 else ''})"
+        if self.agree is None:
+            return f"{replayed} vs batch evaluation n/a (none in curves.csv); agree: n/a"
+        at = "" if self.batch_env_steps is None else f", at {self.batch_env_steps:,.0f} env steps"
+        diff = abs(self.cpu_return - self.batch_return)
+        verdict = (f"agree: yes (difference {diff:.1f}, within the {self.allowed:.1f} allowed)" if self.agree else
+                   f"agree: no (difference {diff:.1f}, more than the {self.allowed:.1f} allowed)")
+        return f"{replayed} vs batch evaluation {self.batch_return:.1f} (its latest{at}); {verdict}"
+
+    def mismatch(self) -> str:
+        """The disagreement in one line ('' when the returns agree or there is nothing to compare)."""
+        if self.agree is not False:
+            return ""
+        return (f"the CPU replay's return {self.cpu_return:.1f} and the batch's evaluation return "
+                f"{self.batch_return:.1f} disagree (difference {abs(self.cpu_return - self.batch_return):.1f}, "
+                f"more than the {self.allowed:.1f} allowed)")
+
+
+@dataclass(frozen=True)
 class RenderResult:
     generation: int
     individual: int
     still: str
     video: str
     frames: int
-    cpu_return: float  # mean over the replayed episodes
-    cpu_returns: tuple[float, ...]
-    batch_return: float | None  # the individual's latest eval in curves.csv
-    batch_env_steps: float | None
-    agree: bool | None  # None when there is no batch eval to compare with
+    check: ReplayCheck  # the replay check of the replayed episodes (the rendered one first)
     episode_steps: int = 0  # control steps of the rendered episode
     ended: str | None = None  # why the rendered episode ended before its length (CpuWalker.termination)
     ended_at: float | None = None  # when, in seconds of simulated time
     after_end_frames: int = 0  # video frames past the end (red border)
     after_end_seconds: float = 0.0  # the simulated time they show
 
+    # the check's numbers under the names this result had before ReplayCheck
+    cpu_return = property(lambda self: self.check.cpu_return)
+    cpu_returns = property(lambda self: self.check.cpu_returns)
+    batch_return = property(lambda self: self.check.batch_return)
+    batch_env_steps = property(lambda self: self.check.batch_env_steps)
+    agree = property(lambda self: self.check.agree)
+
     def mismatch(self) -> str:
-        """The disagreement in one line ('' when the returns agree or there is nothing to compare)."""
-        if self.agree is not False:
-            return ""
-        return (f"the CPU replay's return {self.cpu_return:.2f} and the batch's evaluation return "
-                f"{self.batch_return:.2f} disagree (|difference| {abs(self.cpu_return - self.batch_return):.2f} "
-                f"> {tolerance(self.batch_return):.2f} allowed)")
+        return self.check.mismatch()
 
     def ending(self) -> str:
         """Why and when the rendered episode ended early, in one line ('' when it ran its length)."""
@@ -424,12 +475,9 @@ def render_individual(
     video_path = f"{stem}.{fmt}"
     _write_video(video_path, images, fps=1.0 / (replay_cfg.dt * every), fmt=fmt)
 
-    latest = g.latest_eval(ind)
-    cpu_ret = float(np.mean(returns))
-    batch_steps, batch_ret = latest if latest is not None else (None, None)
-    agree = agrees(cpu_ret, batch_ret) if batch_ret is not None and np.isfinite(batch_ret) else None
-    return RenderResult(gen, ind, still_path, video_path, len(images), cpu_ret, tuple(returns), batch_ret,
-                        batch_steps, agree, episode_steps, ended,
+    batch_steps, batch_ret = g.latest_eval(ind) or (None, None)
+    check = ReplayCheck(tuple(float(r) for r in returns), batch_ret, batch_steps)
+    return RenderResult(gen, ind, still_path, video_path, len(images), check, episode_steps, ended,
                         None if ended is None else episode_steps * replay_cfg.dt,
                         len(images) - n_episode_frames if ended is not None else 0,
                         (len(images) - n_episode_frames) * every * replay_cfg.dt if ended is not None else 0.0)
@@ -445,11 +493,15 @@ class Animation:
 
 def animate(run_dir: str | os.PathLike, gen: int | None = None, ind: int | None = None, frames: int = 150,
             size: tuple[int, int] = DEFAULT_SIZE, every: int = DEFAULT_EVERY, seed: int = 0,
-            episodes: int = 1) -> Animation:
+            episodes: int | None = None) -> Animation:
     """A GIF of one body's saved policy (default: the fittest of the last generation),
-    through :func:`render_individual` (CPU MuJoCo, one replayed episode by default),
-    returned as bytes; nothing is left on disk. A body whose episode ends early is shown on
-    past its end (``result.ending()`` says why)."""
+    through :func:`render_individual`, returned as bytes; nothing is left on disk. A body
+    whose episode ends early is shown on past its end (``result.ending()`` says why).
+
+    ``result.check`` is the same replay check as the render command's: the same episodes
+    (``seed``; ``episodes`` default the run's ``td3.eval_episodes``), so the same numbers.
+    (It once replayed one episode where ``render`` replayed the run's number: the two
+    disagreed about the same body.)"""
     with tempfile.TemporaryDirectory() as d:
         res = render_individual(run_dir, gen, ind, out_dir=d, fmt="gif", frames=frames, seed=seed,
                                 every=every, size=size, episodes=episodes)
@@ -501,17 +553,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"wrote {res.video} ({res.frames} frames)")
     if res.ended is not None:
         print(res.ending())
-    n = len(res.cpu_returns)
-    n = f"{n} episodes" if n > 1 else "1 episode"
-    cpu = f"{res.cpu_return:.2f}"
-    if res.agree is None:
-        print(f"replayed return {cpu} (CPU MuJoCo, mean of {n}) vs batch eval return n/a "
-              "(no evaluation in curves.csv) — agree: n/a")
-        return 0
-    print(f"replayed return {cpu} vs batch eval return {res.batch_return:.2f} (CPU MuJoCo: mean of {n}; "
-          f"batch: latest eval, at {res.batch_env_steps:.0f} env steps) — agree: "
-          f"{'yes' if res.agree else 'no'}")
-    if res.agree:
+    print(res.check.line())
+    if res.agree is not False:
         return 0
     if args.allow_mismatch:
         print(f"warning: {res.mismatch()} (allowed by --allow-mismatch)")

@@ -13,7 +13,8 @@ generation (redrawn from curves.csv into memory); a lineage tree of the whole ru
 SVG: generations as columns, bodies as nodes, parent -> child edges, survivors linked across
 generations, the Ant marked, the best body's ancestry in red) with a table of
 every birth and its operators; a MuJoCo still of every body of the last generation; and a
-GIF of the best body's policy walking (CPU MuJoCo replay, see ``evojax_morph.render``).
+GIF of the best body's policy walking (CPU MuJoCo replay, see ``evojax_morph.render``) with
+its replay check (``render.ReplayCheck``: the same episodes, numbers and words as ``render``).
 
 ``--no-render`` leaves out the stills and the animation (no OpenGL needed). Default output:
 ``RUN_DIR/report.html`` (``-o`` elsewhere); the path written is printed. Exit status 0, or 2
@@ -192,14 +193,12 @@ def build(run_dir: str | os.PathLike, frames: int = DEFAULT_FRAMES, pictures: bo
         say(f"animation of individual {best}")
         anim = render.animate(run_dir, last, best, frames=frames)
         res = anim.result
-        agree = ("n/a" if res.agree is None else "yes" if res.agree else "no: they disagree")
-        batch = "n/a" if res.batch_return is None else f"{res.batch_return:.1f}"
         ending = f" {html.escape(res.ending()[:1].upper() + res.ending()[1:])}." if res.ended else ""
         parts.append(_section(
             "animation", f"The best body walking (generation {last}, individual {best})",
             _img(anim.gif, "best-animation", "the best body's policy walking", cls="animation", mime="image/gif")
-            + f'<p class="muted" id="animation-note">{res.frames} frames, CPU MuJoCo replay of the saved policy: '
-              f'return {res.cpu_return:.1f} vs batch evaluation {batch} (agree: {agree}).{ending}</p>'))
+            + f'<p class="muted" id="animation-note">{res.frames} frames of the saved policy replayed in CPU MuJoCo; '
+              f'{html.escape(res.check.line())} (as <code>python -m evojax_morph.render</code> says).{ending}</p>'))
     curves = "".join(_img(views.fitness_curves_png(run_dir, gen), f"fig-curves-{gen:03d}",
                           f"fitness curves of generation {gen}") for gen in gens)
     parts.append(_section("curves", "Fitness curves (evaluation return over training, per body)",

@@ -144,7 +144,9 @@ def test_render_cli(run, tmp_path):
     frames = iio.imread(gif, index=None)
     assert frames.shape[0] == 4 and frames.shape[1:3] == (240, 320)
     assert frames.std() > 0  # not a blank image
-    m = re.search(r"replayed return (-?[\d.]+) vs batch eval return (-?[\d.]+) .* agree: (yes|no)$", p.stdout, re.M)
+    m = re.search(r"^replayed return (-?[\d.]+) \(CPU MuJoCo, mean of 2 episodes\) vs batch evaluation (-?[\d.]+) "
+                  r"\(its latest, at 200 env steps\); agree: (yes|no) \(difference [\d.]+, (within|more than) the "
+                  r"10.0 allowed\)$", p.stdout, re.M)
     assert m, p.stdout
     assert float(m.group(2)) == -3.0
     r_cpu = float(m.group(1))
@@ -213,16 +215,17 @@ def test_render_fails_when_returns_disagree(run, tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(R.Generation, "latest_eval", lambda self, ind: (200.0, 500.0))
     assert render.main(_small_render_args(d, tmp_path)) == 1
     cap = capsys.readouterr()
-    m = re.search(r"replayed return (-?[\d.]+) vs batch eval return 500\.00 .* agree: no$", cap.out, re.M)
+    m = re.search(r"^replayed return (-?[\d.]+) \(CPU MuJoCo, 1 episode\) vs batch evaluation 500\.0 \(its latest, "
+                  r"at 200 env steps\); agree: no \(difference [\d.]+, more than the 50.0 allowed\)$", cap.out, re.M)
     assert m, cap.out
     assert cap.err.count("\n") == 1 and cap.err.startswith("error: "), cap.err
-    assert f"return {m.group(1)} and the batch's evaluation return 500.00 disagree" in cap.err
+    assert f"return {m.group(1)} and the batch's evaluation return 500.0 disagree" in cap.err
     assert "--allow-mismatch" in cap.err
 
     assert render.main(_small_render_args(d, tmp_path) + ["--allow-mismatch"]) == 0
     cap = capsys.readouterr()
     assert cap.err == ""
-    assert "500.00 disagree" in cap.out and "allowed by --allow-mismatch" in cap.out
+    assert "500.0 disagree" in cap.out and "allowed by --allow-mismatch" in cap.out
 
 
 def test_render_agreeing_returns_exit_0(run, tmp_path, monkeypatch, capsys):
@@ -233,7 +236,30 @@ def test_render_agreeing_returns_exit_0(run, tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(R.Generation, "latest_eval", lambda self, ind: (200.0, r_cpu + 9.0))
     assert render.main(_small_render_args(d, tmp_path)) == 0
     cap = capsys.readouterr()
-    assert "agree: yes" in cap.out and cap.err == ""
+    assert "agree: yes (difference 9.0, within the 10.0 allowed)" in cap.out and cap.err == ""
+
+
+def test_one_replay_check_one_rule_one_wording():
+    """ReplayCheck: the mean of the replayed episodes against the batch's latest evaluation,
+    agreeing within max(10% of the batch's, 10); rounded to 0.1 in its one line."""
+    c = render.ReplayCheck((21.43, 31.33), 34.0021, 400.0)
+    assert c.cpu_return == pytest.approx(26.38) and c.agree is True and c.allowed == 10.0
+    assert c.line() == ("replayed return 26.4 (CPU MuJoCo, mean of 2 episodes) vs batch evaluation 34.0 (its latest, "
+                        "at 400 env steps); agree: yes (difference 7.6, within the 10.0 allowed)")
+    assert c.mismatch() == ""
+    one = render.ReplayCheck((21.43,), 34.0, 400.0)  # the first episode alone is further off
+    assert one.agree is False and one.line().endswith("agree: no (difference 12.6, more than the 10.0 allowed)")
+    assert one.mismatch() == ("the CPU replay's return 21.4 and the batch's evaluation return 34.0 disagree "
+                              "(difference 12.6, more than the 10.0 allowed)")
+    big = render.ReplayCheck((-31.1,), 50.57268142700195, 1000.0)
+    assert big.agree is False and "batch evaluation 50.6 (its latest, at 1,000 env steps)" in big.line()
+    assert render.ReplayCheck((180.0,), 200.0).agree is True  # 10% of 200 = 20 allowed
+    assert render.ReplayCheck((179.0,), 200.0).agree is False
+    none = render.ReplayCheck((5.0,), None)
+    assert none.agree is None and none.mismatch() == ""
+    assert none.line() == "replayed return 5.0 (CPU MuJoCo, 1 episode) vs batch evaluation n/a (none in curves.csv); " \
+                          "agree: n/a"
+    assert render.ReplayCheck((5.0,), float("nan")).agree is None
 
 
 def test_gl_backend_is_not_chosen_on_import():

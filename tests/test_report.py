@@ -160,6 +160,22 @@ def test_report_file_is_self_contained(report_file):
     assert "<details" in page and "baseline:ant" in page
 
 
+def test_report_and_render_state_the_same_replay_check(report_file, run_dir, tmp_path):
+    """The report's animation and ``render`` replay the same episodes of the same body: the
+    same replay check, word for word (the report once replayed one episode, render the run's
+    td3.eval_episodes, and they disagreed about the same body)."""
+    page = open(report_file, encoding="utf-8").read()
+    note = html.unescape(re.search(r'<p class="muted" id="animation-note">(.*?)</p>', page, re.S).group(1))
+    best = R.load_generation(run_dir, 1).best(R.ROLE_EVOLVED)
+    p = subprocess.run([sys.executable, "-m", "evojax_morph.render", run_dir, "--generation", "1", "--individual",
+                        str(best), "--out", str(tmp_path), "--frames", "2", "--size", "32x24", "--allow-mismatch"],
+                       capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=600)
+    assert p.returncode == 0, p.stderr[-2000:]
+    line = next(x for x in p.stdout.splitlines() if x.startswith("replayed return"))
+    assert "mean of 2 episodes" in line  # the smoke preset's td3.eval_episodes
+    assert line in note, (line, note)
+
+
 def test_report_errors_are_one_line_exit_2(tmp_path, run_dir, capsys):
     empty = tmp_path / "empty"
     R.write_config(empty, C.to_dict(C.preset("smoke")))
