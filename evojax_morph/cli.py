@@ -309,7 +309,7 @@ def main(argv=None) -> int:
         with ctrl_c.lock:
             ctrl_c.finished = True
     if rc == 130 and ctrl_c.by_budget:
-        rc, line = stop.budget_reached(run_dir, budget, cfg.run.generations, ctrl_c.hint())
+        rc, line = stop.budget_reached(run_dir, budget, cfg.run.generations, ctrl_c.hint)
         stop.say(line)
     elif rc == 130:
         stop.say(f"interrupted: {checkpoint.completed(run_dir)}/{cfg.run.generations} generations are saved; "

@@ -9,6 +9,7 @@ command line's, which turns Ctrl-C into one; :class:`Budget` is ``--max-wall SEC
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import signal
 import sys
@@ -20,6 +21,29 @@ STOP_GRACE_S = 5.0  # after a first Ctrl-C, the longest wait for the current eva
 EXIT_BUDGET = 3  # --max-wall: stopped cleanly before the budget ran out; --resume continues the run
 EXIT_TOO_LONG = 4  # --max-wall: a generation cannot finish within one job of that budget
 RECORD_FORMAT = "evojax-morph/max-wall@1"
+
+
+_ON_LEAVE: list = []  # what must happen before a line that ends the process from a thread (progress: the bar)
+
+
+def on_leave(fn) -> None:
+    """Call ``fn()`` before the process leaves from one of this module's threads (a second
+    Ctrl-C, the grace period, the --max-wall watchdog), before their last line."""
+    _ON_LEAVE.append(fn)
+
+
+def forget(fn) -> None:
+    if fn in _ON_LEAVE:
+        _ON_LEAVE.remove(fn)
+
+
+def _before_leaving() -> None:
+    """Each on_leave function once, each given at most 2 s (one stuck behind a lock held by
+    the busy main thread must not keep the process from leaving)."""
+    while _ON_LEAVE:
+        t = threading.Thread(target=_ON_LEAVE.pop(), name="before-leaving", daemon=True)
+        t.start()
+        t.join(2.0)
 
 
 def now() -> float:
@@ -104,6 +128,23 @@ class Budget:
             return None
         rest = (self.chunks - 1) * sum(self.steady) / len(self.steady) if self.chunks > 1 else 0.0
         return self.openings[0] + rest + max(self.writes, default=0.0)
+
+    def fitting_s(self) -> float | None:
+        """The budget under which a job like this one would not stop in the generation in
+        progress: what :meth:`generation_s` counts, but every later chunk as long as the
+        longest (what the stops look ahead by); None while unknown."""
+        if self.generation_s() is None:
+            return None
+        rest = (self.chunks - 1) * max(self.steady) if self.chunks > 1 else 0.0
+        return self.openings[0] + rest + max(self.writes, default=0.0)
+
+
+def advised(need_s: float) -> int:
+    """A --max-wall for a generation that needs about ``need_s`` s of a job: a quarter more
+    (a job is not always as fast as the one measured), rounded up to 10 s (to a minute past
+    ten minutes)."""
+    step = 10 if 1.25 * need_s <= 600 else 60
+    return int(math.ceil(1.25 * need_s / step) * step)
 
 
 class StopRequest:
@@ -196,8 +237,11 @@ class CtrlC(StopRequest):
         os.close(self._fd)  # the watcher reads end-of-file and ends
         self._fd = None
 
-    def hint(self) -> str:
-        budget = "" if self.budget is None else f" --max-wall {self.budget.seconds:g}"
+    def hint(self, max_wall: float | None = None) -> str:
+        """The command that continues the run: with this job's --max-wall, or ``max_wall``."""
+        if max_wall is None and self.budget is not None:
+            max_wall = self.budget.seconds
+        budget = "" if max_wall is None else f" --max-wall {max_wall:g}"
         return f"continue with {PROG} --resume {self.run_dir}{budget}"
 
     def _watchdog(self) -> None:
@@ -208,9 +252,10 @@ class CtrlC(StopRequest):
                 return
             self.by_budget = True
             try:
-                code, line = budget_reached(self.run_dir, self.budget, self.total, self.hint(), in_chunk=True)
+                code, line = budget_reached(self.run_dir, self.budget, self.total, self.hint, in_chunk=True)
             except Exception as e:  # noqa: BLE001  (a full disk, say: leave all the same)
                 code, line = EXIT_BUDGET, f"budget reached (--max-wall {self.budget.seconds:g} s): {e}; {self.hint()}"
+            _before_leaving()
             say(line)
             leave(code)
 
@@ -231,6 +276,7 @@ class CtrlC(StopRequest):
                         "(Ctrl-C again to quit now)")
                     threading.Thread(target=self._deadline, name="ctrl-c-deadline", daemon=True).start()
                 else:
+                    _before_leaving()
                     say(f"quitting now; the completed generations are saved; {self.hint()}")
                     leave(130)
 
@@ -238,12 +284,13 @@ class CtrlC(StopRequest):
         time.sleep(self.grace)
         with self.lock:  # never while the run directory is being written
             if not self.finished:
+                _before_leaving()
                 say(f"quitting now (no evaluation chunk ended within {self.grace:.0f} s); the completed "
                     f"generations are saved; {self.hint()}")
                 leave(130)
 
 
-def _writer() -> bool:
+def writes_run_dir() -> bool:
     """Whether this process writes the run directory (process 0 of a multi-host run)."""
     jax = sys.modules.get("jax")
     return jax is None or jax.process_index() == 0
@@ -266,42 +313,59 @@ def _needs(seconds) -> str:
     return "" if seconds is None else f" (one job needs about {seconds:.0f} s for it)"
 
 
-def budget_reached(run_dir: str, budget: Budget, total, hint: str, in_chunk: bool = False) -> tuple[int, str]:
+def _larger(fits) -> str:
+    return "a larger --max-wall" if fits is None else f"--max-wall {fits} or more (a budget it fits)"
+
+
+def budget_reached(run_dir: str, budget: Budget, total, hint, in_chunk: bool = False) -> tuple[int, str]:
     """After a --max-wall stop (``in_chunk``: the watchdog's, in the middle of a chunk): the exit
-    code and the one line to say. A stop inside a generation is recorded in ``RUN/max_wall.json``;
-    when the last job with at least this budget stopped in the same generation too (so this one
-    completed none), the generation cannot finish in such a job: EXIT_TOO_LONG."""
+    code and the one line to say; ``hint(max_wall)`` is the command that continues the run
+    (CtrlC.hint). A stop inside a generation is recorded in ``RUN/max_wall.json``; when the
+    last job with at least this budget stopped in the same generation too (so this one
+    completed none), the generation cannot finish in such a job: EXIT_TOO_LONG.
+
+    The command advised is one that can work: this budget, unless the generation stopped in
+    does not fit it; then a budget it fits, from this job's estimate with a margin
+    (:func:`advised`). A job that completed no generation stopped where a job as fast with
+    the same budget would stop again, so it is always advised a larger one."""
     from evojax_morph import checkpoint, rundir
 
     done, used, seconds = checkpoint.completed(run_dir), budget.used(), budget.seconds
     if budget.chunk == 0 and not in_chunk:  # before a generation started
         return EXIT_BUDGET, (f"budget reached: {done}/{total} generations are saved; the next generation's first "
                              f"evaluation chunk (about {budget.next_s:.0f} s) would end past --max-wall {seconds:g} s "
-                             f"({used:.0f} s used); {hint}")
-    gen = f"generation {done + 1} (gen_{done:03d})"
-    est = budget.generation_s()
+                             f"({used:.0f} s used); {hint(seconds)}")
+    gen = f"generation {done}"
+    est, worst = budget.generation_s(), budget.fitting_s()
+    fits = advised(worst) if worst is not None and (worst > seconds or budget.completed == 0) else None
+    fits = fits if fits is None or fits > seconds else advised(seconds)  # never the same or a smaller one
     last = read_record(run_dir)
     again = last is not None and last["generation"] == done and last.get("max_wall_s", 0) >= seconds
     strikes = last["strikes"] + 1 if again else 1
-    if _writer() and os.path.isfile(rundir.run_file(run_dir, rundir.CHECKPOINT)):
+    if writes_run_dir() and os.path.isfile(rundir.run_file(run_dir, rundir.CHECKPOINT)):
         rundir.write_json(rundir.run_file(run_dir, rundir.MAX_WALL), {
             "format": RECORD_FORMAT, "generation": done, "max_wall_s": seconds, "strikes": strikes,
-            "generation_s": est, "chunks_done": budget.chunk, "chunks": budget.chunks, "used_s": round(used, 3)})
+            "generation_s": est, "fits_max_wall_s": fits, "chunks_done": budget.chunk, "chunks": budget.chunks,
+            "used_s": round(used, 3)})
     if strikes >= 2:
         return EXIT_TOO_LONG, (f"error: {gen} cannot finish within --max-wall {seconds:g} s: {strikes} jobs in a row "
-                               f"stopped in it{_needs(est)}; {done}/{total} generations are saved; give a larger "
-                               "--max-wall or more --devices")
+                               f"stopped in it{_needs(est)}; {done}/{total} generations are saved; give "
+                               f"{_larger(fits)} or more --devices")
     if in_chunk:
         where = (f"during its evaluation chunk {budget.chunk + 1} of {budget.chunks}" if budget.chunks else
                  "before its first evaluation chunk ended")
     else:
         where = f"after {budget.chunk} of its {budget.chunks} evaluation chunks"
-    note = ""
+    note, advice = "", hint(seconds)
     if budget.completed == 0 and (est is None or est > seconds):
         note = (f"; it needs {'more than' if est is None else 'about'} {max(est or 0, used):.0f} s in one job, "
                 f"more than the budget, so a job no faster than this one never finishes it")
+    if fits is not None:
+        advice = f"{hint(fits)} (a budget it fits, from this job's estimate)"
+    elif budget.completed == 0:  # how long it needs is unknown, but more than this budget
+        advice = f"{hint(advised(2 * max(used, seconds)))} (more than twice this budget: how long the generation needs is not known yet)"
     return EXIT_BUDGET, (f"budget reached (--max-wall {seconds:g} s, {used:.0f} s used): {done}/{total} generations "
-                         f"are saved; {gen} stopped {where} and is trained again from its start{note}; {hint}")
+                         f"are saved; {gen} stopped {where} and is trained again from its start{note}; {advice}")
 
 
 def refusal(run_dir: str, seconds: float) -> str | None:
@@ -312,9 +376,11 @@ def refusal(run_dir: str, seconds: float) -> str | None:
     last, done = read_record(run_dir), checkpoint.completed(run_dir)
     if last is None or last["generation"] != done or last["strikes"] < 2 or seconds > last.get("max_wall_s", 0):
         return None
-    return (f"error: generation {done + 1} (gen_{done:03d}) cannot finish within --max-wall {seconds:g} s: "
-            f"{last['strikes']} jobs in a row stopped in it{_needs(last.get('generation_s'))}; give a larger "
-            "--max-wall, more --devices, or no --max-wall")
+    fits = last.get("fits_max_wall_s")
+    fits = fits if isinstance(fits, int) and fits > seconds else None
+    return (f"error: generation {done} cannot finish within --max-wall {seconds:g} s: "
+            f"{last['strikes']} jobs in a row stopped in it{_needs(last.get('generation_s'))}; give "
+            f"{_larger(fits)}, more --devices, or no --max-wall")
 
 
 def say(line: str) -> None:

@@ -98,9 +98,9 @@ def test_a_run_split_by_max_wall_ends_as_the_unsplit_one(tmp_path, stubbed, caps
         rc, err = _job(clock, capsys, "--resume", split, "--max-wall", "50")
         lines.append(err)
     assert rc == 0 and len(lines) == 4, lines
-    assert "1/4 generations are saved; generation 2 (gen_001) stopped after 1 of its 3 evaluation chunks and is " \
+    assert "1/4 generations are saved; generation 1 stopped after 1 of its 3 evaluation chunks and is " \
            "trained again from its start" in lines[0]
-    assert "3/4 generations are saved; generation 4 (gen_003)" in lines[2]
+    assert "3/4 generations are saved; generation 3 stopped" in lines[2]
     assert calls == [5, 3, 3, 3] + [5, 3] + [3, 3] + [3, 3] + [3]  # whole; then each job's generations
     a, b = _files(whole), _files(split)
     assert sorted(a) == sorted(b) and "checkpoint.json" in a and "gen_003/actors.npz" in a
@@ -110,23 +110,27 @@ def test_a_run_split_by_max_wall_ends_as_the_unsplit_one(tmp_path, stubbed, caps
 
 
 def test_a_generation_longer_than_the_budget_is_said_once_and_not_retried(tmp_path, stubbed, capsys):
-    """30 s jobs for a 35 s generation: the first job stops in it (exit 3, with a note), the
-    second as well (exit 4: it cannot finish), a third is refused before training anything;
-    a larger budget goes on, and stops before a generation whose first chunk would not fit."""
+    """30 s jobs for a 35 s generation: the first job stops in it (exit 3, with a note and a
+    budget it fits, not its own), the second as well (exit 4: it cannot finish), a third is
+    refused before training anything; a larger budget goes on, and stops before a generation
+    whose first chunk would not fit."""
     clock, calls = stubbed
     d = str(tmp_path / "run")
     rc, err = _job(clock, capsys, "--run-dir", d, "--max-wall", "30")
     assert rc == 3 and err.count("\n") == 1, err
-    assert "generation 1 (gen_000) stopped after 2 of its 3 evaluation chunks" in err
+    assert "generation 0 stopped after 2 of its 3 evaluation chunks" in err
     assert "it needs about 35 s in one job, more than the budget" in err
+    assert err.endswith(f"; continue with python -m evojax_morph.train --resume {d} --max-wall 50 (a budget it fits, "
+                        "from this job's estimate)\n"), err  # 35 s and a quarter more, rounded up to 10 s
     rc, err = _job(clock, capsys, "--resume", d, "--max-wall", "30")
-    assert rc == 4 and err == ("error: generation 1 (gen_000) cannot finish within --max-wall 30 s: 2 jobs in a row "
-                               "stopped in it (one job needs about 35 s for it); 0/2 generations are saved; give a "
-                               "larger --max-wall or more --devices\n"), err
+    assert rc == 4 and err == ("error: generation 0 cannot finish within --max-wall 30 s: 2 jobs in a row "
+                               "stopped in it (one job needs about 35 s for it); 0/2 generations are saved; give "
+                               "--max-wall 50 or more (a budget it fits) or more --devices\n"), err
     assert len(calls) == 2
     rc, err = _job(clock, capsys, "--resume", d, "--max-wall", "25")
-    assert rc == 4 and err.startswith("error: generation 1 (gen_000) cannot finish within --max-wall 25 s: 2 jobs in "
+    assert rc == 4 and err.startswith("error: generation 0 cannot finish within --max-wall 25 s: 2 jobs in "
                                       "a row stopped in it") and len(calls) == 2, err  # refused at once
+    assert "give --max-wall 50 or more (a budget it fits), more --devices, or no --max-wall" in err
     rc, err = _job(clock, capsys, "--resume", d, "--max-wall", "40")
     assert rc == 3 and err.startswith("budget reached: 1/2 generations are saved; the next generation's first "
                                       "evaluation chunk (about 15 s) would end past --max-wall 40 s (35 s used); "
@@ -135,6 +139,25 @@ def test_a_generation_longer_than_the_budget_is_said_once_and_not_retried(tmp_pa
     from evojax_morph import checkpoint
 
     assert checkpoint.completed(d) == 2
+
+
+def test_the_advised_budget_fits_the_generation(tmp_path, stubbed, capsys):
+    """What a budget stop advises works: a job given it completes the generation the
+    first job stopped in (a job that completed none is never advised its own budget, which
+    would stop it at the same point and then exit 4)."""
+    clock, _ = stubbed
+    d = str(tmp_path / "run")
+    rc, err = _job(clock, capsys, "--run-dir", d, "--max-wall", "20")  # 15 s in: the second chunk would not fit
+    assert rc == 3 and " 0/2 generations are saved; generation 0 stopped after 1 of its 3" in err, err
+    advised = re.search(rf"continue with python -m evojax_morph.train --resume {re.escape(d)} --max-wall (\d+) ", err)
+    assert advised and float(advised.group(1)) > 20, err
+    rc, err = _job(clock, capsys, "--resume", d, "--max-wall", advised.group(1))
+    from evojax_morph import checkpoint
+
+    assert rc in (0, 3) and checkpoint.completed(d) >= 1, err
+    from evojax_morph.stop import advised as advise
+
+    assert [advise(s) for s in (8, 35, 40, 480, 481, 1000)] == [10, 50, 50, 600, 660, 1260]
 
 
 def test_budget_estimates():
@@ -188,11 +211,11 @@ def test_the_watchdog_ends_a_job_whose_chunk_outlasts_the_budget(tmp_path):
     t = time.time()
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert out.returncode == 3 and 1.5 <= time.time() - t < 15, out
-    pattern = (r"budget reached \(--max-wall 0.5 s, \d+ s used\): 0/2 generations are saved; generation 1 "
-               r"\(gen_000\) stopped before its first evaluation chunk ended and is trained again from its start; "
+    pattern = (r"budget reached \(--max-wall 0.5 s, \d+ s used\): 0/2 generations are saved; generation 0 "
+               r"stopped before its first evaluation chunk ended and is trained again from its start; "
                r"it needs more than \d+ s in one job, more than the budget, so a job no faster than this one never "
                rf"finishes it; continue with python -m evojax_morph.train --resume {re.escape(str(tmp_path))} "
-               r"--max-wall 0.5\n")
+               r"--max-wall 10 \(more than twice this budget: how long the generation needs is not known yet\)\n")
     assert re.fullmatch(pattern, out.stderr), out.stderr
 
 
