@@ -218,6 +218,7 @@ def configure(args: argparse.Namespace):
 
         load_seeds(cfg.evolve, cfg.env.capacity)  # a bad seed genome file: one line now, not once JAX is up
         run_dir = args.run_dir or os.path.join("runs", f"{preset}-{time.strftime('%Y%m%d-%H%M%S')}")
+        _not_running(run_dir)  # a busy directory: say who runs it, not "use --resume" (which it would refuse)
         if os.path.exists(rundir.run_file(run_dir, rundir.CHECKPOINT)):
             raise C.ConfigError(run_dir, f"already holds a run (use --resume {run_dir} to continue it)")
         return cfg, run_dir, False
@@ -232,6 +233,7 @@ def configure(args: argparse.Namespace):
         raise C.ConfigError("--run-dir", f"cannot be used with --resume (the run stays in {run_dir})")
     if not os.path.isfile(rundir.run_file(run_dir, rundir.CONFIG)):
         raise C.ConfigError(run_dir, f"not a run directory (no {rundir.CONFIG})")
+    _not_running(run_dir)
     stored = rundir.load_config(run_dir)
     cfg = C.apply(stored, overrides)
     for p, name in option.items():
@@ -248,6 +250,13 @@ def configure(args: argparse.Namespace):
         print(f"{run_dir}: complete ({done}/{total} generations); add --run.generations N to extend it")
         return None
     return cfg, run_dir, True
+
+
+def _not_running(run_dir: str) -> None:
+    """Refuse a run directory that a live process is running (its lock is held)."""
+    pid = rundir.holder(run_dir)
+    if pid is not False:
+        raise rundir.RunDirError(rundir.in_use(run_dir, pid))
 
 
 def gl_off_if_unusable() -> None:

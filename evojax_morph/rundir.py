@@ -216,10 +216,9 @@ def lock(run_dir: str | os.PathLike):
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
-        holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
+        pid = _pid(os.pread(fd, 32, 0))
         os.close(fd)
-        who = f"another run (pid {holder})" if holder.isdigit() else "another run"
-        raise RunDirError(f"{run_dir}: in use by {who}; wait for it to end or stop it") from None
+        raise RunDirError(in_use(run_dir, pid)) from None
     except BaseException:
         os.close(fd)
         raise
@@ -229,6 +228,34 @@ def lock(run_dir: str | os.PathLike):
         yield run_dir
     finally:
         os.close(fd)  # releases the lock
+
+
+def _pid(data: bytes) -> int | None:
+    text = data.decode("ascii", "replace").strip()
+    return int(text) if text.isdigit() else None
+
+
+def holder(run_dir: str | os.PathLike) -> int | None | bool:
+    """Whether a live process holds ``RUN/.lock`` (is running the run): its pid (None when the
+    file does not say), or False when none does. Creates nothing."""
+    try:
+        fd = os.open(run_file(os.fspath(run_dir), LOCK), os.O_RDONLY)
+    except OSError:  # no lock file: no run has ever held it
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return _pid(os.pread(fd, 32, 0))
+    finally:
+        os.close(fd)  # releases the probe's lock, if it got it
+    return False
+
+
+def in_use(run_dir: str, pid: int | None) -> str:
+    """The one line for a run directory that another live process is running."""
+    who = "another process" if pid is None else f"another process (pid {pid})"
+    stop = "stop it (Ctrl-C where it runs" + ("" if pid is None else f", or kill -INT {pid}") + ")"
+    return f"{run_dir}: {who} is running this run; wait for it to end or {stop}, or give another --run-dir"
 
 
 def _csv_text(fields: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:

@@ -598,22 +598,28 @@ def test_readme_starts_with_a_venv_and_a_test_command_that_prints_its_counts():
 
 def test_a_second_run_on_a_directory_is_refused(tmp_path, monkeypatch, capsys):
     """While a run holds its directory, another one started or resumed there is refused
-    with one line (exit 2) and changes nothing; the holder is named."""
+    with one line (exit 2) and changes nothing; the line names the process running it and
+    what to do, never "use --resume" (which would be refused the same way)."""
     from evojax_morph import cli, rundir
 
     _stub_training(monkeypatch, [])
     d = str(tmp_path / "run")
     assert cli.main(["--run-dir", d, "--run.generations", "1"]) == 0
     capsys.readouterr()
+    assert rundir.holder(d) is False  # its lock file is there, held by no one
+    busy = (f"error: {d}: another process (pid {os.getpid()}) is running this run; wait for it to end or stop it "
+            f"(Ctrl-C where it runs, or kill -INT {os.getpid()}), or give another --run-dir\n")
     with rundir.lock(d):  # as a running run holds it
+        assert rundir.holder(d) == os.getpid()
         before = _listing(d)
-        assert cli.main(["--resume", d, "--run.generations", "2"]) == 2
-        err = capsys.readouterr().err
-        assert err == f"error: {d}: in use by another run (pid {os.getpid()}); wait for it to end or stop it\n"
+        for args in (["--resume", d, "--run.generations", "2"], ["--run-dir", d]):
+            assert cli.main(args) == 2, args
+            assert capsys.readouterr().err == busy, args
         fresh = str(tmp_path / "fresh")
         with rundir.lock(fresh):
             out = _train("--run-dir", fresh, timeout=300)  # another process, a new run
-        assert out.returncode == 2 and out.stderr.splitlines()[-1].startswith(f"error: {fresh}: in use by another run")
+        assert out.returncode == 2 and out.stderr.splitlines()[-1].startswith(
+            f"error: {fresh}: another process (pid {os.getpid()}) is running this run"), out.stderr
         assert _listing(d) == before and os.listdir(fresh) == [rundir.LOCK]
     assert cli.main(["--resume", d, "--run.generations", "2"]) == 0  # released: it goes on
 
