@@ -317,6 +317,11 @@ def main(argv=None) -> int:
     finally:
         with ctrl_c.lock:
             ctrl_c.finished = True
+    if rc == 0 and stop.writes_run_dir():
+        from evojax_morph import progress
+
+        for line in progress.closing_lines(run_dir):
+            print(line, flush=True)
     if rc == 130 and ctrl_c.by_budget:
         rc, line = stop.budget_reached(run_dir, budget, cfg.run.generations, ctrl_c.hint)
         stop.say(line)

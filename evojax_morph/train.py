@@ -122,7 +122,9 @@ def _train(trainer, env, cohort, cfg, generation, carried, report, stop, compile
     program = (cohort.template.spec, len(cohort.order))  # a new template or batch size compiles
     if program not in compiled:
         grew = compiled and all(spec != program[0] for spec, _ in compiled)
-        report.compiling("first generation only" if not compiled else f"the template grew to {program[0]}" if grew
+        # a resumed process compiles its programs again, whatever generation it starts at
+        first = "first generation" if generation == 0 else "resumed: this process's first compile"
+        report.compiling(first if not compiled else f"the template grew to {program[0]}" if grew
                          else f"{len(cohort.trained)} bodies: kept survivors are not trained again")
         compiled.add(program)
     so_far = np.array([cohort.kept[i].fitness if i in cohort.kept else -np.inf for i in range(len(cohort.genomes))])

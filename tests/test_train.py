@@ -65,14 +65,23 @@ def test_smoke_run_leaves_every_artifact(smoke_run):
     assert _checkpoint(run_dir)["generation"] == 2
     with np.load(os.path.join(run_dir, "gen_001", "actors.npz"), allow_pickle=False) as z:
         assert len(z.files) > 0
-    assert "gen 2/2 (gen_001)" in out.stdout and "gen 2/2: best" in out.stdout and "best" in out.stdout
-    assert "gen 1/2: compiling (first generation only)" in out.stdout  # generation 0 does not look hung
+    # one numbering: generation G is gen_GGG; a count is a count
+    assert "gen 1 (2 of 2): " in out.stdout and "gen 1 (2 of 2): best" in out.stdout and "gen_0" not in out.stdout
+    assert "gen 0 (1 of 2): compiling (first generation)..." in out.stdout  # generation 0 does not look hung
+    assert "NaN or Inf" not in out.stdout + out.stderr  # nothing undefined goes to TensorBoard
+    assert out.stdout.splitlines()[-4:] == [
+        f"done: 2 generations (gen 0 to gen 1) in {run_dir}",
+        out.stdout.splitlines()[-3],
+        f"next: python -m evojax_morph.report {run_dir}    # the run as one HTML page ({run_dir}/report.html)",
+        f"      python -m evojax_morph.render {run_dir}    # the best body of gen 1: a still, a video and its replay "
+        "check"], out.stdout[-2000:]
+    assert out.stdout.splitlines()[-3].startswith("gen 1: best evolved ")
     assert "Failed to import" not in out.stdout + out.stderr  # mujoco-mjx's warp lines are silenced
     # keep mode: a survivor is not trained again; its row in gen_001 is what earned its fitness
     gen0 = rundir.load_generation(run_dir, 0)
     survivors = [e["index"] for e in gen1.lineage if e["ops"] == ["survivor"]]
     assert survivors and all(gen1.lineage[i]["trained_in"] == 0 for i in survivors)
-    assert "survivor (trained in gen_000)" in out.stdout
+    assert "survivor (trained in gen 0)" in out.stdout
     with np.load(os.path.join(run_dir, "gen_000", "actors.npz"), allow_pickle=False) as z0, \
             np.load(os.path.join(run_dir, "gen_001", "actors.npz"), allow_pickle=False) as z1:
         for i in survivors:
@@ -149,7 +158,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_the_checkpoint(tmp_path, smoke_run):
     # once, while compiling: the first evaluation chunk cannot end, so the grace period does
     run_dir = str(tmp_path / "once")
     out = _Lines(_start("--preset", "smoke", "--run-dir", run_dir))
-    out.wait_for("compiling (first generation only)")
+    out.wait_for("compiling (first generation)")
     time.sleep(1)
     t = time.time()
     out.proc.send_signal(signal.SIGINT)
@@ -162,7 +171,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_the_checkpoint(tmp_path, smoke_run):
     # twice: the second one quits at once
     run_dir = str(tmp_path / "twice")
     out = _Lines(_start("--preset", "smoke", "--run-dir", run_dir))
-    out.wait_for("compiling (first generation only)")
+    out.wait_for("compiling (first generation)")
     out.proc.send_signal(signal.SIGINT)
     out.wait_for("Ctrl-C again", timeout=30)
     t = time.time()
@@ -174,7 +183,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_the_checkpoint(tmp_path, smoke_run):
     # once, mid-generation after the first evaluation chunk
     run_dir = str(tmp_path / "mid")
     out = _Lines(_start("--preset", "smoke", "--run-dir", run_dir))
-    out.wait_for("gen 1/2: evaluation 1/3")
+    out.wait_for("gen 0 (1 of 2): evaluation 1/3")
     out.proc.send_signal(signal.SIGINT)
     text = out.finish(timeout=STOP_GRACE_S + 30)
     assert out.proc.returncode == 130, text[-3000:]
@@ -454,7 +463,7 @@ def test_keep_survivors_are_not_trained_again_and_keep_what_earned_their_fitness
     _stub_training(monkeypatch, calls)
     a = str(tmp_path / "a")
     assert train.run(cfg, a) == 0
-    assert "survivor (trained in gen_000)" in capsys.readouterr().out
+    assert "survivor (trained in gen 0)" in capsys.readouterr().out
     gens = [rundir.load_generation(a, g) for g in range(3)]
     assert [len(c) for c in calls] == [5, 3, 3]  # 4 bodies + the Ant; then 2 children + the Ant
     for g in range(3):
@@ -559,7 +568,10 @@ def test_resume_changes_only_what_may_change(tmp_path, monkeypatch, capsys):
     run_fields = json.load(open(os.path.join(d, "config.json")))["run"]
     assert (run_fields["generations"], run_fields["devices"]) == (2, 1)
     assert _checkpoint(d)["generation"] == 2
-    assert "gen 2/2 (gen_001)" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "gen 1 (2 of 2): " in out and "gen_001" not in out
+    assert "gen 1 (2 of 2): compiling (resumed: this process's first compile)..." in out  # not "first generation"
+    assert f"done: 2 generations (gen 0 to gen 1) in {d}" in out
     assert cli.main(["--resume", d, "--run.generations", "1"]) == 2
     assert "the run already has 2 generations" in capsys.readouterr().err
 
@@ -708,9 +720,10 @@ def test_one_command_for_every_tool():
     assert json.loads(out.stdout.splitlines()[-1]) == [2, False], out
 
 
-def test_tensorboard_best_over_ant_is_nan_where_a_ratio_means_nothing(tmp_path):
-    """generation/best_over_ant is plots.best_over_ant: NaN when the Ant's fitness is <= 0
-    (a raw ratio went negative there), the ratio otherwise."""
+def test_tensorboard_best_over_ant_is_left_out_where_a_ratio_means_nothing(tmp_path):
+    """generation/best_over_ant is plots.best_over_ant: left out when the Ant's fitness is
+    <= 0 (a raw ratio went negative there; a NaN made tensorboardX warn after every
+    generation), the ratio otherwise; no scalar is ever NaN or infinite."""
     from rich.console import Console
 
     from evojax_morph import progress
@@ -727,10 +740,15 @@ def test_tensorboard_best_over_ant_is_nan_where_a_ratio_means_nothing(tmp_path):
     report = progress.Reporter(str(tmp_path), 2, Console(file=open(os.devnull, "w")))
     report._tb = Writer()
     roles, lineage = ["evolved", "evolved", "baseline:ant"], [{"parents": [], "ops": ["init"]}] * 3
-    for gen, ant in ((0, -5.0), (1, 4.0)):
+    for gen, ant in ((0, -5.0), (1, 4.0), (2, float("nan"))):
         report.start_generation(gen, 1, 3)
-        report.end_generation(gen, np.array([2.0, 8.0, ant]), roles, lineage, 1.0, 100)
-    assert np.isnan(scalars[("generation/best_over_ant", 0)]) and scalars[("generation/best_over_ant", 1)] == 2.0
+        report.eval_done(1, 100, np.array([2.0, -np.inf if gen == 2 else 8.0, ant]), 2)
+        report.end_generation(gen, np.array([-np.inf, -np.inf, ant]) if gen == 2 else np.array([2.0, 8.0, ant]),
+                              roles, lineage, 1.0, 100)
+    assert ("generation/best_over_ant", 0) not in scalars and scalars[("generation/best_over_ant", 1)] == 2.0
+    assert ("generation/ant", 2) not in scalars and ("generation/best", 2) not in scalars  # NaN, -inf: left out
+    assert ("generation/wall_s", 2) in scalars and ("train/best_fitness", 300) in scalars
+    assert all(np.isfinite(v) for v in scalars.values()), scalars
 
 
 def test_config_json_from_before_the_mirrored_fields_went_still_resumes(tmp_path, monkeypatch, capsys):

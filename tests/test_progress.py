@@ -1,0 +1,140 @@
+"""What a run shows while it goes, without training anything: the log's lines (one
+numbering, not wrapped, a heartbeat while XLA compiles), the terminal's bar after a Ctrl-C
+that leaves from a thread, and the lines that close a run."""
+
+from __future__ import annotations
+
+import io
+import os
+import re
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+from rich.console import Console
+
+from evojax_morph import progress
+from evojax_morph import rundir as R
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROLES = ["evolved", "evolved", "baseline:ant"]
+LINEAGE = [{"parents": [], "ops": ["init"]}] * 3
+
+
+def _wait_for(buf: io.StringIO, text: str, timeout: float = 10.0) -> str:
+    t = time.time()
+    while text not in buf.getvalue():
+        assert time.time() - t < timeout, f"{text!r} never appeared in {buf.getvalue()!r}"
+        time.sleep(0.02)
+    return buf.getvalue()
+
+
+def test_a_log_names_generations_by_their_directory_and_never_wraps(tmp_path):
+    """No terminal: generation G is "gen G (G+1 of N)" (its directory gen_GGG), and no line is
+    broken at the console's width, however narrow."""
+    buf = io.StringIO()
+    with progress.Reporter(str(tmp_path), 2, Console(file=buf, width=40)) as report:
+        for gen in (0, 1):
+            report.start_generation(gen, 3, 3)
+            if gen == 0:
+                report.compiling("first generation")
+            report.eval_done(1, 200, np.array([1.5, 2.5, 3.0]), 2)
+            report.end_generation(gen, np.array([1.5, 2.5, 3.0]), ROLES, LINEAGE, 12.0, 600)
+    lines = buf.getvalue().splitlines()
+    assert "gen 0 (1 of 2): compiling (first generation)..." in lines
+    evals = [x for x in lines if ": evaluation 1/3" in x]
+    assert [x.split(":")[0] for x in evals] == ["gen 0 (1 of 2)", "gen 1 (2 of 2)"], lines
+    assert all(len(x) > 40 and x.endswith(" s") or x.endswith("(compiling included)") for x in evals), evals
+    assert any(x.startswith("gen 1 (2 of 2): best 2.5  ant 3.0  best/ant 0.83") for x in lines), lines
+    assert not [x for x in lines if "gen_0" in x or "/2" in x.split(":")[0]], lines  # no second numbering
+    assert progress._console(False).width == progress.LOG_WIDTH  # not a terminal here (pytest captures)
+
+
+def test_a_log_is_never_silent_for_long_while_compiling(tmp_path, monkeypatch):
+    """No terminal: while XLA compiles (or a chunk runs) a line says so every HEARTBEAT_S
+    seconds; nothing is said between generations."""
+    monkeypatch.setattr(progress, "HEARTBEAT_S", 0.2)
+    buf = io.StringIO()
+    with progress.Reporter(str(tmp_path), 2, Console(file=buf, width=80)) as report:
+        report.start_generation(1, 3, 3)
+        report.compiling("resumed: this process's first compile")
+        text = _wait_for(buf, "gen 1 (2 of 2): still compiling (resumed: this process's first compile), ")
+        assert re.search(r"still compiling \(resumed: this process's first compile\), \d+ s so far\n", text), text
+        report.eval_done(1, 200, np.array([1.0, 2.0, 3.0]), 2)
+        _wait_for(buf, "gen 1 (2 of 2): evaluation chunk 2/3 under way, ")
+        report.end_generation(1, np.array([1.0, 2.0, 3.0]), ROLES, LINEAGE, 1.0, 600)
+        n = buf.getvalue().count("so far")
+        time.sleep(0.6)
+        assert buf.getvalue().count("so far") == n  # between generations: quiet
+    quiet = io.StringIO()
+    with progress.Reporter(str(tmp_path), 2, Console(file=quiet, width=80, force_terminal=True)) as report:
+        report.start_generation(0, 3, 3)
+        report.compiling("first generation")
+        time.sleep(0.6)
+    assert "so far" not in quiet.getvalue()  # a terminal has the bar's clock instead
+
+
+def test_after_ctrl_c_on_a_terminal_the_last_line_and_the_prompt_start_on_their_own_lines(tmp_path):
+    """Two Ctrl-C while the bar is drawn (XLA compiling): the process leaves from the
+    watcher thread, never reaching the Reporter's exit. The bar is taken down first, so the
+    output ends with the quit line and a newline, not with the bar's last frame."""
+    code = textwrap.dedent(f"""
+        import os, signal, time
+        from rich.console import Console
+        from evojax_morph import progress, stop
+        c = stop.CtrlC({str(tmp_path)!r}, grace=60)
+        c.total = 2
+        c.install()
+        with progress.Reporter({str(tmp_path)!r}, 2, Console(force_terminal=True, width=100)) as r:
+            r.start_generation(0, 3, 5)
+            r.compiling("first generation")
+            time.sleep(1.0)
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(30)
+    """)
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                         timeout=60, env={**os.environ, "PYTHONPATH": ROOT})
+    text = out.stdout.decode()
+    assert out.returncode == 130, text
+    assert "gen 0 (1 of 2)" in text and "stopping after the current evaluation chunk" in text  # the bar was drawn
+    plain = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", text)
+    last = plain.rstrip("\n").split("\n")[-1].split("\r")[-1]
+    assert text.endswith("\n") and last.startswith("quitting now; the completed generations are saved"), repr(text[-400:])
+
+
+def test_a_run_closes_with_a_summary_and_the_next_commands(tmp_path):
+    """How many generations, where, best evolved vs the Ant (a ratio only where it means
+    something) and the report and render commands with the run's directory."""
+    d = str(tmp_path / "my run")
+    R.write_metrics(d, 0, 10.0, 5.0, -2.0, 1.0, 200)
+    R.write_metrics(d, 1, 12.5, 6.0, -3.0, 1.0, 400)
+    lines = progress.closing_lines(d)
+    assert lines == [
+        f"done: 2 generations (gen 0 to gen 1) in {d}",
+        "gen 1: best evolved 12.5, the Ant -3.0: best - ant = +15.5 (best/ant n/a: Ant <= 0)",
+        f"next: python -m evojax_morph.report '{d}'    # the run as one HTML page ({d}/report.html)",
+        f"      python -m evojax_morph.render '{d}'    # the best body of gen 1: a still, a video and its replay check",
+    ]
+    R.write_metrics(d, 2, 12.0, 6.0, 4.0, 1.0, 600)
+    assert progress.closing_lines(d)[1] == "gen 2: best evolved 12.0, the Ant 4.0: best/ant 3.00"
+    R.write_metrics(d, 3, 12.0, 6.0, float("nan"), 1.0, 800)
+    assert progress.closing_lines(d)[1] == "gen 3: best evolved 12.0, the Ant n/a (no finite fitness)"
+    R.write_config(d, {"run": {"baseline": "none"}})
+    assert progress.closing_lines(d)[1] == "gen 3: best evolved 12.0, no Ant in this run (--baseline none)"
+    assert progress.closing_lines(str(tmp_path / "nothing")) == []
+
+
+@pytest.mark.parametrize("held", [False, True])
+def test_the_lock_holder_is_found_without_creating_anything(tmp_path, held):
+    d = str(tmp_path / "run")
+    assert R.holder(d) is False and not os.path.exists(d)
+    os.makedirs(d)
+    if held:
+        with R.lock(d):
+            assert R.holder(d) == os.getpid()
+    assert R.holder(d) is False  # released (or never held): a lock file left behind blocks nothing
