@@ -256,7 +256,7 @@ def _not_running(run_dir: str) -> None:
     """Refuse a run directory that a live process is running (its lock is held)."""
     pid = rundir.holder(run_dir)
     if pid is not False:
-        raise rundir.RunDirError(rundir.in_use(run_dir, pid))
+        raise rundir.RunDirError(rundir.in_use(run_dir, pid, ", or give another --run-dir"))
 
 
 def gl_off_if_unusable() -> None:

@@ -251,11 +251,12 @@ def holder(run_dir: str | os.PathLike) -> int | None | bool:
     return False
 
 
-def in_use(run_dir: str, pid: int | None) -> str:
-    """The one line for a run directory that another live process is running."""
+def in_use(run_dir: str, pid: int | None, otherwise: str = "") -> str:
+    """The one line for a run directory whose lock a live process holds (a run training in
+    it, or ``pack``); ``otherwise``: what else the refused command could do."""
     who = "another process" if pid is None else f"another process (pid {pid})"
     stop = "stop it (Ctrl-C where it runs" + ("" if pid is None else f", or kill -INT {pid}") + ")"
-    return f"{run_dir}: {who} is running this run; wait for it to end or {stop}, or give another --run-dir"
+    return f"{run_dir}: {who} is running this run (or packing it); wait for it to end or {stop}{otherwise}"
 
 
 def _csv_text(fields: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:

@@ -157,7 +157,8 @@ def test_pack_is_refused_while_a_run_writes_the_directory(run, tmp_path, capsys)
 
     with rundir.lock(run):
         rc, _, err = _main(capsys, "pack", run, str(tmp_path / "run.tgz"))
-    assert rc == 2 and err == f"error: {run}: in use by another run (pid {os.getpid()}); wait for it to end or stop it\n"
+    assert rc == 2 and err == (f"error: {run}: another process (pid {os.getpid()}) is running this run (or packing "
+                               f"it); wait for it to end or stop it (Ctrl-C where it runs, or kill -INT {os.getpid()})\n")
     assert not os.path.exists(tmp_path / "run.tgz")
 
 

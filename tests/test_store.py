@@ -107,12 +107,12 @@ def test_a_checkpoint_of_another_format_is_refused_by_name(tmp_path):
 def test_a_second_holder_of_the_lock_is_refused_and_a_dead_ones_lock_blocks_nothing(tmp_path):
     d = str(tmp_path / "run")
     with rundir.lock(d):
-        with pytest.raises(rundir.RunDirError, match=rf"{d}: in use by another run \(pid {os.getpid()}\)"):
+        with pytest.raises(rundir.RunDirError, match=rf"{d}: another process \(pid {os.getpid()}\) is running this run"):
             with rundir.lock(d):
                 pass
         other = subprocess.run([sys.executable, "-c", f"from evojax_morph import rundir\nwith rundir.lock({d!r}): pass"],
                                cwd=ROOT, capture_output=True, text=True, timeout=60)
-        assert other.returncode != 0 and "in use by another run" in other.stderr
+        assert other.returncode != 0 and f"another process (pid {os.getpid()}) is running this run" in other.stderr
     # a process that held the lock and died (kill -9: no cleanup) leaves the file, not the lock
     dead = subprocess.run([sys.executable, "-c", f"import os\nfrom evojax_morph import rundir\n"
                            f"with rundir.lock({d!r}): os.kill(os.getpid(), 9)"], cwd=ROOT, timeout=60)

@@ -619,8 +619,8 @@ def test_a_second_run_on_a_directory_is_refused(tmp_path, monkeypatch, capsys):
     assert cli.main(["--run-dir", d, "--run.generations", "1"]) == 0
     capsys.readouterr()
     assert rundir.holder(d) is False  # its lock file is there, held by no one
-    busy = (f"error: {d}: another process (pid {os.getpid()}) is running this run; wait for it to end or stop it "
-            f"(Ctrl-C where it runs, or kill -INT {os.getpid()}), or give another --run-dir\n")
+    busy = (f"error: {d}: another process (pid {os.getpid()}) is running this run (or packing it); wait for it to "
+            f"end or stop it (Ctrl-C where it runs, or kill -INT {os.getpid()}), or give another --run-dir\n")
     with rundir.lock(d):  # as a running run holds it
         assert rundir.holder(d) == os.getpid()
         before = _listing(d)
