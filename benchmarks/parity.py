@@ -159,9 +159,11 @@ def write_curves(out_dir: str, side: str, seeds: list[int], state, walls: list[f
 
 
 def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int], out_dir: str,
-             max_wall: float | None = None, fresh: bool = False, knobs: dict | None = None) -> int:
+             max_wall: float | None = None, fresh: bool = False, knobs: dict | None = None,
+             save_every: int = 1) -> int:
     """Train (or continue) our side to ``steps`` env steps per seed; 0 when it got there, 3 when
-    ``max_wall`` stopped it first (run it again to continue)."""
+    ``max_wall`` stopped it first (run it again to continue). The state is saved every
+    ``save_every`` evaluations and at the end (0: never, e.g. a GPU call whose disk is gone after)."""
     t_start = time.time()
     knobs = knobs or {}
     env, trainer, bodies, keys, cfg = build(task, recipe, template, seeds, knobs)
@@ -191,13 +193,16 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
     chunk_s = []
     for i in range(done, evals):
         if max_wall is not None and chunk_s and time.time() - t_start + max(chunk_s) > max_wall:
+            if save_every and (i - done) % save_every:
+                save_state(path, state, {**meta, "walls": walls})
             print(f"stopped by --max-wall {max_wall:g}: {i}/{evals} evaluations; run again to continue", flush=True)
             return 3
         t = time.time()
         state, m = trainer.step(state, bodies)
         walls.append(time.time() - t_start + offset)
         write_curves(out_dir, side, seeds, state, walls)
-        save_state(path, state, {**meta, "walls": walls})
+        if save_every and ((i + 1 - done) % save_every == 0 or i + 1 == evals):
+            save_state(path, state, {**meta, "walls": walls})
         chunk_s.append(time.time() - t)
         print(f"eval {i + 1}/{evals}: env steps {int(np.asarray(m['env_steps']).max())}, return "
               f"{np.round(np.asarray(m['eval_return']), 1)} ({walls[-1]:.0f} s)", flush=True)
@@ -314,6 +319,8 @@ def main(argv=None) -> int:
     o.add_argument("--out", help="directory of the CSVs and the state (default benchmarks/parity/TASK)")
     o.add_argument("--max-wall", type=float, metavar="S", help="stop after the last chunk that ends within S s")
     o.add_argument("--fresh", action="store_true", help="ignore a saved state and start over")
+    o.add_argument("--save-every", type=int, default=1, metavar="K",
+                   help="save the state every K evaluations and at the end (0: never)")
     for name in CHECK_KNOBS:  # to check the script at tiny sizes; default: the recipe's
         o.add_argument(f"--{name.replace('_', '-')}", type=int, dest=name)
     c = sub.add_parser("compare", help="print every side and the verdicts")
@@ -326,7 +333,7 @@ def main(argv=None) -> int:
     if a.cmd == "ours":
         knobs = {k: getattr(a, k) for k in CHECK_KNOBS if getattr(a, k) is not None}
         return run_ours(a.task, a.recipe, a.template, a.steps, a.seeds, task_dir(a.out, a.task),
-                        a.max_wall, a.fresh, knobs)
+                        a.max_wall, a.fresh, knobs, a.save_every)
     if a.cmd == "plot":
         plot(a.root, a.out)
         return 0

@@ -2,6 +2,7 @@
 
     python benchmarks/train_throughput.py                      # CPU, tiny sizes
     python benchmarks/train_throughput.py --pop 1 10 64 256 --envs 1 16 --steps 200 --fast
+    python benchmarks/train_throughput.py --bodies ant --pop 1 8 --rejax     # the Ant in its own template vs rejax
 
 For every P bodies x E envs per body (faithful recipe: one update of batch 256 per env
 step, 256-256 nets) it times a jitted, vmapped ``train_chunk`` of ``--steps`` vector steps
@@ -9,6 +10,9 @@ after a compile run, and prints agent-steps/s (= P * E * steps / wall), the time
 sequential step (env step of the whole population + its updates) and the ratio against
 ``benchmarks/reference_td3.py`` (one body, CPU MuJoCo + PyTorch TD3) measured in the same
 run. Compile time is reported separately. ``--fast`` adds the FastTD3-style recipe rows.
+``--bodies ant`` times the Ant P times in its own fitted template (4 x 2 hinges, nv 14: the
+Ant's own model, the physics Brax's Ant and rejax step too); ``--bodies mixed`` (default) the
+seed's initial bodies in the 6 x 4 capacity template; ``--template`` overrides either.
 
 ``--rejax`` also times the peer ``benchmarks/rejax_td3.py`` (rejax TD3 on Brax's Ant, MJX,
 same learner settings; needs ``pip install -e .[peer]``) for every P at the first E, and
@@ -48,14 +52,19 @@ import numpy as np  # noqa: E402
 
 from evojax_morph import evolve  # noqa: E402
 from evojax_morph import genome as G  # noqa: E402
-from evojax_morph.env import EnvConfig, WalkEnv  # noqa: E402
+from evojax_morph.env import EnvConfig  # noqa: E402
+from evojax_morph.env import make_env as make_morph_env  # noqa: E402
 from evojax_morph.td3 import TD3Config, bytes_per_transition  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # the other benchmarks
 from learner import time_chunks  # noqa: E402
 
 
-def population(n: int) -> list[G.Genome]:
+def population(n: int, bodies: str = "mixed") -> list[G.Genome]:
+    """``n`` bodies: the Ant ``n`` times, or a mixed population (the seed's initial
+    distribution, seeds 0, 1, ... in turn)."""
+    if bodies == "ant":
+        return [G.ant()] * n
     out, seed = [], 0
     while len(out) < n:
         out += evolve.init_population(np.random.default_rng(seed), evolve.EvolveConfig())
@@ -82,9 +91,20 @@ def memory_per_body(chunk, state, bodies, pop: int, before: dict | None) -> dict
     return {"mib_body": used / pop / 2**20, "mem_source": source, "mib_body_compiled": compiled / pop / 2**20}
 
 
-def measure(env, cfg: TD3Config, pop: int, steps: int) -> dict:
+def make_env(bodies: str, template: str | None, pops) -> "MorphEnv":
+    """The env the bodies are timed in: ``template`` fit (the template fitted to the largest
+    population's bodies: the Ant's own 4 x 2 hinges, nv 14, for ``--bodies ant``) or full (the
+    6 x 4 capacity template); default fit for the Ant, full for mixed bodies."""
+    from evojax_morph import template as T
+
+    cfg = EnvConfig()
+    template = template or ("fit" if bodies == "ant" else "full")
+    return make_morph_env(cfg, T.grow(None, population(max(pops), bodies), cfg.capacity, template))
+
+
+def measure(env, cfg: TD3Config, pop: int, steps: int, kind: str = "mixed") -> dict:
     before = _memory_stats()
-    bodies = env.bodies(population(pop))
+    bodies = env.bodies(population(pop, kind))
     chunk, state, _, compile_s, walls = time_chunks(env, cfg, bodies, steps, 2)
     wall = min(walls)
     return {
@@ -132,6 +152,11 @@ def main() -> None:
     p.add_argument("--pop", type=int, nargs="+", default=[1, 4])
     p.add_argument("--envs", type=int, nargs="+", default=[1])
     p.add_argument("--steps", type=int, default=20, help="vector steps per timed chunk")
+    p.add_argument("--bodies", choices=("mixed", "ant"), default="mixed",
+                   help="a mixed population (the seed's initial bodies) or the Ant P times")
+    p.add_argument("--template", choices=("fit", "full"), default=None,
+                   help="the template fitted to the bodies or the 6x4 capacity one (default: fit for the Ant, "
+                        "full for mixed bodies)")
     p.add_argument("--buffer", type=int, default=100_000, help="replay size per body (memory only)")
     p.add_argument("--fast", action="store_true", help="also the fast recipe (TD3Config.fast)")
     p.add_argument("--reference-steps", type=int, default=500, help="0 skips the reference loop")
@@ -155,7 +180,9 @@ def main() -> None:
         import rejax_td3  # imported up front so a missing optional extra fails before any compile
 
     print(f"device: {jax.devices()[0].device_kind} | jax {jax.__version__} | mujoco {mujoco.__version__}")
-    env = WalkEnv(EnvConfig())
+    env = make_env(args.bodies, args.template, args.pop)
+    print(f"bodies: {args.bodies}, template {env.spec} (nv {env.template.nv}, observation {env.observation_size}, "
+          f"action {env.action_size})")
     rows = []
     peer = {}  # P -> rejax row, at E = args.envs[0]
     failed = None
@@ -163,7 +190,7 @@ def main() -> None:
         for E in args.envs:
             cfg = TD3Config(warmup_steps=0, num_envs=E, buffer_size=args.buffer)
             for P in args.pop:
-                rows.append(("faithful", measure(env, cfg, P, args.steps)))
+                rows.append(("faithful", measure(env, cfg, P, args.steps, args.bodies)))
                 print(rows[-1], flush=True)
                 if args.rejax and E == args.envs[0]:
                     # right after ours, so a run cut short by a timeout still has whole pairs
@@ -173,7 +200,7 @@ def main() -> None:
         if args.fast:
             cfg = TD3Config.fast(warmup_steps=0, buffer_size=args.buffer)
             for P in args.pop:
-                rows.append(("fast", measure(env, cfg, P, args.steps)))
+                rows.append(("fast", measure(env, cfg, P, args.steps, args.bodies)))
                 print(rows[-1], flush=True)
     except Exception as e:  # noqa: BLE001 - e.g. out of memory at the largest P: keep the rows measured
         failed = e
@@ -204,7 +231,8 @@ def main() -> None:
     print(f"MiB/body: device memory per body ({' / '.join(sources)}: see the module docstring); "
           f"replay MiB/b: --buffer {args.buffer:,} x bytes_per_transition (td3/replay.py)")
 
-    title = (f"{jax.devices()[0].device_kind}, jax {jax.__version__}: {args.steps} vector steps per chunk, "
+    title = (f"{jax.devices()[0].device_kind}, jax {jax.__version__}: {args.bodies} bodies in {env.spec}, "
+             f"{args.steps} vector steps per chunk, "
              f"replay {args.buffer:,}")
     if args.json:
         meta = {"device": jax.devices()[0].device_kind, "jax": jax.__version__, "mujoco": mujoco.__version__,
