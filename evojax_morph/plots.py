@@ -15,7 +15,6 @@ can be regenerated at any time: ``python -m evojax_morph.plots RUN_DIR``.
 
 from __future__ import annotations
 
-import argparse
 import io
 import os
 import sys
@@ -25,6 +24,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from evojax_morph import command
 from evojax_morph import rundir as R
 
 _LEGEND_MAX = 12  # bodies labelled individually up to this many
@@ -159,7 +159,7 @@ def best_vs_ant_figure(run_dir: str | os.PathLike) -> Figure:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m evojax_morph.plots", description="(Re)draw a run directory's figures.")
+    p = command.Parser(prog="python -m evojax_morph.plots", description="(Re)draw a run directory's figures.")
     p.add_argument("run_dir")
     p.add_argument("--generation", type=int, help="only this generation's fitness curves (default: all)")
     args = p.parse_args(argv)
@@ -170,8 +170,7 @@ def main(argv: list[str] | None = None) -> int:
         if R.generations(args.run_dir):
             print(best_vs_ant(args.run_dir))
     except R.RunDirError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+        return command.fail(e)
     return 0
 
 
