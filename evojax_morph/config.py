@@ -283,13 +283,32 @@ def nest(flat: dict[str, Any]) -> dict:
 
 
 def load_file(path: str) -> dict:
+    """A ``--config`` file's data: a JSON object nested like a run's config.json. Every
+    problem is a ConfigError naming the file."""
     try:
-        with open(path) as f:
-            return json.load(f)
+        with open(path, encoding="utf-8") as f:
+            data = json.load(f)
     except OSError as e:
         raise ConfigError(path, f"cannot read config file: {e.strerror}") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(path, f"not a UTF-8 text file (byte {e.start}: {e.reason})") from None
     except json.JSONDecodeError as e:
         raise ConfigError(path, f"malformed JSON: {e.msg} (line {e.lineno})") from None
+    except (ValueError, RecursionError) as e:  # e.g. a 5000-digit integer, or nesting too deep
+        raise ConfigError(path, f"malformed JSON: {' '.join(str(e).split())}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(path, 'the top level must be a JSON object ({"section": {"field": value}}), '
+                                f"got {_json_type(data)}")
+    return data
+
+
+def _json_type(value) -> str:
+    """A decoded JSON value's kind, in JSON's words."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "a boolean"
+    return {dict: "an object", list: "a list", str: "a string"}.get(type(value), "a number")
 
 
 # Fields that are no longer fields: each mirrored the env field named here, which the
