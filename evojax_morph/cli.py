@@ -2,13 +2,12 @@
 
 Arguments are parsed and checked, and a resumed run's config and checkpoint read, before
 JAX is imported, so a mistake is one line (``error: ...``, exit 2) in well under a second.
-:func:`fail` is that one line for every command of the package (see ``__main__``).
+:func:`fail` (``command.fail``) is that one line for every command of the package.
 """
 
 from __future__ import annotations
 
 import argparse
-import difflib
 import json
 import os
 import shutil
@@ -17,19 +16,14 @@ import textwrap
 import time
 import typing
 
-from evojax_morph import checkpoint, rundir, stop
+from evojax_morph import checkpoint, command, rundir, stop
 from evojax_morph import config as C
 from evojax_morph import genome as G
+from evojax_morph.command import fail  # noqa: F401  (cli.fail: the name other modules know)
 
 PROG = stop.PROG
 # what a command reports as one line and exit 2 (bad input), never as a traceback
-USER_ERRORS = (C.ConfigError, G.GenomeError, rundir.RunDirError)
-
-
-def fail(e: BaseException, code: int = 2) -> int:
-    """The one way a command reports an error: ``error: MESSAGE`` on one line of stderr."""
-    stop.say(f"error: {' '.join(str(e).split()) or type(e).__name__}")
-    return code
+USER_ERRORS = (C.ConfigError, G.GenomeError, rundir.RunDirError, command.OutputError)
 
 
 SECTIONS = {"run": "what the evolution loop does", "env": "the task (env.task) and the body template",
@@ -45,28 +39,6 @@ SHORT_TEXT = {
 }
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (``error: ...``, exit 2, no usage dump) and a closest
-    option for a mistyped one."""
-
-    def error(self, message):
-        self.exit(2, f"error: {message}\n")
-
-    def parse_args(self, args=None, namespace=None):
-        ns, extra = self.parse_known_args(args, namespace)
-        if extra:
-            self.error(_unknown(extra[0], [o for a in self._actions for o in a.option_strings]))
-        return ns
-
-
-def _unknown(arg: str, options) -> str:
-    if not arg.startswith("-"):
-        return f"unexpected argument {arg!r} (options start with --; see --help)"
-    name = arg.split("=", 1)[0]
-    close = difflib.get_close_matches(name, options, n=1, cutoff=0.6)
-    return f"unknown option {name} " + (f"(did you mean {close[0]}?)" if close else "(see --help-all)")
-
-
 class _Help(argparse.Action):
     def __init__(self, option_strings, dest, text, help=None):
         super().__init__(option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, nargs=0, help=help)
@@ -80,7 +52,7 @@ class _Help(argparse.Action):
 def build_parser() -> argparse.ArgumentParser:
     """The train command's parser: a few options and ``--section.field V`` for every config
     field (``field:section.field`` in the namespace; see :func:`field_overrides`)."""
-    p = _Parser(prog=PROG, add_help=False, allow_abbrev=False)
+    p = command.Parser(prog=PROG, add_help=False, allow_abbrev=False, more_help="--help-all")
     p.add_argument("-h", "--help", action=_Help, text=short_help)
     p.add_argument("--help-all", action=_Help, text=full_help)
     p.add_argument("--preset", metavar="NAME")
@@ -220,6 +192,7 @@ def configure(args: argparse.Namespace):
         run_dir = args.run_dir or os.path.join("runs", f"{preset}-{time.strftime('%Y%m%d-%H%M%S')}")
         if os.path.exists(rundir.run_file(run_dir, rundir.CHECKPOINT)):
             raise C.ConfigError(run_dir, f"already holds a run (use --resume {run_dir} to continue it)")
+        command.check_output_dir(run_dir, "run directory")  # now, not once JAX is up and nothing can be saved
         return cfg, run_dir, False
 
     run_dir = args.resume
@@ -233,6 +206,7 @@ def configure(args: argparse.Namespace):
     if not os.path.isfile(rundir.run_file(run_dir, rundir.CONFIG)):
         raise C.ConfigError(run_dir, f"not a run directory (no {rundir.CONFIG})")
     stored = rundir.load_config(run_dir)
+    command.check_output_dir(run_dir, "run directory")  # a resume writes there: say so now, not at its end
     cfg = C.apply(stored, overrides)
     for p, name in option.items():
         was = C.get_path(stored, p)
@@ -290,21 +264,26 @@ def main(argv=None) -> int:
     if refused:
         stop.say(refused)
         return stop.EXIT_TOO_LONG
-    gl_off_if_unusable()
-    print(f"run directory: {run_dir}", flush=True)
     ctrl_c = stop.CtrlC(run_dir, budget=budget)
     ctrl_c.total = cfg.run.generations
     ctrl_c.install()
     try:
         from evojax_morph import train
 
+        # the last check of the input (it needs JAX, not mujoco): before any note, and before
+        # the run directory is named or made
+        train.check_devices(cfg.run.devices)
+        gl_off_if_unusable()
+        print(f"run directory: {run_dir}", flush=True)
         rc = train.run(cfg, run_dir, resume=resume, stop=ctrl_c)
     except KeyboardInterrupt:  # only when the handler could not be installed (not the main thread)
         rc = 130
     except USER_ERRORS as e:
         rc = fail(e)
-    except OSError as e:  # a full disk, a vanished directory: every completed generation is intact
-        rc = fail(f"{e}; the completed generations are saved ({ctrl_c.hint()} once it is fixed)", code=1)
+    except OSError as e:  # a full disk, a vanished directory: what the checkpoint holds is intact
+        saved = (f"the completed generations are saved ({ctrl_c.hint()} once it is fixed)"
+                 if os.path.isfile(rundir.run_file(run_dir, rundir.CHECKPOINT)) else "nothing of the run was saved")
+        rc = fail(f"{e}; {saved}", code=1)
     finally:
         with ctrl_c.lock:
             ctrl_c.finished = True

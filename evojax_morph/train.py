@@ -49,7 +49,7 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop
     from evojax_morph.env import make_env
     from evojax_morph.evolve import Evolver, diversity
 
-    shard.initialize_distributed_from_env()  # multi-host: before any other JAX computation
+    check_devices(cfg.run.devices)  # before anything is written: a bad count is a ConfigError
     # Every process of a multi-host run runs this same loop (same seed, same genomes, the same
     # gathered fitness); process 0 alone writes the run directory and reports.
     writer = jax.process_index() == 0
@@ -107,6 +107,22 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop
                         checkpoint.save(run_dir, state)
                         rundir.remove_survivors_before(run_dir, state.generation)
     return 0
+
+
+def check_devices(devices: int) -> None:
+    """ConfigError (run.devices) when more devices are asked than JAX sees, said before a
+    run directory is created or written. Brings up the distributed system first (a
+    multi-host run's devices are every host's; it must precede any other JAX call)."""
+    import jax
+
+    from evojax_morph import shard
+
+    shard.initialize_distributed_from_env()
+    visible = jax.devices()
+    if devices > len(visible):
+        n = len(visible)
+        raise C.ConfigError("run.devices", f"asks for {devices} devices, but {n} {visible[0].platform} "
+                                           f"device{' is' if n == 1 else 's are'} visible (0: every visible one)")
 
 
 def _train(trainer, env, cohort, cfg, generation, carried, report, stop, compiled):
