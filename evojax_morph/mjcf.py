@@ -27,12 +27,13 @@ ball to a 180 degree cone, because ``jnt_limited`` is part of the compiled struc
 
 from __future__ import annotations
 
-import argparse
 import math
+import os
 import sys
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
+from evojax_morph import command
 from evojax_morph import genome as G
 from evojax_morph.errors import ConfigError
 from evojax_morph.template import TemplateSpec, as_spec
@@ -283,28 +284,37 @@ def compile_model(genome: G.Genome, physics: Physics = Physics(), capacity: G.Ca
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = command.Parser(
         prog="python -m evojax_morph.mjcf",
         description="Compile a genome file to MuJoCo MJCF (view with: python -m mujoco.viewer --mjcf OUT.xml).",
     )
     parser.add_argument("genome", help="genome JSON file (format evojax-morph/genome@1)")
-    parser.add_argument("-o", "--output", help="write the MJCF here instead of printing it")
+    parser.add_argument("-o", "--output", help="write the MJCF here instead of printing it (missing folders "
+                                               "are created)")
     parser.add_argument("--self-collision", action="store_true", help="let segments collide with each other")
     parser.add_argument("--padded", metavar="LEGSxSEGS", help="emit the padded template form, e.g. 6x4")
     args = parser.parse_args(argv)
     try:
+        if args.output:
+            command.check_output_file(args.output)
         capacity = _parse_capacity(args.padded) if args.padded else None
-        genome = G.load(args.genome, capacity)
+        try:
+            genome = G.load(args.genome, capacity)
+        except G.GenomeError as e:  # a field's error names the field; say which file too
+            text = command.one_line(e)
+            raise G.GenomeError(text if text.startswith(args.genome) else f"{args.genome}: {text}") from None
         xml = to_mjcf(genome, Physics(self_collision=args.self_collision), capacity)
         compile_model_from_xml(xml, args.genome)
-    except G.GenomeError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    if args.output:
-        from evojax_morph.rundir import atomic_write
+        if args.output:
+            from evojax_morph.rundir import atomic_write
 
-        atomic_write(args.output, xml)
-    else:
+            os.makedirs(os.path.dirname(os.path.abspath(args.output)), exist_ok=True)
+            atomic_write(args.output, xml)
+    except (G.GenomeError, command.OutputError) as e:
+        return command.fail(e)
+    except OSError as e:  # checked above, yet a disk can fill or a folder vanish
+        return command.fail(f"{e.filename or args.output}: cannot write: {e.strerror or e}", code=1)
+    if not args.output:
         sys.stdout.write(xml)
     return 0
 
