@@ -58,6 +58,7 @@ from typing import Callable
 
 import numpy as np
 
+from evojax_morph import command
 from evojax_morph import genome as G
 from evojax_morph import rundir as R
 
@@ -343,12 +344,10 @@ def render_individual(
         raise RenderError(f"--frames and --every must be >= 1 and the size >= 16x16, got {frames}, {every}, {size}")
     if not min_seconds >= 0:
         raise RenderError(f"--min-seconds: must be >= 0, got {min_seconds}")
-    setup_gl()
-    import mujoco
-
-    from evojax_morph.cpu import CpuEnv
-    from evojax_morph.tasks.base import action_mask
-
+    if episodes is not None and episodes < 1:
+        raise RenderError(f"--episodes: must be >= 1, got {episodes}")
+    # The request first (run directory, generation, individual, output), then the OpenGL
+    # backend: a mistake in the request is what a user should hear about.
     run_dir = os.fspath(run_dir)
     config = R.read_config(run_dir)
     env_cfg, td3_cfg = R.env_config(config), R.td3_config(config)
@@ -365,7 +364,18 @@ def render_individual(
     except G.GenomeError as e:
         raise R.RunDirError(f"{R.gen_dir(run_dir, gen)}: individual {ind} does not fit the generation's template: "
                             f"{e}") from None
+    out_dir = out_dir or os.path.join(run_dir, "renders")
+    try:
+        command.check_output_dir(out_dir)
+    except command.OutputError as e:
+        raise RenderError(str(e)) from None
+    setup_gl()  # a fraction of a second; the actor below needs JAX, seconds
     params = R.load_actor(run_dir, gen, ind, actor_template(td3_cfg, env_cfg, spec))
+    import mujoco
+
+    from evojax_morph.cpu import CpuEnv
+    from evojax_morph.tasks.base import action_mask
+
     policy = make_policy(params, action_mask(genome, spec), td3_cfg, env_cfg, spec)
 
     replay_cfg = env_cfg  # the batch's evaluations last the env's episodes too
@@ -373,7 +383,6 @@ def render_individual(
     model = walker.model
     if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, CAMERA) < 0:
         raise RenderError(f"the body's MJCF has no camera {CAMERA!r}")
-    out_dir = out_dir or os.path.join(run_dir, "renders")
     os.makedirs(out_dir, exist_ok=True)
     stem = os.path.join(out_dir, f"gen_{gen:03d}_{R.ind_name(ind)}")
 
@@ -467,7 +476,7 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
+    p = command.Parser(
         prog="python -m evojax_morph.render",
         description="Render a run's trained body (PNG still + GIF/MP4 of its policy) and check the CPU replay.",
     )
@@ -486,13 +495,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--allow-mismatch", action="store_true",
                    help="exit 0 even if the replay's return disagrees with the batch's (default: exit 1)")
     args = p.parse_args(argv)
-    try:
-        setup_gl()
+    try:  # render_individual checks the request before it chooses the OpenGL backend
         res = render_individual(args.run_dir, args.generation, args.individual, args.out, args.format, args.frames,
                                 args.seed, args.every, args.size, args.episodes, args.min_seconds)
     except (R.RunDirError, RenderError, G.GenomeError) as e:
-        print(f"error: {' '.join(str(e).split())}", file=sys.stderr)
-        return 2
+        return command.fail(e)
+    except OSError as e:  # the output was checked, yet a disk can fill or a folder vanish
+        return command.fail(f"{e.filename or args.out}: cannot write: {e.strerror or e}", code=1)
     g = R.load_generation(args.run_dir, res.generation)
     genome = g.genomes[res.individual]
     print(f"generation {res.generation}, individual {res.individual} ({g.roles[res.individual]}, fitness "

@@ -28,7 +28,6 @@ headless browser's ``--dump-dom`` shows whether the page rendered.
 
 from __future__ import annotations
 
-import argparse
 import datetime
 import html
 import json
@@ -38,6 +37,7 @@ import time
 
 import numpy as np
 
+from evojax_morph import command
 from evojax_morph import genome as G
 from evojax_morph import query
 from evojax_morph import render
@@ -123,13 +123,13 @@ def build(run_dir: str | os.PathLike, frames: int = DEFAULT_FRAMES, pictures: bo
     """The report of ``run_dir`` as an HTML string. ``pictures=False`` skips the MuJoCo
     stills and the animation. Raises RunDirError, render.RenderError, GenomeError."""
     say = progress or (lambda msg: None)
-    if pictures:
-        render.setup_gl()  # before anything imports mujoco
     run_dir = os.fspath(run_dir)
     config = R.read_config(run_dir)
     gens = R.generations(run_dir)
     if not gens:
         raise R.RunDirError(f"{run_dir}: no complete generation yet (no gen_*/{R.FITNESS})")
+    if pictures:
+        render.setup_gl()  # after the run's checks (a bad run is what to hear of), before mujoco is imported
     last = gens[-1]
     summary = query.summary(run_dir)
     lin = query.lineage(run_dir)
@@ -213,18 +213,24 @@ def build(run_dir: str | os.PathLike, frames: int = DEFAULT_FRAMES, pictures: bo
 
 def write(run_dir: str | os.PathLike, out: str | None = None, frames: int = DEFAULT_FRAMES, pictures: bool = True,
           progress=None) -> str:
-    """Write the report (default ``RUN_DIR/report.html``, atomically); returns the path."""
+    """Write the report (default ``RUN_DIR/report.html``, atomically, its missing folders
+    created); returns the path. Whether ``out`` can be written is checked first, before the
+    seconds of rendering (ReportError)."""
+    run_dir = R.check_run_dir(run_dir)
+    out = out or os.path.join(run_dir, "report.html")
+    try:
+        command.check_output_file(out, "report file")
+    except command.OutputError as e:
+        raise ReportError(str(e)) from None
     page = build(run_dir, frames=frames, pictures=pictures, progress=progress)
-    out = out or os.path.join(os.fspath(run_dir), "report.html")
-    d = os.path.dirname(os.path.abspath(out))
-    os.makedirs(d, exist_ok=True)
-    R._atomic_write(out, page)
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    R.atomic_write(out, page)
     return out
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m evojax_morph.report",
-                                description="Write a run directory as one self-contained HTML page.")
+    p = command.Parser(prog="python -m evojax_morph.report",
+                       description="Write a run directory as one self-contained HTML page.")
     p.add_argument("run_dir")
     p.add_argument("-o", "--out", help="output file (default: RUN_DIR/report.html)")
     p.add_argument("--frames", type=int, default=DEFAULT_FRAMES, help=f"animation frames at most (default {DEFAULT_FRAMES})")
@@ -234,16 +240,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.frames < 1:
             raise ReportError(f"--frames: must be >= 1, got {args.frames}")
-        if not args.no_render:
-            render.setup_gl()  # before anything imports mujoco
+        # the run and the output are checked first, then the OpenGL backend (in build)
         path = write(args.run_dir, args.out, args.frames, not args.no_render,
                      progress=lambda m: print(f"  {m} ({time.time() - t0:.0f}s)", flush=True))
     except render.RenderError as e:
-        print(f"error: {' '.join(str(e).split())} (or leave the pictures out: --no-render)", file=sys.stderr)
-        return 2
-    except (R.RunDirError, G.GenomeError, ReportError, OSError) as e:
-        print(f"error: {' '.join(str(e).split())}", file=sys.stderr)
-        return 2
+        return command.fail(f"{e} (or leave the pictures out: --no-render)")
+    except (R.RunDirError, G.GenomeError, ReportError) as e:
+        return command.fail(e)
+    except OSError as e:  # the output was checked, yet a disk can fill or a folder vanish
+        return command.fail(f"{e.filename or args.out}: cannot write: {e.strerror or e}", code=1)
     print(f"wrote {path} ({os.path.getsize(path) / 1e6:.1f} MB, {time.time() - t0:.0f}s)")
     return 0
 

@@ -277,7 +277,8 @@ def check_run_dir(run_dir: str | os.PathLike) -> str:
     """The path, if it is a run directory (a directory holding config.json)."""
     run_dir = os.fspath(run_dir)
     if not os.path.isdir(run_dir):
-        raise RunDirError(f"{run_dir}: not a run directory (no such directory)")
+        what = "it is not a directory" if os.path.exists(run_dir) else "no such directory"
+        raise RunDirError(f"{run_dir}: not a run directory ({what})")
     if not os.path.isfile(os.path.join(run_dir, CONFIG)):
         raise RunDirError(f"{run_dir}: not a run directory (no {CONFIG})")
     return run_dir
@@ -553,10 +554,11 @@ def last_generation(run_dir: str | os.PathLike) -> int:
 def _generation_dir(run_dir: str | os.PathLike, gen: int) -> str:
     run_dir = check_run_dir(run_dir)
     d = gen_dir(run_dir, gen)
-    if not os.path.isfile(os.path.join(d, FITNESS)):
+    if gen < 0 or not os.path.isfile(os.path.join(d, FITNESS)):
         have = generations(run_dir)
         listing = f"generations: {have[0]}..{have[-1]}" if have else "no complete generation yet"
-        raise RunDirError(f"{d}: no such generation ({listing})")
+        where = d if gen >= 0 else f"{run_dir}: generation {gen}"  # not a gen_-01 that nothing names
+        raise RunDirError(f"{where}: no such generation ({listing})")
     return d
 
 
@@ -586,8 +588,9 @@ def load_generation(run_dir: str | os.PathLike, gen: int) -> Generation:
             raise RunDirError(f"{gp}: missing genome file ({FITNESS} lists {P} individuals)")
         try:
             genomes.append(G.load(gp, capacity))
-        except G.GenomeError as e:
-            raise RunDirError(_one_line(e)) from None
+        except G.GenomeError as e:  # a field's error names the field; say which file too
+            text = _one_line(e)
+            raise RunDirError(text if text.startswith(gp) else f"{gp}: {text}") from None
 
     path = os.path.join(d, CURVES)
     per: list[list[tuple[int, float, float]]] = [[] for _ in range(P)]
@@ -638,7 +641,7 @@ def load_actor(run_dir: str | os.PathLike, gen: int, ind: int, template_params):
     names, leaves, treedef = _flatten_with_paths(template_params)
     prefix = ind_name(ind) + "/"
     try:
-        with np.load(path, allow_pickle=False) as z:
+        with _load_npz(path) as z:
             files = set(z.files)
             if not any(f.startswith(prefix) for f in files):
                 raise RunDirError(f"{path}: no actor for individual {ind} (no '{prefix}*' arrays)")
@@ -664,13 +667,21 @@ def load_actor(run_dir: str | os.PathLike, gen: int, ind: int, template_params):
     return jax.tree_util.tree_unflatten(treedef, out)
 
 
+def _load_npz(path: str):
+    """np.load of an .npz file; a file that is no zip archive at all is a RunDirError
+    (np.load would take it for a pickle and talk of allow_pickle)."""
+    if os.path.isfile(path) and not zipfile.is_zipfile(path):
+        raise RunDirError(f"{path}: cannot read actor params: not an .npz archive (damaged or not written by a run)")
+    return np.load(path, allow_pickle=False)
+
+
 def load_actor_arrays(run_dir: str | os.PathLike, gen: int, ind: int) -> dict:
     """One individual's actor as saved: {param path: float32 array}, without a network to
     check it against (see :func:`load_actor`)."""
     path = os.path.join(_generation_dir(run_dir, gen), ACTORS)
     prefix = ind_name(ind) + "/"
     try:
-        with np.load(path, allow_pickle=False) as z:
+        with _load_npz(path) as z:
             actor = {f[len(prefix):]: z[f] for f in z.files if f.startswith(prefix)}
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as e:
         raise RunDirError(f"{path}: cannot read actor params: {_one_line(e)}") from None
