@@ -1,14 +1,14 @@
 """``python -m evojax_morph COMMAND ...``: the package's commands under one name.
 
 Each command is the module's own ``main`` (``python -m evojax_morph.train`` and the others
-keep working); here they share one way of failing: ``error: ...`` on one line, exit 2, no
+keep working, and fail the same way: every command's parser is ``command.Parser``).
+Whichever way it is run, a command fails in one way: ``error: ...`` on one line, exit 2, no
 traceback, usage mistakes included. Nothing heavy is imported before the command's
 arguments are parsed.
 """
 
 from __future__ import annotations
 
-import argparse
 import difflib
 import importlib
 import sys
@@ -32,10 +32,6 @@ def usage() -> str:
     return "\n".join(lines) + "\n"
 
 
-def _one_line_usage_errors(parser: argparse.ArgumentParser, message: str):
-    parser.exit(2, f"error: {message}\n")
-
-
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if not argv or argv[0] in ("-h", "--help"):
@@ -46,8 +42,6 @@ def main(argv: list[str] | None = None) -> int:
         close = difflib.get_close_matches(name, COMMANDS, n=1)
         hint = f"did you mean {close[0]}?" if close else f"one of {', '.join(COMMANDS)}"
         return cli.fail(f"unknown command {name!r} ({hint})")
-    # the commands' own argparse parsers answer a mistake with one line too, as train's does
-    argparse.ArgumentParser.error = _one_line_usage_errors
     try:
         module, _, function = COMMANDS[name][0].partition(":")
         return getattr(importlib.import_module(module), function or "main")(rest)

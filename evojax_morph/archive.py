@@ -31,7 +31,6 @@ rundir.RunDirError: exit 2 on the command line).
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import errno
 import gzip
@@ -44,7 +43,7 @@ import tarfile
 import zlib
 from typing import Sequence
 
-from evojax_morph import rundir
+from evojax_morph import command, rundir
 
 FORMAT = "evojax-morph/run-archive@1"
 MANIFEST = ".evojax-morph-archive.json"
@@ -214,6 +213,10 @@ def pack(run_dir: str, out: str, part_mib: float | None = None, resume_only: boo
         raise ArchiveError(f"{out}: inside the run directory {run_dir}; write the archive elsewhere")
     if os.path.isdir(out):
         raise ArchiveError(f"{out}: is a directory (give the archive's file name)")
+    try:
+        command.check_output_file(out, "archive")
+    except command.OutputError as e:
+        raise ArchiveError(str(e)) from None
     with _held(run_dir):
         names = members(run_dir, resume_only)
         files = [n for n in names if os.path.isfile(os.path.join(run_dir, n))]
@@ -222,6 +225,7 @@ def pack(run_dir: str, out: str, part_mib: float | None = None, resume_only: boo
         manifest = {"format": FORMAT, "run": os.path.basename(os.path.normpath(run_dir)),
                     "generations": checkpoint.completed(run_dir), "resume_only": bool(resume_only),
                     "files": len(files), "bytes": sum(os.path.getsize(os.path.join(run_dir, n)) for n in files)}
+        made = command.missing_dirs(os.path.dirname(out) or ".")  # removed again if nothing is written
         os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
         parts = _Parts(out, None if part_mib is None else max(1, int(part_mib * MIB)))
         try:
@@ -244,6 +248,7 @@ def pack(run_dir: str, out: str, part_mib: float | None = None, resume_only: boo
             return parts.commit()
         except BaseException as e:
             parts.abort()
+            _remove_empty(made)
             if isinstance(e, OSError):
                 raise ArchiveError(f"{e.filename or out}: {e.strerror or e}") from None
             raise
@@ -325,10 +330,22 @@ def unpack(archives: Sequence[str], run_dir: str) -> dict:
         raise ArchiveError(f"{run_dir}: already exists; unpack writes a new run directory only "
                            "(remove it or give another)")
     parent = os.path.dirname(os.path.abspath(run_dir))
+    try:  # the new directory is made in its folder, then renamed: that folder must take it
+        if os.path.lexists(run_dir):
+            command.check_output_dir(parent, "run directory's folder")
+        else:
+            command.check_output_dir(run_dir, "run directory")
+    except command.OutputError as e:
+        raise ArchiveError(str(e)) from None
+    made = command.missing_dirs(parent)  # removed again if nothing is unpacked
     os.makedirs(parent, exist_ok=True)
     tmp = os.path.join(parent, f".{os.path.basename(os.path.abspath(run_dir))}.unpack-{os.getpid()}-"
                                f"{os.urandom(4).hex()}")
-    os.mkdir(tmp)
+    try:
+        os.mkdir(tmp)
+    except BaseException:
+        _remove_empty(made)
+        raise
     try:
         manifest, count = _extract(files, name, tmp)
         if count != manifest.get("files"):
@@ -340,9 +357,17 @@ def unpack(archives: Sequence[str], run_dir: str) -> dict:
         os.rename(tmp, run_dir)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
+        _remove_empty(made)
         raise
     rundir._fsync_dir(parent)
     return manifest
+
+
+def _remove_empty(dirs: Sequence[str]) -> None:
+    """Remove the directories ``dirs`` (outermost first) that this unpack created, innermost first."""
+    for d in reversed(dirs):
+        with contextlib.suppress(OSError):
+            os.rmdir(d)
 
 
 def _extract(files: Sequence[str], name: str, into: str) -> tuple[dict, int]:
@@ -403,26 +428,19 @@ def _manifest(tar, member, name: str) -> dict:
 # Commands
 
 
-def _parser(prog: str, description: str) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=prog, description=description)
-    p.error = lambda message: p.exit(2, f"error: {message}\n")  # one line, as every command
-    return p
-
-
 def main_pack(argv=None) -> int:
-    p = _parser("python -m evojax_morph pack", "Write a run directory as one tar.gz archive (optionally in parts).")
+    p = command.Parser(prog="python -m evojax_morph pack",
+                       description="Write a run directory as one tar.gz archive (optionally in parts).")
     p.add_argument("run_dir", metavar="RUN_DIR")
     p.add_argument("out", metavar="OUT", help="the archive's file (with --part-mib: OUT.part000, OUT.part001, ...)")
     p.add_argument("--part-mib", type=float, metavar="N", help="split into parts of at most N MiB each")
     p.add_argument("--resume-only", action="store_true",
                    help="only what --resume needs: config, checkpoint, metrics and the last generation")
     args = p.parse_args(argv)
-    from evojax_morph import cli
-
     try:
         written = pack(args.run_dir, args.out, args.part_mib, args.resume_only)
     except rundir.RunDirError as e:
-        return cli.fail(e)
+        return command.fail(e)
     size = sum(os.path.getsize(f) for f in written)
     what = written[0] if len(written) == 1 else f"{written[0]} .. {written[-1]} ({len(written)} parts)"
     print(f"{what}: {args.run_dir}{' (resume only)' if args.resume_only else ''}, {size / MIB:.1f} MiB")
@@ -430,20 +448,18 @@ def main_pack(argv=None) -> int:
 
 
 def main_unpack(argv=None) -> int:
-    p = _parser("python -m evojax_morph unpack", "Restore a run directory from an archive of pack.")
+    p = command.Parser(prog="python -m evojax_morph unpack", description="Restore a run directory from an archive of pack.")
     p.add_argument("paths", nargs="+", metavar="ARCHIVE [PART ...] RUN_DIR",
                    help="the archive (or its parts in order; ARCHIVE alone finds ARCHIVE.part000, ...), then the "
                         "new run directory")
     args = p.parse_args(argv)
-    from evojax_morph import cli
-
     if len(args.paths) < 2:
-        return cli.fail("unpack needs an archive and a run directory: unpack ARCHIVE [PART ...] RUN_DIR")
+        return command.fail("unpack needs an archive and a run directory: unpack ARCHIVE [PART ...] RUN_DIR")
     *archives, run_dir = args.paths
     try:
         manifest = unpack(archives, run_dir)
     except rundir.RunDirError as e:
-        return cli.fail(e)
+        return command.fail(e)
     print(f"{run_dir}: {manifest['files']} files, {manifest.get('generations')} generations completed"
           f"{' (resume only)' if manifest.get('resume_only') else ''}; continue with python -m evojax_morph.train "
           f"--resume {run_dir}")

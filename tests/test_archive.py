@@ -124,7 +124,7 @@ def test_unsafe_members_refuse_the_archive(tmp_path, capsys, name, kind, needle)
     rc, _, err = _main(capsys, "unpack", path, str(target))
     assert rc == 2 and err == f"error: {path}: member {name!r}: {needle}{err.split(needle, 1)[1]}", err
     assert err.count("\n") == 1 and "nothing unpacked" in err
-    assert not target.exists() and os.listdir(tmp_path / "sub") == []  # no temporary directory left
+    assert not (tmp_path / "sub").exists()  # no temporary directory left, nor the folder made for it
     assert not (tmp_path / "outside.txt").exists() and not (tmp_path / "up").exists()
 
 
