@@ -210,6 +210,8 @@ def _coerce(value, hint, current, path):
     if origin is tuple:
         if not isinstance(value, (list, tuple)):
             raise ConfigError(path, f"must be a list, got {value!r}")
+        if args and Ellipsis not in args and len(value) != len(args):  # a pair such as [low, high]
+            raise ConfigError(path, f"must be a list of {len(args)} values, got {len(value)}: {list(value)!r}")
         inner = args[0] if args else float
         return tuple(_coerce(v, inner, None, f"{path}[{i}]") for i, v in enumerate(value))
     if hint is bool:

@@ -773,6 +773,8 @@ def test_config_json_from_before_the_mirrored_fields_went_still_resumes(tmp_path
     ({"evolve.p_add_leg": 2.0}, "evolve.p_add_leg"),
     ({"run.survivors": "all"}, "run.survivors"),
     ({"td3.hidden": "wide"}, "td3.hidden"),
+    ({"env.healthy_z": [1.0]}, "env.healthy_z"),  # a pair of one or three: the pair named, not "env"
+    ({"evolve.init_legs": [1, 2, 3]}, "evolve.init_legs"),
 ])
 def test_every_config_error_is_one_type_with_the_field_path(overrides, path):
     """Whatever section refuses a value, the error is config.ConfigError (a ValueError)
