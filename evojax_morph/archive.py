@@ -26,7 +26,9 @@ archive, naming the member. Files come back byte for byte, with their modificati
 The archive's first member, ``.evojax-morph-archive.json``, says what it is (format, the
 run's name, the generations completed, the number of files and their bytes), and is checked
 on unpacking (it is not extracted). Errors are one line naming the file (ArchiveError, a
-rundir.RunDirError: exit 2 on the command line).
+rundir.RunDirError: exit 2 on the command line); where the archive or the run directory
+goes is checked before anything is read, and folders made for a pack or unpack that then
+fails are removed again.
 """
 
 from __future__ import annotations

@@ -33,7 +33,8 @@ with agree = ``|R_cpu - R_batch| <= max(0.1 |R_batch|, 10)``. Reset noise differ
 JAX random numbers) and the batch steps the padded template, so only rough agreement is
 expected. Exit status: 0 done; 1 when they disagree (one line on stderr with both returns),
 unless ``--allow-mismatch`` (then 0, and the disagreement is still printed); 2 bad run dir /
-generation / individual / option or no usable OpenGL (one line on stderr).
+generation / individual / option, an output directory that cannot be written, or no usable
+OpenGL (one line on stderr; the request is checked before the OpenGL backend).
 
 Headless OpenGL: MuJoCo reads ``MUJOCO_GL`` when it is first imported, so the backend is
 chosen by an explicit call, :func:`setup_gl`, made by this command, ``report`` and the

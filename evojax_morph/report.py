@@ -16,9 +16,11 @@ every birth and its operators; a MuJoCo still of every body of the last generati
 GIF of the best body's policy walking (CPU MuJoCo replay, see ``evojax_morph.render``).
 
 ``--no-render`` leaves out the stills and the animation (no OpenGL needed). Default output:
-``RUN_DIR/report.html`` (``-o`` elsewhere); the path written is printed. Exit status 0, or 2
-with one line on stderr for a bad run directory, a damaged file, a missing OpenGL library or
-a rendering failure.
+``RUN_DIR/report.html`` (``-o`` elsewhere; missing folders are made); the path written is
+printed. The run directory and the output are checked first, then the OpenGL backend, then
+the page is built. Exit status 0; 2 with one line on stderr for a bad run directory, a damaged
+file, an output that cannot be written, a missing OpenGL library or a rendering failure; 1
+when writing fails after those checks (a full disk).
 
 A small script at the end of the page checks, once it has loaded, that every image decoded
 (``naturalWidth > 0``) and that the lineage SVG has nodes, and records the result as
