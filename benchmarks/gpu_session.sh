@@ -49,8 +49,8 @@ case "$1" in
     # full one for a mixed population; then the Ant's learning under the seed's reward,
     # 3 seeds, as far as the call's budget goes.
     timeout 230 python3 benchmarks/train_throughput.py --bodies ant --pop 1 10 256 --envs 1 --steps 200 --buffer 50000 --reference-steps 0 --rejax --rejax-steps 2000 --json $OUT/train_ant.json 2>&1 | grep -v -i "warp\|deprecat" | tee -a $OUT/two.txt
-    timeout 100 python3 benchmarks/physics.py --template fit --pop 256 --envs 32 --steps 20 --json $OUT/physics_fit.json 2>&1 | grep -v -i "warp\|deprecat" | tee -a $OUT/two.txt
-    timeout 220 python3 benchmarks/parity.py ours --task walk --steps 500000 --seeds 0 1 2 --out /tmp/parity/walk --save-every 0 --max-wall 200 2>&1 | grep -v -i "warp\|deprecat" | tee -a $OUT/two.txt
+    timeout 200 python3 benchmarks/physics.py --plain-only --template fit --pop 256 --envs 32 --steps 20 --json $OUT/physics_fit.json 2>&1 | grep -v -i "warp\|deprecat" | tee -a $OUT/two.txt
+    timeout 150 python3 benchmarks/parity.py ours --task walk --steps 500000 --seeds 0 1 2 --out /tmp/parity/walk --save-every 0 --max-wall 130 2>&1 | grep -v -i "warp\|deprecat" | tee -a $OUT/two.txt
     mkdir -p $OUT/walk && cp /tmp/parity/walk/*.csv $OUT/walk/ 2>/dev/null
     ;;
   second)
@@ -86,7 +86,8 @@ case "$1" in
   one)
     # The one call of a session whose device time is nearly spent (~9 min): the padding's price
     # at 8192 envs, ours vs rejax at P = 10 (E = 1: the sequential step), the fast recipe's
-    # paper run, budgeted.
+    # paper run, budgeted. (2026-12-17 on an H200: the physics table needed more than 130 s of
+    # compiling and paper-fast's generation 0 more than 212 s; the run below is 'two'.)
     timeout 130 python3 benchmarks/physics.py --plain-only --pop 256 --envs 32 --steps 20 --json $OUT/physics.json 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/physics.txt
     timeout 190 python3 benchmarks/train_throughput.py --pop 10 --envs 1 --steps 200 --buffer 50000 --reference-steps 0 --rejax --rejax-steps 2000 --json $OUT/train10.json 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/train10.txt
     timeout 220 python3 benchmarks/end_to_end.py --preset paper-fast --reference-steps 0 --max-wall 180 --json $OUT/e2e_fast.json 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/e2e_fast.txt
