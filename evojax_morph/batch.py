@@ -43,6 +43,8 @@ class Bodies:
     action_mask: (act,) 1.0 where the slot holds a real segment (one action per slot)
     obs_mask: (obs,) 1.0 for observation entries that belong to real parts
     slot_hinge / slot_ball: (act,) 1.0 where the slot's segment is a hinge / a ball
+    healthy_z: (2,) the body's healthy torso height range (``cpu.healthy_range``; the env
+        reads it in ``env.healthy_z_mode`` relative), NaN where the builder gave none
     """
 
     model: mjx.Model
@@ -50,6 +52,7 @@ class Bodies:
     obs_mask: jax.Array
     slot_hinge: jax.Array
     slot_ball: jax.Array
+    healthy_z: jax.Array
 
 
 @dataclasses.dataclass(frozen=True)
@@ -170,12 +173,14 @@ def _static_diff(a: mjx.Model, b: mjx.Model) -> list[str]:
 
 
 def build(genomes: Sequence[G.Genome], tmpl: Template, obs_mask_fn,
-          models: Sequence[mujoco.MjModel] | None = None) -> Bodies:
+          models: Sequence[mujoco.MjModel] | None = None, healthy_fn=None) -> Bodies:
     """Compile a population into the batched ``Bodies`` pytree (``models``: the genomes'
     :func:`compile_padded` models when the caller has compiled them already).
 
     ``obs_mask_fn(hinge_mask, ball_mask) -> (obs,) mask`` comes from the environment's
-    task, which owns the observation layout.
+    task, which owns the observation layout; ``healthy_fn(genome) -> (low, high)`` from the
+    environment too (``MorphEnv.healthy_range``: where each body's episode ends). Without it
+    the ranges are NaN, which a relative-mode env takes as unhealthy everywhere.
     """
     if models is None:
         models = [compile_padded(g, tmpl) for g in genomes]
@@ -189,4 +194,6 @@ def build(genomes: Sequence[G.Genome], tmpl: Template, obs_mask_fn,
         obs_mask=jnp.asarray(np.stack([obs_mask_fn(h, b) for h, b in zip(hinge, ball)])),
         slot_hinge=jnp.asarray(hinge),
         slot_ball=jnp.asarray(ball),
+        healthy_z=jnp.asarray(np.array([healthy_fn(g) if healthy_fn else (np.nan, np.nan) for g in genomes],
+                                       np.float32).reshape(len(genomes), 2)),
     )

@@ -80,6 +80,9 @@ class BraxEnv(Env):
         self.obs_index = np.flatnonzero(self.obs_mask)  # (observation_size,) the padded entries kept
         self.action_slots = np.flatnonzero(self.hinge + self.ball)  # (action_size,) each action's slot
         self._qpos0 = cpu.init_qpos(self.mj_model).astype(np.float32)
+        # the body's own healthy range (cpu.healthy_range, as the batch and the CPU twin), or None
+        self.healthy_z = (jnp.asarray(cpu.healthy_range(genome, self.cfg), jnp.float32)
+                          if self.cfg.healthy_z_mode == "relative" else None)
         self._quats = cpu.quaternion_index(self.mj_model)  # (k, 4) qpos of the free and ball quaternions
 
     # -- Brax's Env interface ----------------------------------------------------------------
@@ -126,13 +129,13 @@ class BraxEnv(Env):
         cfg, m, info = self.cfg, self.sys, state.info["task"]
         per_slot = jnp.zeros(cfg.capacity.slots).at[self.action_slots].set(action)
         a, ctrl = controls(jnp, per_slot, self.hinge, self.ball, self.index, self.mj_model.nu)
-        before = env.reading(state.pipeline_state, info)
+        before = env.reading(state.pipeline_state, info, self.healthy_z)
         data = state.pipeline_state.replace(ctrl=ctrl)
         data = jax.lax.fori_loop(0, cfg.frame_skip, lambda _, d: mjx.step(m, d), data)
         if cfg.contact_forces:
             data = mjx.rne_postconstraint(m, data)
-        obs, reward, healthy, _, terms = outcome(self.task, jnp, before, env.reading(data, info), a, self.index,
-                                                 self.obs_mask, cfg)
+        obs, reward, healthy, _, terms = outcome(self.task, jnp, before, env.reading(data, info, self.healthy_z), a,
+                                                 self.index, self.obs_mask, cfg)
         return state.replace(pipeline_state=data, obs=obs[self.obs_index], reward=reward,
                              done=(~healthy).astype(jnp.float32), metrics={**state.metrics, **terms})
 

@@ -73,8 +73,9 @@ class Cohort:
         self.order = (shard.pad_population(len(self.trained), devices, at_least) if self.trained
                       else np.zeros(0, np.int64))
 
-    def bodies(self, obs_mask) -> batch.Bodies:
-        """The padded batch (``obs_mask``: the env's, see MorphEnv.obs_mask)."""
+    def bodies(self, obs_mask, healthy_fn=None) -> batch.Bodies:
+        """The padded batch (``obs_mask``, ``healthy_fn``: the env's, see MorphEnv.obs_mask and
+        MorphEnv.healthy_range)."""
         good = [k for k, ok in enumerate(self.ok) if ok]
         if good:
             stand_in, model = self.genomes[self.trained[good[0]]], self.models[good[0]]
@@ -83,7 +84,7 @@ class Cohort:
             model = batch.compile_padded(stand_in, self.template)
         genomes = [self.genomes[self.trained[k]] if self.ok[k] else stand_in for k in self.order]
         models = [self.models[k] if self.ok[k] else model for k in self.order]
-        return batch.build(genomes, self.template, obs_mask, models)
+        return batch.build(genomes, self.template, obs_mask, models, healthy_fn)
 
     def keys(self, key):
         """One PRNG key per body of the batch: the trained rows get the keys of an unpadded

@@ -19,7 +19,7 @@ from typing import Any
 
 from evojax_morph import genome as G
 from evojax_morph import tasks
-from evojax_morph.env_config import EnvConfig
+from evojax_morph.env_config import HEALTHY_Z_MODES, EnvConfig
 from evojax_morph.errors import ConfigError
 from evojax_morph.template import MODES as TEMPLATE_MODES
 from evojax_morph.evolve import SELECTIONS, EvolveConfig, check_capacity
@@ -398,7 +398,13 @@ FIELD_HELP = {
     "env.ctrl_cost_weight": "cost weight of sum(action^2)",
     "env.contact_cost_weight": "cost weight of sum(clip(cfrc_ext, -1, 1)^2)",
     "env.healthy_reward": "reward per step while the torso is within healthy_z (Gymnasium Ant-v5: 1)",
-    "env.healthy_z": "[low, high]: an episode ends when the torso height leaves it",
+    "env.healthy_z": "[low, high]: an episode ends when the torso height leaves it (healthy_z_mode relative: "
+                     "the Ant's range, fitted to each body)",
+    "env.healthy_z_mode": "absolute = every body's episode ends outside env.healthy_z (the seed's); relative = "
+                          "env.healthy_z is the Ant's range and each body gets it fitted to its own size: the "
+                          "lower end scaled by its rest height over the Ant's (the torso heights both settle at "
+                          "under zero actions), the upper end by its start height over the Ant's (walk-ant-v5's "
+                          "default: Gymnasium's [0.2, 1] is the Ant's)",
     "env.reset_noise": "scale of the random perturbation of the initial joint positions and velocities",
     "env.contact_forces": "external contact forces in the observation and the contact cost",
     "env.goal_distance": "[low, high] metres from the start of the goal task's target, drawn per episode",
@@ -494,6 +500,7 @@ CHOICES = {
     "env.physics.integrator": ("Euler", "RK4", "implicitfast"),
     "env.physics.solver": ("Newton", "CG"),
     "env.physics.cone": ("elliptic", "pyramidal"),
+    "env.healthy_z_mode": HEALTHY_Z_MODES,
     "td3.activation": TD3_ACTIVATIONS,
     "td3.storage_dtype": TD3_STORAGE_DTYPES,
     "td3.fitness": TD3_FITNESS_MODES,

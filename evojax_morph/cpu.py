@@ -10,9 +10,15 @@ The observation and action layouts are those of a padded template (``spec``, a
 ``template.TemplateSpec``; default the full template of ``cfg.capacity``): a replay must use
 the template the policy was trained in (a run records it per generation,
 ``rundir.load_template``).
+
+:func:`healthy_range` is where every simulator (this one, the batch, ``brax_env``) gets a
+body's healthy torso height range from (``env.healthy_z_mode``).
 """
 
 from __future__ import annotations
+
+import functools
+import math
 
 import mujoco
 import numpy as np
@@ -32,6 +38,62 @@ def init_qpos(m: mujoco.MjModel) -> np.ndarray:
             a = m.jnt_qposadr[j]
             qpos[a] = inside_range(qpos[a], *m.jnt_range[j])
     return qpos
+
+
+SETTLE_S = 2.0  # seconds of zero actions after which a body's torso height is its rest height
+
+
+@functools.lru_cache(maxsize=4096)
+def rest_height(genome: G.Genome, physics: mjcf.Physics) -> float:
+    """The torso height a body comes to rest at: released from its noiseless start pose
+    (:func:`init_qpos`) and left ``SETTLE_S`` seconds under zero actions in CPU MuJoCo on its
+    own MJCF with ``physics``; rounded to 1 mm, so that the last bits of one machine's
+    floating point do not move a range. NaN if the simulation blows up on its own.
+
+    Measured on the ``paper`` preset's first 30 bodies (seeds 0-2) and the Ant: most are
+    still within 0.1 mm after 1-2 s; a few sag on by a few centimetres over the next 3 s."""
+    m = mjcf.compile_model(genome, physics)
+    d = mujoco.MjData(m)
+    d.qpos[:] = init_qpos(m)
+    mujoco.mj_forward(m, d)
+    for _ in range(round(SETTLE_S / m.opt.timestep)):
+        mujoco.mj_step(m, d)
+    z = float(d.qpos[2])
+    return round(z, 3) if math.isfinite(z) else math.nan
+
+
+def healthy_range(genome: G.Genome, cfg: EnvConfig) -> tuple[float, float]:
+    """(low, high) torso height of ``genome``'s healthy range under ``cfg``.
+
+    ``env.healthy_z_mode`` absolute: ``cfg.healthy_z`` for every body. relative:
+    ``cfg.healthy_z`` is the Ant's range (Gymnasium's [0.2, 1] under ``walk-ant-v5``), fitted
+    to each body by the Ant's own proportions:
+
+    * low = low x (its rest height / the Ant's), :func:`rest_height` of both under the run's
+      physics (the Ant's 0.3825 m under the batch's defaults). A body has *fallen* when its
+      torso is below that share of the height it rests at on its own legs: 52 % under
+      ``walk-ant-v5``, as for the Ant (0.2 of 0.3825 m). A body resting at 0.1 m ends its
+      episode below 0.052 m: propped up on its legs by a torso of radius 0.04 m, that is its
+      torso down on the floor (collapsed, or lying on its back); a body resting on its torso
+      already (radius 0.1 m) cannot fall further, as the Ant (0.25 m) cannot under Gymnasium's
+      0.2 m: only its being pushed into the floor ends its episode.
+    * high = high x (its start height / the Ant's) (``mjcf.start_height``: 0.75 m for all but
+      bodies whose legs reach further down). The upper end is not a fall: it ends an episode
+      where the body was thrown up, and must hold the body's start pose, from where it is
+      dropped; scaling it down to a low body's rest height would end its episodes before it
+      landed.
+
+    The Ant's range is exactly ``cfg.healthy_z`` (both ratios are 1). A body whose zero-action
+    settle blows up keeps ``cfg.healthy_z`` (it blows up in training as well). Cached per
+    (genome, physics): the batch, the CPU twin and ``brax_env`` compute the same numbers."""
+    lo, hi = (float(v) for v in cfg.healthy_z)
+    if cfg.healthy_z_mode == "absolute":
+        return lo, hi
+    ant, physics = G.ant(), cfg.physics
+    rest, rest_ant = rest_height(genome, physics), rest_height(ant, physics)
+    if not (math.isfinite(rest) and rest > 0 and math.isfinite(rest_ant) and rest_ant > 0):
+        return lo, hi
+    return lo * (rest / rest_ant), hi * (mjcf.start_height(genome, physics) / mjcf.start_height(ant, physics))
 
 
 def quaternion_index(m: mujoco.MjModel) -> np.ndarray:
@@ -93,13 +155,15 @@ class CpuEnv:
         self.obs_mask = self.task.obs_mask(cfg, self.hinge, self.ball, self.spec)
         self.steps = 0
         self.info = self.task.reset_info(np, None, init_qpos(self.model), cfg)  # the episode's draws (reset)
+        # the body's own healthy range (healthy_range), None where env.healthy_z applies as it is
+        self.healthy_z = np.asarray(healthy_range(genome, cfg)) if cfg.healthy_z_mode == "relative" else None
 
     # -- state -----------------------------------------------------------------------------
 
     def reading(self) -> Reading:
         """The current state as the task reads it (copies: MuJoCo steps its arrays in place)."""
         d = self.data
-        return Reading(d.qpos.copy(), d.qvel.copy(), d.cfrc_ext.copy(), self.info)
+        return Reading(d.qpos.copy(), d.qvel.copy(), d.cfrc_ext.copy(), self.info, self.healthy_z)
 
     def reset(self, rng: np.random.Generator | None = None) -> np.ndarray:
         """Reset to the initial pose, with the env's reset noise when ``rng`` is given, and

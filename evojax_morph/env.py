@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from evojax_morph import batch, tasks
+from evojax_morph import batch, cpu, tasks
 from evojax_morph.template import TemplateSpec, as_spec
 from evojax_morph._mjx import mjx
 from evojax_morph.env_config import EnvConfig  # noqa: F401  (defined there, free of JAX; re-exported)
@@ -55,9 +55,10 @@ def make_env(cfg: EnvConfig, spec: TemplateSpec | None = None) -> "MorphEnv":
     return MorphEnv(cfg, spec)
 
 
-def reading(data: mjx.Data, info: dict | None = None) -> Reading:
-    """What a task reads from one environment's ``mjx.Data`` and its episode's ``info``."""
-    return Reading(data.qpos, data.qvel, data._impl.cfrc_ext, info)
+def reading(data: mjx.Data, info: dict | None = None, healthy_z=None) -> Reading:
+    """What a task reads from one environment's ``mjx.Data``, its episode's ``info`` and its
+    body's own healthy range (None: ``cfg.healthy_z``)."""
+    return Reading(data.qpos, data.qvel, data._impl.cfrc_ext, info, healthy_z)
 
 
 class MorphEnv:
@@ -79,7 +80,18 @@ class MorphEnv:
 
     def bodies(self, genomes) -> batch.Bodies:
         """Compile genomes into the batched ``Bodies`` this env steps (leading pop axis)."""
-        return batch.build(genomes, self.template, self.obs_mask)
+        return batch.build(genomes, self.template, self.obs_mask, healthy_fn=self.healthy_range)
+
+    def healthy_range(self, genome) -> tuple[float, float]:
+        """(low, high) torso height of a body's healthy range (``cpu.healthy_range``: the same
+        numbers the CPU twin and ``brax_env`` use), computed on the host when a batch is built."""
+        return cpu.healthy_range(genome, self.cfg)
+
+    def healthy_z(self, body: batch.Bodies):
+        """What the task's health check reads as the body's own range: its ``healthy_z`` in
+        relative mode; None (``cfg.healthy_z`` as it is) in absolute mode, whose program is
+        then the seed's."""
+        return body.healthy_z if self.cfg.healthy_z_mode == "relative" else None
 
     def obs_mask(self, hinge: np.ndarray, ball: np.ndarray) -> np.ndarray:
         """(obs,) mask of the observation entries that belong to real parts of a body."""
@@ -143,13 +155,14 @@ class MorphEnv:
         info: the episode's task draws (``State.info["task"]``; a task drawing nothing needs none)."""
         cfg, t, m = self.cfg, self.template, body.model
         a, ctrl = controls(jnp, action, body.slot_hinge, body.slot_ball, t, t.nu)
-        before = reading(data, info)
+        hz = self.healthy_z(body)
+        before = reading(data, info, hz)
         data = data.replace(ctrl=ctrl)
         data = jax.lax.fori_loop(0, cfg.frame_skip, lambda _, d: mjx.step(m, d), data)
         if cfg.contact_forces:
             data = mjx.rne_postconstraint(m, data)
-        obs, reward, healthy, finite, terms = outcome(self.task, jnp, before, reading(data, info), a, t, body.obs_mask,
-                                                      cfg)
+        obs, reward, healthy, finite, terms = outcome(self.task, jnp, before, reading(data, info, hz), a, t,
+                                                      body.obs_mask, cfg)
         f32 = lambda x: x.astype(jnp.float32)  # noqa: E731
         return data, obs, reward, f32(~healthy), f32(~finite), terms
 

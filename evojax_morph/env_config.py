@@ -10,6 +10,9 @@ from evojax_morph import genome as G
 from evojax_morph.errors import ConfigError
 from evojax_morph import mjcf
 
+# env.healthy_z_mode: how env.healthy_z applies to a body (cpu.healthy_range)
+HEALTHY_Z_MODES = ("absolute", "relative")
+
 
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
@@ -28,6 +31,9 @@ class EnvConfig:
     contact_cost_weight: float = 5e-4
     healthy_reward: float = 0.0
     healthy_z: tuple[float, float] = (0.0, 2.0)
+    # "absolute": healthy_z for every body (the seed's walk); "relative": healthy_z is the Ant's
+    # range, fitted to each body's rest and start heights (walk-ant-v5; cpu.healthy_range)
+    healthy_z_mode: str = "absolute"
     reset_noise: float = 0.1
     contact_forces: bool = True  # in the observation and the contact cost (needs rne_postconstraint)
     max_velocity: float = 1e3  # |qvel| beyond this counts as a blown-up simulation, like NaN
@@ -44,6 +50,10 @@ class EnvConfig:
         lo, hi = self.healthy_z
         if not lo < hi:
             raise ConfigError("env.healthy_z", f"lower must be < upper, got {self.healthy_z}")
+        if self.healthy_z_mode not in HEALTHY_Z_MODES:
+            raise ConfigError("env.healthy_z_mode", f"must be 'absolute' or 'relative', got {self.healthy_z_mode!r}")
+        if self.healthy_z_mode == "relative" and not 0 <= lo:
+            raise ConfigError("env.healthy_z", f"relative (env.healthy_z_mode) needs a lower end >= 0, got {lo:g}")
         if self.reset_noise < 0:
             raise ConfigError("env.reset_noise", f"must be >= 0, got {self.reset_noise}")
         lo, hi = self.goal_distance
@@ -52,7 +62,8 @@ class EnvConfig:
 
     @classmethod
     def ant_v5(cls, **kw) -> "EnvConfig":
-        """The ``walk-ant-v5`` task's config: Gymnasium Ant-v5's reward weights."""
+        """The ``walk-ant-v5`` task's config: Gymnasium Ant-v5's reward weights, its healthy
+        range the Ant's and fitted to every other body (``healthy_z_mode`` relative)."""
         from evojax_morph.tasks import walk
 
         return walk.ant_v5_config(**kw)

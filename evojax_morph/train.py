@@ -150,7 +150,7 @@ def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=N
     from evojax_morph import shard, survivors
     from evojax_morph.cohort import Rows
 
-    bodies = shard.place_bodies(trainer, cohort.bodies(env.obs_mask))
+    bodies = shard.place_bodies(trainer, cohort.bodies(env.obs_mask, env.healthy_range))
     state = trainer.init(cohort.keys(key), bodies)
     if callable(carried):
         carried = carried(state)

@@ -51,7 +51,10 @@ def test_registry():
     v5 = EnvConfig.ant_v5()
     assert v5 == walk.ant_v5_config() == tasks.get("walk-ant-v5").default_config()
     assert (v5.healthy_reward, v5.ctrl_cost_weight, v5.healthy_z) == (1.0, 0.5, (0.2, 1.0))
+    assert v5.healthy_z_mode == "relative" and EnvConfig().healthy_z_mode == "absolute"
     assert tasks.get("walk").default_config() == EnvConfig()  # the seed's task is the default
+    with pytest.raises(ValueError, match=r"^env\.healthy_z_mode: must be 'absolute' or 'relative', got 'fitted'$"):
+        EnvConfig(healthy_z_mode="fitted")
 
 
 def test_reward_terms_are_the_metrics():
@@ -108,19 +111,23 @@ def _batch_step(env, body, before: Reading, after: Reading, action):
     a, ctrl = controls(jnp, jnp.asarray(action, jnp.float32), body.slot_hinge, body.slot_ball, env.template,
                        env.template.nu)
     info = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), before.info)  # the episode's draws, the twin's
-    obs, reward, healthy, finite, terms = outcome(env.task, jnp, E.reading(put(before), info),
-                                                  E.reading(put(after), info), a, env.template, body.obs_mask, env.cfg)
+    hz = env.healthy_z(body)  # the body's own range in relative mode, as _step_one reads it
+    obs, reward, healthy, finite, terms = outcome(env.task, jnp, E.reading(put(before), info, hz),
+                                                  E.reading(put(after), info, hz), a, env.template, body.obs_mask,
+                                                  env.cfg)
     return np.asarray(ctrl), np.asarray(obs), float(reward), bool(healthy), bool(finite), terms
 
 
 @pytest.mark.parametrize("task", tasks.names())
 def test_batch_and_cpu_twin_agree_on_the_same_state(task):
     """Same state, same action: the same observation (layout, masks, values), controls,
-    reward terms and termination, for every example body, a healthy, a fallen and a
-    blown-up step; and the same per-episode task state drawn from both start poses."""
+    reward terms and termination, for every example body and a small one resting at 0.1 m,
+    a healthy, a low (just above the body's own lower end, below walk-ant-v5's 0.2 m for the
+    small body), a fallen and a blown-up step; the same healthy range; and the same
+    per-episode task state drawn from both start poses."""
     cfg = tasks.get(task).default_config(capacity=CAP)
     env = E.MorphEnv(cfg)
-    genomes = G.examples() + [G.ant()]
+    genomes = G.examples() + [G.ant(), small_ant()]
     bodies = env.bodies(genomes)
     rng = np.random.default_rng(1)
     for i, g in enumerate(genomes):
@@ -136,7 +143,9 @@ def test_batch_and_cpu_twin_agree_on_the_same_state(task):
         for k in info_np:
             np.testing.assert_allclose(np.asarray(info_jnp[k]), info_np[k], rtol=1e-6, atol=1e-6, err_msg=task)
         assert twin_q0[2] == pytest.approx(q0[2])
-        for case in ("healthy", "fallen", "blown up"):
+        low, high = twin.healthy_z if twin.healthy_z is not None else cfg.healthy_z
+        np.testing.assert_array_equal(np.asarray(bodies.healthy_z[i]), np.float32([low, high]))
+        for case in ("healthy", "low", "fallen", "blown up"):
             twin.reset(rng)
             for _ in range(5):
                 twin.step(rng.uniform(-1, 1, CAP.slots))
@@ -146,7 +155,7 @@ def test_batch_and_cpu_twin_agree_on_the_same_state(task):
             obs_cpu, r_cpu, terminated, _ = twin.step(action)
             after = twin.reading()
             if case != "healthy":
-                after.qpos[2] = -1.0 if case == "fallen" else after.qpos[2]
+                after.qpos[2] = {"fallen": -1.0, "low": low + 0.005}.get(case, after.qpos[2])
                 after.qvel[0] = 1e4 if case == "blown up" else after.qvel[0]
                 twin.data.qpos[:], twin.data.qvel[:] = after.qpos, after.qvel
                 obs_cpu = twin.obs()
@@ -162,7 +171,7 @@ def test_batch_and_cpu_twin_agree_on_the_same_state(task):
             else:
                 assert not np.any(obs) and reward == 0.0, where
             assert reward == pytest.approx(r_cpu, rel=1e-4, abs=1e-4), where
-            assert (not healthy) == terminated == (case != "healthy"), where
+            assert (not healthy) == terminated == (case in ("fallen", "blown up")), where
             assert finite == (case != "blown up"), where
             # each motor of the twin and its namesake in the batch get the slot's clipped action
             for own_a, pad_a, name in _by_name(twin, padded)[2]:
@@ -171,6 +180,67 @@ def test_batch_and_cpu_twin_agree_on_the_same_state(task):
                 assert ctrl[pad_a] == pytest.approx(want) and twin.data.ctrl[own_a] == pytest.approx(want), where
             assert np.count_nonzero(ctrl) == np.count_nonzero(twin.data.ctrl), where
             assert set(terms) == set(env.task.metrics), where
+
+
+def small_ant(scale: float = 0.2, torso: float = 0.04) -> G.Genome:
+    """The Ant at ``scale`` of its size on a torso of radius ``torso``: it rests at about 0.1 m,
+    propped up on its legs."""
+    legs = tuple(G.Leg(tuple(scale * a for a in leg.attach),
+                       tuple(dataclasses.replace(s, length=scale * s.length, radius=scale * s.radius)
+                             for s in leg.segments)) for leg in G.ant().legs)
+    return G.Genome(G.Body("sphere", torso), legs)
+
+
+def test_walk_ant_v5_fits_the_healthy_range_to_each_body():
+    """Gymnasium's [0.2, 1] is the Ant's, exactly, under any physics; a body resting at 0.1 m
+    on its legs is not ended at once (the absolute range ends it within a second), while the
+    same body collapsed onto its torso or lying on its back still is."""
+    from evojax_morph import cpu, mjcf
+
+    v5 = EnvConfig.ant_v5(capacity=CAP)
+    for physics in (v5.physics, mjcf.Physics()):  # the batch's Euler, the seed's RK4
+        assert cpu.healthy_range(G.ant(), dataclasses.replace(v5, physics=physics)) == (0.2, 1.0)
+    np.testing.assert_array_equal(CpuEnv(G.ant(), v5).healthy_z, [0.2, 1.0])
+    absolute = dataclasses.replace(v5, healthy_z_mode="absolute")
+    body = small_ant()
+    rest = cpu.rest_height(body, v5.physics)
+    low, high = cpu.healthy_range(body, v5)
+    assert 0.09 < rest < 0.11 and low == pytest.approx(0.2 * rest / cpu.rest_height(G.ant(), v5.physics))
+    assert 0.045 < low < 0.055 and high == 1.0 and cpu.healthy_range(body, absolute) == (0.2, 1.0)
+
+    def rest_for(cfg, seconds=3.0):
+        """Zero actions from the start pose: the step at which the episode ended (None: it did not)."""
+        twin = CpuEnv(body, cfg)
+        twin.reset(None)
+        for t in range(round(seconds / cfg.dt)):
+            if twin.step(np.zeros(CAP.slots))[2]:
+                return t, twin.termination()
+        return None, float(twin.data.qpos[2])
+
+    t, why = rest_for(absolute)
+    assert t is not None and t < 20 and why.startswith("torso height z = 0.") and "env.healthy_z [0.2, 1]" in why
+    assert rest_for(v5) == (None, pytest.approx(rest, abs=0.005))
+
+    twin = CpuEnv(body, v5)
+    twin.reset(None)
+    q0 = twin.data.qpos.copy()
+
+    def judged(z, quat=None):
+        q = q0.copy()
+        q[2] = z
+        if quat is not None:
+            q[3:7] = quat
+        twin.set_state(q)
+        healthy = bool(outcome(twin.task, np, twin.reading(), twin.reading(), np.zeros(CAP.slots), twin.index,
+                               twin.obs_mask, v5)[2])
+        assert healthy == (twin.termination() is None)
+        return healthy
+
+    assert judged(rest) and judged(0.06) and judged(0.75)  # at rest, sagging a little, at the start height
+    assert not judged(body.body.radius)  # collapsed: the torso down on the floor
+    assert not judged(body.body.radius, _roll(np.pi))  # flipped: on its back, legs up
+    assert not judged(1.05)  # thrown up
+    assert "this body's healthy range [0.05" in twin.termination() and "relative" in twin.termination()
 
 
 # ---------------------------------------------------------------------------------------

@@ -51,12 +51,15 @@ class Reading(NamedTuple):
     angular velocity), as both models lay it out. cfrc_ext (nbody, 6): external contact
     forces per body (body 0 the world, 1 the torso); zeros unless the simulator computed
     them (``cfg.contact_forces``). info: the episode's draws of ``Task.reset_info`` (a dict
-    of arrays; empty for a task that draws nothing, None where no episode is running)."""
+    of arrays; empty for a task that draws nothing, None where no episode is running).
+    healthy_z: (2,) the body's own healthy torso height range (``env.healthy_z_mode``
+    relative: ``cpu.healthy_range``, computed once per body); None: ``cfg.healthy_z``."""
 
     qpos: Any
     qvel: Any
     cfrc_ext: Any
     info: Any = None
+    healthy_z: Any = None
 
 
 class SlotIndex(Protocol):
@@ -214,17 +217,30 @@ def contact_cost(xp, r: Reading, cfg):
     return cfg.contact_cost_weight * xp.sum(xp.clip(r.cfrc_ext, -1.0, 1.0) ** 2)
 
 
+def healthy_bounds(r: Reading, cfg):
+    """(low, high) of the torso height this body's episode stays healthy in: its own range
+    (``Reading.healthy_z``, relative mode) or ``cfg.healthy_z``."""
+    return tuple(cfg.healthy_z) if r.healthy_z is None else (r.healthy_z[0], r.healthy_z[1])
+
+
 def torso_height_ok(xp, r: Reading, cfg):
-    """Whether the torso height lies within ``cfg.healthy_z`` (a bool scalar)."""
+    """Whether the torso height lies within the body's healthy range (a bool scalar)."""
     z = r.qpos[2]
-    return (z >= cfg.healthy_z[0]) & (z <= cfg.healthy_z[1])
+    lo, hi = healthy_bounds(r, cfg)
+    return (z >= lo) & (z <= hi)
 
 
 def torso_height_reason(r: Reading, cfg) -> str | None:
     """Why :func:`torso_height_ok` fails, in words (numpy; for people); None when it holds."""
-    lo, hi = cfg.healthy_z
+    lo, hi = (float(v) for v in healthy_bounds(r, cfg))
     z = float(r.qpos[2])
-    return None if lo <= z <= hi else f"torso height z = {z:.3f} m outside env.healthy_z [{lo:g}, {hi:g}]"
+    if lo <= z <= hi:
+        return None
+    if r.healthy_z is None:
+        return f"torso height z = {z:.3f} m outside env.healthy_z [{lo:g}, {hi:g}]"
+    a, b = cfg.healthy_z
+    return (f"torso height z = {z:.3f} m outside this body's healthy range [{lo:.3f}, {hi:.3f}] "
+            f"(env.healthy_z [{a:g}, {b:g}] fitted to it: env.healthy_z_mode relative)")
 
 
 def is_finite(xp, r: Reading, obs, cfg):

@@ -6,6 +6,12 @@
 The x-velocity is the torso's displacement over the control step divided by its duration
 (``cfg.dt``). An episode ends when the torso height leaves ``healthy_z`` or the state goes
 non-finite. ``walk-ant-v5`` is the same task with Gymnasium Ant-v5's weights.
+
+Gymnasium's healthy range [0.2, 1] m is the Ant's: under it, 6 of the ``paper`` preset's first
+10 bodies (seed 0) ended every episode within 7-187 steps under zero actions, their torsos
+settling at 0.10-0.20 m, so selection would mostly have rewarded a rest height above 0.2 m.
+``walk-ant-v5`` therefore fits the range to each body (``healthy_z_mode`` relative,
+``cpu.healthy_range``): the Ant keeps exactly [0.2, 1].
 """
 
 from __future__ import annotations
@@ -30,8 +36,10 @@ def default_config(**overrides) -> EnvConfig:
 
 
 def ant_v5_config(**overrides) -> EnvConfig:
-    """Gymnasium Ant-v5's weights: healthy reward 1, ctrl cost 0.5, torso z in [0.2, 1]."""
-    weights = dict(ctrl_cost_weight=0.5, contact_cost_weight=5e-4, healthy_reward=1.0, healthy_z=(0.2, 1.0))
+    """Gymnasium Ant-v5's weights: healthy reward 1, ctrl cost 0.5, torso z in [0.2, 1] for the
+    Ant, fitted to every other body (relative)."""
+    weights = dict(ctrl_cost_weight=0.5, contact_cost_weight=5e-4, healthy_reward=1.0, healthy_z=(0.2, 1.0),
+                   healthy_z_mode="relative")
     return EnvConfig(**{"task": ANT_V5.name, **weights, **overrides})
 
 
@@ -44,5 +52,6 @@ TASK = base.Task(
 )
 ANT_V5 = dataclasses.replace(
     TASK, name="walk-ant-v5", default_config=ant_v5_config,
-    summary="walk with Gymnasium Ant-v5's weights (healthy reward 1, ctrl cost 0.5, z in [0.2, 1])",
+    summary="walk with Gymnasium Ant-v5's weights (healthy reward 1, ctrl cost 0.5, z in [0.2, 1] for the Ant, "
+            "fitted to each body)",
 )
