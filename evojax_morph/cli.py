@@ -35,13 +35,16 @@ def fail(e: BaseException, code: int = 2) -> int:
 SECTIONS = {"run": "what the evolution loop does", "env": "the task (env.task) and the body template",
             "td3": "the TD3 learner of every body", "evolve": "the evolution operators"}
 COMMON_FIELDS = ("run.generations", "run.steps_per_generation", "run.survivors", "run.seed", "env.task",
-                 "evolve.population", "evolve.selection", "run.inherit", "td3.batch_size", "td3.num_envs")
+                 "evolve.population", "evolve.selection", "run.inherit", "run.fitness", "td3.batch_size",
+                 "td3.num_envs")
 # --help's one-line texts for common fields whose full description (--help-all) runs long
 SHORT_TEXT = {
     "run.survivors": "the bodies kept: keep their fitness (the published code), retrain, or continue",
     "env.task": "the task every body learns (each brings its own env defaults; README: Tasks)",
     "evolve.selection": "who breeds and who leaves (README: Populations and selection)",
     "run.inherit": "children start from their first parent's trained agent, or fresh",
+    "run.fitness": "max incl. t = 0 (the paper's; short budgets rank untrained policies), max-trained (what "
+                   "TD3 taught), mean-last (robust)",
 }
 
 

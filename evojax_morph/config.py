@@ -17,6 +17,7 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any
 
+from evojax_morph import fitness as F
 from evojax_morph import genome as G
 from evojax_morph import tasks
 from evojax_morph.env_config import HEALTHY_Z_MODES, EnvConfig
@@ -24,7 +25,6 @@ from evojax_morph.errors import ConfigError
 from evojax_morph.template import MODES as TEMPLATE_MODES
 from evojax_morph.evolve import SELECTIONS, EvolveConfig, check_capacity
 from evojax_morph.td3.config import ACTIVATIONS as TD3_ACTIVATIONS
-from evojax_morph.td3.config import FITNESS_MODES as TD3_FITNESS_MODES
 from evojax_morph.td3.config import STORAGE_DTYPES as TD3_STORAGE_DTYPES
 from evojax_morph.td3.config import TD3Config
 
@@ -69,6 +69,11 @@ class Run:
     batch: str = "exact"
     seed: int = 0
     devices: int = 0  # devices the population is sharded over; 0 = every visible device (all hosts)
+    # A body's fitness from its evaluations (evojax_morph.fitness): "max" over the history, t = 0
+    # included (the seed's); "max-trained" over those after the warm-up; "mean-last" of the
+    # last fitness_last
+    fitness: str = "max"
+    fitness_last: int = 5
 
     def __post_init__(self):
         if self.devices < 0:
@@ -78,8 +83,11 @@ class Run:
         if self.steps_per_generation < 1:
             raise ConfigError("run.steps_per_generation", f"must be >= 1, got {self.steps_per_generation}")
         for name, choices in (("budget", BUDGETS), ("survivors", SURVIVORS), ("inherit", INHERIT),
-                              ("baseline", BASELINES), ("template", TEMPLATE_MODES), ("batch", BATCH_MODES)):
+                              ("baseline", BASELINES), ("template", TEMPLATE_MODES), ("batch", BATCH_MODES),
+                              ("fitness", F.MODES)):
             _one_of(f"run.{name}", getattr(self, name), choices)
+        if self.fitness_last < 1:
+            raise ConfigError("run.fitness_last", f"must be >= 1, got {self.fitness_last}")
 
     def steps(self, generation: int) -> int:
         """Env steps per body in generation ``generation`` (0-based)."""
@@ -96,6 +104,19 @@ class RunConfig:
 
     def __post_init__(self):
         check_capacity(self.evolve, self.env.capacity, "env.capacity")  # the operators get env.capacity
+        run, td3 = self.run, self.td3
+        if run.fitness == "max-trained" and run.steps(0) <= td3.warmup_steps:
+            raise ConfigError("run.fitness", f"max-trained counts only evaluations after the warm-up, but generation "
+                                             f"0 trains {run.steps(0)} env steps per body and td3.warmup_steps is "
+                                             f"{td3.warmup_steps}: no evaluation would count")
+        if run.fitness == "mean-last" and run.fitness_last > td3.history_length:
+            raise ConfigError("run.fitness_last", f"must be <= td3.history_length ({td3.history_length}), the "
+                                                  f"evaluations kept per body, got {run.fitness_last}")
+
+
+def fitness_rule(cfg: "RunConfig") -> F.Rule:
+    """The selection rule of ``cfg`` (``run.fitness``, with the learner's warm-up)."""
+    return F.Rule(cfg.run.fitness, cfg.run.fitness_last, cfg.td3.warmup_steps)
 
 
 def _smoke() -> RunConfig:
@@ -297,10 +318,42 @@ def load_file(path: str) -> dict:
 # (every run's config.json) still hold them: they are accepted when they agree with the env
 # field, as they always did, and dropped; a file where they disagree is refused, naming both.
 RETIRED = {"evolve.capacity": "env.capacity", "td3.episode_length": "env.episode_length"}
+# td3.fitness (max | last | mean_last_k) and td3.fitness_k were the learner's until fitness
+# became a selection rule, run.fitness: each old value is the run.fitness (and run.fitness_last)
+# that computes the same number ("last" is the mean of the last 1). A file giving run.fitness
+# too must agree.
+RETIRED_FITNESS = {"max": ("max", None), "last": ("mean-last", 1), "mean_last_k": ("mean-last", "fitness_k")}
+
+
+def _retire_fitness(out: dict) -> dict:
+    td3 = out.get("td3")
+    if not isinstance(td3, dict) or not ({"fitness", "fitness_k"} & set(td3)):
+        return out
+    old = td3.get("fitness", "max")  # TD3Config's default then
+    if old not in RETIRED_FITNESS:
+        raise ConfigError("td3.fitness", f"no longer a field (run.fitness is used); it was one of "
+                                         f"{', '.join(RETIRED_FITNESS)}, got {json.dumps(old)}")
+    mode, last = RETIRED_FITNESS[old]
+    mapped = {"fitness": mode}
+    if last is not None:
+        mapped["fitness_last"] = td3.get("fitness_k", 5) if last == "fitness_k" else last
+    run = out.get("run", {})
+    run = run if isinstance(run, dict) else {}
+    for name, value in mapped.items():
+        if name in run and run[name] != value:
+            given = f"td3.fitness {json.dumps(old)}" + (f" with td3.fitness_k {json.dumps(td3.get('fitness_k', 5))}"
+                                                       if last == "fitness_k" else "")
+            raise ConfigError("td3.fitness", f"no longer a field (run.fitness is used); this config has {given}, "
+                                             f"which is run.{name} {json.dumps(value)}, but run.{name} is "
+                                             f"{json.dumps(run[name])}: set run.fitness instead")
+    out = dict(out)
+    out["td3"] = {k: v for k, v in td3.items() if k not in ("fitness", "fitness_k")}
+    out["run"] = {**run, **mapped}
+    return out
 
 
 def _retire(data: dict, base: "RunConfig") -> dict:
-    out = dict(data)
+    out = _retire_fitness(dict(data))
     env = None
     for path, source in RETIRED.items():
         section, name = path.split(".")
@@ -378,6 +431,15 @@ FIELD_HELP = {
     "run.seed": "seed of the evolution and of every JAX key",
     "run.devices": "devices the population is sharded over, 0 = every visible device (shortcut --devices; "
                    "--resume may change it)",
+    "run.fitness": "a body's fitness from its evaluations (every td3.eval_every env steps and one at t = 0, before "
+                   "any update): max = the maximum over all of them, t = 0 included (the seed's rule; reproduces "
+                   "the paper, but at short budgets ranks bodies by how well their untrained policy stands still: "
+                   "under the seed's reward the untrained Ant's -8.8 beat every later evaluation through 100k "
+                   "steps); max-trained = the maximum over the evaluations after td3.warmup_steps (learning "
+                   "started; for every body alike, continued and inheriting ones too): ranks what TD3 taught; "
+                   "mean-last = the mean of the last fitness_last evaluations: robust to one lucky evaluation, "
+                   "rewards where training ended",
+    "run.fitness_last": "evaluations run.fitness mean-last averages (all of them when there are fewer)",
     "env.task": "the task every body learns (evojax_morph/tasks; it brings its own env defaults): "
                 "walk = the seed's reward, walk-ant-v5 = Gymnasium Ant-v5's weights, turn = yaw rate, "
                 "jump = torso height, goal = velocity towards a floor point drawn per episode",
@@ -429,9 +491,6 @@ FIELD_HELP = {
     "td3.eval_every": "env steps between evaluations (one evaluation chunk; Ctrl-C stops between chunks)",
     "td3.eval_episodes": "deterministic episodes per evaluation, run in parallel",
     "td3.eval_seed": "every evaluation resets its envs from this seed; null = a fixed per-body key",
-    "td3.fitness": "a body's fitness from its evaluations: max over the history (the seed), last, or mean of "
-                   "the last fitness_k",
-    "td3.fitness_k": "evaluations averaged by fitness mean_last_k",
     "td3.history_length": "evaluations kept per body (the running max is exact regardless)",
     "evolve.population": "evolved bodies per generation (the Ant baseline comes on top)",
     "evolve.num_parents": "truncation: the fittest bodies selected as parents (tournament, aging: unused)",
@@ -497,13 +556,13 @@ CHOICES = {
     "run.baseline": BASELINES,
     "run.template": TEMPLATE_MODES,
     "run.batch": BATCH_MODES,
+    "run.fitness": F.MODES,
     "env.physics.integrator": ("Euler", "RK4", "implicitfast"),
     "env.physics.solver": ("Newton", "CG"),
     "env.physics.cone": ("elliptic", "pyramidal"),
     "env.healthy_z_mode": HEALTHY_Z_MODES,
     "td3.activation": TD3_ACTIVATIONS,
     "td3.storage_dtype": TD3_STORAGE_DTYPES,
-    "td3.fitness": TD3_FITNESS_MODES,
 }
 
 # What ``--resume`` may change: more (or fewer, not below the done) generations, and where it runs.
@@ -526,8 +585,12 @@ def apply(cfg: RunConfig, flat_overrides: dict[str, Any]) -> RunConfig:
 
 def section(data: dict, name: str) -> dict:
     """The ``name`` section of a config dict (``{}`` when absent), for reading one part of a
-    run's config.json with :func:`from_dict`."""
+    run's config.json with :func:`from_dict`; less the fields that are no longer fields
+    (``RETIRED``, td3.fitness and td3.fitness_k), which a run's older config.json still holds
+    and which only a read of the whole config checks."""
     value = data.get(name, {})
     if not isinstance(value, dict):
         raise ConfigError(name, f"must be an object, got {type(value).__name__}")
-    return value
+    gone = {p.split(".")[1] for p in RETIRED if p.split(".")[0] == name} | (
+        {"fitness", "fitness_k"} if name == "td3" else set())
+    return {k: v for k, v in value.items() if k not in gone}

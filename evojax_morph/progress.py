@@ -5,7 +5,9 @@ A generation is named by its directory's index everywhere (``gen_001`` is genera
 where a count helps it comes as a count: ``gen 1 (2 of 9)``. The bar (rich) shows that,
 env steps per body, agent-steps/s, the best fitness so far and the ETA of the generation,
 or "compiling (...)" with the elapsed time while XLA compiles; after each generation a
-summary table lists every body. Without a terminal (a log file) the bar is replaced by one
+summary table lists every body: its fitness, the env step of the evaluation that gave it and
+its t = 0 evaluation (the policy it started with), and a note when most bodies trained never
+beat that t = 0 score (``fitness.t0_note``). Without a terminal (a log file) the bar is replaced by one
 line per evaluation chunk, lines are never wrapped, and while XLA compiles or a chunk runs
 a line says so every ``HEARTBEAT_S`` seconds (a log must not look hung for minutes).
 Scalars go to ``RUN/tb`` for TensorBoard (tensorboardX) when it is installed, finite ones
@@ -144,13 +146,15 @@ class Reporter:
         elapsed = max(time.time() - self.t0, 1e-9)
         rate = self.n_bodies * env_steps / elapsed
         best = float(np.max(fitness[:n_evolved]))
-        status = f"{env_steps:>9,} steps/body {rate:>9,.0f} agent-steps/s best {best:>8.1f}"
+        # -inf: nothing counts yet (run.fitness max-trained during the warm-up)
+        shown = f"{best:>8.1f}" if math.isfinite(best) else f"{'n/a':>8}"
+        status = f"{env_steps:>9,} steps/body {rate:>9,.0f} agent-steps/s best {shown}"
         self.progress.update(self.task, completed=evals, status=status)
         self.evals = evals
         if not self.live:
             done = " (compiling included)" if self.note else ""
             self._line(f"{self._gen(self.gen)}: evaluation {evals}/{self.n_evals}, {env_steps:,} steps/body, "
-                       f"{rate:,.0f} agent-steps/s, best {best:.1f}, {elapsed:.0f} s{done}")
+                       f"{rate:,.0f} agent-steps/s, best {shown.strip()}, {elapsed:.0f} s{done}")
         self.note = None
         self._scalar("train/best_fitness", best, self.total_steps + env_steps)
         self._scalar("train/agent_steps_per_s", rate, self.total_steps + env_steps)
@@ -162,23 +166,37 @@ class Reporter:
             self.tb.add_scalar(name, float(value), step)
 
     def end_generation(self, gen, fitness, roles, lineage, wall_s: float, env_steps: int,
-                       diversity: dict | None = None) -> None:
+                       diversity: dict | None = None, fitness_step=None, t0_return=None, trained=None,
+                       rule: str | None = None) -> None:
         """The generation's table and line; ``diversity``: evolve.diversity of its evolved
-        bodies (a line of its own, and diversity/* in TensorBoard)."""
+        bodies (a line of its own, and diversity/* in TensorBoard). ``fitness_step``,
+        ``t0_return``: (P,) where each fitness came from and the t = 0 evaluation (columns of
+        the table; NaN: none); ``trained``: the rows trained in this generation (default all;
+        kept survivors are not), which the t = 0 note counts; ``rule``: run.fitness."""
         self.progress.remove_task(self.task)
         self.gen = None  # the heartbeat has nothing to say until the next generation starts
         self.total_steps += env_steps
         evolved = np.array([f for f, r in zip(fitness, roles) if r == "evolved"])
         ant = next((f for f, r in zip(fitness, roles) if r != "evolved"), float("nan"))
         table = Table(title=f"{self._gen(gen)}: {wall_s:.0f} s, {env_steps:,} env steps per body")
-        for col in ("body", "role", "fitness", "parents", "operators"):
+        sourced = fitness_step is not None and t0_return is not None
+        for col in ("body", "role", "fitness", *(("at step", "t = 0") if sourced else ()), "parents", "operators"):
             table.add_column(col)
         order = np.argsort(-np.where(np.isfinite(fitness), fitness, -np.inf), kind="stable")
         for i in order:
             info = lineage[i] if i < len(lineage) else {}
-            table.add_row(str(i), roles[i], f"{fitness[i]:.1f}", ", ".join(map(str, info.get("parents", []))),
+            where = (_step(fitness_step[i]), _value(t0_return[i])) if sourced else ()
+            table.add_row(str(i), roles[i], f"{fitness[i]:.1f}", *where, ", ".join(map(str, info.get("parents", []))),
                           _operators(info))
         self.print(table)
+        if sourced:
+            from evojax_morph import fitness as F
+
+            rows = range(len(fitness)) if trained is None else list(trained)
+            flags = F.no_better_than_t0(np.asarray(fitness)[rows], np.asarray(t0_return)[rows])
+            note = F.t0_note(flags, self._gen(gen), rule)
+            if note:
+                self._text(note)
         best = float(np.max(evolved))
         from evojax_morph import plots  # the one wording and ratio of best vs Ant (report, figures too)
 
@@ -203,6 +221,16 @@ class Reporter:
             self.print(text)
         else:
             self._line(text)
+
+
+def _step(x) -> str:
+    """An env step of the table ("-" where there is none)."""
+    return f"{int(x):,}" if np.isfinite(x) else "-"
+
+
+def _value(x) -> str:
+    """A return of the table ("-" where there is none)."""
+    return "-" if np.isnan(x) else f"{x:.1f}"
 
 
 def _operators(entry: dict) -> str:

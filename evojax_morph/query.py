@@ -21,6 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
+from evojax_morph import fitness as F
 from evojax_morph import genome as G
 from evojax_morph import rundir as R
 
@@ -49,9 +50,11 @@ def summary(run_dir: str | os.PathLike) -> list[dict]:
     best_individual, best_fitness, mean_fitness (over finite fitness values), ant_fitness,
     best_minus_ant, best_over_ant (None unless both are finite and the Ant's fitness is > 0),
     vs_ant (the comparison as text, :func:`evojax_morph.plots.ant_comparison`), env_steps
-    (per body), wall_s, and the evolved bodies' diversity (:func:`evojax_morph.evolve.diversity`,
+    (per body), wall_s, the evolved bodies' diversity (:func:`evojax_morph.evolve.diversity`,
     from the genomes, so runs written before metrics.csv had it show it too): distinct_legs,
-    distinct_joints, genome_distance."""
+    distinct_joints, genome_distance; trained (bodies trained in the generation: all but the
+    kept survivors, the Ant included) and never_beat_t0 (how many of them have a fitness no
+    better than their t = 0 evaluation, :func:`evojax_morph.fitness.no_better_than_t0`)."""
     from evojax_morph import plots
     from evojax_morph.evolve import diversity
 
@@ -72,6 +75,7 @@ def summary(run_dir: str | os.PathLike) -> list[dict]:
         ant_f = _finite_or_none(np.max(ant)) if len(ant) and np.isfinite(ant).any() else None
         m = metrics.get(gen, {})
         children = sum(1 for i in evolved if g.lineage[i].get("parents"))
+        trained = trained_rows(g)
         rows.append({
             "generation": gen,
             "bodies": len(evolved),
@@ -86,8 +90,28 @@ def summary(run_dir: str | os.PathLike) -> list[dict]:
             "env_steps": m.get("env_steps", _max_steps(g)),
             "wall_s": m.get("wall_s"),
             **diversity([g.genomes[i] for i in evolved]),
+            "trained": len(trained),
+            "never_beat_t0": int(F.no_better_than_t0(g.fitness[trained], g.t0_return[trained]).sum()),
         })
     return rows
+
+
+def trained_rows(g: R.Generation) -> list[int]:
+    """The rows of a generation that trained in it: all but the kept survivors (whose row is
+    the training of an earlier generation, lineage ``trained_in``)."""
+    return [i for i in range(g.size) if g.lineage[i].get("trained_in", g.generation) == g.generation]
+
+
+def fitness_rule(config: dict) -> str:
+    """The run.fitness of a run's config dict (a config.json from before run.fitness: what its
+    td3.fitness was, see ``config.RETIRED_FITNESS``; "max" when neither says)."""
+    from evojax_morph.config import RETIRED_FITNESS
+
+    run, td3 = config.get("run"), config.get("td3")
+    if isinstance(run, dict) and isinstance(run.get("fitness"), str):
+        return run["fitness"]
+    old = td3.get("fitness") if isinstance(td3, dict) else None
+    return RETIRED_FITNESS[old][0] if old in RETIRED_FITNESS else "max"
 
 
 def versus_ant(rows: Sequence[dict]) -> list[dict]:
@@ -146,9 +170,10 @@ def _body_text(genome: G.Genome) -> str:
 def population(run_dir: str | os.PathLike, gen: int | None = None) -> list[dict]:
     """One dict per body of generation ``gen`` (default: the last complete one).
 
-    Keys: individual, role, fitness, best (fittest evolved body), origin (initial, survivor,
-    child, baseline), parents, ops (short text, see :func:`describe_ops`), body, legs,
-    segments, hinges, balls, last_eval (the latest evaluation return)."""
+    Keys: individual, role, fitness, fitness_step (the env step of the evaluation that gave
+    it), t0_return (its evaluation at t = 0), best (fittest evolved body), origin (initial,
+    survivor, child, baseline), parents, ops (short text, see :func:`describe_ops`), body,
+    legs, segments, hinges, balls, last_eval (the latest evaluation return)."""
     gen = R.last_generation(run_dir) if gen is None else gen
     g = R.load_generation(run_dir, gen)
     evolved = [i for i in range(g.size) if g.roles[i] == R.ROLE_EVOLVED]
@@ -162,6 +187,8 @@ def population(run_dir: str | os.PathLike, gen: int | None = None) -> list[dict]
             "individual": i,
             "role": g.roles[i],
             "fitness": _finite_or_none(g.fitness[i]),
+            "fitness_step": None if np.isnan(g.fitness_step[i]) else int(g.fitness_step[i]),
+            "t0_return": _finite_or_none(g.t0_return[i]),
             "best": i == best,
             "origin": _origin(gen, e),
             "parents": list(e.get("parents", [])),

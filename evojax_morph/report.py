@@ -4,9 +4,11 @@
     python -m evojax_morph.report RUN_DIR [-o OUT.html] [--frames N] [--no-render]
 
 The page (every image inline as a base64 ``data:`` URI; no network, no other file) holds:
-the run's headline numbers; its resolved config (collapsible); the per-generation summary
-table (fitness.csv, with metrics.csv's env steps and wall time, and each generation's
-diversity: distinct leg counts and joint patterns, mean genome distance); the best-vs-Ant figure and
+the run's headline numbers and its fitness rule (``run.fitness``), with a note for every
+generation where most bodies trained never beat their t = 0 evaluation; its resolved config
+(collapsible); the per-generation summary table (fitness.csv, with metrics.csv's env steps
+and wall time, each generation's diversity: distinct leg counts and joint patterns, mean
+genome distance, and how many bodies never beat their t = 0 evaluation); the best-vs-Ant figure and
 the Ant comparison table (best vs Ant per generation, worded by
 :func:`evojax_morph.plots.ant_comparison`); the paper's fitness-curve figure of every
 generation (redrawn from curves.csv into memory); a lineage tree of the whole run (inline
@@ -47,9 +49,9 @@ from evojax_morph import views
 
 SUMMARY_COLUMNS = ("generation", "bodies", "children", "best_individual", "best_fitness", "mean_fitness",
                    "ant_fitness", "vs_ant", "env_steps", "wall_s", "distinct_legs", "distinct_joints",
-                   "genome_distance")
-POPULATION_COLUMNS = ("individual", "role", "fitness", "origin", "parents", "ops", "body", "legs", "segments",
-                      "hinges", "balls")
+                   "genome_distance", "never_beat_t0")
+POPULATION_COLUMNS = ("individual", "role", "fitness", "fitness_step", "t0_return", "origin", "parents", "ops",
+                      "body", "legs", "segments", "hinges", "balls")
 DEFAULT_FRAMES = 150
 
 _CSS = """
@@ -58,6 +60,7 @@ h1{font-size:22px;margin:0 0 4px} h2{font-size:17px;margin:28px 0 8px;border-bot
 .muted{color:#666;font-size:12px} pre{background:#f6f6f6;padding:8px;font-size:11px;overflow:auto}
 .kpi{display:flex;gap:24px;flex-wrap:wrap;margin:10px 0} .kpi div{background:#f3f6fa;padding:8px 14px;border-radius:6px}
 .kpi b{display:block;font-size:18px} img.figure{max-width:100%;border:1px solid #eee}
+.note{background:#fff6e0;border-left:4px solid #e0a000;padding:4px 12px;font-size:13px}
 .figs img.figure{width:calc(50% - 8px);height:auto;box-sizing:border-box}
 .figs{display:flex;flex-wrap:wrap;gap:10px} .scroll{overflow-x:auto;border:1px solid #eee}
 table.ej-table tr:nth-child(even){background:#fafafa} details summary{cursor:pointer;font-weight:bold}
@@ -92,6 +95,12 @@ _CHECK_JS = """
   if (document.readyState === 'complete') run(); else window.addEventListener('load', run);
 })();
 """
+
+
+# run.fitness in a few words, for the page's line on it (config.FIELD_HELP has the whole text)
+_RULES = {"max": "the maximum over every evaluation, t = 0 included: the seed's rule",
+          "max-trained": "the maximum over the evaluations after the warm-up: what training taught",
+          "mean-last": "the mean of the last run.fitness_last evaluations"}
 
 
 class ReportError(Exception):
@@ -152,15 +161,30 @@ def build(run_dir: str | os.PathLike, frames: int = DEFAULT_FRAMES, pictures: bo
                  f'<div>best vs Ant<b id="vs-ant">{html.escape(s_last["vs_ant"])}</b></div>'
                  f'<div>env steps per body (gen {last})<b>{s_last["env_steps"] if s_last["env_steps"] is not None else "n/a"}</b></div>'
                  "</div>")
+    rule = query.fitness_rule(config)
+    from evojax_morph import fitness as F
+
+    notes = [F.t0_note([True] * r["never_beat_t0"] + [False] * (r["trained"] - r["never_beat_t0"]),
+                       f"generation {r['generation']}", rule) for r in summary]
+    parts.append(f'<p class="muted" id="fitness-rule">fitness: run.fitness {html.escape(rule)} '
+                 f'({html.escape(_RULES.get(rule, ""))}); each body\'s fitness_step is the env step of the '
+                 'evaluation that gave it (mean-last: the first averaged), its t0_return the evaluation at t = 0, '
+                 'before any update.</p>')
+    if any(notes):
+        parts.append('<div class="note" id="t0-note">' + "".join(f"<p>{html.escape(n)}</p>" for n in notes if n)
+                     + "</div>")
     parts.append(_section("run-config", "Config", _config_html(config)))
+    shown = [{**r, "never_beat_t0": f"{r['never_beat_t0']} of {r['trained']}"} for r in summary]
     parts.append(_section("summary", "Per-generation summary",
-                          views.html_table(summary, SUMMARY_COLUMNS, table_id="summary-table")
+                          views.html_table(shown, SUMMARY_COLUMNS, table_id="summary-table")
                           + '<p class="muted">best/mean over evolved bodies (mean of finite fitness); '
                             'vs_ant: best/ant where the Ant\'s fitness is positive, else best - ant; '
                             'env_steps per body; wall_s from metrics.csv; diversity of the evolved bodies: '
                             'distinct_legs (leg counts), distinct_joints (joint patterns: the joint kinds of '
                             'each leg), genome_distance (mean over pairs: segment slots of another joint kind '
-                            '+ length and body size differences in metres).</p>'))
+                            '+ length and body size differences in metres); never_beat_t0: the bodies trained in '
+                            'the generation (kept survivors are not) whose fitness is not above their t = 0 '
+                            'evaluation.</p>'))
 
     say("figures")
     ant_body = ('<div class="figs">' + _img(views.best_vs_ant_png(run_dir), "fig-best-vs-ant", "best evolved fitness vs the Ant")

@@ -25,7 +25,11 @@ individual, both as written by :func:`gen_dir` / :func:`ind_name`)::
     RUN/gen_GGG/template.json     the padded template the generation trained in (template.TemplateSpec: the
                                   layout of its actors' observations and actions; absent in runs from before
                                   fitted templates: the full capacity template)
-    RUN/gen_GGG/fitness.csv       individual,fitness,role   (written last: marks the generation complete)
+    RUN/gen_GGG/fitness.csv       individual,fitness,role,fitness_step,t0_return   (written last: marks the
+                                  generation complete). fitness_step: the env step of the evaluation that gave
+                                  the fitness under run.fitness (mean-last: the first averaged); t0_return: the
+                                  evaluation at t = 0 (before any update); NaN where none. Files written before
+                                  have the first three columns: both are then read off curves.csv
     RUN/gen_GGG/fitness_curves.png (evojax_morph.plots)
 
 Every file is written by :func:`atomic_write`, so a reader, a crash or a full disk leaves
@@ -76,7 +80,8 @@ FITNESS_CURVES = "fitness_curves.png"
 METRICS_FIELDS = ("generation", "best_fitness", "mean_fitness", "ant_fitness", "wall_s", "env_steps",
                   "distinct_legs", "distinct_joints", "genome_distance")
 METRICS_FIELDS_V1 = METRICS_FIELDS[:6]  # metrics.csv before the diversity columns
-FITNESS_FIELDS = ("individual", "fitness", "role")
+FITNESS_FIELDS = ("individual", "fitness", "role", "fitness_step", "t0_return")
+FITNESS_FIELDS_V1 = FITNESS_FIELDS[:3]  # fitness.csv before the columns saying where each fitness came from
 CURVES_FIELDS = ("individual", "eval_index", "env_steps", "eval_return")
 ROLE_EVOLVED = "evolved"
 ROLE_ANT = "baseline:ant"
@@ -413,6 +418,8 @@ def write_generation(
     roles: Sequence[str] | None = None,
     physics: mjcf.Physics | None = None,
     template=None,
+    fitness_step=None,
+    t0_return=None,
 ) -> str:
     """Write ``RUN/gen_GGG/`` for one generation; returns that directory.
 
@@ -423,8 +430,10 @@ def write_generation(
     "evolved"); physics: written into every ind_II.xml (the run's ``EnvConfig.physics``;
     None = read it from RUN/config.json, which must then exist); template: the generation's
     ``template.TemplateSpec``, written as template.json (None: none written, which readers
-    take as the full capacity template). Raises ValueError for inconsistent inputs (nothing
-    is written then).
+    take as the full capacity template); fitness_step, t0_return: (P,) the env step of the
+    evaluation that gave each fitness and the t = 0 evaluation (None: read off the curves,
+    the step as the first evaluation equal to the fitness, as for a file without them).
+    Raises ValueError for inconsistent inputs (nothing is written then).
     """
     P = len(genomes)
     fitness = np.asarray(fitness, dtype=np.float64).reshape(-1)
@@ -447,6 +456,14 @@ def write_generation(
         ) from None
     if len(lineage) != P or len(roles) != P:
         raise ValueError(f"write_generation: {P} genomes but {len(lineage)} lineage entries and {len(roles)} roles")
+    from evojax_morph import fitness as F
+
+    sources = {}
+    for name, given, derived in (("fitness_step", fitness_step, lambda: F.step_of(fitness, curves, env_steps)),
+                                 ("t0_return", t0_return, lambda: F.t0_returns(curves, env_steps))):
+        sources[name] = np.asarray(derived() if given is None else given, dtype=np.float64).reshape(-1)
+        if sources[name].shape != (P,):
+            raise ValueError(f"write_generation: {name} has shape {sources[name].shape}, expected ({P},)")
     for r in roles:
         if not r or any(c in r for c in ",\n\r\""):
             raise ValueError(f"write_generation: bad role {r!r}")
@@ -484,7 +501,9 @@ def write_generation(
         (i, k, _steps(env_steps[i, k]), _num(curves[i, k])) for i in range(P) for k in range(curves.shape[1])
     ]
     atomic_write(os.path.join(d, CURVES), _csv_text(CURVES_FIELDS, rows))
-    atomic_write(os.path.join(d, FITNESS), _csv_text(FITNESS_FIELDS, [(i, _num(fitness[i]), roles[i]) for i in range(P)]))
+    at, t0 = sources["fitness_step"], sources["t0_return"]
+    atomic_write(os.path.join(d, FITNESS), _csv_text(FITNESS_FIELDS, [(i, _num(fitness[i]), roles[i], _steps(at[i]),
+                                                                        _num(t0[i])) for i in range(P)]))
     return d
 
 
@@ -536,6 +555,8 @@ class Generation:
     curves: np.ndarray  # (P, n) eval returns, NaN where an individual has fewer evals
     env_steps: np.ndarray  # (P, n) float64, NaN where absent
     lineage: list[dict]
+    fitness_step: np.ndarray | None = None  # (P,) env step of the evaluation that gave the fitness, NaN if none
+    t0_return: np.ndarray | None = None  # (P,) the evaluation at t = 0, NaN if none
 
     @property
     def size(self) -> int:
@@ -595,17 +616,21 @@ def load_generation(run_dir: str | os.PathLike, gen: int) -> Generation:
     capacity = _capacity(run_dir)
 
     path = os.path.join(d, FITNESS)
-    rows = _read_csv(path, FITNESS_FIELDS)
+    rows = _read_csv(path, FITNESS_FIELDS, FITNESS_FIELDS_V1)
     P = len(rows)
     if P == 0:
         raise RunDirError(f"{path}: no individuals")
     fitness, roles = np.empty(P), []
+    at, t0 = np.full(P, np.nan), np.full(P, np.nan)
+    sourced = "t0_return" in rows[0]  # a file from before the two columns: read off the curves below
     for k, r in enumerate(rows):
         i = _int(r["individual"], path, k)
         if i != k:
             raise RunDirError(f"{path}: row {k + 2}: individual {i}, expected {k} (rows must be 0..P-1 in order)")
         fitness[k] = _float(r["fitness"], path, k)
         roles.append(r["role"])
+        if sourced:
+            at[k], t0[k] = _float(r["fitness_step"], path, k), _float(r["t0_return"], path, k)
 
     genomes = []
     for i in range(P):
@@ -635,7 +660,11 @@ def load_generation(run_dir: str | os.PathLike, gen: int) -> Generation:
     lineage = read_json(path)
     if not isinstance(lineage, list) or len(lineage) != P or not all(isinstance(e, dict) for e in lineage):
         raise RunDirError(f"{path}: must be a list of {P} objects")
-    return Generation(run_dir, gen, genomes, fitness, roles, curves, steps, lineage)
+    if not sourced:
+        from evojax_morph import fitness as F
+
+        at, t0 = F.step_of(fitness, curves, steps), F.t0_returns(curves, steps)
+    return Generation(run_dir, gen, genomes, fitness, roles, curves, steps, lineage, at, t0)
 
 
 def load_template(run_dir: str | os.PathLike, gen: int):

@@ -79,7 +79,7 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop
                 t0 = time.time()
                 if env is None or env.spec != state.template:
                     env = make_env(cfg.env, state.template)
-                    trainer = shard.make_trainer(env, cfg.td3, cfg.run.devices)
+                    trainer = shard.make_trainer(env, cfg.td3, cfg.run.devices, fitness_rule=C.fitness_rule(cfg))
                     report.print(f"template {state.template} (nv {env.template.nv}, observation "
                                  f"{env.observation_size}, action {env.action_size})")
                 cohort = Cohort(list(state.population) + baseline, roles, policy.kept, env.template,
@@ -95,10 +95,13 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop
                 with stop.writing():  # a stop waits until the generation and the checkpoint are written
                     wall, steps = time.time() - t0, cfg.run.steps(state.generation)
                     spread = diversity(state.population)  # of the evolved bodies (the Ant is not one)
+                    at, t0_return = _fitness_sources(rows, cfg)
                     if writer:
                         _write_generation(run_dir, state.generation, cohort, rows, lineage, cfg, wall, report.print,
-                                          spread)
-                    report.end_generation(state.generation, rows.fitness, roles, lineage, wall, steps, spread)
+                                          spread, (at, t0_return))
+                    report.end_generation(state.generation, rows.fitness, roles, lineage, wall, steps, spread,
+                                          fitness_step=at, t0_return=t0_return, trained=cohort.trained,
+                                          rule=cfg.run.fitness)
                     told = evolver.tell(state, rows.fitness[: len(state.population)])
                     state = policy.next(told, evolver.ask(told)[0], rows, train_state)
                     state = _grown(state, told.template, baseline, cfg, policy)
@@ -210,9 +213,21 @@ def _start(run_dir: str, cfg: C.RunConfig, state, resume: bool) -> None:
         rundir.write_config(run_dir, cfg)
 
 
-def _write_generation(run_dir, generation, cohort, rows, lineage, cfg, wall, say, spread=None) -> None:
+def _fitness_sources(rows, cfg: C.RunConfig):
+    """(fitness_step, t0_return) of every row: the env step of the evaluation that gave its
+    fitness under run.fitness (mean-last: the first averaged; NaN where none did) and its
+    t = 0 evaluation, read off the rows' curves (a kept survivor's: the training that earned it)."""
+    from evojax_morph import fitness
+
+    _, at = fitness.of_curves(rows.curves, rows.steps, C.fitness_rule(cfg))
+    return np.where(np.isfinite(rows.fitness), at, np.nan), fitness.t0_returns(rows.curves, rows.steps)
+
+
+def _write_generation(run_dir, generation, cohort, rows, lineage, cfg, wall, say, spread=None, sources=None) -> None:
+    at, t0_return = sources if sources is not None else _fitness_sources(rows, cfg)
     rundir.write_generation(run_dir, generation, cohort.genomes, rows.fitness, rows.curves, rows.steps, lineage,
-                            rows.actors, cohort.roles, cfg.env.physics, template=cohort.template.spec)
+                            rows.actors, cohort.roles, cfg.env.physics, template=cohort.template.spec,
+                            fitness_step=at, t0_return=t0_return)
     evolved = rows.fitness[[r == rundir.ROLE_EVOLVED for r in cohort.roles]]
     ant = rows.fitness[[r == rundir.ROLE_ANT for r in cohort.roles]]
     finite = evolved[np.isfinite(evolved)]

@@ -138,3 +138,30 @@ def test_the_lock_holder_is_found_without_creating_anything(tmp_path, held):
         with R.lock(d):
             assert R.holder(d) == os.getpid()
     assert R.holder(d) is False  # released (or never held): a lock file left behind blocks nothing
+
+
+def test_the_table_says_where_each_fitness_came_from_and_notes_untrained_winners(tmp_path):
+    """After a generation: every body's fitness with the env step of the evaluation that gave
+    it and its t = 0 evaluation; a note when most bodies trained never beat their t = 0 score
+    (kept survivors, not trained, do not count), none otherwise."""
+    def table(fitness, at, t0, trained=None, rule="max"):
+        buf = io.StringIO()
+        with progress.Reporter(str(tmp_path), 2, Console(file=buf, width=120)) as report:
+            report.start_generation(0, 1, 3)
+            report.end_generation(0, np.array(fitness), ROLES, LINEAGE, 1.0, 600, fitness_step=np.array(at),
+                                  t0_return=np.array(t0), trained=trained, rule=rule)
+        return buf.getvalue()
+
+    out = table([-8.8, -9.5, 3.0], [0, 0, 400], [-8.8, -9.5, -20.0])
+    assert re.search(r"\bat step\b.*\bt = 0\b", out), out
+    assert re.search(r"-8\.8 +│ +0 +│ +-8\.8", out) and re.search(r"3\.0 +│ +400 +│ +-20\.0", out), out
+    note = [x for x in out.splitlines() if x.startswith("note:")]
+    assert note == ["note: gen 0 (1 of 2): 2 of 3 bodies trained never beat their t = 0 evaluation (before "
+                    "the generation's first update); under run.fitness max that t = 0 score is their fitness, so "
+                    "selection ranks the policies they started with (run.fitness max-trained ranks what training "
+                    "taught)"], out
+    assert "note:" not in table([-8.8, -9.5, 3.0], [0, 0, 400], [-8.8, -9.5, -20.0], trained=[1, 2])  # 0 was kept
+    assert "note:" not in table([-8.0, 2.0, 3.0], [200, 200, 400], [-8.8, -9.5, -20.0])
+    other = table([-9.0, -9.6, 3.0], [200, 400, 400], [-8.8, -9.5, -20.0], rule="max-trained")
+    assert "2 of 3 bodies trained never beat" in other and "under run.fitness max" not in other
+    assert re.search(r"-inf +│ +- +│ +-", table([-np.inf, 1.0, 2.0], [np.nan, 0, 0], [np.nan, 1.0, 2.0])), "no step"

@@ -221,10 +221,12 @@ def negative_ant_run(run_dir, tmp_path_factory):
     d = str(tmp_path_factory.mktemp("negative_ant") / "run")
     shutil.copytree(run_dir, d)
     path = os.path.join(d, "gen_001", R.FITNESS)
-    lines = open(path).read().splitlines()
-    lines = [f"{ln.split(',')[0]},{ANT_FITNESS},{ln.split(',')[2]}" if ln.endswith(R.ROLE_ANT) else ln for ln in lines]
+    rows = [ln.split(",") for ln in open(path).read().splitlines()]
+    for r in rows:
+        if r[2] == R.ROLE_ANT:
+            r[1] = str(ANT_FITNESS)
     with open(path, "w") as f:
-        f.write("\n".join(lines) + "\n")
+        f.write("\n".join(",".join(r) for r in rows) + "\n")
     g = R.load_generation(d, 1)
     assert g.fitness[4] == ANT_FITNESS and g.roles[4] == R.ROLE_ANT
     return d
@@ -262,6 +264,47 @@ def test_negative_ant_is_worded_the_same_everywhere(negative_ant_run, tmp_path):
     rep.start_generation(0, 1, 2)
     rep.end_generation(0, np.array([best, ANT_FITNESS]), ["evolved", "ant"], [{}, {}], 1.0, 10)
     assert f"best {best:.1f}  ant {ANT_FITNESS:.1f}  {text}" in buf.getvalue()
+
+
+def test_the_report_says_where_fitness_came_from_and_reads_older_runs(run_dir, tmp_path):
+    """The page names the run's fitness rule and shows each body's fitness_step and
+    t0_return; a note for every generation where most bodies trained never beat their t = 0
+    evaluation, and none where they did; a run from before the columns (fitness.csv of three
+    columns, config.json with td3.fitness) still makes its page."""
+    page = report.build(run_dir, pictures=False)
+    assert 'id="fitness-rule">fitness: run.fitness max (' in page and 'id="t0-note"' not in page
+    pop = page[page.index('id="population-table"'):]
+    assert "fitness_step" in pop[:pop.index("</tr>")] and "t0_return" in pop[:pop.index("</tr>")]
+    summary = page[page.index('id="summary-table"'):]
+    assert "never_beat_t0" in summary and "0 of 5" in summary[:summary.index("</table>")]  # no t = 0 evaluation
+
+    d = str(tmp_path / "old")
+    shutil.copytree(run_dir, d)
+    cfg = R.read_config(d)
+    del cfg["run"]["fitness"], cfg["run"]["fitness_last"]
+    cfg["td3"].update(fitness="max", fitness_k=5)
+    R.write_config(d, cfg)
+    for gen in (0, 1):  # every body's best evaluation made its t = 0 one, as three columns
+        g = R.load_generation(d, gen)
+        curves = np.concatenate([np.nanmax(g.curves, axis=1, keepdims=True) + 1.0, g.curves], axis=1)
+        steps = np.concatenate([np.zeros((g.size, 1)), g.env_steps], axis=1)
+        rows = [(i, k, steps[i, k], curves[i, k]) for i in range(g.size) for k in range(curves.shape[1])]
+        gd = R.gen_dir(d, gen)
+        with open(os.path.join(gd, R.CURVES), "w") as f:
+            f.write("individual,eval_index,env_steps,eval_return\n" + "".join(f"{i},{k},{s},{v}\n" for i, k, s, v in rows))
+        with open(os.path.join(gd, R.FITNESS), "w") as f:
+            f.write("individual,fitness,role\n" + "".join(f"{i},{curves[i, 0]},{g.roles[i]}\n" for i in range(g.size)))
+    assert [(r["never_beat_t0"], r["trained"]) for r in query.summary(d)] == [(5, 5), (5, 5)]
+    lineage = R.read_json(os.path.join(R.gen_dir(d, 1), R.LINEAGE))  # the survivors as kept ones: not trained in 1
+    lineage = [{**e, "trained_in": 0} if e["ops"] == ["survivor"] else e for e in lineage]
+    R.write_json(os.path.join(R.gen_dir(d, 1), R.LINEAGE), lineage)
+    assert [(r["never_beat_t0"], r["trained"]) for r in query.summary(d)] == [(5, 5), (3, 3)]
+    page = report.build(d, pictures=False)
+    assert 'id="fitness-rule">fitness: run.fitness max (' in page
+    note = page[page.index('id="t0-note"'):]
+    note = note[:note.index("</div>")]
+    assert note.count("<p>") == 2 and "generation 1: 3 of 3 bodies trained never beat" in note
+    assert "under run.fitness max that t = 0 score is their fitness" in note
 
 
 def test_report_defaults_to_the_run_directory(negative_ant_run, capsys, monkeypatch, tmp_path):

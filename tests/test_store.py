@@ -133,3 +133,81 @@ def test_config_json_is_read_by_from_dict_everywhere(tmp_path):
         rundir.load_config(tmp_path)
     with pytest.raises(rundir.RunDirError, match=r"config.json: td3.batch_size"):
         rundir.td3_config(rundir.read_config(tmp_path), str(tmp_path / "config.json"))
+
+
+def test_a_config_json_with_td3_fitness_still_reads_as_run_fitness(tmp_path):
+    """td3.fitness and td3.fitness_k (a learner's fields until fitness became the selection
+    rule run.fitness) in a run's older config.json: each old rule reads as the run.fitness
+    that computes the same number, wherever the file is read; one that conflicts with a
+    run.fitness beside it is refused with one line naming both."""
+    cfg = C.preset("smoke")
+    data = C.to_dict(cfg)
+    del data["run"]["fitness"], data["run"]["fitness_last"]
+    for old, k, mode, last in (("max", 5, "max", 5), ("last", 5, "mean-last", 1), ("mean_last_k", 3, "mean-last", 3)):
+        data["td3"].update(fitness=old, fitness_k=k)
+        rundir.write_config(tmp_path, data)
+        loaded = rundir.load_config(tmp_path)
+        assert (loaded.run.fitness, loaded.run.fitness_last) == (mode, last), old
+        assert loaded == dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, fitness=mode, fitness_last=last))
+        assert rundir.td3_config(rundir.read_config(tmp_path)) == cfg.td3  # a section read drops them
+    data["run"]["fitness"] = "mean-last"  # agrees with mean_last_k
+    rundir.write_config(tmp_path, data)
+    assert rundir.load_config(tmp_path).run.fitness == "mean-last"
+    data["run"]["fitness"] = "max-trained"
+    rundir.write_config(tmp_path, data)
+    with pytest.raises(rundir.RunDirError) as e:
+        rundir.load_config(tmp_path)
+    assert str(e.value) == (f"{tmp_path / 'config.json'}: td3.fitness: no longer a field (run.fitness is used); this "
+                            'config has td3.fitness "mean_last_k" with td3.fitness_k 3, which is run.fitness '
+                            '"mean-last", but run.fitness is "max-trained": set run.fitness instead')
+    with pytest.raises(C.ConfigError, match=r'^td3.fitness: no longer a field .*got "median"$'):
+        C.resolve("smoke", {"td3": {"fitness": "median"}}, {})
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"run.fitness": "best"}, "run.fitness: must be 'max', 'max-trained' or 'mean-last', got 'best'"),
+    ({"run.fitness": "max-trained", "td3.warmup_steps": 600},
+     "run.fitness: max-trained counts only evaluations after the warm-up, but generation 0 trains 600 env steps "
+     "per body and td3.warmup_steps is 600: no evaluation would count"),
+    ({"run.fitness": "mean-last", "run.fitness_last": 300},
+     "run.fitness_last: must be <= td3.history_length (256), the evaluations kept per body, got 300"),
+    ({"run.fitness_last": 0}, "run.fitness_last: must be >= 1, got 0"),
+])
+def test_a_fitness_rule_that_cannot_work_is_refused(kw, message):
+    with pytest.raises(C.ConfigError) as e:
+        C.resolve("smoke", None, kw)
+    assert str(e.value) == message
+
+
+def test_fitness_csv_says_where_each_fitness_came_from_and_older_files_still_read(tmp_path):
+    """fitness.csv: fitness_step and t0_return as given (or read off the curves); a
+    generation written before the two columns reads the same from its curves."""
+    from evojax_morph import genome as G
+    from evojax_morph import query
+
+    rundir.write_config(tmp_path, C.preset("smoke"))
+    curves = np.array([[4.0, 2.0, 3.0], [-1.0, 5.0, np.nan]])
+    steps = np.array([[0, 200, 400], [0, 200, np.nan]])
+    lineage = [{"index": i, "parents": [], "ops": ["init"]} for i in range(2)]
+    actors = {"w": np.zeros((2, 3))}
+    rundir.write_generation(tmp_path, 0, [G.ant(), G.ant()], [3.0, 5.0], curves, steps, lineage, actors,
+                            fitness_step=[400, 200], t0_return=[4.0, -1.0])
+    text = open(tmp_path / "gen_000" / "fitness.csv").read()
+    assert text.splitlines() == ["individual,fitness,role,fitness_step,t0_return", "0,3.0,evolved,400,4.0",
+                                 "1,5.0,evolved,200,-1.0"]
+    g = rundir.load_generation(tmp_path, 0)
+    np.testing.assert_array_equal(g.fitness_step, [400, 200])
+    np.testing.assert_array_equal(g.t0_return, [4.0, -1.0])
+    # as a run before the columns wrote it (fitness the maximum, t = 0 included)
+    rundir.write_generation(tmp_path, 0, [G.ant(), G.ant()], [4.0, 5.0], curves, steps, lineage, actors)
+    path = tmp_path / "gen_000" / "fitness.csv"
+    rows = [line.split(",")[:3] for line in open(path).read().splitlines()]
+    path.write_text("\n".join(",".join(r) for r in rows) + "\n")
+    assert path.read_text().startswith("individual,fitness,role\n0,4.0,evolved\n")
+    g = rundir.load_generation(tmp_path, 0)
+    np.testing.assert_array_equal(g.fitness_step, [0, 200])
+    np.testing.assert_array_equal(g.t0_return, [4.0, -1.0])
+    pop = query.population(tmp_path, 0)
+    assert [(r["fitness_step"], r["t0_return"]) for r in pop] == [(0, 4.0), (200, -1.0)]
+    s = query.summary(tmp_path)[0]
+    assert (s["trained"], s["never_beat_t0"]) == (2, 1)

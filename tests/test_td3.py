@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from evojax_morph.fitness import MODES, Rule, no_better_than_t0, of_curves, select, t0_returns
 from evojax_morph.td3 import (TD3Config, bytes_per_transition, check_memory, fitness,
                               make_population_train, td_target, target_action)
 from evojax_morph.td3 import losses, networks, replay
@@ -60,7 +61,8 @@ def test_config_defaults_are_faithful():
     assert (c.policy_noise, c.noise_clip, c.policy_delay, c.hidden) == (0.2, 0.5, 2, (256, 256))
     assert (c.actor_lr, c.critic_lr, c.buffer_size, c.updates_per_vector_step) == \
         (3e-4, 3e-4, 1_000_000, 1)
-    assert (c.eval_every, c.eval_episodes, c.fitness) == (5_000, 10, "max")
+    assert (c.eval_every, c.eval_episodes) == (5_000, 10)
+    assert not hasattr(c, "fitness")  # a selection rule: run.fitness
     assert not hasattr(c, "episode_length")  # an evaluation lasts the env's episode
     f = TD3Config.fast()
     assert f.num_envs >= 16 and f.batch_size >= 4096 and f.updates_per_env_step < 1
@@ -77,10 +79,8 @@ def test_config_defaults_are_faithful():
     (dict(actor_lr=-1.0), "td3.actor_lr:"),
     (dict(hidden=()), "td3.hidden:"),
     (dict(storage_dtype="float16"), "td3.storage_dtype:"),
-    (dict(fitness="median"), "td3.fitness:"),
     (dict(num_envs=4, updates_per_env_step=0.1), "td3.updates_per_env_step:"),
     (dict(buffer_size=2, num_envs=4), "td3.buffer_size:"),
-    (dict(fitness="mean_last_k", fitness_k=10, history_length=5), "td3.fitness_k:"),
     (dict(expl_noise=float("nan")), "td3.expl_noise:"),
     (dict(batch_size=True), "td3.batch_size: must be an int, got True"),
 ])
@@ -251,22 +251,47 @@ def test_memory_check_refuses_before_allocation():
 
 # ---- fitness ----------------------------------------------------------------------------
 
-def test_fitness_modes_and_history_ring():
+def test_fitness_rules_and_history_ring():
+    """run.fitness over an evaluation ring (the device's) and over chronological curves (the
+    host's): the same numbers, the step of the evaluation that gave each, ties to the earliest."""
+    rule = lambda mode, last=5: Rule(mode, last, warmup_steps=100)  # noqa: E731
     h = T.init_history(3)
-    for mode in ("max", "last", "mean_last_k"):
-        assert float(fitness(h, tiny_cfg(fitness=mode, fitness_k=2))) == -np.inf
-    for r in (1.0, 5.0, 3.0):
-        h = T.record_eval(h, r, 0)
-    assert float(fitness(h, tiny_cfg(fitness="max"))) == 5.0
-    assert float(fitness(h, tiny_cfg(fitness="last"))) == 3.0
-    assert float(fitness(h, tiny_cfg(fitness="mean_last_k", fitness_k=2))) == 4.0
-    h = T.record_eval(T.record_eval(h, 2.0, 0), 0.0, 0)  # ring (3) now holds 3, 2, 0
-    assert float(fitness(h, tiny_cfg(fitness="max"))) == 5.0  # running max is exact
-    assert float(fitness(h, tiny_cfg(fitness="mean_last_k", fitness_k=3))) == \
-        pytest.approx(5 / 3)
-    h = T.record_eval(h, jnp.nan, 0)
-    assert float(fitness(h, tiny_cfg(fitness="last"))) == -np.inf
-    assert float(fitness(h, tiny_cfg(fitness="max"))) == 5.0
+    for mode in MODES:
+        assert float(fitness(h, rule(mode, 2))) == -np.inf
+    for r, step in ((5.0, 0), (1.0, 100), (3.0, 200)):  # t = 0 best; 100 is the warm-up's end
+        h = T.record_eval(h, r, step)
+    assert float(fitness(h)) == 5.0 == float(fitness(h, rule("max")))  # the default: the seed's rule
+    assert float(fitness(h, rule("max-trained"))) == 3.0  # only after more than 100 env steps
+    assert float(fitness(h, rule("mean-last", 1))) == 3.0  # td3.fitness "last" was this
+    assert float(fitness(h, rule("mean-last", 2))) == 2.0
+    assert float(fitness(h, rule("mean-last", 5))) == 3.0  # fewer than 5: all of them
+    steps = {m: int(select(jnp, h.returns, h.steps, h.count, rule(m, 2), h.best)[1]) for m in MODES}
+    assert steps == {"max": 0, "max-trained": 200, "mean-last": 100}
+    h = T.record_eval(T.record_eval(h, 2.0, 300), 0.0, 400)  # ring (3) now holds 3, 2, 0
+    assert float(fitness(h, rule("max"))) == 5.0  # the running max is exact
+    assert int(select(jnp, h.returns, h.steps, h.count, rule("max"), h.best)[1]) == -1  # its step is gone
+    assert float(fitness(h, rule("max-trained"))) == 3.0
+    assert float(fitness(h, rule("mean-last", 3))) == pytest.approx(5 / 3)
+    h = T.record_eval(h, jnp.nan, 500)
+    assert float(fitness(h, rule("mean-last", 1))) == -np.inf
+    assert float(fitness(h, rule("max"))) == 5.0
+    # the host's curves (NaN: no evaluation) give what the ring gave, for every row at once
+    curves = np.array([[5.0, 1.0, 3.0, np.nan], [-2.0, -2.0, -7.0, -2.0], [-np.inf, -np.inf, np.nan, np.nan]])
+    at = np.array([[0, 100, 200, np.nan], [0, 100, 200, 300], [0, 100, np.nan, np.nan]])
+    f, step = of_curves(curves, at, rule("max"))
+    np.testing.assert_array_equal(f, [5.0, -2.0, -np.inf])
+    np.testing.assert_array_equal(step, [0, 0, np.nan])  # a tie goes to t = 0: training never beat it
+    f, step = of_curves(curves, at, rule("max-trained"))
+    np.testing.assert_array_equal(f, [3.0, -2.0, -np.inf])
+    np.testing.assert_array_equal(step, [200, 300, np.nan])
+    f, step = of_curves(curves, at, rule("mean-last", 2))
+    np.testing.assert_allclose(f, [2.0, -4.5, -np.inf])
+    np.testing.assert_array_equal(step, [100, 200, np.nan])
+    np.testing.assert_array_equal(t0_returns(curves, at), [5.0, -2.0, -np.inf])
+    np.testing.assert_array_equal(no_better_than_t0(of_curves(curves, at, rule("max"))[0], t0_returns(curves, at)),
+                                  [True, True, False])
+    with pytest.raises(ValueError, match="mode must be one of max, max-trained, mean-last"):
+        Rule("last")
 
 
 # ---- delayed updates ----------------------------------------------------------------------
@@ -378,6 +403,16 @@ def test_population_learns_on_toy_env(pop):
     assert np.all(np.asarray(s.history.count) == NUM_EVALS + 1)
     np.testing.assert_allclose(np.asarray(pt.fitness(s)),
                                np.maximum(init_ret, ev.max(0)), rtol=1e-6)
+    # every rule on the device's history is the host's on the same curves (a run's files)
+    curves = np.asarray(s.history.returns)[:, :NUM_EVALS + 1]
+    steps = np.asarray(s.history.steps)[:, :NUM_EVALS + 1].astype(float)
+    for mode in MODES:
+        rule = Rule(mode, 2, cfg.warmup_steps)
+        np.testing.assert_allclose(np.asarray(T.fitness(s.history, rule)), of_curves(curves, steps, rule)[0],
+                                   rtol=1e-6)
+    trained = steps > cfg.warmup_steps
+    np.testing.assert_allclose(np.asarray(T.fitness(s.history, Rule("max-trained", 5, cfg.warmup_steps))),
+                               np.where(trained, curves, -np.inf).max(1), rtol=1e-6)
     # evaluation is deterministic (fixed eval key)
     np.testing.assert_allclose(np.asarray(pt.evaluate(s, bodies)), ev[-1], rtol=1e-5)
     # padded action entries never reach the buffer (warm-up and exploration)

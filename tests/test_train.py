@@ -230,13 +230,14 @@ def test_help_is_short_and_help_all_documents_every_field(capsys, monkeypatch):
 
     monkeypatch.setenv("COLUMNS", "80")  # the help wraps to the terminal: a narrow one
     assert cli.main(["--help"]) == 0
-    assert len(capsys.readouterr().out.splitlines()) <= 66
+    assert len(capsys.readouterr().out.splitlines()) <= 68
     monkeypatch.setenv("COLUMNS", "100")
     assert cli.main(["--help"]) == 0
     short = capsys.readouterr().out
-    assert len(short.splitlines()) <= 52
+    assert len(short.splitlines()) <= 54
     for opt in ("--preset", "--config", "--resume", "--run-dir", "--devices", "--baseline", "--help-all",
                 "--max-wall", "--run.survivors {keep,retrain,continue}", "--run.inherit {none,parent}",
+                "--run.fitness {max,max-trained,mean-last}",
                 "--env.task {" + ",".join(C.tasks.names()) + "}",
                 "--evolve.selection {" + ",".join(C.SELECTIONS) + "}"):
         assert opt in short, opt
@@ -806,3 +807,65 @@ def test_every_config_error_is_one_type_with_the_field_path(overrides, path):
     with pytest.raises(C.ConfigError) as e:
         C.resolve("smoke", None, overrides)
     assert e.value.path == path and str(e.value).startswith(f"{path}: ") and str(e.value).count(f"{path}:") == 1
+
+
+@pytest.mark.parametrize("mode, steps, fitness", [
+    ("max", [600, 0, 0, 0, 0], [50.0, -1.0, -2.0, -3.0, -4.0]),
+    ("max-trained", [600, 400, 400, 400, 400], [50.0, -3.0, -4.0, -5.0, -6.0]),
+    ("mean-last", [400, 400, 400, 400, 400], [24.0, -3.5, -4.5, -5.5, -6.5]),
+])
+def test_run_fitness_reaches_the_learner_fitness_csv_and_the_log(tmp_path, monkeypatch, capsys, mode, steps, fitness):
+    """--run.fitness is the learner's rule (train_cohort gets a trainer built with it); each
+    row of fitness.csv says which evaluation gave its fitness and what its t = 0 evaluation
+    was; the log notes that most bodies never beat their t = 0 score. Training stubbed: every
+    body's evaluations fall from t = 0 on, but body 0's last one (smoke: evaluations at 0,
+    200, 400, 600 env steps, warm-up 200)."""
+    from evojax_morph import cli, rundir, train
+    from evojax_morph import fitness as F
+    from evojax_morph.cohort import Rows
+
+    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
+        n, k = len(cohort.trained), steps // 200 + 1
+        at = np.tile(200.0 * np.arange(k), (n, 1))
+        curves = -np.arange(k)[None] - np.arange(n)[:, None] - 0.0
+        curves[0, -1] = 50.0
+        f, _ = F.of_curves(curves, at, trainer.rule)  # what the learner's fitness_fn computes
+        return Rows(f, curves, at, {"layer/w": np.zeros((n, 3))}), None
+
+    monkeypatch.setattr(train, "train_cohort", fake_cohort)
+    d = str(tmp_path / "run")
+    args = ["--run-dir", d, "--run.generations", "1", "--run.fitness", mode, "--run.fitness_last", "2"]
+    assert cli.main(args) == 0
+    out = capsys.readouterr().out
+    g = rundir.load_generation(d, 0)
+    np.testing.assert_allclose(g.fitness, fitness)
+    np.testing.assert_array_equal(g.fitness_step, steps)
+    np.testing.assert_array_equal(g.t0_return, [0.0, -1.0, -2.0, -3.0, -4.0])
+    note = [line for line in out.splitlines() if line.startswith("note: gen 0")]
+    assert len(note) == 1 and "4 of 5 bodies trained never beat their t = 0 evaluation" in note[0], out
+    assert ("under run.fitness max that t = 0 score is their fitness" in note[0]) == (mode == "max")
+    assert rundir.read_config(d)["run"]["fitness"] == mode and "fitness" not in rundir.read_config(d)["td3"]
+
+
+def test_a_run_from_before_run_fitness_resumes(tmp_path, monkeypatch):
+    """A config.json with td3.fitness (and a fitness.csv of three columns) resumes, under the
+    rule it was trained with; a resume cannot change the rule."""
+    from evojax_morph import cli, rundir
+
+    _stub_training(monkeypatch, [])
+    d = str(tmp_path / "old")
+    assert cli.main(["--run-dir", d, "--run.generations", "1"]) == 0
+    path = os.path.join(d, "config.json")
+    data = json.load(open(path))
+    del data["run"]["fitness"], data["run"]["fitness_last"]
+    data["td3"].update(fitness="mean_last_k", fitness_k=2)
+    open(path, "w").write(json.dumps(data))
+    csv_path = os.path.join(d, "gen_000", "fitness.csv")
+    rows = [line.split(",")[:3] for line in open(csv_path).read().splitlines()]
+    open(csv_path, "w").write("\n".join(",".join(r) for r in rows) + "\n")
+    assert cli.main(["--resume", d, "--run.fitness", "max"]) == 2
+    assert cli.main(["--resume", d, "--run.generations", "2"]) == 0
+    assert _checkpoint(d)["generation"] == 2
+    cfg = rundir.load_config(d)
+    assert (cfg.run.fitness, cfg.run.fitness_last) == ("mean-last", 2) and "fitness" not in json.load(open(path))["td3"]
+    assert np.all(np.isfinite(rundir.load_generation(d, 0).fitness_step))  # read off its curves

@@ -4,8 +4,7 @@ Two recipes:
 
 * ``TD3Config()`` — faithful to Fujimoto's reference TD3 as the seed project used it
   (25k random warm-up steps, batch 256, one gradient step per env step, 256-256 ReLU,
-  Adam 3e-4, 1e6 replay, policy delay 2, eval every 5k steps over 10 episodes,
-  fitness = max over the evaluation history). Use it to reproduce the paper or for a
+  Adam 3e-4, 1e6 replay, policy delay 2, eval every 5k steps over 10 episodes). Use it to reproduce the paper or for a
   handful of bodies: every env step costs one full update, so learning, not physics,
   dominates (one update ≈ 0.5 GFLOP at these sizes) and a 500k-step body needs 500k
   *sequential* updates.
@@ -31,7 +30,6 @@ from typing import Optional
 
 from evojax_morph.errors import ConfigError
 
-FITNESS_MODES = ("max", "last", "mean_last_k")
 STORAGE_DTYPES = ("float32", "bfloat16")
 ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "silu")
 
@@ -77,10 +75,12 @@ class TD3Config:
       eval_episodes: deterministic episodes per evaluation (run in parallel).
       eval_seed: every evaluation of every body resets its envs from this fixed seed (as
         the reference does); None = a fixed per-body key drawn from the init key.
-      fitness: "max" (over the whole history, t = 0 included, as the seed), "last", or
-        "mean_last_k" (mean of the last ``fitness_k`` evaluations).
       history_length: evaluations kept in the per-body history ring (the running max
         is exact regardless).
+
+    A body's fitness is read off its evaluations by a selection rule, not a learner
+    setting: ``run.fitness`` (``evojax_morph.fitness``; once ``td3.fitness`` and
+    ``td3.fitness_k``, which config files may still hold, see ``config.RETIRED``).
     """
 
     warmup_steps: int = 25_000
@@ -103,15 +103,13 @@ class TD3Config:
     eval_every: int = 5_000
     eval_episodes: int = 10
     eval_seed: Optional[int] = 100
-    fitness: str = "max"
-    fitness_k: int = 5
     history_length: int = 256
 
     def __post_init__(self):
         if isinstance(self.hidden, list):
             object.__setattr__(self, "hidden", tuple(self.hidden))
         for name in ("batch_size", "policy_delay", "buffer_size", "num_envs", "eval_every",
-                     "eval_episodes", "fitness_k", "history_length"):
+                     "eval_episodes", "history_length"):
             v = getattr(self, name)
             if not _is_int(v):
                 _fail(name, "must be an int", v)
@@ -145,8 +143,6 @@ class TD3Config:
             _fail("activation", f"must be one of {ACTIVATIONS}", self.activation)
         if self.storage_dtype not in STORAGE_DTYPES:
             _fail("storage_dtype", f"must be one of {STORAGE_DTYPES}", self.storage_dtype)
-        if self.fitness not in FITNESS_MODES:
-            _fail("fitness", f"must be one of {FITNESS_MODES}", self.fitness)
         if not _is_num(self.updates_per_env_step) or self.updates_per_env_step <= 0:
             _fail("updates_per_env_step", "must be a finite number > 0",
                   self.updates_per_env_step)
@@ -156,9 +152,6 @@ class TD3Config:
                   f"(at least one update per vector step)", self.updates_per_env_step)
         if self.buffer_size < self.num_envs:
             _fail("buffer_size", f"must be >= num_envs ({self.num_envs})", self.buffer_size)
-        if self.fitness == "mean_last_k" and self.fitness_k > self.history_length:
-            _fail("fitness_k", f"must be <= history_length ({self.history_length})",
-                  self.fitness_k)
 
     # ---- derived (static) quantities -------------------------------------------------
     @property

@@ -28,6 +28,9 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from evojax_morph.fitness import Rule as FitnessRule
+from evojax_morph.fitness import select
+
 from . import replay
 from .config import TD3Config
 from .losses import actor_loss, critic_loss
@@ -367,24 +370,13 @@ def evaluate_and_record(state: TrainState, body, env, cfg: TD3Config):
     return state.replace(history=record_eval(state.history, ret, state.env_steps)), ret
 
 
-def fitness(history: EvalHistory, cfg: TD3Config):
-    """Fitness from an eval history per cfg.fitness; works on any leading axes
-    (e.g. (pop,)). -inf before any evaluation or if the chosen evals were non-finite."""
-    h = history.returns.shape[-1]
-    count = history.count
-    if cfg.fitness == "max":
-        f = history.best
-    elif cfg.fitness == "last":
-        idx = ((count - 1) % h)[..., None]
-        f = jnp.take_along_axis(history.returns, idx, axis=-1)[..., 0]
-    else:  # mean_last_k
-        j = jnp.arange(cfg.fitness_k)
-        idx = (count[..., None] - 1 - j) % h
-        vals = jnp.take_along_axis(history.returns, idx, axis=-1)
-        used = j < count[..., None]
-        f = jnp.sum(jnp.where(used, vals, 0.0), -1) / jnp.maximum(
-            jnp.minimum(count, cfg.fitness_k), 1)
-    return jnp.where(count > 0, f, -jnp.inf)
+def fitness(history: EvalHistory, rule: Optional[FitnessRule] = None):
+    """Fitness from an eval history under ``rule`` (``evojax_morph.fitness.Rule``, the
+    evolution's ``run.fitness``; default: the maximum over the history, t = 0 included);
+    works on any leading axes (e.g. (pop,)). -inf before any evaluation counts or if the
+    chosen evaluations were non-finite."""
+    return select(jnp, history.returns, history.steps, history.count, rule or FitnessRule(),
+                  best=history.best)[0]
 
 
 # ---- population ------------------------------------------------------------------------
@@ -396,7 +388,7 @@ class PopulationTrain:
     init(keys (P,) or (P, 2), bodies) -> state        fresh agents + the t = 0 evaluation
     step(state, bodies) -> (state, metrics)            cfg.eval_every env steps + one eval
     evaluate(state, bodies) -> (P,)                    mean eval return per body
-    fitness(state) -> (P,)                             per cfg.fitness
+    fitness(state) -> (P,)                             under the fitness rule (``fitness``)
     train(keys, bodies, num_evals, callback=None)      host loop: init, then num_evals steps
 
     With a ``mesh`` (a 1-D device mesh over axis "pop", see :mod:`evojax_morph.shard`) the
@@ -406,6 +398,7 @@ class PopulationTrain:
     """
 
     cfg: TD3Config
+    rule: FitnessRule
     init_fn: Callable
     step_fn: Callable
     evaluate_fn: Callable
@@ -464,8 +457,8 @@ class PopulationTrain:
 
 
 def make_population_train(env, cfg: TD3Config, *, mesh=None, donate: Optional[bool] = None,
-                          memory_check: bool = True,
-                          device_bytes: Optional[int] = None) -> PopulationTrain:
+                          memory_check: bool = True, device_bytes: Optional[int] = None,
+                          fitness_rule: Optional[FitnessRule] = None) -> PopulationTrain:
     """Jitted, vmapped-over-bodies TD3 for a population, on one device or split over ``mesh``.
 
     One ``step`` call runs cfg.vector_steps_per_eval vector steps (E = cfg.num_envs envs
@@ -474,8 +467,13 @@ def make_population_train(env, cfg: TD3Config, *, mesh=None, donate: Optional[bo
     slice of the population (``shard_map``; no cross-device traffic but the final gather of
     the (P,) metrics). ``donate`` (default: on unless the backend is CPU) donates the state
     to ``step`` so buffers are updated in place. ``init`` runs :func:`check_memory` first
-    (on one device's share) unless ``memory_check=False``.
+    (on one device's share) unless ``memory_check=False``. ``fitness_rule``: how the
+    per-chunk ``metrics["fitness"]`` and ``fitness(state)`` read the evaluations
+    (``evojax_morph.fitness.Rule``; default: the maximum, t = 0 included).
     """
+    rule = fitness_rule or FitnessRule(warmup_steps=cfg.warmup_steps)
+    if rule.warmup_steps != cfg.warmup_steps:
+        raise ValueError(f"fitness rule: warmup_steps {rule.warmup_steps} is not td3.warmup_steps {cfg.warmup_steps}")
     if donate is None:
         donate = jax.default_backend() != "cpu"
     axes = state_axes()
@@ -489,7 +487,7 @@ def make_population_train(env, cfg: TD3Config, *, mesh=None, donate: Optional[bo
     def _step(state, body):
         state, m = train_chunk(state, body, env, cfg, steps)
         state, ret = evaluate_and_record(state, body, env, cfg)
-        m = {**m, "eval_return": ret, "fitness": fitness(state.history, cfg),
+        m = {**m, "eval_return": ret, "fitness": fitness(state.history, rule),
              "env_steps": state.env_steps}
         return state, m
 
@@ -499,7 +497,7 @@ def make_population_train(env, cfg: TD3Config, *, mesh=None, donate: Optional[bo
     fns = (jax.vmap(_init, in_axes=(0, 0), out_axes=axes),
            jax.vmap(_step, in_axes=(axes, 0), out_axes=(axes, 0)),
            jax.vmap(_evaluate, in_axes=(axes, 0)),
-           lambda s: fitness(s.history, cfg))
+           lambda s: fitness(s.history, rule))
     if mesh is None:
         v_init, v_step, v_eval, v_fit = fns
         jitted = (jax.jit(v_init), jax.jit(v_step, donate_argnums=(0,) if donate else ()),
@@ -509,7 +507,7 @@ def make_population_train(env, cfg: TD3Config, *, mesh=None, donate: Optional[bo
 
         jitted = shard.jit_over_mesh(*fns, mesh=mesh, donate=donate)
     init_fn, step_fn, evaluate_fn, fitness_fn = jitted
-    return PopulationTrain(cfg=cfg, init_fn=init_fn, step_fn=step_fn, evaluate_fn=evaluate_fn,
+    return PopulationTrain(cfg=cfg, rule=rule, init_fn=init_fn, step_fn=step_fn, evaluate_fn=evaluate_fn,
                            fitness_fn=fitness_fn, memory_check=memory_check,
                            device_bytes=device_bytes, obs_size=env.observation_size,
                            action_size=env.action_size, mesh=mesh)
