@@ -7,7 +7,7 @@ continued survivor or an inheriting child the agent it starts from) and after ev
 * ``max`` (the seed's rule, the default): the maximum over the whole history, t = 0
   included. It reproduces the paper, but at short budgets it can rank bodies by how well
   their *untrained* policy stands still: under the seed's reward the untrained Ant scored
-  -8.8 and beat every later evaluation through 100k env steps (benchmarks/RESULTS.md).
+  -8.8 and beat every later evaluation through 100k env steps (a CPU parity run, issue 20).
 * ``max-trained``: the maximum over the evaluations made after learning started in the
   generation, i.e. at more than ``td3.warmup_steps`` env steps (the warm-up's random
   actions change no weights, so every evaluation up to its end scores the starting policy
