@@ -41,6 +41,7 @@ and plotted, and the error is raised after.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -91,13 +92,15 @@ def memory_per_body(chunk, state, bodies, pop: int, before: dict | None) -> dict
     return {"mib_body": used / pop / 2**20, "mem_source": source, "mib_body_compiled": compiled / pop / 2**20}
 
 
-def make_env(bodies: str, template: str | None, pops) -> "MorphEnv":
+def make_env(bodies: str, template: str | None, pops, physics: dict | None = None) -> "MorphEnv":
     """The env the bodies are timed in: ``template`` fit (the template fitted to the largest
     population's bodies: the Ant's own 4 x 2 hinges, nv 14, for ``--bodies ant``) or full (the
     6 x 4 capacity template); default fit for the Ant, full for mixed bodies."""
     from evojax_morph import template as T
 
     cfg = EnvConfig()
+    if physics:  # a physics.py preset's mjcf.Physics overrides
+        cfg = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, **physics))
     template = template or ("fit" if bodies == "ant" else "full")
     return make_morph_env(cfg, T.grow(None, population(max(pops), bodies), cfg.capacity, template))
 
@@ -154,6 +157,8 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=20, help="vector steps per timed chunk")
     p.add_argument("--bodies", choices=("mixed", "ant"), default="mixed",
                    help="a mixed population (the seed's initial bodies) or the Ant P times")
+    p.add_argument("--physics", default="default", metavar="PRESET",
+                   help="physics.py's presets (default, newton1, ...) or NAME=k=v,k=v: mjcf.Physics overrides")
     p.add_argument("--template", choices=("fit", "full"), default=None,
                    help="the template fitted to the bodies or the 6x4 capacity one (default: fit for the Ant, "
                         "full for mixed bodies)")
@@ -180,9 +185,11 @@ def main() -> None:
         import rejax_td3  # imported up front so a missing optional extra fails before any compile
 
     print(f"device: {jax.devices()[0].device_kind} | jax {jax.__version__} | mujoco {mujoco.__version__}")
-    env = make_env(args.bodies, args.template, args.pop)
+    from physics import parse_preset, physics_label
+
+    env = make_env(args.bodies, args.template, args.pop, parse_preset(args.physics)[1])
     print(f"bodies: {args.bodies}, template {env.spec} (nv {env.template.nv}, observation {env.observation_size}, "
-          f"action {env.action_size})")
+          f"action {env.action_size}), physics {physics_label(env.cfg.physics)}")
     rows = []
     peer = {}  # P -> rejax row, at E = args.envs[0]
     failed = None
@@ -232,6 +239,7 @@ def main() -> None:
           f"replay MiB/b: --buffer {args.buffer:,} x bytes_per_transition (td3/replay.py)")
 
     title = (f"{jax.devices()[0].device_kind}, jax {jax.__version__}: {args.bodies} bodies in {env.spec}, "
+             f"{physics_label(env.cfg.physics)}, "
              f"{args.steps} vector steps per chunk, "
              f"replay {args.buffer:,}")
     if args.json:
