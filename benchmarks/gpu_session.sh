@@ -4,6 +4,7 @@
 # wheels are fetched once on the CPU machine (benchmarks/README.md, "GPU prefix").
 python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target .site .whl/*.whl && export PYTHONPATH=$PWD/.site:$PWD PYTHONUNBUFFERED=1 || exit 1
 export XLA_FLAGS=--xla_gpu_triton_gemm_any=true
+export JAX_COMPILATION_CACHE_DIR=/tmp/jaxcache JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=2  # kept while the machine stays warm: later calls skip repeated compiles
 OUT=${OUT:-/tmp/out}; mkdir -p $OUT
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv | tee $OUT/gpu.txt
 python3 -c "import jax, mujoco; print('jax', jax.__version__, jax.devices(), 'mujoco', mujoco.__version__)" 2>&1 | grep -v -i warp | tee -a $OUT/gpu.txt
