@@ -99,10 +99,14 @@ def _loadable(name: str) -> bool:
     return False
 
 
+def _nvidia() -> bool:
+    """Whether this machine has an NVIDIA device (whose driver brings a working EGL)."""
+    return os.path.exists("/dev/nvidia0") or os.path.exists("/dev/nvidiactl")
+
+
 def _default_gl() -> str | None:
     """egl with an NVIDIA device, else osmesa, else egl: the first whose library loads."""
-    gpu = os.path.exists("/dev/nvidia0") or os.path.exists("/dev/nvidiactl")
-    for backend in ("egl", "osmesa") if gpu else ("osmesa", "egl"):
+    for backend in ("egl", "osmesa") if _nvidia() else ("osmesa", "egl"):
         if _loadable(GL_LIBRARIES[backend]):
             return backend
     return None

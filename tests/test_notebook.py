@@ -7,7 +7,6 @@ kept as ``test-artifacts/explore_batched_run.ipynb``.
 
 from __future__ import annotations
 
-import ctypes.util
 import os
 import re
 
@@ -35,11 +34,9 @@ def test_notebook_uses_the_public_api_only():
     assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), "commit the notebook without outputs"
 
 
-def test_notebook_runs_top_to_bottom(tmp_path, monkeypatch):
+def test_notebook_runs_top_to_bottom(gl, tmp_path, monkeypatch):
     monkeypatch.setenv("EXPLORE_RUN_DIR", str(tmp_path / "run"))  # a fresh directory: the notebook trains
     monkeypatch.setenv("JAX_PLATFORMS", "cpu")
-    if not os.environ.get("MUJOCO_GL"):
-        monkeypatch.setenv("MUJOCO_GL", "osmesa" if ctypes.util.find_library("OSMesa") else "egl")
     monkeypatch.setenv("PYTHONPATH", ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
     nb = nbformat.read(NOTEBOOK, as_version=4)
     client = NotebookClient(nb, timeout=1200, kernel_name="python3", allow_errors=False,

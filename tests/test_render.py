@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import ctypes.util
 import dataclasses
 import os
 import re
@@ -124,15 +123,14 @@ def test_plots(run):
 
 
 def _cli(*args):
-    env = dict(os.environ)
-    env.setdefault("MUJOCO_GL", "osmesa" if ctypes.util.find_library("OSMesa") else "egl")
+    env = dict(os.environ)  # MUJOCO_GL as tests/conftest.py chose it
     env["PYTHONPATH"] = ROOT + os.pathsep + env.get("PYTHONPATH", "")
     env["JAX_PLATFORMS"] = "cpu"
     return subprocess.run([sys.executable, "-m", "evojax_morph.render", *args], capture_output=True, text=True,
                           env=env, cwd=ROOT, timeout=120)
 
 
-def test_render_cli(run, tmp_path):
+def test_render_cli(gl, run, tmp_path):
     d = run[0]
     out = tmp_path / "out"
     p = _cli(d, "--individual", "1", "--out", str(out), "--frames", "4", "--seed", "3")
@@ -169,7 +167,7 @@ def test_render_bad_inputs(run, tmp_path, capsys):
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "no such directory" in p.stderr
 
 
-def test_a_generation_trained_in_a_fitted_template_replays_in_its_layout(run, tmp_path, capsys):
+def test_a_generation_trained_in_a_fitted_template_replays_in_its_layout(gl, run, tmp_path, capsys):
     """gen_GGG/template.json names the template a generation trained in (here the Ant's and a
     two-legged hinge body's: 4 x 2 hinges, a sphere, no ball entries): render builds the
     actor and the CPU replay's observations in that layout; the full template's would not
@@ -206,7 +204,7 @@ def _small_render_args(d, out):
     return [d, "--individual", "1", "--out", str(out), "--frames", "2", "--size", "32x24", "--episodes", "1"]
 
 
-def test_render_fails_when_returns_disagree(run, tmp_path, monkeypatch, capsys):
+def test_render_fails_when_returns_disagree(gl, run, tmp_path, monkeypatch, capsys):
     """A batch return far from anything the replay gives (500): exit 1 with one line naming
     both returns; --allow-mismatch exits 0 and still says so."""
     d = run[0]
@@ -225,7 +223,7 @@ def test_render_fails_when_returns_disagree(run, tmp_path, monkeypatch, capsys):
     assert "500.00 disagree" in cap.out and "allowed by --allow-mismatch" in cap.out
 
 
-def test_render_agreeing_returns_exit_0(run, tmp_path, monkeypatch, capsys):
+def test_render_agreeing_returns_exit_0(gl, run, tmp_path, monkeypatch, capsys):
     """A batch return 9 units from the (deterministic) replay's: agree, exit 0, nothing on stderr."""
     d = run[0]
     r_cpu = render.render_individual(d, individual=1, out_dir=str(tmp_path), frames=2, size=(32, 24),
@@ -317,7 +315,7 @@ def test_termination_reason_matches_step(falling_run):
                                        walker.termination()), walker.termination()
 
 
-def test_fallen_body_video_goes_on_and_says_why(falling_run, tmp_path, capsys):
+def test_fallen_body_video_goes_on_and_says_why(gl, falling_run, tmp_path, capsys):
     """The episode ends within a few steps: the video still lasts --min-seconds (0.5 s = 10
     frames at one frame per 0.05 s step), the frames past the end have a red border, and
     the command says when and why the episode ended."""

@@ -10,7 +10,6 @@ looked at every image and the lineage SVG.
 
 from __future__ import annotations
 
-import ctypes.util
 import html
 import html.parser
 import os
@@ -25,8 +24,8 @@ import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ARTIFACTS = os.path.join(ROOT, "test-artifacts")
+# MUJOCO_GL as tests/conftest.py chose it
 ENV = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": ROOT + os.pathsep + os.environ.get("PYTHONPATH", "")}
-ENV.setdefault("MUJOCO_GL", "osmesa" if ctypes.util.find_library("OSMesa") else "egl")
 
 from evojax_morph import api  # noqa: E402
 from evojax_morph import config as C  # noqa: E402
@@ -85,7 +84,7 @@ def run_dir(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def report_file(run_dir, tmp_path_factory):
+def report_file(gl, run_dir, tmp_path_factory):
     out = str(tmp_path_factory.mktemp("report") / "report.html")
     p = subprocess.run([sys.executable, "-m", "evojax_morph.report", run_dir, "-o", out, "--frames", "20"],
                        capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=600)
@@ -134,7 +133,7 @@ def test_queries_and_views(run_dir):
     assert api.summary is query.summary and api.lineage_svg is views.lineage_svg and api.animate is render.animate
 
 
-def test_body_images(run_dir):
+def test_body_images(gl, run_dir):
     # in a fresh interpreter: MuJoCo fixes its GL backend when first imported
     code = ("import sys; from evojax_morph import render, views; ims = render.body_images(sys.argv[1], 1, size=(64, 48)); "
             "print(len(ims), ims[0].shape, ims[0].dtype, min(float(im.std()) for im in ims), "
@@ -276,9 +275,8 @@ def _chromium() -> str:
         path = shutil.which(name)
         if path:
             return path
-    if os.environ.get("CI"):
-        pytest.fail("chromium is not installed; .ci/run installs it (apt-get install chromium)")
-    pytest.skip("chromium is not installed (apt-get install chromium); CI installs it")
+    # .ci/run fails on this reason in its summary: there the browser must be there
+    pytest.skip("needs Chromium to open the report: not installed (apt-get install chromium)")
 
 
 def _chrome(*args, timeout=180) -> subprocess.CompletedProcess:

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-ENV = {**os.environ, "PYTHONUNBUFFERED": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "osmesa")}
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}  # MUJOCO_GL as tests/conftest.py chose it
 
 
 def _train(*args, **kw):
@@ -298,7 +298,7 @@ def test_cli_errors_come_before_jax_is_imported():
     ], out.stderr
 
 
-def test_render_replays_a_trained_smoke_body(smoke_run, tmp_path):
+def test_render_replays_a_trained_smoke_body(gl, smoke_run, tmp_path):
     run_dir, _ = smoke_run
     out = subprocess.run([sys.executable, "-m", "evojax_morph.render", run_dir, "--generation", "1",
                           "--individual", "4", "--out", str(tmp_path), "--frames", "20"],
