@@ -55,23 +55,28 @@ def test_a_step_is_the_cpu_twin_s_step():
 
 def test_brax_ppo_trains_an_evolved_body():
     """brax.training.agents.ppo.train on an example body with a ball joint, on the goal task
-    (per-episode draws, an extra observation): a few hundred env steps, finite returns."""
+    (per-episode draws, an extra observation), with Brax's own training wrappers (episodes,
+    auto-reset, vmap): a few hundred env steps whose finished episodes have finite returns,
+    the task's reward terms among Brax's episode metrics, and a policy of the body's action
+    size. Brax's separate evaluator is left out (run_evals=False): a second program with the
+    physics in it, most of the test's compile time, for the same returns and metrics."""
     from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as ppo
 
     genome = G.examples()[1]  # a capsule body, hinge and ball joints
     env = brax_env.make(genome, task="goal")
-    evals = []
+    reports = []
     make_policy, params, _ = ppo.train(
         env, num_timesteps=320, episode_length=20, num_envs=4, batch_size=4, num_minibatches=2, unroll_length=5,
-        num_updates_per_batch=1, num_evals=2, num_eval_envs=4, seed=0,
+        num_updates_per_batch=1, num_evals=2, run_evals=False, log_training_metrics=True, seed=0,
         network_factory=functools.partial(ppo_networks.make_ppo_networks, policy_hidden_layer_sizes=(8,),
                                           value_hidden_layer_sizes=(8,)),
-        progress_fn=lambda step, metrics: evals.append((step, metrics)))
-    assert [step for step, _ in evals] == [0, 320]
-    for _, m in evals:
-        assert np.isfinite(float(m["eval/episode_reward"])) and float(m["eval/avg_episode_length"]) > 0
-        assert "eval/episode_progress_reward" in m  # the task's terms reach Brax's metrics
+        progress_fn=lambda step, metrics: reports.append((step, metrics)))
+    episodes = [(step, m) for step, m in reports if "episode/sum_reward" in m]  # once episodes have ended
+    assert episodes and max(step for step, _ in reports) == 320
+    for _, m in episodes:
+        assert np.isfinite(float(m["episode/sum_reward"])) and 0 < float(m["episode/length"]) <= 20
+        assert np.isfinite(float(m["episode/progress_reward"]))  # the task's terms reach Brax's metrics
     policy = make_policy(params, deterministic=True)
     action, _ = policy(np.zeros((1, env.observation_size), np.float32), jax.random.key(0))
     assert action.shape == (1, env.action_size) and np.all(np.abs(np.asarray(action)) <= 1)

@@ -10,6 +10,10 @@ from evojax_morph.cpu import CpuWalker
 from evojax_morph.env import EnvConfig, WalkEnv
 
 POP, ENVS = 4, 2
+# The mixed population fits the smoke preset's 4 x 3 template (what CPU runs train in),
+# which compiles in about 2/3 of the default 6 x 4's time; the fidelity fixture below
+# keeps the default template (its six-legged body fills it).
+CAP = G.Capacity(max_legs=4, max_segments=3)
 
 
 def _mixed_population() -> list[G.Genome]:
@@ -19,7 +23,7 @@ def _mixed_population() -> list[G.Genome]:
 
 @pytest.fixture(scope="module")
 def setup():
-    env = WalkEnv(EnvConfig(episode_length=6))
+    env = WalkEnv(EnvConfig(episode_length=6, capacity=CAP))
     genomes = _mixed_population()
     bodies = env.bodies(genomes)
     reset = jax.jit(env.vmap_reset)
@@ -53,7 +57,7 @@ def test_new_genomes_do_not_recompile(setup):
     rng = np.random.default_rng(3)
     from evojax_morph import evolve
 
-    others = evolve.init_population(rng, evolve.EvolveConfig())[:POP]
+    others = evolve.init_population(rng, evolve.EvolveConfig(init_legs=(1, 4), init_segments=(1, 3)))[:POP]
     new_bodies = env.bodies(others)
     state = step(new_bodies, reset(new_bodies, keys), _actions(1, env))
     jax.block_until_ready(state)

@@ -1,8 +1,11 @@
 """notebooks/explore_batched_run.ipynb runs top to bottom (nbclient, a real Jupyter kernel).
 
-The notebook trains its own tiny batched run on the CPU (compiling the batched program is
-most of its time), then shows every view of it. The executed copy, outputs included, is
-kept as ``test-artifacts/explore_batched_run.ipynb``.
+Given a run directory (``EXPLORE_RUN_DIR``) the notebook explores it without training:
+here a copy of the session's smoke run (tests/conftest.py), whose every view it shows.
+Without one it trains its own tiny run, which would compile programs of its own for
+minutes: that cell runs here in-process with the training stubbed, so what it hands
+``train.run`` is checked without the compile. The executed copy, outputs included, is kept
+as ``test-artifacts/explore_batched_run.ipynb``.
 """
 
 from __future__ import annotations
@@ -34,8 +37,9 @@ def test_notebook_uses_the_public_api_only():
     assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), "commit the notebook without outputs"
 
 
-def test_notebook_runs_top_to_bottom(gl, tmp_path, monkeypatch):
-    monkeypatch.setenv("EXPLORE_RUN_DIR", str(tmp_path / "run"))  # a fresh directory: the notebook trains
+def test_notebook_runs_top_to_bottom(gl, smoke_run, tmp_path, monkeypatch):
+    run_dir = smoke_run.copy("run", tmp_path / "run")
+    monkeypatch.setenv("EXPLORE_RUN_DIR", run_dir)  # a trained run: the notebook explores it
     monkeypatch.setenv("JAX_PLATFORMS", "cpu")
     monkeypatch.setenv("PYTHONPATH", ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
     nb = nbformat.read(NOTEBOOK, as_version=4)
@@ -56,8 +60,7 @@ def test_notebook_runs_top_to_bottom(gl, tmp_path, monkeypatch):
     mimes = [m for o in outputs if o.output_type in ("display_data", "execute_result") for m in o.get("data", {})]
     html = [o["data"]["text/html"] for o in outputs if "text/html" in o.get("data", {})]
     text = "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
-    assert "trained in" in text  # it trained the run (not an existing one)
-    assert (tmp_path / "run" / "gen_001" / "fitness.csv").is_file()
+    assert f"exploring the existing run in {run_dir}" in text and "trained in" not in text
     # tables: summary, population, best vs Ant, ancestry; the population has 4 bodies + the Ant
     tables = [h for h in html if h.startswith("<table")]
     assert len(tables) >= 4 and any("baseline:ant" in t and t.count("<tr") == 6 for t in tables)
@@ -68,3 +71,29 @@ def test_notebook_runs_top_to_bottom(gl, tmp_path, monkeypatch):
     assert len(svgs) == 1 and svgs[0].count('class="node') == 10 and "#cc0000" in svgs[0]
     assert mimes.count("image/gif") == 1
     assert "replayed return" in text
+
+
+def test_the_notebooks_own_run_is_what_train_run_takes(tmp_path, monkeypatch):
+    """The notebook's first cells with no run directory to explore: its tiny config resolves
+    and its training cell runs ``train.run`` to the end (2 generations written), training
+    stubbed (no MJX compile; real smoke-sized training is the smoke run's test)."""
+    import numpy as np
+
+    from evojax_morph import render, rundir, train
+    from evojax_morph.cohort import Rows
+
+    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
+        n = len(cohort.trained)
+        fitness = np.arange(n, dtype=np.float64)
+        return Rows(fitness, fitness[:, None], np.full((n, 1), float(steps)), {"w": np.zeros((n, 3))}), None
+
+    monkeypatch.setattr(train, "train_cohort", fake_cohort)
+    monkeypatch.setattr(render, "setup_gl", lambda: "none: nothing is drawn here")
+    monkeypatch.setenv("EXPLORE_RUN_DIR", str(tmp_path / "run"))  # a fresh directory: the notebook trains
+    cells = [c.source for c in nbformat.read(NOTEBOOK, as_version=4).cells if c.cell_type == "code"]
+    upto = next(i for i, src in enumerate(cells) if "train.run(" in src)
+    scope: dict = {}
+    for src in cells[: upto + 1]:  # imports and the OpenGL choice, the config, the run
+        exec(compile(src, NOTEBOOK, "exec"), scope)
+    assert scope["cfg"].evolve.population == 4 and scope["cfg"].run.generations == 2
+    assert rundir.generations(str(tmp_path / "run")) == [0, 1]

@@ -28,20 +28,7 @@ def _start(*args):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _wait_for(path, proc, timeout=900):
-    t = time.time()
-    while not os.path.exists(path):
-        assert proc.poll() is None, proc.communicate()
-        assert time.time() - t < timeout, f"{path} never appeared"
-        time.sleep(0.5)
-
-
-@pytest.fixture(scope="module")
-def smoke_run(tmp_path_factory):
-    run_dir = str(tmp_path_factory.mktemp("smoke") / "run")
-    out = _train("--preset", "smoke", "--run-dir", run_dir, timeout=1500)
-    assert out.returncode == 0, out.stderr[-3000:]
-    return run_dir, out
+# smoke_run: the session's one smoke run (tests/conftest.py), shared with other files
 
 
 def _checkpoint(run_dir):
@@ -50,7 +37,7 @@ def _checkpoint(run_dir):
 
 
 def test_smoke_run_leaves_every_artifact(smoke_run):
-    run_dir, out = smoke_run
+    run_dir, out = smoke_run.run_dir, smoke_run
     for name in ("config.json", "checkpoint.json", "metrics.csv", "best_vs_ant.png"):
         assert os.path.isfile(os.path.join(run_dir, name)), name
     for gen in (0, 1):
@@ -83,16 +70,21 @@ def test_smoke_run_leaves_every_artifact(smoke_run):
 
 
 def test_kill_9_then_resume_reproduces_the_run(smoke_run, tmp_path):
-    run_dir, _ = smoke_run
-    other = str(tmp_path / "killed")
-    proc = _start("--preset", "smoke", "--run-dir", other)
-    _wait_for(os.path.join(other, "gen_000", "lineage.json"), proc)
-    # wait until generation 1 started (checkpoint of gen 1 written), then kill mid-generation
-    t = time.time()
-    while _checkpoint(other)["generation"] < 1 and time.time() - t < 300:
-        time.sleep(0.2)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    """kill -9 during generation 1, then --resume: the run ends exactly as the uninterrupted
+    smoke run did. It starts from the smoke run's copy at the end of generation 0, and the
+    kill comes while generation 1 compiles, holding the run's lock: nothing of a generation
+    is written before it ends, so a kill anywhere in it leaves this on disk (a kill after
+    its first evaluation chunk would only cost another trace of the training programs)."""
+    from evojax_morph import rundir
+
+    run_dir = smoke_run.run_dir
+    other = smoke_run.copy("gen0", tmp_path / "killed")
+    lines = _Lines(_start("--resume", other))
+    lines.wait_for("compiling")  # generation 1's (generation 0 is done): the lock is held
+    lines.proc.send_signal(signal.SIGKILL)
+    lines.finish(timeout=60)
+    assert lines.proc.returncode == -signal.SIGKILL
+    assert _checkpoint(other)["generation"] == 1 and rundir.generations(other) == [0]  # nothing of 1 kept
     out = _train("--resume", other, timeout=1500)
     assert out.returncode == 0, out.stderr[-3000:]
     a, b = _checkpoint(run_dir), _checkpoint(other)
@@ -201,7 +193,7 @@ def test_bad_input_is_one_line_exit_2(args, needle):
 
 
 def test_damaged_checkpoint_is_refused_and_kept(tmp_path, smoke_run):
-    run_dir, _ = smoke_run
+    run_dir = smoke_run.run_dir
     damaged = tmp_path / "damaged"
     damaged.mkdir()
     (damaged / "config.json").write_text(open(os.path.join(run_dir, "config.json")).read())
@@ -299,7 +291,7 @@ def test_cli_errors_come_before_jax_is_imported():
 
 
 def test_render_replays_a_trained_smoke_body(gl, smoke_run, tmp_path):
-    run_dir, _ = smoke_run
+    run_dir = smoke_run.run_dir
     out = subprocess.run([sys.executable, "-m", "evojax_morph.render", run_dir, "--generation", "1",
                           "--individual", "4", "--out", str(tmp_path), "--frames", "20"],
                          cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=600)
