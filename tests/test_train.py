@@ -653,6 +653,7 @@ def test_train_runs_without_opengl_when_mujoco_gl_is_unusable(monkeypatch, capsy
     from evojax_morph import cli, render
 
     monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    monkeypatch.delenv("PYOPENGL_PLATFORM", raising=False)  # mujoco sets it to the backend it was imported with
     monkeypatch.setattr(render, "_loadable", lambda name: False)
     cli.gl_off_if_unusable()
     assert os.environ["MUJOCO_GL"] == "disable"
