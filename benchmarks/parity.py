@@ -290,12 +290,20 @@ def plot(root: str, path: str) -> None:
     fig, axes = plt.subplots(1, len(tasks), figsize=(6.5 * len(tasks), 4.2), squeeze=False)
     for ax, task in zip(axes[0], tasks):
         d = os.path.join(root, task)
+        # the x axis ends where our curves end (a peer's longer seed would squeeze them)
+        xmax = max(max(c) for c in read("ours", d).values()) if "ours" in sides_in(d) else np.inf
         for name in sides_in(d):
             curves = read(name, d)
             steps = common_steps([curves])
             v = np.array([[c[t] for t in steps] for c in curves.values()])
             ax.plot(steps, v.mean(0), color=COLORS.get(name), label=f"{name} ({len(curves)} seeds)")
             ax.fill_between(steps, v.min(0), v.max(0), color=COLORS.get(name), alpha=0.2)
+            for c in curves.values():  # a seed that goes further than the others: a thin line
+                more = sorted(t for t in c if t >= steps[-1] and t <= xmax)
+                if len(more) > 1 and len(curves) > 1:
+                    ax.plot(more, [c[t] for t in more], color=COLORS.get(name), lw=0.8, ls="--")
+        if np.isfinite(xmax):
+            ax.set_xlim(right=xmax * 1.02)
         ax.set_title(f"the Ant, reward '{task}'")
         ax.set_xlabel("env steps")
         ax.set_ylabel("evaluation return (10 episodes)")
