@@ -71,7 +71,7 @@ def test_notebook_runs_top_to_bottom(gl, smoke_run, tmp_path, monkeypatch):
     assert len(svgs) == 1 and svgs[0].count('class="node') == 10 and "#cc0000" in svgs[0]
     assert mimes.count("image/gif") == 1
     # the replay check, rounded, with its verdict (render.ReplayCheck: render's and report's words)
-    assert re.search(r"replayed return -?\d+\.\d \(CPU MuJoCo, 1 episode\) vs batch evaluation -?\d+\.\d \(its latest, "
+    assert re.search(r"replayed return -?\d+\.\d \(CPU MuJoCo, (?:1 episode|mean of \d+ episodes)\) vs batch evaluation -?\d+\.\d \(its latest, "
                      r"at [\d,]+ env steps\); agree: (yes|no) \(difference \d+\.\d, (within|more than) the \d+\.\d allowed\)",
                      text), text
 
