@@ -1,0 +1,126 @@
+"""Where one training step's time goes: ours on the Ant's own model against rejax on Brax's Ant.
+
+    python benchmarks/breakdown.py --pop 1 8                    # CPU: ~10 minutes, mostly compiling
+    python benchmarks/breakdown.py --pop 1 8 --physics newton1  # our physics at Brax's Ant's solver settings
+
+For each population size P (E = 1, the faithful recipe: one update of batch 256 per env step)
+it times, in ms per sequential step of the whole population (the fastest of ``--repeats``
+calls of ``--steps`` steps, after a compile call):
+
+* ``ours``: the whole ``train_chunk`` (collect + update), the Ant in its own fitted template;
+* ``ours env``: the env alone, ``env.step`` of the same template under ``lax.scan`` with the
+  actor's output replaced by zeros (physics, observation and reward: what collection costs
+  beyond the policy);
+* ``ours learner``: ``train_chunk`` on learner.py's ``LinearEnv`` at the Ant's observation
+  and action sizes (the env is a few vector ops, so this is the learner: sampling, critic and
+  delayed actor steps, Adam, Polyak, the non-finite guards);
+* ``ours learner @27``: the same at Brax's Ant's observation size (27), i.e. what the
+  observation's size alone costs;
+* ``rejax``: rejax_td3.py's ``measure`` (rejax TD3 on Brax's Ant, MJX);
+* ``brax env``: Brax's Ant (``brax.envs.get_environment("ant", backend="mjx")``) stepped alone
+  under ``lax.scan`` with zero actions.
+
+and XLA's cost analysis of one update of one agent (``learner.update_cost``: FLOPs averaged
+over a policy-delay cycle) at both observation sizes. The sums need not add up exactly (the
+parts are separate programs), but they say which part to work on. Needs the peer extra
+(``pip install -e .[peer]``) for the rejax and Brax rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # the other benchmarks
+
+import evojax_morph  # noqa: E402,F401  (XLA:CPU workarounds)
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+
+from evojax_morph.td3 import TD3Config  # noqa: E402
+from learner import LinearEnv, _Body, time_chunks, update_cost  # noqa: E402
+from physics import PRESETS  # noqa: E402
+from train_throughput import make_env, population  # noqa: E402
+
+
+def time_scan(step, state, steps: int, repeats: int) -> float:
+    """ms per step of ``lax.scan(step)`` over ``steps`` steps (compile call first)."""
+    run = jax.jit(lambda s: jax.lax.scan(lambda c, _: (step(c), None), s, None, length=steps)[0])
+    state = jax.block_until_ready(run(state))
+    walls = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        state = jax.block_until_ready(run(state))
+        walls.append(time.perf_counter() - t)
+    return 1e3 * min(walls) / steps
+
+
+def ours_env_ms(env, pop: int, steps: int, repeats: int) -> float:
+    bodies = env.bodies(population(pop, "ant"))
+    keys = jax.random.split(jax.random.key(0), pop)
+    state = jax.vmap(lambda b, k: env.reset(b, k[None]))(bodies, keys)
+    zeros = jnp.zeros((pop, 1, env.action_size))
+    return time_scan(lambda s: jax.vmap(env.step)(bodies, s, zeros), state, steps, repeats)
+
+
+def brax_env_ms(pop: int, steps: int, repeats: int) -> float:
+    from brax import envs
+
+    env = envs.get_environment("ant", backend="mjx")
+    state = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), pop))
+    zeros = jnp.zeros((pop, env.action_size))
+    return time_scan(lambda s: jax.vmap(env.step)(s, zeros), state, steps, repeats)
+
+
+def learner_ms(cfg: TD3Config, pop: int, obs: int, act: int, steps: int, repeats: int) -> float:
+    env = LinearEnv(observation_size=obs, action_size=act)
+    bodies = _Body(jnp.ones((pop, act)), jnp.linspace(0.5, 1.5, pop)[:, None])
+    _, _, _, _, walls = time_chunks(env, cfg, bodies, steps, repeats)
+    return 1e3 * min(walls) / steps
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--pop", type=int, nargs="+", default=[1, 8])
+    p.add_argument("--steps", type=int, default=200, help="vector steps per timed call (ours)")
+    p.add_argument("--rejax-steps", type=int, default=1000, help="env steps per agent per timed rejax call")
+    p.add_argument("--repeats", type=int, default=2)
+    p.add_argument("--buffer", type=int, default=50_000, help="replay per agent, both sides")
+    p.add_argument("--physics", default="default", choices=sorted(PRESETS), help="our physics (physics.py's presets)")
+    p.add_argument("--no-rejax", action="store_true", help="only our rows (no peer extra needed)")
+    a = p.parse_args()
+
+    import rejax_td3
+
+    cfg = TD3Config(warmup_steps=0, num_envs=1, buffer_size=a.buffer)
+    env = make_env("ant", None, a.pop, PRESETS[a.physics] or None)
+    obs, act = env.observation_size, env.action_size
+    print(f"device: {jax.default_backend()} | jax {jax.__version__} | our physics {a.physics} "
+          f"(Ant template nv {env.template.nv}, observation {obs}, action {act}) | buffer {a.buffer}")
+    flops = {n: update_cost(cfg, n, act)["flops"] / 1e6 for n in (obs, 27)}
+    print(f"one update of one agent (XLA cost analysis): {flops[obs]:.1f} MFLOP at observation {obs}, "
+          f"{flops[27]:.1f} at 27 ({flops[obs] / flops[27]:.2f}x)")
+    print(f"{'P':>4} {'ours':>8} {'ours env':>9} {'learner':>8} {'lrn @27':>8} {'rejax':>8} {'brax env':>9} "
+          f"{'x rejax':>8}   ms per sequential step of all P bodies")
+    for pop in a.pop:
+        walls = time_chunks(env, cfg, env.bodies(population(pop, "ant")), a.steps, a.repeats)[4]
+        row = {"ours": 1e3 * min(walls) / a.steps}
+        row["ours env"] = ours_env_ms(env, pop, a.steps, a.repeats)
+        row["learner"] = learner_ms(cfg, pop, obs, act, a.steps, a.repeats)
+        row["lrn @27"] = learner_ms(cfg, pop, 27, act, a.steps, a.repeats)
+        if not a.no_rejax:
+            row["rejax"] = rejax_td3.measure(pop, a.rejax_steps, 1, a.buffer, repeats=a.repeats)["seq_step_ms"]
+            row["brax env"] = brax_env_ms(pop, a.steps, a.repeats)
+        cells = " ".join(f"{row[k]:>{w}.2f}" if k in row else f"{'-':>{w}}"
+                         for k, w in (("ours", 8), ("ours env", 9), ("learner", 8), ("lrn @27", 8),
+                                      ("rejax", 8), ("brax env", 9)))
+        ratio = f"{row['rejax'] / row['ours']:>8.2f}" if "rejax" in row else f"{'-':>8}"
+        print(f"{pop:>4} {cells} {ratio}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
