@@ -6,7 +6,7 @@
         --env.episode_length 100 --reference-steps 0                            # CPU, cut-down paper
     python3 benchmarks/end_to_end.py --preset paper paper-static --reference-steps 1000 --max-wall 330 150
 
-Each preset runs the real loop, ``evojax_morph.train.run(cfg, run_dir)``, in this process,
+Each preset runs the real loop, ``evojax_morph.loop.evolution.run(cfg, run_dir)``, in this process,
 into a temporary run directory (``--keep DIR`` keeps them). The config is resolved as the
 train CLI resolves it: the preset, then ``--generations``, ``--steps-per-generation`` and any
 ``--section.field V`` of the train CLI. JAX's in-memory caches are cleared before every
@@ -60,10 +60,14 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import jax  # noqa: E402
 
-from evojax_morph import cli  # noqa: E402
+from evojax_morph.cli import train as cli  # noqa: E402
 from evojax_morph import config as C  # noqa: E402
-from evojax_morph import progress, rundir  # noqa: E402
-from evojax_morph import train as T  # noqa: E402
+from evojax_morph import fields  # noqa: E402
+from evojax_morph import errors  # noqa: E402
+from evojax_morph.loop import progress  # noqa: E402
+from evojax_morph.store import rundir  # noqa: E402
+from evojax_morph.store import metrics as store_metrics  # noqa: E402
+from evojax_morph.loop import evolution as T  # noqa: E402
 
 
 class OutOfTime(Exception):
@@ -97,7 +101,7 @@ class TimedReporter(progress.Reporter):
 
 def differences(cfg: C.RunConfig, base: C.RunConfig) -> dict:
     """{field path: value} of every leaf field where ``cfg`` differs from ``base``."""
-    return {p: v for (p, v, _), (_, b, _) in zip(C.leaf_fields(cfg), C.leaf_fields(base)) if v != b}
+    return {p: v for (p, v, _), (_, b, _) in zip(fields.leaf_fields(cfg), fields.leaf_fields(base)) if v != b}
 
 
 def n_bodies(cfg: C.RunConfig, generation: int = 0) -> int:
@@ -123,7 +127,7 @@ def run_preset(name: str, overrides: dict, run_dir: str, max_wall: float | None)
             T.run(cfg, run_dir)
         except OutOfTime:
             stopped = True
-    metrics = rundir.read_metrics(run_dir) if os.path.exists(os.path.join(run_dir, rundir.METRICS)) else []
+    metrics = store_metrics.read_metrics(run_dir) if os.path.exists(os.path.join(run_dir, rundir.METRICS)) else []
     return cfg, log, metrics, stopped
 
 
@@ -263,8 +267,8 @@ def main(argv=None) -> int:
         for name in args.preset:
             C.resolve(name, None, overrides)  # fail on a bad preset or value before anything runs
         if args.max_wall and len(args.max_wall) not in (1, len(args.preset)):
-            raise C.ConfigError("--max-wall", f"give 1 or {len(args.preset)} values, got {len(args.max_wall)}")
-    except C.ConfigError as e:
+            raise errors.ConfigError("--max-wall", f"give 1 or {len(args.preset)} values, got {len(args.max_wall)}")
+    except errors.ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
 

@@ -13,7 +13,7 @@ one MJX batch):
 * mjx-pad: the genome inside the padded batch (``env.bodies``), started from
   ``mjx.forward(model, make_data(model).replace(qpos=env.init_qpos(model)))`` and stepped
   with ``env._step_one`` vmapped over bodies (one jitted scan of all control steps);
-* C:       ``CpuWalker(genome, cfg)`` (the per-genome MJCF in CPU MuJoCo), ``reset()``;
+* C:       ``CpuEnv(genome, cfg)`` (the per-genome MJCF in CPU MuJoCo), ``reset()``;
 * C-pad:   the padded MJCF (``mjcf.compile_model(g, physics, capacity)``) in CPU MuJoCo,
   actuators mapped by name ``legI_segJ`` -> ``legI_segJ_hinge`` / ``legI_segJ_ball``;
 * mjx-own (``--mjx-own``): the genome's own MJCF in MJX, unpadded (one compile per genome).
@@ -60,11 +60,12 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from mujoco import mjx  # noqa: E402
 
-from evojax_morph import cpu  # noqa: E402
-from evojax_morph import genome as G  # noqa: E402
-from evojax_morph import mjcf  # noqa: E402
-from evojax_morph.cpu import CpuWalker  # noqa: E402
-from evojax_morph.env import EnvConfig, WalkEnv  # noqa: E402
+from evojax_morph.sim import cpu  # noqa: E402
+from evojax_morph.body import genome as G  # noqa: E402
+from evojax_morph.body import mjcf  # noqa: E402
+from evojax_morph.sim.cpu import CpuEnv  # noqa: E402
+from evojax_morph.tasks.config import EnvConfig  # noqa: E402
+from evojax_morph.sim.env import MorphEnv  # noqa: E402
 
 from physics import PRESETS, device_line, make_physics, parse_preset, physics_label, versions  # noqa: E402
 
@@ -95,17 +96,18 @@ GENOMES = {
 
 def random_many_legs(n: int, seed: int) -> list[G.Genome]:
     """n random genomes of 5 or 6 legs drawn the way the initial population is
-    (``evolve.random_genome``), from ``default_rng(seed)``."""
-    from evojax_morph import evolve
+    (``operators.random_genome``), from ``default_rng(seed)``."""
+    from evojax_morph.evolve import operators
+    from evojax_morph.evolve import config as evolve_config
 
-    rng, cfg = np.random.default_rng(seed), evolve.EvolveConfig(init_legs=(5, 6))
-    return [evolve.random_genome(rng, cfg) for _ in range(n)]
+    rng, cfg = np.random.default_rng(seed), evolve_config.EvolveConfig(init_legs=(5, 6))
+    return [operators.random_genome(rng, cfg) for _ in range(n)]
 
 
 # -- the three simulators ----------------------------------------------------------------
 
 
-def run_mjx(env: WalkEnv, bodies, actions: np.ndarray, lift: float = 0.0):
+def run_mjx(env: MorphEnv, bodies, actions: np.ndarray, lift: float = 0.0):
     """actions (T, P, slots) -> torso positions (T+1, P, 3) and finite flags (T, P); the
     torso starts ``lift`` metres above the init pose."""
 
@@ -133,7 +135,7 @@ def run_mjx(env: WalkEnv, bodies, actions: np.ndarray, lift: float = 0.0):
 def run_mjx_own(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, lift: float = 0.0):
     """The genome's own (unpadded) MJCF in MJX, one model for every sequence.
     actions (T, K, slots) -> torso positions (T+1, K, 3), finite flags (T, K), wall s."""
-    w = CpuWalker(g, cfg)  # the per-genome model and its slot -> actuator map
+    w = CpuEnv(g, cfg)  # the per-genome model and its slot -> actuator map
     m = mjx.put_model(w.model)
     slot_of_act = np.zeros(w.model.nu, np.int32)
     for slot, (_, _, aid, _) in w._slot.items():
@@ -167,9 +169,9 @@ def _bad(m, d) -> bool:
 
 
 def run_cpu(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, qpos_eps: dict | None = None):
-    """The per-genome model via CpuWalker, qpos[i] moved by eps for each {i: eps} at t = 0.
+    """The per-genome model via CpuEnv, qpos[i] moved by eps for each {i: eps} at t = 0.
     actions (T, slots) -> (T+1, 3), ok, first limit time."""
-    w = CpuWalker(g, cfg)
+    w = CpuEnv(g, cfg)
     w.reset()
     if qpos_eps:
         for i, eps in qpos_eps.items():
@@ -254,7 +256,7 @@ def main(argv=None) -> int:
     ap.add_argument("--mjx-own", action="store_true",
                     help="also run each genome's own (unpadded) MJCF in MJX (one compile per genome)")
     ap.add_argument("--random", type=int, default=0, metavar="N",
-                    help="add N random genomes of 5-6 legs (evolve.random_genome, default_rng(--random-seed))")
+                    help="add N random genomes of 5-6 legs (operators.random_genome, default_rng(--random-seed))")
     ap.add_argument("--random-seed", type=int, default=0)
     ap.add_argument("--x64", action="store_true", help="run MJX in float64 (jax_enable_x64)")
     ap.add_argument("--cone", choices=["pyramidal", "elliptic"],
@@ -297,7 +299,7 @@ def main(argv=None) -> int:
             print(f"same physics as {done[physics]}: see above")
             continue
         done[physics] = pname
-        env = WalkEnv(cfg)
+        env = MorphEnv(cfg)
         bodies = env.bodies(genomes * K)  # batch index k * n + i: genome i, sequence k
         mask = np.asarray(bodies.action_mask)
         # Sequence k is the same for every genome (masked by its slots), whatever --genomes lists.

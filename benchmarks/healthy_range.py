@@ -22,10 +22,10 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from evojax_morph import config as C  # noqa: E402
-from evojax_morph import cpu  # noqa: E402
-from evojax_morph import genome as G  # noqa: E402
-from evojax_morph.env_config import EnvConfig  # noqa: E402
-from evojax_morph.evolve import Evolver  # noqa: E402
+from evojax_morph.sim import cpu  # noqa: E402
+from evojax_morph.body import genome as G  # noqa: E402
+from evojax_morph.tasks.config import EnvConfig  # noqa: E402
+from evojax_morph.evolve.evolver import Evolver  # noqa: E402
 
 
 def lasts(genome: G.Genome, cfg: EnvConfig) -> tuple[int, float]:

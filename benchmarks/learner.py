@@ -28,7 +28,8 @@ from flax import struct  # noqa: E402
 from evojax_morph.td3 import replay  # noqa: E402
 from evojax_morph.td3.config import TD3Config  # noqa: E402
 from evojax_morph.td3.networks import init_agent, make_networks  # noqa: E402
-from evojax_morph.td3.train import init, state_axes, train_chunk, update  # noqa: E402
+from evojax_morph.td3.learner import init, train_chunk, update  # noqa: E402
+from evojax_morph.td3.state import state_axes  # noqa: E402
 
 
 @struct.dataclass

@@ -5,7 +5,7 @@ fidelity.py's genomes but the diagnostic one) and each solver setting, both mode
 CPU MuJoCo (float64) from the same start with the same random slot actions (``--seeds``
 sequences, numpy ``default_rng(1000 + i)``, uniform in [-1, 1], one per control step):
 
-* the genome's own MJCF (``CpuWalker``) and the padded template MJCF
+* the genome's own MJCF (``CpuEnv``) and the padded template MJCF
   (``benchmarks/fidelity.py``'s ``run_cpu_padded``): the torso gap at 0.5 s is "padding";
 * the genome's own MJCF against itself with one hinge moved by ``--eps`` rad at t = 0 (each
   hinge in turn; the largest gap counts): the torso gap at 0.5 s is "perturbed", how far
@@ -33,9 +33,9 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from evojax_morph import genome as G  # noqa: E402
-from evojax_morph.cpu import CpuWalker  # noqa: E402
-from evojax_morph.env import EnvConfig  # noqa: E402
+from evojax_morph.body import genome as G  # noqa: E402
+from evojax_morph.sim.cpu import CpuEnv  # noqa: E402
+from evojax_morph.tasks.config import EnvConfig  # noqa: E402
 
 from fidelity import GENOMES, run_cpu, run_cpu_padded  # noqa: E402
 
@@ -43,7 +43,7 @@ HORIZON_S = 0.5
 
 
 def hinge_qpos(g: G.Genome, cfg: EnvConfig) -> list[int]:
-    m = CpuWalker(g, cfg).model
+    m = CpuEnv(g, cfg).model
     return [int(m.jnt_qposadr[j]) for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
 
 

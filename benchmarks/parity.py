@@ -72,12 +72,12 @@ def build(task: str, recipe: str, template: str, seeds: list[int], knobs: dict):
 
     import jax
 
-    from evojax_morph import genome as G
+    from evojax_morph.body import genome as G
     from evojax_morph import tasks
-    from evojax_morph import template as T
-    from evojax_morph.env import make_env
-    from evojax_morph.td3 import TD3Config
-    from evojax_morph.td3.train import make_population_train
+    from evojax_morph.body import template as T
+    from evojax_morph.sim.env import make_env
+    from evojax_morph.td3.config import TD3Config
+    from evojax_morph.td3.learner import make_population_train
 
     knobs = dict(knobs)
     env_cfg = tasks.get(task).default_config()
@@ -170,7 +170,7 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
     side = side_name(recipe)
     path = os.path.join(out_dir, f"{side}_state.npz")
     meta = {"task": task, "recipe": recipe, "template": template, "seeds": seeds, "knobs": knobs,
-            "spec": str(env.spec), "nv": int(env.template.nv)}
+            "spec": str(env.spec), "nv": int(env.layout.nv)}
     evals = -(-steps // cfg.eval_every)
     if evals > cfg.history_length:
         raise SystemExit(f"error: --steps {steps} needs {evals} evaluations, more than td3.history_length "
@@ -186,7 +186,7 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
         walls, done = saved["walls"], len(saved["walls"]) - 1
         print(f"resumed {path}: {done} evaluations done ({done * cfg.eval_every} env steps), "
               f"{walls[-1]:.0f} s of training so far", flush=True)
-    print(f"{side} on {task}: {len(seeds)} Ants in template {env.spec} (nv {env.template.nv}, observation "
+    print(f"{side} on {task}: {len(seeds)} Ants in template {env.spec} (nv {env.layout.nv}, observation "
           f"{env.observation_size}, action {env.action_size}), {evals} evaluations of {cfg.eval_every} steps",
           flush=True)
     offset = walls[-1] - (time.time() - t_start)  # a resumed run's clock continues the saved one

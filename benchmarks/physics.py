@@ -3,19 +3,19 @@
 For every P bodies x E envs (``--pop``, ``--envs``: lists, every combination is run) and
 every physics preset (``--physics``), two populations are timed at the same total batch:
 
-* mixed: ``evolve.init_population`` with a fixed numpy seed (``--seed``), in the padded
+* mixed: ``operators.init_population`` with a fixed numpy seed (``--seed``), in the padded
   template (more than 10 genomes are drawn by calling it again on the same generator);
 * ant:   ``genome.ant()`` repeated P times, in the same padded template.
 
 The template is the full capacity's (6 x 4, every part) unless ``--template fit``: the one
-fitted to the mixed population and the Ant (``evojax_morph.template.fit``, what a run of
+fitted to the mixed population and the Ant (``evojax_morph.body.template.fit``, what a run of
 that population trains in).
 
 Per row: compile time of the jitted ``vmap_reset`` and ``vmap_step`` (trace + XLA compile,
 reported separately), then the steady state: a jitted ``lax.scan`` of K env steps
 (``--steps``) with random actions, timed with ``block_until_ready``, median of
 ``--repeats`` runs. physics steps/s = P*E*frame_skip*K / wall; control steps/s = P*E*K /
-wall. The env step includes the auto-reset (``WalkEnv.step`` computes a fresh reset for
+wall. The env step includes the auto-reset (``MorphEnv.step`` computes a fresh reset for
 every env each step and selects it where an episode ended), as in training. The last
 table gives mixed/ant throughput ratios from the same run.
 
@@ -52,11 +52,13 @@ import jax.numpy as jnp  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from evojax_morph import evolve  # noqa: E402
-from evojax_morph import genome as G  # noqa: E402
-from evojax_morph import mjcf  # noqa: E402
-from evojax_morph import template as T  # noqa: E402
-from evojax_morph.env import EnvConfig, WalkEnv  # noqa: E402
+from evojax_morph.evolve import operators  # noqa: E402
+from evojax_morph.evolve import config as evolve_config  # noqa: E402
+from evojax_morph.body import genome as G  # noqa: E402
+from evojax_morph.body import mjcf  # noqa: E402
+from evojax_morph.body import template as T  # noqa: E402
+from evojax_morph.tasks.config import EnvConfig  # noqa: E402
+from evojax_morph.sim.env import MorphEnv  # noqa: E402
 
 # -- physics presets (shared with benchmarks/fidelity.py) ----------------------------------
 
@@ -145,20 +147,20 @@ def mixed_genomes(pop: int, seed: int) -> list[G.Genome]:
     rng = np.random.default_rng(seed)
     out: list[G.Genome] = []
     while len(out) < pop:
-        out += evolve.init_population(rng, evolve.EvolveConfig())
+        out += operators.init_population(rng, evolve_config.EvolveConfig())
     return out[:pop]
 
 
-def make_env(physics: mjcf.Physics, contact_forces: bool, template: str, pop: int, seed: int) -> WalkEnv:
+def make_env(physics: mjcf.Physics, contact_forces: bool, template: str, pop: int, seed: int) -> MorphEnv:
     """The env of a configuration: the full capacity template, or (``template`` "fit") the one
     fitted to the mixed population of ``pop`` (``seed``) and the Ant."""
     cfg = EnvConfig(physics=physics, contact_forces=contact_forces)
     if template == "full":
-        return WalkEnv(cfg)
-    return WalkEnv(cfg, T.fit(mixed_genomes(pop, seed) + [G.ant()], cfg.capacity))
+        return MorphEnv(cfg)
+    return MorphEnv(cfg, T.fit(mixed_genomes(pop, seed) + [G.ant()], cfg.capacity))
 
 
-def ant_bodies(env: WalkEnv, pop: int):
+def ant_bodies(env: MorphEnv, pop: int):
     """The Ant compiled once and tiled along the population axis."""
     one = env.bodies([G.ant()])
     return jax.tree.map(lambda x: jnp.repeat(x, pop, axis=0), one)
@@ -179,7 +181,7 @@ class Programs:
     Every genome of a template gives the same static model structure, so the mixed
     population and the Ant run the very same executables (compiled once, here)."""
 
-    def __init__(self, env: WalkEnv, bodies, pop: int, envs: int, steps: int, step_compile: bool = True):
+    def __init__(self, env: MorphEnv, bodies, pop: int, envs: int, steps: int, step_compile: bool = True):
         self.env, self.pop, self.envs, self.steps = env, pop, envs, steps
         keys = self.keys()
         self.reset, self.compile_reset_s = _compile(env.vmap_reset, bodies, keys)
@@ -313,7 +315,7 @@ def time_bare(model, model_axis, pop, envs, steps, frame_skip, repeats) -> dict:
             "nonfinite_envs_at_end": float(bad), **cost}
 
 
-def plain_vs_padded(env: WalkEnv, label: str, pop: int, envs: int, steps: int, repeats: int, seed: int) -> list[dict]:
+def plain_vs_padded(env: MorphEnv, label: str, pop: int, envs: int, steps: int, repeats: int, seed: int) -> list[dict]:
     """Bare physics steps/s of the mixed padded population and of the plain Ant (its own
     MJCF, unpadded, one model), same total batch P*E and physics options."""
     from mujoco import mjx
@@ -322,7 +324,7 @@ def plain_vs_padded(env: WalkEnv, label: str, pop: int, envs: int, steps: int, r
     plain_mj = mjcf.compile_model(G.ant(), env.cfg.physics)
     plain = mjx.put_model(plain_mj)
     rows = []
-    for kind, model, axis, nv in (("mixed-padded", mixed, 0, env.template.nv), ("plain-ant", plain, None, plain_mj.nv)):
+    for kind, model, axis, nv in (("mixed-padded", mixed, 0, env.layout.nv), ("plain-ant", plain, None, plain_mj.nv)):
         r = time_bare(model, axis, pop, envs, steps, env.cfg.frame_skip, repeats)
         rows.append({"config": label, "population": kind, "P": pop, "E": envs, "nv": int(nv),
                      "template": str(env.spec), **r})
@@ -445,7 +447,7 @@ def main(argv=None) -> int:
         if args.plain_ant or args.plain_only:
             for pop, envs in sizes:
                 env = make_env(physics, cfrc, args.template, pop, args.seed)
-                print(f"  template {env.spec} (nv {env.template.nv})", flush=True)
+                print(f"  template {env.spec} (nv {env.layout.nv})", flush=True)
                 for r in plain_vs_padded(env, label, pop, envs, args.steps, args.repeats, args.seed):
                     r["frame_skip"] = env.cfg.frame_skip
                     plain_rows.append(r)

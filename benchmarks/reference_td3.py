@@ -4,7 +4,7 @@ This is what the seed implementation does for one morphology (gym Ant-v3 subclas
 mujoco_py + Fujimoto's TD3), rebuilt on the ``mujoco`` bindings so it runs next to the
 MJX pipeline and can be timed against it:
 
-* ``MorphEnv`` steps the per-genome MJCF (``evojax_morph.mjcf.to_mjcf``) on CPU MuJoCo
+* ``MorphEnv`` steps the per-genome MJCF (``evojax_morph.body.mjcf.to_mjcf``) on CPU MuJoCo
   with the seed's reward, termination, time limit, reset noise and observation.
 * ``TD3`` / ``ReplayBuffer`` mirror Fujimoto's reference implementation (TD3.py, utils.py,
   main.py): 256-256 ReLU networks, twin critics, target policy smoothing, delayed actor
@@ -40,9 +40,9 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from evojax_morph import genome as G  # noqa: E402
-from evojax_morph import mjcf  # noqa: E402
-from evojax_morph.cpu import init_qpos  # noqa: E402
+from evojax_morph.body import genome as G  # noqa: E402
+from evojax_morph.body import mjcf  # noqa: E402
+from evojax_morph.sim.cpu import init_qpos  # noqa: E402
 
 
 # --------------------------------------------------------------------------------------

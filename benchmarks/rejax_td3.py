@@ -61,10 +61,9 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import evojax_morph  # noqa: E402,F401  (XLA:CPU workarounds, as on our side)
 import jax  # noqa: E402
 
-from evojax_morph.td3 import TD3Config  # noqa: E402
+from evojax_morph.td3.config import TD3Config  # noqa: E402
 
 
 def _no_eval(algo, ts, rng):

@@ -1,5 +1,5 @@
 """Scaling of population TD3 over devices: throughput with 1, 2, 4, 8 devices at a fixed
-population per device (weak scaling), the population sharded along "pop" (evojax_morph.shard).
+population per device (weak scaling), the population sharded along "pop" (evojax_morph.td3.sharding).
 
     python benchmarks/scaling_devices.py                                  # every visible GPU
     XLA_FLAGS=--xla_force_host_platform_device_count=8 JAX_PLATFORMS=cpu \\
@@ -32,23 +32,26 @@ sys.path.insert(0, ROOT)
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
-from evojax_morph import shard  # noqa: E402
-from evojax_morph.td3 import TD3Config, make_population_train  # noqa: E402
+from evojax_morph.td3 import sharding as shard  # noqa: E402
+from evojax_morph.td3.config import TD3Config  # noqa: E402
+from evojax_morph.td3.learner import make_population_train  # noqa: E402
 
 
 def walk_setup(pop: int, tiny: bool):
-    from evojax_morph import evolve
-    from evojax_morph import genome as G
-    from evojax_morph.env import EnvConfig, WalkEnv
+    from evojax_morph.evolve import operators
+    from evojax_morph.evolve import config as evolve_config
+    from evojax_morph.body import genome as G
+    from evojax_morph.tasks.config import EnvConfig
+    from evojax_morph.sim.env import MorphEnv
     if tiny:
         cap = G.Capacity(max_legs=2, max_segments=2)
-        env = WalkEnv(EnvConfig(capacity=cap, episode_length=10))
-        ecfg = evolve.EvolveConfig(population=4, breeds=1, init_legs=(1, 2), init_segments=(1, 2))
+        env = MorphEnv(EnvConfig(capacity=cap, episode_length=10))
+        ecfg = evolve_config.EvolveConfig(population=4, breeds=1, init_legs=(1, 2), init_segments=(1, 2))
     else:
-        env, ecfg = WalkEnv(EnvConfig()), evolve.EvolveConfig()
+        env, ecfg = MorphEnv(EnvConfig()), evolve_config.EvolveConfig()
     genomes, seed = [], 0
     while len(genomes) < pop:
-        genomes += evolve.init_population(np.random.default_rng(seed), ecfg)
+        genomes += operators.init_population(np.random.default_rng(seed), ecfg)
         seed += 1
     return env, (lambda n: env.bodies(genomes[:n]))
 

@@ -43,7 +43,8 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from mujoco.mjx._src import solver as mjx_solver  # noqa: E402
 
-from evojax_morph.env import EnvConfig, WalkEnv  # noqa: E402
+from evojax_morph.tasks.config import EnvConfig  # noqa: E402
+from evojax_morph.sim.env import MorphEnv  # noqa: E402
 
 from physics import _cost, device_line, mixed_genomes, versions  # noqa: E402
 
@@ -81,7 +82,7 @@ def step_cost(genomes, it: int, ls: int, base: EnvConfig = EnvConfig()) -> dict:
     from mujoco import mjx
 
     cfg = dataclasses.replace(base, physics=dataclasses.replace(base.physics, iterations=it, ls_iterations=ls))
-    env = WalkEnv(cfg)
+    env = MorphEnv(cfg)
     bodies = env.bodies(genomes)
     data = jax.jit(jax.vmap(lambda b: mjx.forward(b.model, mjx.make_data(b.model))))(bodies)
     t0 = time.perf_counter()

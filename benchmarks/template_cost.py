@@ -17,7 +17,7 @@ step gets if the template is fitted to that size.
 
 ``--population PRESET ...`` prices what a run of that preset trains in: the preset's initial
 population (drawn with its seed, as ``train`` draws it), the Ant baseline included, in its
-fitted template (``evojax_morph.template.fit``: largest leg and segment counts, only the joint
+fitted template (``evojax_morph.body.template.fit``: largest leg and segment counts, only the joint
 kinds and torso shapes in use) against the preset's full capacity template, then the Ant
 alone in its fitted template. ``--generations N`` also lists the template each of N
 generations would train in (``template.grow``) when the evolution is run on the host with
@@ -39,13 +39,14 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from evojax_morph import batch, evolve  # noqa: E402
+from evojax_morph.body import padded as batch  # noqa: E402
+from evojax_morph.evolve import evolver as evolve  # noqa: E402
 from evojax_morph import config as C  # noqa: E402
-from evojax_morph import genome as G  # noqa: E402
-from evojax_morph import mjcf  # noqa: E402
-from evojax_morph import template as T  # noqa: E402
-from evojax_morph._mjx import mjx  # noqa: E402
-from evojax_morph.env_config import EnvConfig  # noqa: E402
+from evojax_morph.body import genome as G  # noqa: E402
+from evojax_morph.body import mjcf  # noqa: E402
+from evojax_morph.body import template as T  # noqa: E402
+from evojax_morph.body._mjx import mjx  # noqa: E402
+from evojax_morph.tasks.config import EnvConfig  # noqa: E402
 
 
 def _capacity(text: str) -> G.Capacity:

@@ -51,11 +51,13 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
-from evojax_morph import evolve  # noqa: E402
-from evojax_morph import genome as G  # noqa: E402
-from evojax_morph.env import EnvConfig  # noqa: E402
-from evojax_morph.env import make_env as make_morph_env  # noqa: E402
-from evojax_morph.td3 import TD3Config, bytes_per_transition  # noqa: E402
+from evojax_morph.evolve import operators  # noqa: E402
+from evojax_morph.evolve import config as evolve_config  # noqa: E402
+from evojax_morph.body import genome as G  # noqa: E402
+from evojax_morph.tasks.config import EnvConfig  # noqa: E402
+from evojax_morph.sim.env import make_env as make_morph_env  # noqa: E402
+from evojax_morph.td3.config import TD3Config  # noqa: E402
+from evojax_morph.td3.replay import bytes_per_transition  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # the other benchmarks
 from learner import time_chunks  # noqa: E402
@@ -68,7 +70,7 @@ def population(n: int, bodies: str = "mixed") -> list[G.Genome]:
         return [G.ant()] * n
     out, seed = [], 0
     while len(out) < n:
-        out += evolve.init_population(np.random.default_rng(seed), evolve.EvolveConfig())
+        out += operators.init_population(np.random.default_rng(seed), evolve_config.EvolveConfig())
         seed += 1
     return out[:n]
 
@@ -96,7 +98,7 @@ def make_env(bodies: str, template: str | None, pops, physics: dict | None = Non
     """The env the bodies are timed in: ``template`` fit (the template fitted to the largest
     population's bodies: the Ant's own 4 x 2 hinges, nv 14, for ``--bodies ant``) or full (the
     6 x 4 capacity template); default fit for the Ant, full for mixed bodies."""
-    from evojax_morph import template as T
+    from evojax_morph.body import template as T
 
     cfg = EnvConfig()
     if physics:  # a physics.py preset's mjcf.Physics overrides
@@ -188,7 +190,7 @@ def main() -> None:
     from physics import parse_preset, physics_label
 
     env = make_env(args.bodies, args.template, args.pop, parse_preset(args.physics)[1])
-    print(f"bodies: {args.bodies}, template {env.spec} (nv {env.template.nv}, observation {env.observation_size}, "
+    print(f"bodies: {args.bodies}, template {env.spec} (nv {env.layout.nv}, observation {env.observation_size}, "
           f"action {env.action_size}), physics {physics_label(env.cfg.physics)}")
     rows = []
     peer = {}  # P -> rejax row, at E = args.envs[0]

@@ -13,17 +13,17 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import typing
 from dataclasses import dataclass, field
 from typing import Any
 
-from evojax_morph import fitness as F
-from evojax_morph import genome as G
 from evojax_morph import tasks
-from evojax_morph.env_config import HEALTHY_Z_MODES, EnvConfig
+from evojax_morph.body import genome as G
+from evojax_morph.body.template import MODES as TEMPLATE_MODES
 from evojax_morph.errors import ConfigError
-from evojax_morph.template import MODES as TEMPLATE_MODES
-from evojax_morph.evolve import SELECTIONS, EvolveConfig, check_capacity
+from evojax_morph.evolve.config import EvolveConfig, SELECTIONS, check_capacity
+from evojax_morph.fields import as_config_error, from_dict, get_path, nest, to_dict
+from evojax_morph.tasks.config import EnvConfig, HEALTHY_Z_MODES
+from evojax_morph.td3 import fitness as F
 from evojax_morph.td3.config import ACTIVATIONS as TD3_ACTIVATIONS
 from evojax_morph.td3.config import STORAGE_DTYPES as TD3_STORAGE_DTYPES
 from evojax_morph.td3.config import TD3Config
@@ -60,7 +60,7 @@ class Run:
     inherit: str = "none"
     baseline: str = "ant"  # "ant": train the hand-designed Ant in the same batch; "none"
     # "fit": each generation's padded template fitted to its bodies, grown (never shrunk) when
-    # a child needs more (evojax_morph.template); "full": always the env.capacity template
+    # a child needs more (evojax_morph.body.template); "full": always the env.capacity template
     template: str = "fit"
     # "exact": a generation's batch holds the bodies that train (kept survivors leave it, so
     # generation 1's smaller batch compiles once more); "first": every generation trains in a
@@ -69,7 +69,7 @@ class Run:
     batch: str = "exact"
     seed: int = 0
     devices: int = 0  # devices the population is sharded over; 0 = every visible device (all hosts)
-    # A body's fitness from its evaluations (evojax_morph.fitness): "max" over the history, t = 0
+    # A body's fitness from its evaluations (evojax_morph.td3.fitness): "max" over the history, t = 0
     # included (the seed's); "max-trained" over those after the warm-up; "mean-last" of the
     # last fitness_last
     fitness: str = "max"
@@ -101,6 +101,12 @@ class RunConfig:
     env: EnvConfig = field(default_factory=EnvConfig)
     td3: TD3Config = field(default_factory=TD3Config)
     evolve: EvolveConfig = field(default_factory=EvolveConfig)
+
+    @staticmethod
+    def upgrade(data: dict, base: "RunConfig") -> dict:
+        """A config file's fields that are no longer fields (``RETIRED``, ``RETIRED_FITNESS``)
+        as the fields that replaced them (``fields.from_dict`` calls it first)."""
+        return _retire(data, base)
 
     def __post_init__(self):
         check_capacity(self.evolve, self.env.capacity, "env.capacity")  # the operators get env.capacity
@@ -167,142 +173,6 @@ def preset(name: str) -> RunConfig:
     if name not in PRESETS:
         raise ConfigError("--preset", f"must be one of {', '.join(PRESETS)}, got {name!r}")
     return PRESETS[name]()
-
-
-# ---------------------------------------------------------------------------------------
-# dict <-> dataclass, with field paths in every error
-
-
-def to_dict(obj) -> Any:
-    if dataclasses.is_dataclass(obj):
-        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
-    if isinstance(obj, tuple):
-        return [to_dict(v) for v in obj]
-    return obj
-
-
-def from_dict(cls, data: dict, base=None, path: str = ""):
-    """Build ``cls`` from a (partial) dict on top of ``base`` (or the defaults)."""
-    base = base if base is not None else cls()
-    if not isinstance(data, dict):
-        raise ConfigError(path or "config", f"must be an object, got {type(data).__name__}")
-    if cls is RunConfig:
-        data = _retire(data, base)
-    names = {f.name: f for f in dataclasses.fields(cls)}
-    hints = typing.get_type_hints(cls)
-    changes = {}
-    for key, value in data.items():
-        p = f"{path}.{key}" if path else key
-        if key not in names:
-            raise ConfigError(p, f"unknown field (allowed: {', '.join(names)})")
-        current = getattr(base, key)
-        if dataclasses.is_dataclass(current):
-            changes[key] = from_dict(type(current), value, current, p)
-        else:
-            changes[key] = _coerce(value, hints[key], current, p)
-    try:
-        return dataclasses.replace(base, **changes)
-    except ConfigError as e:
-        raise e.under(path) from None
-    except (ValueError, TypeError) as e:
-        raise _plain(e, path) from None
-
-
-def _plain(e: Exception, path: str) -> ConfigError:
-    """A ConfigError for the plain ValueError of a dataclass that does not raise one
-    (genome.Capacity's GenomeError, shared with genome files): its message starts with a
-    dotted path, or with the name of the section at ``path`` ("capacity:")."""
-    head, sep, rest = " ".join(str(e).split()).partition(": ")
-    if sep and "." in head and " " not in head:
-        return ConfigError(head, rest)
-    if sep and head == path.rpartition(".")[2]:
-        return ConfigError(path, rest)
-    return ConfigError(path or "config", f"{head}{sep}{rest}")
-
-
-def _coerce(value, hint, current, path):
-    origin = typing.get_origin(hint)
-    args = typing.get_args(hint)
-    if value is None and type(None) in args:
-        return None
-    if origin is typing.Union or (origin is not None and str(origin) == "<class 'types.UnionType'>"):
-        hint = next(a for a in args if a is not type(None))
-        origin, args = typing.get_origin(hint), typing.get_args(hint)
-    if origin is tuple:
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(path, f"must be a list, got {value!r}")
-        if args and Ellipsis not in args and len(value) != len(args):  # a pair such as [low, high]
-            raise ConfigError(path, f"must be a list of {len(args)} values, got {len(value)}: {list(value)!r}")
-        inner = args[0] if args else float
-        return tuple(_coerce(v, inner, None, f"{path}[{i}]") for i, v in enumerate(value))
-    if hint is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(path, f"must be true or false, got {value!r}")
-        return value
-    if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(path, f"must be an integer, got {value!r}")
-        return value
-    if hint is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(path, f"must be a number, got {value!r}")
-        return float(value)
-    if hint is str:
-        if not isinstance(value, str):
-            raise ConfigError(path, f"must be a string, got {value!r}")
-        return value
-    return value
-
-
-def leaf_fields(cfg, path: str = ""):
-    """(path, value, type hint) of every leaf field, for the CLI."""
-    hints = typing.get_type_hints(type(cfg))
-    for f in dataclasses.fields(cfg):
-        p = f"{path}.{f.name}" if path else f.name
-        v = getattr(cfg, f.name)
-        if dataclasses.is_dataclass(v):
-            yield from leaf_fields(v, p)
-        else:
-            yield p, v, hints[f.name]
-
-
-def parse_cli_value(text: str, hint, path: str):
-    """A CLI string for a field: JSON when it parses (numbers, lists, null), else a string."""
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError:
-        value = text
-    if hint is str or (typing.get_origin(hint) is None and hint is str):
-        value = text
-    if hint is float and isinstance(value, int):
-        value = float(value)
-    if _is_tuple(hint) and isinstance(value, str) and "," in value:  # 1,4 as [1, 4]; ant,b.json
-        value = [_json_or_text(part.strip()) for part in value.split(",")]
-    if typing.get_args(hint)[:1] == (str,) and typing.get_origin(hint) is tuple and isinstance(value, str):
-        value = [value]  # one string for a list of strings: --evolve.seed_genomes ant
-    return value
-
-
-def _is_tuple(hint) -> bool:
-    return typing.get_origin(hint) is tuple or any(typing.get_origin(a) is tuple for a in typing.get_args(hint))
-
-
-def _json_or_text(text: str):
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
-
-
-def nest(flat: dict[str, Any]) -> dict:
-    out: dict = {}
-    for path, v in flat.items():
-        node = out
-        *parents, last = path.split(".")
-        for p in parents:
-            node = node.setdefault(p, {})
-        node[last] = v
-    return out
 
 
 def load_file(path: str) -> dict:
@@ -424,7 +294,7 @@ def resolve(preset_name: str, file_data: dict | None, flat_overrides: dict[str, 
     except ConfigError:
         raise
     except (ValueError, TypeError) as e:
-        raise _plain(e, "config") from None
+        raise as_config_error(e, "config") from None
 
 
 # ---------------------------------------------------------------------------------------
@@ -588,13 +458,6 @@ CHOICES = {
 
 # What ``--resume`` may change: more (or fewer, not below the done) generations, and where it runs.
 RESUMABLE = ("run.generations", "run.devices")
-
-
-def get_path(cfg, path: str):
-    """The value of the leaf field ``path`` (e.g. "td3.batch_size") of a config."""
-    for name in path.split("."):
-        cfg = getattr(cfg, name)
-    return cfg
 
 
 def apply(cfg: RunConfig, flat_overrides: dict[str, Any]) -> RunConfig:

@@ -1,8 +1,9 @@
-"""``ConfigError``: the one error of a bad config value, carrying the field's dotted path.
+"""``ConfigError``, the one error of a bad config value (it carries the field's dotted
+path), and :func:`one_line`, how every error is said in one line.
 
-A module of its own, importing nothing, so that every config dataclass (``config.Run``,
-``EvolveConfig``, ``TD3Config``, ``mjcf.Physics``) raises it without importing
-``config.py``, which imports them all; ``config.ConfigError`` is this class.
+The bottom of the package: it imports nothing, so that every config dataclass of every
+layer (``config.Run``, ``evolve.config.EvolveConfig``, ``td3.config.TD3Config``,
+``tasks.config.EnvConfig``, ``body.mjcf.Physics``) raises it.
 """
 
 from __future__ import annotations
@@ -27,3 +28,8 @@ class ConfigError(ValueError):
         if head and (self.path == name or self.path.startswith(name + ".")):
             return ConfigError(f"{head}.{self.path}", self.what)
         return self
+
+
+def one_line(e: BaseException | str) -> str:
+    """An error (or a text) as one line: its words joined by single spaces."""
+    return " ".join(str(e).split()) or type(e).__name__

@@ -36,7 +36,7 @@ def run(tmp_path, stubbed, capsys):  # noqa: F811
 
 
 def _main(capsys, *args):
-    from evojax_morph.__main__ import main
+    from evojax_morph.cli.main import main
 
     rc = main(list(args))
     out = capsys.readouterr()
@@ -59,7 +59,7 @@ def test_pack_unpack_round_trip_is_byte_identical(run, tmp_path, capsys):
 
 
 def test_parts_honour_the_size_limit_and_reassemble(run, tmp_path, capsys):
-    from evojax_morph import archive
+    from evojax_morph.store import archive
 
     out = str(tmp_path / "p" / "run.tgz")
     written = archive.pack(run, out, part_mib=0.1)
@@ -89,7 +89,7 @@ def test_parts_honour_the_size_limit_and_reassemble(run, tmp_path, capsys):
 
 def _evil(path, member: tarfile.TarInfo, data=b"x"):
     """An archive with a valid manifest, then ``member``."""
-    from evojax_morph import archive
+    from evojax_morph.store import archive
 
     with tarfile.open(path, "w:gz") as tar:
         manifest = json.dumps({"format": archive.FORMAT, "files": 1}).encode()
@@ -129,7 +129,7 @@ def test_unsafe_members_refuse_the_archive(tmp_path, capsys, name, kind, needle)
 
 
 def test_unpack_refuses_an_existing_directory_and_what_is_no_run_archive(run, tmp_path, capsys):
-    from evojax_morph import archive
+    from evojax_morph.store import archive
 
     out = str(tmp_path / "run.tgz")
     archive.pack(run, out)
@@ -153,9 +153,9 @@ def test_unpack_refuses_an_existing_directory_and_what_is_no_run_archive(run, tm
 
 
 def test_pack_is_refused_while_a_run_writes_the_directory(run, tmp_path, capsys):
-    from evojax_morph import rundir
+    from evojax_morph.store import lock as run_lock
 
-    with rundir.lock(run):
+    with run_lock.lock(run):
         rc, _, err = _main(capsys, "pack", run, str(tmp_path / "run.tgz"))
     assert rc == 2 and err == (f"error: {run}: another process (pid {os.getpid()}) is running this run (or packing "
                                f"it); wait for it to end or stop it (Ctrl-C where it runs, or kill -INT {os.getpid()})\n")
@@ -166,7 +166,7 @@ def test_resume_only_keeps_what_resume_reads(tmp_path, stubbed, capsys):  # noqa
     """--resume-only: config, checkpoint, metrics, the --max-wall record, the last generation's
     directory and the carried rows of the checkpoint's generation; resumed from it, the run
     ends as one never packed."""
-    from evojax_morph import archive
+    from evojax_morph.store import archive
 
     clock, _ = stubbed
     d, whole = str(tmp_path / "run"), str(tmp_path / "whole")

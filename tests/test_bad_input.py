@@ -1,4 +1,4 @@
-"""Bad input to every command (train, render, report, mjcf, plots, pack, unpack), run as
+"""Bad input to every command (train, render, report, mjcf, pack, unpack), run as
 ``python -m evojax_morph.X`` and as ``python -m evojax_morph X``: one line ``error: ...``
 naming the file or field, exit 2, no traceback, nothing created, and the request checked
 before the work it asks for (rendering, the OpenGL backend, JAX).
@@ -21,8 +21,12 @@ import numpy as np
 import pytest
 
 from evojax_morph import config as C
-from evojax_morph import genome as G
-from evojax_morph import rundir as R
+from evojax_morph import fields
+from evojax_morph import errors
+from evojax_morph.body import genome as G
+from evojax_morph.store import rundir as R
+from evojax_morph.store import generation
+from evojax_morph.store import run_config
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ENV = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": ROOT + os.pathsep + os.environ.get("PYTHONPATH", "")}
@@ -32,7 +36,7 @@ UNWRITABLE = "/proc/no-such-folder"
 needs_proc = pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux's /proc (an unwritable place)")
 
 MODULES = {"train": "evojax_morph.train", "render": "evojax_morph.render", "report": "evojax_morph.report",
-           "mjcf": "evojax_morph.mjcf", "plots": "evojax_morph.plots"}
+           "mjcf": "evojax_morph.mjcf"}
 
 
 def _run(command: str, *args, via: str = "module", env=None) -> subprocess.CompletedProcess:
@@ -67,10 +71,10 @@ def run_dir(tmp_path_factory) -> str:
     replay would read them, and every request here fails before one."""
     d = str(tmp_path_factory.mktemp("bad_input") / "run")
     cfg = C.preset("smoke")
-    R.write_config(d, C.to_dict(cfg))
+    run_config.write_config(d, fields.to_dict(cfg))
     lineage = [{"index": i, "parents": [], "ops": ["init"]} for i in range(2)]
     for gen in range(2):
-        R.write_generation(d, gen, [G.ant(), G.ant()], [1.0, 2.0], np.array([[1.0], [2.0]]), [100], lineage,
+        generation.write_generation(d, gen, [G.ant(), G.ant()], [1.0, 2.0], np.array([[1.0], [2.0]]), [100], lineage,
                            {"layer/w": np.zeros((2, 3))}, physics=cfg.env.physics)
     return d
 
@@ -105,14 +109,14 @@ def test_a_config_file_that_is_not_utf8(tmp_path, via):
 
 
 def test_a_config_files_other_mistakes_name_the_file(tmp_path):
-    from evojax_morph import cli
+    from evojax_morph.cli import train as cli
 
     deep = tmp_path / "deep.json"
     deep.write_text('{"a": ' + "[" * 100_000)
     big = tmp_path / "big.json"
     big.write_text('{"run": {"seed": ' + "9" * 5000 + "}}")
     for path in (deep, big, tmp_path):  # nested too deep, a number too long, a directory
-        with pytest.raises(C.ConfigError) as e:
+        with pytest.raises(errors.ConfigError) as e:
             C.load_file(str(path))
         assert e.value.path == str(path) and "\n" not in str(e.value)
     assert cli.main(["--config", str(big), "--run-dir", str(tmp_path / "run")]) == 2
@@ -122,7 +126,7 @@ def test_a_config_files_other_mistakes_name_the_file(tmp_path):
 @pytest.mark.parametrize("content, needle", [(b"[1]", "genome: must be an object, got a list"),
                                              (b"\xff\xfe", "cannot read genome file")])
 def test_a_seed_genome_file_is_named(tmp_path, capsys, content, needle):
-    from evojax_morph import cli
+    from evojax_morph.cli import train as cli
 
     path = tmp_path / "seed.json"
     path.write_bytes(content)
@@ -134,10 +138,10 @@ def test_a_seed_genome_file_is_named(tmp_path, capsys, content, needle):
 @pytest.mark.parametrize("name", [R.CONFIG, R.CHECKPOINT])
 @pytest.mark.parametrize("content, needle", [(b"[1, 2]", "object"), (b"\xff\xfe", "utf-8"), (b"null", "object")])
 def test_a_resumed_runs_files_are_named(tmp_path, capsys, name, content, needle):
-    from evojax_morph import cli
+    from evojax_morph.cli import train as cli
 
     d = tmp_path / "run"
-    R.write_config(d, C.to_dict(C.preset("smoke")))
+    run_config.write_config(d, fields.to_dict(C.preset("smoke")))
     (d / name).write_bytes(content)
     before = _listing(str(d))
     assert cli.main(["--resume", str(d)]) == 2
@@ -164,7 +168,7 @@ def test_a_run_directory_that_cannot_be_made_is_named_before_anything_runs(tmp_p
 
 
 def test_run_directory_checks_come_before_jax(tmp_path):
-    code = ("import json, sys\nfrom evojax_morph import cli\n"
+    code = ("import json, sys\nfrom evojax_morph.cli import train as cli\n"
             f"rc = cli.main(['--run-dir', {str(tmp_path / 'f' / 'run')!r}])\n"
             "print(json.dumps([rc, 'jax' in sys.modules]))")
     (tmp_path / "f").write_text("")
@@ -186,7 +190,9 @@ def test_a_write_failure_says_what_was_saved(tmp_path, monkeypatch, capsys):
     saved" and how to resume only where a checkpoint exists; otherwise that nothing was."""
     import errno
 
-    from evojax_morph import checkpoint, cli, train
+    from evojax_morph.store import checkpoint
+    from evojax_morph.cli import train as cli
+    from evojax_morph.loop import evolution as train
 
     monkeypatch.setattr(cli, "gl_off_if_unusable", lambda: None)  # its note is not what this is about
     monkeypatch.setattr(train, "check_devices", lambda devices: None)
@@ -194,7 +200,7 @@ def test_a_write_failure_says_what_was_saved(tmp_path, monkeypatch, capsys):
 
     def fails(cfg, run_dir, resume=False, stop=None):
         if saved:  # as train.run's start does: config.json and generation 0's checkpoint
-            R.write_config(run_dir, cfg)
+            run_config.write_config(run_dir, cfg)
             checkpoint.save(run_dir, _state(cfg))
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), run_dir)
 
@@ -210,7 +216,7 @@ def test_a_write_failure_says_what_was_saved(tmp_path, monkeypatch, capsys):
 
 
 def _state(cfg):
-    from evojax_morph.evolve import Evolver
+    from evojax_morph.evolve.evolver import Evolver
 
     return Evolver(cfg.evolve, cfg.env.capacity).init(np.random.default_rng(0))
 
@@ -253,17 +259,17 @@ def test_mjcf_output_is_checked_first(tmp_path, via):
 @pytest.fixture
 def broken_gl(monkeypatch):
     """MUJOCO_GL=osmesa without its library (a name that does not exist stands in for it)."""
-    from evojax_morph import render
+    from evojax_morph.view import gl
 
-    monkeypatch.setitem(render.GL_LIBRARIES, "osmesa", "NoSuchGLLibraryForTests")
-    monkeypatch.setitem(render.GL_LIBRARIES, "egl", "NoSuchGLLibraryForTests")
+    monkeypatch.setitem(gl.GL_LIBRARIES, "osmesa", "NoSuchGLLibraryForTests")
+    monkeypatch.setitem(gl.GL_LIBRARIES, "egl", "NoSuchGLLibraryForTests")
     monkeypatch.setenv("MUJOCO_GL", "osmesa")
     monkeypatch.delenv("PYOPENGL_PLATFORM", raising=False)
 
 
 @needs_proc
 def test_render_checks_the_request_before_the_gl_backend(run_dir, tmp_path, broken_gl, capsys):
-    from evojax_morph import render
+    from evojax_morph.cli import render
 
     afile = tmp_path / "afile"
     afile.write_text("x")
@@ -300,7 +306,7 @@ def test_render_cli_output_and_usage_errors(run_dir, tmp_path):
 def test_report_checks_its_output_before_rendering(run_dir, tmp_path, capsys):
     """-o where it cannot be written: one line at once, nothing rendered (it used to render
     for seconds, then say the folder was missing)."""
-    from evojax_morph import report
+    from evojax_morph.cli import report
 
     afile = tmp_path / "afile"
     afile.write_text("x")
@@ -316,7 +322,7 @@ def test_report_checks_its_output_before_rendering(run_dir, tmp_path, capsys):
 
 
 def test_report_checks_the_run_before_the_gl_backend(run_dir, tmp_path, broken_gl, capsys):
-    from evojax_morph import report
+    from evojax_morph.cli import report
 
     assert report.main([str(tmp_path / "nope")]) == 2
     _err(capsys, "not a run directory")
@@ -333,7 +339,7 @@ def test_report_cli(run_dir):
 
 
 def test_a_damaged_genome_in_a_run_is_named(run_dir, tmp_path, capsys):
-    from evojax_morph import report
+    from evojax_morph.cli import report
 
     import shutil
 
@@ -355,7 +361,7 @@ def test_an_actors_file_that_is_no_archive_is_named(run_dir, tmp_path):
     with open(path, "w") as f:
         f.write("garbage")
     with pytest.raises(R.RunDirError, match=re.escape(f"{path}: cannot read actor params: not an .npz archive")):
-        R.load_actor_arrays(d, 1, 0)
+        generation.load_actor_arrays(d, 1, 0)
 
 
 # ---------------------------------------------------------------------------------------
@@ -364,7 +370,7 @@ def test_an_actors_file_that_is_no_archive_is_named(run_dir, tmp_path):
 
 @needs_proc
 def test_pack_and_unpack_check_where_they_write(run_dir, tmp_path, capsys):
-    from evojax_morph.__main__ import main
+    from evojax_morph.cli.main import main
 
     afile = tmp_path / "afile"
     afile.write_text("x")
@@ -398,14 +404,13 @@ def test_pack_and_unpack_check_where_they_write(run_dir, tmp_path, capsys):
     ("report", ["RUN", "--frames", "x"], "argument --frames: invalid int value: 'x'"),
     ("mjcf", [], "the following arguments are required: genome"),
     ("mjcf", [ANT, "--padded"], "argument --padded: expected one argument"),
-    ("plots", ["RUN", "--generation", "x"], "argument --generation: invalid int value: 'x'"),
     ("pack", ["RUN"], "the following arguments are required: OUT"),
     ("pack", ["RUN", "OUT", "--part-mib", "x"], "argument --part-mib: invalid float value: 'x'"),
     ("unpack", ["A", "--bogus"], "unknown option --bogus"),
 ])
 def test_usage_errors_are_one_line_either_way(run_dir, command, args, needle):
     args = [run_dir if a == "RUN" else a for a in args]
-    ways = {"plots": ("module",), "pack": ("package",), "unpack": ("package",)}.get(command, ("module", "package"))
+    ways = {"pack": ("package",), "unpack": ("package",)}.get(command, ("module", "package"))
     for via in ways:
         _one_line(_run(command, *args, via=via), needle)
 
@@ -413,14 +418,16 @@ def test_usage_errors_are_one_line_either_way(run_dir, command, args, needle):
 def test_every_command_parser_is_the_shared_one():
     """No argparse.ArgumentParser of its own in any command, and no global patch of argparse
     (python -m evojax_morph used to replace ArgumentParser.error for every parser)."""
-    from evojax_morph import command
-    from evojax_morph.__main__ import main
+    from evojax_morph.cli import command
+    from evojax_morph.cli.main import main
 
     package = os.path.join(ROOT, "evojax_morph")
-    for name in sorted(os.listdir(package)):
-        if name.endswith(".py") and name != "command.py":
-            with open(os.path.join(package, name), encoding="utf-8") as f:
-                assert "argparse.ArgumentParser(" not in f.read(), name
+    for folder, _, names in os.walk(package):
+        for name in sorted(names):
+            path = os.path.join(folder, name)
+            if name.endswith(".py") and os.path.relpath(path, package) != os.path.join("cli", "command.py"):
+                with open(path, encoding="utf-8") as f:
+                    assert "argparse.ArgumentParser(" not in f.read(), path
     error = argparse.ArgumentParser.error
     with pytest.raises(SystemExit):
         command.Parser(prog="x").parse_args(["--nope"])

@@ -8,9 +8,10 @@ import jax
 import numpy as np
 import pytest
 
-from evojax_morph import brax_env, tasks
-from evojax_morph import genome as G
-from evojax_morph.cpu import CpuEnv
+from evojax_morph import tasks
+from evojax_morph.sim import brax_env
+from evojax_morph.body import genome as G
+from evojax_morph.sim.cpu import CpuEnv
 
 
 @pytest.mark.parametrize("task", tasks.names())

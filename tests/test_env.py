@@ -5,9 +5,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from evojax_morph import genome as G
-from evojax_morph.cpu import CpuWalker
-from evojax_morph.env import EnvConfig, WalkEnv
+from evojax_morph.body import genome as G
+from evojax_morph.sim.cpu import CpuEnv
+from evojax_morph.tasks.config import EnvConfig
+from evojax_morph.sim.env import MorphEnv
 
 POP, ENVS = 4, 2
 
@@ -19,7 +20,7 @@ def _mixed_population() -> list[G.Genome]:
 
 @pytest.fixture(scope="module")
 def setup():
-    env = WalkEnv(EnvConfig(episode_length=6))
+    env = MorphEnv(EnvConfig(episode_length=6))
     genomes = _mixed_population()
     bodies = env.bodies(genomes)
     reset = jax.jit(env.vmap_reset)
@@ -51,9 +52,10 @@ def test_new_genomes_do_not_recompile(setup):
     state = step(bodies, reset(bodies, keys), _actions(0, env))
     before = step._cache_size(), reset._cache_size()
     rng = np.random.default_rng(3)
-    from evojax_morph import evolve
+    from evojax_morph.evolve import operators
+    from evojax_morph.evolve import config as evolve_config
 
-    others = evolve.init_population(rng, evolve.EvolveConfig())[:POP]
+    others = operators.init_population(rng, evolve_config.EvolveConfig())[:POP]
     new_bodies = env.bodies(others)
     state = step(new_bodies, reset(new_bodies, keys), _actions(1, env))
     jax.block_until_ready(state)
@@ -137,7 +139,7 @@ def _batch_vs_cpu(cfg, genomes, actions, spec=None):
     against its own MJCF in CPU MuJoCo, under ``actions`` (steps, n, slots of the template)."""
     from mujoco import mjx
 
-    env = WalkEnv(cfg, spec)
+    env = MorphEnv(cfg, spec)
     bodies = env.bodies(genomes)
 
     def start(body):
@@ -146,7 +148,7 @@ def _batch_vs_cpu(cfg, genomes, actions, spec=None):
 
     data = jax.jit(jax.vmap(start))(bodies)
     step = jax.jit(jax.vmap(env._step_one))
-    walkers = [CpuWalker(g, cfg, spec) for g in genomes]
+    walkers = [CpuEnv(g, cfg, spec) for g in genomes]
     for w in walkers:
         w.reset()
     gaps, torso = np.zeros(len(genomes)), []
@@ -171,8 +173,9 @@ def fidelity():
     padded batch (MJX, float32) and the genome's own MJCF in CPU MuJoCo, same actions, same
     physics options (the batch's defaults): the mixed population and MANY_LEGS in one batch
     of the full template, and FITTED in its fitted template under the same actions (through
-    template.Remap); with both batches' torso trajectories."""
-    from evojax_morph import template
+    remap.Remap); with both batches' torso trajectories."""
+    from evojax_morph.body import template
+    from evojax_morph.td3 import remap
 
     cfg = EnvConfig(reset_noise=0.0)
     slots = cfg.capacity.slots
@@ -185,7 +188,7 @@ def fidelity():
     fitted = [genomes[i] for i in FITTED]
     spec = template.fit(fitted, cfg.capacity)
     assert spec == template.TemplateSpec(4, 2, hinge=True, ball=False, sphere=True, capsule=False)
-    to_full = template.Remap.between(cfg, spec, template.TemplateSpec.full(cfg.capacity))
+    to_full = remap.Remap.between(cfg, spec, template.TemplateSpec.full(cfg.capacity))
     fit_torso, fit_gaps = _batch_vs_cpu(cfg, fitted, actions[:, FITTED][..., to_full.act], spec)
     return {"gaps": gaps, "full": full, "fitted_gaps": fit_gaps, "fitted": fit_torso}
 

@@ -12,15 +12,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from evojax_morph import evolve as E
-from evojax_morph import genome as G
-from evojax_morph import mjcf
+from evojax_morph.evolve import evolver as E
+from evojax_morph.evolve import selection
+from evojax_morph.evolve import operators
+from evojax_morph.evolve import config as evolve_config
+from evojax_morph.body import genome as G
+from evojax_morph.body import mjcf
 
 # Deterministic examples, no example database written into the repository.
 SETTINGS = settings(max_examples=40, deadline=None, database=None, derandomize=True)
 seeds = st.integers(min_value=0, max_value=2**63 - 1)
 
-CFG = E.EvolveConfig()
+CFG = evolve_config.EvolveConfig()
 CAP = G.Capacity()  # the default template, 6 legs x 4 segments
 MICRO_OFF = dict(p_body=0.0, p_range=0.0, p_axis=0.0, p_length=0.0)
 MACRO_OFF = dict(
@@ -29,7 +32,7 @@ MACRO_OFF = dict(
 )
 
 
-def cfg_with(**changes) -> E.EvolveConfig:
+def cfg_with(**changes) -> evolve_config.EvolveConfig:
     return dataclasses.replace(CFG, **changes)
 
 
@@ -62,9 +65,9 @@ def segments(g: G.Genome):
 
 
 def test_same_seed_same_population_different_seed_different():
-    a = E.init_population(rng(7), CFG)
-    assert a == E.init_population(rng(7), CFG)
-    assert a != E.init_population(rng(8), CFG)
+    a = operators.init_population(rng(7), CFG)
+    assert a == operators.init_population(rng(7), CFG)
+    assert a != operators.init_population(rng(8), CFG)
     assert len(a) == CFG.population
 
 
@@ -84,12 +87,12 @@ def test_ask_is_deterministic_given_the_state():
 @given(seeds)
 def test_operator_outputs_validate_and_compile(seed):
     r = rng(seed)
-    p1, p2 = E.random_genome(r, CFG), E.random_genome(r, CFG)
+    p1, p2 = operators.random_genome(r, CFG), operators.random_genome(r, CFG)
     check(p1)
-    outputs = [E.micro_mutate(p1, r, CFG), E.macro_mutate(p1, r, CFG), *E.breed(p1, p2, r, CFG)]
+    outputs = [operators.micro_mutate(p1, r, CFG), operators.macro_mutate(p1, r, CFG), *operators.breed(p1, p2, r, CFG)]
     # Every structural operator at once, to stress capacity and validity.
     wild = cfg_with(**{k: 1.0 for k in MICRO_OFF}, **{k: 1.0 for k in MACRO_OFF})
-    outputs += [E.macro_mutate(E.micro_mutate(p2, r, wild), r, wild)]
+    outputs += [operators.macro_mutate(operators.micro_mutate(p2, r, wild), r, wild)]
     for g in outputs:
         check(g)
 
@@ -100,11 +103,11 @@ def test_small_capacity_is_never_exceeded(seed):
     cap = G.Capacity(max_legs=2, max_segments=2)
     cfg = cfg_with(init_legs=(1, 2), init_segments=(1, 2), p_add_leg=1.0, p_append_segment=1.0)
     r = rng(seed)
-    g, h = E.random_genome(r, cfg), E.random_genome(r, cfg)
+    g, h = operators.random_genome(r, cfg), operators.random_genome(r, cfg)
     for _ in range(4):
-        g = E.macro_mutate(E.micro_mutate(g, r, cfg, cap), r, cfg, cap)
+        g = operators.macro_mutate(operators.micro_mutate(g, r, cfg, cap), r, cfg, cap)
         check(g, cap, compile_=False)
-        g, h = E.breed(g, h, r, cfg, cap)
+        g, h = operators.breed(g, h, r, cfg, cap)
         check(g, cap, compile_=False)
         check(h, cap, compile_=False)
     check(g, cap)
@@ -130,19 +133,19 @@ def test_long_run_stays_valid_and_compiles():
 @SETTINGS
 @given(seeds)
 def test_micro_all_off_is_identity(seed):
-    g = E.random_genome(rng(seed), CFG)
-    assert E.micro_mutate(g, rng(seed + 1), cfg_with(**MICRO_OFF)) == g
+    g = operators.random_genome(rng(seed), CFG)
+    assert operators.micro_mutate(g, rng(seed + 1), cfg_with(**MICRO_OFF)) == g
 
 
 @SETTINGS
 @given(seeds)
 def test_micro_never_changes_structure(seed):
     r = rng(seed)
-    g = E.random_genome(r, CFG)
-    m = E.micro_mutate(g, r, cfg_with(p_body=0.0, p_range=1.0, p_axis=1.0, p_length=1.0))
+    g = operators.random_genome(r, CFG)
+    m = operators.micro_mutate(g, r, cfg_with(p_body=0.0, p_range=1.0, p_axis=1.0, p_length=1.0))
     assert structure(m) == structure(g)
     assert [leg.attach for leg in m.legs] == [leg.attach for leg in g.legs] and m.body == g.body
-    m = E.micro_mutate(g, r, CFG)
+    m = operators.micro_mutate(g, r, CFG)
     assert [len(leg.segments) for leg in m.legs] == [len(leg.segments) for leg in g.legs]
     assert [s.joint for s in segments(m)] == [s.joint for s in segments(g)]
 
@@ -151,8 +154,8 @@ def test_micro_never_changes_structure(seed):
 @given(seeds)
 def test_micro_axis_only_changes_hinge_axes(seed):
     r = rng(seed)
-    g = E.random_genome(r, CFG)
-    m = E.micro_mutate(g, r, cfg_with(**{**MICRO_OFF, "p_axis": 1.0}))
+    g = operators.random_genome(r, CFG)
+    m = operators.micro_mutate(g, r, cfg_with(**{**MICRO_OFF, "p_axis": 1.0}))
     assert m.body == g.body
     for a, b in zip(segments(g), segments(m)):
         assert dataclasses.replace(b, axis=a.axis) == a
@@ -166,8 +169,8 @@ def test_micro_axis_only_changes_hinge_axes(seed):
 @given(seeds)
 def test_micro_range_only_changes_restricted_ranges(seed):
     r = rng(seed)
-    g = E.random_genome(r, CFG)
-    m = E.micro_mutate(g, r, cfg_with(**{**MICRO_OFF, "p_range": 1.0}))
+    g = operators.random_genome(r, CFG)
+    m = operators.micro_mutate(g, r, cfg_with(**{**MICRO_OFF, "p_range": 1.0}))
     assert m.body == g.body
     for a, b in zip(segments(g), segments(m)):
         assert dataclasses.replace(b, range=a.range) == a
@@ -183,8 +186,8 @@ def test_micro_range_only_changes_restricted_ranges(seed):
 @given(seeds)
 def test_micro_length_only_shrinks_lengths(seed):
     r = rng(seed)
-    g = E.random_genome(r, CFG)
-    m = E.micro_mutate(g, r, cfg_with(**{**MICRO_OFF, "p_length": 1.0}))
+    g = operators.random_genome(r, CFG)
+    m = operators.micro_mutate(g, r, cfg_with(**{**MICRO_OFF, "p_length": 1.0}))
     assert m.body == g.body
     for a, b in zip(segments(g), segments(m)):
         assert dataclasses.replace(b, length=a.length) == a
@@ -195,20 +198,20 @@ def test_micro_length_only_shrinks_lengths(seed):
 @given(seeds)
 def test_micro_body_only_resamples_the_body(seed):
     r = rng(seed)
-    g = E.random_genome(r, CFG)
-    m = E.micro_mutate(g, r, cfg_with(**{**MICRO_OFF, "p_body": 1.0}))
+    g = operators.random_genome(r, CFG)
+    m = operators.micro_mutate(g, r, cfg_with(**{**MICRO_OFF, "p_body": 1.0}))
     assert m.body != g.body
     assert [leg.segments for leg in m.legs] == [leg.segments for leg in g.legs]
     for a, b in zip(g.legs, m.legs):  # attachment kept, unless it had to leave the centre line
-        assert math.dist(a.attach, b.attach) <= E._MIN_CONNECTOR
+        assert math.dist(a.attach, b.attach) <= operators._MIN_CONNECTOR
 
 
 def test_mutations_never_modify_their_input():
-    g = E.random_genome(rng(3), CFG)
+    g = operators.random_genome(rng(3), CFG)
     before = G.dumps(g)
     wild = cfg_with(**{k: 1.0 for k in MICRO_OFF}, **{k: 1.0 for k in MACRO_OFF})
-    m = E.macro_mutate(E.micro_mutate(g, rng(4), wild), rng(5), wild)
-    E.breed(g, m, rng(6), wild)
+    m = operators.macro_mutate(operators.micro_mutate(g, rng(4), wild), rng(5), wild)
+    operators.breed(g, m, rng(6), wild)
     assert G.dumps(g) == before and m != g
 
 
@@ -224,8 +227,8 @@ class _FixedNormal:
 
 def test_axis_mutation_that_cancels_the_axis_keeps_the_old_one():
     axis = (1.0, 2.0, 0.5)
-    assert E._mutate_axis(axis, _FixedNormal([-1.0, -1.0, -1.0]), CFG) == axis
-    new = E._mutate_axis(axis, _FixedNormal([0.0, -1.0, 1.0]), CFG)
+    assert operators._mutate_axis(axis, _FixedNormal([-1.0, -1.0, -1.0]), CFG) == axis
+    new = operators._mutate_axis(axis, _FixedNormal([0.0, -1.0, 1.0]), CFG)
     assert new[1] == 0.0 and math.isclose(math.hypot(*new), math.hypot(*axis))
 
 
@@ -238,11 +241,11 @@ def test_hinge_range_mutation_keeps_lower_strictly_below_upper():
         def normal(self):
             return next(self.calls)
 
-    lo, hi = E._mutate_range(seg, Gen(), CFG)
+    lo, hi = operators._mutate_range(seg, Gen(), CFG)
     assert lo < hi and math.isclose(lo, 5.0)
     ball = G.Segment(length=0.2, radius=0.08, joint="ball", range=(0.0, 175.0))
-    assert E._mutate_range(ball, _FixedNormal([3.0]), CFG) == (0.0, 180.0)
-    assert E._mutate_range(dataclasses.replace(ball, range=(0.0, 5.0)), _FixedNormal([-3.0]), CFG) == (0.0, 1.0)
+    assert operators._mutate_range(ball, _FixedNormal([3.0]), CFG) == (0.0, 180.0)
+    assert operators._mutate_range(dataclasses.replace(ball, range=(0.0, 5.0)), _FixedNormal([-3.0]), CFG) == (0.0, 1.0)
 
 
 # ---------------------------------------------------------------------------------------
@@ -254,9 +257,9 @@ def test_hinge_range_mutation_keeps_lower_strictly_below_upper():
 def test_macro_add_leg_adds_one_below_capacity_and_never_exceeds_it(seed):
     cfg = cfg_with(**{**MACRO_OFF, "p_add_leg": 1.0})
     r = rng(seed)
-    g = E.random_genome(r, cfg)
+    g = operators.random_genome(r, cfg)
     for _ in range(CAP.max_legs):
-        m = E.macro_mutate(g, r, cfg)
+        m = operators.macro_mutate(g, r, cfg)
         expected = min(len(g.legs) + 1, CAP.max_legs)
         assert len(m.legs) == expected and m.legs[: len(g.legs)] == g.legs and m.body == g.body
         g = m
@@ -268,9 +271,9 @@ def test_macro_add_leg_adds_one_below_capacity_and_never_exceeds_it(seed):
 def test_macro_remove_leg_never_goes_below_one(seed):
     cfg = cfg_with(**{**MACRO_OFF, "p_remove_leg": 1.0})
     r = rng(seed)
-    g = E.random_genome(r, cfg)
+    g = operators.random_genome(r, cfg)
     for _ in range(6):
-        m = E.macro_mutate(g, r, cfg)
+        m = operators.macro_mutate(g, r, cfg)
         assert len(m.legs) == max(len(g.legs) - 1, 1)
         assert collections.Counter(m.legs) <= collections.Counter(g.legs)
         g = m
@@ -280,8 +283,8 @@ def test_macro_remove_leg_never_goes_below_one(seed):
 @given(seeds)
 def test_macro_flip_changes_every_joint_type(seed):
     r = rng(seed)
-    g = E.random_genome(r, CFG)
-    m = E.macro_mutate(g, r, cfg_with(**{**MACRO_OFF, "p_flip_joint": 1.0}))
+    g = operators.random_genome(r, CFG)
+    m = operators.macro_mutate(g, r, cfg_with(**{**MACRO_OFF, "p_flip_joint": 1.0}))
     for a, b in zip(segments(g), segments(m)):
         assert a.joint != b.joint
         assert (b.axis is None) == (b.joint == "ball")
@@ -293,12 +296,12 @@ def test_macro_flip_changes_every_joint_type(seed):
 @given(seeds)
 def test_macro_segments_append_and_remove_within_limits(seed):
     r = rng(seed)
-    g = E.random_genome(r, CFG)
-    m = E.macro_mutate(g, r, cfg_with(**{**MACRO_OFF, "p_append_segment": 1.0}))
+    g = operators.random_genome(r, CFG)
+    m = operators.macro_mutate(g, r, cfg_with(**{**MACRO_OFF, "p_append_segment": 1.0}))
     for a, b in zip(g.legs, m.legs):
         assert len(b.segments) == min(len(a.segments) + 1, CAP.max_segments)
         assert b.segments[: len(a.segments)] == a.segments
-    m = E.macro_mutate(g, r, cfg_with(**{**MACRO_OFF, "p_remove_segment": 1.0}))
+    m = operators.macro_mutate(g, r, cfg_with(**{**MACRO_OFF, "p_remove_segment": 1.0}))
     for a, b in zip(g.legs, m.legs):
         assert len(b.segments) == max(len(a.segments) - 1, 1)
         assert b.segments[0] == a.segments[0]  # the first segment is never removed
@@ -308,8 +311,8 @@ def test_macro_segments_append_and_remove_within_limits(seed):
 @given(seeds)
 def test_macro_length_only_changes_lengths(seed):
     r = rng(seed)
-    g = E.random_genome(r, CFG)
-    m = E.macro_mutate(g, r, cfg_with(**{**MACRO_OFF, "p_macro_length": 1.0}))
+    g = operators.random_genome(r, CFG)
+    m = operators.macro_mutate(g, r, cfg_with(**{**MACRO_OFF, "p_macro_length": 1.0}))
     assert structure(m) == structure(g)
     for a, b in zip(segments(g), segments(m)):
         assert dataclasses.replace(b, length=a.length) == a and b.length >= CFG.min_size
@@ -318,8 +321,8 @@ def test_macro_length_only_changes_lengths(seed):
 @SETTINGS
 @given(seeds)
 def test_macro_all_off_is_identity(seed):
-    g = E.random_genome(rng(seed), CFG)
-    assert E.macro_mutate(g, rng(seed + 1), cfg_with(**MACRO_OFF)) == g
+    g = operators.random_genome(rng(seed), CFG)
+    assert operators.macro_mutate(g, rng(seed + 1), cfg_with(**MACRO_OFF)) == g
 
 
 # ---------------------------------------------------------------------------------------
@@ -332,8 +335,8 @@ def test_breed_conserves_legs_exactly_on_sphere_bodies(seed):
     # On spheres no attachment point can need moving, so legs are conserved exactly.
     cfg = cfg_with(p_sphere=1.0)
     r = rng(seed)
-    p1, p2 = E.random_genome(r, cfg), E.random_genome(r, cfg)
-    c1, c2 = E.breed(p1, p2, r, cfg)
+    p1, p2 = operators.random_genome(r, cfg), operators.random_genome(r, cfg)
+    c1, c2 = operators.breed(p1, p2, r, cfg)
     assert collections.Counter(c1.legs + c2.legs) == collections.Counter(p1.legs + p2.legs)
     assert c1.body == p1.body and c2.body == p2.body
     assert len(c1.legs) >= 1 and len(c2.legs) >= 1
@@ -343,13 +346,13 @@ def test_breed_conserves_legs_exactly_on_sphere_bodies(seed):
 @given(seeds)
 def test_breed_conserves_legs_and_keeps_attachment_points(seed):
     r = rng(seed)
-    p1, p2 = E.random_genome(r, CFG), E.random_genome(r, CFG)
-    c1, c2 = E.breed(p1, p2, r, CFG)
+    p1, p2 = operators.random_genome(r, CFG), operators.random_genome(r, CFG)
+    c1, c2 = operators.breed(p1, p2, r, CFG)
     assert c1.body == p1.body and c2.body == p2.body
     children, pool = c1.legs + c2.legs, p1.legs + p2.legs
     assert collections.Counter(leg.segments for leg in children) == collections.Counter(leg.segments for leg in pool)
     for leg in children:  # absolute attachment kept (moved <= 1 mm only off a centre line)
-        assert min(math.dist(leg.attach, p.attach) for p in pool if p.segments == leg.segments) <= E._MIN_CONNECTOR
+        assert min(math.dist(leg.attach, p.attach) for p in pool if p.segments == leg.segments) <= operators._MIN_CONNECTOR
     for c in (c1, c2):
         check(c)
 
@@ -360,8 +363,8 @@ def test_breed_drops_extra_legs_when_the_pool_exceeds_capacity(seed):
     big = cfg_with(init_legs=(3, 3))
     small = G.Capacity(max_legs=2, max_segments=4)
     r = rng(seed)
-    p1, p2 = E.random_genome(r, big), E.random_genome(r, big)
-    c1, c2 = E.breed(p1, p2, r, CFG, small)
+    p1, p2 = operators.random_genome(r, big), operators.random_genome(r, big)
+    c1, c2 = operators.breed(p1, p2, r, CFG, small)
     assert len(c1.legs) == len(c2.legs) == 2
     pool = collections.Counter(leg.segments for leg in p1.legs + p2.legs)
     assert collections.Counter(leg.segments for leg in c1.legs + c2.legs) <= pool
@@ -372,23 +375,23 @@ def test_breed_drops_extra_legs_when_the_pool_exceeds_capacity(seed):
 def test_breed_child_leg_counts_cover_the_allowed_range():
     cfg = cfg_with(init_legs=(5, 5))
     r = rng(11)
-    p1, p2 = E.random_genome(r, cfg), E.random_genome(r, cfg)
-    counts = {len(E.breed(p1, p2, r, cfg)[0].legs) for _ in range(300)}
+    p1, p2 = operators.random_genome(r, cfg), operators.random_genome(r, cfg)
+    counts = {len(operators.breed(p1, p2, r, cfg)[0].legs) for _ in range(300)}
     assert counts == {4, 5, 6}  # 10 legs in the pool, at most 6 per child
 
 
 def test_leg_on_a_capsule_axis_is_moved_off_it():
-    on_axis = G.Leg(attach=(0.1, 0.0, 0.0), segments=(E.random_segment(rng(0), CFG),))
+    on_axis = G.Leg(attach=(0.1, 0.0, 0.0), segments=(operators.random_segment(rng(0), CFG),))
     sphere = G.Genome(G.Body("sphere", 0.3), (on_axis,))
     capsule = G.Genome(G.Body("capsule", 0.08, 1.0), (dataclasses.replace(on_axis, attach=(0.0, 0.3, 0.0)),))
     moved = 0
     for seed in range(10):
-        c1, c2 = E.breed(capsule, sphere, rng(seed), CFG)
+        c1, c2 = operators.breed(capsule, sphere, rng(seed), CFG)
         check(c1)
         check(c2)
         for leg in c1.legs:  # c1 has the capsule body
             if leg.segments == on_axis.segments and leg.attach[1] == 0.0:
-                assert math.isclose(math.dist(leg.attach, on_axis.attach), E._MIN_CONNECTOR)
+                assert math.isclose(math.dist(leg.attach, on_axis.attach), operators._MIN_CONNECTOR)
                 moved += 1
         assert c2.legs[0].attach in ((0.1, 0.0, 0.0), (0.0, 0.3, 0.0))  # nothing to move on the sphere
     assert moved > 0
@@ -402,10 +405,10 @@ def test_leg_on_a_capsule_axis_is_moved_off_it():
 
 def test_select_parents_fittest_first_with_ties_nan_and_minus_inf_last():
     fit = [1.0, float("nan"), 5.0, -np.inf, 5.0, 0.0]
-    assert E.select_parents(fit, CFG) == [2, 4]
-    assert E.select_parents([float("nan"), -np.inf, -1e9], CFG) == [2, 0]
-    assert E.select_replaced(fit, 3, CFG) == [3, 1, 5]
-    assert E.select_replaced(fit, 0, CFG) == []
+    assert selection.select_parents(fit, CFG) == [2, 4]
+    assert selection.select_parents([float("nan"), -np.inf, -1e9], CFG) == [2, 0]
+    assert selection.select_replaced(fit, 3, CFG) == [3, 1, 5]
+    assert selection.select_replaced(fit, 0, CFG) == []
 
 
 def test_ask_keeps_the_fittest_and_replaces_the_least_fit():
@@ -476,7 +479,7 @@ def test_init_tell_ask_state_round_trip():
 
 def test_init_distributions_match_the_seed():
     r = rng(2024)
-    genomes = [E.random_genome(r, CFG) for _ in range(2000)]
+    genomes = [operators.random_genome(r, CFG) for _ in range(2000)]
     legs = collections.Counter(len(g.legs) for g in genomes)
     assert set(legs) == {1, 2, 3, 4, 5} and all(300 <= legs[k] <= 500 for k in legs)
     segs = collections.Counter(len(leg.segments) for g in genomes for leg in g.legs)
@@ -542,7 +545,7 @@ def test_the_evolver_refuses_initial_genomes_beyond_the_capacity():
         E.Evolver(cfg_with(init_legs=(1, 7)), CAP)
     with pytest.raises(ValueError, match=r"evolve\.init_segments: upper end exceeds capacity\.max_segments = 3"):
         E.Evolver(CFG, G.Capacity(max_legs=6, max_segments=3))
-    assert "capacity" not in {f.name for f in dataclasses.fields(E.EvolveConfig)}  # the env's, given to it
+    assert "capacity" not in {f.name for f in dataclasses.fields(evolve_config.EvolveConfig)}  # the env's, given to it
 
 
 def test_default_config_is_the_seeds():

@@ -14,8 +14,9 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from evojax_morph import evolve as E
-from evojax_morph import genome as G
+from evojax_morph.evolve import operators
+from evojax_morph.evolve import config as evolve_config
+from evojax_morph.body import genome as G
 
 SETTINGS = settings(max_examples=150, deadline=None, database=None, derandomize=True)
 
@@ -36,7 +37,7 @@ def ant_dict() -> dict:
 
 
 def population(seed: int) -> list[G.Genome]:
-    return E.init_population(np.random.default_rng(seed), E.EvolveConfig())
+    return operators.init_population(np.random.default_rng(seed), evolve_config.EvolveConfig())
 
 
 # ---------------------------------------------------------------------------------------

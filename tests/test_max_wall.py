@@ -32,9 +32,10 @@ def stubbed(monkeypatch):
     after a stop gives the same files. Returns (clock, calls)."""
     import jax
 
-    from evojax_morph import genome as G
-    from evojax_morph import stop, train
-    from evojax_morph.cohort import Rows
+    from evojax_morph.body import genome as G
+    from evojax_morph.loop import stopping
+    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop.cohort import Rows
 
     clock, calls = Clock(), []
 
@@ -54,13 +55,13 @@ def stubbed(monkeypatch):
         return Rows(curves.max(axis=1), curves, np.tile(200.0 * np.arange(k), (n, 1)), actors), None
 
     monkeypatch.setattr(train, "train_cohort", fake_cohort)
-    monkeypatch.setattr(stop, "now", clock)
+    monkeypatch.setattr(stopping, "now", clock)
     return clock, calls
 
 
 def _job(clock, capsys, *args):
     """One job: a fresh process's clock (it compiles again), the command, (rc, stderr)."""
-    from evojax_morph import cli
+    from evojax_morph.cli import train as cli
 
     clock.fresh = True
     rc = cli.main(list(args))
@@ -136,7 +137,7 @@ def test_a_generation_longer_than_the_budget_is_said_once_and_not_retried(tmp_pa
                                       "evaluation chunk (about 15 s) would end past --max-wall 40 s (35 s used); "
                                       f"continue with python -m evojax_morph.train --resume {d} --max-wall 40"), err
     assert _job(clock, capsys, "--resume", d, "--max-wall", "40")[0] == 0
-    from evojax_morph import checkpoint
+    from evojax_morph.store import checkpoint
 
     assert checkpoint.completed(d) == 2
 
@@ -152,10 +153,10 @@ def test_the_advised_budget_fits_the_generation(tmp_path, stubbed, capsys):
     advised = re.search(rf"continue with python -m evojax_morph.train --resume {re.escape(d)} --max-wall (\d+) ", err)
     assert advised and float(advised.group(1)) > 20, err
     rc, err = _job(clock, capsys, "--resume", d, "--max-wall", advised.group(1))
-    from evojax_morph import checkpoint
+    from evojax_morph.store import checkpoint
 
     assert rc in (0, 3) and checkpoint.completed(d) >= 1, err
-    from evojax_morph.stop import advised as advise
+    from evojax_morph.loop.stopping import advised as advise
 
     assert [advise(s) for s in (8, 35, 40, 480, 481, 1000)] == [10, 50, 50, 600, 660, 1260]
 
@@ -164,7 +165,7 @@ def test_budget_estimates():
     """The next chunk: the longest later chunk (the first one, compile included, while there
     is none), plus the longest writing before a generation's last chunk; before a generation:
     the longest first chunk. What a generation needs in one job."""
-    from evojax_morph.stop import Budget
+    from evojax_morph.loop.stopping import Budget
 
     t = [0.0]
     b = Budget(100, clock=lambda: t[0])
@@ -199,8 +200,9 @@ def test_the_watchdog_ends_a_job_whose_chunk_outlasts_the_budget(tmp_path):
     one line), but never while the run directory is being written."""
     code = textwrap.dedent(f"""
         import time
-        from evojax_morph import stop
-        c = stop.CtrlC({str(tmp_path)!r}, budget=stop.Budget(0.5))
+        from evojax_morph.cli import ctrl_c
+        from evojax_morph.loop import stopping
+        c = ctrl_c.CtrlC({str(tmp_path)!r}, budget=stopping.Budget(0.5))
         c.total = 2
         c.install()
         c.boundary(0)

@@ -16,9 +16,10 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from evojax_morph import evolve as E
-from evojax_morph import genome as G
-from evojax_morph import mjcf
+from evojax_morph.evolve import operators
+from evojax_morph.evolve import config as evolve_config
+from evojax_morph.body import genome as G
+from evojax_morph.body import mjcf
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SETTINGS = settings(max_examples=30, deadline=None, database=None, derandomize=True)
@@ -26,7 +27,7 @@ CAP = G.Capacity()
 
 
 def population(seed: int) -> list[G.Genome]:
-    return E.init_population(np.random.default_rng(seed), E.EvolveConfig())
+    return operators.init_population(np.random.default_rng(seed), evolve_config.EvolveConfig())
 
 
 def _hinge(axis=(0.0, 1.0, 0.0), rng=(-30.0, 30.0), **kw):

@@ -13,12 +13,21 @@ import os
 import numpy as np
 import pytest
 
-from evojax_morph import checkpoint, rundir
+from evojax_morph.store import checkpoint
+from evojax_morph.store import rundir
+from evojax_morph.store import metrics as store_metrics
+from evojax_morph.store import generation
 from evojax_morph import config as C
-from evojax_morph import evolve as E
-from evojax_morph import genome as G
+from evojax_morph import fields
+from evojax_morph import errors
+from evojax_morph.evolve import evolver as E
+from evojax_morph.evolve import selection as evolve_selection
+from evojax_morph.evolve import operators
+from evojax_morph.evolve import diversity
+from evojax_morph.evolve import config as evolve_config
+from evojax_morph.body import genome as G
 
-CFG = E.EvolveConfig()
+CFG = evolve_config.EvolveConfig()
 CAP = G.Capacity()
 
 
@@ -26,7 +35,7 @@ def rng(seed: int) -> np.random.Generator:
     return np.random.default_rng(seed)
 
 
-def cfg_with(**changes) -> E.EvolveConfig:
+def cfg_with(**changes) -> evolve_config.EvolveConfig:
     return dataclasses.replace(CFG, **changes)
 
 
@@ -90,15 +99,15 @@ def test_a_bad_seed_genome_is_one_config_error_naming_the_entry_and_the_file(tmp
          "evolve.seed_genomes[0]: ant: legs: 4 legs exceed the capacity of 3"),
     ]:
         cfg = cfg_with(seed_genomes=names, init_legs=(1, min(5, cap.max_legs)))
-        with pytest.raises(C.ConfigError) as e:
-            E.load_seeds(cfg, cap)
+        with pytest.raises(errors.ConfigError) as e:
+            operators.load_seeds(cfg, cap)
         assert str(e.value).startswith(message) and "\n" not in str(e.value), str(e.value)
-        with pytest.raises(C.ConfigError):
+        with pytest.raises(errors.ConfigError):
             E.Evolver(cfg, cap).init(rng(0))
 
 
 def test_a_bad_seed_file_on_the_command_line_is_one_line_exit_2(tmp_path, capsys):
-    from evojax_morph import cli
+    from evojax_morph.cli import train as cli
 
     missing = tmp_path / "nope.json"
     assert cli.main(["--run-dir", str(tmp_path / "run"), "--evolve.seed_genomes", str(missing)]) == 2
@@ -116,7 +125,7 @@ def test_a_bad_seed_file_on_the_command_line_is_one_line_exit_2(tmp_path, capsys
     (dict(tournament_size=0), r"evolve\.tournament_size: must be >= 1"),
 ])
 def test_config_refuses_bad_seeding_and_selection(changes, message):
-    with pytest.raises(C.ConfigError, match=message):
+    with pytest.raises(errors.ConfigError, match=message):
         cfg_with(**changes)
 
 
@@ -126,14 +135,14 @@ def test_the_seeded_preset_and_the_command_line_forms():
     assert dataclasses.replace(seeded, evolve=paper.evolve) == paper  # the paper's run otherwise
     state = E.Evolver(seeded.evolve, seeded.env.capacity).init(rng(0))
     assert state.population[0] == G.ant() and len(state.population) == 10
-    one = C.parse_cli_value("ant", tuple[str, ...], "evolve.seed_genomes")  # one name, no JSON list
+    one = fields.parse_cli_value("ant", tuple[str, ...], "evolve.seed_genomes")  # one name, no JSON list
     assert C.resolve("smoke", None, {"evolve.seed_genomes": one}).evolve.seed_genomes == ("ant",)
-    two = C.parse_cli_value('["ant", "x.json"]', tuple[str, ...], "evolve.seed_genomes")
+    two = fields.parse_cli_value('["ant", "x.json"]', tuple[str, ...], "evolve.seed_genomes")
     assert C.resolve("smoke", None, {"evolve.seed_genomes": two}).evolve.seed_genomes == ("ant", "x.json")
-    commas = C.parse_cli_value("ant, x.json", tuple[str, ...], "evolve.seed_genomes")  # comma-separated
+    commas = fields.parse_cli_value("ant, x.json", tuple[str, ...], "evolve.seed_genomes")  # comma-separated
     assert C.resolve("smoke", None, {"evolve.seed_genomes": commas}).evolve.seed_genomes == ("ant", "x.json")
     for text in ("1,3", "[1, 3]"):  # a pair, either way
-        pair = C.parse_cli_value(text, tuple[int, int], "evolve.init_legs")
+        pair = fields.parse_cli_value(text, tuple[int, int], "evolve.init_legs")
         assert C.resolve("smoke", None, {"evolve.init_legs": pair}).evolve.init_legs == (1, 3)
 
 
@@ -141,7 +150,7 @@ def test_the_seeded_preset_and_the_command_line_forms():
 # Selection
 
 
-def _told(cfg: E.EvolveConfig, fitness, seed: int = 0, ages=None) -> tuple[E.Evolver, E.EvolutionState]:
+def _told(cfg: evolve_config.EvolveConfig, fitness, seed: int = 0, ages=None) -> tuple[E.Evolver, E.EvolutionState]:
     ev = E.Evolver(cfg, CAP)
     state = ev.tell(ev.init(rng(seed)), fitness)
     if ages is not None:
@@ -154,20 +163,20 @@ def test_truncation_draws_nothing_to_select():
     (and every genome bred from it) is what it was before tournaments existed."""
     r = rng(0)
     before = r.bit_generator.state
-    assert E.select_pairs(list(range(10)), CFG, r) == [(9, 8)] * 3
+    assert evolve_selection.select_pairs(list(range(10)), CFG, r) == [(9, 8)] * 3
     assert r.bit_generator.state == before
-    assert E.select_leaving(_told(CFG, list(range(10)))[1], CFG) == [0, 1, 2, 3, 4, 5]
+    assert evolve_selection.select_leaving(_told(CFG, list(range(10)))[1], CFG) == [0, 1, 2, 3, 4, 5]
 
 
 def test_a_tournament_is_won_by_the_fittest_of_the_bodies_drawn():
     fitness = [3.0, float("nan"), 9.0, 1.0, 9.0, -np.inf, 2.0]
-    assert E.tournament(fitness, 7, rng(0)) == 2  # everyone drawn: the fittest, ties to the lower index
-    assert E.tournament(fitness, 7, rng(0), exclude=(2,)) == 4
+    assert evolve_selection.tournament(fitness, 7, rng(0)) == 2  # everyone drawn: the fittest, ties to the lower index
+    assert evolve_selection.tournament(fitness, 7, rng(0), exclude=(2,)) == 4
     for seed in range(50):  # the winner is the fittest of exactly the bodies the Generator draws
         r, mirror = rng(seed), rng(seed)
         drawn = mirror.choice(np.arange(7), size=3, replace=False)
         key = np.where(np.isnan(fitness), -np.inf, fitness)
-        assert E.tournament(fitness, 3, r) == min(drawn, key=lambda i: (-key[i], i))
+        assert evolve_selection.tournament(fitness, 3, r) == min(drawn, key=lambda i: (-key[i], i))
         assert r.bit_generator.state == mirror.bit_generator.state
 
 
@@ -176,18 +185,18 @@ def test_tournament_selection_picks_parents_by_tournaments():
     with probability i / 45; a pair is two bodies; the children replace the least fit."""
     cfg = cfg_with(selection="tournament", tournament_size=2)
     fitness = list(range(10))
-    wins = collections.Counter(E.tournament(fitness, 2, r) for r in [rng(1)] for _ in range(9000))
+    wins = collections.Counter(evolve_selection.tournament(fitness, 2, r) for r in [rng(1)] for _ in range(9000))
     assert 0 not in wins
     for i in range(1, 10):
         assert abs(wins[i] / 9000 - i / 45) < 0.015, (i, wins[i])
     r = rng(2)
-    pairs = [p for _ in range(300) for p in E.select_pairs(fitness, cfg, r)]
+    pairs = [p for _ in range(300) for p in evolve_selection.select_pairs(fitness, cfg, r)]
     assert len(pairs) == 900 and all(i != j for i, j in pairs)
     assert len({i for p in pairs for i in p}) == 9  # any body but the least fit may breed
     ev, told = _told(cfg, fitness)
     asked, _ = ev.ask(told)
     mirror = told.generator()
-    expected = E.select_pairs(fitness, cfg, mirror)  # ask's first draws
+    expected = evolve_selection.select_pairs(fitness, cfg, mirror)  # ask's first draws
     children = [e for e in asked.lineage if e["parents"]]
     assert [e["index"] for e in children] == [0, 1, 2, 3, 4, 5]  # the least fit leave
     assert [tuple(e["parents"]) for e in children[::2]] == expected
@@ -196,10 +205,10 @@ def test_tournament_selection_picks_parents_by_tournaments():
 
 def test_aging_replaces_the_oldest_ties_broken_by_fitness():
     fit = [5.0, 1.0, 9.0, 3.0, float("nan"), 7.0]
-    assert E.select_oldest([2, 0, 2, 1, 0, 2], fit, 4) == [0, 5, 2, 3]  # age 2 (least fit first), then age 1
-    assert E.select_oldest([0, 0, 0, 1, 0, 0], fit, 3) == [3, 4, 1]
+    assert evolve_selection.select_oldest([2, 0, 2, 1, 0, 2], fit, 4) == [0, 5, 2, 3]  # age 2 (least fit first), then age 1
+    assert evolve_selection.select_oldest([0, 0, 0, 1, 0, 0], fit, 3) == [3, 4, 1]
     for n in range(7):  # with every age equal: the seed's replacement of the least fit
-        assert E.select_oldest([3] * 6, fit, n) == E.select_replaced(fit, n, CFG)
+        assert evolve_selection.select_oldest([3] * 6, fit, n) == evolve_selection.select_replaced(fit, n, CFG)
     cfg = cfg_with(selection="aging")
     ev, told = _told(cfg, list(range(10)), ages=[0, 0, 0, 0, 5, 5, 5, 1, 1, 9])
     asked, _ = ev.ask(told)
@@ -210,7 +219,7 @@ def test_aging_replaces_the_oldest_ties_broken_by_fitness():
 
 
 def test_ages_count_the_generations_each_body_has_lived():
-    for selection in E.SELECTIONS:
+    for selection in evolve_config.SELECTIONS:
         cfg = cfg_with(selection=selection)
         ev, r = E.Evolver(cfg, CAP), rng(7)
         state = ev.init(r)
@@ -232,7 +241,7 @@ def _evolution(state: E.EvolutionState) -> tuple:
 
 def test_selection_resumes_exactly_through_the_checkpoint(tmp_path):
     """ask after a checkpoint round trip at every generation = ask without one (ages, rng)."""
-    for selection in E.SELECTIONS:
+    for selection in evolve_config.SELECTIONS:
         cfg = cfg_with(selection=selection)
         ev = E.Evolver(cfg, CAP)
         straight = resumed = ev.init(rng(11))
@@ -265,37 +274,37 @@ def _flip(g: G.Genome, leg: int, seg: int) -> G.Genome:
 
 def test_diversity_of_hand_made_populations():
     ant = G.ant()
-    same = E.diversity([ant, ant, ant])
+    same = diversity.diversity([ant, ant, ant])
     assert same == {"distinct_legs": 1, "distinct_joints": 1, "genome_distance": 0.0}
     reordered = G.Genome(ant.body, ant.legs[::-1])  # leg order is how breeding dealt them
-    assert E.genome_distances([ant, reordered])[0, 1] == 0.0 and E.joint_pattern(reordered) == E.joint_pattern(ant)
+    assert diversity.genome_distances([ant, reordered])[0, 1] == 0.0 and diversity.joint_pattern(reordered) == diversity.joint_pattern(ant)
     ball = _flip(ant, 2, 1)  # one ankle a ball joint: another joint pattern, one slot of another kind
-    two = E.diversity([ant, ball])
+    two = diversity.diversity([ant, ball])
     assert two["distinct_legs"] == 1 and two["distinct_joints"] == 2 and two["genome_distance"] == 1.0
     three_legs = G.Genome(ant.body, ant.legs[:3])
     lost = sum(s.length for s in ant.legs[3].segments)
-    d = E.genome_distances([ant, three_legs, ball])
+    d = diversity.genome_distances([ant, three_legs, ball])
     assert d[0, 1] == pytest.approx(2 + lost)  # two segment slots of kind "none", and their lengths
     assert np.allclose(d, d.T) and np.all(np.diag(d) == 0)
-    assert E.diversity([ant, three_legs, ball])["distinct_legs"] == 2
-    assert E.diversity([ant, three_legs, ball])["genome_distance"] == pytest.approx((d[0, 1] + d[0, 2] + d[1, 2]) / 3)
+    assert diversity.diversity([ant, three_legs, ball])["distinct_legs"] == 2
+    assert diversity.diversity([ant, three_legs, ball])["genome_distance"] == pytest.approx((d[0, 1] + d[0, 2] + d[1, 2]) / 3)
     capsule = G.Genome(G.Body("capsule", 0.25, 0.5), ant.legs)  # the body: shape 1 + |length| 0.5
-    assert E.genome_distances([ant, capsule])[0, 1] == pytest.approx(1.5)
-    assert E.diversity([ant])["genome_distance"] == 0.0
+    assert diversity.genome_distances([ant, capsule])[0, 1] == pytest.approx(1.5)
+    assert diversity.diversity([ant])["genome_distance"] == 0.0
 
 
 def test_metrics_csv_holds_the_diversity_and_older_files_still_read(tmp_path):
     d = str(tmp_path)
     old = "generation,best_fitness,mean_fitness,ant_fitness,wall_s,env_steps\n0,5.0,2.0,7.0,1.5,600\n"
     (tmp_path / "metrics.csv").write_text(old)
-    (row,) = rundir.read_metrics(d)
+    (row,) = store_metrics.read_metrics(d)
     assert row["best_fitness"] == 5.0 and row["env_steps"] == 600
-    assert all(np.isnan(row[f]) for f in E.DIVERSITY_FIELDS)
-    rundir.write_metrics(d, 1, 6.0, 3.0, 7.5, 1.0, 600, E.diversity([G.ant(), _flip(G.ant(), 0, 0)]))
+    assert all(np.isnan(row[f]) for f in diversity.DIVERSITY_FIELDS)
+    store_metrics.write_metrics(d, 1, 6.0, 3.0, 7.5, 1.0, 600, diversity.diversity([G.ant(), _flip(G.ant(), 0, 0)]))
     text = (tmp_path / "metrics.csv").read_text().splitlines()
-    assert text[0].split(",") == list(rundir.METRICS_FIELDS) and text[1].endswith(",nan,nan,nan")
+    assert text[0].split(",") == list(store_metrics.METRICS_FIELDS) and text[1].endswith(",nan,nan,nan")
     assert text[2].endswith(",1,2,1.0")
-    assert rundir.read_metrics(d)[1]["distinct_joints"] == 2
+    assert store_metrics.read_metrics(d)[1]["distinct_joints"] == 2
 
 
 # ---------------------------------------------------------------------------------------
@@ -304,14 +313,15 @@ def test_metrics_csv_holds_the_diversity_and_older_files_still_read(tmp_path):
 def _fake_training(monkeypatch, seen):
     """train_cohort stubbed with a TrainState-like state (agent, buffer, key) whose agent
     rows are ``100 * generation + row``; it starts from ``carried`` as train_cohort does
-    (survivors.merge) and records, per generation, the carried rows and the agents the rows
+    (td3_rows.merge) and records, per generation, the carried rows and the agents the rows
     start from."""
     import jax
     import jax.numpy as jnp
     from flax import struct
 
-    from evojax_morph import survivors, train
-    from evojax_morph.cohort import Rows
+    from evojax_morph.td3 import rows as td3_rows
+    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop.cohort import Rows
 
     @struct.dataclass
     class FakeState:
@@ -325,7 +335,7 @@ def _fake_training(monkeypatch, seen):
                           buffer=(jnp.full((n, 4), -1.0),), key=jax.random.split(jax.random.key(g), n))
         if callable(carried):
             carried = carried(fresh)
-        start = survivors.merge(fresh, carried) if carried else fresh
+        start = td3_rows.merge(fresh, carried) if carried else fresh
         seen.append({"carried": carried, "start": jax.device_get(start.agent), "buffer": jax.device_get(start.buffer),
                      "rows": list(cohort.trained)})
         end = FakeState(agent={"actor": 100.0 * g + jnp.arange(n)[:, None] * jnp.ones((n, 3)),
@@ -346,22 +356,24 @@ def _cfg(**run_fields):
 
 
 def test_the_run_writes_diversity_per_generation_and_resumes_aging_exactly(tmp_path, monkeypatch):
-    from evojax_morph import query, report, train
+    from evojax_morph.view import query
+    from evojax_morph.view import report
+    from evojax_morph.loop import evolution as train
 
     _fake_training(monkeypatch, [])
     cfg = _cfg(generations=3, evolve={"selection": "aging", "seed_genomes": ("ant",)})
     a = str(tmp_path / "a")
     assert train.run(cfg, a) == 0
-    metrics = rundir.read_metrics(a)
+    metrics = store_metrics.read_metrics(a)
     for gen, m in enumerate(metrics):
-        genomes = rundir.load_generation(a, gen).genomes[:cfg.evolve.population]  # the Ant baseline is not one
-        assert {f: m[f] for f in E.DIVERSITY_FIELDS} == pytest.approx(E.diversity(genomes))
-    assert rundir.load_generation(a, 0).lineage[0]["ops"] == ["seed"]
+        genomes = generation.load_generation(a, gen).genomes[:cfg.evolve.population]  # the Ant baseline is not one
+        assert {f: m[f] for f in diversity.DIVERSITY_FIELDS} == pytest.approx(diversity.diversity(genomes))
+    assert generation.load_generation(a, 0).lineage[0]["ops"] == ["seed"]
     rows = query.summary(a)
     assert [r["genome_distance"] for r in rows] == pytest.approx([m["genome_distance"] for m in metrics])
     page = report.build(a, pictures=False)
     table = page[page.index('id="summary-table"'):]
-    assert all(c in table[:table.index("</thead>")] for c in E.DIVERSITY_FIELDS)
+    assert all(c in table[:table.index("</thead>")] for c in diversity.DIVERSITY_FIELDS)
     # the same run resumed after every generation: the same ages, the same generations
     _fake_training(monkeypatch, [])
     b = str(tmp_path / "b")
@@ -387,7 +399,8 @@ def test_a_child_starts_from_its_first_parents_trained_agent(tmp_path, monkeypat
     parent's at the end of its last training (trained in the generation before, or, kept,
     earlier); its replay buffer starts empty (fresh); the same after a resume (read back
     from inherit_genNNN.npz); --run.inherit none carries nothing to children."""
-    from evojax_morph import survivors, train
+    from evojax_morph.loop import survivors
+    from evojax_morph.loop import evolution as train
 
     seen = []
     _fake_training(monkeypatch, seen)
@@ -397,7 +410,7 @@ def test_a_child_starts_from_its_first_parents_trained_agent(tmp_path, monkeypat
     pop = cfg.evolve.population
     trained_in = {}  # (generation, row) -> (generation it last trained in, its position in that batch)
     for g in range(3):
-        lineage = rundir.load_generation(d, g).lineage
+        lineage = generation.load_generation(d, g).lineage
         for pos, i in enumerate(seen[g]["rows"]):
             trained_in[(g, i)] = (g, pos)
         for i in range(pop + 1):
@@ -445,8 +458,8 @@ def test_a_child_whose_parents_policy_has_another_shape_starts_afresh(capsys):
     import jax.numpy as jnp
     from flax import struct
 
-    from evojax_morph import survivors
-    from evojax_morph.cohort import Rows
+    from evojax_morph.loop import survivors
+    from evojax_morph.loop.cohort import Rows
 
     @struct.dataclass
     class S:
@@ -477,7 +490,7 @@ def test_a_grown_template_moves_the_agents_children_start_from(tmp_path):
     carried rows) and saves them again; agents not read yet (resume) are left as they are."""
     import jax.numpy as jnp
 
-    from evojax_morph import survivors
+    from evojax_morph.loop import survivors
 
     class Remap:  # a template.Remap's interface: one pytree in, the same tree in the new layout
         def tree(self, tree):

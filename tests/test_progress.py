@@ -16,8 +16,10 @@ import numpy as np
 import pytest
 from rich.console import Console
 
-from evojax_morph import progress
-from evojax_morph import rundir as R
+from evojax_morph.loop import progress
+from evojax_morph.store import metrics
+from evojax_morph.store import lock as run_lock
+from evojax_morph.store import run_config
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ROLES = ["evolved", "evolved", "baseline:ant"]
@@ -84,8 +86,9 @@ def test_after_ctrl_c_on_a_terminal_the_last_line_and_the_prompt_start_on_their_
     code = textwrap.dedent(f"""
         import os, signal, time
         from rich.console import Console
-        from evojax_morph import progress, stop
-        c = stop.CtrlC({str(tmp_path)!r}, grace=60)
+        from evojax_morph.cli.ctrl_c import CtrlC
+        from evojax_morph.loop import progress
+        c = CtrlC({str(tmp_path)!r}, grace=60)
         c.total = 2
         c.install()
         with progress.Reporter({str(tmp_path)!r}, 2, Console(force_terminal=True, width=100)) as r:
@@ -111,8 +114,8 @@ def test_a_run_closes_with_a_summary_and_the_next_commands(tmp_path):
     """How many generations, where, best evolved vs the Ant (a ratio only where it means
     something) and the report and render commands with the run's directory."""
     d = str(tmp_path / "my run")
-    R.write_metrics(d, 0, 10.0, 5.0, -2.0, 1.0, 200)
-    R.write_metrics(d, 1, 12.5, 6.0, -3.0, 1.0, 400)
+    metrics.write_metrics(d, 0, 10.0, 5.0, -2.0, 1.0, 200)
+    metrics.write_metrics(d, 1, 12.5, 6.0, -3.0, 1.0, 400)
     lines = progress.closing_lines(d)
     assert lines == [
         f"done: 2 generations (gen 0 to gen 1) in {d}",
@@ -120,11 +123,11 @@ def test_a_run_closes_with_a_summary_and_the_next_commands(tmp_path):
         f"next: python -m evojax_morph.report '{d}'    # the run as one HTML page ({d}/report.html)",
         f"      python -m evojax_morph.render '{d}'    # the best body of gen 1: a still, a video and its replay check",
     ]
-    R.write_metrics(d, 2, 12.0, 6.0, 4.0, 1.0, 600)
+    metrics.write_metrics(d, 2, 12.0, 6.0, 4.0, 1.0, 600)
     assert progress.closing_lines(d)[1] == "gen 2: best evolved 12.0, the Ant 4.0: best/ant 3.00"
-    R.write_metrics(d, 3, 12.0, 6.0, float("nan"), 1.0, 800)
+    metrics.write_metrics(d, 3, 12.0, 6.0, float("nan"), 1.0, 800)
     assert progress.closing_lines(d)[1] == "gen 3: best evolved 12.0, the Ant n/a (no finite fitness)"
-    R.write_config(d, {"run": {"baseline": "none"}})
+    run_config.write_config(d, {"run": {"baseline": "none"}})
     assert progress.closing_lines(d)[1] == "gen 3: best evolved 12.0, no Ant in this run (--baseline none)"
     assert progress.closing_lines(str(tmp_path / "nothing")) == []
 
@@ -132,12 +135,12 @@ def test_a_run_closes_with_a_summary_and_the_next_commands(tmp_path):
 @pytest.mark.parametrize("held", [False, True])
 def test_the_lock_holder_is_found_without_creating_anything(tmp_path, held):
     d = str(tmp_path / "run")
-    assert R.holder(d) is False and not os.path.exists(d)
+    assert run_lock.holder(d) is False and not os.path.exists(d)
     os.makedirs(d)
     if held:
-        with R.lock(d):
-            assert R.holder(d) == os.getpid()
-    assert R.holder(d) is False  # released (or never held): a lock file left behind blocks nothing
+        with run_lock.lock(d):
+            assert run_lock.holder(d) == os.getpid()
+    assert run_lock.holder(d) is False  # released (or never held): a lock file left behind blocks nothing
 
 
 def test_the_table_says_where_each_fitness_came_from_and_notes_untrained_winners(tmp_path):

@@ -14,11 +14,21 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from evojax_morph import genome as G
-from evojax_morph import mjcf, plots, render, tasks
-from evojax_morph import rundir as R
-from evojax_morph.env import EnvConfig
-from evojax_morph.td3 import TD3Config
+from evojax_morph.body import genome as G
+from evojax_morph import tasks
+from evojax_morph.body import mjcf
+from evojax_morph.store import figures as plots
+from evojax_morph.view import render
+from evojax_morph.cli import render as cli_render
+from evojax_morph.view import replay
+from evojax_morph.view import gl
+from evojax_morph.store import rundir as R
+from evojax_morph.store import metrics
+from evojax_morph import files
+from evojax_morph.store import generation
+from evojax_morph.store import run_config
+from evojax_morph.tasks.config import EnvConfig
+from evojax_morph.td3.config import TD3Config
 from evojax_morph.td3.networks import make_networks
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -50,22 +60,22 @@ def init_actors(n: int, spec=None):
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     d = str(tmp_path_factory.mktemp("run"))
-    R.write_config(d, {"env": ENV, "td3": TD3, "evolve": {}, "run": {"seed": 0}})
+    run_config.write_config(d, {"env": ENV, "td3": TD3, "evolve": {}, "run": {"seed": 0}})
     genomes = [G.ant(), small_genome()]
     curves = np.array([[0.0, 5.0, 12.5], [1.0, np.nan, -3.0]])
     lineage = [{"index": 0, "parents": [], "ops": []}, {"index": 1, "parents": [0, 1], "ops": ["breed"]}]
     actors = init_actors(2)
     for gen in (0, 1):
-        R.write_generation(d, gen, genomes, [12.5 + gen, -3.0], curves, [0, 100, 200], lineage, actors,
+        generation.write_generation(d, gen, genomes, [12.5 + gen, -3.0], curves, [0, 100, 200], lineage, actors,
                            roles=[R.ROLE_ANT, R.ROLE_EVOLVED], physics=ENV.physics if gen == 0 else None)
-        R.write_metrics(d, gen, -3.0, -3.0, 12.5 + gen, 1.5, 400 * (gen + 1))
+        metrics.write_metrics(d, gen, -3.0, -3.0, 12.5 + gen, 1.5, 400 * (gen + 1))
     return d, genomes, curves, actors
 
 
 def test_round_trip(run):
     d, genomes, curves, actors = run
     assert R.generations(d) == [0, 1] and R.last_generation(d) == 1
-    g = R.load_generation(d, 0)
+    g = generation.load_generation(d, 0)
     assert g.genomes == genomes and g.roles == [R.ROLE_ANT, R.ROLE_EVOLVED]
     np.testing.assert_array_equal(g.fitness, [12.5, -3.0])
     np.testing.assert_array_equal(g.curves, curves)
@@ -73,10 +83,10 @@ def test_round_trip(run):
     assert g.lineage[1] == {"index": 1, "parents": [0, 1], "ops": ["breed"]}
     assert g.best() == 0 and g.best(R.ROLE_EVOLVED) == 1
     assert g.latest_eval(1) == (200.0, -3.0)
-    assert R.env_config(R.read_config(d)) == ENV and R.td3_config(R.read_config(d)) == TD3
-    template = render.actor_template(TD3, ENV)
+    assert run_config.env_config(run_config.read_config(d)) == ENV and run_config.td3_config(run_config.read_config(d)) == TD3
+    template = replay.actor_template(TD3, ENV)
     for ind in (0, 1):
-        p = R.load_actor(d, 0, ind, template)
+        p = generation.load_actor(d, 0, ind, template)
         assert jax.tree.structure(p) == jax.tree.structure(template)
         jax.tree.map(lambda a, b: np.testing.assert_array_equal(a, np.asarray(b)[ind]), p, actors)
     with np.load(os.path.join(d, "gen_000", "actors.npz"), allow_pickle=False) as z:
@@ -84,16 +94,16 @@ def test_round_trip(run):
     for gen in (0, 1):  # gen 1 took its physics from config.json
         xml = open(os.path.join(d, f"gen_{gen:03d}", "ind_01.xml")).read()
         assert xml == mjcf.to_mjcf(genomes[1], ENV.physics)
-    assert [r["generation"] for r in R.read_metrics(d)] == [0, 1]
+    assert [r["generation"] for r in metrics.read_metrics(d)] == [0, 1]
     assert not [f for f in os.listdir(os.path.join(d, "gen_000")) if ".tmp" in f]
 
 
 def test_damaged_files(run, tmp_path):
     d = run[0]
     with pytest.raises(R.RunDirError, match="not a run directory"):
-        R.read_config(tmp_path)
+        run_config.read_config(tmp_path)
     with pytest.raises(R.RunDirError, match="no such generation"):
-        R.load_generation(d, 5)
+        generation.load_generation(d, 5)
     bad = tmp_path / "bad"
     os.makedirs(bad / "gen_000")
     (bad / "config.json").write_text(open(os.path.join(d, "config.json")).read())
@@ -101,16 +111,16 @@ def test_damaged_files(run, tmp_path):
         (bad / "gen_000" / name).write_bytes(open(os.path.join(d, "gen_000", name), "rb").read())
     (bad / "gen_000" / "actors.npz").write_bytes(b"not a zip")
     with pytest.raises(R.RunDirError, match=r"actors\.npz: cannot read") as e:
-        R.load_actor(bad, 0, 0, render.actor_template(TD3, ENV))
+        generation.load_actor(bad, 0, 0, replay.actor_template(TD3, ENV))
     assert "\n" not in str(e.value)
     (bad / "gen_000" / "curves.csv").write_text("individual,eval_index,env_steps,eval_return\n0,0,zero,1\n")
     with pytest.raises(R.RunDirError, match=r"curves\.csv: row 2: not a number"):
-        R.load_generation(bad, 0)
+        generation.load_generation(bad, 0)
     (bad / "gen_000" / "fitness.csv").write_text("who,what\n")
     with pytest.raises(R.RunDirError, match=r"fitness\.csv: header"):
-        R.load_generation(bad, 0)
+        generation.load_generation(bad, 0)
     with pytest.raises(R.RunDirError, match="different|another network|shape"):
-        R.load_actor(d, 0, 0, render.actor_template(TD3.replace(hidden=(8,)), ENV))
+        generation.load_actor(d, 0, 0, replay.actor_template(TD3.replace(hidden=(8,)), ENV))
 
 
 def test_plots(run):
@@ -164,7 +174,7 @@ def test_render_bad_inputs(run, tmp_path, capsys):
         ([d, "--individual", "-1"], "no individual -1"),
     ]
     for argv, msg in cases:
-        assert render.main(argv) == 2
+        assert cli_render.main(argv) == 2
         err = capsys.readouterr().err
         assert err.startswith("error: ") and msg in err and err.count("\n") == 1, err
     p = _cli(str(tmp_path / "nope"))  # and through the real command line
@@ -176,7 +186,7 @@ def test_a_generation_trained_in_a_fitted_template_replays_in_its_layout(run, tm
     two-legged hinge body's: 4 x 2 hinges, a sphere, no ball entries): render builds the
     actor and the CPU replay's observations in that layout; the full template's would not
     fit the saved actors. A run without template.json (the ``run`` fixture) is the full one."""
-    from evojax_morph import template
+    from evojax_morph.body import template
 
     hinges = G.Genome(G.Body("sphere", 0.2), tuple(G.Leg((0.25 * sx, 0.0, 0.0), (
         G.Segment(0.2, 0.05, "hinge", (0.0, 0.0, 1.0), (-30.0, 30.0)),)) for sx in (1, -1)))
@@ -184,19 +194,19 @@ def test_a_generation_trained_in_a_fitted_template_replays_in_its_layout(run, tm
     spec = template.fit(genomes, CAP)
     assert spec == template.TemplateSpec(4, 2, hinge=True, ball=False, sphere=True, capsule=False)
     d = str(tmp_path / "fitted")
-    R.write_config(d, {"env": ENV, "td3": TD3, "evolve": {}, "run": {"seed": 0}})
+    run_config.write_config(d, {"env": ENV, "td3": TD3, "evolve": {}, "run": {"seed": 0}})
     lineage = [{"index": 0, "parents": [], "ops": []}, {"index": 1, "parents": [], "ops": ["init"]}]
-    R.write_generation(d, 0, genomes, [1.0, -3.0], np.array([[1.0], [-3.0]]), [100], lineage,
+    generation.write_generation(d, 0, genomes, [1.0, -3.0], np.array([[1.0], [-3.0]]), [100], lineage,
                        init_actors(2, spec), roles=[R.ROLE_ANT, R.ROLE_EVOLVED], physics=ENV.physics, template=spec)
-    assert R.load_template(d, 0) == spec and R.load_template(run[0], 0) == template.TemplateSpec.full(CAP)
+    assert generation.load_template(d, 0) == spec and generation.load_template(run[0], 0) == template.TemplateSpec.full(CAP)
     with pytest.raises(R.RunDirError, match="shape"):
-        R.load_actor(d, 0, 1, render.actor_template(TD3, ENV))
+        generation.load_actor(d, 0, 1, replay.actor_template(TD3, ENV))
     for ind in (0, 1):
-        assert render.main([d, "--individual", str(ind), "--out", str(tmp_path / "out"), "--frames", "2",
+        assert cli_render.main([d, "--individual", str(ind), "--out", str(tmp_path / "out"), "--frames", "2",
                             "--size", "32x24", "--episodes", "1", "--allow-mismatch"]) == 0
     assert "replayed return" in capsys.readouterr().out
-    R.write_json(os.path.join(R.gen_dir(d, 0), R.TEMPLATE), template.TemplateSpec.full(CAP).to_dict())
-    assert render.main([d, "--individual", "1", "--out", str(tmp_path / "out")]) == 2  # not the layout it trained in
+    files.write_json(os.path.join(R.gen_dir(d, 0), R.TEMPLATE), template.TemplateSpec.full(CAP).to_dict())
+    assert cli_render.main([d, "--individual", "1", "--out", str(tmp_path / "out")]) == 2  # not the layout it trained in
     assert "shape" in capsys.readouterr().err
 
 
@@ -212,8 +222,8 @@ def test_render_fails_when_returns_disagree(run, tmp_path, monkeypatch, capsys):
     """A batch return far from anything the replay gives (500): exit 1 with one line naming
     both returns; --allow-mismatch exits 0 and still says so."""
     d = run[0]
-    monkeypatch.setattr(R.Generation, "latest_eval", lambda self, ind: (200.0, 500.0))
-    assert render.main(_small_render_args(d, tmp_path)) == 1
+    monkeypatch.setattr(generation.Generation, "latest_eval", lambda self, ind: (200.0, 500.0))
+    assert cli_render.main(_small_render_args(d, tmp_path)) == 1
     cap = capsys.readouterr()
     m = re.search(r"^replayed return (-?[\d.]+) \(CPU MuJoCo, 1 episode\) vs batch evaluation 500\.0 \(its latest, "
                   r"at 200 env steps\); agree: no \(difference [\d.]+, more than the 50.0 allowed\)$", cap.out, re.M)
@@ -222,7 +232,7 @@ def test_render_fails_when_returns_disagree(run, tmp_path, monkeypatch, capsys):
     assert f"return {m.group(1)} and the batch's evaluation return 500.0 disagree" in cap.err
     assert "--allow-mismatch" in cap.err
 
-    assert render.main(_small_render_args(d, tmp_path) + ["--allow-mismatch"]) == 0
+    assert cli_render.main(_small_render_args(d, tmp_path) + ["--allow-mismatch"]) == 0
     cap = capsys.readouterr()
     assert cap.err == ""
     assert "500.0 disagree" in cap.out and "allowed by --allow-mismatch" in cap.out
@@ -233,8 +243,8 @@ def test_render_agreeing_returns_exit_0(run, tmp_path, monkeypatch, capsys):
     d = run[0]
     r_cpu = render.render_individual(d, individual=1, out_dir=str(tmp_path), frames=2, size=(32, 24),
                                      episodes=1).cpu_return
-    monkeypatch.setattr(R.Generation, "latest_eval", lambda self, ind: (200.0, r_cpu + 9.0))
-    assert render.main(_small_render_args(d, tmp_path)) == 0
+    monkeypatch.setattr(generation.Generation, "latest_eval", lambda self, ind: (200.0, r_cpu + 9.0))
+    assert cli_render.main(_small_render_args(d, tmp_path)) == 0
     cap = capsys.readouterr()
     assert "agree: yes (difference 9.0, within the 10.0 allowed)" in cap.out and cap.err == ""
 
@@ -242,32 +252,32 @@ def test_render_agreeing_returns_exit_0(run, tmp_path, monkeypatch, capsys):
 def test_one_replay_check_one_rule_one_wording():
     """ReplayCheck: the mean of the replayed episodes against the batch's latest evaluation,
     agreeing within max(10% of the batch's, 10); rounded to 0.1 in its one line."""
-    c = render.ReplayCheck((21.43, 31.33), 34.0021, 400.0)
+    c = replay.ReplayCheck((21.43, 31.33), 34.0021, 400.0)
     assert c.cpu_return == pytest.approx(26.38) and c.agree is True and c.allowed == 10.0
     assert c.line() == ("replayed return 26.4 (CPU MuJoCo, mean of 2 episodes) vs batch evaluation 34.0 (its latest, "
                         "at 400 env steps); agree: yes (difference 7.6, within the 10.0 allowed)")
     assert c.mismatch() == ""
-    one = render.ReplayCheck((21.43,), 34.0, 400.0)  # the first episode alone is further off
+    one = replay.ReplayCheck((21.43,), 34.0, 400.0)  # the first episode alone is further off
     assert one.agree is False and one.line().endswith("agree: no (difference 12.6, more than the 10.0 allowed)")
     assert one.mismatch() == ("the CPU replay's return 21.4 and the batch's evaluation return 34.0 disagree "
                               "(difference 12.6, more than the 10.0 allowed)")
-    big = render.ReplayCheck((-31.1,), 50.57268142700195, 1000.0)
+    big = replay.ReplayCheck((-31.1,), 50.57268142700195, 1000.0)
     assert big.agree is False and "batch evaluation 50.6 (its latest, at 1,000 env steps)" in big.line()
-    assert render.ReplayCheck((180.0,), 200.0).agree is True  # 10% of 200 = 20 allowed
-    assert render.ReplayCheck((179.0,), 200.0).agree is False
-    none = render.ReplayCheck((5.0,), None)
+    assert replay.ReplayCheck((180.0,), 200.0).agree is True  # 10% of 200 = 20 allowed
+    assert replay.ReplayCheck((179.0,), 200.0).agree is False
+    none = replay.ReplayCheck((5.0,), None)
     assert none.agree is None and none.mismatch() == ""
     assert none.line() == "replayed return 5.0 (CPU MuJoCo, 1 episode) vs batch evaluation n/a (none in curves.csv); " \
                           "agree: n/a"
-    assert render.ReplayCheck((5.0,), float("nan")).agree is None
+    assert replay.ReplayCheck((5.0,), float("nan")).agree is None
 
 
 def test_gl_backend_is_not_chosen_on_import():
     """Importing render / api / report leaves MUJOCO_GL alone (issue 13): the CLIs and the
-    rendering functions choose it by calling render.setup_gl()."""
+    rendering functions choose it by calling gl.setup_gl()."""
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "PYOPENGL_PLATFORM")}
     env["PYTHONPATH"] = ROOT + os.pathsep + env.get("PYTHONPATH", "")
-    code = ("import os, sys; from evojax_morph import api, render, report; "
+    code = ("import os, sys; from evojax_morph.view import api, render, report; "
             "print(repr(os.environ.get('MUJOCO_GL')), 'mujoco' in sys.modules)")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT, timeout=120)
     assert p.returncode == 0, p.stderr
@@ -278,28 +288,28 @@ def test_missing_gl_library_is_one_line(run, tmp_path, monkeypatch, capsys):
     """MUJOCO_GL=osmesa without libOSMesa (a library name that does not exist stands in for
     it): render and report exit 2 with the fix in one line, no traceback."""
     d = run[0]
-    monkeypatch.setitem(render.GL_LIBRARIES, "osmesa", "NoSuchGLLibraryForTests")
-    monkeypatch.setitem(render.GL_LIBRARIES, "egl", "NoSuchGLLibraryForTests")
+    monkeypatch.setitem(gl.GL_LIBRARIES, "osmesa", "NoSuchGLLibraryForTests")
+    monkeypatch.setitem(gl.GL_LIBRARIES, "egl", "NoSuchGLLibraryForTests")
     monkeypatch.setenv("MUJOCO_GL", "osmesa")
     monkeypatch.delenv("PYOPENGL_PLATFORM", raising=False)
     fix = ("MUJOCO_GL=osmesa needs libOSMesa: apt-get install libosmesa6 "
            "(or unset MUJOCO_GL / use MUJOCO_GL=egl on a GPU machine)")
-    with pytest.raises(render.RenderError) as e:
-        render.check_gl()
+    with pytest.raises(gl.RenderError) as e:
+        gl.check_gl()
     assert str(e.value) == fix
-    assert render.main([d]) == 2
+    assert cli_render.main([d]) == 2
     assert capsys.readouterr().err == f"error: {fix}\n"
-    from evojax_morph import report
+    from evojax_morph.cli import report
 
     assert report.main([d, "-o", str(tmp_path / "r.html")]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"error: {fix}") and "--no-render" in err and err.count("\n") == 1
-    with pytest.raises(render.RenderError, match=r"^MUJOCO_GL=egl needs libEGL: apt-get install libegl1"):
-        render.check_gl("egl")
+    with pytest.raises(gl.RenderError, match=r"^MUJOCO_GL=egl needs libEGL: apt-get install libegl1"):
+        gl.check_gl("egl")
     monkeypatch.setenv("PYOPENGL_PLATFORM", "egl")
-    monkeypatch.setitem(render.GL_LIBRARIES, "osmesa", "OSMesa")
-    with pytest.raises(render.RenderError, match="PYOPENGL_PLATFORM"):
-        render.check_gl("osmesa")
+    monkeypatch.setitem(gl.GL_LIBRARIES, "osmesa", "OSMesa")
+    with pytest.raises(gl.RenderError, match="PYOPENGL_PLATFORM"):
+        gl.check_gl("osmesa")
 
 
 def test_missing_gl_library_checked_before_mujoco_import(run):
@@ -307,8 +317,8 @@ def test_missing_gl_library_checked_before_mujoco_import(run):
     import is what raised PyOpenGL's traceback)."""
     env = {**os.environ, "MUJOCO_GL": "osmesa", "PYTHONPATH": ROOT + os.pathsep + os.environ.get("PYTHONPATH", "")}
     env.pop("PYOPENGL_PLATFORM", None)
-    code = ("import sys; from evojax_morph import render; render.GL_LIBRARIES['osmesa'] = 'NoSuchGLLibraryForTests'; "
-            "rc = render.main([sys.argv[1]]); print(rc, 'mujoco' in sys.modules)")
+    code = ("import sys; from evojax_morph.cli import render as cli_render; from evojax_morph.view import gl; "
+            "gl.GL_LIBRARIES['osmesa'] = 'NoSuchGLLibraryForTests'; rc = cli_render.main([sys.argv[1]]); print(rc, 'mujoco' in sys.modules)")
     p = subprocess.run([sys.executable, "-c", code, run[0]], capture_output=True, text=True, env=env, cwd=ROOT,
                        timeout=120)
     assert p.stdout.split() == ["2", "False"], (p.stdout, p.stderr)
@@ -321,17 +331,17 @@ FALL_ENV = dataclasses.replace(ENV, healthy_z=(0.6, 2.0))  # the small body star
 @pytest.fixture(scope="module")
 def falling_run(tmp_path_factory):
     d = str(tmp_path_factory.mktemp("falling_run"))
-    R.write_config(d, {"env": FALL_ENV, "td3": TD3, "evolve": {}, "run": {"seed": 0}})
-    R.write_generation(d, 0, [G.ant(), small_genome()], [1.0, -3.0], np.array([[1.0], [-3.0]]), [100],
+    run_config.write_config(d, {"env": FALL_ENV, "td3": TD3, "evolve": {}, "run": {"seed": 0}})
+    generation.write_generation(d, 0, [G.ant(), small_genome()], [1.0, -3.0], np.array([[1.0], [-3.0]]), [100],
                        [{"index": 0, "parents": [], "ops": []}, {"index": 1, "parents": [], "ops": ["init"]}],
                        init_actors(2), roles=[R.ROLE_ANT, R.ROLE_EVOLVED], physics=FALL_ENV.physics)
     return d
 
 
 def test_termination_reason_matches_step(falling_run):
-    from evojax_morph.cpu import CpuWalker
+    from evojax_morph.sim.cpu import CpuEnv
 
-    walker = CpuWalker(small_genome(), FALL_ENV)
+    walker = CpuEnv(small_genome(), FALL_ENV)
     walker.reset(np.random.default_rng(0))
     assert walker.termination() is None
     for _ in range(FALL_ENV.episode_length):
@@ -348,7 +358,7 @@ def test_fallen_body_video_goes_on_and_says_why(falling_run, tmp_path, capsys):
     frames at one frame per 0.05 s step), the frames past the end have a red border, and
     the command says when and why the episode ended."""
     out = tmp_path / "out"
-    rc = render.main([falling_run, "--individual", "1", "--out", str(out), "--frames", "50", "--every", "1",
+    rc = cli_render.main([falling_run, "--individual", "1", "--out", str(out), "--frames", "50", "--every", "1",
                       "--size", "32x24", "--episodes", "1", "--min-seconds", "0.5", "--allow-mismatch"])
     assert rc == 0
     stdout = capsys.readouterr().out

@@ -28,17 +28,27 @@ ARTIFACTS = os.path.join(ROOT, "test-artifacts")
 ENV = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": ROOT + os.pathsep + os.environ.get("PYTHONPATH", "")}
 ENV.setdefault("MUJOCO_GL", "osmesa" if ctypes.util.find_library("OSMesa") else "egl")
 
-from evojax_morph import api  # noqa: E402
+from evojax_morph.view import render as view_render  # noqa: E402
+from evojax_morph.view import query as view_query  # noqa: E402
+from evojax_morph.view import draw  # noqa: E402
 from evojax_morph import config as C  # noqa: E402
-from evojax_morph import genome as G  # noqa: E402
-from evojax_morph import plots  # noqa: E402
-from evojax_morph import query  # noqa: E402
-from evojax_morph import render  # noqa: E402
-from evojax_morph import report  # noqa: E402
-from evojax_morph import rundir as R  # noqa: E402
+from evojax_morph import fields  # noqa: E402
+from evojax_morph.body import genome as G  # noqa: E402
+from evojax_morph.store import figures  # noqa: E402
+from evojax_morph.store import summary as store_summary  # noqa: E402
+from evojax_morph.view import query  # noqa: E402
+from evojax_morph.view import render  # noqa: E402
+from evojax_morph.view import report  # noqa: E402
+from evojax_morph.cli import report as cli_report  # noqa: E402
+from evojax_morph.store import rundir as R  # noqa: E402
+from evojax_morph.store import metrics  # noqa: E402
+from evojax_morph.store import generation  # noqa: E402
+from evojax_morph import files  # noqa: E402
+from evojax_morph.store import formats  # noqa: E402
+from evojax_morph.store import run_config  # noqa: E402
 from evojax_morph import tasks  # noqa: E402
-from evojax_morph import views  # noqa: E402
-from evojax_morph.evolve import Evolver  # noqa: E402
+from evojax_morph.view import draw as views  # noqa: E402
+from evojax_morph.evolve.evolver import Evolver  # noqa: E402
 
 
 def _actors(td3_cfg, env_cfg, n: int, seed: int):
@@ -57,7 +67,7 @@ def _actors(td3_cfg, env_cfg, n: int, seed: int):
 def make_run(d: str, generations: int = 2) -> str:
     """A fake (untrained) run directory of the smoke preset: evolved genomes, real lineage."""
     cfg = C.preset("smoke")
-    R.write_config(d, C.to_dict(cfg))
+    run_config.write_config(d, fields.to_dict(cfg))
     evolver, rng = Evolver(cfg.evolve, cfg.env.capacity), np.random.default_rng(0)
     state = evolver.init(rng)
     pop, lineage = list(state.population), list(state.lineage)
@@ -70,10 +80,10 @@ def make_run(d: str, generations: int = 2) -> str:
         curves[0, 2] = np.nan  # a missing evaluation
         fitness = np.nanmax(curves, axis=1)
         roles = [R.ROLE_EVOLVED] * P + [R.ROLE_ANT]
-        R.write_generation(d, gen, genomes, fitness, curves, steps, lin, _actors(cfg.td3, cfg.env, P + 1, gen),
+        generation.write_generation(d, gen, genomes, fitness, curves, steps, lin, _actors(cfg.td3, cfg.env, P + 1, gen),
                            roles, cfg.env.physics)
         ev = fitness[:P]
-        R.write_metrics(d, gen, ev.max(), ev.mean(), fitness[P], 1.0 + gen, 600)
+        metrics.write_metrics(d, gen, ev.max(), ev.mean(), fitness[P], 1.0 + gen, 600)
         state, pop = evolver.ask(evolver.tell(state, ev))
         lineage = list(state.lineage)
     return d
@@ -98,7 +108,7 @@ def test_queries_and_views(run_dir):
     s = query.summary(run_dir)
     assert [r["generation"] for r in s] == [0, 1]
     assert s[0]["bodies"] == 4 and s[0]["children"] == 0 and s[1]["children"] == 2
-    g1 = R.load_generation(run_dir, 1)
+    g1 = generation.load_generation(run_dir, 1)
     assert s[1]["best_individual"] == g1.best(R.ROLE_EVOLVED)
     assert s[1]["ant_fitness"] == pytest.approx(g1.fitness[4])
     pop = query.population(run_dir, 1)
@@ -131,14 +141,14 @@ def test_queries_and_views(run_dir):
     assert cur[0]["returns"][2] is None  # the missing evaluation
     assert cur[1]["returns"] == pytest.approx(list(g1.curves[1]))
     # the old single import still names the same functions
-    assert api.summary is query.summary and api.lineage_svg is views.lineage_svg and api.animate is render.animate
+    assert view_query.summary is query.summary and draw.lineage_svg is views.lineage_svg and view_render.animate is render.animate
 
 
 def test_body_images(run_dir):
     # in a fresh interpreter: MuJoCo fixes its GL backend when first imported
-    code = ("import sys; from evojax_morph import render, views; ims = render.body_images(sys.argv[1], 1, size=(64, 48)); "
+    code = ("import sys; from evojax_morph.view import draw, render; ims = render.body_images(sys.argv[1], 1, size=(64, 48)); "
             "print(len(ims), ims[0].shape, ims[0].dtype, min(float(im.std()) for im in ims), "
-            "views.png_bytes(ims[0])[:8] == b'\\x89PNG\\r\\n\\x1a\\n')")
+            "draw.png_bytes(ims[0])[:8] == b'\\x89PNG\\r\\n\\x1a\\n')")
     p = subprocess.run([sys.executable, "-c", code, run_dir], capture_output=True, text=True, env=ENV, cwd=ROOT,
                        timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
@@ -166,7 +176,7 @@ def test_report_and_render_state_the_same_replay_check(report_file, run_dir, tmp
     td3.eval_episodes, and they disagreed about the same body)."""
     page = open(report_file, encoding="utf-8").read()
     note = html.unescape(re.search(r'<p class="muted" id="animation-note">(.*?)</p>', page, re.S).group(1))
-    best = R.load_generation(run_dir, 1).best(R.ROLE_EVOLVED)
+    best = generation.load_generation(run_dir, 1).best(R.ROLE_EVOLVED)
     p = subprocess.run([sys.executable, "-m", "evojax_morph.render", run_dir, "--generation", "1", "--individual",
                         str(best), "--out", str(tmp_path), "--frames", "2", "--size", "32x24", "--allow-mismatch"],
                        capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=600)
@@ -178,11 +188,11 @@ def test_report_and_render_state_the_same_replay_check(report_file, run_dir, tmp
 
 def test_report_errors_are_one_line_exit_2(tmp_path, run_dir, capsys):
     empty = tmp_path / "empty"
-    R.write_config(empty, C.to_dict(C.preset("smoke")))
+    run_config.write_config(empty, fields.to_dict(C.preset("smoke")))
     cases = [([str(tmp_path / "nope")], "no such directory"), ([str(tmp_path)], "not a run directory"),
              ([str(empty)], "no complete generation"), ([run_dir, "--frames", "0"], "--frames")]
     for argv, msg in cases:
-        assert report.main(argv) == 2
+        assert cli_report.main(argv) == 2
         err = capsys.readouterr().err
         assert err.startswith("error: ") and msg in err and err.count("\n") == 1, err
     p = subprocess.run([sys.executable, "-m", "evojax_morph.report", str(tmp_path / "nope")], capture_output=True,
@@ -192,7 +202,7 @@ def test_report_errors_are_one_line_exit_2(tmp_path, run_dir, capsys):
 
 def test_no_render_report(run_dir, tmp_path):
     out = tmp_path / "r.html"
-    assert report.main([run_dir, "-o", str(out), "--no-render"]) == 0
+    assert cli_report.main([run_dir, "-o", str(out), "--no-render"]) == 0
     page = out.read_text()
     assert 'id="lineage-tree"' in page and 'id="best-animation"' not in page and "--no-render" in page
 
@@ -200,16 +210,16 @@ def test_no_render_report(run_dir, tmp_path):
 def test_ant_comparison_cases():
     """The one wording of best vs Ant: a ratio only when both are finite and the Ant's > 0."""
     nan, inf = float("nan"), float("inf")
-    assert plots.ant_comparison(12.3, 5.0) == "best/ant 2.46"
-    assert plots.ant_comparison(-3.0, 13.5) == "best/ant -0.22"
-    assert plots.ant_comparison(3.0, -9.3) == "best - ant = +12.3 (best/ant n/a: Ant <= 0)"
-    assert plots.ant_comparison(-20.0, -0.1) == "best - ant = -19.9 (best/ant n/a: Ant <= 0)"
-    assert plots.ant_comparison(3.0, 0.0) == "best - ant = +3.0 (best/ant n/a: Ant <= 0)"
+    assert store_summary.ant_comparison(12.3, 5.0) == "best/ant 2.46"
+    assert store_summary.ant_comparison(-3.0, 13.5) == "best/ant -0.22"
+    assert store_summary.ant_comparison(3.0, -9.3) == "best - ant = +12.3 (best/ant n/a: Ant <= 0)"
+    assert store_summary.ant_comparison(-20.0, -0.1) == "best - ant = -19.9 (best/ant n/a: Ant <= 0)"
+    assert store_summary.ant_comparison(3.0, 0.0) == "best - ant = +3.0 (best/ant n/a: Ant <= 0)"
     for best, ant in ((nan, 5.0), (3.0, nan), (inf, 5.0), (3.0, -inf), (None, 5.0), (3.0, None), (None, None)):
-        assert plots.ant_comparison(best, ant) == "best/ant n/a", (best, ant)
-        assert plots.best_over_ant(best, ant) is None
-    assert plots.best_over_ant(12.3, 5.0) == pytest.approx(2.46)
-    assert plots.best_over_ant(np.float64(3.0), np.float64(-9.3)) is None and plots.best_over_ant(3.0, 0.0) is None
+        assert store_summary.ant_comparison(best, ant) == "best/ant n/a", (best, ant)
+        assert store_summary.best_over_ant(best, ant) is None
+    assert store_summary.best_over_ant(12.3, 5.0) == pytest.approx(2.46)
+    assert store_summary.best_over_ant(np.float64(3.0), np.float64(-9.3)) is None and store_summary.best_over_ant(3.0, 0.0) is None
 
 
 ANT_FITNESS = -19.5  # the last generation's Ant, made negative
@@ -227,24 +237,24 @@ def negative_ant_run(run_dir, tmp_path_factory):
             r[1] = str(ANT_FITNESS)
     with open(path, "w") as f:
         f.write("\n".join(",".join(r) for r in rows) + "\n")
-    g = R.load_generation(d, 1)
+    g = generation.load_generation(d, 1)
     assert g.fitness[4] == ANT_FITNESS and g.roles[4] == R.ROLE_ANT
     return d
 
 
 def test_negative_ant_is_worded_the_same_everywhere(negative_ant_run, tmp_path):
-    """api.summary, the report (overview and tables), both figures' titles and the run's console
-    line all show plots.ant_comparison's text: a difference, not a ratio, for a negative Ant."""
+    """view_query.summary, the report (overview and tables), both figures' titles and the run's console
+    line all show store_summary.ant_comparison's text: a difference, not a ratio, for a negative Ant."""
     d = negative_ant_run
-    g = R.load_generation(d, 1)
+    g = generation.load_generation(d, 1)
     best = float(g.fitness[g.best(R.ROLE_EVOLVED)])
-    text = plots.ant_comparison(best, ANT_FITNESS)
+    text = store_summary.ant_comparison(best, ANT_FITNESS)
     assert text.startswith("best - ant = ")
     row = query.summary(d)[-1]
     assert row["vs_ant"] == text and row["best_over_ant"] is None
     assert row["best_minus_ant"] == pytest.approx(best - ANT_FITNESS)
-    assert plots.best_vs_ant_figure(d).axes[0].get_title().endswith(f"generation 1: {text}")
-    assert plots.fitness_curves_figure(d, 1).axes[0].get_title().endswith(text)
+    assert figures.best_vs_ant_figure(d).axes[0].get_title().endswith(f"generation 1: {text}")
+    assert figures.fitness_curves_figure(d, 1).axes[0].get_title().endswith(text)
 
     page = report.build(d, pictures=False)
     assert f'id="vs-ant">{html.escape(text)}</b>' in page
@@ -257,7 +267,7 @@ def test_negative_ant_is_worded_the_same_everywhere(negative_ant_run, tmp_path):
 
     from rich.console import Console
 
-    from evojax_morph.progress import Reporter
+    from evojax_morph.loop.progress import Reporter
 
     buf = io.StringIO()
     rep = Reporter(str(tmp_path), 1, console=Console(file=buf, width=200))
@@ -280,12 +290,12 @@ def test_the_report_says_where_fitness_came_from_and_reads_older_runs(run_dir, t
 
     d = str(tmp_path / "old")
     shutil.copytree(run_dir, d)
-    cfg = R.read_config(d)
+    cfg = run_config.read_config(d)
     del cfg["run"]["fitness"], cfg["run"]["fitness_last"]
     cfg["td3"].update(fitness="max", fitness_k=5)
-    R.write_config(d, cfg)
+    run_config.write_config(d, cfg)
     for gen in (0, 1):  # every body's best evaluation made its t = 0 one, as three columns
-        g = R.load_generation(d, gen)
+        g = generation.load_generation(d, gen)
         curves = np.concatenate([np.nanmax(g.curves, axis=1, keepdims=True) + 1.0, g.curves], axis=1)
         steps = np.concatenate([np.zeros((g.size, 1)), g.env_steps], axis=1)
         rows = [(i, k, steps[i, k], curves[i, k]) for i in range(g.size) for k in range(curves.shape[1])]
@@ -295,9 +305,9 @@ def test_the_report_says_where_fitness_came_from_and_reads_older_runs(run_dir, t
         with open(os.path.join(gd, R.FITNESS), "w") as f:
             f.write("individual,fitness,role\n" + "".join(f"{i},{curves[i, 0]},{g.roles[i]}\n" for i in range(g.size)))
     assert [(r["never_beat_t0"], r["trained"]) for r in query.summary(d)] == [(5, 5), (5, 5)]
-    lineage = R.read_json(os.path.join(R.gen_dir(d, 1), R.LINEAGE))  # the survivors as kept ones: not trained in 1
+    lineage = formats.read_json(os.path.join(R.gen_dir(d, 1), R.LINEAGE))  # the survivors as kept ones: not trained in 1
     lineage = [{**e, "trained_in": 0} if e["ops"] == ["survivor"] else e for e in lineage]
-    R.write_json(os.path.join(R.gen_dir(d, 1), R.LINEAGE), lineage)
+    files.write_json(os.path.join(R.gen_dir(d, 1), R.LINEAGE), lineage)
     assert [(r["never_beat_t0"], r["trained"]) for r in query.summary(d)] == [(5, 5), (3, 3)]
     page = report.build(d, pictures=False)
     assert 'id="fitness-rule">fitness: run.fitness max (' in page
@@ -310,7 +320,7 @@ def test_the_report_says_where_fitness_came_from_and_reads_older_runs(run_dir, t
 def test_report_defaults_to_the_run_directory(negative_ant_run, capsys, monkeypatch, tmp_path):
     """No -o: RUN_DIR/report.html (not the current directory), and the path is printed."""
     monkeypatch.chdir(tmp_path)
-    assert report.main([negative_ant_run, "--no-render"]) == 0
+    assert cli_report.main([negative_ant_run, "--no-render"]) == 0
     path = os.path.join(negative_ant_run, "report.html")
     assert os.path.isfile(path) and not os.path.exists(tmp_path / "report.html")
     assert f"wrote {path} (" in capsys.readouterr().out

@@ -1,4 +1,4 @@
-"""Population sharding (evojax_morph.shard) on CPU fake devices.
+"""Population sharding (evojax_morph.td3.sharding) on CPU fake devices.
 
 The sharded runs need several devices, which XLA only fakes when
 ``XLA_FLAGS=--xla_force_host_platform_device_count=N`` is set before JAX starts, so they
@@ -35,52 +35,54 @@ def _worker(name: str, devices: int, timeout: int = 900) -> dict:
 # ---- in-process: no devices needed ------------------------------------------------------
 
 def test_pad_population():
-    from evojax_morph import shard
-    np.testing.assert_array_equal(shard.pad_population(6, 4), [0, 1, 2, 3, 4, 5, 0, 0])
-    np.testing.assert_array_equal(shard.pad_population(8, 4), np.arange(8))
-    np.testing.assert_array_equal(shard.pad_population(3, 1), [0, 1, 2])
-    np.testing.assert_array_equal(shard.pad_population(1, 3), [0, 0, 0])
+    from evojax_morph.td3 import sharding
+    np.testing.assert_array_equal(sharding.pad_population(6, 4), [0, 1, 2, 3, 4, 5, 0, 0])
+    np.testing.assert_array_equal(sharding.pad_population(8, 4), np.arange(8))
+    np.testing.assert_array_equal(sharding.pad_population(3, 1), [0, 1, 2])
+    np.testing.assert_array_equal(sharding.pad_population(1, 3), [0, 0, 0])
     with pytest.raises(ValueError, match="at least 1"):
-        shard.pad_population(0, 2)
+        sharding.pad_population(0, 2)
     x = {"a": np.arange(8), "b": np.zeros((8, 3))}
-    assert shard.unpad(x, 6)["b"].shape == (6, 3)
+    assert sharding.unpad(x, 6)["b"].shape == (6, 3)
 
 
 def test_make_mesh_and_errors():
     import jax
 
-    from evojax_morph import shard
+    from evojax_morph.td3 import sharding
     n = len(jax.devices())
-    mesh = shard.make_mesh()
+    mesh = sharding.make_mesh()
     assert mesh.axis_names == ("pop",) and mesh.size == n
-    assert shard.make_mesh(0).size == n
+    assert sharding.make_mesh(0).size == n
     with pytest.raises(ValueError, match=f"asked for {n + 1}, but {n} "):
-        shard.make_mesh(n + 1)
+        sharding.make_mesh(n + 1)
     with pytest.raises(ValueError, match="not a multiple"):
-        shard.shard_bodies({"x": np.zeros((n + 1, 2))}, mesh) if n > 1 else \
-            shard.shard_bodies({"x": np.zeros((3, 2))}, shard.make_mesh(
+        sharding.shard_bodies({"x": np.zeros((n + 1, 2))}, mesh) if n > 1 else \
+            sharding.shard_bodies({"x": np.zeros((3, 2))}, sharding.make_mesh(
                 devices=[jax.devices()[0]] * 2))
 
 
 def test_make_trainer_one_device_is_the_plain_trainer():
-    from evojax_morph import shard
-    from evojax_morph.td3 import PopulationTrain, TD3Config
+    from evojax_morph.td3 import sharding
+    from evojax_morph.td3 import learner
+    from evojax_morph.td3.learner import PopulationTrain
+    from evojax_morph.td3.config import TD3Config
     from toy_env import ToyEnv
-    t = shard.make_trainer(ToyEnv(), TD3Config(buffer_size=1000), 1)
-    assert type(t) is PopulationTrain and shard.num_devices(t) == 1
+    t = learner.make_trainer(ToyEnv(), TD3Config(buffer_size=1000), 1)
+    assert type(t) is PopulationTrain and sharding.num_devices(t) == 1
     b = {"x": np.zeros((3, 2))}
-    assert shard.place_bodies(t, b) is b
+    assert sharding.place_bodies(t, b) is b
 
 
 def test_initialize_distributed_from_env_skips_or_complains():
-    from evojax_morph import shard
-    assert shard.initialize_distributed_from_env({}) is False
-    assert shard.initialize_distributed_from_env({"SLURM_NTASKS": "1"}) is False
+    from evojax_morph.td3 import sharding
+    assert sharding.initialize_distributed_from_env({}) is False
+    assert sharding.initialize_distributed_from_env({"SLURM_NTASKS": "1"}) is False
     with pytest.raises(ValueError, match="JAX_PROCESS_ID"):
-        shard.initialize_distributed_from_env({"JAX_COORDINATOR_ADDRESS": "localhost:1234",
+        sharding.initialize_distributed_from_env({"JAX_COORDINATOR_ADDRESS": "localhost:1234",
                                                "JAX_NUM_PROCESSES": "2"})
     with pytest.raises(ValueError, match="not integers"):
-        shard.initialize_distributed_from_env({"JAX_COORDINATOR_ADDRESS": "localhost:1234",
+        sharding.initialize_distributed_from_env({"JAX_COORDINATOR_ADDRESS": "localhost:1234",
                                                "JAX_NUM_PROCESSES": "two",
                                                "JAX_PROCESS_ID": "0"})
 
@@ -200,7 +202,7 @@ NUM_EVALS = 3
 def _toy_setup():
     import jax
 
-    from evojax_morph.td3 import TD3Config
+    from evojax_morph.td3.config import TD3Config
     from toy_env import ToyEnv, make_body, stack_bodies
 
     env = ToyEnv(episode_length=30)
@@ -218,8 +220,8 @@ def _toy_setup():
 def _worker_toy() -> dict:
     import jax
 
-    from evojax_morph import shard
-    from evojax_morph.td3 import make_population_train
+    from evojax_morph.td3 import sharding
+    from evojax_morph.td3.learner import make_population_train
     from toy_env import stack_bodies
 
     assert len(jax.devices()) == 4, jax.devices()
@@ -227,13 +229,13 @@ def _worker_toy() -> dict:
     num_evals = NUM_EVALS
     plain = make_population_train(env, cfg)
     s1, _ = _train(plain, keys, bodies, num_evals)
-    mesh = shard.make_mesh(4)
+    mesh = sharding.make_mesh(4)
     trainer = make_population_train(env, cfg, mesh=mesh)
-    b4 = shard.place_bodies(trainer, bodies)
+    b4 = sharding.place_bodies(trainer, bodies)
     s4, m4 = _train(trainer, keys, b4, num_evals)
     f1, f4 = np.asarray(plain.fitness(s1)), np.asarray(trainer.fitness(s4))
-    h1, h4 = shard.gather(s1.history), shard.gather(s4.history)
-    a1, a4 = shard.gather(s1.agent.actor_params), shard.gather(s4.agent.actor_params)
+    h1, h4 = sharding.gather(s1.history), sharding.gather(s4.history)
+    a1, a4 = sharding.gather(s1.agent.actor_params), sharding.gather(s4.agent.actor_params)
     diff = max(float(np.max(np.abs(np.asarray(x) - np.asarray(y))))
                for x, y in zip(jax.tree.leaves(a1), jax.tree.leaves(a4)))
     out = {"fitness_plain": f1.tolist(), "fitness_sharded": f4.tolist(),
@@ -247,12 +249,12 @@ def _worker_toy() -> dict:
            **_sharding_report(s4, b4, 4)}
 
     # population of 6 padded to 8 on the same compiled program
-    idx = shard.pad_population(6, mesh.size)
+    idx = sharding.pad_population(6, mesh.size)
     bodies6 = stack_bodies([bodies_list[i] for i in idx])
     keys6 = jax.random.split(key, 6)[idx]
     s6, _ = _train(trainer, keys6, bodies6, num_evals)
     f6 = np.asarray(trainer.fitness(s6))
-    out["fitness_padded"] = shard.unpad(f6, 6).tolist()
+    out["fitness_padded"] = sharding.unpad(f6, 6).tolist()
     out["fitness_padding_slots"] = f6[6:].tolist()
     try:
         trainer.init(keys[:6], stack_bodies(bodies_list[:6]))
@@ -263,38 +265,42 @@ def _worker_toy() -> dict:
 
 
 def _worker_toy_multihost() -> dict:
-    from evojax_morph import shard
-    assert shard.initialize_distributed_from_env()  # before any other JAX call
+    from evojax_morph.td3 import sharding
+    assert sharding.initialize_distributed_from_env()  # before any other JAX call
     import jax
 
-    from evojax_morph.td3 import make_population_train
+    from evojax_morph.td3.learner import make_population_train
 
     env, cfg, _, bodies, _, keys = _toy_setup()
-    mesh = shard.make_mesh()  # jax.devices() of both processes
+    mesh = sharding.make_mesh()  # jax.devices() of both processes
     trainer = make_population_train(env, cfg, mesh=mesh)
-    b = shard.shard_bodies(bodies, mesh)
+    b = sharding.shard_bodies(bodies, mesh)
     s, _ = _train(trainer, keys, b, NUM_EVALS)
     leaf = jax.tree.leaves(s.agent)[0]
     return {"process": [jax.process_index(), jax.process_count()],
             "devices": [len(jax.devices()), len(jax.local_devices())],
             "local_shards": len(leaf.addressable_shards),
             "fitness": np.asarray(trainer.fitness(s)).tolist(),
-            "returns": np.asarray(shard.gather(s.history.returns))[:, :NUM_EVALS + 1].tolist()}
+            "returns": np.asarray(sharding.gather(s.history.returns))[:, :NUM_EVALS + 1].tolist()}
 
 
 def _worker_walk() -> dict:
     import jax
 
-    from evojax_morph import evolve, shard
-    from evojax_morph import genome as G
-    from evojax_morph.env import EnvConfig, WalkEnv
-    from evojax_morph.td3 import TD3Config, make_population_train
+    from evojax_morph.evolve import operators
+    from evojax_morph.evolve import config as evolve_config
+    from evojax_morph.td3 import sharding
+    from evojax_morph.body import genome as G
+    from evojax_morph.tasks.config import EnvConfig
+    from evojax_morph.sim.env import MorphEnv
+    from evojax_morph.td3.config import TD3Config
+    from evojax_morph.td3.learner import make_population_train
 
     assert len(jax.devices()) == 2, jax.devices()
     cap = G.Capacity(max_legs=2, max_segments=2)
-    env = WalkEnv(EnvConfig(capacity=cap, episode_length=10))
-    ecfg = evolve.EvolveConfig(population=4, breeds=1, init_legs=(1, 2), init_segments=(1, 2))
-    genomes = evolve.init_population(np.random.default_rng(0), ecfg)
+    env = MorphEnv(EnvConfig(capacity=cap, episode_length=10))
+    ecfg = evolve_config.EvolveConfig(population=4, breeds=1, init_legs=(1, 2), init_segments=(1, 2))
+    genomes = operators.init_population(np.random.default_rng(0), ecfg)
     bodies = env.bodies(genomes)
     cfg = TD3Config(hidden=(16, 16), batch_size=16, buffer_size=256, warmup_steps=10,
                     num_envs=2, eval_every=20, eval_episodes=1,
@@ -302,14 +308,14 @@ def _worker_walk() -> dict:
     keys = jax.random.split(jax.random.key(1), 4)
     plain = make_population_train(env, cfg)
     s1, _ = _train(plain, keys, bodies, 2)
-    mesh = shard.make_mesh(2)
+    mesh = sharding.make_mesh(2)
     trainer = make_population_train(env, cfg, mesh=mesh)
-    b2 = shard.shard_bodies(bodies, mesh)
+    b2 = sharding.shard_bodies(bodies, mesh)
     s2, _ = _train(trainer, keys, b2, 2)
     return {"fitness_plain": np.asarray(plain.fitness(s1)).tolist(),
             "fitness_sharded": np.asarray(trainer.fitness(s2)).tolist(),
-            "returns_plain": np.asarray(shard.gather(s1.history.returns))[:, :3].tolist(),
-            "returns_sharded": np.asarray(shard.gather(s2.history.returns))[:, :3].tolist(),
+            "returns_plain": np.asarray(sharding.gather(s1.history.returns))[:, :3].tolist(),
+            "returns_sharded": np.asarray(sharding.gather(s2.history.returns))[:, :3].tolist(),
             **_sharding_report(s2, b2, 2)}
 
 

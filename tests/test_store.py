@@ -12,9 +12,17 @@ import sys
 import numpy as np
 import pytest
 
-from evojax_morph import checkpoint, rundir, template
+from evojax_morph.store import checkpoint
+from evojax_morph.store import rundir
+from evojax_morph import files
+from evojax_morph.store import lock as run_lock
+from evojax_morph.store import generation
+from evojax_morph.store import run_config
+from evojax_morph.body import template
 from evojax_morph import config as C
-from evojax_morph.evolve import Evolver
+from evojax_morph import fields
+from evojax_morph import errors
+from evojax_morph.evolve.evolver import Evolver
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -35,10 +43,10 @@ def _full_disk_after(monkeypatch, nbytes: int):
 
 def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch):
     path = tmp_path / "f.json"
-    rundir.atomic_write(path, "old\n")
+    files.atomic_write(path, "old\n")
     _full_disk_after(monkeypatch, 10)
     with pytest.raises(OSError) as e:
-        rundir.atomic_write(path, "new " * 1000)
+        files.atomic_write(path, "new " * 1000)
     assert e.value.errno == errno.ENOSPC and e.value.filename == str(path)
     monkeypatch.undo()
     assert path.read_text() == "old\n" and os.listdir(tmp_path) == ["f.json"]
@@ -47,7 +55,7 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypat
 def test_writes_are_synced_to_disk(tmp_path, monkeypatch):
     synced, real = [], os.fsync
     monkeypatch.setattr(os, "fsync", lambda fd: (synced.append(os.readlink(f"/proc/self/fd/{fd}")), real(fd)))
-    rundir.write_json(tmp_path / "a.json", {"x": 1})
+    files.write_json(tmp_path / "a.json", {"x": 1})
     assert synced[0].startswith(str(tmp_path / ".a.json.")) and synced[1] == str(tmp_path)  # the file, then its dir
     assert json.loads((tmp_path / "a.json").read_text()) == {"x": 1}
 
@@ -106,33 +114,33 @@ def test_a_checkpoint_of_another_format_is_refused_by_name(tmp_path):
 
 def test_a_second_holder_of_the_lock_is_refused_and_a_dead_ones_lock_blocks_nothing(tmp_path):
     d = str(tmp_path / "run")
-    with rundir.lock(d):
+    with run_lock.lock(d):
         with pytest.raises(rundir.RunDirError, match=rf"{d}: another process \(pid {os.getpid()}\) is running this run"):
-            with rundir.lock(d):
+            with run_lock.lock(d):
                 pass
-        other = subprocess.run([sys.executable, "-c", f"from evojax_morph import rundir\nwith rundir.lock({d!r}): pass"],
+        other = subprocess.run([sys.executable, "-c", f"from evojax_morph.store import lock\nwith lock.lock({d!r}): pass"],
                                cwd=ROOT, capture_output=True, text=True, timeout=60)
         assert other.returncode != 0 and f"another process (pid {os.getpid()}) is running this run" in other.stderr
     # a process that held the lock and died (kill -9: no cleanup) leaves the file, not the lock
-    dead = subprocess.run([sys.executable, "-c", f"import os\nfrom evojax_morph import rundir\n"
-                           f"with rundir.lock({d!r}): os.kill(os.getpid(), 9)"], cwd=ROOT, timeout=60)
+    dead = subprocess.run([sys.executable, "-c", f"import os\nfrom evojax_morph.store import lock\n"
+                           f"with lock.lock({d!r}): os.kill(os.getpid(), 9)"], cwd=ROOT, timeout=60)
     assert dead.returncode == -9 and os.path.isfile(os.path.join(d, rundir.LOCK))
-    with rundir.lock(d):
+    with run_lock.lock(d):
         pass
 
 
 def test_config_json_is_read_by_from_dict_everywhere(tmp_path):
     cfg = C.preset("smoke")
-    rundir.write_config(tmp_path, cfg)
-    data = rundir.read_config(tmp_path)
-    assert rundir.load_config(tmp_path) == cfg
-    assert rundir.env_config(data) == cfg.env and rundir.td3_config(data) == cfg.td3
+    run_config.write_config(tmp_path, cfg)
+    data = run_config.read_config(tmp_path)
+    assert run_config.load_config(tmp_path) == cfg
+    assert run_config.env_config(data) == cfg.env and run_config.td3_config(data) == cfg.td3
     data["td3"]["batch_size"] = 0
-    rundir.write_config(tmp_path, data)
+    run_config.write_config(tmp_path, data)
     with pytest.raises(rundir.RunDirError, match=r"config.json: td3.batch_size: must be >= 1, got 0"):
-        rundir.load_config(tmp_path)
+        run_config.load_config(tmp_path)
     with pytest.raises(rundir.RunDirError, match=r"config.json: td3.batch_size"):
-        rundir.td3_config(rundir.read_config(tmp_path), str(tmp_path / "config.json"))
+        run_config.td3_config(run_config.read_config(tmp_path), str(tmp_path / "config.json"))
 
 
 def test_a_config_json_with_td3_fitness_still_reads_as_run_fitness(tmp_path):
@@ -141,26 +149,26 @@ def test_a_config_json_with_td3_fitness_still_reads_as_run_fitness(tmp_path):
     that computes the same number, wherever the file is read; one that conflicts with a
     run.fitness beside it is refused with one line naming both."""
     cfg = C.preset("smoke")
-    data = C.to_dict(cfg)
+    data = fields.to_dict(cfg)
     del data["run"]["fitness"], data["run"]["fitness_last"]
     for old, k, mode, last in (("max", 5, "max", 5), ("last", 5, "mean-last", 1), ("mean_last_k", 3, "mean-last", 3)):
         data["td3"].update(fitness=old, fitness_k=k)
-        rundir.write_config(tmp_path, data)
-        loaded = rundir.load_config(tmp_path)
+        run_config.write_config(tmp_path, data)
+        loaded = run_config.load_config(tmp_path)
         assert (loaded.run.fitness, loaded.run.fitness_last) == (mode, last), old
         assert loaded == dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, fitness=mode, fitness_last=last))
-        assert rundir.td3_config(rundir.read_config(tmp_path)) == cfg.td3  # a section read drops them
+        assert run_config.td3_config(run_config.read_config(tmp_path)) == cfg.td3  # a section read drops them
     data["run"]["fitness"] = "mean-last"  # agrees with mean_last_k
-    rundir.write_config(tmp_path, data)
-    assert rundir.load_config(tmp_path).run.fitness == "mean-last"
+    run_config.write_config(tmp_path, data)
+    assert run_config.load_config(tmp_path).run.fitness == "mean-last"
     data["run"]["fitness"] = "max-trained"
-    rundir.write_config(tmp_path, data)
+    run_config.write_config(tmp_path, data)
     with pytest.raises(rundir.RunDirError) as e:
-        rundir.load_config(tmp_path)
+        run_config.load_config(tmp_path)
     assert str(e.value) == (f"{tmp_path / 'config.json'}: td3.fitness: no longer a field (run.fitness is used); this "
                             'config has td3.fitness "mean_last_k" with td3.fitness_k 3, which is run.fitness '
                             '"mean-last", but run.fitness is "max-trained": set run.fitness instead')
-    with pytest.raises(C.ConfigError, match=r'^td3.fitness: no longer a field .*got "median"$'):
+    with pytest.raises(errors.ConfigError, match=r'^td3.fitness: no longer a field .*got "median"$'):
         C.resolve("smoke", {"td3": {"fitness": "median"}}, {})
 
 
@@ -174,7 +182,7 @@ def test_a_config_json_with_td3_fitness_still_reads_as_run_fitness(tmp_path):
     ({"run.fitness_last": 0}, "run.fitness_last: must be >= 1, got 0"),
 ])
 def test_a_fitness_rule_that_cannot_work_is_refused(kw, message):
-    with pytest.raises(C.ConfigError) as e:
+    with pytest.raises(errors.ConfigError) as e:
         C.resolve("smoke", None, kw)
     assert str(e.value) == message
 
@@ -182,29 +190,29 @@ def test_a_fitness_rule_that_cannot_work_is_refused(kw, message):
 def test_fitness_csv_says_where_each_fitness_came_from_and_older_files_still_read(tmp_path):
     """fitness.csv: fitness_step and t0_return as given (or read off the curves); a
     generation written before the two columns reads the same from its curves."""
-    from evojax_morph import genome as G
-    from evojax_morph import query
+    from evojax_morph.body import genome as G
+    from evojax_morph.view import query
 
-    rundir.write_config(tmp_path, C.preset("smoke"))
+    run_config.write_config(tmp_path, C.preset("smoke"))
     curves = np.array([[4.0, 2.0, 3.0], [-1.0, 5.0, np.nan]])
     steps = np.array([[0, 200, 400], [0, 200, np.nan]])
     lineage = [{"index": i, "parents": [], "ops": ["init"]} for i in range(2)]
     actors = {"w": np.zeros((2, 3))}
-    rundir.write_generation(tmp_path, 0, [G.ant(), G.ant()], [3.0, 5.0], curves, steps, lineage, actors,
+    generation.write_generation(tmp_path, 0, [G.ant(), G.ant()], [3.0, 5.0], curves, steps, lineage, actors,
                             fitness_step=[400, 200], t0_return=[4.0, -1.0])
     text = open(tmp_path / "gen_000" / "fitness.csv").read()
     assert text.splitlines() == ["individual,fitness,role,fitness_step,t0_return", "0,3.0,evolved,400,4.0",
                                  "1,5.0,evolved,200,-1.0"]
-    g = rundir.load_generation(tmp_path, 0)
+    g = generation.load_generation(tmp_path, 0)
     np.testing.assert_array_equal(g.fitness_step, [400, 200])
     np.testing.assert_array_equal(g.t0_return, [4.0, -1.0])
     # as a run before the columns wrote it (fitness the maximum, t = 0 included)
-    rundir.write_generation(tmp_path, 0, [G.ant(), G.ant()], [4.0, 5.0], curves, steps, lineage, actors)
+    generation.write_generation(tmp_path, 0, [G.ant(), G.ant()], [4.0, 5.0], curves, steps, lineage, actors)
     path = tmp_path / "gen_000" / "fitness.csv"
     rows = [line.split(",")[:3] for line in open(path).read().splitlines()]
     path.write_text("\n".join(",".join(r) for r in rows) + "\n")
     assert path.read_text().startswith("individual,fitness,role\n0,4.0,evolved\n")
-    g = rundir.load_generation(tmp_path, 0)
+    g = generation.load_generation(tmp_path, 0)
     np.testing.assert_array_equal(g.fitness_step, [0, 200])
     np.testing.assert_array_equal(g.t0_return, [4.0, -1.0])
     pop = query.population(tmp_path, 0)

@@ -13,10 +13,15 @@ import numpy as np
 import pytest
 from flax import struct
 
-from evojax_morph import batch, mjcf, rundir, survivors
-from evojax_morph import genome as G
-from evojax_morph.cohort import Cohort, Row, Rows
-from evojax_morph.evolve import EvolutionState
+from evojax_morph.body import padded as batch
+from evojax_morph.body import mjcf
+from evojax_morph.store import rundir
+from evojax_morph.store import generation as store_generation
+from evojax_morph.loop import survivors
+from evojax_morph.td3 import rows as td3_rows
+from evojax_morph.body import genome as G
+from evojax_morph.loop.cohort import Cohort, Row, Rows
+from evojax_morph.evolve.evolver import EvolutionState
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -39,11 +44,11 @@ def _state(seed: int, pop: int = 4) -> _State:
 
 def test_take_merge_save_load_round_trip(tmp_path):
     old, fresh = _state(1), _state(2)
-    carried = survivors.take(old, [3, 1])
-    merged = survivors.merge(fresh, carried)
-    for leaf_m, leaf_o, leaf_f in zip(jax.tree.leaves(survivors._parts(merged)),
-                                      jax.tree.leaves(survivors._parts(old)),
-                                      jax.tree.leaves(survivors._parts(fresh))):
+    carried = td3_rows.take(old, [3, 1])
+    merged = td3_rows.merge(fresh, carried)
+    for leaf_m, leaf_o, leaf_f in zip(jax.tree.leaves(td3_rows.parts(merged)),
+                                      jax.tree.leaves(td3_rows.parts(old)),
+                                      jax.tree.leaves(td3_rows.parts(fresh))):
         np.testing.assert_array_equal(np.asarray(leaf_m)[[1, 3]], np.asarray(leaf_o)[[1, 3]])
         np.testing.assert_array_equal(np.asarray(leaf_m)[[0, 2]], np.asarray(leaf_f)[[0, 2]])
     # the carried keys draw the same numbers as the old ones
@@ -88,7 +93,7 @@ def test_keep_policy_keeps_the_row_that_earned_the_fitness():
     assert policy.kept[2].fitness == rows0.fitness[2] and policy.kept[1].fitness == rows1.fitness[1]
 
 
-TEMPLATE = batch.template(G.Capacity(max_legs=4, max_segments=2), mjcf.Physics())
+TEMPLATE = batch.layout(G.Capacity(max_legs=4, max_segments=2), mjcf.Physics())
 
 
 def test_cohort_compiles_each_trained_genome_once(monkeypatch):
@@ -168,7 +173,7 @@ def test_survivors_continue_training(tmp_path):
                          cwd=ROOT, env={**os.environ, "PYTHONUNBUFFERED": "1"}, capture_output=True, text=True,
                          timeout=1500)
     assert out.returncode == 0, out.stderr[-3000:]
-    g0, g1 = rundir.load_generation(run_dir, 0), rundir.load_generation(run_dir, 1)
+    g0, g1 = store_generation.load_generation(run_dir, 0), store_generation.load_generation(run_dir, 1)
     last0 = np.array([row[np.isfinite(row)][-1] for row in g0.curves])
     kept = [e["index"] for e in g1.lineage if not e["parents"]]  # the Ant included
     children = [e["index"] for e in g1.lineage if e["parents"]]

@@ -18,15 +18,16 @@ import mujoco
 import numpy as np
 import pytest
 
-from evojax_morph import batch
-from evojax_morph import env as E
-from evojax_morph import genome as G
+from evojax_morph.body import padded as batch
+from evojax_morph.sim import env as E
+from evojax_morph.body import genome as G
 from evojax_morph import tasks
-from evojax_morph._mjx import mjx
-from evojax_morph.cpu import CpuEnv
-from evojax_morph.cpu import init_qpos as cpu_init_qpos
-from evojax_morph.env_config import EnvConfig
-from evojax_morph.tasks import base, walk
+from evojax_morph.body._mjx import mjx
+from evojax_morph.sim.cpu import CpuEnv
+from evojax_morph.sim.cpu import init_qpos as cpu_init_qpos
+from evojax_morph.tasks.config import EnvConfig
+from evojax_morph.tasks import walk
+from evojax_morph.tasks import base
 from evojax_morph.tasks.base import Reading, controls, outcome
 
 CAP = G.Capacity(max_legs=4, max_segments=3)  # every example genome fits; a small template
@@ -108,12 +109,12 @@ def _batch_step(env, body, before: Reading, after: Reading, action):
         d = data.replace(qpos=jnp.asarray(r.qpos, jnp.float32), qvel=jnp.asarray(r.qvel, jnp.float32))
         return d.replace(_impl=d._impl.replace(cfrc_ext=jnp.asarray(r.cfrc_ext, jnp.float32)))
 
-    a, ctrl = controls(jnp, jnp.asarray(action, jnp.float32), body.slot_hinge, body.slot_ball, env.template,
-                       env.template.nu)
+    a, ctrl = controls(jnp, jnp.asarray(action, jnp.float32), body.slot_hinge, body.slot_ball, env.layout,
+                       env.layout.nu)
     info = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), before.info)  # the episode's draws, the twin's
     hz = env.healthy_z(body)  # the body's own range in relative mode, as _step_one reads it
     obs, reward, healthy, finite, terms = outcome(env.task, jnp, E.reading(put(before), info, hz),
-                                                  E.reading(put(after), info, hz), a, env.template, body.obs_mask,
+                                                  E.reading(put(after), info, hz), a, env.layout, body.obs_mask,
                                                   env.cfg)
     return np.asarray(ctrl), np.asarray(obs), float(reward), bool(healthy), bool(finite), terms
 
@@ -134,7 +135,7 @@ def test_batch_and_cpu_twin_agree_on_the_same_state(task):
         body = jax.tree.map(lambda x: x[i], bodies)
         q0 = np.asarray(env.init_qpos(body.model), np.float64)
         twin = CpuEnv(g, cfg)
-        padded = batch.compile_padded(g, env.template)
+        padded = batch.compile_padded(g, env.layout)
         # both start poses give the same episode (rng None: the fixed middle draw, on either backend)
         twin_q0 = cpu_init_qpos(twin.model)
         info_np = env.task.reset_info(np, None, twin_q0, cfg)
@@ -195,7 +196,8 @@ def test_walk_ant_v5_fits_the_healthy_range_to_each_body():
     """Gymnasium's [0.2, 1] is the Ant's, exactly, under any physics; a body resting at 0.1 m
     on its legs is not ended at once (the absolute range ends it within a second), while the
     same body collapsed onto its torso or lying on its back still is."""
-    from evojax_morph import cpu, mjcf
+    from evojax_morph.sim import cpu
+    from evojax_morph.body import mjcf
 
     v5 = EnvConfig.ant_v5(capacity=CAP)
     for physics in (v5.physics, mjcf.Physics()):  # the batch's Euler, the seed's RK4

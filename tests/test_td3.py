@@ -10,11 +10,16 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from evojax_morph.fitness import MODES, Rule, no_better_than_t0, of_curves, select, t0_returns
-from evojax_morph.td3 import (TD3Config, bytes_per_transition, check_memory, fitness,
-                              make_population_train, td_target, target_action)
-from evojax_morph.td3 import losses, networks, replay
-from evojax_morph.td3 import train as T
+from evojax_morph.td3.fitness import MODES, Rule, no_better_than_t0, of_curves, select, t0_returns
+from evojax_morph.td3.config import TD3Config
+from evojax_morph.td3.replay import bytes_per_transition, check_memory
+from evojax_morph.td3.learner import fitness, make_population_train
+from evojax_morph.td3.losses import td_target, target_action
+from evojax_morph.td3 import losses
+from evojax_morph.td3 import networks
+from evojax_morph.td3 import replay
+from evojax_morph.td3 import learner as T
+from evojax_morph.td3 import state
 from toy_env import ToyEnv, make_body, stack_bodies
 
 OBS, ACT = 9, 4
@@ -255,11 +260,11 @@ def test_fitness_rules_and_history_ring():
     """run.fitness over an evaluation ring (the device's) and over chronological curves (the
     host's): the same numbers, the step of the evaluation that gave each, ties to the earliest."""
     rule = lambda mode, last=5: Rule(mode, last, warmup_steps=100)  # noqa: E731
-    h = T.init_history(3)
+    h = state.init_history(3)
     for mode in MODES:
         assert float(fitness(h, rule(mode, 2))) == -np.inf
     for r, step in ((5.0, 0), (1.0, 100), (3.0, 200)):  # t = 0 best; 100 is the warm-up's end
-        h = T.record_eval(h, r, step)
+        h = state.record_eval(h, r, step)
     assert float(fitness(h)) == 5.0 == float(fitness(h, rule("max")))  # the default: the seed's rule
     assert float(fitness(h, rule("max-trained"))) == 3.0  # only after more than 100 env steps
     assert float(fitness(h, rule("mean-last", 1))) == 3.0  # td3.fitness "last" was this
@@ -267,12 +272,12 @@ def test_fitness_rules_and_history_ring():
     assert float(fitness(h, rule("mean-last", 5))) == 3.0  # fewer than 5: all of them
     steps = {m: int(select(jnp, h.returns, h.steps, h.count, rule(m, 2), h.best)[1]) for m in MODES}
     assert steps == {"max": 0, "max-trained": 200, "mean-last": 100}
-    h = T.record_eval(T.record_eval(h, 2.0, 300), 0.0, 400)  # ring (3) now holds 3, 2, 0
+    h = state.record_eval(state.record_eval(h, 2.0, 300), 0.0, 400)  # ring (3) now holds 3, 2, 0
     assert float(fitness(h, rule("max"))) == 5.0  # the running max is exact
     assert int(select(jnp, h.returns, h.steps, h.count, rule("max"), h.best)[1]) == -1  # its step is gone
     assert float(fitness(h, rule("max-trained"))) == 3.0
     assert float(fitness(h, rule("mean-last", 3))) == pytest.approx(5 / 3)
-    h = T.record_eval(h, jnp.nan, 500)
+    h = state.record_eval(h, jnp.nan, 500)
     assert float(fitness(h, rule("mean-last", 1))) == -np.inf
     assert float(fitness(h, rule("max"))) == 5.0
     # the host's curves (NaN: no evaluation) give what the ring gave, for every row at once

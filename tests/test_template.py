@@ -12,14 +12,20 @@ import mujoco
 import numpy as np
 import pytest
 
-from evojax_morph import batch, evolve, mjcf, survivors, tasks
+from evojax_morph import tasks
+from evojax_morph.body import padded as batch
+from evojax_morph.evolve import evolver as evolve
+from evojax_morph.body import mjcf
+from evojax_morph.loop import survivors
 from evojax_morph import config as C
-from evojax_morph import genome as G
-from evojax_morph.cohort import Row
-from evojax_morph.cpu import CpuEnv, init_qpos
-from evojax_morph.env_config import EnvConfig
-from evojax_morph.tasks.base import controls, slot_masks
-from evojax_morph.template import Remap, TemplateSpec, fit, grow, needs, remap, round_up
+from evojax_morph.body import genome as G
+from evojax_morph.loop.cohort import Row
+from evojax_morph.sim.cpu import CpuEnv, init_qpos
+from evojax_morph.tasks.config import EnvConfig
+from evojax_morph.tasks.base import controls
+from evojax_morph.body.template import slot_masks
+from evojax_morph.td3.remap import Remap, remap
+from evojax_morph.body.template import TemplateSpec, fit, grow, needs, round_up
 
 CAP = G.Capacity()  # 6 x 4
 ANT, CAPSULE_MIXED, SPHERE_HINGES, BALL_ONLY = G.examples()
@@ -123,7 +129,7 @@ def _padded_vs_own(g: G.Genome, spec: TemplateSpec, steps: int = 10, seed: int =
     """Torso gap (m) over ``steps`` control steps between the genome in the padded template
     ``spec`` and its own MJCF, both in CPU MuJoCo (float64, the batch's physics), same actions."""
     cfg = EnvConfig(reset_noise=0.0)
-    t = batch.template(spec, cfg.physics)
+    t = batch.layout(spec, cfg.physics)
     pm = batch.compile_padded(g, t)
     pd = mujoco.MjData(pm)
     pd.qpos[:] = init_qpos(pm)
@@ -189,8 +195,9 @@ def test_remap_refuses_a_shrink_and_is_none_for_the_same_template():
 def _trained_agent(cfg_env, spec, genome, td3, updates=2):
     """A TD3 agent in ``spec``'s layout after a few updates on a buffer of the body's own
     (masked) observations and actions, and that buffer."""
-    from evojax_morph.td3 import networks, replay
-    from evojax_morph.td3.train import update
+    from evojax_morph.td3 import networks
+    from evojax_morph.td3 import replay
+    from evojax_morph.td3.learner import update
 
     task = tasks.get(cfg_env.task)
     n_obs, n_act = task.observation_size(cfg_env, spec), spec.slots
@@ -218,7 +225,7 @@ def test_an_agent_moved_into_a_grown_template_computes_the_same_functions():
     weights and moments are exactly 0 and stay 0 through further updates."""
     from evojax_morph.td3.config import TD3Config
     from evojax_morph.td3.networks import make_networks
-    from evojax_morph.td3.train import update
+    from evojax_morph.td3.learner import update
 
     cfg, td3 = EnvConfig(), TD3Config(hidden=(32, 32), batch_size=16, buffer_size=64, policy_delay=1)
     old, new = fit([ANT], CAP), _spec(5, 4, "hinge+ball", "sphere+capsule")
@@ -303,8 +310,8 @@ def _stub_training(monkeypatch, seen):
     bodies with the most segments are the fittest, so the template grows."""
     from flax import struct
 
-    from evojax_morph import train
-    from evojax_morph.cohort import Rows
+    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop.cohort import Rows
 
     @struct.dataclass
     class FakeState:
@@ -316,7 +323,7 @@ def _stub_training(monkeypatch, seen):
         n, g, n_obs, n_act = len(cohort.trained), len(seen), env.observation_size, env.action_size
         state = FakeState(agent={"actor_params": {"params": {"mlp": {"hidden_0": {"kernel": jnp.full((n, n_obs, 3), g + 1.0)}}}}},
                           buffer={"obs": jnp.full((n, 2, n_obs), g + 1.0)}, key=jax.random.split(jax.random.key(g), n))
-        seen.append({"spec": env.spec, "cohort_spec": cohort.template.spec, "obs": n_obs, "trainer_obs": trainer.obs_size,
+        seen.append({"spec": env.spec, "cohort_spec": cohort.layout.spec, "obs": n_obs, "trainer_obs": trainer.obs_size,
                      "trainer_act": trainer.action_size, "act": n_act, "genomes": list(cohort.genomes),
                      "carried": carried(state) if callable(carried) else carried})
         actors = {"params/mlp/hidden_0/kernel": np.full((n, n_obs, 3), g + 1.0, np.float32),
@@ -328,9 +335,10 @@ def _stub_training(monkeypatch, seen):
 
 
 def _templates(run_dir):
-    from evojax_morph import rundir
+    from evojax_morph.store import rundir
+    from evojax_morph.store import generation
 
-    return [rundir.load_template(run_dir, g) for g in rundir.generations(run_dir)]
+    return [generation.load_template(run_dir, g) for g in rundir.generations(run_dir)]
 
 
 def _checkpoint_template(run_dir):
@@ -347,7 +355,8 @@ def test_the_template_grows_never_shrinks_and_a_resume_rebuilds_it(tmp_path, mon
     in its layout (kept rows remapped: keep); carried rows (continue) arrive in the grown
     layout, their old entries where Remap puts them. The same run resumed after every
     generation builds the same templates."""
-    from evojax_morph import rundir, train
+    from evojax_morph.store import generation
+    from evojax_morph.loop import evolution as train
 
     cfg = C.resolve("smoke", None, {**GROWING, "run.survivors": mode})
     seen = []
@@ -363,11 +372,11 @@ def test_the_template_grows_never_shrinks_and_a_resume_rebuilds_it(tmp_path, mon
         assert prev is None or specs[g].covers(prev)
         prev = specs[g]
     assert len(set(specs)) > 1, specs  # the config is chosen to grow
-    assert _checkpoint_template(a) == grow(specs[-1], rundir.load_generation(a, 3).genomes, cfg.env.capacity)
+    assert _checkpoint_template(a) == grow(specs[-1], generation.load_generation(a, 3).genomes, cfg.env.capacity)
     for g, spec in enumerate(specs):  # every actor of a generation is in its template's layout
         n_obs = tasks.get(cfg.env.task).observation_size(cfg.env, spec)
-        for i in range(rundir.load_generation(a, g).size):
-            assert rundir.load_actor_arrays(a, g, i)["params/mlp/hidden_0/kernel"].shape == (n_obs, 3)
+        for i in range(generation.load_generation(a, g).size):
+            assert generation.load_actor_arrays(a, g, i)["params/mlp/hidden_0/kernel"].shape == (n_obs, 3)
     if mode == "continue":
         for g in range(1, len(seen)):
             r = Remap.between(cfg.env, specs[g - 1], specs[g])
@@ -399,7 +408,10 @@ def test_full_mode_and_runs_from_before_fitting_use_the_capacity_template(tmp_pa
     import json
     import os
 
-    from evojax_morph import rundir, train
+    from evojax_morph.store import rundir
+    from evojax_morph.store import generation
+    from evojax_morph.store import run_config
+    from evojax_morph.loop import evolution as train
 
     cfg = C.resolve("smoke", None, {**GROWING, "run.generations": 1, "run.template": "full"})
     seen = []
@@ -414,7 +426,7 @@ def test_full_mode_and_runs_from_before_fitting_use_the_capacity_template(tmp_pa
         data = json.load(open(path))
         (data[section] if section else data).pop(key)
         open(path, "w").write(json.dumps(data))
-    assert rundir.load_config(d).run.template == "fit" and rundir.load_template(d, 0) == full
+    assert run_config.load_config(d).run.template == "fit" and generation.load_template(d, 0) == full
     old = dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, generations=2, template="fit"))
     assert train.run(old, d, resume=True) == 0
     assert seen[1]["spec"] == full and _templates(d) == [full, full]

@@ -58,9 +58,9 @@ def test_smoke_run_leaves_every_artifact(smoke_run):
         for name in ("fitness.csv", "curves.csv", "lineage.json", "actors.npz", "fitness_curves.png",
                      "ind_00.json", "ind_00.xml", "ind_04.json"):  # ind_04 = the Ant baseline
             assert os.path.isfile(os.path.join(g, name)), (gen, name)
-    from evojax_morph import rundir
+    from evojax_morph.store import generation
 
-    gen1 = rundir.load_generation(run_dir, 1)
+    gen1 = generation.load_generation(run_dir, 1)
     assert len(gen1.genomes) == 5 and np.isfinite(gen1.fitness[-1])
     assert _checkpoint(run_dir)["generation"] == 2
     with np.load(os.path.join(run_dir, "gen_001", "actors.npz"), allow_pickle=False) as z:
@@ -78,7 +78,7 @@ def test_smoke_run_leaves_every_artifact(smoke_run):
     assert out.stdout.splitlines()[-3].startswith("gen 1: best evolved ")
     assert "Failed to import" not in out.stdout + out.stderr  # mujoco-mjx's warp lines are silenced
     # keep mode: a survivor is not trained again; its row in gen_001 is what earned its fitness
-    gen0 = rundir.load_generation(run_dir, 0)
+    gen0 = generation.load_generation(run_dir, 0)
     survivors = [e["index"] for e in gen1.lineage if e["ops"] == ["survivor"]]
     assert survivors and all(gen1.lineage[i]["trained_in"] == 0 for i in survivors)
     assert "survivor (trained in gen 0)" in out.stdout
@@ -144,7 +144,7 @@ class _Lines:
 def _interrupted_cleanly(run_dir, text):
     assert "--resume" in text and "Traceback" not in text and "Fatal Python error" not in text, text[-3000:]
     assert _checkpoint(run_dir)["generation"] == 0  # complete and loadable
-    from evojax_morph import rundir
+    from evojax_morph.store import rundir
 
     assert rundir.generations(run_dir) == []  # nothing of the unfinished generation looks complete
 
@@ -153,7 +153,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_the_checkpoint(tmp_path, smoke_run):
     """Ctrl-C while XLA compiles generation 0 (the bar says so): rc 130 within the grace
     period, nothing half-written; a second Ctrl-C quits at once; and Ctrl-C between chunks
     (the programs cached by smoke_run) returns from the loop. No segfault, no hang."""
-    from evojax_morph.stop import STOP_GRACE_S
+    from evojax_morph.cli.ctrl_c import STOP_GRACE_S
 
     # once, while compiling: the first evaluation chunk cannot end, so the grace period does
     run_dir = str(tmp_path / "once")
@@ -225,8 +225,11 @@ def test_help_is_short_and_help_all_documents_every_field(capsys, monkeypatch):
     """--help: the main options, every preset with what it is, how to list fields. --help-all:
     every field once, with its description, default and allowed values; the shortcuts are
     not listed as knobs of their own."""
-    from evojax_morph import cli
+    from evojax_morph.cli import train as cli
     from evojax_morph import config as C
+    from evojax_morph import fields
+    from evojax_morph.evolve import config as evolve_config
+    from evojax_morph import tasks
 
     monkeypatch.setenv("COLUMNS", "80")  # the help wraps to the terminal: a narrow one
     assert cli.main(["--help"]) == 0
@@ -238,8 +241,8 @@ def test_help_is_short_and_help_all_documents_every_field(capsys, monkeypatch):
     for opt in ("--preset", "--config", "--resume", "--run-dir", "--devices", "--baseline", "--help-all",
                 "--max-wall", "--run.survivors {keep,retrain,continue}", "--run.inherit {none,parent}",
                 "--run.fitness {max,max-trained,mean-last}",
-                "--env.task {" + ",".join(C.tasks.names()) + "}",
-                "--evolve.selection {" + ",".join(C.SELECTIONS) + "}"):
+                "--env.task {" + ",".join(tasks.names()) + "}",
+                "--evolve.selection {" + ",".join(evolve_config.SELECTIONS) + "}"):
         assert opt in short, opt
     for name, text in C.PRESET_HELP.items():
         assert f"    {name}" in short and text in short
@@ -249,7 +252,7 @@ def test_help_is_short_and_help_all_documents_every_field(capsys, monkeypatch):
     full = capsys.readouterr().out
     entries = [line.split()[0] for line in full.splitlines() if line.startswith("  --")]
     assert len(entries) == len(set(entries))  # nothing twice
-    paths = [p for p, _, _ in C.leaf_fields(C.preset("smoke"))]
+    paths = [p for p, _, _ in fields.leaf_fields(C.preset("smoke"))]
     assert set(C.FIELD_HELP) == set(paths)  # every field has a description, none is stale
     assert sorted(entries) == sorted(f"--{p}" for p in paths)
     flat = " ".join(full.split())
@@ -262,18 +265,21 @@ def test_help_is_short_and_help_all_documents_every_field(capsys, monkeypatch):
 
 def test_choices_are_what_the_config_accepts():
     from evojax_morph import config as C
+    from evojax_morph import fields
+    from evojax_morph import errors
 
     for path, choices in C.CHOICES.items():
         for value in choices:
-            assert C.get_path(C.resolve("smoke", None, {path: value}), path) == value
-        with pytest.raises(C.ConfigError, match=path.split(".")[-1]):
+            assert fields.get_path(C.resolve("smoke", None, {path: value}), path) == value
+        with pytest.raises(errors.ConfigError, match=path.split(".")[-1]):
             C.resolve("smoke", None, {path: "no-such-value"})
 
 
 def test_a_named_task_brings_its_defaults_under_the_preset_and_overrides():
     """--env.task jump gets jump's healthy reward and height limit, keeps what the preset set
     (smoke's template and episode length), and an explicit field still wins."""
-    from evojax_morph import config as C, tasks
+    from evojax_morph import tasks
+    from evojax_morph import config as C
 
     assert C.CHOICES["env.task"] == tasks.names()
     cfg = C.resolve("smoke", None, {"env.task": "jump"})
@@ -291,7 +297,7 @@ def test_cli_errors_come_before_jax_is_imported():
     code = textwrap.dedent("""
         import json, sys, time
         t = time.time()
-        from evojax_morph import cli
+        from evojax_morph.cli import train as cli
         rcs = [cli.main(["--td3.batchsize", "5"]), cli.main(["--td3.batch_size", "0"]),
                cli.main(["--resume", "/nonexistent/run"])]
         print(json.dumps([rcs, "jax" in sys.modules, "mujoco" in sys.modules, time.time() - t]))
@@ -326,8 +332,8 @@ def test_only_process_0_writes_the_run_directory(tmp_path, monkeypatch, process)
     import jax
 
     from evojax_morph import config as C
-    from evojax_morph import train
-    from evojax_morph.cohort import Rows
+    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop.cohort import Rows
 
     def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
         n = len(cohort.trained)
@@ -356,8 +362,8 @@ def test_continue_mode_resume_reloads_the_carried_rows(tmp_path, monkeypatch):
     from flax import struct
 
     from evojax_morph import config as C
-    from evojax_morph import train
-    from evojax_morph.cohort import Rows
+    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop.cohort import Rows
 
     @struct.dataclass
     class FakeState:
@@ -399,9 +405,10 @@ def test_the_learner_and_the_evolver_take_the_env_values():
     keeps genomes in the env's capacity; a config still giving the retired fields must agree
     with the env's (one line naming both otherwise)."""
     from evojax_morph import config as C
-    from evojax_morph.env import make_env
-    from evojax_morph.evolve import Evolver
-    from evojax_morph.td3 import train as T
+    from evojax_morph import errors
+    from evojax_morph.sim.env import make_env
+    from evojax_morph.evolve.evolver import Evolver
+    from evojax_morph.td3 import learner as T
 
     cfg = C.resolve("smoke", None, {"env.episode_length": 50, "env.capacity.max_legs": 5})
     assert not hasattr(cfg.td3, "episode_length") and not hasattr(cfg.evolve, "capacity")
@@ -409,7 +416,7 @@ def test_the_learner_and_the_evolver_take_the_env_values():
     assert Evolver(cfg.evolve, cfg.env.capacity).capacity.max_legs == 5
     old = {"env": {"episode_length": 70}, "td3": {"episode_length": 70}, "evolve": {"capacity": {"max_legs": 4}}}
     assert C.resolve("smoke", old, {}) == C.resolve("smoke", {"env": {"episode_length": 70}}, {})
-    with pytest.raises(C.ConfigError, match=r"^td3.episode_length: no longer a field \(env.episode_length is used\); "
+    with pytest.raises(errors.ConfigError, match=r"^td3.episode_length: no longer a field \(env.episode_length is used\); "
                                             r"this config has 60, but env.episode_length is 50"):
         C.resolve("smoke", {"env": {"episode_length": 50}, "td3": {"episode_length": 60}}, {})
 
@@ -420,9 +427,9 @@ def _stub_training(monkeypatch, calls, stop_at=None):
     curve's max and its actor's first weight is the curve's first value, so a row's files
     can be traced back to the training that made them. ``stop_at`` = (generation,
     StopRequest): that generation asks for a stop after its first evaluation chunk."""
-    from evojax_morph import genome as G
-    from evojax_morph import train
-    from evojax_morph.cohort import Rows
+    from evojax_morph.body import genome as G
+    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop.cohort import Rows
 
     def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
         n, gen = len(cohort.trained), len(calls)
@@ -456,8 +463,10 @@ def test_keep_survivors_are_not_trained_again_and_keep_what_earned_their_fitness
     survivor's row (fitness, curves, actor) in every later generation is the one that earned
     its fitness, its lineage says so; a resumed run (read back from disk) writes the same."""
     from evojax_morph import config as C
-    from evojax_morph import genome as G
-    from evojax_morph import rundir, train
+    from evojax_morph.body import genome as G
+    from evojax_morph.store import rundir
+    from evojax_morph.store import generation
+    from evojax_morph.loop import evolution as train
 
     cfg = C.resolve("smoke", None, {"run.generations": 3, "run.budget": "linear"})  # curves grow per generation
     calls = []
@@ -465,7 +474,7 @@ def test_keep_survivors_are_not_trained_again_and_keep_what_earned_their_fitness
     a = str(tmp_path / "a")
     assert train.run(cfg, a) == 0
     assert "survivor (trained in gen 0)" in capsys.readouterr().out
-    gens = [rundir.load_generation(a, g) for g in range(3)]
+    gens = [generation.load_generation(a, g) for g in range(3)]
     assert [len(c) for c in calls] == [5, 3, 3]  # 4 bodies + the Ant; then 2 children + the Ant
     for g in range(3):
         cur, actors = gens[g], _actors(a, g)
@@ -509,7 +518,7 @@ def test_run_batch_first_keeps_generation_0s_batch_size(tmp_path, monkeypatch, m
     """--run.batch first: every generation's batch has generation 0's size (one compile), the
     same rows training as with exact; exact: kept survivors leave the batch."""
     from evojax_morph import config as C
-    from evojax_morph import train
+    from evojax_morph.loop import evolution as train
 
     cfg = C.resolve("smoke", None, {"run.generations": 3, "run.batch": mode})
     calls, batches = [], []
@@ -538,7 +547,7 @@ def test_resume_changes_only_what_may_change(tmp_path, monkeypatch, capsys):
     """--resume takes --run.generations and --devices (written into config.json), refuses
     any other change, --preset and --config with one line each (exit 2); a complete run
     says so and is left exactly as it was (no new files in tb/)."""
-    from evojax_morph import cli
+    from evojax_morph.cli import train as cli
 
     _stub_training(monkeypatch, [])
     d = str(tmp_path / "run")
@@ -582,8 +591,9 @@ def test_a_stop_between_chunks_writes_nothing_of_the_generation(tmp_path, monkey
     the unfinished generation leaves no directory that looks complete, no temporary file,
     and the checkpoint stays at the last completed generation."""
     from evojax_morph import config as C
-    from evojax_morph import rundir, train
-    from evojax_morph.stop import StopRequest
+    from evojax_morph.store import rundir
+    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop.stopping import StopRequest
 
     stop = StopRequest()
     _stub_training(monkeypatch, [], stop_at=(1, stop))
@@ -613,23 +623,25 @@ def test_a_second_run_on_a_directory_is_refused(tmp_path, monkeypatch, capsys):
     """While a run holds its directory, another one started or resumed there is refused
     with one line (exit 2) and changes nothing; the line names the process running it and
     what to do, never "use --resume" (which would be refused the same way)."""
-    from evojax_morph import cli, rundir
+    from evojax_morph.cli import train as cli
+    from evojax_morph.store import rundir
+    from evojax_morph.store import lock as run_lock
 
     _stub_training(monkeypatch, [])
     d = str(tmp_path / "run")
     assert cli.main(["--run-dir", d, "--run.generations", "1"]) == 0
     capsys.readouterr()
-    assert rundir.holder(d) is False  # its lock file is there, held by no one
+    assert run_lock.holder(d) is False  # its lock file is there, held by no one
     busy = (f"error: {d}: another process (pid {os.getpid()}) is running this run (or packing it); wait for it to "
             f"end or stop it (Ctrl-C where it runs, or kill -INT {os.getpid()}), or give another --run-dir\n")
-    with rundir.lock(d):  # as a running run holds it
-        assert rundir.holder(d) == os.getpid()
+    with run_lock.lock(d):  # as a running run holds it
+        assert run_lock.holder(d) == os.getpid()
         before = _listing(d)
         for args in (["--resume", d, "--run.generations", "2"], ["--run-dir", d]):
             assert cli.main(args) == 2, args
             assert capsys.readouterr().err == busy, args
         fresh = str(tmp_path / "fresh")
-        with rundir.lock(fresh):
+        with run_lock.lock(fresh):
             out = _train("--run-dir", fresh, timeout=300)  # another process, a new run
         assert out.returncode == 2 and out.stderr.splitlines()[-1].startswith(
             f"error: {fresh}: another process (pid {os.getpid()}) is running this run"), out.stderr
@@ -643,12 +655,14 @@ def test_a_full_disk_at_a_checkpoint_keeps_the_previous_one(tmp_path, monkeypatc
     --resume finishes the run as if nothing happened."""
     import errno
 
-    from evojax_morph import checkpoint, cli, rundir
+    from evojax_morph.store import checkpoint
+    from evojax_morph.cli import train as cli
+    from evojax_morph import files as evojax_morph_files
     from evojax_morph import config as C
 
     calls = []
     _stub_training(monkeypatch, calls)
-    real, failed = rundir._write_all, []
+    real, failed = evojax_morph_files._write_all, []
 
     def write_all(fd, data):
         name = os.readlink(f"/proc/self/fd/{fd}")
@@ -658,7 +672,7 @@ def test_a_full_disk_at_a_checkpoint_keeps_the_previous_one(tmp_path, monkeypatc
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         real(fd, data)
 
-    monkeypatch.setattr(rundir, "_write_all", write_all)
+    monkeypatch.setattr(evojax_morph_files, "_write_all", write_all)
     d = str(tmp_path / "run")
     assert cli.main(["--run-dir", d, "--run.generations", "2"]) == 1
     err = capsys.readouterr().err
@@ -677,16 +691,17 @@ def test_a_full_disk_at_a_checkpoint_keeps_the_previous_one(tmp_path, monkeypatc
 def test_train_runs_without_opengl_when_mujoco_gl_is_unusable(monkeypatch, capsys):
     """MUJOCO_GL=osmesa without libOSMesa: importing mujoco would fail with PyOpenGL's
     traceback, but training renders nothing: one note, and OpenGL is turned off."""
-    from evojax_morph import cli, render
+    from evojax_morph.cli import train as cli
+    from evojax_morph.view import gl
 
     monkeypatch.setenv("MUJOCO_GL", "osmesa")
-    monkeypatch.setattr(render, "_loadable", lambda name: False)
+    monkeypatch.setattr(gl, "_loadable", lambda name: False)
     cli.gl_off_if_unusable()
     assert os.environ["MUJOCO_GL"] == "disable"
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "apt-get install libosmesa6" in err and "MUJOCO_GL=disable" in err
     monkeypatch.setenv("MUJOCO_GL", "osmesa")
-    monkeypatch.setattr(render, "_loadable", lambda name: True)
+    monkeypatch.setattr(gl, "_loadable", lambda name: True)
     cli.gl_off_if_unusable()  # usable: left alone
     assert os.environ["MUJOCO_GL"] == "osmesa" and capsys.readouterr().err == ""
     out = subprocess.run([sys.executable, "-c", "import mujoco"], env={**ENV, "MUJOCO_GL": "disable"},
@@ -715,7 +730,7 @@ def test_one_command_for_every_tool():
         lines = out.stderr.strip().splitlines()
         assert out.returncode == 2 and len(lines) == 1 and lines[0].startswith("error:") and needle in lines[0], \
             (args, out.stderr)
-    code = ("import json, sys\nfrom evojax_morph.__main__ import main\n"
+    code = ("import json, sys\nfrom evojax_morph.cli.main import main\n"
             "rc = main(['train', '--td3.batch_size', '0'])\nprint(json.dumps([rc, 'jax' in sys.modules]))")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=120)
     assert json.loads(out.stdout.splitlines()[-1]) == [2, False], out
@@ -727,7 +742,7 @@ def test_tensorboard_best_over_ant_is_left_out_where_a_ratio_means_nothing(tmp_p
     generation), the ratio otherwise; no scalar is ever NaN or infinite."""
     from rich.console import Console
 
-    from evojax_morph import progress
+    from evojax_morph.loop import progress
 
     scalars = {}
 
@@ -757,7 +772,8 @@ def test_config_json_from_before_the_mirrored_fields_went_still_resumes(tmp_path
     env.episode_length wrote both into config.json: it still resumes (the retired fields
     agree, so they are dropped); a file where one disagrees is refused with one line naming
     both; the command line no longer takes them."""
-    from evojax_morph import cli, rundir
+    from evojax_morph.cli import train as cli
+    from evojax_morph.store import run_config
     from evojax_morph import config as C
 
     _stub_training(monkeypatch, [])
@@ -768,7 +784,7 @@ def test_config_json_from_before_the_mirrored_fields_went_still_resumes(tmp_path
     data["evolve"]["capacity"] = dict(data["env"]["capacity"])  # as runs before the change wrote it
     data["td3"]["episode_length"] = data["env"]["episode_length"]
     open(path, "w").write(json.dumps(data))
-    assert rundir.load_config(d) == C.resolve("smoke", None, {"run.generations": 1})
+    assert run_config.load_config(d) == C.resolve("smoke", None, {"run.generations": 1})
     capsys.readouterr()
     assert cli.main(["--resume", d, "--run.generations", "2"]) == 0
     assert _checkpoint(d)["generation"] == 2 and "capacity" not in json.load(open(path))["evolve"]
@@ -805,8 +821,9 @@ def test_every_config_error_is_one_type_with_the_field_path(overrides, path):
     """Whatever section refuses a value, the error is config.ConfigError (a ValueError)
     whose ``path`` is the field's dotted path as the config nests it."""
     from evojax_morph import config as C
+    from evojax_morph import errors
 
-    with pytest.raises(C.ConfigError) as e:
+    with pytest.raises(errors.ConfigError) as e:
         C.resolve("smoke", None, overrides)
     assert e.value.path == path and str(e.value).startswith(f"{path}: ") and str(e.value).count(f"{path}:") == 1
 
@@ -822,9 +839,12 @@ def test_run_fitness_reaches_the_learner_fitness_csv_and_the_log(tmp_path, monke
     was; the log notes that most bodies never beat their t = 0 score. Training stubbed: every
     body's evaluations fall from t = 0 on, but body 0's last one (smoke: evaluations at 0,
     200, 400, 600 env steps, warm-up 200)."""
-    from evojax_morph import cli, rundir, train
-    from evojax_morph import fitness as F
-    from evojax_morph.cohort import Rows
+    from evojax_morph.cli import train as cli
+    from evojax_morph.store import generation
+    from evojax_morph.store import run_config
+    from evojax_morph.loop import evolution as train
+    from evojax_morph.td3 import fitness as F
+    from evojax_morph.loop.cohort import Rows
 
     def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
         n, k = len(cohort.trained), steps // 200 + 1
@@ -839,20 +859,22 @@ def test_run_fitness_reaches_the_learner_fitness_csv_and_the_log(tmp_path, monke
     args = ["--run-dir", d, "--run.generations", "1", "--run.fitness", mode, "--run.fitness_last", "2"]
     assert cli.main(args) == 0
     out = capsys.readouterr().out
-    g = rundir.load_generation(d, 0)
+    g = generation.load_generation(d, 0)
     np.testing.assert_allclose(g.fitness, fitness)
     np.testing.assert_array_equal(g.fitness_step, steps)
     np.testing.assert_array_equal(g.t0_return, [0.0, -1.0, -2.0, -3.0, -4.0])
     note = [line for line in out.splitlines() if line.startswith("note: gen 0")]
     assert len(note) == 1 and "4 of 5 bodies trained never beat their t = 0 evaluation" in note[0], out
     assert ("under run.fitness max that t = 0 score is their fitness" in note[0]) == (mode == "max")
-    assert rundir.read_config(d)["run"]["fitness"] == mode and "fitness" not in rundir.read_config(d)["td3"]
+    assert run_config.read_config(d)["run"]["fitness"] == mode and "fitness" not in run_config.read_config(d)["td3"]
 
 
 def test_a_run_from_before_run_fitness_resumes(tmp_path, monkeypatch):
     """A config.json with td3.fitness (and a fitness.csv of three columns) resumes, under the
     rule it was trained with; a resume cannot change the rule."""
-    from evojax_morph import cli, rundir
+    from evojax_morph.cli import train as cli
+    from evojax_morph.store import generation
+    from evojax_morph.store import run_config
 
     _stub_training(monkeypatch, [])
     d = str(tmp_path / "old")
@@ -868,6 +890,6 @@ def test_a_run_from_before_run_fitness_resumes(tmp_path, monkeypatch):
     assert cli.main(["--resume", d, "--run.fitness", "max"]) == 2
     assert cli.main(["--resume", d, "--run.generations", "2"]) == 0
     assert _checkpoint(d)["generation"] == 2
-    cfg = rundir.load_config(d)
+    cfg = run_config.load_config(d)
     assert (cfg.run.fitness, cfg.run.fitness_last) == ("mean-last", 2) and "fitness" not in json.load(open(path))["td3"]
-    assert np.all(np.isfinite(rundir.load_generation(d, 0).fitness_step))  # read off its curves
+    assert np.all(np.isfinite(generation.load_generation(d, 0).fitness_step))  # read off its curves

@@ -1,4 +1,4 @@
-"""The CPU lowering workaround of evojax_morph._xla_cpu: batched Cholesky and triangular
+"""The CPU lowering workaround of evojax_morph.sim._xla_cpu: batched Cholesky and triangular
 solves reach LAPACK one matrix at a time, agree with numpy, and no longer hang when the
 thunk executor runs several of them at once."""
 
@@ -12,8 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import evojax_morph  # noqa: F401  (registers the lowerings)
-from evojax_morph import _xla_cpu
+from evojax_morph.sim import _xla_cpu
 
 pytestmark = pytest.mark.skipif(_xla_cpu._version() >= _xla_cpu.FIXED_IN, reason="jax has the fix")
 

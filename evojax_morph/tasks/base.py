@@ -1,11 +1,11 @@
 """What every task shares, written once over plain arrays for both simulators.
 
-The batched env (``env.py``: ``jax.numpy`` on one body's ``mjx.Data`` of the padded
-template) and the CPU twin (``cpu.py``: ``numpy`` on ``mujoco.MjData`` of the genome's own
+The batched env (``sim/env.py``: ``jax.numpy`` on one body's ``mjx.Data`` of the padded
+template) and the CPU twin (``sim/cpu.py``: ``numpy`` on ``mujoco.MjData`` of the genome's own
 MJCF) call the same functions here, passing their array namespace as ``xp`` and the state
 as a :class:`Reading`. What differs between the two models is only *where* each segment
 slot's joint, motor and body sit in those arrays: a :class:`SlotIndex` says so
-(``batch.Template`` is the padded template's; the CPU twin builds one for its own model,
+(``body.padded.Layout`` is the padded template's; the CPU twin builds one for its own model,
 pointing absent slots at index 0, which the masks then zero).
 
 Observation (the same size for every body of a template; entries of absent parts are exactly 0)::
@@ -37,8 +37,7 @@ from typing import Any, Callable, NamedTuple, Protocol
 
 import numpy as np
 
-from evojax_morph import genome as G
-from evojax_morph.template import TemplateSpec, as_spec
+from evojax_morph.body.template import TemplateSpec, as_spec
 
 # ---------------------------------------------------------------------------------------
 # The state, and where each slot lives in it
@@ -63,7 +62,7 @@ class Reading(NamedTuple):
 
 
 class SlotIndex(Protocol):
-    """Per slot (slots,) int indices into a model's arrays; ``batch.Template`` is one."""
+    """Per slot (slots,) int indices into a model's arrays; ``body.padded.Layout`` is one."""
 
     hinge_qpos: np.ndarray  # qpos index of the slot's hinge angle
     ball_qpos: np.ndarray  # first of the 4 qpos entries of the slot's ball quaternion
@@ -89,28 +88,10 @@ class Slots:
     spec: Any = None
 
 
-def layout(cfg, spec=None) -> TemplateSpec:
+def template_of(cfg, spec=None) -> TemplateSpec:
     """The template a layout is of: ``spec`` (a TemplateSpec or a Capacity), else the full
     template of ``cfg.capacity``."""
     return as_spec(cfg.capacity if spec is None else spec)
-
-
-def slot_masks(genome: G.Genome, capacity: G.Capacity) -> tuple[np.ndarray, np.ndarray]:
-    """(hinge, ball): (slots,) float32 masks of the slots holding a hinge / a ball joint.
-    Slot ``i * max_segments + j`` is segment j of leg i; hinge + ball is the action mask.
-    ``capacity``: a Capacity or a TemplateSpec (its slots)."""
-    hinge = np.zeros(capacity.slots, np.float32)
-    ball = np.zeros(capacity.slots, np.float32)
-    for i, leg in enumerate(genome.legs):
-        for j, seg in enumerate(leg.segments):
-            (hinge if seg.joint == "hinge" else ball)[i * capacity.max_segments + j] = 1.0
-    return hinge, ball
-
-
-def action_mask(genome: G.Genome, capacity: G.Capacity) -> np.ndarray:
-    """(slots,) float32: 1.0 where the slot holds a real segment."""
-    hinge, ball = slot_masks(genome, capacity)
-    return hinge + ball
 
 
 # ---------------------------------------------------------------------------------------
@@ -146,7 +127,7 @@ def _scatter_add(xp, base, idx, values):
 
 def proprioception_size(cfg, spec=None) -> int:
     """Length of :func:`proprioception` for ``cfg`` (an ``EnvConfig``) in template ``spec``."""
-    t = layout(cfg, spec)
+    t = template_of(cfg, spec)
     s = t.slots
     return 11 + (2 * s if t.hinge else 0) + (7 * s if t.ball else 0) + (6 * (1 + s) if cfg.contact_forces else 0)
 
@@ -154,7 +135,7 @@ def proprioception_size(cfg, spec=None) -> int:
 def proprioception(xp, r: Reading, slots: SlotIndex, cfg):
     """The body's own state in the layout of the module docstring, (obs,), before masking;
     the layout of ``slots.spec``'s template."""
-    t = layout(cfg, getattr(slots, "spec", None))
+    t = template_of(cfg, getattr(slots, "spec", None))
     qpos, qvel = r.qpos, r.qvel
     hinge_q, hinge_v = ([qpos[slots.hinge_qpos]], [qvel[slots.hinge_dof]]) if t.hinge else ([], [])
     ball_q = [qpos[slots.ball_qpos[:, None] + np.arange(4)].reshape(-1)] if t.ball else []
@@ -168,7 +149,7 @@ def proprioception(xp, r: Reading, slots: SlotIndex, cfg):
 
 def proprioception_mask(cfg, hinge: np.ndarray, ball: np.ndarray, spec=None) -> np.ndarray:
     """(obs,) float32: 1.0 for the entries of :func:`proprioception` that belong to real parts."""
-    t = layout(cfg, spec)
+    t = template_of(cfg, spec)
     used = hinge + ball
     parts = [np.ones(11), *([hinge] if t.hinge else []), *([np.repeat(ball, 4)] if t.ball else []),
              *([hinge] if t.hinge else []), *([np.repeat(ball, 3)] if t.ball else [])]
@@ -185,7 +166,7 @@ def slot_labels(spec) -> list[tuple[int, int]]:
 def proprioception_labels(cfg, spec=None) -> list[tuple]:
     """A name for every entry of :func:`proprioception` in template ``spec``, e.g.
     ``("hinge_q", (leg, segment))``: the same part has the same name in every template."""
-    t = layout(cfg, spec)
+    t = template_of(cfg, spec)
     slots = slot_labels(t)
     labels = [("torso_qpos", k) for k in range(2, 7)] + [("torso_qvel", k) for k in range(6)]
     if t.hinge:

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 
-from evojax_morph.env_config import EnvConfig
+from evojax_morph.tasks.config import EnvConfig
 from evojax_morph.tasks import base
 
 

@@ -22,7 +22,7 @@ blown-up simulation).
 
 from __future__ import annotations
 
-from evojax_morph.env_config import EnvConfig
+from evojax_morph.tasks.config import EnvConfig
 from evojax_morph.tasks import base
 
 

@@ -15,7 +15,7 @@ angles. Travel earns nothing; the costs and the termination are walk's.
 
 from __future__ import annotations
 
-from evojax_morph.env_config import EnvConfig
+from evojax_morph.tasks.config import EnvConfig
 from evojax_morph.tasks import base
 
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from evojax_morph.env_config import EnvConfig
+from evojax_morph.tasks.config import EnvConfig
 from evojax_morph.tasks import base
 
 

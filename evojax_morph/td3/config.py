@@ -79,7 +79,7 @@ class TD3Config:
         is exact regardless).
 
     A body's fitness is read off its evaluations by a selection rule, not a learner
-    setting: ``run.fitness`` (``evojax_morph.fitness``; once ``td3.fitness`` and
+    setting: ``run.fitness`` (``td3/fitness.py``; once ``td3.fitness`` and
     ``td3.fitness_k``, which config files may still hold, see ``config.RETIRED``).
     """
 

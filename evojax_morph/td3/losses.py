@@ -13,9 +13,9 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from .config import TD3Config
-from .networks import Networks
-from .replay import Transition
+from evojax_morph.td3.config import TD3Config
+from evojax_morph.td3.networks import Networks
+from evojax_morph.td3.replay import Transition
 
 
 def td_target(reward, terminated, next_q1, next_q2, discount: float):

@@ -18,8 +18,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from .config import TD3Config
-from .networks import param_count
+from evojax_morph.td3.config import TD3Config
+from evojax_morph.td3.networks import param_count
 
 _DTYPES = {"float32": jnp.float32, "bfloat16": jnp.bfloat16}
 _ITEMSIZE = {"float32": 4, "bfloat16": 2}

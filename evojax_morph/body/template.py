@@ -1,0 +1,232 @@
+"""The padded template fitted to a generation's bodies: its key, the fit rule, growth, and
+which slots of it a genome's segments take.
+
+A template used to be the whole capacity (6 legs x 4 segments, a hinge and a ball joint in
+every slot, both torso shapes). A :class:`TemplateSpec` says what a template holds instead:
+``legs`` x ``segments`` slots, whether its slots carry a hinge joint, a ball joint (or both),
+and whether its torso carries a sphere geom, a capsule geom (or both). It is the key of the
+compiled program: every genome it holds compiles into one static structure.
+
+The fit rule (:func:`fit`): the cohort's (every genome trained in the generation, the Ant
+baseline included) largest leg count and largest segment count, each rounded up to a size of
+:func:`round_up` (every count from 2 up to 6 legs / 4 segments, the default capacity, then
+even counts) and capped at ``env.capacity``; a joint kind or torso shape that no genome of the
+cohort uses is dropped. Why these sizes (``benchmarks/RESULTS.md``, "What the template costs"):
+one ``mjx.step`` costs 2.5 MFLOP at 4x2, 11.7 at 4x4, 21.4 at 5x4 and 35.3 at 6x4 (CPU
+cost analysis): a leg more costs 65-80% more physics at 4 segments, in every step of every
+generation after, while a recompile costs one compile. Rounding 5 legs up to 6 (legs in
+{2, 4, 6}) would have made the paper's and the large preset's initial populations (5 legs of
+4 segments at their seeds) train in the full template. Growth only (below) already bounds the
+programs a run compiles: one per size step, at most ``(6 - 4) + (4 - 2) + 2`` with the Ant's
+4 x 2 hinges as the floor. Above the default capacity every second size is skipped, so a
+larger capacity does not mean more recompiles. Sizes below 2 are raised to 2 (a 1-leg or
+1-segment template only ever arises with ``--baseline none`` and saves next to nothing).
+
+Growth (:func:`grow`): within a run the template never shrinks; the next generation's is the
+union of the current one and what its cohort needs, so a run compiles one program per growth
+(``run.template full`` keeps the capacity template, the behaviour before fitting). The spec of
+each generation is recorded in ``checkpoint.json`` (``EvolutionState.template``: what the
+generation about to be trained uses) and in ``gen_GGG/template.json`` (what its actors were
+trained in); run directories from before have neither and mean the full capacity template.
+
+A grown template keeps every observation entry and action slot of the old one at new
+positions, so a trained agent moves over exactly (``td3/remap.py``, which needs the tasks'
+observation layouts). :func:`slot_masks`: which slots of a template a genome's segments
+take. Nothing here imports JAX or MuJoCo.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from evojax_morph.body import genome as G
+
+MODES = ("fit", "full")  # run.template
+MIN_SIZE = 2
+EXACT_LEGS = 6  # every leg count up to this is a template size; above it, even counts
+EXACT_SEGMENTS = 4
+
+
+@dataclass(frozen=True)
+class TemplateSpec:
+    """What a padded template holds: ``legs`` x ``segments`` slots; hinge / ball: its slots
+    carry a hinge / a ball joint (each with its motor); sphere / capsule: its torso carries
+    that geom. It stands where a ``genome.Capacity`` is read (``max_legs``, ``max_segments``,
+    ``slots``)."""
+
+    legs: int
+    segments: int
+    hinge: bool = True
+    ball: bool = True
+    sphere: bool = True
+    capsule: bool = True
+
+    def __post_init__(self):
+        for name in ("legs", "segments"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise ValueError(f"template.{name}: must be an integer >= 1, got {v!r}")
+        for name in ("hinge", "ball", "sphere", "capsule"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValueError(f"template.{name}: must be true or false, got {getattr(self, name)!r}")
+        if not (self.hinge or self.ball):
+            raise ValueError("template: needs a hinge or a ball joint")
+        if not (self.sphere or self.capsule):
+            raise ValueError("template: needs a sphere or a capsule torso")
+
+    @classmethod
+    def full(cls, capacity: G.Capacity) -> "TemplateSpec":
+        """The whole capacity with every part: the template of runs before fitting."""
+        return cls(capacity.max_legs, capacity.max_segments)
+
+    @property
+    def max_legs(self) -> int:
+        return self.legs
+
+    @property
+    def max_segments(self) -> int:
+        return self.segments
+
+    @property
+    def slots(self) -> int:
+        return self.legs * self.segments
+
+    @property
+    def capacity(self) -> G.Capacity:
+        return G.Capacity(self.legs, self.segments)
+
+    @property
+    def joints(self) -> tuple[str, ...]:
+        return tuple(k for k in ("hinge", "ball") if getattr(self, k))
+
+    @property
+    def shapes(self) -> tuple[str, ...]:
+        return tuple(k for k in ("sphere", "capsule") if getattr(self, k))
+
+    def union(self, other: "TemplateSpec") -> "TemplateSpec":
+        """The smallest template holding everything either holds."""
+        return TemplateSpec(max(self.legs, other.legs), max(self.segments, other.segments),
+                            self.hinge or other.hinge, self.ball or other.ball,
+                            self.sphere or other.sphere, self.capsule or other.capsule)
+
+    def covers(self, other: "TemplateSpec") -> bool:
+        return self.union(other) == self
+
+    def within(self, capacity: G.Capacity) -> bool:
+        return self.legs <= capacity.max_legs and self.segments <= capacity.max_segments
+
+    def check(self, genome: G.Genome) -> G.Genome:
+        """The genome if this template holds it, else GenomeError naming the first misfit."""
+        G.validate(genome, self.capacity)
+        if not getattr(self, genome.body.shape):
+            raise G.GenomeError(f"body.shape: {genome.body.shape}, but the template {self} has no {genome.body.shape} torso")
+        for i, leg in enumerate(genome.legs):
+            for j, s in enumerate(leg.segments):
+                if not getattr(self, s.joint):
+                    raise G.GenomeError(f"legs[{i}].segments[{j}].joint: {s.joint}, but the template {self} has no "
+                                        f"{s.joint} joints")
+        return genome
+
+    def holds(self, genome: G.Genome) -> bool:
+        try:
+            self.check(genome)
+            return True
+        except G.GenomeError:
+            return False
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data) -> "TemplateSpec":
+        if not isinstance(data, dict):
+            raise ValueError(f"template: must be an object, got {type(data).__name__}")
+        names = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(data) - set(names))
+        missing = [n for n in names if n not in data]
+        if unknown or missing:
+            raise ValueError(f"template: fields {', '.join(names)} expected"
+                             + (f"; unknown {', '.join(unknown)}" if unknown else "")
+                             + (f"; missing {', '.join(missing)}" if missing else ""))
+        return cls(**{n: data[n] for n in names})
+
+    def __str__(self) -> str:
+        return f"{self.legs}x{self.segments} {'+'.join(self.joints)}, {'+'.join(self.shapes)} torso"
+
+
+def as_spec(template) -> TemplateSpec:
+    """A TemplateSpec as it is; a ``genome.Capacity`` as its full template."""
+    if isinstance(template, TemplateSpec):
+        return template
+    if isinstance(template, G.Capacity):
+        return TemplateSpec.full(template)
+    raise TypeError(f"expected a TemplateSpec or a genome.Capacity, got {type(template).__name__}")
+
+
+# ---------------------------------------------------------------------------------------
+# The fit rule, and growth
+
+
+def round_up(n: int, exact: int) -> int:
+    """The template size for a count ``n``: at least MIN_SIZE; every count up to ``exact``;
+    above it the next even count."""
+    n = max(int(n), MIN_SIZE)
+    return n if n <= exact else n + n % 2
+
+
+def needs(genomes: Iterable[G.Genome]) -> TemplateSpec:
+    """The smallest template holding every genome: no rounding, no capacity."""
+    genomes = list(genomes)
+    if not genomes:
+        raise ValueError("needs: no genomes")
+    joints = {s.joint for g in genomes for leg in g.legs for s in leg.segments}
+    shapes = {g.body.shape for g in genomes}
+    return TemplateSpec(max(len(g.legs) for g in genomes), max(len(leg.segments) for g in genomes for leg in g.legs),
+                        "hinge" in joints, "ball" in joints, "sphere" in shapes, "capsule" in shapes)
+
+
+def fit(genomes: Iterable[G.Genome], capacity: G.Capacity) -> TemplateSpec:
+    """The template of the fit rule (module docstring) for a cohort; within ``capacity``."""
+    n = needs(genomes)
+    if not n.within(capacity):
+        raise G.GenomeError(f"a genome of {n.legs} legs x {n.segments} segments exceeds the capacity "
+                            f"{capacity.max_legs} x {capacity.max_segments}")
+    return dataclasses.replace(n, legs=min(round_up(n.legs, EXACT_LEGS), capacity.max_legs),
+                               segments=min(round_up(n.segments, EXACT_SEGMENTS), capacity.max_segments))
+
+
+def grow(current: TemplateSpec | None, genomes: Sequence[G.Genome], capacity: G.Capacity,
+         mode: str = "fit") -> TemplateSpec:
+    """The template a generation trains in: ``current`` (the run's so far; None before the
+    first generation) grown by what ``genomes`` (its cohort) need, never shrunk. ``mode``
+    ``full``: the capacity template, whatever the cohort."""
+    if mode not in MODES:
+        raise ValueError(f"run.template: must be one of {', '.join(MODES)}, got {mode!r}")
+    wanted = TemplateSpec.full(capacity) if mode == "full" else fit(genomes, capacity)
+    return wanted if current is None else current.union(wanted)
+
+
+# ---------------------------------------------------------------------------------------
+# Which slots of a template a genome's segments take
+
+
+def slot_masks(genome: G.Genome, capacity: G.Capacity) -> tuple[np.ndarray, np.ndarray]:
+    """(hinge, ball): (slots,) float32 masks of the slots holding a hinge / a ball joint.
+    Slot ``i * max_segments + j`` is segment j of leg i; hinge + ball is the action mask.
+    ``capacity``: a Capacity or a TemplateSpec (its slots)."""
+    hinge = np.zeros(capacity.slots, np.float32)
+    ball = np.zeros(capacity.slots, np.float32)
+    for i, leg in enumerate(genome.legs):
+        for j, seg in enumerate(leg.segments):
+            (hinge if seg.joint == "hinge" else ball)[i * capacity.max_segments + j] = 1.0
+    return hinge, ball
+
+
+def action_mask(genome: G.Genome, capacity: G.Capacity) -> np.ndarray:
+    """(slots,) float32: 1.0 where the slot holds a real segment."""
+    hinge, ball = slot_masks(genome, capacity)
+    return hinge + ball

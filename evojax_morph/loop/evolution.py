@@ -1,0 +1,246 @@
+"""The evolution loop: every body of a generation trains at once, then the host evolves them.
+
+    state = evolver.init(rng)                               # or the checkpoint's, on --resume
+    while state.generation < generations:
+        cohort = Cohort(population + [Ant], kept survivors)  # compiled once, padded for the devices
+        rows = cohort.rows(train_cohort(...))               # TD3 on MJX, jitted + vmapped over bodies
+        write gen_GGG/ and metrics.csv
+        state = policy.next(evolver.ask(evolver.tell(state, fitness)))
+        checkpoint.save(state)                              # atomically; --resume continues from it
+
+The compiled programs take the bodies as an argument, so every generation reuses them (a
+new batch size compiles once more: with ``--run.survivors keep`` the survivors are not
+trained again, so generations after the first train a smaller batch, unless ``--run.batch
+first`` pads it to generation 0's size). Each generation trains
+in a padded template fitted to its bodies (``evojax_morph.body.template``; ``--run.template
+full``: the capacity's), which only grows: a growth builds a new env and learner, one more
+compile, and moves the survivors' rows into the new layout (``survivors.grow``). The command line is
+``cli/train.py``; ``python -m evojax_morph.train`` runs it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import os
+import time
+
+import jax
+import numpy as np
+
+from evojax_morph import config as C
+from evojax_morph import errors
+from evojax_morph.body import genome as G
+from evojax_morph.body import template
+from evojax_morph.evolve.diversity import diversity
+from evojax_morph.evolve.evolver import Evolver
+from evojax_morph.loop import progress, survivors
+from evojax_morph.loop.cohort import Cohort, Rows
+from evojax_morph.loop.stopping import Interrupted, StopRequest
+from evojax_morph.sim.env import make_env
+from evojax_morph.store import checkpoint, rundir, lock, metrics, run_config
+from evojax_morph.store.generation import load_template, write_generation
+from evojax_morph.td3 import fitness, learner, pytrees, remap, sharding
+from evojax_morph.td3 import rows as state_rows
+
+
+def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop: StopRequest | None = None) -> int:
+    """Run (or resume) the evolution in ``run_dir``. Returns 0, or 130 once ``stop`` was
+    requested (Ctrl-C, or its wall-time budget: ``stop.by_budget``): the generation being
+    trained is dropped (nothing of it is written) and the checkpoint stays at the last
+    completed one. A resumed run that is complete returns 0 at
+    once and writes nothing; otherwise a resume writes ``cfg`` into config.json when it
+    changed (``--resume`` may change ``C.RESUMABLE`` fields). Another run on ``run_dir``
+    is refused (rundir.RunDirError)."""
+    stop = stop or StopRequest()
+    check_devices(cfg.run.devices)  # before anything is written: a bad count is a ConfigError
+    # Every process of a multi-host run runs this same loop (same seed, same genomes, the same
+    # gathered fitness); process 0 alone writes the run directory and reports.
+    writer = jax.process_index() == 0
+    os.makedirs(run_dir, exist_ok=True)
+    with lock.lock(run_dir) if writer else contextlib.nullcontext():
+        evolver = Evolver(cfg.evolve, cfg.env.capacity)
+        if resume:
+            state = checkpoint.load(run_dir, cfg.env.capacity)
+        else:
+            state = evolver.init(np.random.default_rng(cfg.run.seed))
+        baseline = [G.ant()] if cfg.run.baseline == "ant" else []
+        state = _fitted(state, baseline, cfg)
+        if state.generation >= cfg.run.generations:
+            return 0
+        if writer:
+            _start(run_dir, cfg, state, resume)
+        policy = survivors.policy(cfg.run.survivors, run_dir, writer, state if resume else None, cfg.run.inherit)
+        if resume and state.generation > 0:  # kept rows come back in the layout they were trained in
+            survivors.grow(policy, _remap(cfg, load_template(run_dir, state.generation - 1), state.template))
+        env = trainer = None  # built for each generation's template: a new template is a new program
+        roles = [rundir.ROLE_EVOLVED] * len(state.population) + [rundir.ROLE_ANT] * len(baseline)
+        compiled: set = set()  # batch sizes this process has compiled the programs for
+        with progress.Reporter(run_dir, cfg.run.generations, console, quiet=not writer) as report:
+            while state.generation < cfg.run.generations:
+                if stop.boundary(state.generation):
+                    return 130
+                t0 = time.time()
+                if env is None or env.spec != state.template:
+                    env = make_env(cfg.env, state.template)
+                    trainer = learner.make_trainer(env, cfg.td3, cfg.run.devices, fitness_rule=C.fitness_rule(cfg))
+                    report.print(f"template {state.template} (nv {env.layout.nv}, observation "
+                                 f"{env.observation_size}, action {env.action_size})")
+                cohort = Cohort(list(state.population) + baseline, roles, policy.kept, env.layout,
+                                sharding.num_devices(trainer), len(roles) if cfg.run.batch == "first" else 0)
+                try:
+                    trained, train_state = _train(trainer, env, cohort, cfg, state.generation, policy.carried,
+                                                  report, stop, compiled)
+                except Interrupted:
+                    return 130
+                results = cohort.rows(trained)
+                lineage = list(state.lineage) + [{"index": i, "parents": [], "ops": [roles[i]]}
+                                                 for i in range(len(state.population), len(roles))]
+                with stop.writing():  # a stop waits until the generation and the checkpoint are written
+                    wall, steps = time.time() - t0, cfg.run.steps(state.generation)
+                    spread = diversity(state.population)  # of the evolved bodies (the Ant is not one)
+                    at, t0_return = _fitness_sources(results, cfg)
+                    if writer:
+                        _write_generation(run_dir, state.generation, cohort, results, lineage, cfg, wall, report.print,
+                                          spread, (at, t0_return))
+                    report.end_generation(state.generation, results.fitness, roles, lineage, wall, steps, spread,
+                                          fitness_step=at, t0_return=t0_return, trained=cohort.trained,
+                                          rule=cfg.run.fitness)
+                    told = evolver.tell(state, results.fitness[: len(state.population)])
+                    state = policy.next(told, evolver.ask(told)[0], results, train_state)
+                    state = _grown(state, told.template, baseline, cfg, policy)
+                    del train_state  # its device memory, before the next generation allocates its own
+                    if writer:
+                        checkpoint.save(run_dir, state)
+                        rundir.remove_survivors_before(run_dir, state.generation)
+    return 0
+
+
+def check_devices(devices: int) -> None:
+    """ConfigError (run.devices) when more devices are asked than JAX sees, said before a
+    run directory is created or written. Brings up the distributed system first (a
+    multi-host run's devices are every host's; it must precede any other JAX call)."""
+    sharding.initialize_distributed_from_env()
+    visible = jax.devices()
+    if devices > len(visible):
+        n = len(visible)
+        raise errors.ConfigError("run.devices", f"asks for {devices} devices, but {n} {visible[0].platform} "
+                                                f"device{' is' if n == 1 else 's are'} visible (0: every visible one)")
+
+
+def _train(trainer, env, cohort, cfg, generation, carried, report, stop, compiled):
+    """One generation's training with its progress: evaluation chunks reported, a stop
+    requested raising Interrupted between them. Returns train_cohort's results."""
+    steps = cfg.run.steps(generation)
+    n_evals = max(1, -(-steps // cfg.td3.eval_every))
+    report.start_generation(generation, n_evals, len(cohort.trained))
+    if not cohort.trained:
+        return None, None
+    program = (cohort.layout.spec, len(cohort.order))  # a new template or batch size compiles
+    if program not in compiled:
+        grew = compiled and all(spec != program[0] for spec, _ in compiled)
+        # a resumed process compiles its programs again, whatever generation it starts at
+        first = "first generation" if generation == 0 else "resumed: this process's first compile"
+        report.compiling(first if not compiled else f"the template grew to {program[0]}" if grew
+                         else f"{len(cohort.trained)} bodies: kept survivors are not trained again")
+        compiled.add(program)
+    so_far = np.array([cohort.kept[i].fitness if i in cohort.kept else -np.inf for i in range(len(cohort.genomes))])
+    evolved = cohort.roles.count(rundir.ROLE_EVOLVED)
+
+    def progress(evals, env_steps, fitness):
+        so_far[cohort.trained] = fitness
+        report.eval_done(evals, env_steps, so_far, evolved)
+        if stop.boundary(generation, evals, n_evals) and evals < n_evals:  # after the last chunk it is written
+            raise Interrupted
+
+    key = jax.random.fold_in(jax.random.key(cfg.run.seed), generation)
+    return train_cohort(trainer, env, cohort, steps, key, progress, carried)
+
+
+def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=None):
+    """Train the cohort's trained rows at once, ``steps`` env steps each.
+
+    ``carried`` (survivors.Continue): rows that start from the training state they ended the
+    last generation with, or a function that reads them given a TrainState like this one.
+    ``progress(evals, env_steps, fitness)`` is called after each evaluation chunk. Returns
+    (cohort.Rows of the trained rows, in ``cohort.trained`` order; the TrainState)."""
+    bodies = sharding.place_bodies(trainer, cohort.bodies(env.obs_mask, env.healthy_range))
+    state = trainer.init(cohort.keys(key), bodies)
+    if callable(carried):
+        carried = carried(state)
+    if carried:  # init evaluated the fresh agents at t = 0: evaluate the carried ones instead
+        state = state_rows.merge(state, carried)
+        state = state_rows.redo_first_eval(state, list(carried), trainer.evaluate(state, bodies))
+    n = len(cohort.trained)
+    for e in range(max(1, -(-steps // trainer.cfg.eval_every))):
+        state, m = trainer.step(state, bodies)
+        if progress is not None:
+            progress(e + 1, int(np.asarray(m["env_steps"]).max()), np.asarray(m["fitness"])[:n])
+    h = sharding.unpad(sharding.gather(state.history), n)
+    count = int(np.asarray(h.count).max())
+    actors = pytrees.flat_arrays(sharding.unpad(sharding.gather(state.agent.actor_params), n))
+    out = Rows(np.asarray(trainer.fitness(state), np.float64)[:n], np.asarray(h.returns)[:, :count],
+               np.asarray(h.steps)[:, :count], actors)
+    return out, state
+
+
+def _fitted(state, baseline, cfg: C.RunConfig):
+    """``state`` with its generation's template: a checkpoint's as it recorded it, a new run's
+    fitted to its first cohort (the population and the baselines)."""
+    if state.template is not None:
+        return state
+    spec = template.grow(None, list(state.population) + baseline, cfg.env.capacity, cfg.run.template)
+    return dataclasses.replace(state, template=spec)
+
+
+def _grown(state, current, baseline, cfg: C.RunConfig, policy):
+    """The bred ``state`` with the template its generation trains in: ``current`` grown by
+    what its cohort (the population and the baselines) needs; the survivor policy's rows are
+    moved into it."""
+    spec = template.grow(current, list(state.population) + baseline, cfg.env.capacity, cfg.run.template)
+    survivors.grow(policy, _remap(cfg, current, spec), state.generation)
+    return dataclasses.replace(state, template=spec)
+
+
+def _remap(cfg: C.RunConfig, old, new):
+    """The ``td3.remap.Remap`` of ``cfg``'s task from template ``old`` to ``new`` (None: the same)."""
+    return remap.remap(cfg.env, old, new)
+
+
+def _start(run_dir: str, cfg: C.RunConfig, state, resume: bool) -> None:
+    """config.json, and a new run's checkpoint of generation 0 (so a kill before the first
+    generation is done resumes too)."""
+    if not resume:
+        run_config.write_config(run_dir, cfg)
+        checkpoint.save(run_dir, state)
+    elif run_config.load_config(run_dir) != cfg:  # --resume changed a C.RESUMABLE field
+        run_config.write_config(run_dir, cfg)
+
+
+def _fitness_sources(rows, cfg: C.RunConfig):
+    """(fitness_step, t0_return) of every row: the env step of the evaluation that gave its
+    fitness under run.fitness (mean-last: the first averaged; NaN where none did) and its
+    t = 0 evaluation, read off the rows' curves (a kept survivor's: the training that earned it)."""
+    _, at = fitness.of_curves(rows.curves, rows.steps, C.fitness_rule(cfg))
+    return np.where(np.isfinite(rows.fitness), at, np.nan), fitness.t0_returns(rows.curves, rows.steps)
+
+
+def _write_generation(run_dir, generation, cohort, rows, lineage, cfg, wall, say, spread=None, sources=None) -> None:
+    """gen_GGG/, its metrics.csv row and the run's figures (skipped, said, without matplotlib)."""
+    at, t0_return = sources if sources is not None else _fitness_sources(rows, cfg)
+    write_generation(run_dir, generation, cohort.genomes, rows.fitness, rows.curves, rows.steps, lineage,
+                     rows.actors, cohort.roles, cfg.env.physics, template=cohort.layout.spec,
+                     fitness_step=at, t0_return=t0_return)
+    evolved = rows.fitness[[r == rundir.ROLE_EVOLVED for r in cohort.roles]]
+    ant = rows.fitness[[r == rundir.ROLE_ANT for r in cohort.roles]]
+    finite = evolved[np.isfinite(evolved)]
+    metrics.write_metrics(run_dir, generation, float(np.max(evolved)),
+                          float(np.mean(finite)) if finite.size else float("-inf"),
+                          float(ant[0]) if ant.size else float("nan"), wall, cfg.run.steps(generation), spread)
+    try:  # here, not at the top: matplotlib is optional (a bare GPU image may lack it)
+        from evojax_morph.store import figures
+    except ImportError as e:  # matplotlib missing (e.g. a bare GPU image): the data is saved
+        say(f"plots skipped: {e}")
+        return
+    figures.fitness_curves(run_dir, generation)
+    figures.best_vs_ant(run_dir)

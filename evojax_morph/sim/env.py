@@ -1,0 +1,228 @@
+"""Any registered task on the padded template, batched as ``(pop, envs, ...)``.
+
+``MorphEnv`` follows Brax's ``Env`` interface (``reset``, ``step``, a ``State`` with
+``pipeline_state, obs, reward, done, metrics, info``), written for one body and its ``E``
+parallel environments; the population axis comes from ``jax.vmap`` over ``padded.Bodies``
+(``vmap_reset`` / ``vmap_step`` do exactly that). This module owns the physics (MJX steps,
+resets, auto-reset at the end of an episode); what the body observes, what it is rewarded
+for and when its episode ends come from the task (``evojax_morph.tasks``, chosen by
+``cfg.task``), whose functions the CPU twin (``cpu.py``) calls too.
+
+A body whose state goes non-finite (or blows up: any |qvel| above ``max_velocity``) is
+terminated, its observation and reward zeroed, counted in ``metrics["nonfinite"]`` and
+reset; vmap keeps every body's numbers apart.
+
+What a task draws for an episode at reset (``Task.reset_info``: a goal, a rest height) is
+kept in ``State.info["task"]`` (``(E, ...)`` arrays), drawn again whenever an env resets.
+
+The template is ``spec`` (``template.TemplateSpec``, fitted to the bodies a generation
+trains; default: the full template of ``cfg.capacity``): it fixes the observation and action
+sizes, so a learner is built for one env (a new template: a new env, a new learner, one
+compile).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from evojax_morph import tasks
+from evojax_morph.body import padded
+from evojax_morph.body._mjx import mjx
+from evojax_morph.body.template import TemplateSpec, as_spec
+from evojax_morph.sim import cpu
+from evojax_morph.tasks.base import Reading, controls, inside_range, outcome
+from evojax_morph.tasks.config import EnvConfig
+
+
+@struct.dataclass
+class State:
+    """Brax-style env state for one body's ``E`` environments: every field has a leading
+    ``(E,)`` axis (``(pop, E)`` once vmapped over bodies)."""
+
+    pipeline_state: mjx.Data
+    obs: jax.Array  # (E, obs)
+    reward: jax.Array  # (E,)
+    done: jax.Array  # (E,) 1.0 when the episode ended this step (terminated or truncated)
+    metrics: dict[str, jax.Array]
+    info: dict[str, Any]
+
+
+def make_env(cfg: EnvConfig, spec: TemplateSpec | None = None) -> "MorphEnv":
+    """The batched env of ``cfg.task`` in template ``spec`` (the one place a run builds its env)."""
+    return MorphEnv(cfg, spec)
+
+
+def reading(data: mjx.Data, info: dict | None = None, healthy_z=None) -> Reading:
+    """What a task reads from one environment's ``mjx.Data``, its episode's ``info`` and its
+    body's own healthy range (None: ``cfg.healthy_z``)."""
+    return Reading(data.qpos, data.qvel, data._impl.cfrc_ext, info, healthy_z)
+
+
+class MorphEnv:
+    """The task ``cfg.task`` for any genome of one template (``spec``; default: the full
+    template of ``cfg.capacity``, which bounds it)."""
+
+    def __init__(self, cfg: EnvConfig = EnvConfig(), spec: TemplateSpec | None = None):
+        self.cfg = cfg
+        self.task = tasks.get(cfg.task)
+        self.spec = as_spec(cfg.capacity if spec is None else spec)
+        if not self.spec.within(cfg.capacity):
+            raise ValueError(f"template {self.spec} exceeds env.capacity {cfg.capacity}")
+        self.layout = padded.layout(self.spec, cfg.physics)
+        self.slots = self.layout.slots
+        self.action_size = self.layout.slots
+        self.observation_size = self.task.observation_size(cfg, self.spec)
+
+    # -- building the batch -----------------------------------------------------------
+
+    def bodies(self, genomes) -> padded.Bodies:
+        """Compile genomes into the batched ``Bodies`` this env steps (leading pop axis)."""
+        return padded.build(genomes, self.layout, self.obs_mask, healthy_fn=self.healthy_range)
+
+    def healthy_range(self, genome) -> tuple[float, float]:
+        """(low, high) torso height of a body's healthy range (``cpu.healthy_range``: the same
+        numbers the CPU twin and ``brax_env`` use), computed on the host when a batch is built."""
+        return cpu.healthy_range(genome, self.cfg)
+
+    def healthy_z(self, body: padded.Bodies):
+        """What the task's health check reads as the body's own range: its ``healthy_z`` in
+        relative mode; None (``cfg.healthy_z`` as it is) in absolute mode, whose program is
+        then the seed's."""
+        return body.healthy_z if self.cfg.healthy_z_mode == "relative" else None
+
+    def obs_mask(self, hinge: np.ndarray, ball: np.ndarray) -> np.ndarray:
+        """(obs,) mask of the observation entries that belong to real parts of a body."""
+        return self.task.obs_mask(self.cfg, hinge, ball, self.spec)
+
+    # -- one environment ----------------------------------------------------------------
+
+    def _reset_one(self, body: padded.Bodies, key: jax.Array):
+        """One environment's start: (data, the task's info for the episode, obs)."""
+        t, m = self.layout, body.model
+        k_pos, k_vel = jax.random.split(key)
+        # folded in, not a third split: the reset noise of a seed stays what it was before tasks drew
+        k_task = jax.random.fold_in(key, 1)
+        qmask, vmask = self._noise_masks(body)
+        n = self.cfg.reset_noise
+        qpos0 = self.init_qpos(m)
+        qpos = qpos0 + qmask * jax.random.uniform(k_pos, (t.nq,), minval=-n, maxval=n)
+        qvel = vmask * n * jax.random.normal(k_vel, (t.nv,))
+        qpos = self._normalize_quats(qpos)
+        data = mjx.make_data(m).replace(qpos=qpos, qvel=qvel)
+        data = mjx.forward(m, data)
+        if self.cfg.contact_forces:
+            data = mjx.rne_postconstraint(m, data)
+        info = self.task.reset_info(jnp, k_task, qpos0, self.cfg)
+        return data, info, self.task.observation(jnp, reading(data, info), t, self.cfg) * body.obs_mask
+
+    def init_qpos(self, m: mjx.Model) -> jax.Array:
+        """The rest pose with every hinge whose range excludes 0 started just inside it
+        (``tasks.base.inside_range``)."""
+        t = self.layout
+        if not self.spec.hinge:
+            return m.qpos0
+        q = m.qpos0[t.hinge_qpos]
+        lo, hi = m.jnt_range[t.hinge_jnt, 0], m.jnt_range[t.hinge_jnt, 1]
+        return m.qpos0.at[t.hinge_qpos].set(inside_range(q, lo, hi, xp=jnp))
+
+    def _noise_masks(self, body: padded.Bodies):
+        """Reset noise only on the torso and joints the genome uses (held joints stay put)."""
+        t = self.layout
+        qmask = jnp.zeros(t.nq).at[:7].set(1.0)
+        vmask = jnp.zeros(t.nv).at[:6].set(1.0)
+        if self.spec.hinge:  # a kind the template leaves out has its indices at 0: not to be written
+            qmask = qmask.at[t.hinge_qpos].set(body.slot_hinge)
+            vmask = vmask.at[t.hinge_dof].set(body.slot_hinge)
+        if self.spec.ball:
+            for k in range(4):
+                qmask = qmask.at[t.ball_qpos + k].set(body.slot_ball)
+            for k in range(3):
+                vmask = vmask.at[t.ball_dof + k].set(body.slot_ball)
+        return qmask, vmask
+
+    def _normalize_quats(self, qpos):
+        t = self.layout
+        quat_starts = np.concatenate([[3], t.ball_qpos if self.spec.ball else []]).astype(np.int64)
+        idx = quat_starts[:, None] + np.arange(4)
+        q = qpos[idx]
+        return qpos.at[idx].set(q / jnp.linalg.norm(q, axis=-1, keepdims=True))
+
+    def _step_one(self, body: padded.Bodies, data: mjx.Data, action: jax.Array, info: dict | None = None):
+        """Advance one control step; returns (data, obs, reward, terminated, nonfinite, terms).
+        info: the episode's task draws (``State.info["task"]``; a task drawing nothing needs none)."""
+        cfg, t, m = self.cfg, self.layout, body.model
+        a, ctrl = controls(jnp, action, body.slot_hinge, body.slot_ball, t, t.nu)
+        hz = self.healthy_z(body)
+        before = reading(data, info, hz)
+        data = data.replace(ctrl=ctrl)
+        data = jax.lax.fori_loop(0, cfg.frame_skip, lambda _, d: mjx.step(m, d), data)
+        if cfg.contact_forces:
+            data = mjx.rne_postconstraint(m, data)
+        obs, reward, healthy, finite, terms = outcome(self.task, jnp, before, reading(data, info, hz), a, t,
+                                                      body.obs_mask, cfg)
+        f32 = lambda x: x.astype(jnp.float32)  # noqa: E731
+        return data, obs, reward, f32(~healthy), f32(~finite), terms
+
+    # -- Brax-style interface over E environments of one body -----------------------------
+
+    def reset(self, body: padded.Bodies, keys: jax.Array) -> State:
+        """keys: (E,) PRNG keys, one per environment. Returns a State with (E, ...) fields."""
+        keys, sub = _split_each(keys)
+        data, task_info, obs = jax.vmap(self._reset_one, in_axes=(None, 0))(body, sub)
+        zeros = jnp.zeros(obs.shape[0])
+        metrics = {"episode_return": zeros, "episode_length": zeros, "nonfinite": zeros}
+        metrics.update({k: zeros for k in self.task.metrics})
+        info = {"steps": zeros, "truncation": zeros, "final_obs": obs, "key": keys, "return": zeros,
+                "task": task_info}
+        return State(pipeline_state=data, obs=obs, reward=zeros, done=zeros, metrics=metrics, info=info)
+
+    def step(self, body: padded.Bodies, state: State, action: jax.Array) -> State:
+        """action: (E, act). Steps every env, then resets those whose episode ended.
+
+        ``info["final_obs"]`` keeps the true next observation of an env that was reset
+        (the learner needs it: a time-limit truncation is not terminal)."""
+        data, obs, reward, terminated, nonfinite, terms = jax.vmap(self._step_one, in_axes=(None, 0, 0, 0))(
+            body, state.pipeline_state, action, state.info["task"]
+        )
+        steps = state.info["steps"] + 1
+        truncation = (steps >= self.cfg.episode_length) * (1.0 - terminated)
+        done = jnp.maximum(terminated, truncation)
+        ret = state.info["return"] + reward
+        keys, sub = _split_each(state.info["key"])
+        reset_data, reset_info, reset_obs = jax.vmap(self._reset_one, in_axes=(None, 0))(body, sub)
+        pick = lambda fresh, old: jnp.where(done.reshape((-1,) + (1,) * (old.ndim - 1)) > 0, fresh, old)  # noqa: E731
+        data = jax.tree.map(pick, reset_data, data)
+        metrics = dict(terms)
+        metrics["nonfinite"] = nonfinite
+        metrics["episode_return"] = jnp.where(done > 0, ret, state.metrics["episode_return"])
+        metrics["episode_length"] = jnp.where(done > 0, steps, state.metrics["episode_length"])
+        info = {
+            "steps": jnp.where(done > 0, 0.0, steps),
+            "truncation": truncation,
+            "final_obs": obs,
+            "key": keys,
+            "return": jnp.where(done > 0, 0.0, ret),
+            "task": jax.tree.map(pick, reset_info, state.info["task"]),
+        }
+        return State(pipeline_state=data, obs=pick(reset_obs, obs), reward=reward, done=done, metrics=metrics, info=info)
+
+    # -- the whole population ---------------------------------------------------------------
+
+    def vmap_reset(self, bodies: padded.Bodies, keys: jax.Array) -> State:
+        """bodies with a (pop,) axis, keys (pop, E) -> State with (pop, E, ...) fields."""
+        return jax.vmap(self.reset)(bodies, keys)
+
+    def vmap_step(self, bodies: padded.Bodies, state: State, action: jax.Array) -> State:
+        """action (pop, E, act) -> State with (pop, E, ...) fields."""
+        return jax.vmap(self.step)(bodies, state, action)
+
+
+def _split_each(keys: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Split every key of a batch: returns (carried keys, keys to use now)."""
+    both = jax.vmap(lambda k: jax.random.split(k))(keys)
+    return both[:, 0], both[:, 1]

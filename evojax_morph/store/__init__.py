@@ -1,0 +1,5 @@
+"""The run directory, every file of it: ``rundir`` (the layout and what counts as a run),
+``formats`` (CSV and JSON with one-line errors), ``lock``, ``run_config`` (config.json),
+``generation`` (gen_GGG/), ``metrics`` (metrics.csv), ``summary`` (best vs the Ant),
+``figures`` (the PNGs), ``checkpoint`` (the evolution state) and ``archive`` (pack/unpack).
+"""

@@ -1,0 +1,136 @@
+"""Figures of a run directory (PNG through matplotlib's Agg canvas; no display needed).
+
+* :func:`fitness_curves` — the paper's figure: evaluation return against env steps, one
+  line per body of a generation, baselines dashed, the fittest evolved body in bold.
+  Written to ``RUN/gen_GGG/fitness_curves.png``.
+* :func:`best_vs_ant` — best (and mean) evolved fitness per generation against the Ant
+  baseline's fitness. Written to ``RUN/best_vs_ant.png``.
+* :func:`ant_comparison` — the one text that compares the best evolved body with the Ant
+  (a ratio only where it means something), used by the figures' titles, the console line
+  of a run, :func:`evojax_morph.view.query.summary` and the report.
+
+Both read only what :mod:`evojax_morph.store.rundir` wrote (fitness.csv and curves.csv), so they
+can be regenerated at any time: ``python -m evojax_morph.store.figures RUN_DIR``.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+
+import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from evojax_morph import files
+from evojax_morph.store import rundir
+from evojax_morph.store.generation import Generation, load_generation
+from evojax_morph.store.summary import ant_comparison
+
+_LEGEND_MAX = 12  # bodies labelled individually up to this many
+
+
+def _save(fig: Figure, path: str) -> str:
+    FigureCanvasAgg(fig)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    files.atomic_write(path, buf.getvalue())
+    return path
+
+
+def _finite(x: np.ndarray) -> np.ndarray:
+    return np.where(np.isfinite(x), x, np.nan)
+
+
+def _ant_fitness(g: Generation) -> float | None:
+    a = _finite(np.array([g.fitness[i] for i in range(g.size) if g.roles[i] == rundir.ROLE_ANT], dtype=float))
+    return float(np.nanmax(a)) if len(a) and not np.all(np.isnan(a)) else None
+
+
+def fitness_curves(run_dir: str | os.PathLike, gen: int, out: str | None = None) -> str:
+    """Plot eval return over training for every body of generation ``gen``; returns the PNG path."""
+    path = out or os.path.join(rundir.gen_dir(run_dir, gen), rundir.FITNESS_CURVES)
+    return _save(fitness_curves_figure(run_dir, gen), path)
+
+
+def fitness_curves_figure(run_dir: str | os.PathLike, gen: int) -> Figure:
+    """The figure of :func:`fitness_curves`, not saved."""
+    g = load_generation(run_dir, gen)
+    fig = Figure(figsize=(8, 5))
+    ax = fig.add_subplot()
+    evolved = [i for i in range(g.size) if g.roles[i] == rundir.ROLE_EVOLVED]
+    best = g.best(rundir.ROLE_EVOLVED) if evolved else None
+    cmap = matplotlib.colormaps["tab20"]
+    label_all = g.size <= _LEGEND_MAX
+    for i in range(g.size):
+        ok = ~np.isnan(g.env_steps[i])
+        x, y = g.env_steps[i][ok], _finite(g.curves[i][ok])
+        if len(x) == 0:
+            continue
+        fit = g.fitness[i]
+        baseline = g.roles[i] != rundir.ROLE_EVOLVED
+        name = g.roles[i].split(":", 1)[1] if baseline and ":" in g.roles[i] else rundir.ind_name(i)
+        label = f"{name} ({fit:.0f})" if np.isfinite(fit) else f"{name} (n/a)"
+        style = dict(marker="." if len(x) < 30 else None, linewidth=1.2)
+        if baseline:
+            style.update(color="black", linestyle="--", linewidth=1.8)
+        else:
+            style.update(color=cmap(i % 20), alpha=0.85)
+            if i == best:
+                style.update(linewidth=2.6, alpha=1.0)
+                label += " best"
+        show = label_all or baseline or i == best
+        ax.plot(x, y, label=label if show else None, **style)
+    ax.set_xlabel("env steps (per body)")
+    ax.set_ylabel("evaluation return")
+    title = f"Generation {gen}: evaluation return per body ({g.size} bodies)"
+    if best is not None and rundir.ROLE_ANT in g.roles:
+        title += f"\n{ant_comparison(g.fitness[best], _ant_fitness(g))}"
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="best", ncol=2 if g.size > 6 else 1, title="body (fitness)", title_fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def best_vs_ant(run_dir: str | os.PathLike, out: str | None = None) -> str:
+    """Plot best/mean evolved fitness and the Ant's fitness per generation; returns the PNG path."""
+    return _save(best_vs_ant_figure(run_dir), out or rundir.run_file(run_dir, rundir.BEST_VS_ANT))
+
+
+def best_vs_ant_figure(run_dir: str | os.PathLike) -> Figure:
+    """The figure of :func:`best_vs_ant`, not saved."""
+    run_dir = os.fspath(run_dir)
+    gens = rundir.generations(run_dir)
+    if not gens:
+        raise rundir.RunDirError(f"{run_dir}: no complete generation to plot")
+    best, mean, ant = [], [], []
+    for gen in gens:
+        g = load_generation(run_dir, gen)
+        f = _finite(g.fitness)
+        ev = np.array([f[i] for i in range(g.size) if g.roles[i] == rundir.ROLE_EVOLVED])
+        a = np.array([f[i] for i in range(g.size) if g.roles[i] == rundir.ROLE_ANT])
+        best.append(np.nanmax(ev) if len(ev) and not np.all(np.isnan(ev)) else np.nan)
+        mean.append(np.nanmean(ev) if len(ev) and not np.all(np.isnan(ev)) else np.nan)
+        ant.append(np.nanmax(a) if len(a) and not np.all(np.isnan(a)) else np.nan)
+    fig = Figure(figsize=(7, 4.5))
+    ax = fig.add_subplot()
+    marker = "o" if len(gens) <= 50 else None
+    ax.plot(gens, best, marker=marker, linewidth=2, label="best evolved")
+    ax.plot(gens, mean, marker=marker, linewidth=1, alpha=0.6, label="mean evolved")
+    if not np.all(np.isnan(ant)):
+        ax.plot(gens, ant, color="black", linestyle="--", marker=marker, linewidth=1.8, label="Ant (baseline)")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("fitness")
+    title = "Best evolved body vs the hand-designed Ant"
+    if not np.all(np.isnan(ant)):
+        title += f"\ngeneration {gens[-1]}: {ant_comparison(best[-1], ant[-1])}"
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    if len(gens) <= 20:
+        ax.set_xticks(gens)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,460 @@
+"""TD3 training for ONE body, and its jitted population version (vmap over bodies).
+
+Per vector step (all under ``lax.scan``; E = cfg.num_envs, U = cfg.updates_per_vector_step):
+  1. collect: a = uniform(-1, 1) * mask while env_steps < warmup_steps, else
+     clip(pi(s) + N(0, expl_noise) * mask, -1, 1); env.step; the transition
+     (s, a, r, final_obs, done * (1 - truncation)) is stored unless non-finite.
+  2. once more than warmup_steps transitions were collected: U updates, each a critic
+     update; the actor and both targets are updated on every policy_delay-th update
+     (counting all updates since the start, 1-based), on the same batch, after the critic.
+
+Shapes: one body's state holds buffers (N, ...), env state (E, ...), scalars ();
+the population version adds a leading (pop,) axis to everything except the two step
+counters ``env_steps`` and ``num_updates``, which are shared by all bodies (they depend
+only on the schedule). Keeping them unbatched lets the warm-up gate and the delayed actor
+update stay real ``lax.cond``s under vmap instead of computing both branches.
+
+Non-finite safety: nothing reduces across bodies; non-finite transitions are dropped
+before the buffer; an update whose loss or gradient is non-finite is skipped (params and
+optimiser state kept) and counted in ``metrics["skipped_updates"]``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable, Optional
+
+import jax
+import jax.numpy as jnp
+
+from evojax_morph.td3 import replay, sharding
+from evojax_morph.td3.config import TD3Config
+from evojax_morph.td3.fitness import Rule as FitnessRule
+from evojax_morph.td3.fitness import select
+from evojax_morph.td3.losses import actor_loss, critic_loss
+from evojax_morph.td3.networks import AgentState, Networks, init_agent, make_networks, polyak
+from evojax_morph.td3.replay import ReplayBuffer, Transition
+from evojax_morph.td3.state import EvalHistory, TrainState, init_history, record_eval, state_axes
+
+_UPDATE_METRICS = ("critic_loss", "q1", "actor_loss", "critic_updates", "actor_updates",
+                   "skipped_updates")
+
+
+def init(key: jax.Array, env, body, cfg: TD3Config) -> TrainState:
+    """Fresh state for one body: new agent, empty buffer, reset envs (E = cfg.num_envs)."""
+    k_agent, k_env, k_eval, k_state = jax.random.split(key, 4)
+    if cfg.eval_seed is not None:  # same style (typed / raw) as the given key
+        typed = jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
+        k_eval = (jax.random.key if typed else jax.random.PRNGKey)(cfg.eval_seed)
+    return TrainState(
+        agent=init_agent(k_agent, env.observation_size, env.action_size, cfg),
+        buffer=replay.init_buffer(cfg.buffer_size, env.observation_size, env.action_size,
+                                  cfg.storage_dtype),
+        env_state=env.reset(body, jax.random.split(k_env, cfg.num_envs)),
+        ep_return=jnp.zeros((cfg.num_envs,), jnp.float32),
+        key=k_state,
+        eval_key=k_eval,
+        history=init_history(cfg.history_length),
+        env_steps=jnp.zeros((), jnp.int32),
+        num_updates=jnp.zeros((), jnp.int32),
+    )
+
+
+# ---- collection ----------------------------------------------------------------------
+
+def exploration_action(actor_params, obs, mask, key, env_steps, cfg: TD3Config,
+                       nets: Networks):
+    """(E, obs) -> (E, act): masked uniform random during warm-up, else the masked policy
+    plus masked Gaussian noise, clipped to [-1, 1]. Non-finite entries become 0."""
+    k_rand, k_noise = jax.random.split(key)
+    pi = nets.actor.apply(actor_params, obs, mask)
+    noisy = jnp.clip(pi + cfg.expl_noise * jax.random.normal(k_noise, pi.shape) * mask,
+                     -1.0, 1.0)
+    rand = jax.random.uniform(k_rand, pi.shape, minval=-1.0, maxval=1.0) * mask
+    a = jnp.where(env_steps < cfg.warmup_steps, rand, noisy)
+    return jnp.where(jnp.isfinite(a), a, 0.0)
+
+
+def make_transition(obs, action, next_state) -> Transition:
+    """Transition from the env's step output: next_obs = info["final_obs"] (before the
+    auto-reset); terminated = done * (1 - truncation), so time limits bootstrap."""
+    done = next_state.done.astype(jnp.float32)
+    trunc = next_state.info["truncation"].astype(jnp.float32)
+    return Transition(obs=obs, action=action, reward=next_state.reward.astype(jnp.float32),
+                      next_obs=next_state.info["final_obs"],
+                      terminated=done * (1.0 - trunc))
+
+
+def collect(state: TrainState, body, env, cfg: TD3Config):
+    """One vector step of E envs; stores the finite transitions. -> (state, metrics)."""
+    nets = make_networks(cfg, env.action_size)
+    key, k_act = jax.random.split(state.key)
+    obs = state.env_state.obs
+    action = exploration_action(state.agent.actor_params, obs, body.action_mask, k_act,
+                                state.env_steps, cfg, nets)
+    nxt = env.step(body, state.env_state, action)
+    tr = make_transition(obs, action, nxt)
+    valid = replay.is_finite(tr)
+    buffer = replay.add(state.buffer, tr, valid)
+
+    done = nxt.done > 0
+    ep_ret = state.ep_return + nxt.reward
+    metrics = {
+        "dropped_transitions": jnp.sum(~valid).astype(jnp.float32),
+        "episodes": jnp.sum(done).astype(jnp.float32),
+        "episode_return_sum": jnp.sum(jnp.where(done, ep_ret, 0.0)),
+        "reward": jnp.mean(nxt.reward),
+    }
+    state = state.replace(buffer=buffer, env_state=nxt, key=key,
+                          ep_return=jnp.where(done, 0.0, ep_ret),
+                          env_steps=state.env_steps + cfg.num_envs)
+    return state, metrics
+
+
+# ---- updates ---------------------------------------------------------------------------
+
+def _all_finite(*trees) -> jax.Array:
+    ok = jnp.array(True)
+    for t in trees:
+        for leaf in jax.tree.leaves(t):
+            ok = ok & jnp.all(jnp.isfinite(leaf))
+    return ok
+
+
+def _select(ok, new, old):
+    return jax.tree.map(lambda n, o: jnp.where(ok, n, o), new, old)
+
+
+def critic_update(agent: AgentState, batch: Transition, key, mask, has_data,
+                  cfg: TD3Config, nets: Networks):
+    """One Adam step on both critics. Skipped (state kept) if the loss/grads are
+    non-finite or there is no data. -> (agent, metrics)."""
+    (loss, aux), grads = jax.value_and_grad(critic_loss, has_aux=True)(
+        agent.critic_params, agent.target_actor_params, agent.target_critic_params, batch,
+        key, mask, nets, cfg)
+    upd, opt_state = nets.critic_opt.update(grads, agent.critic_opt_state, agent.critic_params)
+    params = jax.tree.map(lambda p, u: p + u, agent.critic_params, upd)
+    ok = has_data & jnp.isfinite(loss) & _all_finite(grads)
+    agent = agent.replace(
+        critic_params=_select(ok, params, agent.critic_params),
+        critic_opt_state=_select(ok, opt_state, agent.critic_opt_state))
+    m = {"critic_loss": jnp.where(ok, loss, 0.0), "q1": jnp.where(ok, aux["q1"], 0.0),
+         "critic_updates": ok.astype(jnp.float32),
+         "skipped_updates": (has_data & ~ok).astype(jnp.float32)}
+    return agent, m
+
+
+def actor_update(agent: AgentState, obs, mask, has_data, cfg: TD3Config, nets: Networks):
+    """The delayed step: one Adam step on the actor (against the current Q1), then Polyak
+    updates of both targets. Skipped entirely if non-finite or no data. -> (agent, m)."""
+    (loss, _), grads = jax.value_and_grad(actor_loss, has_aux=True)(
+        agent.actor_params, agent.critic_params, obs, mask, nets)
+    upd, opt_state = nets.actor_opt.update(grads, agent.actor_opt_state, agent.actor_params)
+    params = jax.tree.map(lambda p, u: p + u, agent.actor_params, upd)
+    ok = has_data & jnp.isfinite(loss) & _all_finite(grads)
+    new = agent.replace(
+        actor_params=params, actor_opt_state=opt_state,
+        target_actor_params=polyak(agent.target_actor_params, params, cfg.tau),
+        target_critic_params=polyak(agent.target_critic_params, agent.critic_params, cfg.tau))
+    agent = _select(ok, new, agent)
+    m = {"actor_loss": jnp.where(ok, loss, 0.0), "actor_updates": ok.astype(jnp.float32),
+         "skipped_updates": (has_data & ~ok).astype(jnp.float32)}
+    return agent, m
+
+
+def _zero_metrics():
+    return {k: jnp.zeros((), jnp.float32) for k in _UPDATE_METRICS}
+
+
+def _add(m, extra):
+    return {k: m[k] + extra.get(k, 0.0) for k in m}
+
+
+def update(agent: AgentState, buffer: ReplayBuffer, key, mask, update_index,
+           cfg: TD3Config, nets: Optional[Networks] = None, actor_due=None):
+    """One TD3 update: sample a batch, critic step, and — when update number
+    ``update_index + 1`` is a multiple of ``policy_delay`` — the actor/target step on the
+    same batch. ``actor_due`` (a Python bool) skips the runtime test when known statically.
+    -> (agent, metrics summed over the update)."""
+    nets = nets or make_networks(cfg, mask.shape[-1])
+    k_batch, k_noise = jax.random.split(key)
+    batch = replay.sample(buffer, k_batch, cfg.batch_size)
+    has_data = buffer.count > 0
+    agent, mc = critic_update(agent, batch, k_noise, mask, has_data, cfg, nets)
+    m = _add(_zero_metrics(), mc)
+
+    def do_actor(agent):
+        agent, ma = actor_update(agent, batch.obs, mask, has_data, cfg, nets)
+        return agent, _add(_zero_metrics(), ma)
+
+    if actor_due is None:
+        due = (update_index + 1) % cfg.policy_delay == 0
+        agent, ma = jax.lax.cond(due, do_actor, lambda a: (a, _zero_metrics()), agent)
+    elif actor_due:
+        agent, ma = do_actor(agent)
+    else:
+        ma = _zero_metrics()
+    return agent, {k: m[k] + ma[k] for k in m}
+
+
+def update_many(agent: AgentState, buffer: ReplayBuffer, key, mask, num_updates,
+                cfg: TD3Config, nets: Networks):
+    """U = cfg.updates_per_vector_step updates starting at global update ``num_updates``.
+
+    If U is a multiple of policy_delay, the delayed actor step falls on a fixed position
+    in every block of policy_delay updates, so it is unrolled statically (no cond).
+    -> (agent, summed metrics)."""
+    u, d = cfg.updates_per_vector_step, cfg.policy_delay
+
+    if u % d == 0:
+        def block(agent, k):
+            ks = jax.random.split(k, d)
+            tot = _zero_metrics()
+            for i in range(d):
+                agent, m = update(agent, buffer, ks[i], mask, None, cfg, nets,
+                                  actor_due=(i == d - 1))
+                tot = _add(tot, m)
+            return agent, tot
+        agent, ms = jax.lax.scan(block, agent, jax.random.split(key, u // d))
+    else:
+        def one(agent, xs):
+            k, i = xs
+            return update(agent, buffer, k, mask, num_updates + i, cfg, nets)
+        agent, ms = jax.lax.scan(one, agent, (jax.random.split(key, u), jnp.arange(u)))
+    return agent, jax.tree.map(lambda x: x.sum(0), ms)
+
+
+def vector_step(state: TrainState, body, env, cfg: TD3Config):
+    """Collect one vector step, then (after warm-up) U updates. -> (state, metrics)."""
+    nets = make_networks(cfg, env.action_size)
+    state, m_col = collect(state, body, env, cfg)
+    key, k_upd = jax.random.split(state.key)
+    learn = state.env_steps > cfg.warmup_steps  # more than warmup transitions collected
+    agent, m_upd = jax.lax.cond(
+        learn,
+        lambda a: update_many(a, state.buffer, k_upd, body.action_mask, state.num_updates,
+                              cfg, nets),
+        lambda a: (a, _zero_metrics()),
+        state.agent)
+    u = jnp.where(learn, cfg.updates_per_vector_step, 0).astype(jnp.int32)
+    state = state.replace(agent=agent, key=key, num_updates=state.num_updates + u)
+    return state, {**m_col, **m_upd}
+
+
+def _summarise(ms: dict) -> dict:
+    """Sums over a chunk's steps -> chunk metrics (all scalars, per body)."""
+    s = {k: v.sum(0) for k, v in ms.items()}
+    safe = lambda a, b: jnp.where(b > 0, a / jnp.maximum(b, 1.0), jnp.nan)  # noqa: E731
+    return {
+        "critic_loss": safe(s["critic_loss"], s["critic_updates"]),
+        "q1": safe(s["q1"], s["critic_updates"]),
+        "actor_loss": safe(s["actor_loss"], s["actor_updates"]),
+        "critic_updates": s["critic_updates"],
+        "actor_updates": s["actor_updates"],
+        "skipped_updates": s["skipped_updates"],
+        "dropped_transitions": s["dropped_transitions"],
+        "episodes": s["episodes"],
+        "train_return": safe(s["episode_return_sum"], s["episodes"]),
+        "reward": s["reward"] / ms["reward"].shape[0],
+    }
+
+
+def train_chunk(state: TrainState, body, env, cfg: TD3Config, num_vector_steps: int):
+    """``num_vector_steps`` (static) vector steps under lax.scan -> (state, metrics).
+
+    metrics (scalars): critic_loss, q1, actor_loss (means over the chunk's updates, NaN if
+    none), critic_updates, actor_updates, skipped_updates, dropped_transitions, episodes,
+    train_return (mean return of training episodes that ended in the chunk), reward.
+    """
+    def step(s, _):
+        return vector_step(s, body, env, cfg)
+    state, ms = jax.lax.scan(step, state, None, length=num_vector_steps)
+    return state, _summarise(ms)
+
+
+# ---- evaluation and fitness --------------------------------------------------------------
+
+def episode_length(env) -> int:
+    """The longest episode of ``env``: its config's (MorphEnv) or its own (an env without one)."""
+    cfg = getattr(env, "cfg", None)
+    return int(cfg.episode_length if cfg is not None else env.episode_length)
+
+
+def evaluate(state: TrainState, body, env, cfg: TD3Config, key=None, max_steps: Optional[int] = None):
+    """Mean return of cfg.eval_episodes deterministic (noise-free) episodes run as one
+    batch of envs, each summed until its first done, at most ``max_steps`` steps (default:
+    the env's episode length, where the env ends an episode anyway). ``key`` defaults to
+    the state's fixed eval key. -> () float32 (NaN if non-finite)."""
+    max_steps = episode_length(env) if max_steps is None else max_steps
+    nets = make_networks(cfg, env.action_size)
+    key = state.eval_key if key is None else key
+    n = cfg.eval_episodes
+    params, mask = state.agent.actor_params, body.action_mask
+    es = env.reset(body, jax.random.split(key, n))
+
+    def cond(c):
+        t, _, _, alive = c
+        return (t < max_steps) & jnp.any(alive)
+
+    def step(c):
+        t, es, ret, alive = c
+        a = nets.actor.apply(params, es.obs, mask)
+        es = env.step(body, es, jnp.where(jnp.isfinite(a), a, 0.0))
+        ret = ret + jnp.where(alive, es.reward, 0.0)
+        return t + 1, es, ret, alive & (es.done == 0)
+
+    c = (jnp.zeros((), jnp.int32), es, jnp.zeros((n,), jnp.float32), jnp.ones((n,), bool))
+    _, _, ret, _ = jax.lax.while_loop(cond, step, c)
+    return jnp.mean(ret)
+
+
+def evaluate_and_record(state: TrainState, body, env, cfg: TD3Config):
+    """Evaluate with the fixed eval key and append to the history. -> (state, return)."""
+    ret = evaluate(state, body, env, cfg)
+    return state.replace(history=record_eval(state.history, ret, state.env_steps)), ret
+
+
+def fitness(history: EvalHistory, rule: Optional[FitnessRule] = None):
+    """Fitness from an eval history under ``rule`` (``evojax_morph.td3.fitness.Rule``, the
+    evolution's ``run.fitness``; default: the maximum over the history, t = 0 included);
+    works on any leading axes (e.g. (pop,)). -inf before any evaluation counts or if the
+    chosen evaluations were non-finite."""
+    return select(jnp, history.returns, history.steps, history.count, rule or FitnessRule(),
+                  best=history.best)[0]
+
+
+# ---- population ------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class PopulationTrain:
+    """Jitted population functions from :func:`make_population_train` (P = pop size).
+
+    init(keys (P,) or (P, 2), bodies) -> state        fresh agents + the t = 0 evaluation
+    step(state, bodies) -> (state, metrics)            cfg.eval_every env steps + one eval
+    evaluate(state, bodies) -> (P,)                    mean eval return per body
+    fitness(state) -> (P,)                             under the fitness rule (``fitness``)
+    train(keys, bodies, num_evals, callback=None)      host loop: init, then num_evals steps
+
+    With a ``mesh`` (a 1-D device mesh over axis "pop", see :mod:`evojax_morph.td3.sharding`) the
+    state and bodies are split over its devices, inputs are placed there if they are not
+    already, and metrics / evaluations / fitness come back replicated (readable with
+    ``np.asarray`` on every host); P must then be a multiple of the device count.
+    """
+
+    cfg: TD3Config
+    rule: FitnessRule
+    init_fn: Callable
+    step_fn: Callable
+    evaluate_fn: Callable
+    fitness_fn: Callable
+    memory_check: bool
+    device_bytes: Optional[int]
+    obs_size: int
+    action_size: int
+    mesh: Any = None
+
+    @property
+    def vector_steps_per_eval(self) -> int:
+        return self.cfg.vector_steps_per_eval
+
+    @property
+    def num_devices(self) -> int:
+        return 1 if self.mesh is None else int(self.mesh.size)
+
+    def place(self, tree, what: str = "bodies"):
+        """``tree`` (leading pop axis) split over the mesh; unchanged without one. Place the
+        bodies once per generation, or every ``step`` re-checks them."""
+        if self.mesh is None:
+            return tree
+        return sharding.place(tree, self.mesh, what)
+
+    def init(self, keys, bodies) -> TrainState:
+        pop = keys.shape[0]
+        if self.memory_check:  # each device holds P / D bodies
+            device = None if self.mesh is None else self.mesh.local_devices[0]
+            replay.check_memory(pop // self.num_devices, self.obs_size, self.action_size, self.cfg,
+                                self.device_bytes, device=device)
+        return self.init_fn(self.place(keys, "keys"), self.place(bodies))
+
+    def step(self, state, bodies):
+        return self.step_fn(state, self.place(bodies))
+
+    def evaluate(self, state, bodies):
+        return self.evaluate_fn(state, self.place(bodies))
+
+    def fitness(self, state):
+        return self.fitness_fn(state)
+
+    def train(self, keys, bodies, num_evals: int, callback: Optional[Callable] = None):
+        """init + num_evals chunks; callback(i, state, metrics) after each (host side).
+        -> (state, list of per-chunk metrics dicts of (P,) arrays)."""
+        state = self.init(keys, bodies)
+        log = []
+        for i in range(num_evals):
+            state, m = self.step(state, bodies)
+            log.append(m)
+            if callback is not None:
+                callback(i, state, m)
+        return state, log
+
+
+def make_population_train(env, cfg: TD3Config, *, mesh=None, donate: Optional[bool] = None,
+                          memory_check: bool = True, device_bytes: Optional[int] = None,
+                          fitness_rule: Optional[FitnessRule] = None) -> PopulationTrain:
+    """Jitted, vmapped-over-bodies TD3 for a population, on one device or split over ``mesh``.
+
+    One ``step`` call runs cfg.vector_steps_per_eval vector steps (E = cfg.num_envs envs
+    per body) then an evaluation, all in one jit; the host regains control only at
+    evaluation boundaries. With a mesh each device runs the same vmapped program on its
+    slice of the population (``shard_map``; no cross-device traffic but the final gather of
+    the (P,) metrics). ``donate`` (default: on unless the backend is CPU) donates the state
+    to ``step`` so buffers are updated in place. ``init`` runs :func:`check_memory` first
+    (on one device's share) unless ``memory_check=False``. ``fitness_rule``: how the
+    per-chunk ``metrics["fitness"]`` and ``fitness(state)`` read the evaluations
+    (``evojax_morph.td3.fitness.Rule``; default: the maximum, t = 0 included).
+    """
+    rule = fitness_rule or FitnessRule(warmup_steps=cfg.warmup_steps)
+    if rule.warmup_steps != cfg.warmup_steps:
+        raise ValueError(f"fitness rule: warmup_steps {rule.warmup_steps} is not td3.warmup_steps {cfg.warmup_steps}")
+    if donate is None:
+        donate = jax.default_backend() != "cpu"
+    axes = state_axes()
+    steps = cfg.vector_steps_per_eval
+
+    def _init(key, body):
+        s = init(key, env, body, cfg)
+        s, _ = evaluate_and_record(s, body, env, cfg)
+        return s
+
+    def _step(state, body):
+        state, m = train_chunk(state, body, env, cfg, steps)
+        state, ret = evaluate_and_record(state, body, env, cfg)
+        m = {**m, "eval_return": ret, "fitness": fitness(state.history, rule),
+             "env_steps": state.env_steps}
+        return state, m
+
+    def _evaluate(state, body):
+        return evaluate(state, body, env, cfg)
+
+    fns = (jax.vmap(_init, in_axes=(0, 0), out_axes=axes),
+           jax.vmap(_step, in_axes=(axes, 0), out_axes=(axes, 0)),
+           jax.vmap(_evaluate, in_axes=(axes, 0)),
+           lambda s: fitness(s.history, rule))
+    if mesh is None:
+        v_init, v_step, v_eval, v_fit = fns
+        jitted = (jax.jit(v_init), jax.jit(v_step, donate_argnums=(0,) if donate else ()),
+                  jax.jit(v_eval), jax.jit(v_fit))
+    else:
+        jitted = sharding.jit_over_mesh(*fns, mesh=mesh, donate=donate)
+    init_fn, step_fn, evaluate_fn, fitness_fn = jitted
+    return PopulationTrain(cfg=cfg, rule=rule, init_fn=init_fn, step_fn=step_fn, evaluate_fn=evaluate_fn,
+                           fitness_fn=fitness_fn, memory_check=memory_check,
+                           device_bytes=device_bytes, obs_size=env.observation_size,
+                           action_size=env.action_size, mesh=mesh)
+
+
+def make_trainer(env, cfg: TD3Config, devices: Optional[int] = None, **kw):
+    """The trainer the train command uses: ``devices`` None/0 = every visible device. One
+    device gives a PopulationTrain without a mesh; more, one split over them."""
+    devs = sharding.make_mesh(devices)
+    return make_population_train(env, cfg, mesh=None if devs.size == 1 else devs, **kw)

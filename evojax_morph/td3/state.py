@@ -1,0 +1,69 @@
+"""What one body's training carries, as pytrees: :class:`TrainState` (agent, replay buffer,
+env state, keys, counters) and its evaluation ring :class:`EvalHistory`; a population's
+TrainState has a leading (pop,) axis everywhere but the two shared step counters
+(:func:`state_axes`). The learner (``learner.py``) steps it, the device mesh (``mesh.py``)
+splits it, ``rows.py`` moves rows of it between generations."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from evojax_morph.td3.networks import AgentState
+from evojax_morph.td3.replay import ReplayBuffer
+
+
+@struct.dataclass
+class EvalHistory:
+    """Evaluation record of one body (H = cfg.history_length, a ring).
+
+    returns (H,) f32 mean eval return (-inf if it was non-finite; NaN = unused slot);
+    steps (H,) int32 env steps at the evaluation (-1 = unused); count () int32 number of
+    evaluations so far (may exceed H); best () f32 running max over all of them.
+    """
+
+    returns: jax.Array
+    steps: jax.Array
+    count: jax.Array
+    best: jax.Array
+
+
+def init_history(length: int) -> EvalHistory:
+    return EvalHistory(returns=jnp.full((length,), jnp.nan, jnp.float32),
+                       steps=jnp.full((length,), -1, jnp.int32),
+                       count=jnp.zeros((), jnp.int32),
+                       best=jnp.full((), -jnp.inf, jnp.float32))
+
+
+def record_eval(history: EvalHistory, ret, env_steps) -> EvalHistory:
+    """Append one evaluation (non-finite returns are recorded as -inf)."""
+    ret = jnp.where(jnp.isfinite(ret), ret, -jnp.inf).astype(jnp.float32)
+    i = history.count % history.returns.shape[-1]
+    return EvalHistory(returns=history.returns.at[i].set(ret),
+                       steps=history.steps.at[i].set(jnp.asarray(env_steps, jnp.int32)),
+                       count=history.count + 1,
+                       best=jnp.maximum(history.best, ret))
+
+
+@struct.dataclass
+class TrainState:
+    """Everything one body's training carries (a pytree; vmap adds a (pop,) axis)."""
+
+    agent: AgentState
+    buffer: ReplayBuffer
+    env_state: Any          # the env's State, leaves (E, ...)
+    ep_return: jax.Array    # (E,) return of the running training episodes
+    key: jax.Array          # PRNG key
+    eval_key: jax.Array     # fixed PRNG key (cfg.eval_seed): every evaluation starts alike
+    history: EvalHistory
+    env_steps: jax.Array    # () int32 transitions collected per env-batch so far (E per step)
+    num_updates: jax.Array  # () int32 critic updates done so far
+
+
+def state_axes() -> TrainState:
+    """vmap axes of a population TrainState: 0 everywhere but the shared counters."""
+    return TrainState(agent=0, buffer=0, env_state=0, ep_return=0, key=0, eval_key=0,
+                      history=0, env_steps=None, num_updates=None)
