@@ -45,8 +45,7 @@ from evojax_morph.body import genome as G
 from evojax_morph.body import mjcf
 from evojax_morph.body._mjx import mjx
 from evojax_morph.body.template import slot_masks
-from evojax_morph.sim import cpu, env
-from evojax_morph.tasks.base import controls, outcome
+from evojax_morph.sim import cpu, env, recipe
 from evojax_morph.tasks.config import EnvConfig
 
 # Brax 0.14.2's agents (PPO, SAC, APG) replicate their state with jax.device_put_replicated,
@@ -112,14 +111,12 @@ class BraxEnv(Env):
         """rng: one PRNG key. The start pose with the env's reset noise (as ``CpuEnv.reset``:
         every joint and the torso) and the task's draws for the episode."""
         cfg, m = self.cfg, self.sys
-        k_pos, k_vel = jax.random.split(rng)
-        k_task = jax.random.fold_in(rng, 1)  # the batch's own recipe (env.MorphEnv._reset_one)
+        k_pos, k_vel, k_task = recipe.reset_keys(rng)  # the batch's own keys
         n, nq, nv = cfg.reset_noise, self.mj_model.nq, self.mj_model.nv
         qpos = self._qpos0 + jax.random.uniform(k_pos, (nq,), minval=-n, maxval=n)
-        q = qpos[self._quats]
-        qpos = qpos.at[self._quats].set(q / jnp.linalg.norm(q, axis=-1, keepdims=True))
+        qpos = recipe.unit_quaternions(jnp, qpos, self._quats)
         qvel = n * jax.random.normal(k_vel, (nv,))
-        data = self._forward(mjx.make_data(m).replace(qpos=qpos, qvel=qvel))
+        data = recipe.settle(env.MJX, m, mjx.make_data(m).replace(qpos=qpos, qvel=qvel), cfg)
         info = self.task.reset_info(jnp, k_task, jnp.asarray(self._qpos0), cfg)
         obs = (self.task.observation(jnp, env.reading(data, info), self.index, cfg) * self.obs_mask)[self.obs_index]
         zero = jnp.zeros(())
@@ -130,21 +127,10 @@ class BraxEnv(Env):
         """action (action_size,) -> the state one control step later; ``done`` 1.0 when the
         task's termination (or a non-finite state, whose obs and reward are zeroed) ends it.
         The task's terms update ``metrics``, whose other keys (a wrapper's) are kept."""
-        cfg, m, info = self.cfg, self.sys, state.info["task"]
+        cfg, info = self.cfg, state.info["task"]
         per_slot = jnp.zeros(cfg.capacity.slots).at[self.action_slots].set(action)
-        a, ctrl = controls(jnp, per_slot, self.hinge, self.ball, self.index, self.mj_model.nu)
-        before = env.reading(state.pipeline_state, info, self.healthy_z)
-        data = state.pipeline_state.replace(ctrl=ctrl)
-        data = jax.lax.fori_loop(0, cfg.frame_skip, lambda _, d: mjx.step(m, d), data)
-        if cfg.contact_forces:
-            data = mjx.rne_postconstraint(m, data)
-        obs, reward, healthy, _, terms = outcome(self.task, jnp, before, env.reading(data, info, self.healthy_z), a,
-                                                 self.index, self.obs_mask, cfg)
+        data, (obs, reward, healthy, _, terms) = recipe.step(
+            env.MJX, self.task, jnp, self.sys, state.pipeline_state, per_slot, self.hinge, self.ball, self.index,
+            self.mj_model.nu, self.obs_mask, lambda d: env.reading(d, info, self.healthy_z), cfg)
         return state.replace(pipeline_state=data, obs=obs[self.obs_index], reward=reward,
                              done=(~healthy).astype(jnp.float32), metrics={**state.metrics, **terms})
-
-    # -- internals ------------------------------------------------------------------------
-
-    def _forward(self, data: mjx.Data) -> mjx.Data:
-        data = mjx.forward(self.sys, data)
-        return mjx.rne_postconstraint(self.sys, data) if self.cfg.contact_forces else data

@@ -27,8 +27,33 @@ from evojax_morph import tasks
 from evojax_morph.body import genome as G
 from evojax_morph.body import mjcf
 from evojax_morph.body.template import TemplateSpec, as_spec, slot_masks
-from evojax_morph.tasks.base import Reading, Slots, controls, inside_range, is_finite, outcome
+from evojax_morph.sim import recipe
+from evojax_morph.tasks.base import Reading, Slots, inside_range, is_finite
 from evojax_morph.tasks.config import EnvConfig
+
+
+def _in_place(fn):
+    """A MuJoCo C function of (m, d), which changes ``d`` in place, as the recipe's (m, d) -> d."""
+    def call(m, d):
+        fn(m, d)
+        return d
+    return call
+
+
+def _set_ctrl(d, ctrl):
+    d.ctrl[:] = ctrl
+    return d
+
+
+def _repeat(n, f, d):
+    for _ in range(n):
+        d = f(d)
+    return d
+
+
+# MuJoCo C's physics for the recipe (``recipe.Physics``): MjData stepped in place
+CPU = recipe.Physics(step=_in_place(mujoco.mj_step), forward=_in_place(mujoco.mj_forward),
+                     rne_postconstraint=_in_place(mujoco.mj_rnePostConstraint), set_ctrl=_set_ctrl, repeat=_repeat)
 
 
 def init_qpos(m: mujoco.MjModel) -> np.ndarray:
@@ -177,7 +202,7 @@ class CpuEnv:
             n = self.cfg.reset_noise
             d.qpos[:] += rng.uniform(-n, n, m.nq)
             d.qvel[:] = n * rng.standard_normal(m.nv)
-            self._normalize_quats()
+            d.qpos[:] = recipe.unit_quaternions(np, d.qpos, quaternion_index(m))
         # drawn after the noise, so that a seed's noise is what it was before tasks drew anything
         self.info = self.task.reset_info(np, rng, qpos0, self.cfg)
         self._forward()
@@ -192,15 +217,8 @@ class CpuEnv:
         self._forward()
         return self.obs()
 
-    def _normalize_quats(self) -> None:
-        idx = quaternion_index(self.model)
-        q = self.data.qpos[idx]
-        self.data.qpos[idx] = q / np.linalg.norm(q, axis=-1, keepdims=True)
-
     def _forward(self) -> None:
-        mujoco.mj_forward(self.model, self.data)
-        if self.cfg.contact_forces:
-            mujoco.mj_rnePostConstraint(self.model, self.data)
+        recipe.settle(CPU, self.model, self.data, self.cfg)
 
     def obs(self) -> np.ndarray:
         """The observation in the batched env's padded layout (zeros for absent parts)."""
@@ -211,15 +229,10 @@ class CpuEnv:
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool]:
         """action: (slots,) in [-1, 1]. Returns (obs, reward, terminated, truncated)."""
-        cfg, m, d = self.cfg, self.model, self.data
-        a, ctrl = controls(np, np.asarray(action, np.float64), self.hinge, self.ball, self.index, m.nu)
-        d.ctrl[:] = ctrl
-        before = self.reading()
-        for _ in range(cfg.frame_skip):
-            mujoco.mj_step(m, d)
-        if cfg.contact_forces:
-            mujoco.mj_rnePostConstraint(m, d)
-        obs, reward, healthy, _, _ = outcome(self.task, np, before, self.reading(), a, self.index, self.obs_mask, cfg)
+        cfg, m = self.cfg, self.model
+        _, (obs, reward, healthy, _, _) = recipe.step(
+            CPU, self.task, np, m, self.data, np.asarray(action, np.float64), self.hinge, self.ball, self.index, m.nu,
+            self.obs_mask, lambda d: self.reading(), cfg)
         self.steps += 1
         healthy = bool(healthy)
         truncated = healthy and self.steps >= cfg.episode_length

@@ -34,8 +34,8 @@ from evojax_morph import tasks
 from evojax_morph.body import padded
 from evojax_morph.body._mjx import mjx
 from evojax_morph.body.template import TemplateSpec, as_spec
-from evojax_morph.sim import cpu
-from evojax_morph.tasks.base import Reading, controls, inside_range, outcome
+from evojax_morph.sim import cpu, recipe
+from evojax_morph.tasks.base import Reading, inside_range
 from evojax_morph.tasks.config import EnvConfig
 
 
@@ -50,6 +50,12 @@ class State:
     done: jax.Array  # (E,) 1.0 when the episode ended this step (terminated or truncated)
     metrics: dict[str, jax.Array]
     info: dict[str, Any]
+
+
+# MJX's physics for the recipe (``recipe.Physics``): pure functions, the frame-skip loop a fori_loop
+MJX = recipe.Physics(step=mjx.step, forward=mjx.forward, rne_postconstraint=mjx.rne_postconstraint,
+                     set_ctrl=lambda d, ctrl: d.replace(ctrl=ctrl),
+                     repeat=lambda n, f, d: jax.lax.fori_loop(0, n, lambda _, d: f(d), d))
 
 
 def make_env(cfg: EnvConfig, spec: TemplateSpec | None = None) -> "MorphEnv":
@@ -104,19 +110,14 @@ class MorphEnv:
     def _reset_one(self, body: padded.Bodies, key: jax.Array):
         """One environment's start: (data, the task's info for the episode, obs)."""
         t, m = self.layout, body.model
-        k_pos, k_vel = jax.random.split(key)
-        # folded in, not a third split: the reset noise of a seed stays what it was before tasks drew
-        k_task = jax.random.fold_in(key, 1)
+        k_pos, k_vel, k_task = recipe.reset_keys(key)
         qmask, vmask = self._noise_masks(body)
         n = self.cfg.reset_noise
         qpos0 = self.init_qpos(m)
         qpos = qpos0 + qmask * jax.random.uniform(k_pos, (t.nq,), minval=-n, maxval=n)
         qvel = vmask * n * jax.random.normal(k_vel, (t.nv,))
-        qpos = self._normalize_quats(qpos)
-        data = mjx.make_data(m).replace(qpos=qpos, qvel=qvel)
-        data = mjx.forward(m, data)
-        if self.cfg.contact_forces:
-            data = mjx.rne_postconstraint(m, data)
+        qpos = recipe.unit_quaternions(jnp, qpos, self._quaternions())
+        data = recipe.settle(MJX, m, mjx.make_data(m).replace(qpos=qpos, qvel=qvel), self.cfg)
         info = self.task.reset_info(jnp, k_task, qpos0, self.cfg)
         return data, info, self.task.observation(jnp, reading(data, info), t, self.cfg) * body.obs_mask
 
@@ -145,26 +146,19 @@ class MorphEnv:
                 vmask = vmask.at[t.ball_dof + k].set(body.slot_ball)
         return qmask, vmask
 
-    def _normalize_quats(self, qpos):
+    def _quaternions(self) -> np.ndarray:
+        """(k, 4) qpos indices of the torso's and every slot's ball quaternion."""
         t = self.layout
         quat_starts = np.concatenate([[3], t.ball_qpos if self.spec.ball else []]).astype(np.int64)
-        idx = quat_starts[:, None] + np.arange(4)
-        q = qpos[idx]
-        return qpos.at[idx].set(q / jnp.linalg.norm(q, axis=-1, keepdims=True))
+        return quat_starts[:, None] + np.arange(4)
 
     def _step_one(self, body: padded.Bodies, data: mjx.Data, action: jax.Array, info: dict | None = None):
         """Advance one control step; returns (data, obs, reward, terminated, nonfinite, terms).
         info: the episode's task draws (``State.info["task"]``; a task drawing nothing needs none)."""
-        cfg, t, m = self.cfg, self.layout, body.model
-        a, ctrl = controls(jnp, action, body.slot_hinge, body.slot_ball, t, t.nu)
-        hz = self.healthy_z(body)
-        before = reading(data, info, hz)
-        data = data.replace(ctrl=ctrl)
-        data = jax.lax.fori_loop(0, cfg.frame_skip, lambda _, d: mjx.step(m, d), data)
-        if cfg.contact_forces:
-            data = mjx.rne_postconstraint(m, data)
-        obs, reward, healthy, finite, terms = outcome(self.task, jnp, before, reading(data, info, hz), a, t,
-                                                      body.obs_mask, cfg)
+        t, hz = self.layout, self.healthy_z(body)
+        data, (obs, reward, healthy, finite, terms) = recipe.step(
+            MJX, self.task, jnp, body.model, data, action, body.slot_hinge, body.slot_ball, t, t.nu, body.obs_mask,
+            lambda d: reading(d, info, hz), self.cfg)
         f32 = lambda x: x.astype(jnp.float32)  # noqa: E731
         return data, obs, reward, f32(~healthy), f32(~finite), terms
 
