@@ -28,7 +28,7 @@ from flax import struct  # noqa: E402
 from evojax_morph.td3 import replay  # noqa: E402
 from evojax_morph.td3.config import TD3Config  # noqa: E402
 from evojax_morph.td3.networks import init_agent, make_networks  # noqa: E402
-from evojax_morph.td3.learner import init, train_chunk, update  # noqa: E402
+from evojax_morph.td3.learner import Learner, Updates  # noqa: E402
 from evojax_morph.td3.state import state_axes  # noqa: E402
 
 
@@ -77,9 +77,10 @@ def time_chunks(env, cfg: TD3Config, bodies, steps: int, repeats: int, axes=None
     Returns (chunk, state, metrics of the last call, compile_s: init and the first call,
     walls: the next ``repeats`` calls)."""
     axes = state_axes() if axes is None else axes
-    init_fn = jax.jit(jax.vmap(lambda k, b: init(k, env, b, cfg), out_axes=axes))
+    learner = Learner(env, cfg)
+    init_fn = jax.jit(jax.vmap(lambda k, b: learner.init(k, b), out_axes=axes))
     chunk = jax.jit(
-        jax.vmap(lambda s, b: train_chunk(s, b, env, cfg, steps), in_axes=(axes, 0), out_axes=(axes, 0)),
+        jax.vmap(lambda s, b: learner.train_chunk(s, b, steps), in_axes=(axes, 0), out_axes=(axes, 0)),
         donate_argnums=(0,) if jax.default_backend() != "cpu" else (),
     )
     t = time.perf_counter()
@@ -113,13 +114,14 @@ def update_cost(cfg: TD3Config, obs_size: int, action_size: int) -> dict:
     FLOPs, bytes accessed, and the optimised HLO's instruction count (of the update with the
     delayed actor/target step). Visible on any backend, so a change shows without a GPU."""
     nets = make_networks(cfg, action_size)
-    agent = init_agent(jax.random.PRNGKey(0), obs_size, action_size, cfg)
+    agent = init_agent(jax.random.PRNGKey(0), nets, obs_size)
+    updates = Updates(nets, cfg)
     buf = replay.init_buffer(cfg.buffer_size, obs_size, action_size, cfg.storage_dtype)
     buf = buf.replace(count=jnp.asarray(cfg.buffer_size, jnp.int32))
     mask, key = jnp.ones((action_size,)), jax.random.PRNGKey(1)
 
     def cost(actor_due: bool) -> dict:
-        fn = jax.jit(lambda a, b, k: update(a, b, k, mask, None, cfg, nets, actor_due=actor_due))
+        fn = jax.jit(lambda a, b, k: updates.update(a, b, k, mask, None, actor_due=actor_due))
         compiled = fn.lower(agent, buf, key).compile()
         ca = compiled.cost_analysis()
         ca = ca[0] if isinstance(ca, (list, tuple)) else ca  # older jax: one per device

@@ -44,7 +44,14 @@ def tree_close(a, b, atol=1e-5) -> bool:
                for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
 
 
-_init_agent = jax.jit(networks.init_agent, static_argnums=(1, 2, 3))
+@functools.lru_cache(maxsize=None)
+def _agent_init(cfg, obs, act):
+    nets = networks.make_networks(cfg, act)
+    return jax.jit(lambda key: networks.init_agent(key, nets, obs))
+
+
+def _init_agent(key, obs, act, cfg):
+    return _agent_init(cfg, obs, act)(key)
 
 
 def random_batch(key, n=32, obs=OBS, act=ACT, mask=MASK):
@@ -114,7 +121,8 @@ def test_critic_loss_matches_numpy_recomputation():
     # targets differ from online nets, so the test sees which params are used where
     tgt = _init_agent(jax.random.PRNGKey(1), OBS, ACT, cfg)
     b = random_batch(jax.random.PRNGKey(2))
-    loss_fn = jax.jit(lambda *a: losses.critic_loss(*a, nets, cfg)[0])
+    critic_loss, _ = losses.make_losses(nets, cfg)
+    loss_fn = jax.jit(lambda *a: critic_loss(*a)[0])
     loss = loss_fn(agent.critic_params, tgt.actor_params, tgt.critic_params, b,
                    jax.random.PRNGKey(3), MASK)
     actor, critic = jax.jit(nets.actor.apply), jax.jit(nets.critic.apply)
@@ -180,15 +188,16 @@ def test_actor_masks_padded_actions_and_their_gradients():
     obs = 10 * jax.random.normal(jax.random.PRNGKey(1), (64, OBS))
     a = np.asarray(nets.actor.apply(agent.actor_params, obs, MASK))
     assert np.all(a[:, 3] == 0.0) and np.all(a[:, :3] != 0.0)
-    g = jax.grad(lambda p: losses.actor_loss(p, agent.critic_params, obs, MASK, nets)[0])(
+    _, actor_loss = losses.make_losses(nets, cfg)
+    g = jax.grad(lambda p: actor_loss(p, agent.critic_params, obs, MASK)[0])(
         agent.actor_params)
     out = g["params"]["mlp"]["out"]
     assert np.all(np.asarray(out["kernel"])[:, 3] == 0.0) and float(out["bias"][3]) == 0.0
     assert np.any(np.asarray(out["kernel"])[:, :3] != 0.0)
     # exploration: warm-up random actions and policy noise are masked
     for steps in (0, 10_000):
-        act = np.asarray(T.exploration_action(agent.actor_params, obs, MASK,
-                                              jax.random.PRNGKey(2), steps, cfg, nets))
+        act = np.asarray(T.Learner(ToyEnv(), cfg).explore(agent.actor_params, obs, MASK,
+                                                          jax.random.PRNGKey(2), steps))
         assert np.all(act[:, 3] == 0.0) and np.all(np.abs(act) <= 1.0)
         assert np.all(act[:, :3] != 0.0)
 
@@ -312,7 +321,8 @@ def filled():
 
 def test_delayed_actor_and_target_updates(filled):
     cfg, agent, buf = filled
-    upd = jax.jit(lambda a, k, i: T.update(a, buf, k, MASK, i, cfg))
+    updates = T.Updates(networks.make_networks(cfg, ACT), cfg)
+    upd = jax.jit(lambda a, k, i: updates.update(a, buf, k, MASK, i))
     changed = []
     for i in range(6):
         new, m = upd(agent, jax.random.PRNGKey(10 + i), jnp.int32(i))
@@ -329,9 +339,8 @@ def test_delayed_actor_and_target_updates(filled):
 
 @functools.lru_cache(maxsize=None)
 def _update_many_fn(cfg):
-    nets = networks.make_networks(cfg, ACT)
-    return jax.jit(lambda a, buf, start: T.update_many(a, buf, jax.random.PRNGKey(0), MASK,
-                                                       start, cfg, nets))
+    updates = T.Updates(networks.make_networks(cfg, ACT), cfg)
+    return jax.jit(lambda a, buf, start: updates.many(a, buf, jax.random.PRNGKey(0), MASK, start))
 
 
 @pytest.mark.parametrize("num_envs, start, n_actor", [(4, 0, 2), (3, 0, 1), (3, 1, 2)])
@@ -459,7 +468,8 @@ def test_plain_vmap_matches_population_step(pop):
     n = cfg.vector_steps_per_eval
     bcast = lambda x: jnp.broadcast_to(x, (3,) + x.shape)  # noqa: E731
     naive = s0.replace(env_steps=bcast(s0.env_steps), num_updates=bcast(s0.num_updates))
-    chunk = jax.jit(jax.vmap(lambda st, b: T.train_chunk(st, b, env, cfg, n)))
+    learner = T.Learner(env, cfg)
+    chunk = jax.jit(jax.vmap(lambda st, b: learner.train_chunk(st, b, n)))
     naive, _ = chunk(naive, bodies)
     naive, _ = chunk(naive, bodies)
     assert tree_close(naive.agent, s.agent, atol=1e-5)
@@ -472,12 +482,13 @@ def test_single_body_with_new_style_keys():
     env = ToyEnv(episode_length=20)
     cfg = tiny_cfg(warmup_steps=8, eval_episodes=2)
     body = make_body((1, 0, 1, 0))
-    s = jax.jit(lambda k: T.init(k, env, body, cfg))(jax.random.key(0))
+    learner = T.Learner(env, cfg)
+    s = jax.jit(lambda k: learner.init(k, body))(jax.random.key(0))
     assert s.env_state.obs.shape == (cfg.num_envs, env.observation_size)
-    s, m = jax.jit(lambda s: T.train_chunk(s, body, env, cfg, 5))(s)
+    s, m = jax.jit(lambda s: learner.train_chunk(s, body, 5))(s)
     assert int(s.env_steps) == 20 and int(s.num_updates) == 3 * cfg.num_envs
     assert float(m["critic_updates"]) == 12 and float(m["actor_updates"]) == 6
     acts = np.asarray(s.buffer.data.action[:20])
     assert np.all(acts[:, [1, 3]] == 0) and np.all(acts[:, [0, 2]] != 0)
-    s, ret = jax.jit(lambda s: T.evaluate_and_record(s, body, env, cfg))(s)
+    s, ret = jax.jit(lambda s: learner.evaluate_and_record(s, body))(s)
     assert np.isfinite(float(ret)) and int(s.history.count) == 1

@@ -197,14 +197,15 @@ def _trained_agent(cfg_env, spec, genome, td3, updates=2):
     (masked) observations and actions, and that buffer."""
     from evojax_morph.td3 import networks
     from evojax_morph.td3 import replay
-    from evojax_morph.td3.learner import update
+    from evojax_morph.td3.learner import Updates
 
     task = tasks.get(cfg_env.task)
     n_obs, n_act = task.observation_size(cfg_env, spec), spec.slots
     hinge, ball = slot_masks(genome, spec)
     obs_mask, act_mask = task.obs_mask(cfg_env, hinge, ball, spec), hinge + ball
     k = jax.random.split(jax.random.key(0), 6)
-    agent = networks.init_agent(k[0], n_obs, n_act, td3)
+    nets = networks.make_networks(td3, n_act)
+    agent = networks.init_agent(k[0], nets, n_obs)
     rows = 32
     data = replay.Transition(obs=jax.random.normal(k[1], (rows, n_obs)) * obs_mask,
                              action=jax.random.uniform(k[2], (rows, n_act), minval=-1, maxval=1) * act_mask,
@@ -214,7 +215,7 @@ def _trained_agent(cfg_env, spec, genome, td3, updates=2):
     buf = replay.add(replay.init_buffer(td3.buffer_size, n_obs, n_act), data)
     mask = jnp.asarray(act_mask)
     for i, key in enumerate(jax.random.split(k[5], updates)):
-        agent, _ = update(agent, buf, key, mask, i, td3)
+        agent, _ = Updates(nets, td3).update(agent, buf, key, mask, i)
     return agent, buf, mask, jnp.asarray(obs_mask)
 
 
@@ -224,8 +225,8 @@ def test_an_agent_moved_into_a_grown_template_computes_the_same_functions():
     actions and both critics' values on the same states are those of before; the new entries'
     weights and moments are exactly 0 and stay 0 through further updates."""
     from evojax_morph.td3.config import TD3Config
+    from evojax_morph.td3.learner import Updates
     from evojax_morph.td3.networks import make_networks
-    from evojax_morph.td3.learner import update
 
     cfg, td3 = EnvConfig(), TD3Config(hidden=(32, 32), batch_size=16, buffer_size=64, policy_delay=1)
     old, new = fit([ANT], CAP), _spec(5, 4, "hinge+ball", "sphere+capsule")
@@ -264,7 +265,7 @@ def test_an_agent_moved_into_a_grown_template_computes_the_same_functions():
     moved_agent = jax.tree.map(jnp.asarray, moved_agent)
     moved_buf = jax.tree.map(jnp.asarray, moved_buf)
     for i, k in enumerate(jax.random.split(jax.random.key(9), 2)):
-        moved_agent, _ = update(moved_agent, moved_buf, k, new_mask, 2 + i, td3)
+        moved_agent, _ = Updates(nets_new, td3).update(moved_agent, moved_buf, k, new_mask, 2 + i)
     new_rows_zero(moved_agent)
 
 

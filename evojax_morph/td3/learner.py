@@ -1,4 +1,6 @@
-"""TD3 training for ONE body, and its jitted population version (vmap over bodies).
+"""TD3 training for ONE body (:class:`Learner`: its networks, losses and gradient steps built
+once, every part of training a method over them), and its jitted population version
+(:func:`make_population_train`: vmap over bodies, one device or a mesh).
 
 Per vector step (all under ``lax.scan``; E = cfg.num_envs, U = cfg.updates_per_vector_step):
   1. collect: a = uniform(-1, 1) * mask while env_steps < warmup_steps, else
@@ -31,48 +33,13 @@ from evojax_morph.td3 import replay, sharding
 from evojax_morph.td3.config import TD3Config
 from evojax_morph.td3.fitness import Rule as FitnessRule
 from evojax_morph.td3.fitness import select
-from evojax_morph.td3.losses import actor_loss, critic_loss
+from evojax_morph.td3.losses import make_losses
 from evojax_morph.td3.networks import AgentState, Networks, init_agent, make_networks, polyak
 from evojax_morph.td3.replay import ReplayBuffer, Transition
 from evojax_morph.td3.state import EvalHistory, TrainState, init_history, record_eval, state_axes
 
 _UPDATE_METRICS = ("critic_loss", "q1", "actor_loss", "critic_updates", "actor_updates",
                    "skipped_updates")
-
-
-def init(key: jax.Array, env, body, cfg: TD3Config) -> TrainState:
-    """Fresh state for one body: new agent, empty buffer, reset envs (E = cfg.num_envs)."""
-    k_agent, k_env, k_eval, k_state = jax.random.split(key, 4)
-    if cfg.eval_seed is not None:  # same style (typed / raw) as the given key
-        typed = jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
-        k_eval = (jax.random.key if typed else jax.random.PRNGKey)(cfg.eval_seed)
-    return TrainState(
-        agent=init_agent(k_agent, env.observation_size, env.action_size, cfg),
-        buffer=replay.init_buffer(cfg.buffer_size, env.observation_size, env.action_size,
-                                  cfg.storage_dtype),
-        env_state=env.reset(body, jax.random.split(k_env, cfg.num_envs)),
-        ep_return=jnp.zeros((cfg.num_envs,), jnp.float32),
-        key=k_state,
-        eval_key=k_eval,
-        history=init_history(cfg.history_length),
-        env_steps=jnp.zeros((), jnp.int32),
-        num_updates=jnp.zeros((), jnp.int32),
-    )
-
-
-# ---- collection ----------------------------------------------------------------------
-
-def exploration_action(actor_params, obs, mask, key, env_steps, cfg: TD3Config,
-                       nets: Networks):
-    """(E, obs) -> (E, act): masked uniform random during warm-up, else the masked policy
-    plus masked Gaussian noise, clipped to [-1, 1]. Non-finite entries become 0."""
-    k_rand, k_noise = jax.random.split(key)
-    pi = nets.actor.apply(actor_params, obs, mask)
-    noisy = jnp.clip(pi + cfg.expl_noise * jax.random.normal(k_noise, pi.shape) * mask,
-                     -1.0, 1.0)
-    rand = jax.random.uniform(k_rand, pi.shape, minval=-1.0, maxval=1.0) * mask
-    a = jnp.where(env_steps < cfg.warmup_steps, rand, noisy)
-    return jnp.where(jnp.isfinite(a), a, 0.0)
 
 
 def make_transition(obs, action, next_state) -> Transition:
@@ -85,33 +52,20 @@ def make_transition(obs, action, next_state) -> Transition:
                       terminated=done * (1.0 - trunc))
 
 
-def collect(state: TrainState, body, env, cfg: TD3Config):
-    """One vector step of E envs; stores the finite transitions. -> (state, metrics)."""
-    nets = make_networks(cfg, env.action_size)
-    key, k_act = jax.random.split(state.key)
-    obs = state.env_state.obs
-    action = exploration_action(state.agent.actor_params, obs, body.action_mask, k_act,
-                                state.env_steps, cfg, nets)
-    nxt = env.step(body, state.env_state, action)
-    tr = make_transition(obs, action, nxt)
-    valid = replay.is_finite(tr)
-    buffer = replay.add(state.buffer, tr, valid)
-
-    done = nxt.done > 0
-    ep_ret = state.ep_return + nxt.reward
-    metrics = {
-        "dropped_transitions": jnp.sum(~valid).astype(jnp.float32),
-        "episodes": jnp.sum(done).astype(jnp.float32),
-        "episode_return_sum": jnp.sum(jnp.where(done, ep_ret, 0.0)),
-        "reward": jnp.mean(nxt.reward),
-    }
-    state = state.replace(buffer=buffer, env_state=nxt, key=key,
-                          ep_return=jnp.where(done, 0.0, ep_ret),
-                          env_steps=state.env_steps + cfg.num_envs)
-    return state, metrics
+def episode_length(env) -> int:
+    """The longest episode of ``env``: its config's (MorphEnv) or its own (an env without one)."""
+    cfg = getattr(env, "cfg", None)
+    return int(cfg.episode_length if cfg is not None else env.episode_length)
 
 
-# ---- updates ---------------------------------------------------------------------------
+def fitness(history: EvalHistory, rule: Optional[FitnessRule] = None):
+    """Fitness from an eval history under ``rule`` (``td3.fitness.Rule``, the evolution's
+    ``run.fitness``; default: the maximum over the history, t = 0 included); works on any
+    leading axes (e.g. (pop,)). -inf before any evaluation counts or if the chosen
+    evaluations were non-finite."""
+    return select(jnp, history.returns, history.steps, history.count, rule or FitnessRule(),
+                  best=history.best)[0]
+
 
 def _all_finite(*trees) -> jax.Array:
     ok = jnp.array(True)
@@ -125,43 +79,6 @@ def _select(ok, new, old):
     return jax.tree.map(lambda n, o: jnp.where(ok, n, o), new, old)
 
 
-def critic_update(agent: AgentState, batch: Transition, key, mask, has_data,
-                  cfg: TD3Config, nets: Networks):
-    """One Adam step on both critics. Skipped (state kept) if the loss/grads are
-    non-finite or there is no data. -> (agent, metrics)."""
-    (loss, aux), grads = jax.value_and_grad(critic_loss, has_aux=True)(
-        agent.critic_params, agent.target_actor_params, agent.target_critic_params, batch,
-        key, mask, nets, cfg)
-    upd, opt_state = nets.critic_opt.update(grads, agent.critic_opt_state, agent.critic_params)
-    params = jax.tree.map(lambda p, u: p + u, agent.critic_params, upd)
-    ok = has_data & jnp.isfinite(loss) & _all_finite(grads)
-    agent = agent.replace(
-        critic_params=_select(ok, params, agent.critic_params),
-        critic_opt_state=_select(ok, opt_state, agent.critic_opt_state))
-    m = {"critic_loss": jnp.where(ok, loss, 0.0), "q1": jnp.where(ok, aux["q1"], 0.0),
-         "critic_updates": ok.astype(jnp.float32),
-         "skipped_updates": (has_data & ~ok).astype(jnp.float32)}
-    return agent, m
-
-
-def actor_update(agent: AgentState, obs, mask, has_data, cfg: TD3Config, nets: Networks):
-    """The delayed step: one Adam step on the actor (against the current Q1), then Polyak
-    updates of both targets. Skipped entirely if non-finite or no data. -> (agent, m)."""
-    (loss, _), grads = jax.value_and_grad(actor_loss, has_aux=True)(
-        agent.actor_params, agent.critic_params, obs, mask, nets)
-    upd, opt_state = nets.actor_opt.update(grads, agent.actor_opt_state, agent.actor_params)
-    params = jax.tree.map(lambda p, u: p + u, agent.actor_params, upd)
-    ok = has_data & jnp.isfinite(loss) & _all_finite(grads)
-    new = agent.replace(
-        actor_params=params, actor_opt_state=opt_state,
-        target_actor_params=polyak(agent.target_actor_params, params, cfg.tau),
-        target_critic_params=polyak(agent.target_critic_params, agent.critic_params, cfg.tau))
-    agent = _select(ok, new, agent)
-    m = {"actor_loss": jnp.where(ok, loss, 0.0), "actor_updates": ok.astype(jnp.float32),
-         "skipped_updates": (has_data & ~ok).astype(jnp.float32)}
-    return agent, m
-
-
 def _zero_metrics():
     return {k: jnp.zeros((), jnp.float32) for k in _UPDATE_METRICS}
 
@@ -170,75 +87,234 @@ def _add(m, extra):
     return {k: m[k] + extra.get(k, 0.0) for k in m}
 
 
-def update(agent: AgentState, buffer: ReplayBuffer, key, mask, update_index,
-           cfg: TD3Config, nets: Optional[Networks] = None, actor_due=None):
-    """One TD3 update: sample a batch, critic step, and — when update number
-    ``update_index + 1`` is a multiple of ``policy_delay`` — the actor/target step on the
-    same batch. ``actor_due`` (a Python bool) skips the runtime test when known statically.
-    -> (agent, metrics summed over the update)."""
-    nets = nets or make_networks(cfg, mask.shape[-1])
-    k_batch, k_noise = jax.random.split(key)
-    batch = replay.sample(buffer, k_batch, cfg.batch_size)
-    has_data = buffer.count > 0
-    agent, mc = critic_update(agent, batch, k_noise, mask, has_data, cfg, nets)
-    m = _add(_zero_metrics(), mc)
+# ---- the gradient steps, over networks built once -------------------------------------
 
-    def do_actor(agent):
-        agent, ma = actor_update(agent, batch.obs, mask, has_data, cfg, nets)
-        return agent, _add(_zero_metrics(), ma)
+class Updates:
+    """TD3's gradient steps for ONE body, closing over its networks and losses (Brax's
+    ``make_losses`` style): built once per learner, never per call."""
 
-    if actor_due is None:
-        due = (update_index + 1) % cfg.policy_delay == 0
-        agent, ma = jax.lax.cond(due, do_actor, lambda a: (a, _zero_metrics()), agent)
-    elif actor_due:
-        agent, ma = do_actor(agent)
-    else:
-        ma = _zero_metrics()
-    return agent, {k: m[k] + ma[k] for k in m}
+    def __init__(self, nets: Networks, cfg: TD3Config):
+        self.nets, self.cfg = nets, cfg
+        self.critic_loss, self.actor_loss = make_losses(nets, cfg)
+
+    def critic(self, agent: AgentState, batch: Transition, key, mask, has_data):
+        """One Adam step on both critics. Skipped (state kept) if the loss/grads are
+        non-finite or there is no data. -> (agent, metrics)."""
+        nets = self.nets
+        (loss, aux), grads = jax.value_and_grad(self.critic_loss, has_aux=True)(
+            agent.critic_params, agent.target_actor_params, agent.target_critic_params, batch,
+            key, mask)
+        upd, opt_state = nets.critic_opt.update(grads, agent.critic_opt_state, agent.critic_params)
+        params = jax.tree.map(lambda p, u: p + u, agent.critic_params, upd)
+        ok = has_data & jnp.isfinite(loss) & _all_finite(grads)
+        agent = agent.replace(
+            critic_params=_select(ok, params, agent.critic_params),
+            critic_opt_state=_select(ok, opt_state, agent.critic_opt_state))
+        m = {"critic_loss": jnp.where(ok, loss, 0.0), "q1": jnp.where(ok, aux["q1"], 0.0),
+             "critic_updates": ok.astype(jnp.float32),
+             "skipped_updates": (has_data & ~ok).astype(jnp.float32)}
+        return agent, m
+
+    def actor(self, agent: AgentState, obs, mask, has_data):
+        """The delayed step: one Adam step on the actor (against the current Q1), then Polyak
+        updates of both targets. Skipped entirely if non-finite or no data. -> (agent, m)."""
+        nets, cfg = self.nets, self.cfg
+        (loss, _), grads = jax.value_and_grad(self.actor_loss, has_aux=True)(
+            agent.actor_params, agent.critic_params, obs, mask)
+        upd, opt_state = nets.actor_opt.update(grads, agent.actor_opt_state, agent.actor_params)
+        params = jax.tree.map(lambda p, u: p + u, agent.actor_params, upd)
+        ok = has_data & jnp.isfinite(loss) & _all_finite(grads)
+        new = agent.replace(
+            actor_params=params, actor_opt_state=opt_state,
+            target_actor_params=polyak(agent.target_actor_params, params, cfg.tau),
+            target_critic_params=polyak(agent.target_critic_params, agent.critic_params, cfg.tau))
+        agent = _select(ok, new, agent)
+        m = {"actor_loss": jnp.where(ok, loss, 0.0), "actor_updates": ok.astype(jnp.float32),
+             "skipped_updates": (has_data & ~ok).astype(jnp.float32)}
+        return agent, m
+
+    def update(self, agent: AgentState, buffer: ReplayBuffer, key, mask, update_index, actor_due=None):
+        """One TD3 update: sample a batch, critic step, and — when update number
+        ``update_index + 1`` is a multiple of ``policy_delay`` — the actor/target step on the
+        same batch. ``actor_due`` (a Python bool) skips the runtime test when known statically.
+        -> (agent, metrics summed over the update)."""
+        cfg = self.cfg
+        k_batch, k_noise = jax.random.split(key)
+        batch = replay.sample(buffer, k_batch, cfg.batch_size)
+        has_data = buffer.count > 0
+        agent, mc = self.critic(agent, batch, k_noise, mask, has_data)
+        m = _add(_zero_metrics(), mc)
+
+        def do_actor(agent):
+            agent, ma = self.actor(agent, batch.obs, mask, has_data)
+            return agent, _add(_zero_metrics(), ma)
+
+        if actor_due is None:
+            due = (update_index + 1) % cfg.policy_delay == 0
+            agent, ma = jax.lax.cond(due, do_actor, lambda a: (a, _zero_metrics()), agent)
+        elif actor_due:
+            agent, ma = do_actor(agent)
+        else:
+            ma = _zero_metrics()
+        return agent, {k: m[k] + ma[k] for k in m}
+
+    def many(self, agent: AgentState, buffer: ReplayBuffer, key, mask, num_updates):
+        """U = cfg.updates_per_vector_step updates starting at global update ``num_updates``.
+
+        If U is a multiple of policy_delay, the delayed actor step falls on a fixed position
+        in every block of policy_delay updates, so it is unrolled statically (no cond).
+        -> (agent, summed metrics)."""
+        u, d = self.cfg.updates_per_vector_step, self.cfg.policy_delay
+
+        if u % d == 0:
+            def block(agent, k):
+                ks = jax.random.split(k, d)
+                tot = _zero_metrics()
+                for i in range(d):
+                    agent, m = self.update(agent, buffer, ks[i], mask, None, actor_due=(i == d - 1))
+                    tot = _add(tot, m)
+                return agent, tot
+            agent, ms = jax.lax.scan(block, agent, jax.random.split(key, u // d))
+        else:
+            def one(agent, xs):
+                k, i = xs
+                return self.update(agent, buffer, k, mask, num_updates + i)
+            agent, ms = jax.lax.scan(one, agent, (jax.random.split(key, u), jnp.arange(u)))
+        return agent, jax.tree.map(lambda x: x.sum(0), ms)
 
 
-def update_many(agent: AgentState, buffer: ReplayBuffer, key, mask, num_updates,
-                cfg: TD3Config, nets: Networks):
-    """U = cfg.updates_per_vector_step updates starting at global update ``num_updates``.
+# ---- one body's training on an env ------------------------------------------------------
 
-    If U is a multiple of policy_delay, the delayed actor step falls on a fixed position
-    in every block of policy_delay updates, so it is unrolled statically (no cond).
-    -> (agent, summed metrics)."""
-    u, d = cfg.updates_per_vector_step, cfg.policy_delay
+class Learner:
+    """TD3 for ONE body of ``env`` under ``cfg``: its networks (``nets``), losses and gradient
+    steps (``updates``) built once here, and every part of training a method closing over
+    them. A population is ``jax.vmap`` of these methods (:func:`make_population_train`)."""
 
-    if u % d == 0:
-        def block(agent, k):
-            ks = jax.random.split(k, d)
-            tot = _zero_metrics()
-            for i in range(d):
-                agent, m = update(agent, buffer, ks[i], mask, None, cfg, nets,
-                                  actor_due=(i == d - 1))
-                tot = _add(tot, m)
-            return agent, tot
-        agent, ms = jax.lax.scan(block, agent, jax.random.split(key, u // d))
-    else:
-        def one(agent, xs):
-            k, i = xs
-            return update(agent, buffer, k, mask, num_updates + i, cfg, nets)
-        agent, ms = jax.lax.scan(one, agent, (jax.random.split(key, u), jnp.arange(u)))
-    return agent, jax.tree.map(lambda x: x.sum(0), ms)
+    def __init__(self, env, cfg: TD3Config):
+        self.env, self.cfg = env, cfg
+        self.nets = make_networks(cfg, env.action_size)
+        self.updates = Updates(self.nets, cfg)
 
+    def init(self, key: jax.Array, body) -> TrainState:
+        """Fresh state for one body: new agent, empty buffer, reset envs (E = cfg.num_envs)."""
+        env, cfg = self.env, self.cfg
+        k_agent, k_env, k_eval, k_state = jax.random.split(key, 4)
+        if cfg.eval_seed is not None:  # same style (typed / raw) as the given key
+            typed = jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
+            k_eval = (jax.random.key if typed else jax.random.PRNGKey)(cfg.eval_seed)
+        return TrainState(
+            agent=init_agent(k_agent, self.nets, env.observation_size),
+            buffer=replay.init_buffer(cfg.buffer_size, env.observation_size, env.action_size,
+                                      cfg.storage_dtype),
+            env_state=env.reset(body, jax.random.split(k_env, cfg.num_envs)),
+            ep_return=jnp.zeros((cfg.num_envs,), jnp.float32),
+            key=k_state,
+            eval_key=k_eval,
+            history=init_history(cfg.history_length),
+            env_steps=jnp.zeros((), jnp.int32),
+            num_updates=jnp.zeros((), jnp.int32),
+        )
 
-def vector_step(state: TrainState, body, env, cfg: TD3Config):
-    """Collect one vector step, then (after warm-up) U updates. -> (state, metrics)."""
-    nets = make_networks(cfg, env.action_size)
-    state, m_col = collect(state, body, env, cfg)
-    key, k_upd = jax.random.split(state.key)
-    learn = state.env_steps > cfg.warmup_steps  # more than warmup transitions collected
-    agent, m_upd = jax.lax.cond(
-        learn,
-        lambda a: update_many(a, state.buffer, k_upd, body.action_mask, state.num_updates,
-                              cfg, nets),
-        lambda a: (a, _zero_metrics()),
-        state.agent)
-    u = jnp.where(learn, cfg.updates_per_vector_step, 0).astype(jnp.int32)
-    state = state.replace(agent=agent, key=key, num_updates=state.num_updates + u)
-    return state, {**m_col, **m_upd}
+    # -- collection ----------------------------------------------------------------------
+
+    def explore(self, actor_params, obs, mask, key, env_steps):
+        """(E, obs) -> (E, act): masked uniform random during warm-up, else the masked policy
+        plus masked Gaussian noise, clipped to [-1, 1]. Non-finite entries become 0."""
+        cfg = self.cfg
+        k_rand, k_noise = jax.random.split(key)
+        pi = self.nets.actor.apply(actor_params, obs, mask)
+        noisy = jnp.clip(pi + cfg.expl_noise * jax.random.normal(k_noise, pi.shape) * mask,
+                         -1.0, 1.0)
+        rand = jax.random.uniform(k_rand, pi.shape, minval=-1.0, maxval=1.0) * mask
+        a = jnp.where(env_steps < cfg.warmup_steps, rand, noisy)
+        return jnp.where(jnp.isfinite(a), a, 0.0)
+
+    def collect(self, state: TrainState, body):
+        """One vector step of E envs; stores the finite transitions. -> (state, metrics)."""
+        env, cfg = self.env, self.cfg
+        key, k_act = jax.random.split(state.key)
+        obs = state.env_state.obs
+        action = self.explore(state.agent.actor_params, obs, body.action_mask, k_act, state.env_steps)
+        nxt = env.step(body, state.env_state, action)
+        tr = make_transition(obs, action, nxt)
+        valid = replay.is_finite(tr)
+        buffer = replay.add(state.buffer, tr, valid)
+
+        done = nxt.done > 0
+        ep_ret = state.ep_return + nxt.reward
+        metrics = {
+            "dropped_transitions": jnp.sum(~valid).astype(jnp.float32),
+            "episodes": jnp.sum(done).astype(jnp.float32),
+            "episode_return_sum": jnp.sum(jnp.where(done, ep_ret, 0.0)),
+            "reward": jnp.mean(nxt.reward),
+        }
+        state = state.replace(buffer=buffer, env_state=nxt, key=key,
+                              ep_return=jnp.where(done, 0.0, ep_ret),
+                              env_steps=state.env_steps + cfg.num_envs)
+        return state, metrics
+
+    # -- training ------------------------------------------------------------------------
+
+    def vector_step(self, state: TrainState, body):
+        """Collect one vector step, then (after warm-up) U updates. -> (state, metrics)."""
+        cfg = self.cfg
+        state, m_col = self.collect(state, body)
+        key, k_upd = jax.random.split(state.key)
+        learn = state.env_steps > cfg.warmup_steps  # more than warmup transitions collected
+        agent, m_upd = jax.lax.cond(
+            learn,
+            lambda a: self.updates.many(a, state.buffer, k_upd, body.action_mask, state.num_updates),
+            lambda a: (a, _zero_metrics()),
+            state.agent)
+        u = jnp.where(learn, cfg.updates_per_vector_step, 0).astype(jnp.int32)
+        state = state.replace(agent=agent, key=key, num_updates=state.num_updates + u)
+        return state, {**m_col, **m_upd}
+
+    def train_chunk(self, state: TrainState, body, num_vector_steps: int):
+        """``num_vector_steps`` (static) vector steps under lax.scan -> (state, metrics).
+
+        metrics (scalars): critic_loss, q1, actor_loss (means over the chunk's updates, NaN if
+        none), critic_updates, actor_updates, skipped_updates, dropped_transitions, episodes,
+        train_return (mean return of training episodes that ended in the chunk), reward.
+        """
+        def step(s, _):
+            return self.vector_step(s, body)
+        state, ms = jax.lax.scan(step, state, None, length=num_vector_steps)
+        return state, _summarise(ms)
+
+    # -- evaluation ----------------------------------------------------------------------
+
+    def evaluate(self, state: TrainState, body, key=None, max_steps: Optional[int] = None):
+        """Mean return of cfg.eval_episodes deterministic (noise-free) episodes run as one
+        batch of envs, each summed until its first done, at most ``max_steps`` steps (default:
+        the env's episode length, where the env ends an episode anyway). ``key`` defaults to
+        the state's fixed eval key. -> () float32 (NaN if non-finite)."""
+        env, nets = self.env, self.nets
+        max_steps = episode_length(env) if max_steps is None else max_steps
+        key = state.eval_key if key is None else key
+        n = self.cfg.eval_episodes
+        params, mask = state.agent.actor_params, body.action_mask
+        es = env.reset(body, jax.random.split(key, n))
+
+        def cond(c):
+            t, _, _, alive = c
+            return (t < max_steps) & jnp.any(alive)
+
+        def step(c):
+            t, es, ret, alive = c
+            a = nets.actor.apply(params, es.obs, mask)
+            es = env.step(body, es, jnp.where(jnp.isfinite(a), a, 0.0))
+            ret = ret + jnp.where(alive, es.reward, 0.0)
+            return t + 1, es, ret, alive & (es.done == 0)
+
+        c = (jnp.zeros((), jnp.int32), es, jnp.zeros((n,), jnp.float32), jnp.ones((n,), bool))
+        _, _, ret, _ = jax.lax.while_loop(cond, step, c)
+        return jnp.mean(ret)
+
+    def evaluate_and_record(self, state: TrainState, body):
+        """Evaluate with the fixed eval key and append to the history. -> (state, return)."""
+        ret = self.evaluate(state, body)
+        return state.replace(history=record_eval(state.history, ret, state.env_steps)), ret
 
 
 def _summarise(ms: dict) -> dict:
@@ -257,70 +333,6 @@ def _summarise(ms: dict) -> dict:
         "train_return": safe(s["episode_return_sum"], s["episodes"]),
         "reward": s["reward"] / ms["reward"].shape[0],
     }
-
-
-def train_chunk(state: TrainState, body, env, cfg: TD3Config, num_vector_steps: int):
-    """``num_vector_steps`` (static) vector steps under lax.scan -> (state, metrics).
-
-    metrics (scalars): critic_loss, q1, actor_loss (means over the chunk's updates, NaN if
-    none), critic_updates, actor_updates, skipped_updates, dropped_transitions, episodes,
-    train_return (mean return of training episodes that ended in the chunk), reward.
-    """
-    def step(s, _):
-        return vector_step(s, body, env, cfg)
-    state, ms = jax.lax.scan(step, state, None, length=num_vector_steps)
-    return state, _summarise(ms)
-
-
-# ---- evaluation and fitness --------------------------------------------------------------
-
-def episode_length(env) -> int:
-    """The longest episode of ``env``: its config's (MorphEnv) or its own (an env without one)."""
-    cfg = getattr(env, "cfg", None)
-    return int(cfg.episode_length if cfg is not None else env.episode_length)
-
-
-def evaluate(state: TrainState, body, env, cfg: TD3Config, key=None, max_steps: Optional[int] = None):
-    """Mean return of cfg.eval_episodes deterministic (noise-free) episodes run as one
-    batch of envs, each summed until its first done, at most ``max_steps`` steps (default:
-    the env's episode length, where the env ends an episode anyway). ``key`` defaults to
-    the state's fixed eval key. -> () float32 (NaN if non-finite)."""
-    max_steps = episode_length(env) if max_steps is None else max_steps
-    nets = make_networks(cfg, env.action_size)
-    key = state.eval_key if key is None else key
-    n = cfg.eval_episodes
-    params, mask = state.agent.actor_params, body.action_mask
-    es = env.reset(body, jax.random.split(key, n))
-
-    def cond(c):
-        t, _, _, alive = c
-        return (t < max_steps) & jnp.any(alive)
-
-    def step(c):
-        t, es, ret, alive = c
-        a = nets.actor.apply(params, es.obs, mask)
-        es = env.step(body, es, jnp.where(jnp.isfinite(a), a, 0.0))
-        ret = ret + jnp.where(alive, es.reward, 0.0)
-        return t + 1, es, ret, alive & (es.done == 0)
-
-    c = (jnp.zeros((), jnp.int32), es, jnp.zeros((n,), jnp.float32), jnp.ones((n,), bool))
-    _, _, ret, _ = jax.lax.while_loop(cond, step, c)
-    return jnp.mean(ret)
-
-
-def evaluate_and_record(state: TrainState, body, env, cfg: TD3Config):
-    """Evaluate with the fixed eval key and append to the history. -> (state, return)."""
-    ret = evaluate(state, body, env, cfg)
-    return state.replace(history=record_eval(state.history, ret, state.env_steps)), ret
-
-
-def fitness(history: EvalHistory, rule: Optional[FitnessRule] = None):
-    """Fitness from an eval history under ``rule`` (``evojax_morph.td3.fitness.Rule``, the
-    evolution's ``run.fitness``; default: the maximum over the history, t = 0 included);
-    works on any leading axes (e.g. (pop,)). -inf before any evaluation counts or if the
-    chosen evaluations were non-finite."""
-    return select(jnp, history.returns, history.steps, history.count, rule or FitnessRule(),
-                  best=history.best)[0]
 
 
 # ---- population ------------------------------------------------------------------------
@@ -421,20 +433,22 @@ def make_population_train(env, cfg: TD3Config, *, mesh=None, donate: Optional[bo
     axes = state_axes()
     steps = cfg.vector_steps_per_eval
 
+    learner = Learner(env, cfg)  # its networks, losses and updates: built once, for every program
+
     def _init(key, body):
-        s = init(key, env, body, cfg)
-        s, _ = evaluate_and_record(s, body, env, cfg)
+        s = learner.init(key, body)
+        s, _ = learner.evaluate_and_record(s, body)
         return s
 
     def _step(state, body):
-        state, m = train_chunk(state, body, env, cfg, steps)
-        state, ret = evaluate_and_record(state, body, env, cfg)
+        state, m = learner.train_chunk(state, body, steps)
+        state, ret = learner.evaluate_and_record(state, body)
         m = {**m, "eval_return": ret, "fitness": fitness(state.history, rule),
              "env_steps": state.env_steps}
         return state, m
 
     def _evaluate(state, body):
-        return evaluate(state, body, env, cfg)
+        return learner.evaluate(state, body)
 
     fns = (jax.vmap(_init, in_axes=(0, 0), out_axes=axes),
            jax.vmap(_step, in_axes=(axes, 0), out_axes=(axes, 0)),

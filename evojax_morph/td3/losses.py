@@ -1,4 +1,5 @@
-"""TD3 losses for ONE body (pure functions; B = batch, A = action size).
+"""TD3 losses for ONE body (B = batch, A = action size), made once over the body's networks
+(:func:`make_losses`).
 
 Critic: clipped double-Q with target policy smoothing,
     a' = clip(pi_targ(s') + clip(N(0, policy_noise), ±noise_clip) * mask, -1, 1)
@@ -30,21 +31,29 @@ def target_action(next_pi, key, mask, policy_noise: float, noise_clip: float):
     return jnp.clip(next_pi + eps * mask, -1.0, 1.0)
 
 
-def critic_loss(critic_params, target_actor_params, target_critic_params, batch: Transition,
-                key, mask, nets: Networks, cfg: TD3Config):
-    """Twin-critic TD loss. Returns (loss (), aux dict of scalars)."""
-    next_pi = nets.actor.apply(target_actor_params, batch.next_obs, mask)
-    next_a = target_action(next_pi, key, mask, cfg.policy_noise, cfg.noise_clip)
-    next_q = nets.critic.apply(target_critic_params, batch.next_obs, next_a)  # (2, B)
-    y = jax.lax.stop_gradient(
-        td_target(batch.reward, batch.terminated, next_q[0], next_q[1], cfg.discount))
-    q = nets.critic.apply(critic_params, batch.obs, batch.action)  # (2, B)
-    loss = jnp.mean((q - y[None]) ** 2, axis=-1).sum()
-    return loss, {"critic_loss": loss, "q1": q[0].mean(), "target": y.mean()}
+def make_losses(nets: Networks, cfg: TD3Config):
+    """(critic_loss, actor_loss) of one body, closing over its networks and config (Brax's
+    ``make_losses`` style):
 
+    critic_loss(critic_params, target_actor_params, target_critic_params, batch, key, mask)
+        -> (loss (), aux dict of scalars): the twin-critic TD loss;
+    actor_loss(actor_params, critic_params, obs, mask) -> (loss (), aux):
+        the deterministic policy gradient loss -mean(Q1(s, pi(s))), obs (B, obs).
+    """
 
-def actor_loss(actor_params, critic_params, obs, mask, nets: Networks):
-    """Deterministic policy gradient loss -mean(Q1(s, pi(s))). obs (B, obs) -> ()."""
-    a = nets.actor.apply(actor_params, obs, mask)
-    loss = -nets.q1(critic_params, obs, a).mean()
-    return loss, {"actor_loss": loss}
+    def critic_loss(critic_params, target_actor_params, target_critic_params, batch: Transition, key, mask):
+        next_pi = nets.actor.apply(target_actor_params, batch.next_obs, mask)
+        next_a = target_action(next_pi, key, mask, cfg.policy_noise, cfg.noise_clip)
+        next_q = nets.critic.apply(target_critic_params, batch.next_obs, next_a)  # (2, B)
+        y = jax.lax.stop_gradient(
+            td_target(batch.reward, batch.terminated, next_q[0], next_q[1], cfg.discount))
+        q = nets.critic.apply(critic_params, batch.obs, batch.action)  # (2, B)
+        loss = jnp.mean((q - y[None]) ** 2, axis=-1).sum()
+        return loss, {"critic_loss": loss, "q1": q[0].mean(), "target": y.mean()}
+
+    def actor_loss(actor_params, critic_params, obs, mask):
+        a = nets.actor.apply(actor_params, obs, mask)
+        loss = -nets.q1(critic_params, obs, a).mean()
+        return loss, {"actor_loss": loss}
+
+    return critic_loss, actor_loss

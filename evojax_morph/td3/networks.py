@@ -116,7 +116,8 @@ def _adam(lr: float, max_grad_norm) -> optax.GradientTransformation:
 
 
 def make_networks(cfg: TD3Config, action_size: int) -> Networks:
-    """Flax modules and optax optimisers for the config (cheap; call anywhere)."""
+    """Flax modules and optax optimisers for the config: what a learner builds once
+    (``learner.Learner``) and everything of it closes over."""
     return Networks(
         actor=Actor(tuple(cfg.hidden), action_size, cfg.activation),
         critic=DoubleCritic(tuple(cfg.hidden), cfg.activation),
@@ -137,9 +138,10 @@ class AgentState:
     critic_opt_state: Any
 
 
-def init_agent(key: jax.Array, obs_size: int, action_size: int, cfg: TD3Config) -> AgentState:
-    """Fresh agent; targets start as copies of the online networks."""
-    nets = make_networks(cfg, action_size)
+def init_agent(key: jax.Array, nets: Networks, obs_size: int) -> AgentState:
+    """Fresh agent of the networks ``nets`` for observations of ``obs_size``; targets start
+    as copies of the online networks."""
+    action_size = nets.actor.action_size
     k_actor, k_critic = jax.random.split(key)
     obs = jnp.zeros((1, obs_size), jnp.float32)
     act = jnp.zeros((1, action_size), jnp.float32)
