@@ -40,6 +40,7 @@ from evojax_morph.loop.stopping import Interrupted, StopRequest
 from evojax_morph.sim.env import make_env
 from evojax_morph.store import checkpoint, rundir, lock, metrics, run_config
 from evojax_morph.store.generation import load_template, write_generation
+from evojax_morph.store.summary import summarize
 from evojax_morph.td3 import fitness, learner, pytrees, remap, sharding
 from evojax_morph.td3 import rows as state_rows
 
@@ -231,12 +232,8 @@ def _write_generation(run_dir, generation, cohort, rows, lineage, cfg, wall, say
     write_generation(run_dir, generation, cohort.genomes, rows.fitness, rows.curves, rows.steps, lineage,
                      rows.actors, cohort.roles, cfg.env.physics, template=cohort.layout.spec,
                      fitness_step=at, t0_return=t0_return)
-    evolved = rows.fitness[[r == rundir.ROLE_EVOLVED for r in cohort.roles]]
-    ant = rows.fitness[[r == rundir.ROLE_ANT for r in cohort.roles]]
-    finite = evolved[np.isfinite(evolved)]
-    metrics.write_metrics(run_dir, generation, float(np.max(evolved)),
-                          float(np.mean(finite)) if finite.size else float("-inf"),
-                          float(ant[0]) if ant.size else float("nan"), wall, cfg.run.steps(generation), spread)
+    s = summarize(rows.fitness, cohort.roles)
+    metrics.write_metrics(run_dir, generation, s.best, s.mean, s.ant, wall, cfg.run.steps(generation), spread)
     try:  # here, not at the top: matplotlib is optional (a bare GPU image may lack it)
         from evojax_morph.store import figures
     except ImportError as e:  # matplotlib missing (e.g. a bare GPU image): the data is saved

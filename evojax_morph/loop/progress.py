@@ -178,8 +178,7 @@ class Reporter:
         self.progress.remove_task(self.task)
         self.gen = None  # the heartbeat has nothing to say until the next generation starts
         self.total_steps += env_steps
-        evolved = np.array([f for f, r in zip(fitness, roles) if r == "evolved"])
-        ant = next((f for f, r in zip(fitness, roles) if r != "evolved"), float("nan"))
+        s = summary.summarize(fitness, roles)
         table = Table(title=f"{self._gen(gen)}: {wall_s:.0f} s, {env_steps:,} env steps per body")
         sourced = fitness_step is not None and t0_return is not None
         for col in ("body", "role", "fitness", *(("at step", "t = 0") if sourced else ()), "parents", "operators"):
@@ -197,17 +196,14 @@ class Reporter:
             note = F.t0_note(flags, self._gen(gen), rule)
             if note:
                 self._text(note)
-        best = float(np.max(evolved))
-        self._text(f"{self._gen(gen)}: best {best:.1f}  ant {ant:.1f}  {summary.ant_comparison(best, ant)}")
+        self._text(f"{self._gen(gen)}: best {s.best:.1f}  ant {s.ant:.1f}  {s.versus}")
         if diversity:
             self._text(f"{self._gen(gen)}: diversity {diversity['distinct_legs']} leg counts, "
                        f"{diversity['distinct_joints']} joint patterns, mean genome distance "
                        f"{diversity['genome_distance']:.2f}")
-        ratio = summary.best_over_ant(best, ant)  # None where a ratio means nothing (the Ant's fitness <= 0)
-        if self.tb is not None:
-            finite = evolved[np.isfinite(evolved)]
-            for name, value in (("best", best), ("mean", float(np.mean(finite)) if finite.size else None),
-                                ("ant", ant), ("best_over_ant", ratio), ("wall_s", wall_s)):
+        if self.tb is not None:  # s.ratio: None where a ratio means nothing (the Ant's fitness <= 0)
+            for name, value in (("best", s.best), ("mean", s.mean), ("ant", s.ant), ("best_over_ant", s.ratio),
+                                ("wall_s", wall_s)):
                 self._scalar(f"generation/{name}", value, gen)
             for name, value in (diversity or {}).items():
                 self._scalar(f"diversity/{name}", value, gen)

@@ -5,12 +5,10 @@
   Written to ``RUN/gen_GGG/fitness_curves.png``.
 * :func:`best_vs_ant` — best (and mean) evolved fitness per generation against the Ant
   baseline's fitness. Written to ``RUN/best_vs_ant.png``.
-* :func:`ant_comparison` — the one text that compares the best evolved body with the Ant
-  (a ratio only where it means something), used by the figures' titles, the console line
-  of a run, :func:`evojax_morph.view.query.summary` and the report.
 
-Both read only what :mod:`evojax_morph.store.rundir` wrote (fitness.csv and curves.csv), so they
-can be regenerated at any time: ``python -m evojax_morph.store.figures RUN_DIR``.
+Both read only a generation's files (fitness.csv and curves.csv, ``generation.py``), so they
+can be redrawn at any time (``view.draw`` redraws them into memory for the report); their
+numbers and titles are the generation's summary (``summary.py``), as everywhere else.
 """
 
 from __future__ import annotations
@@ -25,8 +23,8 @@ from matplotlib.figure import Figure
 
 from evojax_morph import files
 from evojax_morph.store import rundir
-from evojax_morph.store.generation import Generation, load_generation
-from evojax_morph.store.summary import ant_comparison
+from evojax_morph.store.generation import load_generation
+from evojax_morph.store.summary import ant_comparison, summarize
 
 _LEGEND_MAX = 12  # bodies labelled individually up to this many
 
@@ -43,11 +41,6 @@ def _finite(x: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(x), x, np.nan)
 
 
-def _ant_fitness(g: Generation) -> float | None:
-    a = _finite(np.array([g.fitness[i] for i in range(g.size) if g.roles[i] == rundir.ROLE_ANT], dtype=float))
-    return float(np.nanmax(a)) if len(a) and not np.all(np.isnan(a)) else None
-
-
 def fitness_curves(run_dir: str | os.PathLike, gen: int, out: str | None = None) -> str:
     """Plot eval return over training for every body of generation ``gen``; returns the PNG path."""
     path = out or os.path.join(rundir.gen_dir(run_dir, gen), rundir.FITNESS_CURVES)
@@ -59,8 +52,8 @@ def fitness_curves_figure(run_dir: str | os.PathLike, gen: int) -> Figure:
     g = load_generation(run_dir, gen)
     fig = Figure(figsize=(8, 5))
     ax = fig.add_subplot()
-    evolved = [i for i in range(g.size) if g.roles[i] == rundir.ROLE_EVOLVED]
-    best = g.best(rundir.ROLE_EVOLVED) if evolved else None
+    s = summarize(g.fitness, g.roles)
+    best = s.best_index
     cmap = matplotlib.colormaps["tab20"]
     label_all = g.size <= _LEGEND_MAX
     for i in range(g.size):
@@ -86,7 +79,7 @@ def fitness_curves_figure(run_dir: str | os.PathLike, gen: int) -> Figure:
     ax.set_ylabel("evaluation return")
     title = f"Generation {gen}: evaluation return per body ({g.size} bodies)"
     if best is not None and rundir.ROLE_ANT in g.roles:
-        title += f"\n{ant_comparison(g.fitness[best], _ant_fitness(g))}"
+        title += f"\n{s.versus}"
     ax.set_title(title)
     ax.grid(alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
@@ -109,12 +102,9 @@ def best_vs_ant_figure(run_dir: str | os.PathLike) -> Figure:
     best, mean, ant = [], [], []
     for gen in gens:
         g = load_generation(run_dir, gen)
-        f = _finite(g.fitness)
-        ev = np.array([f[i] for i in range(g.size) if g.roles[i] == rundir.ROLE_EVOLVED])
-        a = np.array([f[i] for i in range(g.size) if g.roles[i] == rundir.ROLE_ANT])
-        best.append(np.nanmax(ev) if len(ev) and not np.all(np.isnan(ev)) else np.nan)
-        mean.append(np.nanmean(ev) if len(ev) and not np.all(np.isnan(ev)) else np.nan)
-        ant.append(np.nanmax(a) if len(a) and not np.all(np.isnan(a)) else np.nan)
+        s = summarize(g.fitness, g.roles)
+        for series, value in ((best, s.best), (mean, s.mean), (ant, s.ant)):
+            series.append(value if np.isfinite(value) else np.nan)  # NaN: nothing to draw there
     fig = Figure(figsize=(7, 4.5))
     ax = fig.add_subplot()
     marker = "o" if len(gens) <= 50 else None

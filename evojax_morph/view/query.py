@@ -27,7 +27,7 @@ from evojax_morph.evolve.diversity import diversity
 from evojax_morph.store import rundir
 from evojax_morph.store.generation import Generation, load_generation
 from evojax_morph.store.metrics import read_metrics
-from evojax_morph.store.summary import ant_comparison, best_over_ant
+from evojax_morph.store.summary import summarize
 from evojax_morph.td3 import fitness as F
 
 # ---------------------------------------------------------------------------------------
@@ -37,10 +37,6 @@ from evojax_morph.td3 import fitness as F
 def _finite_or_none(x) -> float | None:
     x = float(x)
     return x if math.isfinite(x) else None
-
-
-def _role_values(g: Generation, role: str) -> np.ndarray:
-    return np.array([g.fitness[i] for i in range(g.size) if g.roles[i] == role], dtype=float)
 
 
 def _max_steps(g: Generation) -> int | None:
@@ -54,7 +50,7 @@ def summary(run_dir: str | os.PathLike) -> list[dict]:
     Keys: generation, bodies (evolved bodies), children (bodies born this generation),
     best_individual, best_fitness, mean_fitness (over finite fitness values), ant_fitness,
     best_minus_ant, best_over_ant (None unless both are finite and the Ant's fitness is > 0),
-    vs_ant (the comparison as text, :func:`evojax_morph.store.summary.ant_comparison`), env_steps
+    vs_ant (the comparison as text; all of these the generation's ``store.summary.summarize``), env_steps
     (per body), wall_s, the evolved bodies' diversity (:func:`evojax_morph.evolve.diversity.diversity`,
     from the genomes, so runs written before metrics.csv had it show it too): distinct_legs,
     distinct_joints, genome_distance; trained (bodies trained in the generation: all but the
@@ -69,12 +65,8 @@ def summary(run_dir: str | os.PathLike) -> list[dict]:
     for gen in gens:
         g = load_generation(run_dir, gen)
         evolved = [i for i in range(g.size) if g.roles[i] == rundir.ROLE_EVOLVED]
-        ev = _role_values(g, rundir.ROLE_EVOLVED)
-        ant = _role_values(g, rundir.ROLE_ANT)
-        finite = ev[np.isfinite(ev)]
-        best_i = g.best(rundir.ROLE_EVOLVED) if evolved else None
-        best = _finite_or_none(g.fitness[best_i]) if best_i is not None else None
-        ant_f = _finite_or_none(np.max(ant)) if len(ant) and np.isfinite(ant).any() else None
+        s = summarize(g.fitness, g.roles)
+        best, ant_f = _finite_or_none(s.best), _finite_or_none(s.ant)
         m = metrics.get(gen, {})
         children = sum(1 for i in evolved if g.lineage[i].get("parents"))
         trained = trained_rows(g)
@@ -82,13 +74,13 @@ def summary(run_dir: str | os.PathLike) -> list[dict]:
             "generation": gen,
             "bodies": len(evolved),
             "children": children,
-            "best_individual": best_i,
+            "best_individual": s.best_index,
             "best_fitness": best,
-            "mean_fitness": float(np.mean(finite)) if finite.size else None,
+            "mean_fitness": _finite_or_none(s.mean),
             "ant_fitness": ant_f,
             "best_minus_ant": best - ant_f if best is not None and ant_f is not None else None,
-            "best_over_ant": best_over_ant(best, ant_f),
-            "vs_ant": ant_comparison(best, ant_f),
+            "best_over_ant": s.ratio,
+            "vs_ant": s.versus,
             "env_steps": m.get("env_steps", _max_steps(g)),
             "wall_s": m.get("wall_s"),
             **diversity([g.genomes[i] for i in evolved]),
