@@ -84,7 +84,7 @@ def test_round_trip(run):
     assert g.best() == 0 and g.best(R.ROLE_EVOLVED) == 1
     assert g.latest_eval(1) == (200.0, -3.0)
     assert run_config.env_config(run_config.read_config(d)) == ENV and run_config.td3_config(run_config.read_config(d)) == TD3
-    template = replay.actor_template(TD3, ENV)
+    template = replay.SavedActor(TD3, ENV).template()
     for ind in (0, 1):
         p = generation.load_actor(d, 0, ind, template)
         assert jax.tree.structure(p) == jax.tree.structure(template)
@@ -111,7 +111,7 @@ def test_damaged_files(run, tmp_path):
         (bad / "gen_000" / name).write_bytes(open(os.path.join(d, "gen_000", name), "rb").read())
     (bad / "gen_000" / "actors.npz").write_bytes(b"not a zip")
     with pytest.raises(R.RunDirError, match=r"actors\.npz: cannot read") as e:
-        generation.load_actor(bad, 0, 0, replay.actor_template(TD3, ENV))
+        generation.load_actor(bad, 0, 0, replay.SavedActor(TD3, ENV).template())
     assert "\n" not in str(e.value)
     (bad / "gen_000" / "curves.csv").write_text("individual,eval_index,env_steps,eval_return\n0,0,zero,1\n")
     with pytest.raises(R.RunDirError, match=r"curves\.csv: row 2: not a number"):
@@ -120,7 +120,7 @@ def test_damaged_files(run, tmp_path):
     with pytest.raises(R.RunDirError, match=r"fitness\.csv: header"):
         generation.load_generation(bad, 0)
     with pytest.raises(R.RunDirError, match="different|another network|shape"):
-        generation.load_actor(d, 0, 0, replay.actor_template(TD3.replace(hidden=(8,)), ENV))
+        generation.load_actor(d, 0, 0, replay.SavedActor(TD3.replace(hidden=(8,)), ENV).template())
 
 
 def test_plots(run):
@@ -200,7 +200,7 @@ def test_a_generation_trained_in_a_fitted_template_replays_in_its_layout(run, tm
                        init_actors(2, spec), roles=[R.ROLE_ANT, R.ROLE_EVOLVED], physics=ENV.physics, template=spec)
     assert generation.load_template(d, 0) == spec and generation.load_template(run[0], 0) == template.TemplateSpec.full(CAP)
     with pytest.raises(R.RunDirError, match="shape"):
-        generation.load_actor(d, 0, 1, replay.actor_template(TD3, ENV))
+        generation.load_actor(d, 0, 1, replay.SavedActor(TD3, ENV).template())
     for ind in (0, 1):
         assert cli_render.main([d, "--individual", str(ind), "--out", str(tmp_path / "out"), "--frames", "2",
                             "--size", "32x24", "--episodes", "1", "--allow-mismatch"]) == 0

@@ -63,7 +63,7 @@ from evojax_morph.store import rundir, run_config
 from evojax_morph.store.generation import load_actor, load_generation, load_template
 from evojax_morph.tasks.config import EnvConfig
 from evojax_morph.view.gl import RenderError, setup_gl
-from evojax_morph.view.replay import ReplayCheck, actor_template, make_policy
+from evojax_morph.view.replay import ReplayCheck, SavedActor
 
 DEFAULT_SIZE = (320, 240)
 STILL_SIZE = (640, 480)
@@ -250,12 +250,13 @@ def render_individual(
     except files.OutputError as e:
         raise RenderError(str(e)) from None
     setup_gl()  # a fraction of a second; the actor below needs JAX, seconds
-    params = load_actor(run_dir, gen, ind, actor_template(td3_cfg, env_cfg, spec))
+    actor = SavedActor(td3_cfg, env_cfg, spec)
+    params = load_actor(run_dir, gen, ind, actor.template())
     import mujoco  # here, after setup_gl: mujoco reads MUJOCO_GL when it is first imported
 
     from evojax_morph.sim.cpu import CpuEnv  # (it imports mujoco too)
 
-    policy = make_policy(params, action_mask(genome, spec), td3_cfg, env_cfg, spec)
+    policy = actor.policy(params, action_mask(genome, spec))
 
     replay_cfg = env_cfg  # the batch's evaluations last the env's episodes too
     walker = CpuEnv(genome, replay_cfg, spec)

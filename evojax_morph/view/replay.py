@@ -1,5 +1,5 @@
 """A saved policy replayed on the CPU: the actor rebuilt from ``actors.npz`` and run as a
-numpy function (:func:`make_policy`), and the replay check against the batch's evaluation
+numpy function (:class:`SavedActor`), and the replay check against the batch's evaluation
 (:class:`ReplayCheck`, the one rule and wording ``render``, ``report`` and the notebook show).
 JAX is imported when an actor is built, not with the module.
 """
@@ -77,37 +77,41 @@ def agrees(cpu_return: float, batch_return: float) -> bool:
     return bool(abs(cpu_return - batch_return) <= tolerance(batch_return))
 
 
-def actor_template(td3_cfg, env_cfg, spec=None):
-    """Shapes of one body's actor params (``jax.eval_shape`` of ``Actor.init``) in template
-    ``spec`` (a ``template.TemplateSpec``; default the full template of ``env_cfg.capacity``)."""
-    import jax
-    import jax.numpy as jnp
+class SavedActor:
+    """The actor network of a run's bodies in one template, built once: :meth:`template` its
+    params' shapes (what ``store.generation.load_actor`` rebuilds a saved actor in) and
+    :meth:`policy` the saved policy as a numpy function. ``spec``: the template (a
+    ``TemplateSpec``; default the full template of ``env_cfg.capacity``), whose slots are the
+    actions."""
 
-    from evojax_morph.td3.networks import make_networks  # here: it imports JAX (render checks its request first)
+    def __init__(self, td3_cfg, env_cfg, spec=None):
+        from evojax_morph.td3.networks import make_networks  # here: it imports JAX (render checks its request first)
 
-    spec = template_of(env_cfg, spec)
-    s = spec.slots
-    nets = make_networks(td3_cfg, s)
-    obs = jnp.zeros((1, tasks.get(env_cfg.task).observation_size(env_cfg, spec)), jnp.float32)
-    return jax.eval_shape(lambda: nets.actor.init(jax.random.key(0), obs, jnp.ones((s,))))
+        spec = template_of(env_cfg, spec)
+        self.slots = spec.slots
+        self.obs_size = tasks.get(env_cfg.task).observation_size(env_cfg, spec)
+        self.actor = make_networks(td3_cfg, self.slots).actor
 
+    def template(self):
+        """Shapes of one body's actor params (``jax.eval_shape`` of ``Actor.init``)."""
+        import jax
+        import jax.numpy as jnp
 
-def make_policy(params, mask: np.ndarray, td3_cfg, env_cfg, spec=None) -> Callable[[np.ndarray], np.ndarray]:
-    """obs (obs,) -> action (slots,) numpy: the deterministic actor, run on the CPU; a
-    non-finite action is replaced by 0 (as the batched evaluation does). ``spec``: the
-    template (its slots are the actions; default the full template of ``env_cfg.capacity``)."""
-    import jax
+        obs = jnp.zeros((1, self.obs_size), jnp.float32)
+        return jax.eval_shape(lambda: self.actor.init(jax.random.key(0), obs, jnp.ones((self.slots,))))
 
-    from evojax_morph.td3.networks import make_networks  # here: it imports JAX
+    def policy(self, params, mask: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+        """obs (obs,) -> action (slots,) numpy: the deterministic actor with ``params``, run on
+        the CPU; a non-finite action is replaced by 0 (as the batched evaluation does)."""
+        import jax
 
-    nets = make_networks(td3_cfg, template_of(env_cfg, spec).slots)
-    cpu = jax.devices("cpu")[0]
-    params = jax.device_put(params, cpu)
-    mask = jax.device_put(np.asarray(mask, np.float32), cpu)
-    apply = jax.jit(lambda p, m, o: nets.actor.apply(p, o, m))
+        cpu = jax.devices("cpu")[0]
+        params = jax.device_put(params, cpu)
+        mask = jax.device_put(np.asarray(mask, np.float32), cpu)
+        apply = jax.jit(lambda p, m, o: self.actor.apply(p, o, m))
 
-    def policy(obs: np.ndarray) -> np.ndarray:
-        a = np.asarray(apply(params, mask, jax.device_put(np.asarray(obs, np.float32), cpu)))
-        return np.where(np.isfinite(a), a, 0.0)
+        def policy(obs: np.ndarray) -> np.ndarray:
+            a = np.asarray(apply(params, mask, jax.device_put(np.asarray(obs, np.float32), cpu)))
+            return np.where(np.isfinite(a), a, 0.0)
 
-    return policy
+        return policy
