@@ -11,6 +11,10 @@ from evojax_morph.tasks.config import EnvConfig
 from evojax_morph.sim.env import MorphEnv
 
 POP, ENVS = 4, 2
+# The mixed population fits the smoke preset's 4 x 3 template (what CPU runs train in),
+# which compiles in about 2/3 of the default 6 x 4's time; the fidelity fixture below
+# keeps the default template (its six-legged body fills it).
+CAP = G.Capacity(max_legs=4, max_segments=3)
 
 
 def _mixed_population() -> list[G.Genome]:
@@ -20,7 +24,7 @@ def _mixed_population() -> list[G.Genome]:
 
 @pytest.fixture(scope="module")
 def setup():
-    env = MorphEnv(EnvConfig(episode_length=6))
+    env = MorphEnv(EnvConfig(episode_length=6, capacity=CAP))
     genomes = _mixed_population()
     bodies = env.bodies(genomes)
     reset = jax.jit(env.vmap_reset)
@@ -55,7 +59,7 @@ def test_new_genomes_do_not_recompile(setup):
     from evojax_morph.evolve import operators
     from evojax_morph.evolve import config as evolve_config
 
-    others = operators.init_population(rng, evolve_config.EvolveConfig())[:POP]
+    others = operators.init_population(rng, evolve_config.EvolveConfig(init_legs=(1, 4), init_segments=(1, 3)))[:POP]
     new_bodies = env.bodies(others)
     state = step(new_bodies, reset(new_bodies, keys), _actions(1, env))
     jax.block_until_ready(state)
