@@ -3,7 +3,7 @@
     python benchmarks/healthy_range.py [--preset paper] [--seed 0] [--bodies 10]
 
 The preset's first population (``Evolver.init`` with ``--seed``) and the Ant, each in the CPU
-twin (``CpuEnv``, its own MJCF, the batch's physics) under ``EnvConfig.ant_v5()``: reset
+twin (``CpuEnv``, its own MJCF, the batch's physics) under ``walk.ant_v5_config()``: reset
 without noise, zero actions until the episode ends, once with ``env.healthy_z_mode
 absolute`` (Gymnasium's [0.2, 1] for every body) and once ``relative`` (fitted to each body,
 ``cpu.healthy_range``). Prints each body's rest height, both ranges and episode lengths, and
@@ -24,6 +24,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from evojax_morph import config as C  # noqa: E402
 from evojax_morph.sim import cpu  # noqa: E402
 from evojax_morph.body import genome as G  # noqa: E402
+from evojax_morph.tasks import walk  # noqa: E402
 from evojax_morph.tasks.config import EnvConfig  # noqa: E402
 from evojax_morph.evolve.evolver import Evolver  # noqa: E402
 
@@ -47,7 +48,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     run = C.preset(args.preset)
     population = Evolver(run.evolve, run.env.capacity).init(np.random.default_rng(args.seed)).population
-    relative = EnvConfig.ant_v5(capacity=run.env.capacity)
+    relative = walk.ant_v5_config(capacity=run.env.capacity)
     absolute = dataclasses.replace(relative, healthy_z_mode="absolute")
     rows = [(str(i), g) for i, g in enumerate(population[: args.bodies])] + [("ant", G.ant())]
     print(f"{'body':>4} {'torso':>13} {'rest z':>7} {'absolute range':>15} {'steps':>5} {'z end':>6} "

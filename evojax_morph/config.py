@@ -109,6 +109,7 @@ class RunConfig:
         return _retire(data, base)
 
     def __post_init__(self):
+        tasks.get(self.env.task)  # ConfigError (env.task) naming the registered tasks
         check_capacity(self.evolve, self.env.capacity, "env.capacity")  # the operators get env.capacity
         run, td3 = self.run, self.td3
         if run.fitness == "max-trained" and run.steps(0) <= td3.warmup_steps:

@@ -25,6 +25,7 @@ from evojax_morph import tasks
 from evojax_morph.body._mjx import mjx
 from evojax_morph.sim.cpu import CpuEnv
 from evojax_morph.sim.cpu import init_qpos as cpu_init_qpos
+from evojax_morph.config import RunConfig
 from evojax_morph.tasks.config import EnvConfig
 from evojax_morph.tasks import walk
 from evojax_morph.tasks import base
@@ -45,12 +46,12 @@ def test_registry():
     with pytest.raises(ValueError, match=r"^env\.task: must be one of walk, walk-ant-v5, turn, jump, goal, got 'fly'$"):
         tasks.get("fly")
     with pytest.raises(ValueError, match=r"^env\.task: must be one of"):
-        EnvConfig(task="fly")
+        RunConfig(env=EnvConfig(task="fly"))  # a whole config checks its task (EnvConfig sits below the registry)
     with pytest.raises(ValueError, match=r"^env\.goal_distance: must be 0 <= lower <= upper"):
         EnvConfig(task="goal", goal_distance=(3.0, 1.0))
     assert EnvConfig(task="jump").task == "jump"  # any registered name validates
-    v5 = EnvConfig.ant_v5()
-    assert v5 == walk.ant_v5_config() == tasks.get("walk-ant-v5").default_config()
+    v5 = walk.ant_v5_config()
+    assert v5 == tasks.get("walk-ant-v5").default_config()
     assert (v5.healthy_reward, v5.ctrl_cost_weight, v5.healthy_z) == (1.0, 0.5, (0.2, 1.0))
     assert v5.healthy_z_mode == "relative" and EnvConfig().healthy_z_mode == "absolute"
     assert tasks.get("walk").default_config() == EnvConfig()  # the seed's task is the default
@@ -199,7 +200,7 @@ def test_walk_ant_v5_fits_the_healthy_range_to_each_body():
     from evojax_morph.sim import cpu
     from evojax_morph.body import mjcf
 
-    v5 = EnvConfig.ant_v5(capacity=CAP)
+    v5 = walk.ant_v5_config(capacity=CAP)
     for physics in (v5.physics, mjcf.Physics()):  # the batch's Euler, the seed's RK4
         assert cpu.healthy_range(G.ant(), dataclasses.replace(v5, physics=physics)) == (0.2, 1.0)
     np.testing.assert_array_equal(CpuEnv(G.ant(), v5).healthy_z, [0.2, 1.0])

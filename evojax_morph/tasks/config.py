@@ -1,6 +1,7 @@
 """``EnvConfig``, the environment's settings (the task, the body template, physics, reward
 weights): a module of its own, free of JAX and MJX, so the command line can read and
-validate a config before anything heavy is imported. ``evojax_morph.sim.env`` re-exports it."""
+validate a config before anything heavy is imported. Below the task modules (their
+``default_config`` builds one) and so below the registry, which it does not import."""
 
 from __future__ import annotations
 
@@ -40,9 +41,8 @@ class EnvConfig:
     goal_distance: tuple[float, float] = (2.0, 5.0)  # goal: metres from the start, drawn per episode
 
     def __post_init__(self):
-        from evojax_morph import tasks  # here, not at the top: task modules import this one
-
-        tasks.get(self.task)  # ConfigError naming the registered tasks
+        # env.task is checked against the registry by its users (tasks.get, and RunConfig for a
+        # whole config): the registry imports the task modules, which import this one
         if self.frame_skip < 1:
             raise ConfigError("env.frame_skip", f"must be >= 1, got {self.frame_skip}")
         if self.episode_length < 1:
@@ -59,14 +59,6 @@ class EnvConfig:
         lo, hi = self.goal_distance
         if not 0 <= lo <= hi:
             raise ConfigError("env.goal_distance", f"must be 0 <= lower <= upper, got {self.goal_distance}")
-
-    @classmethod
-    def ant_v5(cls, **kw) -> "EnvConfig":
-        """The ``walk-ant-v5`` task's config: Gymnasium Ant-v5's reward weights, its healthy
-        range the Ant's and fitted to every other body (``healthy_z_mode`` relative)."""
-        from evojax_morph.tasks import walk
-
-        return walk.ant_v5_config(**kw)
 
     @property
     def dt(self) -> float:

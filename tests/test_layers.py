@@ -1,0 +1,52 @@
+"""The package's layers are checked, not promised: the import-linter contracts in
+pyproject.toml ([tool.importlinter]: the folders' order, and no circles within a folder) hold
+for the package as it is, and an upward import added to a copy of it breaks them with a
+message naming that import. import-linter comes with the ``test`` extra (CI installs it)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+pytest.importorskip("importlinter", reason="needs import-linter to check the layers: pip install -e '.[test]' "
+                                           "(or pip install import-linter)")
+
+
+def _lint(root: str) -> subprocess.CompletedProcess:
+    """lint-imports on the package under ``root`` with its pyproject.toml's contracts (no
+    cache written into the tree)."""
+    code = ("import sys; from importlinter.cli import lint_imports; "
+            "sys.exit(lint_imports(config_filename='pyproject.toml', no_cache=True, no_logo=True))")
+    env = {**os.environ, "PYTHONPATH": root}
+    return subprocess.run([sys.executable, "-c", code], cwd=root, env=env, capture_output=True, text=True,
+                          timeout=300)
+
+
+def test_the_import_contracts_hold():
+    p = _lint(ROOT)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "2 kept, 0 broken" in p.stdout, p.stdout
+
+
+def test_an_upward_import_breaks_the_layers_contract_naming_it(tmp_path):
+    """body/genome.py importing the command line (a layer far above it) fails the check, and
+    the report names the importer and the imported module; a circle inside a folder fails the
+    other contract."""
+    shutil.copytree(os.path.join(ROOT, "evojax_morph"), tmp_path / "evojax_morph",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(os.path.join(ROOT, "pyproject.toml"), tmp_path / "pyproject.toml")
+    genome = tmp_path / "evojax_morph" / "body" / "genome.py"
+    genome.write_text(genome.read_text() + "\n\ndef _upward():\n    from evojax_morph.cli import main  # noqa: F401\n")
+    p = _lint(str(tmp_path))
+    assert p.returncode == 1, p.stdout + p.stderr
+    assert "BROKEN" in p.stdout and "evojax_morph.body.genome -> evojax_morph.cli.main" in p.stdout, p.stdout
+
+    genome.write_text(genome.read_text().replace("from evojax_morph.cli import main", "from evojax_morph.body import padded"))
+    p = _lint(str(tmp_path))  # padded imports genome: a circle in body/
+    assert p.returncode == 1 and "No cycles are allowed in evojax_morph.body" in p.stdout, p.stdout
