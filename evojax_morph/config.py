@@ -4,8 +4,9 @@ A run is configured by ``RunConfig`` = ``run`` fields + ``env`` (EnvConfig, with
 ``capacity`` and ``physics``) + ``td3`` (TD3Config) + ``evolve`` (EvolveConfig). Every
 leaf field can be set on the command line as ``--section.field VALUE`` (for example
 ``--td3.batch_size 512`` or ``--env.physics.integrator RK4``) and in a JSON config file
-of the same nesting; the resolved config is saved with every run. ``FIELD_HELP``,
-``CHOICES`` and ``PRESET_HELP`` are what ``--help`` / ``--help-all`` say about them;
+of the same nesting; the resolved config is saved with every run. What ``--help`` /
+``--help-all`` say of a field is written beside it (``fields.described``, in the section's own
+module); ``CHOICES`` and ``PRESET_HELP`` are the allowed values and the presets' lines;
 ``RESUMABLE`` lists what ``--resume`` may change. Importing this module imports no JAX.
 """
 
@@ -27,6 +28,7 @@ from evojax_morph.td3 import fitness as F
 from evojax_morph.td3.config import ACTIVATIONS as TD3_ACTIVATIONS
 from evojax_morph.td3.config import STORAGE_DTYPES as TD3_STORAGE_DTYPES
 from evojax_morph.td3.config import TD3Config
+from evojax_morph.fields import described
 
 
 INHERIT = ("none", "parent")
@@ -48,32 +50,44 @@ def _one_of(path: str, value, choices) -> None:
 class Run:
     """What the evolution loop does (the other sections say how bodies train)."""
 
-    generations: int = 9
-    budget: str = "linear"  # "linear": steps_per_generation x (generation + 1), as the paper; "static"
-    steps_per_generation: int = 50_000  # env steps per body (linear: x generation number)
-    # Survivors (bodies kept into the next generation): "keep" their fitness (published code);
-    # "retrain" from scratch; "continue" training their agent and replay buffer for the
-    # generation's budget (fitness from the new evaluations).
-    survivors: str = "keep"
-    # Children: "parent" starts a child from its first parent's trained agent (actor, critics,
-    # optimiser states; survivors.Inherit); "none" from a fresh one (the seed's)
-    inherit: str = "none"
-    baseline: str = "ant"  # "ant": train the hand-designed Ant in the same batch; "none"
-    # "fit": each generation's padded template fitted to its bodies, grown (never shrunk) when
-    # a child needs more (evojax_morph.body.template); "full": always the env.capacity template
-    template: str = "fit"
-    # "exact": a generation's batch holds the bodies that train (kept survivors leave it, so
-    # generation 1's smaller batch compiles once more); "first": every generation trains in a
-    # batch of generation 0's size, the kept survivors' slots padded with copies whose results
-    # are dropped: one compile per template, for more compute where the device is not latency-bound
-    batch: str = "exact"
-    seed: int = 0
-    devices: int = 0  # devices the population is sharded over; 0 = every visible device (all hosts)
-    # A body's fitness from its evaluations (evojax_morph.td3.fitness): "max" over the history, t = 0
-    # included (the seed's); "max-trained" over those after the warm-up; "mean-last" of the
-    # last fitness_last
-    fitness: str = "max"
-    fitness_last: int = 5
+    generations: int = described(9, "generations to evolve (--resume may raise it)")
+    budget: str = described("linear", "env steps per body in a generation: linear = steps_per_generation x "
+                                      "(generation + 1), as the paper; static = steps_per_generation")
+    steps_per_generation: int = described(50_000, "env steps per body in a generation (the linear budget multiplies "
+                                                  "it)")
+    survivors: str = described("keep", "bodies kept into the next generation: keep their fitness and trained actor "
+                                       "(the published code; not trained again), retrain them from scratch, or "
+                                       "continue training them",
+                                       short="the bodies kept: keep their fitness (the published code), retrain, or "
+                                             "continue")
+    inherit: str = described("none", "children: parent = start from the first parent's trained actor, critics and "
+                                     "optimiser states (replay buffer empty, warm-up kept; where the policy shapes "
+                                     "match), none = fresh",
+                                     short="children start from their first parent's trained agent, or fresh")
+    baseline: str = described("ant", "ant: train the hand-designed Ant in the same batch, for best vs Ant; none "
+                                     "(shortcut --baseline)")
+    template: str = described("fit", "fit: the padded template sized to each generation's bodies (legs, segments, "
+                                     "joint kinds, torso shapes; grown, never shrunk, so a run compiles a program "
+                                     "per growth); full: always env.capacity's, with every part")
+    batch: str = described("exact", "exact = a generation's batch holds only the bodies that train (kept survivors "
+                                    "leave it: one more compile in generation 1); first = every generation pads to "
+                                    "generation 0's batch size (the padding's results dropped): one compile per "
+                                    "template, more compute per generation once survivors are kept")
+    seed: int = described(0, "seed of the evolution and of every JAX key")
+    devices: int = described(0, "devices the population is sharded over, 0 = every visible device (shortcut "
+                                "--devices; --resume may change it)")
+    fitness: str = described("max", "a body's fitness from its evaluations (every td3.eval_every env steps and one "
+                                    "at t = 0, before any update): max = the maximum over all of them, t = 0 "
+                                    "included (the seed's rule; reproduces the paper, but at short budgets ranks "
+                                    "bodies by how well their untrained policy stands still: under the seed's reward"
+                                    " the untrained Ant's -8.8 beat every later evaluation through 100k steps); max-"
+                                    "trained = the maximum over the evaluations after td3.warmup_steps (learning "
+                                    "started; for every body alike, continued and inheriting ones too): ranks what "
+                                    "TD3 taught; mean-last = the mean of the last fitness_last evaluations: robust "
+                                    "to one lucky evaluation, rewards where training ended",
+                                    short="max incl. t = 0 (the paper's; short budgets rank untrained policies), "
+                                          "max-trained (what TD3 taught), mean-last (robust)")
+    fitness_last: int = described(5, "evaluations run.fitness mean-last averages (all of them when there are fewer)")
 
     def __post_init__(self):
         if self.devices < 0:
@@ -298,150 +312,10 @@ def resolve(preset_name: str, file_data: dict | None, flat_overrides: dict[str, 
         raise as_config_error(e, "config") from None
 
 
-# ---------------------------------------------------------------------------------------
-# what the command line says about every field (--help-all)
-
-# One line per leaf field. tests/test_train.py checks that every field has one, so a new
-# field is documented where it is added.
-FIELD_HELP = {
-    "run.generations": "generations to evolve (--resume may raise it)",
-    "run.budget": "env steps per body in a generation: linear = steps_per_generation x (generation + 1), as the "
-                  "paper; static = steps_per_generation",
-    "run.steps_per_generation": "env steps per body in a generation (the linear budget multiplies it)",
-    "run.survivors": "bodies kept into the next generation: keep their fitness and trained actor (the published "
-                     "code; not trained again), retrain them from scratch, or continue training them",
-    "run.inherit": "children: parent = start from the first parent's trained actor, critics and optimiser "
-                   "states (replay buffer empty, warm-up kept; where the policy shapes match), none = fresh",
-    "run.baseline": "ant: train the hand-designed Ant in the same batch, for best vs Ant; none (shortcut --baseline)",
-    "run.batch": "exact = a generation's batch holds only the bodies that train (kept survivors leave it: "
-                 "one more compile in generation 1); first = every generation pads to generation 0's batch "
-                 "size (the padding's results dropped): one compile per template, more compute per "
-                 "generation once survivors are kept",
-    "run.template": "fit: the padded template sized to each generation's bodies (legs, segments, joint kinds, "
-                    "torso shapes; grown, never shrunk, so a run compiles a program per growth); full: always "
-                    "env.capacity's, with every part",
-    "run.seed": "seed of the evolution and of every JAX key",
-    "run.devices": "devices the population is sharded over, 0 = every visible device (shortcut --devices; "
-                   "--resume may change it)",
-    "run.fitness": "a body's fitness from its evaluations (every td3.eval_every env steps and one at t = 0, before "
-                   "any update): max = the maximum over all of them, t = 0 included (the seed's rule; reproduces "
-                   "the paper, but at short budgets ranks bodies by how well their untrained policy stands still: "
-                   "under the seed's reward the untrained Ant's -8.8 beat every later evaluation through 100k "
-                   "steps); max-trained = the maximum over the evaluations after td3.warmup_steps (learning "
-                   "started; for every body alike, continued and inheriting ones too): ranks what TD3 taught; "
-                   "mean-last = the mean of the last fitness_last evaluations: robust to one lucky evaluation, "
-                   "rewards where training ended",
-    "run.fitness_last": "evaluations run.fitness mean-last averages (all of them when there are fewer)",
-    "env.task": "the task every body learns (evojax_morph/tasks; it brings its own env defaults): "
-                "walk = the seed's reward, walk-ant-v5 = Gymnasium Ant-v5's weights, turn = yaw rate, "
-                "jump = torso height, goal = velocity towards a floor point drawn per episode",
-    "env.capacity.max_legs": "legs of the padded template every genome fits into",
-    "env.capacity.max_segments": "segments per leg of the padded template",
-    "env.physics.timestep": "simulation timestep in seconds",
-    "env.physics.integrator": "MuJoCo integrator (the seed: RK4)",
-    "env.physics.solver": "constraint solver",
-    "env.physics.cone": "friction cone (pyramidal: exported models replay differently, see the README)",
-    "env.physics.iterations": "constraint solver iterations",
-    "env.physics.ls_iterations": "constraint solver line-search iterations",
-    "env.physics.self_collision": "segments collide with everything, as the seed's code; false: only with the floor",
-    "env.physics.eulerdamp": "implicit joint damping in the Euler integrator (MuJoCo's eulerdamp flag)",
-    "env.physics.start_height": "torso start height in metres (raised when a body would start in the floor)",
-    "env.frame_skip": "physics steps per control step",
-    "env.episode_length": "control steps per episode, in training and evaluation",
-    "env.forward_weight": "reward weight of the torso's x-velocity",
-    "env.ctrl_cost_weight": "cost weight of sum(action^2)",
-    "env.contact_cost_weight": "cost weight of sum(clip(cfrc_ext, -1, 1)^2)",
-    "env.healthy_reward": "reward per step while the torso is within healthy_z (Gymnasium Ant-v5: 1)",
-    "env.healthy_z": "[low, high]: an episode ends when the torso height leaves it (healthy_z_mode relative: "
-                     "the Ant's range, fitted to each body)",
-    "env.healthy_z_mode": "absolute = every body's episode ends outside env.healthy_z (the seed's); relative = "
-                          "env.healthy_z is the Ant's range and each body gets it fitted to its own size: the "
-                          "lower end scaled by its rest height over the Ant's (the torso heights both settle at "
-                          "under zero actions), the upper end by its start height over the Ant's (walk-ant-v5's "
-                          "default: Gymnasium's [0.2, 1] is the Ant's)",
-    "env.reset_noise": "scale of the random perturbation of the initial joint positions and velocities",
-    "env.contact_forces": "external contact forces in the observation and the contact cost",
-    "env.goal_distance": "[low, high] metres from the start of the goal task's target, drawn per episode",
-    "env.max_velocity": "a |qvel| beyond this counts as a blown-up simulation, like NaN",
-    "td3.warmup_steps": "env steps of uniform random actions before learning starts",
-    "td3.expl_noise": "std of the Gaussian exploration noise (actions are in [-1, 1])",
-    "td3.batch_size": "transitions per gradient update",
-    "td3.discount": "TD discount",
-    "td3.tau": "Polyak rate of the target networks",
-    "td3.policy_noise": "std of the target policy smoothing noise",
-    "td3.noise_clip": "target policy smoothing noise is clipped to +-this",
-    "td3.policy_delay": "the actor and the targets update on every this-th critic update",
-    "td3.hidden": "hidden layer widths of the actor and the critics",
-    "td3.activation": "hidden activation of the actor and the critics (the actor's output is tanh)",
-    "td3.actor_lr": "Adam learning rate of the actor",
-    "td3.critic_lr": "Adam learning rate of the critics",
-    "td3.max_grad_norm": "global-norm gradient clipping; null = off, as the reference",
-    "td3.buffer_size": "replay capacity in transitions, per body",
-    "td3.storage_dtype": "dtype of stored observations and actions",
-    "td3.num_envs": "parallel envs per body",
-    "td3.updates_per_env_step": "gradient updates per env step: int(num_envs x this) per vector step, at least 1",
-    "td3.eval_every": "env steps between evaluations (one evaluation chunk; Ctrl-C stops between chunks)",
-    "td3.eval_episodes": "deterministic episodes per evaluation, run in parallel",
-    "td3.eval_seed": "every evaluation resets its envs from this seed; null = a fixed per-body key",
-    "td3.history_length": "evaluations kept per body (the running max is exact regardless)",
-    "evolve.population": "evolved bodies per generation (the Ant baseline comes on top)",
-    "evolve.num_parents": "truncation: the fittest bodies selected as parents (tournament, aging: unused)",
-    "evolve.breeds": "breedings per generation; each makes 2 children, which replace the least fit (aging: the "
-                     "oldest)",
-    "evolve.selection": "truncation = the fittest breed, children replace the least fit (the seed's); tournament = "
-                        "parents by k-tournaments, children replace the least fit; aging = parents by k-tournaments, "
-                        "children replace the oldest (ties: the least fit), DERL-style",
-    "evolve.tournament_size": "tournament, aging: bodies drawn per tournament (its fittest becomes a parent)",
-    "evolve.seed_genomes": "the first population from these genomes instead of random ones: \"ant\" or genome "
-                           "JSON files, then mutated copies of them (e.g. --evolve.seed_genomes ant)",
-    "evolve.seed_unmutated": "unmutated copies of each seed genome in the first population (mutated copies "
-                             "fill the rest)",
-    "evolve.p_micro": "probability of a micro mutation, per child",
-    "evolve.p_macro": "probability of a macro mutation, per child",
-    "evolve.init_legs": "[min, max] legs of an initial body (inclusive)",
-    "evolve.init_segments": "[min, max] segments per leg of an initial body (inclusive)",
-    "evolve.p_sphere": "probability that an initial body is a sphere, else a capsule",
-    "evolve.sphere_radius_mean": "initial sphere radius ~ N(mean, std), at most max",
-    "evolve.sphere_radius_std": "see sphere_radius_mean",
-    "evolve.sphere_radius_max": "see sphere_radius_mean",
-    "evolve.capsule_radius": "radius of an initial capsule body",
-    "evolve.capsule_length_mean": "initial capsule length ~ N(mean, std), at most max",
-    "evolve.capsule_length_std": "see capsule_length_mean",
-    "evolve.capsule_length_max": "see capsule_length_mean",
-    "evolve.segment_radius": "radius of every leg segment",
-    "evolve.segment_length_max": "initial segment length ~ U[0, this)",
-    "evolve.p_hinge": "probability that a segment's joint is a hinge, else a ball",
-    "evolve.hinge_axis_scale": "each component of an initial hinge axis ~ U[0, this)",
-    "evolve.p_restricted": "probability that a joint's range is restricted",
-    "evolve.range_lower": "[lo, hi] of a restricted range's lower bound in degrees (inclusive)",
-    "evolve.range_upper_max": "a restricted range's upper bound = randint(lower + 1, this), degrees",
-    "evolve.ball_cone_min": "a ball joint's cone = clip(|lower|, this, 180), degrees",
-    "evolve.attach_scale": "leg attachment radius = this x the body's extent",
-    "evolve.gear": "motor gear of every new segment",
-    "evolve.p_body": "micro: probability per genome of resampling the body",
-    "evolve.p_range": "micro: probability per restricted segment of perturbing its range",
-    "evolve.range_sigma": "micro: std of a range perturbation, degrees",
-    "evolve.p_axis": "micro: probability per hinge segment of perturbing its axis",
-    "evolve.axis_sigma": "micro: each axis component *= 1 + N(0, this)",
-    "evolve.p_length": "micro: probability per segment of scaling its length",
-    "evolve.micro_length_mean": "micro: length *= min(|N(mean, std)|, max)",
-    "evolve.micro_length_std": "see micro_length_mean",
-    "evolve.micro_length_max": "see micro_length_mean",
-    "evolve.p_remove_leg": "macro: probability per genome with more than 1 leg of removing one",
-    "evolve.p_add_leg": "macro: probability per genome below capacity of adding a leg",
-    "evolve.p_remove_segment": "macro: probability per leg with more than 1 segment of removing one (never the first)",
-    "evolve.p_append_segment": "macro: probability per leg below capacity of appending a segment",
-    "evolve.p_macro_length": "macro: probability per segment of length *= |N(mean, std)|",
-    "evolve.macro_length_mean": "see p_macro_length",
-    "evolve.macro_length_std": "see p_macro_length",
-    "evolve.p_flip_joint": "macro: probability per segment of switching hinge <-> ball (fresh axis and range)",
-    "evolve.min_size": "floor of every length and radius an operator writes, metres",
-}
-
-# Allowed values of the fields that take one of a few strings (the dataclasses refuse others).
+# Allowed values of the fields that take one of a few strings (the dataclasses refuse others);
+# env.task's are the registry's when asked (choices()), a task registered later included.
 CHOICES = {
     "run.budget": BUDGETS,
-    "env.task": tasks.names(),
     "run.survivors": SURVIVORS,
     "run.inherit": INHERIT,
     "evolve.selection": SELECTIONS,
@@ -456,6 +330,11 @@ CHOICES = {
     "td3.activation": TD3_ACTIVATIONS,
     "td3.storage_dtype": TD3_STORAGE_DTYPES,
 }
+
+def choices() -> dict[str, tuple]:
+    """CHOICES with env.task's: every task registered now."""
+    return {**CHOICES, "env.task": tasks.names()}
+
 
 # What ``--resume`` may change: more (or fewer, not below the done) generations, and where it runs.
 RESUMABLE = ("run.generations", "run.devices")

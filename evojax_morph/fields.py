@@ -5,7 +5,8 @@ Every section of a run's config (``config.RunConfig``'s ``run``, ``env``, ``td3`
 dataclass defined in its own layer. This module reads and writes any of them without knowing
 which: :func:`to_dict` / :func:`from_dict` (every error a ``ConfigError`` naming the field's
 dotted path), :func:`leaf_fields` (what the command line offers), :func:`parse_cli_value`,
-:func:`nest` and :func:`get_path`. A section whose older files hold fields that are no longer
+:func:`nest` and :func:`get_path`; what the command line says of a field is written beside
+it (:func:`described`) and read back by :func:`field_help`. A section whose older files hold fields that are no longer
 fields translates them first: its class's ``upgrade(data, base)``, if it has one
 (``config.RunConfig``'s). Imports nothing of the package but ``errors``.
 """
@@ -104,6 +105,27 @@ def _coerce(value, hint, current, path):
             raise ConfigError(path, f"must be a string, got {value!r}")
         return value
     return value
+
+
+def described(default, help: str, short: str | None = None):
+    """A config field with what the command line says of it, written once beside the field:
+    ``help`` (``--help-all``; ``--help`` for the common fields) and ``short`` (``--help``'s
+    line where ``help`` runs long). :func:`field_help` reads them back."""
+    return dataclasses.field(default=default, metadata={"help": help, "short": short})
+
+
+def field_help(cfg, path: str = "") -> dict[str, tuple[str | None, str | None]]:
+    """{path: (help, short)} of every leaf field of the config dataclass ``cfg`` (None where
+    a field has no :func:`described` text)."""
+    out = {}
+    for f in dataclasses.fields(cfg):
+        p = f"{path}.{f.name}" if path else f.name
+        v = getattr(cfg, f.name)
+        if dataclasses.is_dataclass(v):
+            out.update(field_help(v, p))
+        else:
+            out[p] = (f.metadata.get("help"), f.metadata.get("short"))
+    return out
 
 
 def leaf_fields(cfg, path: str = ""):

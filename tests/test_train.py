@@ -245,12 +245,16 @@ def test_help_is_short_and_help_all_documents_every_field(capsys, monkeypatch):
     entries = [line.split()[0] for line in full.splitlines() if line.startswith("  --")]
     assert len(entries) == len(set(entries))  # nothing twice
     paths = [p for p, _, _ in fields.leaf_fields(C.preset("smoke"))]
-    assert set(C.FIELD_HELP) == set(paths)  # every field has a description, none is stale
+    described = fields.field_help(C.preset("smoke"))  # each field's own text (fields.described)
+    assert not [p for p in paths if not described[p][0]]  # every field has a description
     assert sorted(entries) == sorted(f"--{p}" for p in paths)
     flat = " ".join(full.split())
     for p in paths:
-        assert C.FIELD_HELP[p] in flat, p
-    for p, choices in C.CHOICES.items():
+        assert described[p][0] in flat, p
+        assert described[p][1] is None or described[p][1] in " ".join(short.split()), p  # --help's shorter text
+    for name in tasks.names():  # env.task's text lists every task by its own summary
+        assert f"{name} = {tasks.get(name).summary}" in flat, name
+    for p, choices in C.choices().items():
         assert f"--{p} {{{','.join(choices)}}}" in full, p
     assert "(default keep)" in flat and "(default 64; paper 256)" in flat
 
@@ -260,7 +264,7 @@ def test_choices_are_what_the_config_accepts():
     from evojax_morph import fields
     from evojax_morph import errors
 
-    for path, choices in C.CHOICES.items():
+    for path, choices in C.choices().items():
         for value in choices:
             assert fields.get_path(C.resolve("smoke", None, {path: value}), path) == value
         with pytest.raises(errors.ConfigError, match=path.split(".")[-1]):
@@ -273,7 +277,7 @@ def test_a_named_task_brings_its_defaults_under_the_preset_and_overrides():
     from evojax_morph import tasks
     from evojax_morph import config as C
 
-    assert C.CHOICES["env.task"] == tasks.names()
+    assert C.choices()["env.task"] == tasks.names()
     cfg = C.resolve("smoke", None, {"env.task": "jump"})
     jump, smoke = tasks.get("jump").default_config(), C.preset("smoke")
     assert (cfg.env.healthy_reward, cfg.env.healthy_z) == (jump.healthy_reward, jump.healthy_z)

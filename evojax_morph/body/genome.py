@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from evojax_morph.files import atomic_write
+from evojax_morph.fields import described
 
 FORMAT = "evojax-morph/genome@1"
 DEFAULT_GEAR = 100.0  # the seed's motor gear; the hand-designed Ant uses 150
@@ -45,8 +46,8 @@ class Capacity:
     breeding two such parents commonly yields. Operators never exceed them.
     """
 
-    max_legs: int = 6
-    max_segments: int = 4
+    max_legs: int = described(6, "legs of the padded template every genome fits into")
+    max_segments: int = described(4, "segments per leg of the padded template")
 
     def __post_init__(self):
         if self.max_legs < 1 or self.max_segments < 1:

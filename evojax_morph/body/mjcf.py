@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from evojax_morph.body import genome as G
 from evojax_morph.body.template import TemplateSpec, as_spec
 from evojax_morph.errors import ConfigError
+from evojax_morph.fields import described
 
 # Template constants. Chosen by measuring padded vs. per-genome trajectories (README).
 HELD_RANGE_DEG = 1e-4  # held hinge: +-this; held ball: cone of this
@@ -61,18 +62,20 @@ class Physics:
     environment may choose faster ones (see ``evojax_morph.sim.env``).
     """
 
-    timestep: float = 0.01
-    integrator: str = "RK4"  # Euler | RK4 | implicitfast
-    solver: str = "Newton"  # Newton | CG
+    timestep: float = described(0.01, "simulation timestep in seconds")
+    integrator: str = described("RK4", "MuJoCo integrator (the seed: RK4)")
+    solver: str = described("Newton", "constraint solver")
     # Elliptic friction cones: a pyramidal cone depends on the contact's tangent frame,
     # which MJX and MuJoCo C choose differently for capsule-plane contacts, so an exported
     # model would not replay what the batch simulated (the seed used MuJoCo's pyramidal).
-    cone: str = "elliptic"  # elliptic | pyramidal
-    iterations: int = 100
-    ls_iterations: int = 50
-    self_collision: bool = False  # seed: True (segments collide with everything)
-    eulerdamp: bool = True
-    start_height: float = 0.75  # raised when a body would start in the floor
+    cone: str = described("elliptic", "friction cone (pyramidal: exported models replay differently, see the README)")
+    iterations: int = described(100, "constraint solver iterations")
+    ls_iterations: int = described(50, "constraint solver line-search iterations")
+    self_collision: bool = described(False, "segments collide with everything, as the seed's code; false: only with "
+                                            "the floor")
+    eulerdamp: bool = described(True, "implicit joint damping in the Euler integrator (MuJoCo's eulerdamp flag)")
+    start_height: float = described(0.75, "torso start height in metres (raised when a body would start in the "
+                                          "floor)")
 
     def __post_init__(self):
         if self.integrator not in ("Euler", "RK4", "implicitfast"):

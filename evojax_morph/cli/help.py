@@ -9,7 +9,7 @@ import textwrap
 import typing
 
 from evojax_morph import config as C
-from evojax_morph import fields
+from evojax_morph import fields, tasks
 from evojax_morph.cli.ctrl_c import PROG
 from evojax_morph.loop import stopping
 
@@ -18,15 +18,6 @@ SECTIONS = {"run": "what the evolution loop does", "env": "the task (env.task) a
 COMMON_FIELDS = ("run.generations", "run.steps_per_generation", "run.survivors", "run.seed", "env.task",
                  "evolve.population", "evolve.selection", "run.inherit", "run.fitness", "td3.batch_size",
                  "td3.num_envs")
-# --help's one-line texts for common fields whose full description (--help-all) runs long
-SHORT_TEXT = {
-    "run.survivors": "the bodies kept: keep their fitness (the published code), retrain, or continue",
-    "env.task": "the task every body learns (each brings its own env defaults; README: Tasks)",
-    "evolve.selection": "who breeds and who leaves (README: Populations and selection)",
-    "run.inherit": "children start from their first parent's trained agent, or fresh",
-    "run.fitness": "max incl. t = 0 (the paper's; short budgets rank untrained policies), max-trained (what "
-                   "TD3 taught), mean-last (robust)",
-}
 
 
 def _width() -> int:
@@ -45,34 +36,34 @@ def _entry(left: str, text: str, indent: int = 2, column: int = 30) -> str:
     return lead + "\n" + textwrap.fill(text, width, initial_indent=pad, subsequent_indent=pad)
 
 
-def _metavar(path: str, hint) -> str:
-    if path in C.CHOICES:
-        return "{" + ",".join(C.CHOICES[path]) + "}"
+def _metavar(path: str, hint, choices: dict) -> str:
+    if path in choices:
+        return "{" + ",".join(choices[path]) + "}"
     args = typing.get_args(hint)
     if type(None) in args:
-        return _metavar(path, next(a for a in args if a is not type(None))) + "|null"
+        return _metavar(path, next(a for a in args if a is not type(None)), choices) + "|null"
     if typing.get_origin(hint) is tuple:
-        inner = [_metavar(path, a) for a in args if a is not Ellipsis]
+        inner = [_metavar(path, a, choices) for a in args if a is not Ellipsis]
         return "[" + ",".join(inner) + (",..." if Ellipsis in args else "") + "]"
     return {bool: "{true,false}", int: "N", float: "X", str: "TEXT"}.get(hint, "V")
 
 
 def _field_entries():
-    """(path, metavar, description with defaults) of every field."""
+    """(path, metavar, description with defaults, --help's shorter description or None) of
+    every field; the descriptions are the fields' own (``fields.described``), env.task's
+    followed by every registered task's summary."""
+    smoke = C.preset("smoke")
     paper = {path: value for path, value, _ in fields.leaf_fields(C.preset("paper"))}
-    for path, value, hint in fields.leaf_fields(C.preset("smoke")):
+    described, choices = fields.field_help(smoke), C.choices()
+    for path, value, hint in fields.leaf_fields(smoke):
         default = f"default {show(value)}"
         if paper[path] != value:
             default += f"; paper {show(paper[path])}"
-        text = C.FIELD_HELP.get(path, "(not described yet: add it to config.FIELD_HELP)")
-        yield path, _metavar(path, hint), f"{text} ({default})"
-
-
-def _short(path: str, text: str) -> str:
-    """``text`` (a field's description and defaults) with SHORT_TEXT's description, if any."""
-    if path not in SHORT_TEXT:
-        return text
-    return f"{SHORT_TEXT[path]} ({text.rpartition(' (')[2]}"
+        text, short = described[path]
+        text = text or "(not described yet: give the field a fields.described text)"
+        if path == "env.task":
+            text += ": " + ", ".join(f"{name} = {tasks.get(name).summary}" for name in tasks.names())
+        yield path, _metavar(path, hint, choices), f"{text} ({default})", short and f"{short} ({default})"
 
 
 def show(value) -> str:
@@ -81,7 +72,7 @@ def show(value) -> str:
 
 
 def short_help() -> str:
-    fields = {path: (mv, text) for path, mv, text in _field_entries()}
+    fields = {path: (mv, short or text) for path, mv, text, short in _field_entries()}
     lines = [
         f"usage: {PROG} [--preset NAME] [--config FILE] [--run-dir DIR] [--section.field V ...]",
         f"       {PROG} --resume RUN_DIR [--run.generations N] [--devices N] [--max-wall SECONDS]",
@@ -103,7 +94,7 @@ def short_help() -> str:
         _entry("-h, --help", "this help"),
         "",
         "common fields (every field: --help-all):",
-        *[_entry(f"--{p} {fields[p][0]}", _short(p, fields[p][1])) for p in COMMON_FIELDS],
+        *[_entry(f"--{p} {fields[p][0]}", fields[p][1]) for p in COMMON_FIELDS],
         "",
         "Ctrl-C stops after the current evaluation chunk (again: at once); completed generations stay saved.",
     ]
@@ -120,7 +111,7 @@ def full_help() -> str:
                       _width()),
     ]
     section = None
-    for path, mv, text in _field_entries():
+    for path, mv, text, _ in _field_entries():
         if path.split(".")[0] != section:
             section = path.split(".")[0]
             lines += ["", f"{section}: {SECTIONS[section]}"]

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 from evojax_morph.body import genome as G
 from evojax_morph.errors import ConfigError
+from evojax_morph.fields import described
 
 CONE_MAX = 180.0  # the genome format's largest ball cone (degrees)
 SELECTIONS = ("truncation", "tournament", "aging")
@@ -22,69 +23,79 @@ class EvolveConfig:
     """Every number of the seed's evolution; the defaults reproduce it.
 
     Ranges given as ``(lo, hi)`` pairs of ints are inclusive. Probabilities are per event
-    (per genome, per leg or per segment, as the field comment says).
+    (per genome, per leg or per segment, as each field's description says).
     """
 
     # Generation loop
-    population: int = 10
-    num_parents: int = 2
-    breeds: int = 3  # each breed makes 2 children, which replace the least fit
-    p_micro: float = 1.0  # per child
-    p_macro: float = 1.0  # per child
-    # Selection (module docstring): "truncation" (the seed's), "tournament" or "aging"
-    selection: str = "truncation"
-    tournament_size: int = 4  # tournament and aging: bodies drawn per tournament (at most all)
+    population: int = described(10, "evolved bodies per generation (the Ant baseline comes on top)")
+    num_parents: int = described(2, "truncation: the fittest bodies selected as parents (tournament, aging: unused)")
+    breeds: int = described(3, "breedings per generation; each makes 2 children, which replace the least fit (aging:"
+                               " the oldest)")
+    p_micro: float = described(1.0, "probability of a micro mutation, per child")
+    p_macro: float = described(1.0, "probability of a macro mutation, per child")
+    selection: str = described("truncation", "truncation = the fittest breed, children replace the least fit (the "
+                                             "seed's); tournament = parents by k-tournaments, children replace the "
+                                             "least fit; aging = parents by k-tournaments, children replace the "
+                                             "oldest (ties: the least fit), DERL-style",
+                                             short="who breeds and who leaves (README: Populations and selection)")
+    tournament_size: int = described(4, "tournament, aging: bodies drawn per tournament (its fittest becomes a "
+                                        "parent)")
 
-    # Seeding (module docstring): the first population from these genomes, "ant" or genome
-    # JSON files, instead of random ones; () = random (the seed's)
-    seed_genomes: tuple[str, ...] = ()
-    seed_unmutated: int = 1  # unmutated copies of each seed genome; mutated copies fill the rest
+    # Seeding
+    seed_genomes: tuple[str, ...] = described((), "the first population from these genomes instead of random ones: "
+                                                  "\"ant\" or genome JSON files, then mutated copies of them (e.g. "
+                                                  "--evolve.seed_genomes ant)")
+    seed_unmutated: int = described(1, "unmutated copies of each seed genome in the first population (mutated copies"
+                                       " fill the rest)")
 
     # Initialisation
-    init_legs: tuple[int, int] = (1, 5)
-    init_segments: tuple[int, int] = (1, 4)  # per leg
-    p_sphere: float = 0.5  # else capsule
-    sphere_radius_mean: float = 0.25
-    sphere_radius_std: float = 0.1
-    sphere_radius_max: float = 1.0
-    capsule_radius: float = 0.08
-    capsule_length_mean: float = 0.75
-    capsule_length_std: float = 0.1
-    capsule_length_max: float = 1.0
-    segment_radius: float = 0.08
-    segment_length_max: float = 0.5  # U[0, max)
-    p_hinge: float = 0.5  # else ball
-    hinge_axis_scale: float = 3.0  # each component U[0, scale)
-    p_restricted: float = 0.5
-    range_lower: tuple[int, int] = (-120, 119)  # degrees, randint inclusive
-    range_upper_max: int = 120  # upper = randint(lower + 1, this)
-    ball_cone_min: float = 1.0  # cone = clip(|lower|, this, 180)
-    attach_scale: float = 1.05  # attachment radius = this * body extent
-    gear: float = G.DEFAULT_GEAR
+    init_legs: tuple[int, int] = described((1, 5), "[min, max] legs of an initial body (inclusive)")
+    init_segments: tuple[int, int] = described((1, 4), "[min, max] segments per leg of an initial body (inclusive)")
+    p_sphere: float = described(0.5, "probability that an initial body is a sphere, else a capsule")
+    sphere_radius_mean: float = described(0.25, "initial sphere radius ~ N(mean, std), at most max")
+    sphere_radius_std: float = described(0.1, "see sphere_radius_mean")
+    sphere_radius_max: float = described(1.0, "see sphere_radius_mean")
+    capsule_radius: float = described(0.08, "radius of an initial capsule body")
+    capsule_length_mean: float = described(0.75, "initial capsule length ~ N(mean, std), at most max")
+    capsule_length_std: float = described(0.1, "see capsule_length_mean")
+    capsule_length_max: float = described(1.0, "see capsule_length_mean")
+    segment_radius: float = described(0.08, "radius of every leg segment")
+    segment_length_max: float = described(0.5, "initial segment length ~ U[0, this)")
+    p_hinge: float = described(0.5, "probability that a segment's joint is a hinge, else a ball")
+    hinge_axis_scale: float = described(3.0, "each component of an initial hinge axis ~ U[0, this)")
+    p_restricted: float = described(0.5, "probability that a joint's range is restricted")
+    range_lower: tuple[int, int] = described((-120, 119), "[lo, hi] of a restricted range's lower bound in degrees "
+                                                          "(inclusive)")
+    range_upper_max: int = described(120, "a restricted range's upper bound = randint(lower + 1, this), degrees")
+    ball_cone_min: float = described(1.0, "a ball joint's cone = clip(|lower|, this, 180), degrees")
+    attach_scale: float = described(1.05, "leg attachment radius = this x the body's extent")
+    gear: float = described(G.DEFAULT_GEAR, "motor gear of every new segment")
 
     # Micro mutation
-    p_body: float = 0.1  # per genome: resample the body
-    p_range: float = 0.75  # per restricted segment
-    range_sigma: float = 10.0  # degrees
-    p_axis: float = 0.75  # per hinge segment
-    axis_sigma: float = 1.0  # component *= 1 + N(0, sigma)
-    p_length: float = 0.75  # per segment
-    micro_length_mean: float = 0.75  # length *= min(|N(mean, std)|, max)
-    micro_length_std: float = 0.1
-    micro_length_max: float = 1.0
+    p_body: float = described(0.1, "micro: probability per genome of resampling the body")
+    p_range: float = described(0.75, "micro: probability per restricted segment of perturbing its range")
+    range_sigma: float = described(10.0, "micro: std of a range perturbation, degrees")
+    p_axis: float = described(0.75, "micro: probability per hinge segment of perturbing its axis")
+    axis_sigma: float = described(1.0, "micro: each axis component *= 1 + N(0, this)")
+    p_length: float = described(0.75, "micro: probability per segment of scaling its length")
+    micro_length_mean: float = described(0.75, "micro: length *= min(|N(mean, std)|, max)")
+    micro_length_std: float = described(0.1, "see micro_length_mean")
+    micro_length_max: float = described(1.0, "see micro_length_mean")
 
     # Macro mutation
-    p_remove_leg: float = 0.1  # per genome with > 1 leg
-    p_add_leg: float = 0.1  # per genome below capacity
-    p_remove_segment: float = 0.01  # per leg with > 1 segment (never the first)
-    p_append_segment: float = 0.01  # per leg below capacity
-    p_macro_length: float = 0.3  # per segment: length *= |N(mean, std)|
-    macro_length_mean: float = 0.75
-    macro_length_std: float = 0.15
-    p_flip_joint: float = 0.1  # per segment: hinge <-> ball with a fresh axis and range
+    p_remove_leg: float = described(0.1, "macro: probability per genome with more than 1 leg of removing one")
+    p_add_leg: float = described(0.1, "macro: probability per genome below capacity of adding a leg")
+    p_remove_segment: float = described(0.01, "macro: probability per leg with more than 1 segment of removing one "
+                                              "(never the first)")
+    p_append_segment: float = described(0.01, "macro: probability per leg below capacity of appending a segment")
+    p_macro_length: float = described(0.3, "macro: probability per segment of length *= |N(mean, std)|")
+    macro_length_mean: float = described(0.75, "see p_macro_length")
+    macro_length_std: float = described(0.15, "see p_macro_length")
+    p_flip_joint: float = described(0.1, "macro: probability per segment of switching hinge <-> ball (fresh axis and"
+                                         " range)")
 
     # Limits
-    min_size: float = 0.02  # floor for every length and radius an operator writes
+    min_size: float = described(0.02, "floor of every length and radius an operator writes, metres")
 
     def __post_init__(self):
         for f in dataclasses.fields(self):

@@ -10,6 +10,7 @@ import dataclasses
 from evojax_morph.body import genome as G
 from evojax_morph.body import mjcf
 from evojax_morph.errors import ConfigError
+from evojax_morph.fields import described
 
 # env.healthy_z_mode: how env.healthy_z applies to a body (cpu.healthy_range)
 HEALTHY_Z_MODES = ("absolute", "relative")
@@ -22,23 +23,34 @@ class EnvConfig:
     the seed's RK4. ``task`` names a registered task (``evojax_morph.tasks``), whose
     ``default_config()`` gives its own defaults; the weights below are its reward's."""
 
-    task: str = "walk"
+    # its --help text ends with every registered task's summary (cli/help.py)
+    task: str = described("walk", "the task every body learns (evojax_morph/tasks; it brings its own env defaults)",
+                          short="the task every body learns (each brings its own env defaults; README: Tasks)")
     capacity: G.Capacity = G.Capacity()
     physics: mjcf.Physics = mjcf.Physics(integrator="Euler", iterations=4, ls_iterations=8)
-    frame_skip: int = 5
-    episode_length: int = 1000
-    forward_weight: float = 1.0  # the task's main term (walk: x-velocity; turn: yaw rate; jump: height; goal: progress)
-    ctrl_cost_weight: float = 0.05
-    contact_cost_weight: float = 5e-4
-    healthy_reward: float = 0.0
-    healthy_z: tuple[float, float] = (0.0, 2.0)
-    # "absolute": healthy_z for every body (the seed's walk); "relative": healthy_z is the Ant's
-    # range, fitted to each body's rest and start heights (walk-ant-v5; cpu.healthy_range)
-    healthy_z_mode: str = "absolute"
-    reset_noise: float = 0.1
-    contact_forces: bool = True  # in the observation and the contact cost (needs rne_postconstraint)
-    max_velocity: float = 1e3  # |qvel| beyond this counts as a blown-up simulation, like NaN
-    goal_distance: tuple[float, float] = (2.0, 5.0)  # goal: metres from the start, drawn per episode
+    frame_skip: int = described(5, "physics steps per control step")
+    episode_length: int = described(1000, "control steps per episode, in training and evaluation")
+    forward_weight: float = described(1.0, "reward weight of the task's main term (walk: the torso's x-velocity; "
+                                           "turn: yaw rate; jump: height; goal: progress)")
+    ctrl_cost_weight: float = described(0.05, "cost weight of sum(action^2)")
+    contact_cost_weight: float = described(5e-4, "cost weight of sum(clip(cfrc_ext, -1, 1)^2)")
+    healthy_reward: float = described(0.0, "reward per step while the torso is within healthy_z (Gymnasium Ant-v5: "
+                                           "1)")
+    healthy_z: tuple[float, float] = described((0.0, 2.0), "[low, high]: an episode ends when the torso height "
+                                                           "leaves it (healthy_z_mode relative: the Ant's range, "
+                                                           "fitted to each body)")
+    healthy_z_mode: str = described("absolute", "absolute = every body's episode ends outside env.healthy_z (the "
+                                                "seed's); relative = env.healthy_z is the Ant's range and each body "
+                                                "gets it fitted to its own size: the lower end scaled by its rest "
+                                                "height over the Ant's (the torso heights both settle at under zero "
+                                                "actions), the upper end by its start height over the Ant's (walk-"
+                                                "ant-v5's default: Gymnasium's [0.2, 1] is the Ant's)")
+    reset_noise: float = described(0.1, "scale of the random perturbation of the initial joint positions and "
+                                        "velocities")
+    contact_forces: bool = described(True, "external contact forces in the observation and the contact cost")
+    max_velocity: float = described(1e3, "a |qvel| beyond this counts as a blown-up simulation, like NaN")
+    goal_distance: tuple[float, float] = described((2.0, 5.0), "[low, high] metres from the start of the goal task's"
+                                                               " target, drawn per episode")
 
     def __post_init__(self):
         # env.task is checked against the registry by its users (tasks.get, and RunConfig for a

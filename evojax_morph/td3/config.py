@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from typing import Optional
 
 from evojax_morph.errors import ConfigError
+from evojax_morph.fields import described
 
 STORAGE_DTYPES = ("float32", "bfloat16")
 ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "silu")
@@ -50,60 +51,41 @@ def _is_num(x) -> bool:
 class TD3Config:
     """Every TD3 setting. Defaults follow Fujimoto's reference implementation.
 
-    Fields (env steps = transitions of one env; E = ``num_envs``):
-      warmup_steps: env steps of uniform random (masked) actions before learning starts;
-        no gradient updates happen until more than this many transitions were collected.
-      expl_noise: std of the Gaussian exploration noise added to the policy (actions in
-        [-1, 1], so this is × max_action).
-      batch_size: transitions per gradient update (sampled uniformly with replacement).
-      discount, tau: TD discount and Polyak rate of the target networks.
-      policy_noise, noise_clip: target policy smoothing, noise N(0, policy_noise)
-        clipped to ±noise_clip.
-      policy_delay: actor and both targets are updated on every ``policy_delay``-th
-        critic update.
-      hidden, activation: hidden layer widths and activation of actor and critics
-        (the actor's output is tanh).
-      actor_lr, critic_lr: Adam learning rates. max_grad_norm: optional global-norm
-        gradient clipping (None = off, as in the reference).
-      buffer_size: replay capacity in transitions, per body.
-      storage_dtype: dtype of stored observations/actions ("float32" | "bfloat16";
-        rewards and flags stay float32/bool).
-      num_envs: parallel envs per body.
-      updates_per_env_step: gradient updates per env step; per vector step
-        ``int(num_envs * updates_per_env_step)`` updates are done (must be >= 1).
-      eval_every: env steps between evaluations (rounded up to whole vector steps).
-      eval_episodes: deterministic episodes per evaluation (run in parallel).
-      eval_seed: every evaluation of every body resets its envs from this fixed seed (as
-        the reference does); None = a fixed per-body key drawn from the init key.
-      history_length: evaluations kept in the per-body history ring (the running max
-        is exact regardless).
+    Each field's description is beside it (``described``; ``--help-all`` prints them). Env
+    steps are transitions of one env; a vector step is ``num_envs`` of them. No gradient update
+    happens until more than ``warmup_steps`` transitions were collected; batches are sampled
+    uniformly with replacement; rewards and flags are stored as float32/bool whatever
+    ``storage_dtype`` says.
 
     A body's fitness is read off its evaluations by a selection rule, not a learner
     setting: ``run.fitness`` (``td3/fitness.py``; once ``td3.fitness`` and
     ``td3.fitness_k``, which config files may still hold, see ``config.RETIRED``).
     """
 
-    warmup_steps: int = 25_000
-    expl_noise: float = 0.1
-    batch_size: int = 256
-    discount: float = 0.99
-    tau: float = 0.005
-    policy_noise: float = 0.2
-    noise_clip: float = 0.5
-    policy_delay: int = 2
-    hidden: tuple[int, ...] = (256, 256)
-    activation: str = "relu"
-    actor_lr: float = 3e-4
-    critic_lr: float = 3e-4
-    max_grad_norm: Optional[float] = None
-    buffer_size: int = 1_000_000
-    storage_dtype: str = "float32"
-    num_envs: int = 1
-    updates_per_env_step: float = 1.0
-    eval_every: int = 5_000
-    eval_episodes: int = 10
-    eval_seed: Optional[int] = 100
-    history_length: int = 256
+    warmup_steps: int = described(25_000, "env steps of uniform random actions before learning starts")
+    expl_noise: float = described(0.1, "std of the Gaussian exploration noise (actions are in [-1, 1])")
+    batch_size: int = described(256, "transitions per gradient update")
+    discount: float = described(0.99, "TD discount")
+    tau: float = described(0.005, "Polyak rate of the target networks")
+    policy_noise: float = described(0.2, "std of the target policy smoothing noise")
+    noise_clip: float = described(0.5, "target policy smoothing noise is clipped to +-this")
+    policy_delay: int = described(2, "the actor and the targets update on every this-th critic update")
+    hidden: tuple[int, ...] = described((256, 256), "hidden layer widths of the actor and the critics")
+    activation: str = described("relu", "hidden activation of the actor and the critics (the actor's output is tanh)")
+    actor_lr: float = described(3e-4, "Adam learning rate of the actor")
+    critic_lr: float = described(3e-4, "Adam learning rate of the critics")
+    max_grad_norm: Optional[float] = described(None, "global-norm gradient clipping; null = off, as the reference")
+    buffer_size: int = described(1_000_000, "replay capacity in transitions, per body")
+    storage_dtype: str = described("float32", "dtype of stored observations and actions")
+    num_envs: int = described(1, "parallel envs per body")
+    updates_per_env_step: float = described(1.0, "gradient updates per env step: int(num_envs x this) per vector "
+                                                 "step, at least 1")
+    eval_every: int = described(5_000, "env steps between evaluations (one evaluation chunk; Ctrl-C stops between "
+                                       "chunks)")
+    eval_episodes: int = described(10, "deterministic episodes per evaluation, run in parallel")
+    eval_seed: Optional[int] = described(100, "every evaluation resets its envs from this seed; null = a fixed per-"
+                                              "body key")
+    history_length: int = described(256, "evaluations kept per body (the running max is exact regardless)")
 
     def __post_init__(self):
         if isinstance(self.hidden, list):

@@ -96,7 +96,7 @@ _CHECK_JS = """
 """
 
 
-# run.fitness in a few words, for the page's line on it (config.FIELD_HELP has the whole text)
+# run.fitness in a few words, for the page's line on it (config.Run.fitness's --help-all text has the whole of it)
 _RULES = {"max": "the maximum over every evaluation, t = 0 included: the seed's rule",
           "max-trained": "the maximum over the evaluations after the warm-up: what training taught",
           "mean-last": "the mean of the last run.fitness_last evaluations"}
