@@ -35,7 +35,8 @@ CAP = G.Capacity(max_legs=4, max_segments=3)  # every example genome fits; a sma
 
 
 def test_registry():
-    assert tasks.names() == ("walk", "walk-ant-v5", "turn", "jump", "goal")
+    names = tasks.names()
+    assert names[0] == "walk" and len(set(names)) == len(names) and {"walk-ant-v5", "turn", "jump", "goal"} <= set(names)
     for name in tasks.names():
         task = tasks.get(name)
         assert task.name == name and task.summary
@@ -43,7 +44,7 @@ def test_registry():
         assert task.default_config(episode_length=7).episode_length == 7
         cfg = task.default_config(capacity=CAP)
         assert task.observation_size(cfg) == base.proprioception_size(cfg) + task.extra_size
-    with pytest.raises(ValueError, match=r"^env\.task: must be one of walk, walk-ant-v5, turn, jump, goal, got 'fly'$"):
+    with pytest.raises(ValueError, match=rf"^env\.task: must be one of {', '.join(names)}, got 'fly'$"):
         tasks.get("fly")
     with pytest.raises(ValueError, match=r"^env\.task: must be one of"):
         RunConfig(env=EnvConfig(task="fly"))  # a whole config checks its task (EnvConfig sits below the registry)

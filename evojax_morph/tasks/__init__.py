@@ -1,4 +1,5 @@
-"""The task registry: a task is one file here and one line in ``_TASKS``.
+"""The task registry: a task is one file here and one line in ``_TASKS`` (or, defined
+elsewhere, one :func:`register` call); its ``summary`` is what ``--help-all`` says of it.
 
 A task (:class:`base.Task`) is pure functions of the simulator state (reward, and unless it
 replaces them the body's observation, its mask and the torso-height termination) that the
@@ -33,3 +34,13 @@ def get(name: str) -> Task:
         return _TASKS[name]
     except (KeyError, TypeError):
         raise ConfigError("env.task", f"must be one of {', '.join(_TASKS)}, got {name!r}") from None
+
+
+def register(task: Task) -> Task:
+    """Add ``task`` under its name (a task defined outside this folder: a test's, a user's
+    module); from then on ``env.task`` takes it, on the command line too. A name that is
+    taken is a ValueError."""
+    if task.name in _TASKS:
+        raise ValueError(f"task {task.name!r} is registered already")
+    _TASKS[task.name] = task
+    return task
