@@ -83,7 +83,7 @@ class RenderResult:
     frames: int
     check: ReplayCheck  # the replay check of the replayed episodes (the rendered one first)
     episode_steps: int = 0  # control steps of the rendered episode
-    ended: str | None = None  # why the rendered episode ended before its length (CpuWalker.termination)
+    ended: str | None = None  # why the rendered episode ended before its length (CpuEnv.termination)
     ended_at: float | None = None  # when, in seconds of simulated time
     after_end_frames: int = 0  # video frames past the end (red border)
     after_end_seconds: float = 0.0  # the simulated time they show
