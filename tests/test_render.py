@@ -271,11 +271,11 @@ def test_one_replay_check_one_rule_one_wording():
 
 
 def test_gl_backend_is_not_chosen_on_import():
-    """Importing render / api / report leaves MUJOCO_GL alone (issue 13): the CLIs and the
+    """Importing render / query / draw / report leaves MUJOCO_GL alone (issue 13): the CLIs and the
     rendering functions choose it by calling gl.setup_gl()."""
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "PYOPENGL_PLATFORM")}
     env["PYTHONPATH"] = ROOT + os.pathsep + env.get("PYTHONPATH", "")
-    code = ("import os, sys; from evojax_morph.view import api, render, report; "
+    code = ("import os, sys; from evojax_morph.view import draw, query, render, report; "
             "print(repr(os.environ.get('MUJOCO_GL')), 'mujoco' in sys.modules)")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT, timeout=120)
     assert p.returncode == 0, p.stderr

@@ -27,8 +27,6 @@ ARTIFACTS = os.path.join(ROOT, "test-artifacts")
 # MUJOCO_GL as tests/conftest.py chose it
 ENV = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": ROOT + os.pathsep + os.environ.get("PYTHONPATH", "")}
 
-from evojax_morph.view import render as view_render  # noqa: E402
-from evojax_morph.view import query as view_query  # noqa: E402
 from evojax_morph.view import draw  # noqa: E402
 from evojax_morph import config as C  # noqa: E402
 from evojax_morph import fields  # noqa: E402
@@ -36,7 +34,6 @@ from evojax_morph.body import genome as G  # noqa: E402
 from evojax_morph.store import figures  # noqa: E402
 from evojax_morph.store import summary as store_summary  # noqa: E402
 from evojax_morph.view import query  # noqa: E402
-from evojax_morph.view import render  # noqa: E402
 from evojax_morph.view import report  # noqa: E402
 from evojax_morph.cli import report as cli_report  # noqa: E402
 from evojax_morph.store import rundir as R  # noqa: E402
@@ -46,7 +43,6 @@ from evojax_morph import files  # noqa: E402
 from evojax_morph.store import formats  # noqa: E402
 from evojax_morph.store import run_config  # noqa: E402
 from evojax_morph import tasks  # noqa: E402
-from evojax_morph.view import draw as views  # noqa: E402
 from evojax_morph.evolve.evolver import Evolver  # noqa: E402
 
 
@@ -125,10 +121,10 @@ def test_queries_and_views(run_dir):
     anc = query.ancestry(run_dir, 1, child)
     assert anc[0]["individual"] == child and anc[0]["origin"] == "child"
     assert {r["generation"] for r in anc[1:]} == {0} and len(anc) == 3  # the child and its two parents
-    svg = views.lineage_svg(run_dir, highlight=(1, child))
+    svg = draw.lineage_svg(run_dir, highlight=(1, child))
     assert svg.count('class="node') == 10 and svg.count('class="edge') == 7 and "#cc0000" in svg
     assert query.describe_ops(["breed", "micro", "micro:length", "macro", "macro:add_leg"]) == "micro(length) macro(+leg)"
-    t = views.html_table(pop, ["individual", "fitness"], table_id="t")
+    t = draw.html_table(pop, ["individual", "fitness"], table_id="t")
     assert t.startswith('<table class="ej-table" id="t"') and t.count("<tr") == 6
     births = query.births(lin)
     assert [(b["generation"], b["individual"]) for b in births] == [(1, r["individual"]) for r in pop if r["origin"] == "child"]
@@ -139,8 +135,6 @@ def test_queries_and_views(run_dir):
     assert len(cur) == 5 and cur[0]["env_steps"] == [200, 400, 600]
     assert cur[0]["returns"][2] is None  # the missing evaluation
     assert cur[1]["returns"] == pytest.approx(list(g1.curves[1]))
-    # the old single import still names the same functions
-    assert view_query.summary is query.summary and draw.lineage_svg is views.lineage_svg and view_render.animate is render.animate
 
 
 def test_body_images(gl, run_dir):
@@ -242,7 +236,7 @@ def negative_ant_run(run_dir, tmp_path_factory):
 
 
 def test_negative_ant_is_worded_the_same_everywhere(negative_ant_run, tmp_path):
-    """view_query.summary, the report (overview and tables), both figures' titles and the run's console
+    """query.summary, the report (overview and tables), both figures' titles and the run's console
     line all show store_summary.ant_comparison's text: a difference, not a ratio, for a negative Ant."""
     d = negative_ant_run
     g = generation.load_generation(d, 1)

@@ -1,4 +1,3 @@
 """Looking at a run directory: ``query`` (a run as plain data) -> ``draw`` (that data as HTML,
 SVG and PNG) and ``render`` (MuJoCo pictures; ``gl`` chooses the OpenGL backend, ``replay``
-replays and checks a saved policy) -> ``report`` (one HTML page); ``api`` has them under one
-name (the notebook's)."""
+replays and checks a saved policy) -> ``report`` (one HTML page)."""

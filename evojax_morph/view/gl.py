@@ -70,7 +70,7 @@ def setup_gl() -> str:
     """Choose MuJoCo's OpenGL backend and check that it loads; returns its name.
 
     Call before mujoco is first imported (MuJoCo reads ``MUJOCO_GL`` then): the CLIs and
-    the api functions that render do. ``MUJOCO_GL`` set: kept. Unset with no display:
+    ``view.render``'s functions do. ``MUJOCO_GL`` set: kept. Unset with no display:
     ``egl`` with an NVIDIA device, else ``osmesa``, whichever's library loads (written to
     ``MUJOCO_GL``). With a display: MuJoCo's default (glfw). Raises RenderError (one line
     with the fix) when the backend's library is missing."""
