@@ -1,7 +1,7 @@
 """What one body's training carries, as pytrees: :class:`TrainState` (agent, replay buffer,
 env state, keys, counters) and its evaluation ring :class:`EvalHistory`; a population's
 TrainState has a leading (pop,) axis everywhere but the two shared step counters
-(:func:`state_axes`). The learner (``learner.py``) steps it, the device mesh (``mesh.py``)
+(:func:`state_axes`). The learner (``learner.py``) steps it, the device mesh (``sharding.py``)
 splits it, ``rows.py`` moves rows of it between generations."""
 
 from __future__ import annotations

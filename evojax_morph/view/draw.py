@@ -4,7 +4,7 @@ The inputs are :mod:`evojax_morph.view.query`'s rows and :class:`~evojax_morph.v
 (or a run directory to query), images as arrays or bytes; the outputs are strings and
 bytes, shown anywhere: in a notebook (``IPython.display.HTML / SVG / Image``) or inlined
 into one page. Nothing here needs OpenGL (MuJoCo pictures come from
-:mod:`evojax_morph.render`).
+:mod:`evojax_morph.view.render`).
 
 * :func:`html_table` (rows as a ``<table>``), :func:`lineage_svg` (the family tree);
 * :func:`fitness_curves_png`, :func:`best_vs_ant_png` (the paper's figures, as PNG bytes);

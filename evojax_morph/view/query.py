@@ -2,7 +2,7 @@
 
 Everything here reads what :mod:`evojax_morph.store.rundir` wrote and returns Python values with
 no HTML, figure or MuJoCo in them; :mod:`evojax_morph.view.draw` draws them and
-:mod:`evojax_morph.report` puts them on one page.
+:mod:`evojax_morph.view.report` puts them on one page.
 
 * :func:`summary`: one row per generation; :func:`versus_ant`: best vs the Ant per generation;
 * :func:`population`: one row per body of a generation; :func:`curves`: its evaluation curves;

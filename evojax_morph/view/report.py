@@ -1,5 +1,5 @@
 """A run directory as one self-contained HTML page, to share a run as a page and pictures:
-:mod:`evojax_morph.view.query`'s data, drawn by :mod:`evojax_morph.view.draw` and :mod:`evojax_morph.render`.
+:mod:`evojax_morph.view.query`'s data, drawn by :mod:`evojax_morph.view.draw` and :mod:`evojax_morph.view.render`.
 
     python -m evojax_morph.report RUN_DIR [-o OUT.html] [--frames N] [--no-render]
 
@@ -15,7 +15,7 @@ generation (redrawn from curves.csv into memory); a lineage tree of the whole ru
 SVG: generations as columns, bodies as nodes, parent -> child edges, survivors linked across
 generations, the Ant marked, the best body's ancestry in red) with a table of
 every birth and its operators; a MuJoCo still of every body of the last generation; and a
-GIF of the best body's policy walking (CPU MuJoCo replay, see ``evojax_morph.render``) with
+GIF of the best body's policy walking (CPU MuJoCo replay, see ``view.render``) with
 its replay check (``replay.ReplayCheck``: the same episodes, numbers and words as ``render``).
 
 ``--no-render`` leaves out the stills and the animation (no OpenGL needed). Default output:
