@@ -168,8 +168,7 @@ def population(run_dir: str | os.PathLike, gen: int | None = None) -> list[dict]
     legs, segments, hinges, balls, last_eval (the latest evaluation return)."""
     gen = rundir.last_generation(run_dir) if gen is None else gen
     g = load_generation(run_dir, gen)
-    evolved = [i for i in range(g.size) if g.roles[i] == rundir.ROLE_EVOLVED]
-    best = g.best(rundir.ROLE_EVOLVED) if evolved else None
+    best = summarize(g.fitness, g.roles).best_index
     rows = []
     for i in range(g.size):
         genome, e = g.genomes[i], g.lineage[i]
@@ -250,8 +249,7 @@ def lineage(run_dir: str | os.PathLike) -> Lineage:
     prev = None
     for gen in gens:
         g = load_generation(run_dir, gen)
-        evolved = [i for i in range(g.size) if g.roles[i] == rundir.ROLE_EVOLVED]
-        best = g.best(rundir.ROLE_EVOLVED) if evolved else None
+        best = summarize(g.fitness, g.roles).best_index
         for i in range(g.size):
             e = g.lineage[i]
             origin = _origin(gen, e)

@@ -43,6 +43,7 @@ import numpy as np
 from evojax_morph import files
 from evojax_morph.store import rundir, run_config
 from evojax_morph.store.generation import load_generation
+from evojax_morph.store.summary import summarize
 from evojax_morph.td3 import fitness as F
 from evojax_morph.view import draw, gl, query, render
 
@@ -143,8 +144,8 @@ def build(run_dir: str | os.PathLike, frames: int = DEFAULT_FRAMES, pictures: bo
     summary = query.summary(run_dir)
     lin = query.lineage(run_dir)
     g_last = load_generation(run_dir, last)
-    evolved = [i for i in range(g_last.size) if g_last.roles[i] == rundir.ROLE_EVOLVED]
-    best = g_last.best(rundir.ROLE_EVOLVED) if evolved else g_last.best()
+    best = summarize(g_last.fitness, g_last.roles).best_index
+    best = g_last.best() if best is None else best  # no evolved body: the fittest of all
     s_last = summary[-1]
     name = os.path.basename(os.path.abspath(run_dir))
 
