@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 
 from evojax_morph import config as C
-from evojax_morph import errors, fields
+from evojax_morph import errors, fields, tasks
 from evojax_morph.body import genome as G
 from evojax_morph.errors import one_line
 from evojax_morph.files import write_json
@@ -50,7 +50,12 @@ def env_config(config: dict, source: str = CONFIG):
     """The run's ``EnvConfig`` from a config dict's ``env`` section."""
     if not isinstance(config.get("env"), dict):
         raise RunDirError(f"{source}: env: missing or not an object")
-    return _section(EnvConfig, config, "env", source)
+    env = _section(EnvConfig, config, "env", source)
+    try:  # EnvConfig sits below the task registry: its task is checked here, for the file's sake
+        tasks.get(env.task)
+    except errors.ConfigError as e:
+        raise RunDirError(f"{source}: {one_line(e)}") from None
+    return env
 
 
 def td3_config(config: dict, source: str = CONFIG):
