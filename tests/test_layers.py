@@ -1,7 +1,8 @@
 """The package's layers are checked, not promised: the import-linter contracts in
 pyproject.toml ([tool.importlinter]: the folders' order, and no circles within a folder) hold
 for the package as it is, and an upward import added to a copy of it breaks them with a
-message naming that import. import-linter comes with the ``test`` extra (CI installs it)."""
+message naming that import. import-linter comes with the ``test`` extra (CI installs it).
+And the tree stays one a reader can follow: a few modules at the top, none of them long."""
 
 from __future__ import annotations
 
@@ -13,9 +14,26 @@ import sys
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PACKAGE = os.path.join(ROOT, "evojax_morph")
 
-pytest.importorskip("importlinter", reason="needs import-linter to check the layers: pip install -e '.[test]' "
-                                           "(or pip install import-linter)")
+
+def test_few_modules_at_the_top_and_none_long():
+    top = sorted(f for f in os.listdir(PACKAGE) if f.endswith(".py") and f not in ("__init__.py", "__main__.py"))
+    assert len(top) <= 8, top  # the rest lives in the layers' folders
+    long = {}
+    for folder, _, names in os.walk(PACKAGE):
+        for name in names:
+            if name.endswith(".py"):
+                with open(os.path.join(folder, name), encoding="utf-8") as f:
+                    n = sum(1 for _ in f)
+                if n > 500:
+                    long[os.path.relpath(os.path.join(folder, name), ROOT)] = n
+    assert not long, f"modules over 500 lines (split them by job): {long}"
+
+
+def _needs_import_linter():
+    pytest.importorskip("importlinter", reason="needs import-linter to check the layers: pip install -e '.[test]' "
+                                               "(or pip install import-linter)")
 
 
 def _lint(root: str) -> subprocess.CompletedProcess:
@@ -29,6 +47,7 @@ def _lint(root: str) -> subprocess.CompletedProcess:
 
 
 def test_the_import_contracts_hold():
+    _needs_import_linter()
     p = _lint(ROOT)
     assert p.returncode == 0, p.stdout + p.stderr
     assert "2 kept, 0 broken" in p.stdout, p.stdout
@@ -38,6 +57,7 @@ def test_an_upward_import_breaks_the_layers_contract_naming_it(tmp_path):
     """body/genome.py importing the command line (a layer far above it) fails the check, and
     the report names the importer and the imported module; a circle inside a folder fails the
     other contract."""
+    _needs_import_linter()
     shutil.copytree(os.path.join(ROOT, "evojax_morph"), tmp_path / "evojax_morph",
                     ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copy(os.path.join(ROOT, "pyproject.toml"), tmp_path / "pyproject.toml")
