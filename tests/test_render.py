@@ -16,7 +16,7 @@ import pytest
 from evojax_morph.body import genome as G
 from evojax_morph import tasks
 from evojax_morph.body import mjcf
-from evojax_morph.store import figures as plots
+from evojax_morph.store import figures
 from evojax_morph.view import render
 from evojax_morph.cli import render as cli_render
 from evojax_morph.view import replay
@@ -124,7 +124,7 @@ def test_damaged_files(run, tmp_path):
 
 def test_plots(run):
     d = run[0]
-    for path in (plots.fitness_curves(d, 1), plots.best_vs_ant(d)):
+    for path in (figures.fitness_curves(d, 1), figures.best_vs_ant(d)):
         assert os.path.isfile(path)
         with open(path, "rb") as f:
             assert f.read(8) == PNG_MAGIC

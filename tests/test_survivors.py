@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from flax import struct
 
-from evojax_morph.body import padded as batch
+from evojax_morph.body import padded
 from evojax_morph.body import mjcf
 from evojax_morph.store import rundir
 from evojax_morph.store import generation as store_generation
@@ -93,7 +93,7 @@ def test_keep_policy_keeps_the_row_that_earned_the_fitness():
     assert policy.kept[2].fitness == rows0.fitness[2] and policy.kept[1].fitness == rows1.fitness[1]
 
 
-TEMPLATE = batch.layout(G.Capacity(max_legs=4, max_segments=2), mjcf.Physics())
+TEMPLATE = padded.layout(G.Capacity(max_legs=4, max_segments=2), mjcf.Physics())
 
 
 def test_cohort_compiles_each_trained_genome_once(monkeypatch):
@@ -101,7 +101,7 @@ def test_cohort_compiles_each_trained_genome_once(monkeypatch):
     first row's model; building the batch compiles nothing more; a genome MuJoCo rejects
     trains as a stand-in and gets -inf."""
     bad = G.Genome(G.Body("sphere", 0.2), (G.Leg((0.3, 0, 0), (G.Segment(0.2, 0.05, "hinge", (0, 0, 1)),)),))
-    calls, real = [], batch.compile_padded
+    calls, real = [], padded.compile_padded
 
     def compile_padded(genome, tmpl):
         calls.append(genome)
@@ -109,7 +109,7 @@ def test_cohort_compiles_each_trained_genome_once(monkeypatch):
             raise G.GenomeError("rejected")
         return real(genome, tmpl)
 
-    monkeypatch.setattr(batch, "compile_padded", compile_padded)
+    monkeypatch.setattr(padded, "compile_padded", compile_padded)
     kept = {1: Row(5.0, np.array([1.0, 5.0]), np.array([0.0, 100.0]), {"w": np.full(3, 7.0)})}
     cohort = Cohort([G.ant(), G.ant(), bad, G.ant()], ["evolved"] * 3 + ["baseline:ant"], kept, TEMPLATE, devices=2)
     assert cohort.trained == [0, 2, 3] and list(cohort.order) == [0, 1, 2, 0]

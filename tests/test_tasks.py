@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from evojax_morph.body import padded as batch
+from evojax_morph.body.padded import compile_padded
 from evojax_morph.sim import env as E
 from evojax_morph.body import genome as G
 from evojax_morph import tasks
@@ -137,7 +137,7 @@ def test_batch_and_cpu_twin_agree_on_the_same_state(task):
         body = jax.tree.map(lambda x: x[i], bodies)
         q0 = np.asarray(env.init_qpos(body.model), np.float64)
         twin = CpuEnv(g, cfg)
-        padded = batch.compile_padded(g, env.layout)
+        padded = compile_padded(g, env.layout)
         # both start poses give the same episode (rng None: the fixed middle draw, on either backend)
         twin_q0 = cpu_init_qpos(twin.model)
         info_np = env.task.reset_info(np, None, twin_q0, cfg)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from evojax_morph import tasks
-from evojax_morph.body import padded as batch
+from evojax_morph.body import padded
 from evojax_morph.evolve import evolver as evolve
 from evojax_morph.body import mjcf
 from evojax_morph.loop import survivors
@@ -129,8 +129,8 @@ def _padded_vs_own(g: G.Genome, spec: TemplateSpec, steps: int = 10, seed: int =
     """Torso gap (m) over ``steps`` control steps between the genome in the padded template
     ``spec`` and its own MJCF, both in CPU MuJoCo (float64, the batch's physics), same actions."""
     cfg = EnvConfig(reset_noise=0.0)
-    t = batch.layout(spec, cfg.physics)
-    pm = batch.compile_padded(g, t)
+    t = padded.layout(spec, cfg.physics)
+    pm = padded.compile_padded(g, t)
     pd = mujoco.MjData(pm)
     pd.qpos[:] = init_qpos(pm)
     own = CpuEnv(g, cfg, spec)
