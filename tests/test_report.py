@@ -265,7 +265,7 @@ def test_negative_ant_is_worded_the_same_everywhere(negative_ant_run, tmp_path):
     buf = io.StringIO()
     rep = Reporter(str(tmp_path), 1, console=Console(file=buf, width=200))
     rep.start_generation(0, 1, 2)
-    rep.end_generation(0, np.array([best, ANT_FITNESS]), ["evolved", "ant"], [{}, {}], 1.0, 10)
+    rep.end_generation(0, np.array([best, ANT_FITNESS]), [R.ROLE_EVOLVED, R.ROLE_ANT], [{}, {}], 1.0, 10)
     assert f"best {best:.1f}  ant {ANT_FITNESS:.1f}  {text}" in buf.getvalue()
 
 
