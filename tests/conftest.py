@@ -6,7 +6,7 @@ the order the test files are handed out in: the suite runs on two pytest-xdist w
 file per worker at a time (``-n 2 --dist loadfile`` in pyproject.toml).
 
 OpenGL: chosen before anything imports mujoco, the way the command line chooses it
-(``render.setup_gl``: ``MUJOCO_GL`` kept when set, else a headless backend whose library
+(``view.gl.setup_gl``: ``MUJOCO_GL`` kept when set, else a headless backend whose library
 loads), so the tests render wherever ``python -m evojax_morph.render`` does. A test that
 renders asks for the ``gl`` fixture; where nothing can render, it is skipped with the
 missing library and how to install it (``-rs`` in pyproject.toml prints the reason), and
@@ -28,7 +28,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(ROOT, ".jax_cache"))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
 
-from evojax_morph import render  # noqa: E402  (imports neither mujoco nor JAX)
+from evojax_morph.view import gl as view_gl  # noqa: E402  (imports neither mujoco nor JAX)
 
 # Why nothing renders, once known: the xdist workers inherit it from the controller, whose
 # choice may have replaced an unusable MUJOCO_GL with "disable" (so theirs cannot see why).
@@ -36,14 +36,14 @@ NO_GL_VAR = "EVOJAX_TESTS_NO_GL"
 
 
 def choose_gl() -> tuple[str | None, str | None]:
-    """(the backend render.setup_gl chose, None), or (None, why none is usable). An unusable
+    """(the backend view_gl.setup_gl chose, None), or (None, why none is usable). An unusable
     MUJOCO_GL becomes "disable", as train does (cli.gl_off_if_unusable): importing mujoco
     with it is PyOpenGL's traceback, and only the tests that render need OpenGL."""
     if os.environ.get(NO_GL_VAR):
         return None, os.environ[NO_GL_VAR]
     try:
-        return render.setup_gl(), None
-    except render.RenderError as e:
+        return view_gl.setup_gl(), None
+    except view_gl.RenderError as e:
         if os.environ.get("MUJOCO_GL"):
             os.environ["MUJOCO_GL"] = "disable"
         os.environ[NO_GL_VAR] = " ".join(str(e).split())

@@ -1,5 +1,5 @@
 """The OpenGL backend the tests render with (tests/conftest.py): chosen as the command line
-chooses it (render.setup_gl), a MUJOCO_GL set by the user kept, and where nothing can render
+chooses it (view.gl.setup_gl), a MUJOCO_GL set by the user kept, and where nothing can render
 the tests that need OpenGL skipped with the missing library and how to install it, the
 others passing. Each case is a small pytest session of its own under tests/conftest.py, with
 the library probe stubbed (which libraries load, whether there is an NVIDIA device, whether
@@ -14,7 +14,7 @@ import sys
 
 import pytest
 
-from evojax_morph import render
+from evojax_morph.view import gl
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFTEST = os.path.join(ROOT, "tests", "conftest.py")
@@ -40,8 +40,8 @@ def _session(tmp_path, loadable, mujoco_gl=None, probe="pass"):
     load, there is no NVIDIA device and the drawing probe is ``probe``; MUJOCO_GL is
     ``mujoco_gl`` (None: unset) and there is no display. Returns (outcomes, skip reasons,
     MUJOCO_GL as the tests saw it)."""
-    stub = (f"from evojax_morph import render\nrender._loadable = lambda name: name in {tuple(loadable)!r}\n"
-            "render._nvidia = lambda: False\n")
+    stub = (f"from evojax_morph.view import gl as _gl\n_gl._loadable = lambda name: name in {tuple(loadable)!r}\n"
+            "_gl._nvidia = lambda: False\n")
     (tmp_path / "conftest.py").write_text(stub + open(CONFTEST).read() + f"\nGL_PROBE = {probe!r}\n")
     (tmp_path / "test_inner.py").write_text(INNER_TESTS)
     (tmp_path / "pytest.ini").write_text("[pytest]\n")  # this folder is the session's root, not the repository
@@ -90,7 +90,7 @@ def test_an_unusable_mujoco_gl_skips_with_its_fix_and_the_rest_runs_without_open
     command line prints; the rest runs with OpenGL off (as train does), mujoco importing."""
     outcomes, reasons, seen, out = _session(tmp_path, loadable=("EGL",), mujoco_gl="osmesa")
     assert outcomes == {"passed": 1, "skipped": 1}, out
-    assert reasons == [f"needs OpenGL to render: {render.GL_FIXES['osmesa']}"], out
+    assert reasons == [f"needs OpenGL to render: {gl.GL_FIXES['osmesa']}"], out
     assert seen == "'disable'", out
 
 
@@ -111,6 +111,6 @@ def test_a_library_that_loads_but_cannot_draw_skips_with_the_reason(tmp_path):
 def test_the_default_backend(monkeypatch, nvidia, loadable, backend):
     """render's picker (unset MUJOCO_GL, no display): egl first with an NVIDIA device, osmesa
     first without one, the first whose library loads."""
-    monkeypatch.setattr(render, "_nvidia", lambda: nvidia)
-    monkeypatch.setattr(render, "_loadable", lambda name: name in loadable)
-    assert render._default_gl() == backend
+    monkeypatch.setattr(gl, "_nvidia", lambda: nvidia)
+    monkeypatch.setattr(gl, "_loadable", lambda name: name in loadable)
+    assert gl._default_gl() == backend

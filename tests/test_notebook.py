@@ -4,7 +4,7 @@ Given a run directory (``EXPLORE_RUN_DIR``) the notebook explores it without tra
 here a copy of the session's smoke run (tests/conftest.py), whose every view it shows.
 Without one it trains its own tiny run, which would compile programs of its own for
 minutes: that cell runs here in-process with the training stubbed, so what it hands
-``train.run`` is checked without the compile. The executed copy, outputs included, is kept
+``loop.evolution.run`` is checked without the compile. The executed copy, outputs included, is kept
 as ``test-artifacts/explore_batched_run.ipynb``.
 """
 
@@ -70,7 +70,7 @@ def test_notebook_runs_top_to_bottom(gl, smoke_run, tmp_path, monkeypatch):
     svgs = [o["data"]["image/svg+xml"] for o in outputs if "image/svg+xml" in o.get("data", {})]
     assert len(svgs) == 1 and svgs[0].count('class="node') == 10 and "#cc0000" in svgs[0]
     assert mimes.count("image/gif") == 1
-    # the replay check, rounded, with its verdict (render.ReplayCheck: render's and report's words)
+    # the replay check, rounded, with its verdict (view.replay.ReplayCheck: render's and report's words)
     assert re.search(r"replayed return -?\d+\.\d \(CPU MuJoCo, (?:1 episode|mean of \d+ episodes)\) vs batch evaluation -?\d+\.\d \(its latest, "
                      r"at [\d,]+ env steps\); agree: (yes|no) \(difference \d+\.\d, (within|more than) the \d+\.\d allowed\)",
                      text), text
@@ -78,23 +78,25 @@ def test_notebook_runs_top_to_bottom(gl, smoke_run, tmp_path, monkeypatch):
 
 def test_the_notebooks_own_run_is_what_train_run_takes(tmp_path, monkeypatch):
     """The notebook's first cells with no run directory to explore: its tiny config resolves
-    and its training cell runs ``train.run`` to the end (2 generations written), training
+    and its training cell runs ``loop.evolution.run`` to the end (2 generations written), training
     stubbed (no MJX compile; real smoke-sized training is the smoke run's test)."""
     import numpy as np
 
-    from evojax_morph import render, rundir, train
-    from evojax_morph.cohort import Rows
+    from evojax_morph.loop import evolution
+    from evojax_morph.loop.cohort import Rows
+    from evojax_morph.store import rundir
+    from evojax_morph.view import gl
 
     def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
         n = len(cohort.trained)
         fitness = np.arange(n, dtype=np.float64)
         return Rows(fitness, fitness[:, None], np.full((n, 1), float(steps)), {"w": np.zeros((n, 3))}), None
 
-    monkeypatch.setattr(train, "train_cohort", fake_cohort)
-    monkeypatch.setattr(render, "setup_gl", lambda: "none: nothing is drawn here")
+    monkeypatch.setattr(evolution, "train_cohort", fake_cohort)
+    monkeypatch.setattr(gl, "setup_gl", lambda: "none: nothing is drawn here")
     monkeypatch.setenv("EXPLORE_RUN_DIR", str(tmp_path / "run"))  # a fresh directory: the notebook trains
     cells = [c.source for c in nbformat.read(NOTEBOOK, as_version=4).cells if c.cell_type == "code"]
-    upto = next(i for i, src in enumerate(cells) if "train.run(" in src)
+    upto = next(i for i, src in enumerate(cells) if "evolution.run(" in src)
     scope: dict = {}
     for src in cells[: upto + 1]:  # imports and the OpenGL choice, the config, the run
         exec(compile(src, NOTEBOOK, "exec"), scope)
