@@ -41,7 +41,7 @@ import evojax_morph  # noqa: E402,F401  (XLA:CPU workarounds)
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
-from evojax_morph.td3 import TD3Config  # noqa: E402
+from evojax_morph.td3.config import TD3Config  # noqa: E402
 from learner import LinearEnv, _Body, time_chunks, update_cost  # noqa: E402
 from physics import PRESETS  # noqa: E402
 from train_throughput import make_env, population  # noqa: E402
