@@ -8,7 +8,7 @@ Everything is a frozen dataclass of plain Python values, so genomes hash, compar
 exactly and round-trip through JSON without loss. Angles are in degrees, lengths in
 metres, all vectors in the torso frame.
 
-The file format (``evojax-morph/genome@1``) is documented in the README; ``load`` and
+The file format (``evojax-morph/genome@1``) is documented in docs/genome.md; ``load`` and
 ``parse`` validate everything and raise :class:`GenomeError` naming the bad field's path,
 e.g. ``legs[2].segments[0].radius: must be > 0, got -0.1``.
 """

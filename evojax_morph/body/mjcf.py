@@ -15,7 +15,7 @@ Two forms come from one builder:
   is its full template (every part), the only template before fitting, written exactly as
   then.
 
-How a slot of the template holds a segment (the cost is written in the README):
+How a slot of the template holds a segment (the cost is written in docs/padding.md):
 each slot body carries one hinge and one ball joint (those of them the template keeps), each
 with its own motor. The joint the genome uses gets the genome's axis, range and gear; the
 other is *held*: a tight limit around zero and a large armature, and its motor has gear 0 so
@@ -37,7 +37,7 @@ from evojax_morph.body.template import TemplateSpec, as_spec
 from evojax_morph.errors import ConfigError
 from evojax_morph.fields import described
 
-# Template constants. Chosen by measuring padded vs. per-genome trajectories (README).
+# Template constants. Chosen by measuring padded vs. per-genome trajectories (docs/padding.md, "Fidelity").
 HELD_RANGE_DEG = 1e-4  # held hinge: +-this; held ball: cone of this
 HELD_ARMATURE = 1e3
 UNBOUNDED_HINGE_DEG = 1e5
@@ -68,7 +68,7 @@ class Physics:
     # Elliptic friction cones: a pyramidal cone depends on the contact's tangent frame,
     # which MJX and MuJoCo C choose differently for capsule-plane contacts, so an exported
     # model would not replay what the batch simulated (the seed used MuJoCo's pyramidal).
-    cone: str = described("elliptic", "friction cone (pyramidal: exported models replay differently, see the README)")
+    cone: str = described("elliptic", "friction cone (pyramidal: exported models replay differently, see docs/padding.md)")
     iterations: int = described(100, "constraint solver iterations")
     ls_iterations: int = described(50, "constraint solver line-search iterations")
     self_collision: bool = described(False, "segments collide with everything, as the seed's code; false: only with "

@@ -37,7 +37,7 @@ class EvolveConfig:
                                              "seed's); tournament = parents by k-tournaments, children replace the "
                                              "least fit; aging = parents by k-tournaments, children replace the "
                                              "oldest (ties: the least fit), DERL-style",
-                                             short="who breeds and who leaves (README: Populations and selection)")
+                                             short="who breeds and who leaves (docs/populations.md)")
     tournament_size: int = described(4, "tournament, aging: bodies drawn per tournament (its fittest becomes a "
                                         "parent)")
 

@@ -13,7 +13,7 @@ length *= |N(0.75,0.15)| p 0.3 and hinge<->ball flip p 0.1). Breeding pools both
 legs, shuffles them and deals them to two children, which keep their parents' bodies; legs
 keep their absolute attachment points.
 
-Capacity enforcement (README): every genome must fit the padded template of
+Capacity enforcement (docs/genome.md, "Capacity"): every genome must fit the padded template of
 ``capacity.max_legs`` legs x ``capacity.max_segments`` segments (the run's
 ``env.capacity``, given to the operators and the :class:`Evolver`; not a field of
 :class:`EvolveConfig`), so the operators are built never to produce a larger genome
