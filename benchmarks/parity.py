@@ -125,6 +125,10 @@ def load_state(path: str, fresh):
     import jax
     import jax.numpy as jnp
 
+    def saved_as(a: np.ndarray, like) -> jax.Array:
+        # npz keeps bfloat16 (the fast recipe's replay) as raw 2-byte void: read it back as bfloat16
+        return jnp.asarray(a.view(like.dtype) if a.dtype.kind == "V" else a, dtype=like.dtype)
+
     with np.load(path) as z:
         meta = json.loads(str(z["__meta__"]))
         names, leaves = _leaves(fresh)
@@ -133,10 +137,10 @@ def load_state(path: str, fresh):
             if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key):
                 out.append(jax.random.wrap_key_data(jnp.asarray(z[name + "#key"]), impl=jax.random.key_impl(x)))
             elif name.startswith(".buffer.data"):
-                saved = jnp.asarray(z[name])
+                saved = saved_as(z[name], x)
                 out.append(x.at[:, : saved.shape[1]].set(saved))
             else:
-                out.append(jnp.asarray(z[name], dtype=x.dtype).reshape(x.shape))
+                out.append(saved_as(z[name], x).reshape(x.shape))
     # committed to the device as jit's outputs are: an uncommitted argument is another cache
     # entry, so the first chunk after a resume would compile twice
     state = jax.device_put(jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(fresh), out), jax.devices()[0])
