@@ -55,7 +55,7 @@ from evojax_morph.evolve import operators  # noqa: E402
 from evojax_morph.evolve import config as evolve_config  # noqa: E402
 from evojax_morph.body import genome as G  # noqa: E402
 from evojax_morph.tasks.config import EnvConfig  # noqa: E402
-from evojax_morph.sim.env import make_env as make_morph_env  # noqa: E402
+from evojax_morph.sim.env import MorphEnv, make_env as make_morph_env  # noqa: E402
 from evojax_morph.td3.config import TD3Config  # noqa: E402
 from evojax_morph.td3.replay import bytes_per_transition  # noqa: E402
 
@@ -94,7 +94,7 @@ def memory_per_body(chunk, state, bodies, pop: int, before: dict | None) -> dict
     return {"mib_body": used / pop / 2**20, "mem_source": source, "mib_body_compiled": compiled / pop / 2**20}
 
 
-def make_env(bodies: str, template: str | None, pops, physics: dict | None = None) -> "MorphEnv":
+def make_env(bodies: str, template: str | None, pops, physics: dict | None = None) -> MorphEnv:
     """The env the bodies are timed in: ``template`` fit (the template fitted to the largest
     population's bodies: the Ant's own 4 x 2 hinges, nv 14, for ``--bodies ant``) or full (the
     6 x 4 capacity template); default fit for the Ant, full for mixed bodies."""
