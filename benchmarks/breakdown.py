@@ -5,7 +5,7 @@
 
 For each population size P (E = 1, the faithful recipe: one update of batch 256 per env step)
 it times, in ms per sequential step of the whole population (the fastest of ``--repeats``
-calls of ``--steps`` steps, after a compile call):
+calls of ``--steps`` steps, after a compile call; the whole step is train_throughput.measure's row):
 
 * ``ours``: the whole ``train_chunk`` (collect + update), the Ant in its own fitted template;
 * ``ours env``: the env alone, ``env.step`` of the same template under ``lax.scan`` with the
@@ -29,7 +29,6 @@ parts are separate programs), but they say which part to work on. Needs the peer
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import sys
 import time
@@ -44,7 +43,7 @@ import jax.numpy as jnp  # noqa: E402
 from evojax_morph.td3.config import TD3Config  # noqa: E402
 from learner import LinearEnv, _Body, time_chunks, update_cost  # noqa: E402
 from physics import PRESETS  # noqa: E402
-from train_throughput import make_env, population  # noqa: E402
+from train_throughput import make_env, measure, population  # noqa: E402
 
 
 def time_scan(step, state, steps: int, repeats: int) -> float:
@@ -94,8 +93,6 @@ def main() -> None:
     p.add_argument("--no-rejax", action="store_true", help="only our rows (no peer extra needed)")
     a = p.parse_args()
 
-    import rejax_td3
-
     cfg = TD3Config(warmup_steps=0, num_envs=1, buffer_size=a.buffer)
     env = make_env("ant", None, a.pop, PRESETS[a.physics] or None)
     obs, act = env.observation_size, env.action_size
@@ -107,12 +104,13 @@ def main() -> None:
     print(f"{'P':>4} {'ours':>8} {'ours env':>9} {'learner':>8} {'lrn @27':>8} {'rejax':>8} {'brax env':>9} "
           f"{'x rejax':>8}   ms per sequential step of all P bodies")
     for pop in a.pop:
-        walls = time_chunks(env, cfg, env.bodies(population(pop, "ant")), a.steps, a.repeats)[4]
-        row = {"ours": 1e3 * min(walls) / a.steps}
+        row = {"ours": measure(env, cfg, pop, a.steps, "ant")["seq_step_ms"]}  # train_throughput's own row
         row["ours env"] = ours_env_ms(env, pop, a.steps, a.repeats)
         row["learner"] = learner_ms(cfg, pop, obs, act, a.steps, a.repeats)
         row["lrn @27"] = learner_ms(cfg, pop, 27, act, a.steps, a.repeats)
         if not a.no_rejax:
+            import rejax_td3  # needs the peer extra; --no-rejax runs without it
+
             row["rejax"] = rejax_td3.measure(pop, a.rejax_steps, 1, a.buffer, repeats=a.repeats)["seq_step_ms"]
             row["brax env"] = brax_env_ms(pop, a.steps, a.repeats)
         cells = " ".join(f"{row[k]:>{w}.2f}" if k in row else f"{'-':>{w}}"
