@@ -49,7 +49,8 @@ from train_throughput import make_env, measure, population  # noqa: E402
 def time_scan(step, state, steps: int, repeats: int) -> float:
     """ms per step of ``lax.scan(step)`` over ``steps`` steps (compile call first)."""
     run = jax.jit(lambda s: jax.lax.scan(lambda c, _: (step(c), None), s, None, length=steps)[0])
-    state = jax.block_until_ready(run(state))
+    # committed as jit's outputs are, or the first timed call is another cache entry (a compile)
+    state = jax.block_until_ready(run(jax.device_put(state, jax.devices()[0])))
     walls = []
     for _ in range(repeats):
         t = time.perf_counter()
@@ -97,7 +98,7 @@ def main() -> None:
     env = make_env("ant", None, a.pop, PRESETS[a.physics] or None)
     obs, act = env.observation_size, env.action_size
     print(f"device: {jax.default_backend()} | jax {jax.__version__} | our physics {a.physics} "
-          f"(Ant template nv {env.template.nv}, observation {obs}, action {act}) | buffer {a.buffer}")
+          f"(Ant template nv {env.layout.nv}, observation {obs}, action {act}) | buffer {a.buffer}")
     flops = {n: update_cost(cfg, n, act)["flops"] / 1e6 for n in (obs, 27)}
     print(f"one update of one agent (XLA cost analysis): {flops[obs]:.1f} MFLOP at observation {obs}, "
           f"{flops[27]:.1f} at 27 ({flops[obs] / flops[27]:.2f}x)")
