@@ -62,9 +62,9 @@ def time_scan(step, state, steps: int, repeats: int) -> float:
 def ours_env_ms(env, pop: int, steps: int, repeats: int) -> float:
     bodies = env.bodies(population(pop, "ant"))
     keys = jax.random.split(jax.random.key(0), pop)
-    state = jax.vmap(lambda b, k: env.reset(b, k[None]))(bodies, keys)
+    state = env.vmap_reset(bodies, keys[:, None])
     zeros = jnp.zeros((pop, 1, env.action_size))
-    return time_scan(lambda s: jax.vmap(env.step)(bodies, s, zeros), state, steps, repeats)
+    return time_scan(lambda s: env.vmap_step(bodies, s, zeros), state, steps, repeats)
 
 
 def brax_env_ms(pop: int, steps: int, repeats: int) -> float:

@@ -25,6 +25,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 from flax import struct  # noqa: E402
 
+from evojax_morph.sim.env import POPULATION  # noqa: E402
 from evojax_morph.td3 import replay  # noqa: E402
 from evojax_morph.td3.config import TD3Config  # noqa: E402
 from evojax_morph.td3.networks import init_agent, make_networks  # noqa: E402
@@ -78,9 +79,10 @@ def time_chunks(env, cfg: TD3Config, bodies, steps: int, repeats: int, axes=None
     walls: the next ``repeats`` calls)."""
     axes = state_axes() if axes is None else axes
     learner = Learner(env, cfg)
-    init_fn = jax.jit(jax.vmap(lambda k, b: learner.init(k, b), out_axes=axes))
+    init_fn = jax.jit(jax.vmap(lambda k, b: learner.init(k, b), out_axes=axes, axis_name=POPULATION))
     chunk = jax.jit(
-        jax.vmap(lambda s, b: learner.train_chunk(s, b, steps), in_axes=(axes, 0), out_axes=(axes, 0)),
+        jax.vmap(lambda s, b: learner.train_chunk(s, b, steps), in_axes=(axes, 0), out_axes=(axes, 0),
+                 axis_name=POPULATION),
         donate_argnums=(0,) if jax.default_backend() != "cpu" else (),
     )
     t = time.perf_counter()

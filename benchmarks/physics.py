@@ -16,7 +16,8 @@ reported separately), then the steady state: a jitted ``lax.scan`` of K env step
 (``--steps``) with random actions, timed with ``block_until_ready``, median of
 ``--repeats`` runs. physics steps/s = P*E*frame_skip*K / wall; control steps/s = P*E*K /
 wall. The env step includes the auto-reset (``MorphEnv.step`` computes a fresh reset for
-every env each step and selects it where an episode ended), as in training. The last
+every env, on a step where an episode ended anywhere in the population, and selects it where
+one did), as in training. The last
 table gives mixed/ant throughput ratios from the same run.
 
 Usage (CPU defaults are tiny):

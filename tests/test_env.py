@@ -112,6 +112,32 @@ def test_termination_truncation_and_auto_reset(setup):
     assert np.all(s.info["steps"][healthy] == 0)
 
 
+def _close(x, y):
+    if jnp.issubdtype(x.dtype, jax.dtypes.prng_key):  # the envs' keys: exactly equal
+        return np.testing.assert_array_equal(jax.random.key_data(x), jax.random.key_data(y))
+    np.testing.assert_allclose(x, y, rtol=1e-6, atol=1e-6)
+
+
+def test_resets_are_computed_only_when_an_episode_ended(setup):
+    """vmap_step names the population's axis, so its reset is a real branch taken only on a
+    step where some env ended; a plain vmap (no name) computes it every step. Both must give
+    the same states through steps with and without ends (a termination, then truncations), up
+    to float32 rounding (XLA fuses the reset inside a branch differently: a last bit may differ)."""
+    env, genomes, bodies, reset, step, keys = setup
+    every_step = jax.jit(jax.vmap(env.step))
+    conds = lambda f: str(jax.make_jaxpr(f)(bodies, reset(bodies, keys), _actions(0, env))).count("cond[")  # noqa: E731
+    assert conds(env.vmap_step) == conds(jax.vmap(env.step)) + 1
+    state = reset(bodies, keys)
+    qpos = state.pipeline_state.qpos.at[1, :, 2].set(5.0)  # body 1 terminates at once
+    a = b = state.replace(pipeline_state=state.pipeline_state.replace(qpos=qpos))
+    ended = []
+    for t in range(7):  # 1: body 1 ends; 2-5: none; 6: the others reach the time limit (6 steps)
+        a, b = step(bodies, a, _actions(t, env)), every_step(bodies, b, _actions(t, env))
+        ended.append(bool(np.any(a.done)))
+        jax.tree.map(_close, a, b)
+    assert ended == [True, False, False, False, False, True, True]  # 7: body 1 reaches its limit
+
+
 def test_nonfinite_body_is_isolated(setup):
     env, genomes, bodies, reset, step, keys = setup
     state = reset(bodies, keys)

@@ -3,7 +3,10 @@
 ``MorphEnv`` follows Brax's ``Env`` interface (``reset``, ``step``, a ``State`` with
 ``pipeline_state, obs, reward, done, metrics, info``), written for one body and its ``E``
 parallel environments; the population axis comes from ``jax.vmap`` over ``padded.Bodies``
-(``vmap_reset`` / ``vmap_step`` do exactly that). This module owns the physics (MJX steps,
+(``vmap_reset`` / ``vmap_step`` do exactly that, naming the axis ``POPULATION``: then a step
+computes the resets only when some episode of the population ended, see
+:func:`any_in_population`; a vmap without the name gives the same numbers, resets computed
+every step). This module owns the physics (MJX steps,
 resets, auto-reset at the end of an episode); what the body observes, what it is rewarded
 for and when its episode ends come from the task (``evojax_morph.tasks``, chosen by
 ``cfg.task``), whose functions the CPU twin (``cpu.py``) calls too.
@@ -176,7 +179,8 @@ class MorphEnv:
         return State(pipeline_state=data, obs=obs, reward=zeros, done=zeros, metrics=metrics, info=info)
 
     def step(self, body: padded.Bodies, state: State, action: jax.Array) -> State:
-        """action: (E, act). Steps every env, then resets those whose episode ended.
+        """action: (E, act). Steps every env, then resets those whose episode ended (the
+        resets computed only on a step where one did, under the population's named vmap).
 
         ``info["final_obs"]`` keeps the true next observation of an env that was reset
         (the learner needs it: a time-limit truncation is not terminal)."""
@@ -188,9 +192,17 @@ class MorphEnv:
         done = jnp.maximum(terminated, truncation)
         ret = state.info["return"] + reward
         keys, sub = _split_each(state.info["key"])
-        reset_data, reset_info, reset_obs = jax.vmap(self._reset_one, in_axes=(None, 0))(body, sub)
-        pick = lambda fresh, old: jnp.where(done.reshape((-1,) + (1,) * (old.ndim - 1)) > 0, fresh, old)  # noqa: E731
-        data = jax.tree.map(pick, reset_data, data)
+
+        def fresh(_):  # every env reset, then the ended ones picked: (data, obs, the task's info)
+            reset_data, reset_info, reset_obs = jax.vmap(self._reset_one, in_axes=(None, 0))(body, sub)
+            pick = lambda new, old: jnp.where(done.reshape((-1,) + (1,) * (old.ndim - 1)) > 0, new, old)  # noqa: E731
+            return (jax.tree.map(pick, reset_data, data), pick(reset_obs, obs),
+                    jax.tree.map(pick, reset_info, state.info["task"]))
+
+        # A reset costs about one physics step; most steps end no episode, so it is computed
+        # only when one did (anywhere in the population: see any_in_population).
+        data, next_obs, task_info = jax.lax.cond(
+            any_in_population(jnp.any(done > 0)), fresh, lambda _: (data, obs, state.info["task"]), None)
         metrics = dict(terms)
         metrics["nonfinite"] = nonfinite
         metrics["episode_return"] = jnp.where(done > 0, ret, state.metrics["episode_return"])
@@ -201,19 +213,33 @@ class MorphEnv:
             "final_obs": obs,
             "key": keys,
             "return": jnp.where(done > 0, 0.0, ret),
-            "task": jax.tree.map(pick, reset_info, state.info["task"]),
+            "task": task_info,
         }
-        return State(pipeline_state=data, obs=pick(reset_obs, obs), reward=reward, done=done, metrics=metrics, info=info)
+        return State(pipeline_state=data, obs=next_obs, reward=reward, done=done, metrics=metrics, info=info)
 
     # -- the whole population ---------------------------------------------------------------
 
     def vmap_reset(self, bodies: padded.Bodies, keys: jax.Array) -> State:
         """bodies with a (pop,) axis, keys (pop, E) -> State with (pop, E, ...) fields."""
-        return jax.vmap(self.reset)(bodies, keys)
+        return jax.vmap(self.reset, axis_name=POPULATION)(bodies, keys)
 
     def vmap_step(self, bodies: padded.Bodies, state: State, action: jax.Array) -> State:
         """action (pop, E, act) -> State with (pop, E, ...) fields."""
-        return jax.vmap(self.step)(bodies, state, action)
+        return jax.vmap(self.step, axis_name=POPULATION)(bodies, state, action)
+
+
+POPULATION = "bodies"  # the name of the vmap axis over bodies (vmap_step, td3's population programs)
+
+
+def any_in_population(flag: jax.Array) -> jax.Array:
+    """``flag`` (a () bool of one body) or-ed over the bodies of the population when traced
+    under ``jax.vmap(..., axis_name=POPULATION)``, else as it is. The reduction makes the
+    flag unbatched, so a ``lax.cond`` on it stays a branch under vmap instead of both sides
+    computed for every body; it decides only whether work is done, never a body's numbers."""
+    try:
+        return jax.lax.pmax(flag.astype(jnp.int32), POPULATION) > 0
+    except NameError:  # not under the population's vmap: one body (or a vmap of another name)
+        return flag
 
 
 def _split_each(keys: jax.Array) -> tuple[jax.Array, jax.Array]:

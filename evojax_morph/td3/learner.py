@@ -29,6 +29,7 @@ from typing import Any, Callable, Optional
 import jax
 import jax.numpy as jnp
 
+from evojax_morph.sim.env import POPULATION
 from evojax_morph.td3 import replay, sharding
 from evojax_morph.td3.config import TD3Config
 from evojax_morph.td3.fitness import Rule as FitnessRule
@@ -450,9 +451,10 @@ def make_population_train(env, cfg: TD3Config, *, mesh=None, donate: Optional[bo
     def _evaluate(state, body):
         return learner.evaluate(state, body)
 
-    fns = (jax.vmap(_init, in_axes=(0, 0), out_axes=axes),
-           jax.vmap(_step, in_axes=(axes, 0), out_axes=(axes, 0)),
-           jax.vmap(_evaluate, in_axes=(axes, 0)),
+    # named, so the env may skip work no body needs (env.any_in_population: resets)
+    fns = (jax.vmap(_init, in_axes=(0, 0), out_axes=axes, axis_name=POPULATION),
+           jax.vmap(_step, in_axes=(axes, 0), out_axes=(axes, 0), axis_name=POPULATION),
+           jax.vmap(_evaluate, in_axes=(axes, 0), axis_name=POPULATION),
            lambda s: fitness(s.history, rule))
     if mesh is None:
         v_init, v_step, v_eval, v_fit = fns
