@@ -17,7 +17,12 @@ healthy z in [0.2, 1.0]), the ``walk-ant-v5`` task's; ``--weights seed``: the se
 (ctrl cost 0.05, contact cost 5e-4, healthy reward 0, z in [0, 2]), the ``walk`` task's. Both use
 Ant-v5's reset noise 0.1, frame skip 5 and 1000-step episodes, the time limit a truncation.
 Gymnasium's Ant model is its own ant.xml, not the project's MJCF of the Ant genome (the same
-design: 4 legs of 2 hinged segments, gear 150).
+design: 4 legs of 2 hinged segments, gear 150). ``--model ours`` gives Gymnasium's Ant-v5 the
+project's MJCF instead (``mjcf.to_mjcf(genome.ant())``: elliptic friction cones, each leg's
+connector a geom of the torso; the same masses, joints, ranges and gear), so the same learner
+on both models tells whether a gap between ``parity.py ours`` and this peer is the model's or
+the learner's. Its observation is then 81 wide (cfrc_ext of the 9 bodies after the world, as
+ours under ``walk-ant-v5``) instead of 105 (Gymnasium's 13).
 """
 
 from __future__ import annotations
@@ -34,6 +39,19 @@ WEIGHTS = {
     "v5": {},  # Ant-v5's defaults
     "seed": dict(ctrl_cost_weight=0.05, contact_cost_weight=5e-4, healthy_reward=0.0, healthy_z_range=(0.0, 2.0)),
 }
+
+
+def ours_xml() -> str:
+    """The project's MJCF of the Ant genome, written to a temporary file (Gymnasium loads a path)."""
+    import tempfile
+
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    from evojax_morph.body import genome, mjcf
+
+    f = tempfile.NamedTemporaryFile("w", suffix=".xml", prefix="evojax_morph_ant_", delete=False)
+    with f:
+        f.write(mjcf.to_mjcf(genome.ant()))
+    return f.name
 
 
 def evaluate(model, env, episodes: int, seed: int) -> float:
@@ -59,6 +77,8 @@ def main(argv=None) -> int:
     p.add_argument("--eval-every", type=int, default=5000)
     p.add_argument("--eval-episodes", type=int, default=10)
     p.add_argument("--start-steps", type=int, default=25_000)
+    p.add_argument("--model", choices=("gymnasium", "ours"), default="gymnasium",
+                   help="Gymnasium's ant.xml, or the project's MJCF of the Ant genome")
     p.add_argument("--out", help="write step,eval_return,wall_s rows to this CSV (rewritten after every evaluation)")
     a = p.parse_args(argv)
 
@@ -73,8 +93,11 @@ def main(argv=None) -> int:
         return 2
 
     torch.set_num_threads(1)  # one core per seed, as reference_td3.py
-    env = gym.make("Ant-v5", **WEIGHTS[a.weights])
-    eval_env = gym.make("Ant-v5", **WEIGHTS[a.weights])
+    kwargs = dict(WEIGHTS[a.weights])
+    if a.model == "ours":
+        kwargs["xml_file"] = ours_xml()
+    env = gym.make("Ant-v5", **kwargs)
+    eval_env = gym.make("Ant-v5", **kwargs)
     n_act = env.action_space.shape[0]
     model = TD3("MlpPolicy", env, learning_rate=3e-4, buffer_size=1_000_000, learning_starts=a.start_steps,
                 batch_size=256, tau=0.005, gamma=0.99, train_freq=1, gradient_steps=1,
