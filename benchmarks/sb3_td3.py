@@ -17,12 +17,16 @@ healthy z in [0.2, 1.0]), the ``walk-ant-v5`` task's; ``--weights seed``: the se
 (ctrl cost 0.05, contact cost 5e-4, healthy reward 0, z in [0, 2]), the ``walk`` task's. Both use
 Ant-v5's reset noise 0.1, frame skip 5 and 1000-step episodes, the time limit a truncation.
 Gymnasium's Ant model is its own ant.xml, not the project's MJCF of the Ant genome (the same
-design: 4 legs of 2 hinged segments, gear 150). ``--model ours`` gives Gymnasium's Ant-v5 the
-project's MJCF instead (``mjcf.to_mjcf(genome.ant())``: elliptic friction cones, each leg's
-connector a geom of the torso; the same masses, joints, ranges and gear), so the same learner
-on both models tells whether a gap between ``parity.py ours`` and this peer is the model's or
-the learner's. Its observation is then 81 wide (cfrc_ext of the 9 bodies after the world, as
-ours under ``walk-ant-v5``) instead of 105 (Gymnasium's 13).
+design: 4 legs of 2 hinged segments, gear 150). With pyramidal friction cones the two are the
+same model: the same controls, mapped by joint, give the same motion (tests/test_mjcf.py,
+``test_ant_trajectory_matches_gymnasium``); the project's default cone is elliptic (MJX and
+MuJoCo C agree on it: docs/padding.md). So ``--cone elliptic`` (Gymnasium's ant.xml with
+elliptic cones) changes only the physics ours differs in, and tells whether a gap between
+``parity.py ours`` and this peer is the model's or the learner's. ``--model ours`` gives
+Gymnasium's Ant-v5 the project's MJCF instead (``mjcf.to_mjcf(genome.ant())``, elliptic unless
+``--cone pyramidal``): its actuators in another order, each leg's connector a geom of the torso,
+so its observation is 81 wide (cfrc_ext of the 9 bodies after the world, as ours under
+``walk-ant-v5``) instead of 105.
 """
 
 from __future__ import annotations
@@ -41,16 +45,31 @@ WEIGHTS = {
 }
 
 
-def ours_xml() -> str:
-    """The project's MJCF of the Ant genome, written to a temporary file (Gymnasium loads a path)."""
+def model_xml(model: str, cone: str | None) -> str | None:
+    """The path of the Ant model to give Ant-v5 (None: Gymnasium's own, unchanged): the
+    project's MJCF of the Ant genome or Gymnasium's ant.xml with another friction cone,
+    written to a temporary file (Gymnasium loads a path)."""
     import tempfile
 
-    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    from evojax_morph.body import genome, mjcf
+    if model == "ours":
+        sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+        from evojax_morph.body import genome, mjcf
 
-    f = tempfile.NamedTemporaryFile("w", suffix=".xml", prefix="evojax_morph_ant_", delete=False)
+        xml = mjcf.to_mjcf(genome.ant(), mjcf.Physics(cone=cone or "elliptic"))
+    elif cone in (None, "pyramidal"):  # ant.xml sets no cone: MuJoCo's default, pyramidal
+        return None
+    else:
+        import gymnasium
+
+        with open(os.path.join(os.path.dirname(gymnasium.__file__), "envs", "mujoco", "assets", "ant.xml")) as f:
+            xml = f.read()
+        option = '<option integrator="RK4" timestep="0.01"/>'
+        if option not in xml:
+            raise SystemExit(f"error: Gymnasium's ant.xml has no {option!r} to add cone={cone!r} to")
+        xml = xml.replace(option, f'<option integrator="RK4" timestep="0.01" cone="{cone}"/>')
+    f = tempfile.NamedTemporaryFile("w", suffix=".xml", prefix="ant_", delete=False)
     with f:
-        f.write(mjcf.to_mjcf(genome.ant()))
+        f.write(xml)
     return f.name
 
 
@@ -79,6 +98,8 @@ def main(argv=None) -> int:
     p.add_argument("--start-steps", type=int, default=25_000)
     p.add_argument("--model", choices=("gymnasium", "ours"), default="gymnasium",
                    help="Gymnasium's ant.xml, or the project's MJCF of the Ant genome")
+    p.add_argument("--cone", choices=("pyramidal", "elliptic"),
+                   help="friction cone (default: the model's own: Gymnasium's pyramidal, ours elliptic)")
     p.add_argument("--out", help="write step,eval_return,wall_s rows to this CSV (rewritten after every evaluation)")
     a = p.parse_args(argv)
 
@@ -94,8 +115,9 @@ def main(argv=None) -> int:
 
     torch.set_num_threads(1)  # one core per seed, as reference_td3.py
     kwargs = dict(WEIGHTS[a.weights])
-    if a.model == "ours":
-        kwargs["xml_file"] = ours_xml()
+    xml = model_xml(a.model, a.cone)
+    if xml:
+        kwargs["xml_file"] = xml
     env = gym.make("Ant-v5", **kwargs)
     eval_env = gym.make("Ant-v5", **kwargs)
     n_act = env.action_space.shape[0]
