@@ -22,8 +22,8 @@ same model: the same controls, mapped by joint, give the same motion (tests/test
 ``test_ant_trajectory_matches_gymnasium``); the project's default cone is elliptic (MJX and
 MuJoCo C agree on it: docs/padding.md). So ``--cone elliptic`` (Gymnasium's ant.xml with
 elliptic cones) changes only the cone, which our MJCF and the paper's code's loop share
-(our MJX batch also steps Euler with Newton 4/8, where this steps RK4 with 100/50), and tells whether a gap between
-``parity.py ours`` and this peer is the model's or the learner's. ``--model ours`` gives
+(our MJX batch also steps Euler with Newton 4/8, where this steps RK4 with 100/50), and tells
+whether a gap between ``parity.py ours`` and this peer is the cone's or the learner's. ``--model ours`` gives
 Gymnasium's Ant-v5 the project's MJCF instead (``mjcf.to_mjcf(genome.ant())``, elliptic unless
 ``--cone pyramidal``): its actuators in another order, each leg's connector a geom of the torso,
 so its observation is 81 wide (cfrc_ext of the 9 bodies after the world, as ours under
