@@ -17,10 +17,11 @@ one row per evaluation, t = 0 included). The sides:
 * ``sb3``: ``benchmarks/sb3_td3.py`` (Stable-Baselines3's TD3 on Gymnasium's ``Ant-v5``,
   Fujimoto settings; under ``walk`` with the seed's weights, under ``walk-ant-v5`` with
   Ant-v5's defaults);
-* ``sb3-elliptic``: the same peer with the one physics ours differs in, elliptic friction cones
-  (``sb3_td3.py --cone elliptic``; with pyramidal cones our Ant MJCF is Gymnasium's model), which
-  tells a gap of the model from a gap of the learner; ``sb3-our-mjcf``: on the project's MJCF of
-  the Ant itself (``--model ours``).
+* ``sb3-elliptic``: the same peer with elliptic friction cones (``sb3_td3.py --cone elliptic``;
+  with pyramidal cones our Ant MJCF is Gymnasium's model); ``sb3-batch-physics``: with all of
+  our batch's solver options (``--physics batch``: Euler, Newton 4/8, elliptic; still MuJoCo C in
+  float64), which together tell a gap of the physics from a gap of the learner;
+  ``sb3-our-mjcf``: on the project's MJCF of the Ant itself (``--model ours``).
 
 ``ours`` is resumable: it saves its whole training state (agents, optimisers, the filled part
 of the replay, env states, keys, the evaluation history and the wall clock) beside the CSVs
@@ -284,7 +285,8 @@ def compare(directory: str) -> int:
     return 0
 
 
-COLORS = {"ours": "C0", "ours-fast": "C2", "reference": "C1", "sb3": "C3", "sb3-elliptic": "C4", "sb3-our-mjcf": "C5"}
+COLORS = {"ours": "C0", "ours-fast": "C2", "reference": "C1", "sb3": "C3", "sb3-elliptic": "C4", "sb3-our-mjcf": "C5",
+          "sb3-batch-physics": "C6"}
 
 
 def plot(root: str, path: str) -> None:

@@ -27,13 +27,17 @@ whether a gap between ``parity.py ours`` and this peer is the cone's or the lear
 Gymnasium's Ant-v5 the project's MJCF instead (``mjcf.to_mjcf(genome.ant())``, elliptic unless
 ``--cone pyramidal``): its actuators in another order, each leg's connector a geom of the torso,
 so its observation is 81 wide (cfrc_ext of the 9 bodies after the world, as ours under
-``walk-ant-v5``) instead of 105.
+``walk-ant-v5``) instead of 105. ``--physics batch`` takes the rest of our batch's solver
+options too (Euler, Newton 4 / line search 8, eulerdamp, elliptic unless ``--cone``; MuJoCo C
+in float64 still, where the batch is MJX in float32): with it, a gap that remains is the
+learner's, the observation's or float32's.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import os
 import sys
 import time
@@ -46,18 +50,26 @@ WEIGHTS = {
 }
 
 
-def model_xml(model: str, cone: str | None) -> str | None:
+def model_xml(model: str, cone: str | None, physics: str = "own") -> str | None:
     """The path of the Ant model to give Ant-v5 (None: Gymnasium's own, unchanged): the
-    project's MJCF of the Ant genome or Gymnasium's ant.xml with another friction cone,
-    written to a temporary file (Gymnasium loads a path)."""
+    project's MJCF of the Ant genome, or Gymnasium's ant.xml with another friction cone or the
+    batch's solver options, written to a temporary file (Gymnasium loads a path).
+
+    ``physics``: "own" keeps the model's RK4 at 0.01 s with 100/50 iterations; "batch" takes the
+    batched env's options instead (``EnvConfig().physics``: Euler, Newton 4 / line search 8,
+    eulerdamp), and the cone, unless given, becomes the batch's elliptic one."""
     import tempfile
 
-    if model == "ours":
+    if model == "ours" or physics == "batch":
         sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
         from evojax_morph.body import genome, mjcf
+        from evojax_morph.tasks.config import EnvConfig
 
-        xml = mjcf.to_mjcf(genome.ant(), mjcf.Physics(cone=cone or "elliptic"))
-    elif cone in (None, "pyramidal"):  # ant.xml sets no cone: MuJoCo's default, pyramidal
+        options = EnvConfig().physics if physics == "batch" else mjcf.Physics()
+        options = dataclasses.replace(options, cone=cone or options.cone)
+    if model == "ours":
+        xml = mjcf.to_mjcf(genome.ant(), options)
+    elif physics == "own" and cone in (None, "pyramidal"):  # ant.xml sets no cone: MuJoCo's default, pyramidal
         return None
     else:
         import gymnasium
@@ -66,8 +78,14 @@ def model_xml(model: str, cone: str | None) -> str | None:
             xml = f.read()
         option = '<option integrator="RK4" timestep="0.01"/>'
         if option not in xml:
-            raise SystemExit(f"error: Gymnasium's ant.xml has no {option!r} to add cone={cone!r} to")
-        xml = xml.replace(option, f'<option integrator="RK4" timestep="0.01" cone="{cone}"/>')
+            raise SystemExit(f"error: Gymnasium's ant.xml has no {option!r} to change")
+        if physics == "batch":
+            new = (f'<option integrator="{options.integrator}" timestep="{options.timestep}" cone="{options.cone}" '
+                   f'iterations="{options.iterations}" ls_iterations="{options.ls_iterations}">'
+                   f'<flag eulerdamp="{"enable" if options.eulerdamp else "disable"}"/></option>')
+        else:
+            new = f'<option integrator="RK4" timestep="0.01" cone="{cone}"/>'
+        xml = xml.replace(option, new)
     f = tempfile.NamedTemporaryFile("w", suffix=".xml", prefix="ant_", delete=False)
     with f:
         f.write(xml)
@@ -101,6 +119,9 @@ def main(argv=None) -> int:
                    help="Gymnasium's ant.xml, or the project's MJCF of the Ant genome")
     p.add_argument("--cone", choices=("pyramidal", "elliptic"),
                    help="friction cone (default: the model's own: Gymnasium's pyramidal, ours elliptic)")
+    p.add_argument("--physics", choices=("own", "batch"), default="own",
+                   help="the model's own RK4 with 100/50 solver iterations, or the batched env's options "
+                        "(Euler, Newton 4/8, eulerdamp; elliptic unless --cone)")
     p.add_argument("--out", help="write step,eval_return,wall_s rows to this CSV (rewritten after every evaluation)")
     a = p.parse_args(argv)
 
@@ -116,7 +137,7 @@ def main(argv=None) -> int:
 
     torch.set_num_threads(1)  # one core per seed, as reference_td3.py
     kwargs = dict(WEIGHTS[a.weights])
-    xml = model_xml(a.model, a.cone)
+    xml = model_xml(a.model, a.cone, a.physics)
     if xml:
         kwargs["xml_file"] = xml
     env = gym.make("Ant-v5", **kwargs)
