@@ -52,43 +52,39 @@ WEIGHTS = {
 
 def model_xml(model: str, cone: str | None, physics: str = "own") -> str | None:
     """The path of the Ant model to give Ant-v5 (None: Gymnasium's own, unchanged): the
-    project's MJCF of the Ant genome, or Gymnasium's ant.xml with another friction cone or the
-    batch's solver options, written to a temporary file (Gymnasium loads a path).
+    project's MJCF of the Ant genome, or Gymnasium's ant.xml with its ``<option>`` replaced by
+    the project's (``mjcf.option_element``), written to a temporary file (Gymnasium loads a path).
 
-    ``physics``: "own" keeps the model's RK4 at 0.01 s with 100/50 iterations; "batch" takes the
-    batched env's options instead (``EnvConfig().physics``: Euler, Newton 4 / line search 8,
-    eulerdamp), and the cone, unless given, becomes the batch's elliptic one."""
+    ``physics``: "own" keeps RK4 at 0.01 s with 100/50 iterations (``mjcf.Physics()``, which is
+    what ant.xml's option means with MuJoCo's defaults); "batch" takes the batched env's options
+    (``EnvConfig().physics``: Euler, Newton 4 / line search 8, eulerdamp). The cone, unless given,
+    is the options' own: elliptic for ours, while ant.xml sets none (MuJoCo's pyramidal)."""
     import tempfile
+    import xml.etree.ElementTree as ET
 
-    if model == "ours" or physics == "batch":
-        sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-        from evojax_morph.body import genome, mjcf
-        from evojax_morph.tasks.config import EnvConfig
-
-        options = EnvConfig().physics if physics == "batch" else mjcf.Physics()
-        options = dataclasses.replace(options, cone=cone or options.cone)
-    if model == "ours":
-        xml = mjcf.to_mjcf(genome.ant(), options)
-    elif physics == "own" and cone in (None, "pyramidal"):  # ant.xml sets no cone: MuJoCo's default, pyramidal
+    if model == "gymnasium" and physics == "own" and cone in (None, "pyramidal"):
         return None
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    from evojax_morph.body import genome, mjcf
+    from evojax_morph.tasks.config import EnvConfig
+
+    options = EnvConfig().physics if physics == "batch" else mjcf.Physics()
+    options = dataclasses.replace(options, cone=cone or options.cone)
+    if model == "ours":
+        text = mjcf.to_mjcf(genome.ant(), options)
     else:
         import gymnasium
 
-        with open(os.path.join(os.path.dirname(gymnasium.__file__), "envs", "mujoco", "assets", "ant.xml")) as f:
-            xml = f.read()
-        option = '<option integrator="RK4" timestep="0.01"/>'
-        if option not in xml:
-            raise SystemExit(f"error: Gymnasium's ant.xml has no {option!r} to change")
-        if physics == "batch":
-            new = (f'<option integrator="{options.integrator}" timestep="{options.timestep}" cone="{options.cone}" '
-                   f'iterations="{options.iterations}" ls_iterations="{options.ls_iterations}">'
-                   f'<flag eulerdamp="{"enable" if options.eulerdamp else "disable"}"/></option>')
-        else:
-            new = f'<option integrator="RK4" timestep="0.01" cone="{cone}"/>'
-        xml = xml.replace(option, new)
+        path = os.path.join(os.path.dirname(gymnasium.__file__), "envs", "mujoco", "assets", "ant.xml")
+        root = ET.parse(path).getroot()
+        if root.find("option") is None:
+            raise SystemExit(f"error: {path} has no <option> to replace")
+        root.remove(root.find("option"))
+        mjcf.option_element(root, options)
+        text = ET.tostring(root, encoding="unicode")
     f = tempfile.NamedTemporaryFile("w", suffix=".xml", prefix="ant_", delete=False)
     with f:
-        f.write(xml)
+        f.write(text)
     return f.name
 
 

@@ -117,16 +117,11 @@ def start_height(genome: G.Genome, physics: Physics) -> float:
     return max(physics.start_height, 0.05 - lowest_point(genome))
 
 
-def to_mjcf(genome: G.Genome, physics: Physics = Physics(), capacity: G.Capacity | TemplateSpec | None = None) -> str:
-    """MJCF text of a genome; with ``capacity`` (a Capacity: its full template; or a
-    TemplateSpec), in the padded template form."""
-    if capacity is not None:
-        capacity = as_spec(capacity)
-        capacity.check(genome)
-    root = ET.Element("mujoco", model="evojax-morph" + ("-padded" if capacity else ""))
-    ET.SubElement(root, "compiler", angle="degree", inertiafromgeom="auto")
+def option_element(parent: ET.Element, physics: Physics) -> ET.Element:
+    """The ``<option>`` of ``physics``, appended to ``parent`` (also used to give another
+    model, such as Gymnasium's Ant, the same physics)."""
     option = ET.SubElement(
-        root,
+        parent,
         "option",
         timestep=repr(physics.timestep),
         integrator=physics.integrator,
@@ -137,6 +132,18 @@ def to_mjcf(genome: G.Genome, physics: Physics = Physics(), capacity: G.Capacity
     )
     if not physics.eulerdamp:
         ET.SubElement(option, "flag", eulerdamp="disable")
+    return option
+
+
+def to_mjcf(genome: G.Genome, physics: Physics = Physics(), capacity: G.Capacity | TemplateSpec | None = None) -> str:
+    """MJCF text of a genome; with ``capacity`` (a Capacity: its full template; or a
+    TemplateSpec), in the padded template form."""
+    if capacity is not None:
+        capacity = as_spec(capacity)
+        capacity.check(genome)
+    root = ET.Element("mujoco", model="evojax-morph" + ("-padded" if capacity else ""))
+    ET.SubElement(root, "compiler", angle="degree", inertiafromgeom="auto")
+    option_element(root, physics)
     _defaults(root, physics)
     _assets(root)
     world = ET.SubElement(root, "worldbody")
