@@ -118,24 +118,45 @@ def _close(x, y):
     np.testing.assert_allclose(x, y, rtol=1e-6, atol=1e-6)
 
 
+def _pick(tree, i):
+    return jax.tree.map(lambda x: x[i], tree)
+
+
 def test_resets_are_computed_only_when_an_episode_ended(setup):
-    """vmap_step names the population's axis, so its reset is a real branch taken only on a
-    step where some env ended; a plain vmap (no name) computes it every step. Both must give
-    the same states through steps with and without ends (a termination, then truncations), up
-    to float32 rounding (XLA fuses the reset inside a branch differently: a last bit may differ)."""
+    """vmap_step names the population's axis, so its reset is a real branch (one more cond
+    than a plain vmap), taken only on a step where some env ended. Whether it is taken must
+    change no body's numbers: the bodies that did not end step to the same states on a step
+    where another body ended (branch taken) as on one where none did (not taken), up to
+    float32 rounding (XLA fuses inside a branch differently); and an env that ended gets
+    exactly the reset that ``reset`` gives for its key. Only the fixture's two programs run
+    (a second, plain-vmap step program would cost a compile as long as the fixture's)."""
     env, genomes, bodies, reset, step, keys = setup
-    every_step = jax.jit(jax.vmap(env.step))
+    OTHERS = np.array([0, 2, 3])  # the bodies that are not lifted
     conds = lambda f: str(jax.make_jaxpr(f)(bodies, reset(bodies, keys), _actions(0, env))).count("cond[")  # noqa: E731
     assert conds(env.vmap_step) == conds(jax.vmap(env.step)) + 1
     state = reset(bodies, keys)
-    qpos = state.pipeline_state.qpos.at[1, :, 2].set(5.0)  # body 1 terminates at once
-    a = b = state.replace(pipeline_state=state.pipeline_state.replace(qpos=qpos))
-    ended = []
-    for t in range(7):  # 1: body 1 ends; 2-5: none; 6: the others reach the time limit (6 steps)
-        a, b = step(bodies, a, _actions(t, env)), every_step(bodies, b, _actions(t, env))
-        ended.append(bool(np.any(a.done)))
-        jax.tree.map(_close, a, b)
-    assert ended == [True, False, False, False, False, True, True]  # 7: body 1 reaches its limit
+    lifted = state.replace(pipeline_state=state.pipeline_state.replace(
+        qpos=state.pipeline_state.qpos.at[1, :, 2].set(5.0)))  # body 1 terminates at once
+    taken, not_taken = step(bodies, lifted, _actions(0, env)), step(bodies, state, _actions(0, env))
+    assert np.all(taken.done[1] == 1) and not np.any(taken.done[OTHERS]) and not np.any(not_taken.done)
+    for i in OTHERS:
+        jax.tree.map(_close, _pick(taken, i), _pick(not_taken, i))
+    # the ended body's envs: the reset of the key the step split (reset splits it the same way)
+    fresh = reset(bodies, state.info["key"])
+    jax.tree.map(_close, _pick(taken.pipeline_state, 1), _pick(fresh.pipeline_state, 1))
+    jax.tree.map(_close, _pick(taken.obs, 1), _pick(fresh.obs, 1))
+    jax.tree.map(_close, _pick(taken.info["task"], 1), _pick(fresh.info["task"], 1))
+    # the time limit (6 steps): every other body truncates on the same step and is reset as
+    # reset gives it; the steps before end nothing
+    s = taken
+    for t in range(1, 6):
+        assert not np.any(s.done[OTHERS]), t
+        before, s = s, step(bodies, s, _actions(t, env))
+    assert np.all(s.done[OTHERS] == 1) and np.all(s.info["truncation"][OTHERS] == 1)
+    fresh = reset(bodies, before.info["key"])
+    for i in OTHERS:
+        jax.tree.map(_close, _pick(s.pipeline_state, i), _pick(fresh.pipeline_state, i))
+        jax.tree.map(_close, _pick(s.obs, i), _pick(fresh.obs, i))
 
 
 def test_nonfinite_body_is_isolated(setup):
