@@ -67,7 +67,7 @@ case "$1" in
   e2efast)
     # paper-fast alone in a call (2026-12-17: its generation 0 was still compiling at 212 s):
     # the compile, the first chunks and the extrapolated experiment.
-    timeout 570 python3 benchmarks/end_to_end.py --preset paper-fast --reference-steps 0 --max-wall 480 --json $OUT/e2e_fast.json 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/e2e_fast.txt
+    timeout $(( ${MAXW:-480} + 90 )) python3 benchmarks/end_to_end.py --preset paper-fast --reference-steps 0 --max-wall ${MAXW:-480} --json $OUT/e2e_fast.json 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/e2e_fast.txt
     ;;
   pad)
     # The padding's price at 8192 envs with the full 6x4 template, then with the template fitted
