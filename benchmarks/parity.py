@@ -249,6 +249,22 @@ def common_steps(curves: list[dict[int, dict[int, float]]]) -> list[int]:
     return sorted(set.intersection(*sets)) if sets else []
 
 
+def snap(side: dict[int, dict[int, float]], grid: list[int]) -> dict[int, dict[int, float]]:
+    """``side`` read at the steps of ``grid``: each grid step takes the side's evaluation at the
+    nearest step within half the grid's spacing, or none. The fast recipe evaluates every 157
+    vector steps of 32 envs (5,024 env steps), the others every 5,000: by 200k the two grids are
+    960 steps apart, a fifth of an interval, so its evaluations are compared at the nearest 5k."""
+    if len(grid) < 2:
+        return side
+    tol = np.min(np.diff(grid)) / 2
+    out = {}
+    for seed, curve in side.items():
+        steps = np.array(sorted(curve))
+        near = steps[np.abs(steps[None, :] - np.array(grid)[:, None]).argmin(axis=1)]
+        out[seed] = {t: curve[int(s)] for t, s in zip(grid, near) if abs(int(s) - t) <= tol}
+    return out
+
+
 def verdict(ours: dict, peer: dict) -> tuple[str, str]:
     """(parity | NO parity | too short, the line that says why) over the last LAST common steps."""
     steps = common_steps([ours, peer])
@@ -268,9 +284,12 @@ def compare(directory: str) -> int:
         print(f"error: no *_ant_seed*.csv in {directory}", file=sys.stderr)
         return 2
     data = {n: read(n, directory) for n in names}
-    steps = common_steps(list(data.values()))
     print(f"{directory}: " + ", ".join(f"{n} seeds {sorted(d)} to {max(max(c) for c in d.values())} steps"
                                        for n, d in data.items()))
+    # every side on the first side's evaluation steps (the nearest within half an interval)
+    grid = sorted(set().union(*(set(c) for c in data[names[0]].values())))
+    data = {n: snap(d, grid) for n, d in data.items()}
+    steps = common_steps(list(data.values()))
     print(f"{'step':>7} " + " ".join(f"{n + ' mean':>16} {'[min, max]':>18}" for n in names))
     for t in steps:
         cells = []

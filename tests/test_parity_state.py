@@ -50,3 +50,20 @@ def test_a_bfloat16_replay_and_keys_round_trip(tmp_path):
                                   np.asarray(fresh.buffer.data["obs"][:, 5:], np.float32))
     np.testing.assert_array_equal(back.weights, saved.weights)
     np.testing.assert_array_equal(jax.random.key_data(back.key), jax.random.key_data(saved.key))
+
+
+def test_the_fast_recipe_s_evaluations_meet_the_5k_grid():
+    """The fast recipe evaluates every 5,024 env steps, the others every 5,000: compare reads
+    each side at the first side's steps, the nearest evaluation within half an interval, so
+    the verdict has common steps; a step with no evaluation near it stays out."""
+    grid = [0, 5000, 10000, 15000, 20000]
+    fast = {0: {0: 1.0, 5024: 2.0, 10048: 3.0, 15072: 4.0}, 1: {0: 0.0, 5024: 1.0, 10048: 2.0, 15072: 9.0}}
+    snapped = parity.snap(fast, grid)
+    assert snapped[0] == {0: 1.0, 5000: 2.0, 10000: 3.0, 15000: 4.0}  # nothing near 20000
+    assert parity.common_steps([snapped]) == [0, 5000, 10000, 15000]
+    faithful = {0: {t: 2.0 for t in grid}, 1: {t: 5.0 for t in grid}}
+    assert parity.verdict(fast, faithful)[0] == "too short"  # unaligned: one common step
+    word, why = parity.verdict(snapped, faithful)
+    assert word == "parity" and "steps 5000-15000" in why  # fast's seed-mean 3.5 >= 2.0
+    assert parity.verdict({0: {t: 1.0 for t in grid}}, faithful)[0] == "NO parity"
+    assert parity.snap(fast, [0]) is fast  # one step: no spacing to snap within
