@@ -86,6 +86,11 @@ class MorphEnv:
         self.slots = self.layout.slots
         self.action_size = self.layout.slots
         self.observation_size = self.task.observation_size(cfg, self.spec)
+        # One jit each, so JAX traces one environment's physics step and reset once per
+        # shape, however many programs and call sites use them (training, evaluation, the
+        # resets inside a step): tracing MJX is most of a warm start (XLA inlines the calls).
+        self._step_one_traced = jax.jit(self._step_one)
+        self._reset_one_traced = jax.jit(self._reset_one)
 
     # -- building the batch -----------------------------------------------------------
 
@@ -170,7 +175,7 @@ class MorphEnv:
     def reset(self, body: padded.Bodies, keys: jax.Array) -> State:
         """keys: (E,) PRNG keys, one per environment. Returns a State with (E, ...) fields."""
         keys, sub = _split_each(keys)
-        data, task_info, obs = jax.vmap(self._reset_one, in_axes=(None, 0))(body, sub)
+        data, task_info, obs = jax.vmap(self._reset_one_traced, in_axes=(None, 0))(body, sub)
         zeros = jnp.zeros(obs.shape[0])
         metrics = {"episode_return": zeros, "episode_length": zeros, "nonfinite": zeros}
         metrics.update({k: zeros for k in self.task.metrics})
@@ -184,7 +189,7 @@ class MorphEnv:
 
         ``info["final_obs"]`` keeps the true next observation of an env that was reset
         (the learner needs it: a time-limit truncation is not terminal)."""
-        data, obs, reward, terminated, nonfinite, terms = jax.vmap(self._step_one, in_axes=(None, 0, 0, 0))(
+        data, obs, reward, terminated, nonfinite, terms = jax.vmap(self._step_one_traced, in_axes=(None, 0, 0, 0))(
             body, state.pipeline_state, action, state.info["task"]
         )
         steps = state.info["steps"] + 1
@@ -194,7 +199,7 @@ class MorphEnv:
         keys, sub = _split_each(state.info["key"])
 
         def fresh(_):  # every env reset, then the ended ones picked: (data, obs, the task's info)
-            reset_data, reset_info, reset_obs = jax.vmap(self._reset_one, in_axes=(None, 0))(body, sub)
+            reset_data, reset_info, reset_obs = jax.vmap(self._reset_one_traced, in_axes=(None, 0))(body, sub)
             pick = lambda new, old: jnp.where(done.reshape((-1,) + (1,) * (old.ndim - 1)) > 0, new, old)  # noqa: E731
             return (jax.tree.map(pick, reset_data, data), pick(reset_obs, obs),
                     jax.tree.map(pick, reset_info, state.info["task"]))
