@@ -344,7 +344,7 @@ class PopulationTrain:
 
     init(keys (P,) or (P, 2), bodies) -> state        fresh agents + the t = 0 evaluation
     step(state, bodies) -> (state, metrics)            cfg.eval_every env steps + one eval
-    evaluate(state, bodies) -> (P,)                    mean eval return per body
+    evaluate(state, bodies) -> (P,)                    mean eval return per body (not recorded)
     fitness(state) -> (P,)                             under the fitness rule (``fitness``)
     train(keys, bodies, num_evals, callback=None)      host loop: init, then num_evals steps
 
@@ -387,13 +387,23 @@ class PopulationTrain:
             device = None if self.mesh is None else self.mesh.local_devices[0]
             replay.check_memory(pop // self.num_devices, self.obs_size, self.action_size, self.cfg,
                                 self.device_bytes, device=device)
-        return self.init_fn(self.place(keys, "keys"), self.place(bodies))
+        bodies = self.place(bodies)
+        return self._evaluated(self.init_fn(self.place(keys, "keys"), bodies), bodies)[0]
 
     def step(self, state, bodies):
-        return self.step_fn(state, self.place(bodies))
+        bodies = self.place(bodies)
+        state, m = self.step_fn(state, bodies)
+        state, m_eval = self._evaluated(state, bodies)
+        return state, {**m, **m_eval}
 
     def evaluate(self, state, bodies):
-        return self.evaluate_fn(state, self.place(bodies))
+        return self.evaluate_fn(state, self.place(bodies))[1]["eval_return"]
+
+    def _evaluated(self, state, bodies):
+        """One evaluation recorded in the state's history -> (state, {eval_return, fitness,
+        env_steps}: (P,) each)."""
+        history, m = self.evaluate_fn(state, bodies)
+        return state.replace(history=history), m
 
     def fitness(self, state):
         return self.fitness_fn(state)
@@ -417,8 +427,8 @@ def make_population_train(env, cfg: TD3Config, *, mesh=None, donate: Optional[bo
     """Jitted, vmapped-over-bodies TD3 for a population, on one device or split over ``mesh``.
 
     One ``step`` call runs cfg.vector_steps_per_eval vector steps (E = cfg.num_envs envs
-    per body) then an evaluation, all in one jit; the host regains control only at
-    evaluation boundaries. With a mesh each device runs the same vmapped program on its
+    per body) in one program, then an evaluation in another (the one ``init`` runs for
+    t = 0); the host regains control only at evaluation boundaries. With a mesh each device runs the same vmapped program on its
     slice of the population (``shard_map``; no cross-device traffic but the final gather of
     the (P,) metrics). ``donate`` (default: on unless the backend is CPU) donates the state
     to ``step`` so buffers are updated in place. ``init`` runs :func:`check_memory` first
@@ -436,20 +446,19 @@ def make_population_train(env, cfg: TD3Config, *, mesh=None, donate: Optional[bo
 
     learner = Learner(env, cfg)  # its networks, losses and updates: built once, for every program
 
+    # Three programs, each compiling the env's step at most once: a fresh state, a training
+    # chunk, an evaluation (recorded in the history). The t = 0 evaluation and every chunk's
+    # share the evaluation program, instead of init and step each compiling one of their own.
     def _init(key, body):
-        s = learner.init(key, body)
-        s, _ = learner.evaluate_and_record(s, body)
-        return s
+        return learner.init(key, body)
 
     def _step(state, body):
-        state, m = learner.train_chunk(state, body, steps)
-        state, ret = learner.evaluate_and_record(state, body)
-        m = {**m, "eval_return": ret, "fitness": fitness(state.history, rule),
-             "env_steps": state.env_steps}
-        return state, m
+        return learner.train_chunk(state, body, steps)
 
-    def _evaluate(state, body):
-        return learner.evaluate(state, body)
+    def _evaluate(state, body):  # -> (the history with this evaluation, what the host reads)
+        state, ret = learner.evaluate_and_record(state, body)
+        return state.history, {"eval_return": ret, "fitness": fitness(state.history, rule),
+                               "env_steps": state.env_steps}
 
     # named, so the env may skip work no body needs (env.any_in_population: resets)
     fns = (jax.vmap(_init, in_axes=(0, 0), out_axes=axes, axis_name=POPULATION),

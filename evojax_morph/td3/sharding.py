@@ -213,14 +213,16 @@ def place(tree, mesh: Mesh, what: str = "bodies"):
 def jit_over_mesh(v_init, v_step, v_eval, v_fit, *, mesh: Mesh, donate: bool):
     """The vmapped population functions of ``td3.train.make_population_train``, each run
     per device on its slice of the population (shard_map) and jitted with explicit
-    shardings: state and bodies split along ``pop``, the shared counters and every
-    output the host reads (metrics, evaluations, fitness) replicated."""
+    shardings: state and bodies split along ``pop`` (so is the history an evaluation
+    returns), the shared counters and every output the host reads (metrics, evaluations,
+    fitness) replicated."""
     sspec, pspec = state_specs(), P(AXIS)
     s_sh, p_sh, rep = state_shardings(mesh), pop_sharding(mesh), replicated(mesh)
     init_fn = jax.jit(_smap(v_init, mesh, (pspec, pspec), sspec), in_shardings=(p_sh, p_sh), out_shardings=s_sh)
     step_fn = jax.jit(_smap(v_step, mesh, (sspec, pspec), (sspec, pspec)), in_shardings=(s_sh, p_sh),
                       out_shardings=(s_sh, rep), donate_argnums=(0,) if donate else ())
-    evaluate_fn = jax.jit(_smap(v_eval, mesh, (sspec, pspec), pspec), in_shardings=(s_sh, p_sh), out_shardings=rep)
+    evaluate_fn = jax.jit(_smap(v_eval, mesh, (sspec, pspec), (pspec, pspec)), in_shardings=(s_sh, p_sh),
+                          out_shardings=(p_sh, rep))
     fitness_fn = jax.jit(_smap(v_fit, mesh, (sspec,), pspec), in_shardings=(s_sh,), out_shardings=rep)
     return init_fn, step_fn, evaluate_fn, fitness_fn
 
