@@ -123,18 +123,20 @@ def _pick(tree, i):
 
 
 def test_resets_are_computed_only_when_an_episode_ended(setup):
-    """vmap_step names the population's axis, so its reset is a real branch (one more cond
-    than a plain vmap), taken only on a step where some env ended. Whether it is taken must
+    """vmap_step names the population's axis, so its reset is a real branch (a cond on a flag
+    shared by the population, not a select of both sides as under a plain vmap), taken only on a step where some env ended. Whether it is taken must
     change no body's numbers: the bodies that did not end step to the same states on a step
     where another body ended (branch taken) as on one where none did (not taken), up to
     float32 rounding (XLA fuses inside a branch differently); and an env that ended gets
-    exactly the reset that ``reset`` gives for its key. Only the fixture's two programs run
-    (a second, plain-vmap step program would cost a compile as long as the fixture's)."""
+    exactly the reset that ``reset`` gives for its key. Only the fixture's two programs run,
+    and the branch is read off the step program's own trace."""
     env, genomes, bodies, reset, step, keys = setup
     OTHERS = np.array([0, 2, 3])  # the bodies that are not lifted
-    conds = lambda f: str(jax.make_jaxpr(f)(bodies, reset(bodies, keys), _actions(0, env))).count("cond[")  # noqa: E731
-    assert conds(env.vmap_step) == conds(jax.vmap(env.step)) + 1
     state = reset(bodies, keys)
+    # the step program's own trace (cached by jit): one cond at the population's level, on a
+    # scalar predicate; a predicate batched over bodies would have made it a select of both
+    top = [e for e in step.trace(bodies, state, _actions(0, env)).jaxpr.eqns if e.primitive.name == "cond"]
+    assert len(top) == 1 and top[0].invars[0].aval.shape == ()
     lifted = state.replace(pipeline_state=state.pipeline_state.replace(
         qpos=state.pipeline_state.qpos.at[1, :, 2].set(5.0)))  # body 1 terminates at once
     taken, not_taken = step(bodies, lifted, _actions(0, env)), step(bodies, state, _actions(0, env))
