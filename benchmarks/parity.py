@@ -24,7 +24,8 @@ one row per evaluation, t = 0 included). The sides:
   ``sb3-our-mjcf``: on the project's MJCF of the Ant itself (``--model ours``);
   ``sb3-our-mjcf-batch``: on the project's MJCF with our batch's solver options (``--model ours
   --physics batch``), the model, the 81-wide observation and the options of ``ours``: a gap
-  left against it is the learner's or float32's.
+  left against it is the learner's or float32's; ``sb3-mjx``: on the project's own env of the
+  Ant (``--physics mjx``: MJX in float32, what ``ours`` trains on): a gap left is the learner's.
 
 ``ours`` is resumable: it saves its whole training state (agents, optimisers, the filled part
 of the replay, env states, keys, the evaluation history and the wall clock) beside the CSVs
@@ -308,7 +309,7 @@ def compare(directory: str) -> int:
 
 
 COLORS = {"ours": "C0", "ours-fast": "C2", "reference": "C1", "sb3": "C3", "sb3-elliptic": "C4", "sb3-our-mjcf": "C5",
-          "sb3-batch-physics": "C6", "sb3-our-mjcf-batch": "C7"}
+          "sb3-batch-physics": "C6", "sb3-our-mjcf-batch": "C7", "sb3-mjx": "C8"}
 
 
 def plot(root: str, path: str) -> None:

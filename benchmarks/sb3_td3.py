@@ -30,7 +30,10 @@ so its observation is 81 wide (cfrc_ext of the 9 bodies after the world, as ours
 ``walk-ant-v5``) instead of 105. ``--physics batch`` takes the rest of our batch's solver
 options too (Euler, Newton 4 / line search 8, eulerdamp, elliptic unless ``--cone``; MuJoCo C
 in float64 still, where the batch is MJX in float32): with it, a gap that remains is the
-learner's, the observation's or float32's.
+learner's, the observation's or float32's. ``--physics mjx`` steps the project's own env of
+the Ant instead (``brax_env.make(genome.ant(), task=...)``: MJX in float32 on our MJCF, the
+batch's options, the task's reward, termination and 81-wide observation, as ``parity.py ours``
+trains on), so SB3 then differs from ``ours`` only in the learner: a gap left is the learner's.
 """
 
 from __future__ import annotations
@@ -88,6 +91,44 @@ def model_xml(model: str, cone: str | None, physics: str = "own") -> str | None:
     return f.name
 
 
+TASKS = {"v5": "walk-ant-v5", "seed": "walk"}  # the project's task of each weighting
+
+
+def mjx_ant(weights: str):
+    """The project's env of the Ant under ``TASKS[weights]`` (MJX, float32, one env, jitted) as a
+    Gymnasium env: reset noise from the env's own Generator, the task's termination, the time
+    limit (the task's episode length, 1000) a truncation."""
+    import gymnasium as gym
+    import jax
+    import jax.numpy as jnp
+
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    from evojax_morph.body import genome
+    from evojax_morph.sim import brax_env
+
+    class MjxAnt(gym.Env):
+        def __init__(self):
+            self.env = brax_env.make(genome.ant(), task=TASKS[weights])
+            self.limit = self.env.cfg.episode_length
+            self._reset, self._step = jax.jit(self.env.reset), jax.jit(self.env.step)
+            self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.env.observation_size,), np.float32)
+            self.action_space = gym.spaces.Box(-1.0, 1.0, (self.env.action_size,), np.float32)
+
+        def reset(self, *, seed=None, options=None):
+            super().reset(seed=seed)
+            self.state, self.t = self._reset(jax.random.key(int(self.np_random.integers(2**31)))), 0
+            return np.asarray(self.state.obs), {}
+
+        def step(self, action):
+            self.state = self._step(self.state, jnp.asarray(action, jnp.float32))
+            self.t += 1
+            terminated = bool(self.state.done)
+            return (np.asarray(self.state.obs), float(self.state.reward), terminated,
+                    self.t >= self.limit and not terminated, {})
+
+    return MjxAnt()
+
+
 def evaluate(model, env, episodes: int, seed: int) -> float:
     """Mean return of ``episodes`` deterministic episodes, the env reseeded alike every time."""
     total = 0.0
@@ -115,9 +156,10 @@ def main(argv=None) -> int:
                    help="Gymnasium's ant.xml, or the project's MJCF of the Ant genome")
     p.add_argument("--cone", choices=("pyramidal", "elliptic"),
                    help="friction cone (default: the model's own: Gymnasium's pyramidal, ours elliptic)")
-    p.add_argument("--physics", choices=("own", "batch"), default="own",
+    p.add_argument("--physics", choices=("own", "batch", "mjx"), default="own",
                    help="the model's own RK4 with 100/50 solver iterations, or the batched env's options "
-                        "(Euler, Newton 4/8, eulerdamp; elliptic unless --cone)")
+                        "(Euler, Newton 4/8, eulerdamp; elliptic unless --cone), or mjx: the project's own "
+                        "env of the Ant (MJX, float32; --model and --cone do not apply)")
     p.add_argument("--out", help="write step,eval_return,wall_s rows to this CSV (rewritten after every evaluation)")
     a = p.parse_args(argv)
 
@@ -132,12 +174,18 @@ def main(argv=None) -> int:
         return 2
 
     torch.set_num_threads(1)  # one core per seed, as reference_td3.py
-    kwargs = dict(WEIGHTS[a.weights])
-    xml = model_xml(a.model, a.cone, a.physics)
-    if xml:
-        kwargs["xml_file"] = xml
-    env = gym.make("Ant-v5", **kwargs)
-    eval_env = gym.make("Ant-v5", **kwargs)
+    if a.physics == "mjx":
+        if a.model != "gymnasium" or a.cone:
+            print("error: --physics mjx is the project's own env of the Ant: no --model or --cone", file=sys.stderr)
+            return 2
+        env, eval_env = mjx_ant(a.weights), mjx_ant(a.weights)
+    else:
+        kwargs = dict(WEIGHTS[a.weights])
+        xml = model_xml(a.model, a.cone, a.physics)
+        if xml:
+            kwargs["xml_file"] = xml
+        env = gym.make("Ant-v5", **kwargs)
+        eval_env = gym.make("Ant-v5", **kwargs)
     n_act = env.action_space.shape[0]
     model = TD3("MlpPolicy", env, learning_rate=3e-4, buffer_size=1_000_000, learning_starts=a.start_steps,
                 batch_size=256, tau=0.005, gamma=0.99, train_freq=1, gradient_steps=1,
