@@ -8,7 +8,7 @@ import pytest
 from evojax_morph.body import genome as G
 from evojax_morph.sim.cpu import CpuEnv
 from evojax_morph.tasks.config import EnvConfig
-from evojax_morph.sim.env import MorphEnv
+from evojax_morph.sim.env import POPULATION, MorphEnv
 
 POP, ENVS = 4, 2
 # The mixed population fits the smoke preset's 4 x 3 template (what CPU runs train in),
@@ -137,6 +137,9 @@ def test_resets_are_computed_only_when_an_episode_ended(setup):
     # scalar predicate; a predicate batched over bodies would have made it a select of both
     top = [e for e in step.trace(bodies, state, _actions(0, env)).jaxpr.eqns if e.primitive.name == "cond"]
     assert len(top) == 1 and top[0].invars[0].aval.shape == ()
+    # an evaluation's step (auto_reset=False) has no reset to compile
+    no_reset = jax.vmap(lambda b, s, a: env.step(b, s, a, auto_reset=False), axis_name=POPULATION)
+    assert "cond" not in [e.primitive.name for e in jax.make_jaxpr(no_reset)(bodies, state, _actions(0, env)).eqns]
     lifted = state.replace(pipeline_state=state.pipeline_state.replace(
         qpos=state.pipeline_state.qpos.at[1, :, 2].set(5.0)))  # body 1 terminates at once
     taken, not_taken = step(bodies, lifted, _actions(0, env)), step(bodies, state, _actions(0, env))

@@ -9,7 +9,8 @@ terminates when |y| > y_limit (or the state is non-finite) and is truncated at
 constant 0.
 
 Protocol: ``reset(body, keys (E,) or (E, 2)) -> ToyState``; ``step(body, state,
-action (E, A)) -> ToyState`` with auto-reset, ``info["truncation"]`` and
+action (E, A), auto_reset=True) -> ToyState`` with auto-reset (``auto_reset=False``: an
+ended env stays where it ended, as an evaluation steps it), ``info["truncation"]`` and
 ``info["final_obs"]``. Bodies differ by mass, gear and action mask.
 """
 
@@ -106,7 +107,7 @@ class ToyEnv:
         return self._state(body, pos, vel, motor, jnp.zeros((), jnp.int32), rng, z, z, z, obs,
                            z, z)
 
-    def _step_one(self, body, s: ToyState, action):
+    def _step_one(self, body, s: ToyState, action, auto_reset=True):
         a = jnp.clip(action, -1.0, 1.0) * body.action_mask
         motor = s.motor + self.motor_lag * (a - s.motor)
         force = motor @ body.gear
@@ -124,7 +125,7 @@ class ToyEnv:
         ep_ret = s.metrics["episode_return"] + reward
         rng, k_reset = jax.random.split(s.rng)
         r_pos, r_vel, r_motor, _ = self._reset_one(body, k_reset)
-        pick = lambda new, old: jnp.where(done, new, old)  # noqa: E731
+        pick = lambda new, old: jnp.where(done & auto_reset, new, old)  # noqa: E731
         return self._state(body, pick(r_pos, pos), pick(r_vel, vel), pick(r_motor, motor),
                            pick(0, t), rng, reward, done.astype(jnp.float32),
                            truncated.astype(jnp.float32), obs, nonfinite,
@@ -134,5 +135,5 @@ class ToyEnv:
     def reset(self, body: ToyBody, keys: jax.Array) -> ToyState:
         return jax.vmap(self._reset_state, in_axes=(None, 0))(body, keys)
 
-    def step(self, body: ToyBody, state: ToyState, action: jax.Array) -> ToyState:
-        return jax.vmap(self._step_one, in_axes=(None, 0, 0))(body, state, action)
+    def step(self, body: ToyBody, state: ToyState, action: jax.Array, auto_reset: bool = True) -> ToyState:
+        return jax.vmap(lambda s, a: self._step_one(body, s, a, auto_reset))(state, action)

@@ -183,12 +183,14 @@ class MorphEnv:
                 "task": task_info}
         return State(pipeline_state=data, obs=obs, reward=zeros, done=zeros, metrics=metrics, info=info)
 
-    def step(self, body: padded.Bodies, state: State, action: jax.Array) -> State:
+    def step(self, body: padded.Bodies, state: State, action: jax.Array, auto_reset: bool = True) -> State:
         """action: (E, act). Steps every env, then resets those whose episode ended (the
         resets computed only on a step where one did, under the population's named vmap).
 
         ``info["final_obs"]`` keeps the true next observation of an env that was reset
-        (the learner needs it: a time-limit truncation is not terminal)."""
+        (the learner needs it: a time-limit truncation is not terminal). ``auto_reset=False``
+        (static) leaves an ended env where it ended: for an evaluation, which sums each
+        episode until its first done, so its program compiles no reset inside the step."""
         data, obs, reward, terminated, nonfinite, terms = jax.vmap(self._step_one_traced, in_axes=(None, 0, 0, 0))(
             body, state.pipeline_state, action, state.info["task"]
         )
@@ -206,8 +208,11 @@ class MorphEnv:
 
         # A reset costs about one physics step; most steps end no episode, so it is computed
         # only when one did (anywhere in the population: see any_in_population).
-        data, next_obs, task_info = jax.lax.cond(
-            any_in_population(jnp.any(done > 0)), fresh, lambda _: (data, obs, state.info["task"]), None)
+        if auto_reset:
+            data, next_obs, task_info = jax.lax.cond(
+                any_in_population(jnp.any(done > 0)), fresh, lambda _: (data, obs, state.info["task"]), None)
+        else:
+            next_obs, task_info = obs, state.info["task"]
         metrics = dict(terms)
         metrics["nonfinite"] = nonfinite
         metrics["episode_return"] = jnp.where(done > 0, ret, state.metrics["episode_return"])

@@ -304,7 +304,7 @@ class Learner:
         def step(c):
             t, es, ret, alive = c
             a = nets.actor.apply(params, es.obs, mask)
-            es = env.step(body, es, jnp.where(jnp.isfinite(a), a, 0.0))
+            es = env.step(body, es, jnp.where(jnp.isfinite(a), a, 0.0), auto_reset=False)
             ret = ret + jnp.where(alive, es.reward, 0.0)
             return t + 1, es, ret, alive & (es.done == 0)
 
