@@ -29,7 +29,9 @@ def setup():
     bodies = env.bodies(genomes)
     reset = jax.jit(env.vmap_reset)
     step = jax.jit(env.vmap_step)
-    keys = jax.random.split(jax.random.key(0), POP * ENVS).reshape(POP, ENVS)
+    # committed, as the keys a state carries are: a reset of a state's keys then reuses the
+    # program instead of compiling it again for the other argument placement (45 s)
+    keys = jax.device_put(jax.random.split(jax.random.key(0), POP * ENVS).reshape(POP, ENVS), jax.devices()[0])
     return env, genomes, bodies, reset, step, keys
 
 
