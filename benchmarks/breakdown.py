@@ -24,12 +24,19 @@ and XLA's cost analysis of one update of one agent (``learner.update_cost``: FLO
 over a policy-delay cycle) at both observation sizes. The sums need not add up exactly (the
 parts are separate programs), but they say which part to work on. Needs the peer extra
 (``pip install -e .[peer]``) for the rejax and Brax rows.
+
+``--hlo`` adds, per P, the optimised HLO of the two ``train_chunk`` programs (ours, and the
+learner on ``LinearEnv``): instructions, fusions, copies and custom calls (LAPACK and the like),
+and XLA's FLOPs and bytes for one chunk. Counts do not depend on the machine's load, so they
+show on a busy CPU what a change does; the copies tell whether the replay is copied per step
+(its bytes would then grow with ``--buffer``).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 import time
 
@@ -83,6 +90,35 @@ def learner_ms(cfg: TD3Config, pop: int, obs: int, act: int, steps: int, repeats
     return 1e3 * min(walls) / steps
 
 
+_INSTRUCTION = re.compile(r"^\s*(ROOT\s+)?%?[\w.\-]+ = ")
+
+
+def hlo_stats(env, cfg: TD3Config, bodies, steps: int) -> dict:
+    """Counts of the optimised HLO of ``train_chunk`` over ``bodies`` and XLA's cost of a call."""
+    chunk, state, *_ = time_chunks(env, cfg, bodies, steps, 0)
+    compiled = chunk.lower(state, bodies).compile()
+    lines = [ln for ln in compiled.as_text().splitlines() if _INSTRUCTION.match(ln)]
+    ca = compiled.cost_analysis()
+    ca = ca[0] if isinstance(ca, (list, tuple)) else ca
+    count = lambda op: sum(1 for ln in lines if re.search(rf"\s{op}\(", ln))  # noqa: E731
+    return {"instructions": len(lines), "fusions": count("fusion"), "copies": count("copy"),
+            "custom-calls": count("custom-call"), "MFLOP": float(ca["flops"]) / 1e6,
+            "MB": float(ca.get("bytes accessed", float("nan"))) / 1e6}
+
+
+def print_hlo(env, cfg: TD3Config, pop: int, steps: int) -> None:
+    obs, act = env.observation_size, env.action_size
+    programs = {"ours": (env, env.bodies(population(pop, "ant"))),
+                "learner": (LinearEnv(observation_size=obs, action_size=act),
+                            _Body(jnp.ones((pop, act)), jnp.linspace(0.5, 1.5, pop)[:, None]))}
+    cols = ("instructions", "fusions", "copies", "custom-calls", "MFLOP", "MB")
+    print(f"  optimised HLO of train_chunk ({steps} vector steps, P = {pop}):")
+    print(f"  {'program':>8} " + " ".join(f"{c:>12}" for c in cols))
+    for name, (e, bodies) in programs.items():
+        st = hlo_stats(e, cfg, bodies, steps)
+        print(f"  {name:>8} " + " ".join(f"{st[c]:>12.0f}" for c in cols), flush=True)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--pop", type=int, nargs="+", default=[1, 8])
@@ -92,6 +128,7 @@ def main() -> None:
     p.add_argument("--buffer", type=int, default=50_000, help="replay per agent, both sides")
     p.add_argument("--physics", default="default", choices=sorted(PRESETS), help="our physics (physics.py's presets)")
     p.add_argument("--no-rejax", action="store_true", help="only our rows (no peer extra needed)")
+    p.add_argument("--hlo", action="store_true", help="also the optimised HLO's counts of our two programs, per P")
     a = p.parse_args()
 
     cfg = TD3Config(warmup_steps=0, num_envs=1, buffer_size=a.buffer)
@@ -119,6 +156,8 @@ def main() -> None:
                                       ("rejax", 8), ("brax env", 9)))
         ratio = f"{row['rejax'] / row['ours']:>8.2f}" if "rejax" in row else f"{'-':>8}"
         print(f"{pop:>4} {cells} {ratio}", flush=True)
+        if a.hlo:
+            print_hlo(env, cfg, pop, a.steps)
 
 
 if __name__ == "__main__":
