@@ -38,7 +38,9 @@ included), but for its wall clock.
 ``compare`` prints, at every evaluation step all sides have, the mean and range over seeds of
 each side, then per peer the verdict: **parity** when the seed-mean of ours over the last three
 common evaluations lies within the range of the peer's per-seed means over those evaluations,
-or above it.
+or above it. ``--window LO HI`` adds, per peer, both sides' per-seed means over the
+evaluations in [LO, HI] and an exact permutation test over seeds (:func:`window_test`): whether
+a few seeds a side can tell the two apart at all.
 """
 
 from __future__ import annotations
@@ -279,7 +281,45 @@ def verdict(ours: dict, peer: dict) -> tuple[str, str]:
                   f"{np.round(peer_means, 1).tolist()} (range [{peer_means.min():.1f}, {peer_means.max():.1f}])")
 
 
-def compare(directory: str) -> int:
+def window_test(ours: dict, peer: dict, lo: int, hi: int) -> dict:
+    """Per-seed means of both sides over their evaluations in [lo, hi], and an exact
+    permutation test over seeds of the difference of the seed-means: every way of splitting
+    the pooled per-seed means into groups of the two sides' sizes, p the share of splits whose
+    |difference| is at least the observed one. The rule of :func:`verdict` compares a mean with
+    a range; this says whether the seeds could tell the two sides apart at all (with three
+    seeds a side there are 20 splits, so p is never below 0.1)."""
+    from itertools import combinations
+
+    def means(side):
+        return np.array([np.mean([v for t, v in c.items() if lo <= t <= hi]) for c in side.values()
+                         if any(lo <= t <= hi for t in c)])
+
+    a, b = means(ours), means(peer)
+    if len(a) == 0 or len(b) == 0:
+        return {"ours": a, "peer": b, "diff": float("nan"), "p": float("nan"), "splits": 0}
+    pooled, observed = np.concatenate([a, b]), abs(a.mean() - b.mean())
+    diffs = []
+    for idx in combinations(range(len(pooled)), len(a)):
+        mask = np.zeros(len(pooled), bool)
+        mask[list(idx)] = True
+        diffs.append(abs(pooled[mask].mean() - pooled[~mask].mean()))
+    p = float(np.mean(np.array(diffs) >= observed - 1e-9 * max(1.0, observed)))
+    return {"ours": a, "peer": b, "diff": float(a.mean() - b.mean()), "p": p, "splits": len(diffs)}
+
+
+def print_window(data: dict, names: list[str], lo: int, hi: int) -> None:
+    print(f"window {lo}-{hi}: per-seed means, the difference of seed-means, the permutation test over seeds")
+    for ours in (n for n in names if n.startswith("ours")):
+        for peer in (n for n in names if not n.startswith("ours")):
+            w = window_test(data[ours], data[peer], lo, hi)
+            if not w["splits"]:
+                print(f"  {ours} vs {peer}: no evaluation of one side in the window")
+                continue
+            print(f"  {ours} {np.round(w['ours'], 1).tolist()} vs {peer} {np.round(w['peer'], 1).tolist()}: "
+                  f"{w['diff']:+.1f}, p = {w['p']:.2f} ({w['splits']} splits)")
+
+
+def compare(directory: str, window: tuple[int, int] | None = None) -> int:
     names = sides_in(directory)
     if not names:
         print(f"error: no *_ant_seed*.csv in {directory}", file=sys.stderr)
@@ -305,6 +345,8 @@ def compare(directory: str) -> int:
     if "ours" in data and "ours-fast" in data:
         word, why = verdict(data["ours-fast"], data["ours"])
         print(f"ours-fast vs ours (faithful): {word} ({why})")
+    if window:
+        print_window(data, names, *window)
     return 0
 
 
@@ -367,6 +409,8 @@ def main(argv=None) -> int:
     c = sub.add_parser("compare", help="print every side and the verdicts")
     c.add_argument("--task", choices=TASKS, default="walk")
     c.add_argument("--dir", help="default benchmarks/parity/TASK")
+    c.add_argument("--window", type=int, nargs=2, metavar=("LO", "HI"),
+                   help="also per-seed means over the evaluations in [LO, HI] and a permutation test over seeds")
     g = sub.add_parser("plot", help="one PNG of every curve under both rewards")
     g.add_argument("--root", default=HERE)
     g.add_argument("--out", default=os.path.join(HERE, "parity.png"))
@@ -378,7 +422,7 @@ def main(argv=None) -> int:
     if a.cmd == "plot":
         plot(a.root, a.out)
         return 0
-    return compare(task_dir(a.dir, a.task))
+    return compare(task_dir(a.dir, a.task), a.window)
 
 
 if __name__ == "__main__":

@@ -67,3 +67,19 @@ def test_the_fast_recipe_s_evaluations_meet_the_5k_grid():
     assert word == "parity" and "steps 5000-15000" in why  # fast's seed-mean 3.5 >= 2.0
     assert parity.verdict({0: {t: 1.0 for t in grid}}, faithful)[0] == "NO parity"
     assert parity.snap(fast, [0]) is fast  # one step: no spacing to snap within
+
+
+def test_the_window_test_enumerates_every_split_of_the_seeds():
+    """Three seeds a side make 20 splits: sides apart in every seed give the smallest p, 2/20
+    (the observed split and its mirror); equal sides give p = 1; the window keeps only its
+    evaluations (the late 100s of ``ours`` seed 0 are outside [0, 10000])."""
+    grid = [0, 5000, 10000]
+    low = {s: {t: float(s) for t in grid} for s in range(3)}  # per-seed means 0, 1, 2
+    high = {s: {t: 10.0 + s for t in grid} for s in range(3)}
+    w = parity.window_test(low, high, 0, 10000)
+    assert w["splits"] == 20 and w["p"] == 0.1 and w["diff"] == -10.0
+    assert parity.window_test(low, low, 0, 10000)["p"] == 1.0
+    late = {s: dict(c) for s, c in low.items()}
+    late[0][15000] = 100.0
+    np.testing.assert_array_equal(parity.window_test(late, high, 0, 10000)["ours"], [0.0, 1.0, 2.0])
+    assert parity.window_test(late, high, 20000, 30000)["splits"] == 0  # nothing in that window
