@@ -319,6 +319,17 @@ def print_window(data: dict, names: list[str], lo: int, hi: int) -> None:
                   f"{w['diff']:+.1f}, p = {w['p']:.2f} ({w['splits']} splits)")
 
 
+def table_cell(side: dict[int, dict[int, float]], step: int) -> str:
+    """One side's seed-mean and [min, max] at ``step``, over the seeds that reached it: a side
+    still growing (a partial curve) keeps its place in the table, marked with how many of its
+    seeds the cell holds, instead of cutting every other side's rows short."""
+    v = np.array([c[step] for c in side.values() if step in c])
+    if len(v) == 0:
+        return f"{'-':>16} {'':>24}"
+    of = f" {len(v)}/{len(side)}" if len(v) < len(side) else ""
+    return f"{v.mean():16.1f} {f'[{v.min():.1f}, {v.max():.1f}]{of}':>24}"
+
+
 def compare(directory: str, window: tuple[int, int] | None = None) -> int:
     names = sides_in(directory)
     if not names:
@@ -330,14 +341,9 @@ def compare(directory: str, window: tuple[int, int] | None = None) -> int:
     # every side on the first side's evaluation steps (the nearest within half an interval)
     grid = sorted(set().union(*(set(c) for c in data[names[0]].values())))
     data = {n: snap(d, grid) for n, d in data.items()}
-    steps = common_steps(list(data.values()))
-    print(f"{'step':>7} " + " ".join(f"{n + ' mean':>16} {'[min, max]':>18}" for n in names))
-    for t in steps:
-        cells = []
-        for n in names:
-            v = np.array([c[t] for c in data[n].values()])
-            cells.append(f"{v.mean():16.1f} {f'[{v.min():.1f}, {v.max():.1f}]':>18}")
-        print(f"{t:7d} " + " ".join(cells))
+    print(f"{'step':>7} " + " ".join(f"{n + ' mean':>16} {'[min, max]':>24}" for n in names))
+    for t in common_steps([data[names[0]]]):
+        print(f"{t:7d} " + " ".join(table_cell(data[n], t) for n in names))
     for ours in (n for n in names if n.startswith("ours")):
         for peer in (n for n in names if not n.startswith("ours")):
             word, why = verdict(data[ours], data[peer])

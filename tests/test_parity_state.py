@@ -83,3 +83,13 @@ def test_the_window_test_enumerates_every_split_of_the_seeds():
     late[0][15000] = 100.0
     np.testing.assert_array_equal(parity.window_test(late, high, 0, 10000)["ours"], [0.0, 1.0, 2.0])
     assert parity.window_test(late, high, 20000, 30000)["splits"] == 0  # nothing in that window
+
+
+def test_a_partial_side_keeps_its_place_in_the_table():
+    """A peer whose seeds stop at different steps shows the seeds it has, marked k/n, and a
+    dash past its last evaluation, instead of cutting the table at the shortest curve."""
+    side = {0: {0: 1.0, 5000: 3.0, 10000: 5.0}, 1: {0: 3.0, 5000: 7.0}, 2: {0: 2.0}}
+    assert parity.table_cell(side, 0).split() == ["2.0", "[1.0,", "3.0]"]
+    assert parity.table_cell(side, 5000).split() == ["5.0", "[3.0,", "7.0]", "2/3"]
+    assert parity.table_cell(side, 10000).split() == ["5.0", "[5.0,", "5.0]", "1/3"]
+    assert parity.table_cell(side, 15000).split() == ["-"]
