@@ -1,7 +1,8 @@
 """Test-wide settings: the OpenGL backend; one trained smoke run shared by the session; a
-persistent XLA compilation cache, so the many subprocess runs of the same smoke programs
-(the shared run, resumes, interrupts, the continue-mode run) compile once per machine
-instead of once per process (tracing them still takes every process a minute or so); and
+persistent XLA compilation cache, the train command's own (``cli.xla_cache``), so the many
+subprocess runs of the same smoke programs (the shared run, resumes, interrupts, the
+continue-mode run) compile once per machine instead of once per process, and not at all
+after the README's first command (tracing them still takes every process a minute or so); and
 the order the test files are handed out in: the suite runs on two pytest-xdist workers, one
 file per worker at a time (``-n 2 --dist loadfile`` in pyproject.toml).
 
@@ -25,10 +26,14 @@ import time
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(ROOT, ".jax_cache"))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
 
-from evojax_morph.view import gl as view_gl  # noqa: E402  (imports neither mujoco nor JAX)
+from evojax_morph.cli import xla_cache  # noqa: E402  (imports neither mujoco nor JAX)
+from evojax_morph.view import gl as view_gl  # noqa: E402
+
+# the train command's own cache folder: the README's first command (the smoke run) leaves
+# its programs there, and the session's smoke run below is the same command
+xla_cache.enable()
 
 # Why nothing renders, once known: the xdist workers inherit it from the controller, whose
 # choice may have replaced an unusable MUJOCO_GL with "disable" (so theirs cannot see why).

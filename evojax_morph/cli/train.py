@@ -13,7 +13,7 @@ import time
 
 from evojax_morph import config as C
 from evojax_morph import errors, fields, files
-from evojax_morph.cli import command
+from evojax_morph.cli import command, xla_cache
 from evojax_morph.cli.command import USER_ERRORS, fail, say
 from evojax_morph.cli.ctrl_c import PROG, CtrlC
 from evojax_morph.cli.help import full_help, short_help, show
@@ -158,6 +158,7 @@ def main(argv=None) -> int:
     ctrl_c.total = cfg.run.generations
     ctrl_c.install()
     try:
+        xla_cache.enable()  # before JAX is imported: a later run of the same programs skips compiling
         from evojax_morph.loop import evolution  # here: it imports JAX, which the checks above need not
 
         # the last check of the input (it needs JAX, not mujoco): before any note, and before

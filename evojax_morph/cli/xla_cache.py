@@ -1,0 +1,54 @@
+"""JAX's persistent compilation cache for the train command.
+
+Most of a small run's time is XLA compiling (the smoke preset: about two of its three to four
+minutes on 2 CPU cores), and every later run of the same programs (a ``--resume`` after
+Ctrl-C, the same preset again, a test suite after the README's first command) compiles them
+again unless the executables are kept on disk. JAX keeps them where
+``JAX_COMPILATION_CACHE_DIR`` points; the train command points it at a folder of the user's
+cache unless it is set already. ``JAX_ENABLE_COMPILATION_CACHE=false`` turns the cache off,
+as for any JAX program. A cached executable is the one XLA compiled, so a run reads the same
+numbers either way.
+
+Imports nothing heavy: it must be set before JAX is imported (JAX reads the variables then).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from typing import Mapping, Optional
+
+# JAX drops the least recently used entries beyond this; the smoke preset's programs take
+# tens of MB, a GPU run's a few hundred
+MAX_BYTES = 4 << 30
+
+
+def default_dir(environ: Mapping[str, str] = os.environ) -> str:
+    """``$XDG_CACHE_HOME/evojax_morph/xla``, ``~/.cache/evojax_morph/xla`` without it."""
+    base = environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "evojax_morph", "xla")
+
+
+def chosen_dir(environ: Mapping[str, str] = os.environ) -> Optional[str]:
+    """The folder the cache will use: the user's ``JAX_COMPILATION_CACHE_DIR`` if set, else
+    :func:`default_dir`; None when ``JAX_ENABLE_COMPILATION_CACHE`` turns it off."""
+    if environ.get("JAX_ENABLE_COMPILATION_CACHE", "").strip().lower() in ("0", "false", "no", "off"):
+        return None
+    return environ.get("JAX_COMPILATION_CACHE_DIR") or default_dir(environ)
+
+
+def enable(environ=os.environ) -> Optional[str]:
+    """Point JAX's persistent cache at :func:`chosen_dir` (the variables, and JAX's config if
+    JAX is imported already: a caller in the same process). Must run before the first
+    compile, which fixes the cache for the process. -> the folder, or None (off)."""
+    path = chosen_dir(environ)
+    if path is None:
+        return None
+    environ.setdefault("JAX_COMPILATION_CACHE_DIR", path)
+    environ.setdefault("JAX_COMPILATION_CACHE_MAX_SIZE", str(MAX_BYTES))
+    jax = sys.modules.get("jax")
+    if jax is not None and jax.config.jax_compilation_cache_dir is None:
+        jax.config.update("jax_compilation_cache_dir", path)
+        if jax.config.jax_compilation_cache_max_size == -1:
+            jax.config.update("jax_compilation_cache_max_size", MAX_BYTES)
+    return path

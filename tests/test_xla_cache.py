@@ -1,0 +1,49 @@
+"""The train command keeps XLA's executables in the user's cache (cli.xla_cache), so a second
+run of the same programs (a resume, the tests after the README's first command) loads them
+instead of compiling; a folder the user chose, or the cache turned off, is respected."""
+
+import os
+import shutil
+import subprocess
+import sys
+
+from evojax_morph.cli import xla_cache
+
+
+def test_the_folder_is_the_user_s_cache_unless_chosen_or_turned_off():
+    home = os.path.expanduser("~")
+    assert xla_cache.chosen_dir({}) == os.path.join(home, ".cache", "evojax_morph", "xla")
+    assert xla_cache.chosen_dir({"XDG_CACHE_HOME": "/c"}) == os.path.join("/c", "evojax_morph", "xla")
+    assert xla_cache.chosen_dir({"JAX_COMPILATION_CACHE_DIR": "/mine", "XDG_CACHE_HOME": "/c"}) == "/mine"
+    for off in ("false", "0", "False", "off"):
+        assert xla_cache.chosen_dir({"JAX_ENABLE_COMPILATION_CACHE": off}) is None
+    env = {"JAX_ENABLE_COMPILATION_CACHE": "false"}
+    assert xla_cache.enable(env) is None and "JAX_COMPILATION_CACHE_DIR" not in env
+
+
+# a compile after enable(), JAX imported before it (a caller in the same process) or after it
+_PROBE = """
+import sys
+if sys.argv[1] == "before":
+    import jax
+from evojax_morph.cli import xla_cache
+print(xla_cache.enable())
+import jax
+jax.jit(lambda x: x * 3.0 + 1.0)(2.0).block_until_ready()
+print(jax.config.jax_compilation_cache_dir, jax.config.jax_compilation_cache_max_size)
+"""
+
+
+def test_a_compile_lands_in_the_cache_whether_jax_was_imported_first_or_not(tmp_path):
+    env = {k: v for k, v in os.environ.items() if not k.startswith("JAX_COMPILATION_CACHE")}
+    env.update(XDG_CACHE_HOME=str(tmp_path), JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
+               JAX_PLATFORMS="cpu")
+    folder = tmp_path / "evojax_morph" / "xla"
+    for when in ("after", "before"):
+        p = subprocess.run([sys.executable, "-c", _PROBE, when], env=env, capture_output=True, text=True,
+                           timeout=300)
+        assert p.returncode == 0, p.stderr
+        chosen, config = p.stdout.split("\n")[:2]
+        assert chosen == str(folder) and config == f"{folder} {xla_cache.MAX_BYTES}", (when, p.stdout)
+        assert any(folder.iterdir()), f"{when}: nothing was written to {folder}"
+        shutil.rmtree(folder)  # the second probe must write its own
