@@ -377,7 +377,8 @@ def plot(root: str, path: str) -> None:
             curves = read(name, d)
             steps = common_steps([curves])
             v = np.array([[c[t] for t in steps] for c in curves.values()])
-            ax.plot(steps, v.mean(0), color=COLORS.get(name), label=f"{name} ({len(curves)} seed{'s' if len(curves) > 1 else ''})")
+            seeds = f"{len(curves)} seed" + ("s" if len(curves) > 1 else "")
+            ax.plot(steps, v.mean(0), color=COLORS.get(name), label=f"{name} ({seeds})")
             ax.fill_between(steps, v.min(0), v.max(0), color=COLORS.get(name), alpha=0.2)
             for c in curves.values():  # a seed that goes further than the others: a thin line
                 more = sorted(t for t in c if t >= steps[-1] and t <= xmax)

@@ -18,9 +18,11 @@ import os
 import sys
 from typing import Mapping, Optional
 
-# JAX drops the least recently used entries beyond this; the smoke preset's programs take
-# tens of MB, a GPU run's a few hundred
+# JAX drops the least recently used entries beyond this (measured on CPU: the smoke preset's
+# programs take 5 MB, everything the test suite compiles 23 MB)
 MAX_BYTES = 4 << 30
+# what JAX's own reading of a boolean variable takes as false (jax._src.config.bool_env)
+_FALSE = ("n", "no", "f", "false", "off", "0")
 
 
 def default_dir(environ: Mapping[str, str] = os.environ) -> str:
@@ -32,7 +34,7 @@ def default_dir(environ: Mapping[str, str] = os.environ) -> str:
 def chosen_dir(environ: Mapping[str, str] = os.environ) -> Optional[str]:
     """The folder the cache will use: the user's ``JAX_COMPILATION_CACHE_DIR`` if set, else
     :func:`default_dir`; None when ``JAX_ENABLE_COMPILATION_CACHE`` turns it off."""
-    if environ.get("JAX_ENABLE_COMPILATION_CACHE", "").strip().lower() in ("0", "false", "no", "off"):
+    if environ.get("JAX_ENABLE_COMPILATION_CACHE", "").strip().lower() in _FALSE:
         return None
     return environ.get("JAX_COMPILATION_CACHE_DIR") or default_dir(environ)
 
