@@ -58,7 +58,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 HERE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "parity")
-TASKS = ("walk", "walk-ant-v5")
+TASKS = ("walk", "walk-ant-v5", "walk-ant-v4")
 PEERS = ("reference", "sb3")  # outside the project's TD3 (reference_td3.py is a separate PyTorch loop)
 LAST = 3
 CHECK_KNOBS = ("warmup_steps", "eval_every", "eval_episodes", "episode_length", "buffer_size")
@@ -91,9 +91,13 @@ def build(task: str, recipe: str, template: str, seeds: list[int], knobs: dict):
     from evojax_morph.td3.learner import make_population_train
 
     knobs = dict(knobs)
-    env_cfg = tasks.get(task).default_config()
+    env_fields = {k[4:]: knobs.pop(k) for k in list(knobs) if k.startswith("env.")}
     if "episode_length" in knobs:
-        env_cfg = dataclasses.replace(env_cfg, episode_length=knobs.pop("episode_length"))
+        env_fields["episode_length"] = knobs.pop("episode_length")
+    env_cfg = tasks.get(task).default_config(**env_fields)
+    knobs = {k.removeprefix("td3."): v for k, v in knobs.items()}
+    if isinstance(knobs.get("hidden"), list):
+        knobs["hidden"] = tuple(knobs["hidden"])
     cfg = TD3Config.fast(**knobs) if recipe == "fast" else TD3Config(**knobs)
     ant = G.ant()
     spec = T.grow(None, [ant], env_cfg.capacity, template)
@@ -207,7 +211,8 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
     offset = walls[-1] - (time.time() - t_start)  # a resumed run's clock continues the saved one
     chunk_s = []
     for i in range(done, evals):
-        if max_wall is not None and chunk_s and time.time() - t_start + max(chunk_s) > max_wall:
+        # the first chunk's time holds the compile: judge by the later ones once there are some
+        if max_wall is not None and chunk_s and time.time() - t_start + max(chunk_s[1:] or chunk_s) > max_wall:
             if save_every and (i - done) % save_every:
                 save_state(path, state, {**meta, "walls": walls})
             print(f"stopped by --max-wall {max_wall:g}: {i}/{evals} evaluations; run again to continue", flush=True)
@@ -396,6 +401,21 @@ def plot(root: str, path: str) -> None:
     print(f"wrote {path}")
 
 
+def parse_sets(parser, items: list[str]) -> dict:
+    """``["td3.tau=0.005", "env.contact_forces=false"]`` -> {"td3.tau": 0.005, ...}; a VALUE that
+    is not JSON is taken as a string."""
+    out = {}
+    for item in items:
+        name, eq, text = item.partition("=")
+        if not eq or name.split(".")[0] not in ("td3", "env") or name.count(".") != 1:
+            parser.error(f"--set {item!r}: expected td3.FIELD=VALUE or env.FIELD=VALUE")
+        try:
+            out[name] = json.loads(text)
+        except json.JSONDecodeError:
+            out[name] = text
+    return out
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -413,6 +433,9 @@ def main(argv=None) -> int:
                    help="save the state every K evaluations and at the end (0: never)")
     for name in CHECK_KNOBS:  # to check the script at tiny sizes; default: the recipe's
         o.add_argument(f"--{name.replace('_', '-')}", type=int, dest=name)
+    o.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="override a td3.* or env.* field of the recipe (VALUE as JSON), e.g. "
+                        "--set td3.updates_per_env_step=0.5 --set env.contact_forces=false; repeatable")
     c = sub.add_parser("compare", help="print every side and the verdicts")
     c.add_argument("--task", choices=TASKS, default="walk")
     c.add_argument("--dir", help="default benchmarks/parity/TASK")
@@ -424,6 +447,7 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     if a.cmd == "ours":
         knobs = {k: getattr(a, k) for k in CHECK_KNOBS if getattr(a, k) is not None}
+        knobs.update(parse_sets(p, a.set))
         return run_ours(a.task, a.recipe, a.template, a.steps, a.seeds, task_dir(a.out, a.task),
                         a.max_wall, a.fresh, knobs, a.save_every)
     if a.cmd == "plot":

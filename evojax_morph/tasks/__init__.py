@@ -17,6 +17,7 @@ from evojax_morph.tasks.base import Task
 _TASKS: dict[str, Task] = {
     "walk": walk.TASK,
     "walk-ant-v5": walk.ANT_V5,
+    "walk-ant-v4": walk.ANT_V4,
     "turn": turn.TASK,
     "jump": jump.TASK,
     "goal": goal.TASK,

@@ -5,7 +5,9 @@
 
 The x-velocity is the torso's displacement over the control step divided by its duration
 (``cfg.dt``). An episode ends when the torso height leaves ``healthy_z`` or the state goes
-non-finite. ``walk-ant-v5`` is the same task with Gymnasium Ant-v5's weights.
+non-finite. ``walk-ant-v5`` is the same task with Gymnasium Ant-v5's weights, ``walk-ant-v4``
+with Ant-v4's defaults (no contact forces in the observation, no contact cost: the 27-wide
+observation on which CleanRL's published TD3 curves were made).
 
 Gymnasium's healthy range [0.2, 1] m is the Ant's: under it, 6 of the ``paper`` preset's first
 10 bodies (seed 0) ended every episode within 7-187 steps under zero actions, their torsos
@@ -43,6 +45,15 @@ def ant_v5_config(**overrides) -> EnvConfig:
     return EnvConfig(**{"task": ANT_V5.name, **weights, **overrides})
 
 
+def ant_v4_config(**overrides) -> EnvConfig:
+    """Gymnasium Ant-v4's defaults (``use_contact_forces=False``): healthy reward 1, ctrl cost 0.5,
+    no contact forces in the observation and no contact cost, torso z in [0.2, 1] for the Ant,
+    fitted to every other body (relative)."""
+    weights = dict(ctrl_cost_weight=0.5, contact_cost_weight=0.0, contact_forces=False, healthy_reward=1.0,
+                   healthy_z=(0.2, 1.0), healthy_z_mode="relative")
+    return EnvConfig(**{"task": ANT_V4.name, **weights, **overrides})
+
+
 TASK = base.Task(
     name="walk",
     reward=reward,
@@ -54,4 +65,9 @@ ANT_V5 = dataclasses.replace(
     TASK, name="walk-ant-v5", default_config=ant_v5_config,
     summary="walk with Gymnasium Ant-v5's weights (healthy reward 1, ctrl cost 0.5, z in [0.2, 1] for the Ant, "
             "fitted to each body)",
+)
+ANT_V4 = dataclasses.replace(
+    TASK, name="walk-ant-v4", default_config=ant_v4_config,
+    summary="walk with Gymnasium Ant-v4's defaults (healthy reward 1, ctrl cost 0.5, no contact forces in the "
+            "observation or the cost; z in [0.2, 1] for the Ant, fitted to each body)",
 )
