@@ -36,9 +36,12 @@ is the one an uninterrupted run would have written (the state is saved whole, PR
 included), but for its wall clock.
 
 ``compare`` prints, at every evaluation step all sides have, the mean and range over seeds of
-each side, then per peer the verdict: **parity** when the seed-mean of ours over the last three
-common evaluations lies within the range of the peer's per-seed means over those evaluations,
-or above it. ``--window LO HI`` adds, per peer, both sides' per-seed means over the
+each side, then per peer the verdict, by a rule fixed in advance (``LEARN_MARGIN``, ``EQUIV``)
+over ONE window for every side (the last three evaluations that all of them have): a side whose
+seed-mean there beats its own t = 0 by less than ``LEARN_MARGIN[task]`` has **not learned** (a
+curve held flat at its t = 0 fails); two sides that learned are at **parity** when their
+seed-means differ by at most ``EQUIV`` times the peer's gain over its own t = 0 (symmetric),
+else ours is **below** or **above**. ``--window LO HI`` adds, per peer, both sides' per-seed means over the
 evaluations in [LO, HI] and an exact permutation test over seeds (:func:`window_test`): whether
 a few seeds a side can tell the two apart at all.
 """
@@ -61,6 +64,14 @@ HERE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "parity")
 TASKS = ("walk", "walk-ant-v5", "walk-ant-v4")
 PEERS = ("reference", "sb3")  # outside the project's TD3 (reference_td3.py is a separate PyTorch loop)
 LAST = 3
+# The verdict's rule, fixed before the curves are read (issue 31). A side has LEARNED when its
+# seed-mean over the window beats its own t = 0 seed-mean by LEARN_MARGIN (reward per episode:
+# under `walk` about a third of the per-episode spread of the trained seeds, under the healthy-
+# reward tasks a quarter of the t = 0 score of ~1000). Two sides that both learned are at PARITY
+# when their seed-means over the window differ by at most EQUIV x the peer's gain over its t = 0.
+WARMUP = 25_000  # env steps of random actions before TD3's first update, on every side
+LEARN_MARGIN = {"walk": 25.0, "walk-ant-v5": 250.0, "walk-ant-v4": 250.0}
+EQUIV = 0.2
 CHECK_KNOBS = ("warmup_steps", "eval_every", "eval_episodes", "episode_length", "buffer_size")
 
 
@@ -273,17 +284,50 @@ def snap(side: dict[int, dict[int, float]], grid: list[int]) -> dict[int, dict[i
     return out
 
 
-def verdict(ours: dict, peer: dict) -> tuple[str, str]:
-    """(parity | NO parity | too short, the line that says why) over the last LAST common steps."""
+def window_of(data: dict[str, dict]) -> list[int]:
+    """One window for every side: the last LAST evaluation steps that every seed of ours and of
+    the main peers (PEERS) has. A diagnostic peer that ends before it is judged "too short"."""
+    main = [d for n, d in data.items() if n.startswith("ours") or n in PEERS] or list(data.values())
+    return common_steps(main)[-LAST:]
+
+
+def gain(side: dict[int, dict[int, float]], window: list[int]) -> tuple[float, float]:
+    """(seed-mean over ``window``, that minus the side's untrained score): the untrained score is
+    the seed-mean of its evaluations before WARMUP env steps (t = 0 and the warm-up's, which
+    every side makes with its initial policy; SB3's seed 0 under walk has no t = 0 row)."""
+    mean = float(np.mean([np.mean([c[t] for t in window]) for c in side.values()]))
+    untrained = float(np.mean([np.mean([v for t, v in c.items() if t < WARMUP]) for c in side.values()]))
+    return mean, mean - untrained
+
+
+def verdict(ours: dict, peer: dict, task: str = "walk", window: list[int] | None = None) -> tuple[str, str]:
+    """(word, the line that says why) by the rule stated in advance (module docstring):
+
+    * ``not learned``: ours' seed-mean over the window beats its own t = 0 by less than
+      LEARN_MARGIN[task] (a curve held flat at its t = 0 fails here);
+    * ``peer not learned``: the same for the peer (then no parity can be told);
+    * ``parity`` when |ours - peer| <= EQUIV x the peer's gain over its own t = 0, else
+      ``below`` or ``above`` (a symmetric equivalence margin);
+    * ``too short`` when fewer than LAST common evaluations (t = 0 among them) exist.
+
+    ``window``: the evaluation steps to average (default the pair's last LAST common ones;
+    ``compare`` passes one window for every side)."""
     steps = common_steps([ours, peer])
-    if len(steps) < LAST:
-        return "too short", f"only {len(steps)} common evaluations"
-    last = steps[-LAST:]
-    peer_means = np.array([np.mean([c[t] for t in last]) for c in peer.values()])
-    ours_mean = float(np.mean([np.mean([c[t] for t in last]) for c in ours.values()]))
-    word = "parity" if ours_mean >= peer_means.min() else "NO parity"
-    return word, (f"steps {last[0]}-{last[-1]}: ours seed-mean {ours_mean:.1f}, peer per-seed means "
-                  f"{np.round(peer_means, 1).tolist()} (range [{peer_means.min():.1f}, {peer_means.max():.1f}])")
+    window = window or steps[-LAST:]
+    if len(window) < LAST or not set(window) <= set(steps):
+        return "too short", f"the window {window[:1]}-{window[-1:]} is not in every seed of both"
+    if any(min(c) >= WARMUP for side in (ours, peer) for c in side.values()):
+        return "too short", f"a seed without an evaluation before {WARMUP} env steps (the untrained score)"
+    (o, o_gain), (p, p_gain) = gain(ours, window), gain(peer, window)
+    need, margin = LEARN_MARGIN[task], EQUIV * p_gain
+    why = (f"steps {window[0]}-{window[-1]}: ours {o:.1f} ({o_gain:+.1f} over untrained), peer {p:.1f} "
+           f"({p_gain:+.1f}); parity within +-{max(margin, 0):.1f}")
+    if o_gain < need:
+        return "not learned", why
+    if p_gain < need:
+        return "peer not learned", why
+    word = "parity" if abs(o - p) <= margin else ("below" if o < p else "above")
+    return word, why
 
 
 def window_test(ours: dict, peer: dict, lo: int, hi: int) -> dict:
@@ -335,7 +379,7 @@ def table_cell(side: dict[int, dict[int, float]], step: int) -> str:
     return f"{v.mean():16.1f} {f'[{v.min():.1f}, {v.max():.1f}]{of}':>24}"
 
 
-def compare(directory: str, window: tuple[int, int] | None = None) -> int:
+def compare(directory: str, task: str = "walk", span: tuple[int, int] | None = None) -> int:
     names = sides_in(directory)
     if not names:
         print(f"error: no *_ant_seed*.csv in {directory}", file=sys.stderr)
@@ -349,15 +393,18 @@ def compare(directory: str, window: tuple[int, int] | None = None) -> int:
     print(f"{'step':>7} " + " ".join(f"{n + ' mean':>16} {'[min, max]':>24}" for n in names))
     for t in common_steps([data[names[0]]]):
         print(f"{t:7d} " + " ".join(table_cell(data[n], t) for n in names))
+    window = window_of(data)
+    print(f"verdicts over steps {window} for every side: learned = more than {LEARN_MARGIN[task]:g} over its "
+          f"untrained score (before {WARMUP} steps); parity = within {EQUIV:g} x the peer's gain")
     for ours in (n for n in names if n.startswith("ours")):
         for peer in (n for n in names if not n.startswith("ours")):
-            word, why = verdict(data[ours], data[peer])
+            word, why = verdict(data[ours], data[peer], task, window)
             print(f"{ours} vs {peer}: {word} ({why})")
     if "ours" in data and "ours-fast" in data:
-        word, why = verdict(data["ours-fast"], data["ours"])
+        word, why = verdict(data["ours-fast"], data["ours"], task, window)
         print(f"ours-fast vs ours (faithful): {word} ({why})")
-    if window:
-        print_window(data, names, *window)
+    if span:
+        print_window(data, names, *span)
     return 0
 
 
@@ -453,7 +500,7 @@ def main(argv=None) -> int:
     if a.cmd == "plot":
         plot(a.root, a.out)
         return 0
-    return compare(task_dir(a.dir, a.task), a.window)
+    return compare(task_dir(a.dir, a.task), a.task, a.window)
 
 
 if __name__ == "__main__":

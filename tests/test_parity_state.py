@@ -63,10 +63,34 @@ def test_the_fast_recipe_s_evaluations_meet_the_5k_grid():
     assert parity.common_steps([snapped]) == [0, 5000, 10000, 15000]
     faithful = {0: {t: 2.0 for t in grid}, 1: {t: 5.0 for t in grid}}
     assert parity.verdict(fast, faithful)[0] == "too short"  # unaligned: one common step
-    word, why = parity.verdict(snapped, faithful)
-    assert word == "parity" and "steps 5000-15000" in why  # fast's seed-mean 3.5 >= 2.0
-    assert parity.verdict({0: {t: 1.0 for t in grid}}, faithful)[0] == "NO parity"
     assert parity.snap(fast, [0]) is fast  # one step: no spacing to snap within
+
+
+def _curve(untrained: float, end: float, steps=range(0, 200_001, 5000)) -> dict[int, float]:
+    """Flat at ``untrained`` through the 25k warm-up, then a straight line up to ``end``."""
+    return {t: untrained if t <= 25_000 else untrained + (end - untrained) * (t - 25_000) / 175_000
+            for t in steps}
+
+
+def test_the_verdict_fails_a_curve_held_at_its_untrained_score():
+    """Issue 31: a side must beat its own untrained score by LEARN_MARGIN before parity can be
+    said; then parity is a symmetric margin of EQUIV x the peer's gain over its own untrained
+    score, on one window for both."""
+    peer = {s: _curve(-10.0, 300.0 + 20 * s) for s in range(3)}  # gains ~310-350 at the end
+    flat = {s: _curve(-8.0, -8.0) for s in range(3)}
+    word, why = parity.verdict(flat, peer, "walk")
+    assert word == "not learned" and "steps 190000-200000" in why
+    assert parity.verdict(peer, flat, "walk")[0] == "peer not learned"
+    near = {s: _curve(-8.0, 290.0 + 20 * s) for s in range(3)}  # 10 below the peer: inside +-0.2 x ~300
+    assert parity.verdict(near, peer, "walk")[0] == "parity"
+    assert parity.verdict(peer, near, "walk")[0] == "parity"  # symmetric
+    assert parity.verdict({s: _curve(-8.0, 150.0) for s in range(3)}, peer, "walk")[0] == "below"
+    assert parity.verdict({s: _curve(-8.0, 500.0) for s in range(3)}, peer, "walk")[0] == "above"
+    # one window for every side: a peer that stops early is too short on it, not judged on its own
+    short = {s: {t: v for t, v in c.items() if t <= 100_000} for s, c in peer.items()}
+    window = parity.window_of({"ours": near, "sb3": peer, "sb3-mjx": short})
+    assert window == [190_000, 195_000, 200_000]
+    assert parity.verdict(near, short, "walk", window)[0] == "too short"
 
 
 def test_the_window_test_enumerates_every_split_of_the_seeds():
