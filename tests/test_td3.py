@@ -492,3 +492,44 @@ def test_single_body_with_new_style_keys():
     assert np.all(acts[:, [1, 3]] == 0) and np.all(acts[:, [0, 2]] != 0)
     s, ret = jax.jit(lambda s: learner.evaluate_and_record(s, body))(s)
     assert np.isfinite(float(ret)) and int(s.history.count) == 1
+
+
+@pytest.mark.parametrize("eval_every", [400, 80])  # one evaluation in flight at a time; three at once
+def test_evaluation_lanes_give_the_sequential_evaluations(eval_every):
+    """Issue 32: an evaluation that rides along training (td3.eval_lanes) scores the actor as it
+    was when the evaluation started, from the same eval key, over the same episodes, as the
+    sequential evaluation of that actor: each recorded return equals ``evaluate`` of the state
+    the chunk began from (t = 0 and the last included), at the same env steps. With an evaluation
+    every 80 env steps (20 vector steps) three 50-step evaluations are in flight at once, and the
+    toy's terminations end some of them early, out of order. The training envs' own steps are
+    the sequential run's until the first update: the lanes are extra envs, not shared ones.
+    (Past that the two programs round differently, by 1e-6, and training is chaotic.)"""
+    env = ToyEnv(episode_length=50)
+    bodies = stack_bodies(CLEAN)
+    keys = jax.random.split(jax.random.PRNGKey(3), 3)
+    chunks = 1200 // eval_every
+    cfg = tiny_cfg(eval_every=eval_every, warmup_steps=160)
+    seq, _ = make_population_train(env, cfg, donate=False).train(keys, bodies, chunks)
+    pt = make_population_train(env, cfg.replace(eval_lanes=True), donate=False)
+    assert T.Learner(env, pt.cfg).lane_slots() == (1 if eval_every == 400 else 3)
+    s, expected, steps = pt.init(keys, bodies), [], []
+    for _ in range(chunks):  # what each evaluation should score: the actor the chunk starts from
+        expected.append(np.asarray(pt.evaluate(s, bodies)))
+        steps.append(np.broadcast_to(np.asarray(s.env_steps), (3,)))
+        s, m = pt.step(s, bodies)
+    expected.append(np.asarray(pt.evaluate(s, bodies)))
+    steps.append(np.broadcast_to(np.asarray(s.env_steps), (3,)))
+    s = pt.finish(s, bodies)
+    n = chunks + 1
+    np.testing.assert_array_equal(np.asarray(s.history.count), [n] * 3)
+    np.testing.assert_array_equal(np.asarray(s.history.steps)[:, :n], np.stack(steps, 1))
+    np.testing.assert_array_equal(np.asarray(s.history.steps), np.asarray(seq.history.steps))
+    np.testing.assert_allclose(np.asarray(s.history.returns)[:, :n], np.stack(expected, 1), rtol=1e-5, atol=1e-5)
+    # the actor changes once updates start (warmup): from then on every score differs
+    assert len({tuple(np.round(r, 3)) for r in expected}) == n - cfg.warmup_steps // eval_every
+    if eval_every == 400:  # an evaluation ends within its chunk: the chunk's metrics report it
+        np.testing.assert_allclose(np.asarray(m["eval_return"]), expected[-2], rtol=1e-5, atol=1e-5)
+    before_updates = cfg.warmup_steps // cfg.num_envs * cfg.num_envs
+    np.testing.assert_array_equal(np.asarray(s.buffer.data.obs)[:, :before_updates],
+                                  np.asarray(seq.buffer.data.obs)[:, :before_updates])
+    assert np.all(np.asarray(s.lanes.ordinal) == -1)  # nothing left in flight

@@ -169,14 +169,16 @@ def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=N
     state = trainer.init(cohort.keys(key), bodies)
     if callable(carried):
         carried = carried(state)
-    if carried:  # init evaluated the fresh agents at t = 0: evaluate the carried ones instead
+    if carried:
         state = state_rows.merge(state, carried)
-        state = state_rows.redo_first_eval(state, list(carried), trainer.evaluate(state, bodies))
+        if not trainer.cfg.eval_lanes:  # init evaluated the fresh agents at t = 0: evaluate the carried ones
+            state = state_rows.redo_first_eval(state, list(carried), trainer.evaluate(state, bodies))
     n = len(cohort.trained)
     for e in range(max(1, -(-steps // trainer.cfg.eval_every))):
         state, m = trainer.step(state, bodies)
         if progress is not None:
             progress(e + 1, int(np.asarray(m["env_steps"]).max()), np.asarray(m["fitness"])[:n])
+    state = trainer.finish(state, bodies)  # eval_lanes: the last evaluations end here
     h = sharding.unpad(sharding.gather(state.history), n)
     count = int(np.asarray(h.count).max())
     actors = pytrees.flat_arrays(sharding.unpad(sharding.gather(state.agent.actor_params), n))

@@ -83,6 +83,10 @@ class TD3Config:
     eval_every: int = described(5_000, "env steps between evaluations (one evaluation chunk; Ctrl-C stops between "
                                        "chunks)")
     eval_episodes: int = described(10, "deterministic episodes per evaluation, run in parallel")
+    eval_lanes: bool = described(False, "evaluations ride along training: each runs its episodes as extra envs of the "
+                                        "training chunk's own env steps, on a frozen copy of the actor taken where the "
+                                        "sequential evaluation would run (same copy, episodes, seed; only the wall "
+                                        "time differs); false = each evaluation after its chunk, step after step")
     eval_seed: Optional[int] = described(100, "every evaluation resets its envs from this seed; null = a fixed per-"
                                               "body key")
     history_length: int = described(256, "evaluations kept per body (the running max is exact regardless)")
@@ -113,6 +117,8 @@ class TD3Config:
             v = getattr(self, name)
             if not _is_num(v) or v <= 0:
                 _fail(name, "must be a finite number > 0", v)
+        if not isinstance(self.eval_lanes, bool):
+            _fail("eval_lanes", "must be true or false", self.eval_lanes)
         if self.eval_seed is not None and (not _is_int(self.eval_seed) or self.eval_seed < 0):
             _fail("eval_seed", "must be None or an int >= 0", self.eval_seed)
         if self.max_grad_norm is not None and (not _is_num(self.max_grad_norm)

@@ -37,7 +37,8 @@ from evojax_morph.td3.fitness import select
 from evojax_morph.td3.losses import make_losses
 from evojax_morph.td3.networks import AgentState, Networks, init_agent, make_networks, polyak
 from evojax_morph.td3.replay import ReplayBuffer, Transition
-from evojax_morph.td3.state import EvalHistory, TrainState, init_history, record_eval, state_axes
+from evojax_morph.td3.state import (EvalHistory, EvalLanes, TrainState, init_history, record_eval, record_lanes,
+                                    state_axes)
 
 _UPDATE_METRICS = ("critic_loss", "q1", "actor_loss", "critic_updates", "actor_updates",
                    "skipped_updates")
@@ -203,8 +204,9 @@ class Learner:
         if cfg.eval_seed is not None:  # same style (typed / raw) as the given key
             typed = jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
             k_eval = (jax.random.key if typed else jax.random.PRNGKey)(cfg.eval_seed)
+        agent = init_agent(k_agent, self.nets, env.observation_size)
         return TrainState(
-            agent=init_agent(k_agent, self.nets, env.observation_size),
+            agent=agent,
             buffer=replay.init_buffer(cfg.buffer_size, env.observation_size, env.action_size,
                                       cfg.storage_dtype),
             env_state=env.reset(body, jax.random.split(k_env, cfg.num_envs)),
@@ -214,6 +216,7 @@ class Learner:
             history=init_history(cfg.history_length),
             env_steps=jnp.zeros((), jnp.int32),
             num_updates=jnp.zeros((), jnp.int32),
+            lanes=self.init_lanes(body, k_eval, agent.actor_params) if cfg.eval_lanes else None,
         )
 
     # -- collection ----------------------------------------------------------------------
@@ -236,7 +239,11 @@ class Learner:
         key, k_act = jax.random.split(state.key)
         obs = state.env_state.obs
         action = self.explore(state.agent.actor_params, obs, body.action_mask, k_act, state.env_steps)
-        nxt = env.step(body, state.env_state, action)
+        if state.lanes is None:
+            nxt = env.step(body, state.env_state, action)
+        else:  # one env step for the training envs and the evaluations in flight
+            nxt, lane_nxt = self.step_with_lanes(body, state, action)
+            state = self.advance_lanes(state, lane_nxt)
         tr = make_transition(obs, action, nxt)
         valid = replay.is_finite(tr)
         buffer = replay.add(state.buffer, tr, valid)
@@ -280,6 +287,8 @@ class Learner:
         """
         def step(s, _):
             return self.vector_step(s, body)
+        if state.lanes is not None:  # the evaluation of the policy as it is now rides along
+            state = self.start_eval(state, body)
         state, ms = jax.lax.scan(step, state, None, length=num_vector_steps)
         return state, _summarise(ms)
 
@@ -317,6 +326,82 @@ class Learner:
         ret = self.evaluate(state, body)
         return state.replace(history=record_eval(state.history, ret, state.env_steps)), ret
 
+    # -- evaluation lanes (cfg.eval_lanes) -----------------------------------------------
+    # Where the device is latency-bound (a GPU at these sizes), an env step of more envs costs
+    # about what one of fewer does: an evaluation's episodes then run as extra envs of the
+    # training chunks' env steps instead of an episode's worth of steps of their own.
+
+    def lane_slots(self) -> int:
+        """K: evaluations in flight at once. One starts every chunk and lasts at most an episode."""
+        return max(1, -(-episode_length(self.env) // self.cfg.vector_steps_per_eval))
+
+    def init_lanes(self, body, eval_key, actor_params) -> EvalLanes:
+        """K free slots (their envs a valid state to step, their actor copies placeholders)."""
+        k, n = self.lane_slots(), self.cfg.eval_episodes
+        return EvalLanes(params=jax.tree.map(lambda x: jnp.stack([x] * k), actor_params),
+                         env_state=self.env.reset(body, jax.random.split(eval_key, k * n)),
+                         ret=jnp.zeros((k * n,), jnp.float32), alive=jnp.zeros((k * n,), bool),
+                         ordinal=jnp.full((k,), -1, jnp.int32), step=jnp.full((k,), -1, jnp.int32),
+                         started=jnp.zeros((), jnp.int32))
+
+    def start_eval(self, state: TrainState, body) -> TrainState:
+        """Evaluation number ``lanes.started`` of the actor as it is now: its copy and its N
+        episodes, reset from the fixed eval key exactly as :meth:`evaluate` resets them, put into
+        slot started % K (free by then: K chunks last at least an episode)."""
+        lanes, n = state.lanes, self.cfg.eval_episodes
+        slot = lanes.started % lanes.ordinal.shape[0]
+        rows = slot * n + jnp.arange(n)
+        fresh = self.env.reset(body, jax.random.split(state.eval_key, n))
+        return state.replace(lanes=lanes.replace(
+            params=jax.tree.map(lambda all_, p: all_.at[slot].set(p), lanes.params, state.agent.actor_params),
+            env_state=jax.tree.map(lambda all_, new: all_.at[rows].set(new), lanes.env_state, fresh),
+            ret=lanes.ret.at[rows].set(0.0), alive=lanes.alive.at[rows].set(True),
+            ordinal=lanes.ordinal.at[slot].set(lanes.started), step=lanes.step.at[slot].set(state.env_steps),
+            started=lanes.started + 1))
+
+    def lane_actions(self, lanes: EvalLanes, mask):
+        """(K * N, act): each slot's deterministic actions from its own actor copy."""
+        k = lanes.ordinal.shape[0]
+        obs = lanes.env_state.obs.reshape(k, -1, lanes.env_state.obs.shape[-1])
+        a = jax.vmap(self.nets.actor.apply, in_axes=(0, 0, None))(lanes.params, obs, mask)
+        a = a.reshape(lanes.env_state.obs.shape[0], -1)
+        return jnp.where(jnp.isfinite(a), a, 0.0)
+
+    def step_with_lanes(self, body, state: TrainState, action):
+        """One env step of the E training envs and the K * N lane envs together -> (training
+        part, lane part). A lane env whose episode ended is auto-reset like the others; its
+        steps no longer count (``alive``)."""
+        both = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), state.env_state, state.lanes.env_state)
+        actions = jnp.concatenate([action, self.lane_actions(state.lanes, body.action_mask)])
+        nxt = self.env.step(body, both, actions)
+        e = self.cfg.num_envs
+        return jax.tree.map(lambda x: x[:e], nxt), jax.tree.map(lambda x: x[e:], nxt)
+
+    def advance_lanes(self, state: TrainState, lane_nxt) -> TrainState:
+        """The lanes after their env step ``lane_nxt``: returns summed while alive (as in
+        :meth:`evaluate`, the step that ends an episode counted), ended evaluations recorded."""
+        lanes = state.lanes
+        k = lanes.ordinal.shape[0]
+        ret = lanes.ret + jnp.where(lanes.alive, lane_nxt.reward, 0.0)
+        alive = lanes.alive & (lane_nxt.done == 0)
+        ended = (lanes.ordinal >= 0) & ~jnp.any(alive.reshape(k, -1), axis=1)
+        history = record_lanes(state.history, lanes.ordinal, ret.reshape(k, -1).mean(axis=1), lanes.step, ended,
+                               lanes.started)
+        lanes = lanes.replace(env_state=lane_nxt, ret=ret, alive=alive,
+                              ordinal=jnp.where(ended, -1, lanes.ordinal))
+        return state.replace(lanes=lanes, history=history)
+
+    def finish_evals(self, state: TrainState, body) -> TrainState:
+        """The evaluation after the last chunk started, then the lanes stepped alone until every
+        evaluation in flight has ended: the one episode's worth of steps that cannot ride along."""
+        state = self.start_eval(state, body)
+
+        def step(s):
+            a = self.lane_actions(s.lanes, body.action_mask)
+            return self.advance_lanes(s, self.env.step(body, s.lanes.env_state, a, auto_reset=False))
+
+        return jax.lax.while_loop(lambda s: jnp.any(s.lanes.ordinal >= 0), step, state)
+
 
 def _summarise(ms: dict) -> dict:
     """Sums over a chunk's steps -> chunk metrics (all scalars, per body)."""
@@ -344,6 +429,7 @@ class PopulationTrain:
 
     init(keys (P,) or (P, 2), bodies) -> state        fresh agents + the t = 0 evaluation
     step(state, bodies) -> (state, metrics)            cfg.eval_every env steps + one eval
+    finish(state, bodies) -> state                     eval_lanes: the evaluations in flight ended
     evaluate(state, bodies) -> (P,)                    mean eval return per body (not recorded)
     fitness(state) -> (P,)                             under the fitness rule (``fitness``)
     train(keys, bodies, num_evals, callback=None)      host loop: init, then num_evals steps
@@ -360,6 +446,7 @@ class PopulationTrain:
     step_fn: Callable
     evaluate_fn: Callable
     fitness_fn: Callable
+    finish_fn: Callable
     memory_check: bool
     device_bytes: Optional[int]
     obs_size: int
@@ -388,13 +475,22 @@ class PopulationTrain:
             replay.check_memory(pop // self.num_devices, self.obs_size, self.action_size, self.cfg,
                                 self.device_bytes, device=device)
         bodies = self.place(bodies)
-        return self._evaluated(self.init_fn(self.place(keys, "keys"), bodies), bodies)[0]
+        state = self.init_fn(self.place(keys, "keys"), bodies)
+        # with lanes the t = 0 evaluation starts with the first chunk (of the state it is given)
+        return state if self.cfg.eval_lanes else self._evaluated(state, bodies)[0]
 
     def step(self, state, bodies):
         bodies = self.place(bodies)
         state, m = self.step_fn(state, bodies)
+        if self.cfg.eval_lanes:  # m holds the latest evaluation that ended (one in flight is not yet)
+            return state, m
         state, m_eval = self._evaluated(state, bodies)
         return state, {**m, **m_eval}
+
+    def finish(self, state, bodies):
+        """After the last ``step``: with ``eval_lanes``, the last evaluation run and every one in
+        flight ended, so the history holds all of them (a no-op for sequential evaluations)."""
+        return self.finish_fn(state, self.place(bodies)) if self.cfg.eval_lanes else state
 
     def evaluate(self, state, bodies):
         return self.evaluate_fn(state, self.place(bodies))[1]["eval_return"]
@@ -418,7 +514,7 @@ class PopulationTrain:
             log.append(m)
             if callback is not None:
                 callback(i, state, m)
-        return state, log
+        return self.finish(state, bodies), log
 
 
 def make_population_train(env, cfg: TD3Config, *, mesh=None, donate: Optional[bool] = None,
@@ -453,27 +549,39 @@ def make_population_train(env, cfg: TD3Config, *, mesh=None, donate: Optional[bo
         return learner.init(key, body)
 
     def _step(state, body):
-        return learner.train_chunk(state, body, steps)
+        state, m = learner.train_chunk(state, body, steps)
+        return state, ({**m, **_read(state)} if cfg.eval_lanes else m)
 
     def _evaluate(state, body):  # -> (the history with this evaluation, what the host reads)
         state, ret = learner.evaluate_and_record(state, body)
         return state.history, {"eval_return": ret, "fitness": fitness(state.history, rule),
                                "env_steps": state.env_steps}
 
+    def _read(state):  # with lanes: the latest evaluation that has ended, in the sequential's words
+        h = state.history
+        latest = h.returns[(h.count - 1) % h.returns.shape[0]]
+        return {"eval_return": jnp.where(h.count > 0, latest, jnp.nan), "fitness": fitness(h, rule),
+                "env_steps": state.env_steps}
+
+    def _finish(state, body):
+        return learner.finish_evals(state, body)
+
     # named, so the env may skip work no body needs (env.any_in_population: resets)
     fns = (jax.vmap(_init, in_axes=(0, 0), out_axes=axes, axis_name=POPULATION),
            jax.vmap(_step, in_axes=(axes, 0), out_axes=(axes, 0), axis_name=POPULATION),
            jax.vmap(_evaluate, in_axes=(axes, 0), axis_name=POPULATION),
-           lambda s: fitness(s.history, rule))
+           lambda s: fitness(s.history, rule),
+           jax.vmap(_finish, in_axes=(axes, 0), out_axes=axes, axis_name=POPULATION))
     if mesh is None:
-        v_init, v_step, v_eval, v_fit = fns
-        jitted = (jax.jit(v_init), jax.jit(v_step, donate_argnums=(0,) if donate else ()),
-                  jax.jit(v_eval), jax.jit(v_fit))
+        v_init, v_step, v_eval, v_fit, v_finish = fns
+        donated = (0,) if donate else ()
+        jitted = (jax.jit(v_init), jax.jit(v_step, donate_argnums=donated),
+                  jax.jit(v_eval), jax.jit(v_fit), jax.jit(v_finish, donate_argnums=donated))
     else:
         jitted = sharding.jit_over_mesh(*fns, mesh=mesh, donate=donate)
-    init_fn, step_fn, evaluate_fn, fitness_fn = jitted
+    init_fn, step_fn, evaluate_fn, fitness_fn, finish_fn = jitted
     return PopulationTrain(cfg=cfg, rule=rule, init_fn=init_fn, step_fn=step_fn, evaluate_fn=evaluate_fn,
-                           fitness_fn=fitness_fn, memory_check=memory_check,
+                           fitness_fn=fitness_fn, finish_fn=finish_fn, memory_check=memory_check,
                            device_bytes=device_bytes, obs_size=env.observation_size,
                            action_size=env.action_size, mesh=mesh)
 

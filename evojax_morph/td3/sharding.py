@@ -210,7 +210,7 @@ def place(tree, mesh: Mesh, what: str = "bodies"):
     return put(tree, pop_sharding(mesh))
 
 
-def jit_over_mesh(v_init, v_step, v_eval, v_fit, *, mesh: Mesh, donate: bool):
+def jit_over_mesh(v_init, v_step, v_eval, v_fit, v_finish, *, mesh: Mesh, donate: bool):
     """The vmapped population functions of ``td3.train.make_population_train``, each run
     per device on its slice of the population (shard_map) and jitted with explicit
     shardings: state and bodies split along ``pop`` (so is the history an evaluation
@@ -224,7 +224,9 @@ def jit_over_mesh(v_init, v_step, v_eval, v_fit, *, mesh: Mesh, donate: bool):
     evaluate_fn = jax.jit(_smap(v_eval, mesh, (sspec, pspec), (pspec, pspec)), in_shardings=(s_sh, p_sh),
                           out_shardings=(p_sh, rep))
     fitness_fn = jax.jit(_smap(v_fit, mesh, (sspec,), pspec), in_shardings=(s_sh,), out_shardings=rep)
-    return init_fn, step_fn, evaluate_fn, fitness_fn
+    finish_fn = jax.jit(_smap(v_finish, mesh, (sspec, pspec), sspec), in_shardings=(s_sh, p_sh), out_shardings=s_sh,
+                        donate_argnums=(0,) if donate else ())
+    return init_fn, step_fn, evaluate_fn, fitness_fn, finish_fn
 
 
 # ---- several hosts --------------------------------------------------------------------

@@ -6,7 +6,7 @@ splits it, ``rows.py`` moves rows of it between generations."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Optional
 
 import jax
 import jax.numpy as jnp
@@ -48,6 +48,46 @@ def record_eval(history: EvalHistory, ret, env_steps) -> EvalHistory:
                        best=jnp.maximum(history.best, ret))
 
 
+def record_lanes(history: EvalHistory, ordinal, ret, steps, ended, started) -> EvalHistory:
+    """Write the evaluations of the lane slots that ``ended`` (K,) — evaluation number
+    ``ordinal`` (K,), mean return ``ret``, taken at env step ``steps`` — into the ring at
+    ``ordinal % H``, as :func:`record_eval` would have in order. ``count`` becomes the number of
+    evaluations before the oldest still running (``started`` when none runs), so the history
+    reads chronologically at any time (one that ended early waits, unheld, for its elders)."""
+    H = history.returns.shape[-1]
+    ret = jnp.where(jnp.isfinite(ret), ret, -jnp.inf).astype(jnp.float32)
+    i = jnp.where(ended, ordinal % H, H)  # H is out of range: dropped
+    running = (ordinal >= 0) & ~ended
+    count = jnp.where(jnp.any(running), jnp.min(jnp.where(running, ordinal, started)), started)
+    return EvalHistory(returns=history.returns.at[i].set(ret, mode="drop"),
+                       steps=history.steps.at[i].set(jnp.asarray(steps, jnp.int32), mode="drop"),
+                       count=count.astype(jnp.int32),
+                       best=jnp.maximum(history.best, jnp.max(jnp.where(ended, ret, -jnp.inf))))
+
+
+@struct.dataclass
+class EvalLanes:
+    """Evaluations that ride along training (``td3.eval_lanes``): K slots of N =
+    ``eval_episodes`` envs each, stepped in the same env step as the training envs. A slot holds
+    a frozen copy of the actor taken when its evaluation started (at the start of a training
+    chunk: where the sequential evaluation would have run); its envs run that copy's
+    deterministic episodes from the fixed eval key; once all of them ended, their mean return is
+    recorded as evaluation ``ordinal`` (:func:`record_lanes`) and the slot is free again.
+
+    params: actor params, leaves (K, ...); env_state: the env's State, leaves (K * N, ...);
+    ret (K * N,) f32 returns so far; alive (K * N,) bool episodes still running; ordinal (K,)
+    int32 which evaluation a slot runs (-1: free); step (K,) int32 the env step its actor copy
+    was taken at; started () int32 evaluations started so far."""
+
+    params: Any
+    env_state: Any
+    ret: jax.Array
+    alive: jax.Array
+    ordinal: jax.Array
+    step: jax.Array
+    started: jax.Array
+
+
 @struct.dataclass
 class TrainState:
     """Everything one body's training carries (a pytree; vmap adds a (pop,) axis)."""
@@ -61,9 +101,10 @@ class TrainState:
     history: EvalHistory
     env_steps: jax.Array    # () int32 transitions collected per env-batch so far (E per step)
     num_updates: jax.Array  # () int32 critic updates done so far
+    lanes: Optional[EvalLanes] = None  # td3.eval_lanes: the evaluations in flight; None: sequential
 
 
 def state_axes() -> TrainState:
     """vmap axes of a population TrainState: 0 everywhere but the shared counters."""
     return TrainState(agent=0, buffer=0, env_state=0, ep_return=0, key=0, eval_key=0,
-                      history=0, env_steps=None, num_updates=None)
+                      history=0, env_steps=None, num_updates=None, lanes=0)
