@@ -85,8 +85,8 @@ class TD3Config:
     eval_episodes: int = described(10, "deterministic episodes per evaluation, run in parallel")
     eval_lanes: bool = described(False, "evaluations ride along training: each runs its episodes as extra envs of the "
                                         "training chunk's own env steps, on a frozen copy of the actor taken where the "
-                                        "sequential evaluation would run (same copy, episodes, seed; only the wall "
-                                        "time differs); false = each evaluation after its chunk, step after step")
+                                        "sequential evaluation would run (same copy, episodes and seed, so the same "
+                                        "returns); false = each evaluation after its chunk, step after step")
     eval_seed: Optional[int] = described(100, "every evaluation resets its envs from this seed; null = a fixed per-"
                                               "body key")
     history_length: int = described(256, "evaluations kept per body (the running max is exact regardless)")
