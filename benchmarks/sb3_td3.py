@@ -13,7 +13,8 @@ step per env step. Evaluation: the mean return of 10 deterministic episodes on a
 at t = 0 and every 5k env steps (``step,eval_return,wall_s`` rows, as parity.py reads them).
 
 ``--weights v5``: Ant-v5's defaults (ctrl cost 0.5, contact cost 5e-4, healthy reward 1,
-healthy z in [0.2, 1.0]), the ``walk-ant-v5`` task's; ``--weights seed``: the seed paper's
+healthy z in [0.2, 1.0]), the ``walk-ant-v5`` task's; ``--weights v4``: Ant-v4's (as v5 without
+the contact forces in the observation, 27 wide, and no contact cost), ``walk-ant-v4``'s; ``--weights seed``: the seed paper's
 (ctrl cost 0.05, contact cost 5e-4, healthy reward 0, z in [0, 2]), the ``walk`` task's. Both use
 Ant-v5's reset noise 0.1, frame skip 5 and 1000-step episodes, the time limit a truncation.
 Gymnasium's Ant model is its own ant.xml, not the project's MJCF of the Ant genome (the same
@@ -49,6 +50,8 @@ import numpy as np
 
 WEIGHTS = {
     "v5": {},  # Ant-v5's defaults
+    # Ant-v4's defaults on Ant-v5 (the walk-ant-v4 task's): obs 27 wide, no contact cost
+    "v4": dict(contact_cost_weight=0.0, include_cfrc_ext_in_observation=False),
     "seed": dict(ctrl_cost_weight=0.05, contact_cost_weight=5e-4, healthy_reward=0.0, healthy_z_range=(0.0, 2.0)),
 }
 
@@ -91,7 +94,7 @@ def model_xml(model: str, cone: str | None, physics: str = "own") -> str | None:
     return f.name
 
 
-TASKS = {"v5": "walk-ant-v5", "seed": "walk"}  # the project's task of each weighting
+TASKS = {"v5": "walk-ant-v5", "v4": "walk-ant-v4", "seed": "walk"}  # the project's task of each weighting
 
 
 def mjx_ant(weights: str):

@@ -160,7 +160,9 @@ class TD3Config:
         """FastTD3-style preset for large populations (see the module docstring).
 
         32 envs per body, 2 updates of batch 4096 per vector step (1/16 per env step),
-        tau 0.1, 500k-transition bfloat16 replay per body. Any field can be overridden.
+        tau 0.1, 500k-transition bfloat16 replay per body, evaluations in lanes (at 32 envs
+        the device is latency-bound, so the lanes cost far less than an episode of steps of
+        their own). Any field can be overridden.
         """
         base = dict(
             num_envs=32,
@@ -169,6 +171,7 @@ class TD3Config:
             tau=0.1,
             buffer_size=500_000,
             storage_dtype="bfloat16",
+            eval_lanes=True,
         )
         base.update(overrides)
         return cls(**base)
