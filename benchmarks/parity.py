@@ -194,6 +194,8 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
     """Train (or continue) our side to ``steps`` env steps per seed; 0 when it got there, 3 when
     ``max_wall`` stopped it first (run it again to continue). The state is saved every
     ``save_every`` evaluations and at the end (0: never, e.g. a GPU call whose disk is gone after)."""
+    import jax
+
     t_start = time.time()
     knobs = knobs or {}
     env, trainer, bodies, keys, cfg = build(task, recipe, template, seeds, knobs)
@@ -230,13 +232,20 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
             return 3
         t = time.time()
         state, m = trainer.step(state, bodies)
+        if i + 1 == evals:  # eval_lanes: the evaluation after the last chunk (a no-op otherwise)
+            state = trainer.finish(state, bodies)
         walls.append(time.time() - t_start + offset)
         write_curves(out_dir, side, seeds, state, walls)
         if save_every and ((i + 1 - done) % save_every == 0 or i + 1 == evals):
             save_state(path, state, {**meta, "walls": walls})
         chunk_s.append(time.time() - t)
-        print(f"eval {i + 1}/{evals}: env steps {int(np.asarray(m['env_steps']).max())}, return "
-              f"{np.round(np.asarray(m['eval_return']), 1)} ({walls[-1]:.0f} s)", flush=True)
+        # the latest evaluation that ended: with eval_lanes, of the policy at the chunk's start
+        h = jax.device_get(state.history)
+        last = int(h.count[0]) - 1
+        latest = (f"return at step {int(h.steps[0, last])} {np.round(h.returns[:, last], 1)}" if last >= 0
+                  else "no evaluation ended yet")
+        print(f"chunk {i + 1}/{evals}: env steps {int(np.asarray(m['env_steps']).max())}, {latest} "
+              f"({walls[-1]:.0f} s)", flush=True)
     if done >= evals:
         write_curves(out_dir, side, seeds, state, walls)
         print(f"{side}: already at {done * cfg.eval_every} env steps", flush=True)
