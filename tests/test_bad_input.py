@@ -74,8 +74,9 @@ def run_dir(tmp_path_factory) -> str:
     run_config.write_config(d, fields.to_dict(cfg))
     lineage = [{"index": i, "parents": [], "ops": ["init"]} for i in range(2)]
     for gen in range(2):
-        generation.write_generation(d, gen, [G.ant(), G.ant()], [1.0, 2.0], np.array([[1.0], [2.0]]), [100], lineage,
-                           {"layer/w": np.zeros((2, 3))}, physics=cfg.env.physics)
+        record = generation.GenerationRecord(gen, [G.ant(), G.ant()], [1.0, 2.0], None, np.array([[1.0], [2.0]]), [100],
+                                             lineage, actors={"layer/w": np.zeros((2, 3))})
+        generation.write_generation(d, record, cfg.env.physics)
     return d
 
 

@@ -26,6 +26,17 @@ ROLES = ["evolved", "evolved", "baseline:ant"]
 LINEAGE = [{"parents": [], "ops": ["init"]}] * 3
 
 
+def record(gen, fitness, at=None, t0=None):
+    """A generation of the three ROLES with ``fitness``, as the loop hands it to the reporter
+    (no evaluations: where each fitness came from is ``at`` and ``t0``, NaN if not given)."""
+    from evojax_morph.body import genome as G
+    from evojax_morph.store.generation import GenerationRecord
+
+    nan = [np.nan] * 3
+    return GenerationRecord(gen, [G.ant()] * 3, fitness, ROLES, np.zeros((3, 0)), np.zeros((3, 0)), LINEAGE,
+                            nan if at is None else at, nan if t0 is None else t0)
+
+
 def _wait_for(buf: io.StringIO, text: str, timeout: float = 10.0) -> str:
     t = time.time()
     while text not in buf.getvalue():
@@ -44,7 +55,7 @@ def test_a_log_names_generations_by_their_directory_and_never_wraps(tmp_path):
             if gen == 0:
                 report.compiling("first generation")
             report.eval_done(1, 200, np.array([1.5, 2.5, 3.0]), 2)
-            report.end_generation(gen, np.array([1.5, 2.5, 3.0]), ROLES, LINEAGE, 12.0, 600)
+            report.end_generation(record(gen, [1.5, 2.5, 3.0]), 12.0, 600)
     lines = buf.getvalue().splitlines()
     assert "gen 0 (1 of 2): compiling (first generation)..." in lines
     evals = [x for x in lines if ": evaluation 1/3" in x]
@@ -67,7 +78,7 @@ def test_a_log_is_never_silent_for_long_while_compiling(tmp_path, monkeypatch):
         assert re.search(r"still compiling \(resumed: this process's first compile\), \d+ s so far\n", text), text
         report.eval_done(1, 200, np.array([1.0, 2.0, 3.0]), 2)
         _wait_for(buf, "gen 1 (2 of 2): evaluation chunk 2/3 under way, ")
-        report.end_generation(1, np.array([1.0, 2.0, 3.0]), ROLES, LINEAGE, 1.0, 600)
+        report.end_generation(record(1, [1.0, 2.0, 3.0]), 1.0, 600)
         n = buf.getvalue().count("so far")
         time.sleep(0.6)
         assert buf.getvalue().count("so far") == n  # between generations: quiet
@@ -151,8 +162,7 @@ def test_the_table_says_where_each_fitness_came_from_and_notes_untrained_winners
         buf = io.StringIO()
         with progress.Reporter(str(tmp_path), 2, Console(file=buf, width=120)) as report:
             report.start_generation(0, 1, 3)
-            report.end_generation(0, np.array(fitness), ROLES, LINEAGE, 1.0, 600, fitness_step=np.array(at),
-                                  t0_return=np.array(t0), trained=trained, rule=rule)
+            report.end_generation(record(0, fitness, at, t0), 1.0, 600, trained=trained, rule=rule)
         return buf.getvalue()
 
     out = table([-8.8, -9.5, 3.0], [0, 0, 400], [-8.8, -9.5, -20.0])

@@ -65,8 +65,9 @@ def run(tmp_path_factory):
     lineage = [{"index": 0, "parents": [], "ops": []}, {"index": 1, "parents": [0, 1], "ops": ["breed"]}]
     actors = init_actors(2)
     for gen in (0, 1):
-        generation.write_generation(d, gen, genomes, [12.5 + gen, -3.0], curves, [0, 100, 200], lineage, actors,
-                           roles=[R.ROLE_ANT, R.ROLE_EVOLVED], physics=ENV.physics if gen == 0 else None)
+        record = generation.GenerationRecord(gen, genomes, [12.5 + gen, -3.0], [R.ROLE_ANT, R.ROLE_EVOLVED], curves,
+                                             [0, 100, 200], lineage, actors=actors)
+        generation.write_generation(d, record, ENV.physics)
         metrics.write_metrics(d, gen, -3.0, -3.0, 12.5 + gen, 1.5, 400 * (gen + 1))
     return d, genomes, curves, actors
 
@@ -194,8 +195,9 @@ def test_a_generation_trained_in_a_fitted_template_replays_in_its_layout(gl, run
     d = str(tmp_path / "fitted")
     run_config.write_config(d, {"env": ENV, "td3": TD3, "evolve": {}, "run": {"seed": 0}})
     lineage = [{"index": 0, "parents": [], "ops": []}, {"index": 1, "parents": [], "ops": ["init"]}]
-    generation.write_generation(d, 0, genomes, [1.0, -3.0], np.array([[1.0], [-3.0]]), [100], lineage,
-                       init_actors(2, spec), roles=[R.ROLE_ANT, R.ROLE_EVOLVED], physics=ENV.physics, template=spec)
+    generation.write_generation(d, generation.GenerationRecord(
+        0, genomes, [1.0, -3.0], [R.ROLE_ANT, R.ROLE_EVOLVED], np.array([[1.0], [-3.0]]), [100], lineage,
+        template=spec, actors=init_actors(2, spec)), ENV.physics)
     assert generation.load_template(d, 0) == spec and generation.load_template(run[0], 0) == template.TemplateSpec.full(CAP)
     with pytest.raises(R.RunDirError, match="shape"):
         generation.load_actor(d, 0, 1, replay.SavedActor(TD3, ENV).template())
@@ -220,7 +222,7 @@ def test_render_fails_when_returns_disagree(gl, run, tmp_path, monkeypatch, caps
     """A batch return far from anything the replay gives (500): exit 1 with one line naming
     both returns; --allow-mismatch exits 0 and still says so."""
     d = run[0]
-    monkeypatch.setattr(generation.Generation, "latest_eval", lambda self, ind: (200.0, 500.0))
+    monkeypatch.setattr(generation.GenerationRecord, "latest_eval", lambda self, ind: (200.0, 500.0))
     assert cli_render.main(_small_render_args(d, tmp_path)) == 1
     cap = capsys.readouterr()
     m = re.search(r"^replayed return (-?[\d.]+) \(CPU MuJoCo, 1 episode\) vs batch evaluation 500\.0 \(its latest, "
@@ -241,7 +243,7 @@ def test_render_agreeing_returns_exit_0(gl, run, tmp_path, monkeypatch, capsys):
     d = run[0]
     r_cpu = render.render_individual(d, individual=1, out_dir=str(tmp_path), frames=2, size=(32, 24),
                                      episodes=1).cpu_return
-    monkeypatch.setattr(generation.Generation, "latest_eval", lambda self, ind: (200.0, r_cpu + 9.0))
+    monkeypatch.setattr(generation.GenerationRecord, "latest_eval", lambda self, ind: (200.0, r_cpu + 9.0))
     assert cli_render.main(_small_render_args(d, tmp_path)) == 0
     cap = capsys.readouterr()
     assert "agree: yes (difference 9.0, within the 10.0 allowed)" in cap.out and cap.err == ""
@@ -330,9 +332,10 @@ FALL_ENV = dataclasses.replace(ENV, healthy_z=(0.6, 2.0))  # the small body star
 def falling_run(tmp_path_factory):
     d = str(tmp_path_factory.mktemp("falling_run"))
     run_config.write_config(d, {"env": FALL_ENV, "td3": TD3, "evolve": {}, "run": {"seed": 0}})
-    generation.write_generation(d, 0, [G.ant(), small_genome()], [1.0, -3.0], np.array([[1.0], [-3.0]]), [100],
-                       [{"index": 0, "parents": [], "ops": []}, {"index": 1, "parents": [], "ops": ["init"]}],
-                       init_actors(2), roles=[R.ROLE_ANT, R.ROLE_EVOLVED], physics=FALL_ENV.physics)
+    generation.write_generation(d, generation.GenerationRecord(
+        0, [G.ant(), small_genome()], [1.0, -3.0], [R.ROLE_ANT, R.ROLE_EVOLVED], np.array([[1.0], [-3.0]]), [100],
+        [{"index": 0, "parents": [], "ops": []}, {"index": 1, "parents": [], "ops": ["init"]}],
+        actors=init_actors(2)), FALL_ENV.physics)
     return d
 
 

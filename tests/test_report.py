@@ -75,8 +75,9 @@ def make_run(d: str, generations: int = 2) -> str:
         curves[0, 2] = np.nan  # a missing evaluation
         fitness = np.nanmax(curves, axis=1)
         roles = [R.ROLE_EVOLVED] * P + [R.ROLE_ANT]
-        generation.write_generation(d, gen, genomes, fitness, curves, steps, lin, _actors(cfg.td3, cfg.env, P + 1, gen),
-                           roles, cfg.env.physics)
+        record = generation.GenerationRecord(gen, genomes, fitness, roles, curves, steps, lin,
+                                             actors=_actors(cfg.td3, cfg.env, P + 1, gen))
+        generation.write_generation(d, record, cfg.env.physics)
         ev = fitness[:P]
         metrics.write_metrics(d, gen, ev.max(), ev.mean(), fitness[P], 1.0 + gen, 600)
         state, pop = evolver.ask(evolver.tell(state, ev))
@@ -265,7 +266,8 @@ def test_negative_ant_is_worded_the_same_everywhere(negative_ant_run, tmp_path):
     buf = io.StringIO()
     rep = Reporter(str(tmp_path), 1, console=Console(file=buf, width=200))
     rep.start_generation(0, 1, 2)
-    rep.end_generation(0, np.array([best, ANT_FITNESS]), [R.ROLE_EVOLVED, R.ROLE_ANT], [{}, {}], 1.0, 10)
+    rep.end_generation(generation.GenerationRecord(0, [G.ant()] * 2, [best, ANT_FITNESS], [R.ROLE_EVOLVED, R.ROLE_ANT],
+                                                   np.zeros((2, 0)), np.zeros((2, 0)), [{}, {}]), 1.0, 10)
     assert f"best {best:.1f}  ant {ANT_FITNESS:.1f}  {text}" in buf.getvalue()
 
 

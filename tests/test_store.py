@@ -198,8 +198,9 @@ def test_fitness_csv_says_where_each_fitness_came_from_and_older_files_still_rea
     steps = np.array([[0, 200, 400], [0, 200, np.nan]])
     lineage = [{"index": i, "parents": [], "ops": ["init"]} for i in range(2)]
     actors = {"w": np.zeros((2, 3))}
-    generation.write_generation(tmp_path, 0, [G.ant(), G.ant()], [3.0, 5.0], curves, steps, lineage, actors,
-                            fitness_step=[400, 200], t0_return=[4.0, -1.0])
+    physics = C.preset("smoke").env.physics
+    generation.write_generation(tmp_path, generation.GenerationRecord(
+        0, [G.ant(), G.ant()], [3.0, 5.0], None, curves, steps, lineage, [400, 200], [4.0, -1.0], actors=actors), physics)
     text = open(tmp_path / "gen_000" / "fitness.csv").read()
     assert text.splitlines() == ["individual,fitness,role,fitness_step,t0_return", "0,3.0,evolved,400,4.0",
                                  "1,5.0,evolved,200,-1.0"]
@@ -207,7 +208,8 @@ def test_fitness_csv_says_where_each_fitness_came_from_and_older_files_still_rea
     np.testing.assert_array_equal(g.fitness_step, [400, 200])
     np.testing.assert_array_equal(g.t0_return, [4.0, -1.0])
     # as a run before the columns wrote it (fitness the maximum, t = 0 included)
-    generation.write_generation(tmp_path, 0, [G.ant(), G.ant()], [4.0, 5.0], curves, steps, lineage, actors)
+    generation.write_generation(tmp_path, generation.GenerationRecord(
+        0, [G.ant(), G.ant()], [4.0, 5.0], None, curves, steps, lineage, actors=actors), physics)
     path = tmp_path / "gen_000" / "fitness.csv"
     rows = [line.split(",")[:3] for line in open(path).read().splitlines()]
     path.write_text("\n".join(",".join(r) for r in rows) + "\n")
@@ -219,3 +221,43 @@ def test_fitness_csv_says_where_each_fitness_came_from_and_older_files_still_rea
     assert [(r["fitness_step"], r["t0_return"]) for r in pop] == [(0, 4.0), (200, -1.0)]
     s = query.summary(tmp_path)[0]
     assert (s["trained"], s["never_beat_t0"]) == (2, 1)
+
+
+def test_a_generation_record_travels_whole_and_refuses_what_does_not_fit(tmp_path):
+    """What the loop hands to the store comes back from load_generation field for field (the
+    template included, the actors left on disk); a record that does not fit together is a
+    ValueError naming the field, and a record read back cannot be written over its own run."""
+    from evojax_morph.body import genome as G
+
+    run_config.write_config(tmp_path, C.preset("smoke"))
+    spec = template.fit([G.ant()], C.preset("smoke").env.capacity)
+    curves, steps = np.array([[4.0, 2.0], [-1.0, np.nan]]), np.array([[0, 200], [0, np.nan]])
+    lineage = [{"index": i, "parents": [], "ops": ["init"]} for i in range(2)]
+    record = generation.GenerationRecord(3, [G.ant(), G.ant()], [4.0, -1.0], ["evolved", "baseline:ant"], curves, steps,
+                                         lineage, [0, 0], [4.0, -1.0], spec, {"layer/w": np.ones((2, 3))})
+    generation.write_generation(tmp_path, record, C.preset("smoke").env.physics)
+    back = generation.load_generation(tmp_path, 3)
+    for name in ("generation", "genomes", "roles", "lineage", "template"):
+        assert getattr(back, name) == getattr(record, name), name
+    for name in ("fitness", "curves", "env_steps", "fitness_step", "t0_return"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(record, name), err_msg=name)
+    assert back.actors is None and back.run_dir == str(tmp_path)
+    np.testing.assert_array_equal(generation.load_actor_arrays(tmp_path, 3, 1)["layer/w"], np.ones(3))
+    with pytest.raises(ValueError, match="holds no actors"):
+        generation.write_generation(tmp_path, back, C.preset("smoke").env.physics)
+
+    def bad(**change):
+        fields_ = dict(generation=0, genomes=[G.ant(), G.ant()], fitness=[1.0, 2.0], roles=None, curves=curves,
+                       env_steps=steps, lineage=lineage, actors={"w": np.zeros((2, 1))})
+        with pytest.raises(ValueError) as e:
+            generation.GenerationRecord(**{**fields_, **change})
+        return str(e.value)
+
+    assert "fitness has shape (3,), expected (2,)" in bad(fitness=[1.0, 2.0, 3.0])
+    assert "curves has shape (3, 2)" in bad(curves=np.zeros((3, 2)))
+    assert "env_steps has shape (3,)" in bad(env_steps=[0, 1, 2])
+    assert "1 lineage entries" in bad(lineage=lineage[:1])
+    assert "bad role 'a,b'" in bad(roles=["evolved", "a,b"])
+    assert "t0_return has shape (1,)" in bad(t0_return=[0.0])
+    assert "actor param 'w' has shape (3, 1)" in bad(actors={"w": np.zeros((3, 1))})
+    assert "no genomes" in bad(genomes=[])

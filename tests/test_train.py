@@ -739,7 +739,9 @@ def test_tensorboard_best_over_ant_is_left_out_where_a_ratio_means_nothing(tmp_p
     generation), the ratio otherwise; no scalar is ever NaN or infinite."""
     from rich.console import Console
 
+    from evojax_morph.body import genome as G
     from evojax_morph.loop import progress
+    from evojax_morph.store.generation import GenerationRecord
 
     scalars = {}
 
@@ -756,8 +758,9 @@ def test_tensorboard_best_over_ant_is_left_out_where_a_ratio_means_nothing(tmp_p
     for gen, ant in ((0, -5.0), (1, 4.0), (2, float("nan"))):
         report.start_generation(gen, 1, 3)
         report.eval_done(1, 100, np.array([2.0, -np.inf if gen == 2 else 8.0, ant]), 2)
-        report.end_generation(gen, np.array([-np.inf, -np.inf, ant]) if gen == 2 else np.array([2.0, 8.0, ant]),
-                              roles, lineage, 1.0, 100)
+        fitness = [-np.inf, -np.inf, ant] if gen == 2 else [2.0, 8.0, ant]
+        report.end_generation(GenerationRecord(gen, [G.ant()] * 3, fitness, roles, np.zeros((3, 0)), np.zeros((3, 0)),
+                                               lineage), 1.0, 100)
     assert ("generation/best_over_ant", 0) not in scalars and scalars[("generation/best_over_ant", 1)] == 2.0
     assert ("generation/ant", 2) not in scalars and ("generation/best", 2) not in scalars  # NaN, -inf: left out
     assert ("generation/wall_s", 2) in scalars and ("train/best_fitness", 300) in scalars

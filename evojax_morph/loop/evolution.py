@@ -39,7 +39,7 @@ from evojax_morph.loop.cohort import Cohort, Rows
 from evojax_morph.loop.stopping import Interrupted, StopRequest
 from evojax_morph.sim.env import make_env
 from evojax_morph.store import checkpoint, rundir, lock, metrics, run_config
-from evojax_morph.store.generation import load_template, write_generation
+from evojax_morph.store.generation import GenerationRecord, load_template, write_generation
 from evojax_morph.store.summary import summarize
 from evojax_morph.td3 import fitness, learner, pytrees, remap, sharding
 from evojax_morph.td3 import rows as state_rows
@@ -76,8 +76,8 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop
             survivors.grow(policy, _remap(cfg, load_template(run_dir, state.generation - 1), state.template))
         env = trainer = None  # built for each generation's template: a new template is a new program
         roles = [rundir.ROLE_EVOLVED] * len(state.population) + [rundir.ROLE_ANT] * len(baseline)
-        compiled: set = set()  # batch sizes this process has compiled the programs for
         with progress.Reporter(run_dir, cfg.run.generations, console, quiet=not writer) as report:
+            session = _Session(cfg, report, stop, compiled=set())
             while state.generation < cfg.run.generations:
                 if stop.boundary(state.generation):
                     return 130
@@ -90,8 +90,7 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop
                 cohort = Cohort(list(state.population) + baseline, roles, policy.kept, env.layout,
                                 sharding.num_devices(trainer), len(roles) if cfg.run.batch == "first" else 0)
                 try:
-                    trained, train_state = _train(trainer, env, cohort, cfg, state.generation, policy.carried,
-                                                  report, stop, compiled)
+                    trained, train_state = _train(session, trainer, env, cohort, state.generation, policy.carried)
                 except Interrupted:
                     return 130
                 results = cohort.rows(trained)
@@ -100,14 +99,11 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop
                 with stop.writing():  # a stop waits until the generation and the checkpoint are written
                     wall, steps = time.time() - t0, cfg.run.steps(state.generation)
                     spread = diversity(state.population)  # of the evolved bodies (the Ant is not one)
-                    at, t0_return = _fitness_sources(results, cfg)
+                    record = _record(state.generation, cohort, results, lineage, cfg)
                     if writer:
-                        _write_generation(run_dir, state.generation, cohort, results, lineage, cfg, wall, report.print,
-                                          spread, (at, t0_return))
-                    report.end_generation(state.generation, results.fitness, roles, lineage, wall, steps, spread,
-                                          fitness_step=at, t0_return=t0_return, trained=cohort.trained,
-                                          rule=cfg.run.fitness)
-                    told = evolver.tell(state, results.fitness[: len(state.population)])
+                        _write_generation(run_dir, record, cfg, wall, spread, report.print)
+                    report.end_generation(record, wall, steps, spread, trained=cohort.trained, rule=cfg.run.fitness)
+                    told = evolver.tell(state, record.fitness[: len(state.population)])
                     state = policy.next(told, evolver.ask(told)[0], results, train_state)
                     state = _grown(state, told.template, baseline, cfg, policy)
                     del train_state  # its device memory, before the next generation allocates its own
@@ -129,9 +125,20 @@ def check_devices(devices: int) -> None:
                                                 f"device{' is' if n == 1 else 's are'} visible (0: every visible one)")
 
 
-def _train(trainer, env, cohort, cfg, generation, carried, report, stop, compiled):
+@dataclasses.dataclass(frozen=True)
+class _Session:
+    """What every generation of one process's run shares."""
+
+    cfg: C.RunConfig
+    report: progress.Reporter
+    stop: StopRequest
+    compiled: set  # (template, batch size) pairs this process has compiled the programs for
+
+
+def _train(session: _Session, trainer, env, cohort, generation: int, carried):
     """One generation's training with its progress: evaluation chunks reported, a stop
     requested raising Interrupted between them. Returns train_cohort's results."""
+    cfg, report, stop, compiled = session.cfg, session.report, session.stop, session.compiled
     steps = cfg.run.steps(generation)
     n_evals = max(1, -(-steps // cfg.td3.eval_every))
     report.start_generation(generation, n_evals, len(cohort.trained))
@@ -220,26 +227,27 @@ def _start(run_dir: str, cfg: C.RunConfig, state, resume: bool) -> None:
         run_config.write_config(run_dir, cfg)
 
 
-def _fitness_sources(rows, cfg: C.RunConfig):
-    """(fitness_step, t0_return) of every row: the env step of the evaluation that gave its
-    fitness under run.fitness (mean-last: the first averaged; NaN where none did) and its
-    t = 0 evaluation, read off the rows' curves (a kept survivor's: the training that earned it)."""
+def _record(generation: int, cohort, rows, lineage, cfg: C.RunConfig) -> GenerationRecord:
+    """The generation whole, as the store writes it. Its fitness is the learner's; where each
+    came from under run.fitness (mean-last: the first evaluation averaged; NaN where none did)
+    and its t = 0 evaluation are read off the rows' curves (a kept survivor's: the training
+    that earned it)."""
     _, at = fitness.of_curves(rows.curves, rows.steps, C.fitness_rule(cfg))
-    return np.where(np.isfinite(rows.fitness), at, np.nan), fitness.t0_returns(rows.curves, rows.steps)
+    return GenerationRecord(generation, cohort.genomes, rows.fitness, cohort.roles, rows.curves, rows.steps, lineage,
+                            np.where(np.isfinite(rows.fitness), at, np.nan),
+                            fitness.t0_returns(rows.curves, rows.steps), cohort.layout.spec, rows.actors)
 
 
-def _write_generation(run_dir, generation, cohort, rows, lineage, cfg, wall, say, spread=None, sources=None) -> None:
+def _write_generation(run_dir, record: GenerationRecord, cfg: C.RunConfig, wall: float, spread, say) -> None:
     """gen_GGG/, its metrics.csv row and the run's figures (skipped, said, without matplotlib)."""
-    at, t0_return = sources if sources is not None else _fitness_sources(rows, cfg)
-    write_generation(run_dir, generation, cohort.genomes, rows.fitness, rows.curves, rows.steps, lineage,
-                     rows.actors, cohort.roles, cfg.env.physics, template=cohort.layout.spec,
-                     fitness_step=at, t0_return=t0_return)
-    s = summarize(rows.fitness, cohort.roles)
-    metrics.write_metrics(run_dir, generation, s.best, s.mean, s.ant, wall, cfg.run.steps(generation), spread)
+    write_generation(run_dir, record, cfg.env.physics)
+    s = summarize(record.fitness, record.roles)
+    metrics.write_metrics(run_dir, record.generation, s.best, s.mean, s.ant, wall, cfg.run.steps(record.generation),
+                          spread)
     try:  # here, not at the top: matplotlib is optional (a bare GPU image may lack it)
         from evojax_morph.store import figures
     except ImportError as e:  # matplotlib missing (e.g. a bare GPU image): the data is saved
         say(f"plots skipped: {e}")
         return
-    figures.fitness_curves(run_dir, generation)
+    figures.fitness_curves(run_dir, record.generation)
     figures.best_vs_ant(run_dir)

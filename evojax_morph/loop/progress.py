@@ -31,6 +31,7 @@ from rich.table import Table
 
 from evojax_morph.loop import stopping
 from evojax_morph.store import rundir, metrics, run_config, summary
+from evojax_morph.store.generation import GenerationRecord
 from evojax_morph.td3 import fitness as F
 
 HEARTBEAT_S = 30.0  # without a terminal: the longest silence while a generation trains
@@ -167,35 +168,30 @@ class Reporter:
         if value is not None and math.isfinite(float(value)) and self.tb is not None:
             self.tb.add_scalar(name, float(value), step)
 
-    def end_generation(self, gen, fitness, roles, lineage, wall_s: float, env_steps: int,
-                       diversity: dict | None = None, fitness_step=None, t0_return=None, trained=None,
-                       rule: str | None = None) -> None:
+    def end_generation(self, record: GenerationRecord, wall_s: float, env_steps: int,
+                       diversity: dict | None = None, trained=None, rule: str | None = None) -> None:
         """The generation's table and line; ``diversity``: evolve.diversity of its evolved
-        bodies (a line of its own, and diversity/* in TensorBoard). ``fitness_step``,
-        ``t0_return``: (P,) where each fitness came from and the t = 0 evaluation (columns of
-        the table; NaN: none); ``trained``: the rows trained in this generation (default all;
-        kept survivors are not), which the t = 0 note counts; ``rule``: run.fitness."""
+        bodies (a line of its own, and diversity/* in TensorBoard); ``trained``: the rows
+        trained in this generation (default all; kept survivors are not), which the t = 0 note
+        counts; ``rule``: run.fitness."""
         self.progress.remove_task(self.task)
         self.gen = None  # the heartbeat has nothing to say until the next generation starts
         self.total_steps += env_steps
-        s = summary.summarize(fitness, roles)
+        gen, fitness = record.generation, record.fitness
+        s = summary.summarize(fitness, record.roles)
         table = Table(title=f"{self._gen(gen)}: {wall_s:.0f} s, {env_steps:,} env steps per body")
-        sourced = fitness_step is not None and t0_return is not None
-        for col in ("body", "role", "fitness", *(("at step", "t = 0") if sourced else ()), "parents", "operators"):
+        for col in ("body", "role", "fitness", "at step", "t = 0", "parents", "operators"):
             table.add_column(col)
         order = np.argsort(-np.where(np.isfinite(fitness), fitness, -np.inf), kind="stable")
         for i in order:
-            info = lineage[i] if i < len(lineage) else {}
-            where = (_step(fitness_step[i]), _value(t0_return[i])) if sourced else ()
-            table.add_row(str(i), roles[i], f"{fitness[i]:.1f}", *where, ", ".join(map(str, info.get("parents", []))),
-                          _operators(info))
+            info = record.lineage[i]
+            table.add_row(str(i), record.roles[i], f"{fitness[i]:.1f}", _step(record.fitness_step[i]),
+                          _value(record.t0_return[i]), ", ".join(map(str, info.get("parents", []))), _operators(info))
         self.print(table)
-        if sourced:
-            rows = range(len(fitness)) if trained is None else list(trained)
-            flags = F.no_better_than_t0(np.asarray(fitness)[rows], np.asarray(t0_return)[rows])
-            note = F.t0_note(flags, self._gen(gen), rule)
-            if note:
-                self._text(note)
+        rows = range(record.size) if trained is None else list(trained)
+        note = F.t0_note(F.no_better_than_t0(fitness[rows], record.t0_return[rows]), self._gen(gen), rule)
+        if note:
+            self._text(note)
         self._text(f"{self._gen(gen)}: best {s.best:.1f}  ant {s.ant:.1f}  {s.versus}")
         if diversity:
             self._text(f"{self._gen(gen)}: diversity {diversity['distinct_legs']} leg counts, "

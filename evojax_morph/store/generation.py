@@ -1,7 +1,7 @@
-"""One generation's directory, ``RUN/gen_GGG/``: written by :func:`write_generation` (every
-file atomically, ``fitness.csv`` last), read back by :func:`load_generation` (a
-:class:`Generation`), :func:`load_template` and the actors (:func:`load_actor`,
-:func:`load_actor_arrays`). The files are listed in ``rundir.py``.
+"""One generation's directory, ``RUN/gen_GGG/``: written by :func:`write_generation` from a
+:class:`GenerationRecord` (every file atomically, ``fitness.csv`` last), read back as one by
+:func:`load_generation`; :func:`load_template` and the actors (:func:`load_actor`,
+:func:`load_actor_arrays`) read the rest. The files are listed in ``rundir.py``.
 """
 
 from __future__ import annotations
@@ -10,7 +10,6 @@ import json
 import os
 import zipfile
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -20,7 +19,7 @@ from evojax_morph.body.template import TemplateSpec
 from evojax_morph.errors import one_line
 from evojax_morph.files import atomic_write, jsonable, write_json, write_npz
 from evojax_morph.store.formats import csv_text, float_text, parse_float, parse_int, read_csv, read_json, step_text
-from evojax_morph.store.run_config import env_config, read_config, run_capacity
+from evojax_morph.store.run_config import run_capacity
 from evojax_morph.store.rundir import (ACTORS, CURVES, FITNESS, LINEAGE, ROLE_EVOLVED, RunDirError, TEMPLATE,
     gen_dir, generation_dir, ind_name)
 from evojax_morph.td3 import fitness as F
@@ -31,123 +30,58 @@ FITNESS_FIELDS_V1 = FITNESS_FIELDS[:3]  # fitness.csv before the columns saying 
 CURVES_FIELDS = ("individual", "eval_index", "env_steps", "eval_return")
 
 
-def write_generation(
-    run_dir: str | os.PathLike,
-    gen: int,
-    genomes: Sequence[G.Genome],
-    fitness: Sequence[float],
-    curves,
-    env_steps,
-    lineage: Sequence[dict],
-    actor_params,
-    roles: Sequence[str] | None = None,
-    physics: mjcf.Physics | None = None,
-    template=None,
-    fitness_step=None,
-    t0_return=None,
-) -> str:
-    """Write ``RUN/gen_GGG/`` for one generation; returns that directory.
-
-    genomes: P genomes; fitness: (P,); curves: (P, n_evals) eval returns (NaN = no eval);
-    env_steps: (n_evals,) or (P, n_evals) env steps at each eval; lineage: P dicts
-    ``{"index", "parents", "ops"}``; actor_params: the actors' params pytree with a leading
-    axis of P on every leaf; roles: P strings ("evolved" or "baseline:ant"; default all
-    "evolved"); physics: written into every ind_II.xml (the run's ``EnvConfig.physics``;
-    None = read it from RUN/config.json, which must then exist); template: the generation's
-    ``template.TemplateSpec``, written as template.json (None: none written, which readers
-    take as the full capacity template); fitness_step, t0_return: (P,) the env step of the
-    evaluation that gave each fitness and the t = 0 evaluation (None: read off the curves,
-    the step as the first evaluation equal to the fitness, as for a file without them).
-    Raises ValueError for inconsistent inputs (nothing is written then).
-    """
-    P = len(genomes)
-    fitness = np.asarray(fitness, dtype=np.float64).reshape(-1)
-    curves = np.asarray(curves, dtype=np.float64)
-    if curves.ndim == 1 and P == 1:
-        curves = curves[None]
-    env_steps = np.asarray(env_steps)
-    roles = [ROLE_EVOLVED] * P if roles is None else [str(r) for r in roles]
-    if P < 1:
-        raise ValueError("write_generation: no genomes")
-    if fitness.shape != (P,):
-        raise ValueError(f"write_generation: fitness has shape {fitness.shape}, expected ({P},)")
-    if curves.ndim != 2 or curves.shape[0] != P:
-        raise ValueError(f"write_generation: curves has shape {curves.shape}, expected ({P}, n_evals)")
-    try:
-        env_steps = np.broadcast_to(env_steps, curves.shape)
-    except ValueError:
-        raise ValueError(
-            f"write_generation: env_steps has shape {env_steps.shape}, expected ({curves.shape[1]},) or {curves.shape}"
-        ) from None
-    if len(lineage) != P or len(roles) != P:
-        raise ValueError(f"write_generation: {P} genomes but {len(lineage)} lineage entries and {len(roles)} roles")
-    sources = {}
-    for name, given, derived in (("fitness_step", fitness_step, lambda: F.step_of(fitness, curves, env_steps)),
-                                 ("t0_return", t0_return, lambda: F.t0_returns(curves, env_steps))):
-        sources[name] = np.asarray(derived() if given is None else given, dtype=np.float64).reshape(-1)
-        if sources[name].shape != (P,):
-            raise ValueError(f"write_generation: {name} has shape {sources[name].shape}, expected ({P},)")
-    for r in roles:
-        if not r or any(c in r for c in ",\n\r\""):
-            raise ValueError(f"write_generation: bad role {r!r}")
-    names, leaves, _ = flatten_with_paths(actor_params)
-    arrays = {}
-    for name, leaf in zip(names, leaves):
-        a = np.asarray(leaf)
-        if a.ndim < 1 or a.shape[0] != P:
-            raise ValueError(f"write_generation: actor param {name!r} has shape {a.shape}, expected leading axis {P}")
-        if not np.issubdtype(a.dtype, np.floating):
-            raise ValueError(f"write_generation: actor param {name!r} has dtype {a.dtype}, expected floats")
-        for i in range(P):
-            arrays[f"{ind_name(i)}/{name}"] = np.ascontiguousarray(a[i], dtype=np.float32)
-    if physics is None:
-        try:
-            physics = env_config(read_config(run_dir)).physics
-        except RunDirError as e:
-            raise ValueError(f"write_generation: physics not given and not readable from the run's config: {e}") from None
-    lineage_json = json.dumps([jsonable(dict(e)) for e in lineage], indent=1) + "\n"
-    xmls = [mjcf.to_mjcf(g, physics) for g in genomes]  # fails before anything is written
-
-    d = gen_dir(run_dir, gen)
-    os.makedirs(d, exist_ok=True)
-    stale = os.path.join(d, FITNESS)
-    if os.path.exists(stale):  # rewriting a generation: it is incomplete until fitness.csv is back
-        os.remove(stale)
-    for i, (g, xml) in enumerate(zip(genomes, xmls)):
-        atomic_write(os.path.join(d, ind_name(i) + ".json"), G.dumps(g))
-        atomic_write(os.path.join(d, ind_name(i) + ".xml"), xml)
-    write_npz(os.path.join(d, ACTORS), arrays)
-    if template is not None:
-        write_json(os.path.join(d, TEMPLATE), template.to_dict())
-    atomic_write(os.path.join(d, LINEAGE), lineage_json)
-    rows = [
-        (i, k, step_text(env_steps[i, k]), float_text(curves[i, k])) for i in range(P) for k in range(curves.shape[1])
-    ]
-    atomic_write(os.path.join(d, CURVES), csv_text(CURVES_FIELDS, rows))
-    at, t0 = sources["fitness_step"], sources["t0_return"]
-    atomic_write(os.path.join(d, FITNESS), csv_text(FITNESS_FIELDS, [(i, float_text(fitness[i]), roles[i], step_text(at[i]),
-                                                                        float_text(t0[i])) for i in range(P)]))
-    return d
-
-
-# ---------------------------------------------------------------------------------------
-# Reading
-
-
 @dataclass(frozen=True)
-class Generation:
-    """One generation read back. P individuals, n evaluations (rows padded with NaN)."""
+class GenerationRecord:
+    """One generation whole: what the loop hands to :func:`write_generation` and what
+    :func:`load_generation` gives back. P individuals, n evaluations (a row with fewer is padded
+    with NaN, "no evaluation"). Built from arrays of any numeric type; each field is normalised
+    and checked here (ValueError), so a record that exists can be written."""
 
-    run_dir: str
     generation: int
-    genomes: list[G.Genome]
-    fitness: np.ndarray  # (P,) float64
-    roles: list[str]
-    curves: np.ndarray  # (P, n) eval returns, NaN where an individual has fewer evals
-    env_steps: np.ndarray  # (P, n) float64, NaN where absent
-    lineage: list[dict]
+    genomes: list  # (P,) body.genome.Genome
+    fitness: np.ndarray  # (P,) float64, under the run's fitness rule (computed once, by the learner)
+    roles: list  # (P,) str: rundir.ROLE_EVOLVED or a baseline's role
+    curves: np.ndarray  # (P, n) float64 evaluation returns
+    env_steps: np.ndarray  # (P, n) float64 env step of each evaluation; (n,) is broadcast
+    lineage: list  # (P,) {"index", "parents", "ops"}
     fitness_step: np.ndarray | None = None  # (P,) env step of the evaluation that gave the fitness, NaN if none
     t0_return: np.ndarray | None = None  # (P,) the evaluation at t = 0, NaN if none
+    template: TemplateSpec | None = None  # the padded template it trained in (None: the capacity's full one)
+    actors: dict | None = None  # {param path: (P, ...) float32}; None when read back (load_actor reads one)
+    run_dir: str = ""  # the run it was read from ("" for one not yet written)
+
+    def __post_init__(self):
+        P = len(self.genomes)
+        if P < 1:
+            raise ValueError("generation record: no genomes")
+        put = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731  (frozen)
+        put("genomes", list(self.genomes))
+        put("fitness", _vector("fitness", self.fitness, P))
+        curves = np.asarray(self.curves, dtype=np.float64)
+        put("curves", curves[None] if curves.ndim == 1 and P == 1 else curves)
+        if self.curves.ndim != 2 or self.curves.shape[0] != P:
+            raise ValueError(f"generation record: curves has shape {self.curves.shape}, expected ({P}, n_evals)")
+        try:
+            put("env_steps", np.broadcast_to(np.asarray(self.env_steps, dtype=np.float64), self.curves.shape).copy())
+        except ValueError:
+            raise ValueError(f"generation record: env_steps has shape {np.shape(self.env_steps)}, expected "
+                             f"({self.curves.shape[1]},) or {self.curves.shape}") from None
+        put("roles", [ROLE_EVOLVED] * P if self.roles is None else [str(r) for r in self.roles])
+        if len(self.lineage) != P or len(self.roles) != P:
+            raise ValueError(f"generation record: {P} genomes but {len(self.lineage)} lineage entries and "
+                             f"{len(self.roles)} roles")
+        bad = [r for r in self.roles if not r or any(c in r for c in ',\n\r"')]
+        if bad:
+            raise ValueError(f"generation record: bad role {bad[0]!r}")
+        # a record from before the two columns: what its curves can tell (a maximum's step, t = 0)
+        if self.fitness_step is None:
+            put("fitness_step", F.step_of(self.fitness, self.curves, self.env_steps))
+        if self.t0_return is None:
+            put("t0_return", F.t0_returns(self.curves, self.env_steps))
+        put("fitness_step", _vector("fitness_step", self.fitness_step, P))
+        put("t0_return", _vector("t0_return", self.t0_return, P))
+        if self.actors is not None:
+            put("actors", _actor_arrays(self.actors, P))
 
     @property
     def size(self) -> int:
@@ -172,8 +106,67 @@ class Generation:
         return float(self.env_steps[ind, k]), float(row[k])
 
 
-def load_generation(run_dir: str | os.PathLike, gen: int) -> Generation:
-    """Read genomes, fitness, roles, curves and lineage of generation ``gen``."""
+def _vector(name: str, value, P: int) -> np.ndarray:
+    v = np.asarray(value, dtype=np.float64).reshape(-1)
+    if v.shape != (P,):
+        raise ValueError(f"generation record: {name} has shape {v.shape}, expected ({P},)")
+    return v
+
+
+def _actor_arrays(actors, P: int) -> dict:
+    """{param path: (P, ...) float32} of the actors' params (a pytree or such a dict already)."""
+    names, leaves, _ = flatten_with_paths(actors)
+    out = {}
+    for name, leaf in zip(names, leaves):
+        a = np.asarray(leaf)
+        if a.ndim < 1 or a.shape[0] != P:
+            raise ValueError(f"generation record: actor param {name!r} has shape {a.shape}, expected leading axis {P}")
+        if not np.issubdtype(a.dtype, np.floating):
+            raise ValueError(f"generation record: actor param {name!r} has dtype {a.dtype}, expected floats")
+        out[name] = np.ascontiguousarray(a, dtype=np.float32)
+    return out
+
+
+def write_generation(run_dir: str | os.PathLike, record: GenerationRecord, physics: mjcf.Physics) -> str:
+    """Write ``RUN/gen_GGG/`` of ``record`` (which must hold its actors); returns that directory.
+    ``physics``: the run's ``EnvConfig.physics``, written into every ind_II.xml. Every file is
+    written atomically, fitness.csv last: a generation without it is incomplete. Raises
+    ValueError before anything is written when a genome cannot be compiled."""
+    r, P = record, record.size
+    if r.actors is None:
+        raise ValueError("write_generation: the record holds no actors (a record read back cannot be rewritten)")
+    arrays = {f"{ind_name(i)}/{name}": a[i] for name, a in r.actors.items() for i in range(P)}
+    lineage_json = json.dumps([jsonable(dict(e)) for e in r.lineage], indent=1) + "\n"
+    xmls = [mjcf.to_mjcf(g, physics) for g in r.genomes]  # fails before anything is written
+
+    d = gen_dir(run_dir, r.generation)
+    os.makedirs(d, exist_ok=True)
+    stale = os.path.join(d, FITNESS)
+    if os.path.exists(stale):  # rewriting a generation: it is incomplete until fitness.csv is back
+        os.remove(stale)
+    for i, (g, xml) in enumerate(zip(r.genomes, xmls)):
+        atomic_write(os.path.join(d, ind_name(i) + ".json"), G.dumps(g))
+        atomic_write(os.path.join(d, ind_name(i) + ".xml"), xml)
+    write_npz(os.path.join(d, ACTORS), arrays)
+    if r.template is not None:
+        write_json(os.path.join(d, TEMPLATE), r.template.to_dict())
+    atomic_write(os.path.join(d, LINEAGE), lineage_json)
+    n = r.curves.shape[1]
+    rows = [(i, k, step_text(r.env_steps[i, k]), float_text(r.curves[i, k])) for i in range(P) for k in range(n)]
+    atomic_write(os.path.join(d, CURVES), csv_text(CURVES_FIELDS, rows))
+    atomic_write(os.path.join(d, FITNESS), csv_text(FITNESS_FIELDS, [
+        (i, float_text(r.fitness[i]), r.roles[i], step_text(r.fitness_step[i]), float_text(r.t0_return[i]))
+        for i in range(P)]))
+    return d
+
+
+# ---------------------------------------------------------------------------------------
+# Reading
+
+
+def load_generation(run_dir: str | os.PathLike, gen: int) -> GenerationRecord:
+    """Generation ``gen`` read back: genomes, fitness, roles, curves, lineage and where each
+    fitness came from, with the template it recorded (its actors stay on disk: load_actor)."""
     run_dir = os.fspath(run_dir)
     d = generation_dir(run_dir, gen)
     capacity = run_capacity(run_dir)
@@ -224,9 +217,9 @@ def load_generation(run_dir: str | os.PathLike, gen: int) -> Generation:
     lineage = read_json(path)
     if not isinstance(lineage, list) or len(lineage) != P or not all(isinstance(e, dict) for e in lineage):
         raise RunDirError(f"{path}: must be a list of {P} objects")
-    if not sourced:
-        at, t0 = F.step_of(fitness, curves, steps), F.t0_returns(curves, steps)
-    return Generation(run_dir, gen, genomes, fitness, roles, curves, steps, lineage, at, t0)
+    template = load_template(run_dir, gen) if os.path.isfile(os.path.join(d, TEMPLATE)) else None
+    return GenerationRecord(gen, genomes, fitness, roles, curves, steps, lineage,
+                            at if sourced else None, t0 if sourced else None, template, run_dir=run_dir)
 
 
 def load_template(run_dir: str | os.PathLike, gen: int):

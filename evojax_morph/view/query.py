@@ -25,7 +25,7 @@ from evojax_morph.body import genome as G
 from evojax_morph.config import RETIRED_FITNESS
 from evojax_morph.evolve.diversity import diversity
 from evojax_morph.store import rundir
-from evojax_morph.store.generation import Generation, load_generation
+from evojax_morph.store.generation import GenerationRecord, load_generation
 from evojax_morph.store.metrics import read_metrics
 from evojax_morph.store.summary import summarize
 from evojax_morph.td3 import fitness as F
@@ -39,7 +39,7 @@ def _finite_or_none(x) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def _max_steps(g: Generation) -> int | None:
+def _max_steps(g: GenerationRecord) -> int | None:
     s = g.env_steps[np.isfinite(g.env_steps)]
     return int(s.max()) if s.size else None
 
@@ -90,7 +90,7 @@ def summary(run_dir: str | os.PathLike) -> list[dict]:
     return rows
 
 
-def trained_rows(g: Generation) -> list[int]:
+def trained_rows(g: GenerationRecord) -> list[int]:
     """The rows of a generation that trained in it: all but the kept survivors (whose row is
     the training of an earlier generation, lineage ``trained_in``)."""
     return [i for i in range(g.size) if g.lineage[i].get("trained_in", g.generation) == g.generation]
