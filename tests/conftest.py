@@ -171,13 +171,13 @@ def smoke_run(tmp_path_factory) -> SmokeRun:
 # worker, then the next file to whichever worker is nearly done with its own. Seconds are
 # rough, cold, on 2 busy cores. test_train.py builds the shared smoke run first (~360 s),
 # then resumes and interrupts copies of it (~300 s). Meanwhile the other worker compiles
-# what needs no smoke run (test_env ~200 s, test_brax_env ~150, test_shard ~120), so that by
+# what needs no smoke run (test_env ~200 s, test_brax_env ~150, test_sharding ~120), so that by
 # the time it reaches the files that wait for the smoke run (test_survivors, whose
 # continue-mode run reuses its programs, ~140; test_notebook, which explores a copy of it,
 # ~50) the run is there and neither worker idles on its lock. The other files, short ones
 # mostly (test_td3, test_tasks and test_template compile a few small programs), fill in
 # last, keeping the two workers' ends close.
-ORDER = ("test_train.py", "test_env.py", "test_brax_env.py", "test_shard.py", "test_survivors.py",
+ORDER = ("test_train.py", "test_env.py", "test_brax_env.py", "test_sharding.py", "test_survivors.py",
          "test_notebook.py", "test_td3.py", "test_tasks.py", "test_template.py")
 
 

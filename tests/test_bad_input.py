@@ -193,19 +193,19 @@ def test_a_write_failure_says_what_was_saved(tmp_path, monkeypatch, capsys):
 
     from evojax_morph.store import checkpoint
     from evojax_morph.cli import train as cli
-    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop import evolution
 
     monkeypatch.setattr(cli, "gl_off_if_unusable", lambda: None)  # its note is not what this is about
-    monkeypatch.setattr(train, "check_devices", lambda devices: None)
+    monkeypatch.setattr(evolution, "check_devices", lambda devices: None)
     saved = []
 
     def fails(cfg, run_dir, resume=False, stop=None):
-        if saved:  # as train.run's start does: config.json and generation 0's checkpoint
+        if saved:  # as evolution.run's start does: config.json and generation 0's checkpoint
             run_config.write_config(run_dir, cfg)
             checkpoint.save(run_dir, _state(cfg))
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), run_dir)
 
-    monkeypatch.setattr(train, "run", fails)
+    monkeypatch.setattr(evolution, "run", fails)
     d = str(tmp_path / "run")
     assert cli.main(["--run-dir", d]) == 1
     err = _err(capsys, "No space left on device", "nothing of the run was saved")

@@ -34,7 +34,7 @@ def stubbed(monkeypatch):
 
     from evojax_morph.body import genome as G
     from evojax_morph.loop import stopping
-    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop import evolution
     from evojax_morph.loop.cohort import Rows
 
     clock, calls = Clock(), []
@@ -54,7 +54,7 @@ def stubbed(monkeypatch):
         actors = {"layer/w": curves[:, :1] * np.ones((n, 3)), "layer/b": np.full((n, 2), seed)}
         return Rows(curves.max(axis=1), curves, np.tile(200.0 * np.arange(k), (n, 1)), actors), None
 
-    monkeypatch.setattr(train, "train_cohort", fake_cohort)
+    monkeypatch.setattr(evolution, "train_cohort", fake_cohort)
     monkeypatch.setattr(stopping, "now", clock)
     return clock, calls
 

@@ -320,7 +320,7 @@ def _fake_training(monkeypatch, seen):
     from flax import struct
 
     from evojax_morph.td3 import rows as td3_rows
-    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop import evolution
     from evojax_morph.loop.cohort import Rows
 
     @struct.dataclass
@@ -345,7 +345,7 @@ def _fake_training(monkeypatch, seen):
         actors = {"actor": np.asarray(end.agent["actor"])}
         return Rows(fitness, fitness[:, None], np.zeros((n, 1)), actors), end
 
-    monkeypatch.setattr(train, "train_cohort", fake_cohort)
+    monkeypatch.setattr(evolution, "train_cohort", fake_cohort)
 
 
 def _cfg(**run_fields):
@@ -358,12 +358,12 @@ def _cfg(**run_fields):
 def test_the_run_writes_diversity_per_generation_and_resumes_aging_exactly(tmp_path, monkeypatch):
     from evojax_morph.view import query
     from evojax_morph.view import report
-    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop import evolution
 
     _fake_training(monkeypatch, [])
     cfg = _cfg(generations=3, evolve={"selection": "aging", "seed_genomes": ("ant",)})
     a = str(tmp_path / "a")
-    assert train.run(cfg, a) == 0
+    assert evolution.run(cfg, a) == 0
     metrics = store_metrics.read_metrics(a)
     for gen, m in enumerate(metrics):
         genomes = generation.load_generation(a, gen).genomes[:cfg.evolve.population]  # the Ant baseline is not one
@@ -378,7 +378,7 @@ def test_the_run_writes_diversity_per_generation_and_resumes_aging_exactly(tmp_p
     _fake_training(monkeypatch, [])
     b = str(tmp_path / "b")
     for n in (1, 2, 3):
-        assert train.run(dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, generations=n)), b,
+        assert evolution.run(dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, generations=n)), b,
                          resume=n > 1) == 0
     ca, cb = (json.loads(open(os.path.join(d, "checkpoint.json")).read()) for d in (a, b))
     assert ca == cb and ca["ages"] != [0] * cfg.evolve.population
@@ -400,13 +400,13 @@ def test_a_child_starts_from_its_first_parents_trained_agent(tmp_path, monkeypat
     earlier); its replay buffer starts empty (fresh); the same after a resume (read back
     from inherit_genNNN.npz); --run.inherit none carries nothing to children."""
     from evojax_morph.loop import survivors
-    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop import evolution
 
     seen = []
     _fake_training(monkeypatch, seen)
     cfg = _cfg(generations=3, survivors=survivors_mode, inherit="parent", budget="linear")
     d = str(tmp_path / "run")
-    assert train.run(cfg, d) == 0
+    assert evolution.run(cfg, d) == 0
     pop = cfg.evolve.population
     trained_in = {}  # (generation, row) -> (generation it last trained in, its position in that batch)
     for g in range(3):
@@ -435,7 +435,7 @@ def test_a_child_starts_from_its_first_parents_trained_agent(tmp_path, monkeypat
     _fake_training(monkeypatch, resumed)
     e = str(tmp_path / "resumed")
     for n in (1, 2, 3):
-        assert train.run(dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, generations=n)), e,
+        assert evolution.run(dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, generations=n)), e,
                          resume=n > 1) == 0
     for g in range(3):
         assert resumed[g]["rows"] == seen[g]["rows"]
@@ -444,7 +444,7 @@ def test_a_child_starts_from_its_first_parents_trained_agent(tmp_path, monkeypat
 
     none = []
     _fake_training(monkeypatch, none)
-    assert train.run(dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, inherit="none")),
+    assert evolution.run(dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, inherit="none")),
                      str(tmp_path / "none")) == 0
     for g in (1, 2):
         carried = none[g]["carried"] or {}

@@ -311,7 +311,7 @@ def _stub_training(monkeypatch, seen):
     bodies with the most segments are the fittest, so the template grows."""
     from flax import struct
 
-    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop import evolution
     from evojax_morph.loop.cohort import Rows
 
     @struct.dataclass
@@ -332,7 +332,7 @@ def _stub_training(monkeypatch, seen):
         fitness = np.array([cohort.genomes[i].num_segments for i in cohort.trained], np.float64)  # big bodies win
         return Rows(fitness + np.arange(n) / 10, np.zeros((n, 1)), np.zeros((n, 1)), actors), state
 
-    monkeypatch.setattr(train, "train_cohort", fake_cohort)
+    monkeypatch.setattr(evolution, "train_cohort", fake_cohort)
 
 
 def _templates(run_dir):
@@ -357,13 +357,13 @@ def test_the_template_grows_never_shrinks_and_a_resume_rebuilds_it(tmp_path, mon
     layout, their old entries where Remap puts them. The same run resumed after every
     generation builds the same templates."""
     from evojax_morph.store import generation
-    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop import evolution
 
     cfg = C.resolve("smoke", None, {**GROWING, "run.survivors": mode})
     seen = []
     _stub_training(monkeypatch, seen)
     a = str(tmp_path / "a")
-    assert train.run(cfg, a) == 0
+    assert evolution.run(cfg, a) == 0
     specs = _templates(a)
     assert [s["spec"] for s in seen] == [s["cohort_spec"] for s in seen] == specs
     assert all(s["obs"] == s["trainer_obs"] and s["act"] == s["trainer_act"] for s in seen)
@@ -392,7 +392,7 @@ def test_the_template_grows_never_shrinks_and_a_resume_rebuilds_it(tmp_path, mon
     resumed = []
     _stub_training(monkeypatch, resumed)
     for n in range(1, 5):
-        assert train.run(dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, generations=n)), b, resume=n > 1) == 0
+        assert evolution.run(dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, generations=n)), b, resume=n > 1) == 0
     assert _templates(b) == specs and _checkpoint_template(b) == _checkpoint_template(a)
     if mode == "continue":
         for x, y in zip(seen[1:], resumed[1:]):
@@ -412,13 +412,13 @@ def test_full_mode_and_runs_from_before_fitting_use_the_capacity_template(tmp_pa
     from evojax_morph.store import rundir
     from evojax_morph.store import generation
     from evojax_morph.store import run_config
-    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop import evolution
 
     cfg = C.resolve("smoke", None, {**GROWING, "run.generations": 1, "run.template": "full"})
     seen = []
     _stub_training(monkeypatch, seen)
     d = str(tmp_path / "old")
-    assert train.run(cfg, d) == 0
+    assert evolution.run(cfg, d) == 0
     full = TemplateSpec.full(cfg.env.capacity)
     assert _templates(d) == [full] and seen[0]["spec"] == full
     os.remove(os.path.join(d, "gen_000", rundir.TEMPLATE))  # as a run from before wrote it
@@ -429,5 +429,5 @@ def test_full_mode_and_runs_from_before_fitting_use_the_capacity_template(tmp_pa
         open(path, "w").write(json.dumps(data))
     assert run_config.load_config(d).run.template == "fit" and generation.load_template(d, 0) == full
     old = dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, generations=2, template="fit"))
-    assert train.run(old, d, resume=True) == 0
+    assert evolution.run(old, d, resume=True) == 0
     assert seen[1]["spec"] == full and _templates(d) == [full, full]

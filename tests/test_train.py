@@ -328,7 +328,7 @@ def test_only_process_0_writes_the_run_directory(tmp_path, monkeypatch, process)
     import jax
 
     from evojax_morph import config as C
-    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop import evolution
     from evojax_morph.loop.cohort import Rows
 
     def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
@@ -337,10 +337,10 @@ def test_only_process_0_writes_the_run_directory(tmp_path, monkeypatch, process)
         curves, curve_steps = np.zeros((n, 2)), np.tile([0.0, steps], (n, 1))
         return Rows(fitness, curves, curve_steps, {"w": np.zeros((n, 3))}), None
 
-    monkeypatch.setattr(train, "train_cohort", fake_cohort)
+    monkeypatch.setattr(evolution, "train_cohort", fake_cohort)
     monkeypatch.setattr(jax, "process_index", lambda: process)
     run_dir = tmp_path / "run"
-    assert train.run(C.preset("smoke"), str(run_dir)) == 0
+    assert evolution.run(C.preset("smoke"), str(run_dir)) == 0
     written = sorted(p.name for p in run_dir.iterdir())
     if process == 0:
         assert {"config.json", "checkpoint.json", "metrics.csv", "gen_000", "gen_001"} <= set(written)
@@ -358,7 +358,7 @@ def test_continue_mode_resume_reloads_the_carried_rows(tmp_path, monkeypatch):
     from flax import struct
 
     from evojax_morph import config as C
-    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop import evolution
     from evojax_morph.loop.cohort import Rows
 
     @struct.dataclass
@@ -378,14 +378,14 @@ def test_continue_mode_resume_reloads_the_carried_rows(tmp_path, monkeypatch):
         fitness = np.arange(n, dtype=np.float64)
         return Rows(fitness, np.zeros((n, 1)), np.zeros((n, 1)), {"w": np.zeros((n, 3))}), state
 
-    monkeypatch.setattr(train, "train_cohort", fake_cohort)
+    monkeypatch.setattr(evolution, "train_cohort", fake_cohort)
     cfg = C.preset("smoke")
     one = dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, generations=1, survivors="continue"))
     run_dir = str(tmp_path / "run")
-    assert train.run(one, run_dir) == 0
+    assert evolution.run(one, run_dir) == 0
     assert os.path.isfile(os.path.join(run_dir, "survivors_gen001.npz"))
     two = dataclasses.replace(one, run=dataclasses.replace(one.run, generations=2))
-    assert train.run(two, run_dir, resume=True) == 0
+    assert evolution.run(two, run_dir, resume=True) == 0
     assert seen[0] is None and seen[1]  # a fresh start carries nothing; the resumed one does
     gen1 = json.load(open(os.path.join(run_dir, "gen_001", "lineage.json")))
     survivors = sorted(e["index"] for e in gen1 if not e["parents"])  # the Ant included
@@ -424,7 +424,7 @@ def _stub_training(monkeypatch, calls, stop_at=None):
     can be traced back to the training that made them. ``stop_at`` = (generation,
     StopRequest): that generation asks for a stop after its first evaluation chunk."""
     from evojax_morph.body import genome as G
-    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop import evolution
     from evojax_morph.loop.cohort import Rows
 
     def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
@@ -441,7 +441,7 @@ def _stub_training(monkeypatch, calls, stop_at=None):
         actors = {"layer/w": curves[:, :1] * np.ones((n, 3)), "layer/b": np.full((n, 2), float(gen))}
         return Rows(fitness, curves, curve_steps, actors), None
 
-    monkeypatch.setattr(train, "train_cohort", fake_cohort)
+    monkeypatch.setattr(evolution, "train_cohort", fake_cohort)
 
 
 def _actors(run_dir, gen):
@@ -462,13 +462,13 @@ def test_keep_survivors_are_not_trained_again_and_keep_what_earned_their_fitness
     from evojax_morph.body import genome as G
     from evojax_morph.store import rundir
     from evojax_morph.store import generation
-    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop import evolution
 
     cfg = C.resolve("smoke", None, {"run.generations": 3, "run.budget": "linear"})  # curves grow per generation
     calls = []
     _stub_training(monkeypatch, calls)
     a = str(tmp_path / "a")
-    assert train.run(cfg, a) == 0
+    assert evolution.run(cfg, a) == 0
     assert "survivor (trained in gen 0)" in capsys.readouterr().out
     gens = [generation.load_generation(a, g) for g in range(3)]
     assert [len(c) for c in calls] == [5, 3, 3]  # 4 bodies + the Ant; then 2 children + the Ant
@@ -499,7 +499,7 @@ def test_keep_survivors_are_not_trained_again_and_keep_what_earned_their_fitness
     b = str(tmp_path / "b")
     calls.clear()
     for n in (1, 2, 3):
-        assert train.run(dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, generations=n)), b,
+        assert evolution.run(dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, generations=n)), b,
                          resume=n > 1) == 0
     for g in range(3):
         for name in ("fitness.csv", "curves.csv", "lineage.json"):
@@ -514,19 +514,19 @@ def test_run_batch_first_keeps_generation_0s_batch_size(tmp_path, monkeypatch, m
     """--run.batch first: every generation's batch has generation 0's size (one compile), the
     same rows training as with exact; exact: kept survivors leave the batch."""
     from evojax_morph import config as C
-    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop import evolution
 
     cfg = C.resolve("smoke", None, {"run.generations": 3, "run.batch": mode})
     calls, batches = [], []
     _stub_training(monkeypatch, calls)
-    stub = train.train_cohort
+    stub = evolution.train_cohort
 
     def recording(trainer, env, cohort, *a, **kw):
         batches.append(len(cohort.order))
         return stub(trainer, env, cohort, *a, **kw)
 
-    monkeypatch.setattr(train, "train_cohort", recording)
-    assert train.run(cfg, str(tmp_path / "run")) == 0
+    monkeypatch.setattr(evolution, "train_cohort", recording)
+    assert evolution.run(cfg, str(tmp_path / "run")) == 0
     assert batches == sizes and [len(c) for c in calls] == [5, 3, 3]
 
 
@@ -588,13 +588,13 @@ def test_a_stop_between_chunks_writes_nothing_of_the_generation(tmp_path, monkey
     and the checkpoint stays at the last completed generation."""
     from evojax_morph import config as C
     from evojax_morph.store import rundir
-    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop import evolution
     from evojax_morph.loop.stopping import StopRequest
 
     stop = StopRequest()
     _stub_training(monkeypatch, [], stop_at=(1, stop))
     d = str(tmp_path / "run")
-    assert train.run(C.resolve("smoke", None, {"run.generations": 3}), d, stop=stop) == 130
+    assert evolution.run(C.resolve("smoke", None, {"run.generations": 3}), d, stop=stop) == 130
     assert rundir.generations(d) == [0] and not os.path.exists(os.path.join(d, "gen_001"))
     assert _checkpoint(d)["generation"] == 1
     assert not [f for f in _listing(d) if ".tmp" in f]
@@ -842,7 +842,7 @@ def test_run_fitness_reaches_the_learner_fitness_csv_and_the_log(tmp_path, monke
     from evojax_morph.cli import train as cli
     from evojax_morph.store import generation
     from evojax_morph.store import run_config
-    from evojax_morph.loop import evolution as train
+    from evojax_morph.loop import evolution
     from evojax_morph.td3 import fitness as F
     from evojax_morph.loop.cohort import Rows
 
@@ -854,7 +854,7 @@ def test_run_fitness_reaches_the_learner_fitness_csv_and_the_log(tmp_path, monke
         f, _ = F.of_curves(curves, at, trainer.rule)  # what the learner's fitness_fn computes
         return Rows(f, curves, at, {"layer/w": np.zeros((n, 3))}), None
 
-    monkeypatch.setattr(train, "train_cohort", fake_cohort)
+    monkeypatch.setattr(evolution, "train_cohort", fake_cohort)
     d = str(tmp_path / "run")
     args = ["--run-dir", d, "--run.generations", "1", "--run.fitness", mode, "--run.fitness_last", "2"]
     assert cli.main(args) == 0

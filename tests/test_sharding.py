@@ -2,7 +2,7 @@
 
 The sharded runs need several devices, which XLA only fakes when
 ``XLA_FLAGS=--xla_force_host_platform_device_count=N`` is set before JAX starts, so they
-run in a subprocess: this file is also the worker (``python tests/test_shard.py toy``).
+run in a subprocess: this file is also the worker (``python tests/test_sharding.py toy``).
 """
 
 from __future__ import annotations
