@@ -8,6 +8,12 @@ layer (``config.Run``, ``evolve.config.EvolveConfig``, ``td3.config.TD3Config``,
 
 from __future__ import annotations
 
+# The commands' exit codes besides 0, 1 (a failure) and 2 (bad input), here at the bottom so that
+# a command which never trains (mjcf, pack) need not import the loop to name them.
+EXIT_INTERRUPTED = 130  # Ctrl-C: stopped between evaluation chunks; --resume continues the run
+EXIT_BUDGET = 3  # --max-wall: stopped cleanly before the budget ran out; --resume continues the run
+EXIT_TOO_LONG = 4  # --max-wall: a generation cannot finish within one job of that budget
+
 
 class ConfigError(ValueError):
     """A config value is invalid. ``path`` is the field's dotted path as a run's config nests

@@ -70,3 +70,15 @@ def test_an_upward_import_breaks_the_layers_contract_naming_it(tmp_path):
     genome.write_text(genome.read_text().replace("from evojax_morph.cli import main", "from evojax_morph.body import padded"))
     p = _lint(str(tmp_path))  # padded imports genome: a circle in body/
     assert p.returncode == 1 and "No cycles are allowed in evojax_morph.body" in p.stdout, p.stdout
+
+
+def test_the_command_line_imports_no_loop_until_it_trains():
+    """The exit codes and the commands' table sit below the loop: reading the command line
+    (and so `mjcf`, `pack`, `--help`) imports neither the loop, the evolver nor JAX."""
+    code = ("import json, sys; from evojax_morph.cli import main; "
+            "print(json.dumps(sorted(m for m in sys.modules if m.startswith(('evojax_morph.loop', 'evojax_morph.evolve', "
+            "'evojax_morph.td3', 'jax')))))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120,
+                         env={**os.environ, "PYTHONPATH": ROOT})
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "[]", out.stdout

@@ -17,6 +17,7 @@ from evojax_morph.td3.learner import fitness, make_population_train
 from evojax_morph.td3.losses import td_target, target_action
 from evojax_morph.td3 import losses
 from evojax_morph.td3 import networks
+from evojax_morph.td3.updates import Updates
 from evojax_morph.td3 import replay
 from evojax_morph.td3 import learner as T
 from evojax_morph.td3 import state
@@ -321,7 +322,7 @@ def filled():
 
 def test_delayed_actor_and_target_updates(filled):
     cfg, agent, buf = filled
-    updates = T.Updates(networks.make_networks(cfg, ACT), cfg)
+    updates = Updates(networks.make_networks(cfg, ACT), cfg)
     upd = jax.jit(lambda a, k, i: updates.update(a, buf, k, MASK, i))
     changed = []
     for i in range(6):
@@ -339,7 +340,7 @@ def test_delayed_actor_and_target_updates(filled):
 
 @functools.lru_cache(maxsize=None)
 def _update_many_fn(cfg):
-    updates = T.Updates(networks.make_networks(cfg, ACT), cfg)
+    updates = Updates(networks.make_networks(cfg, ACT), cfg)
     return jax.jit(lambda a, buf, start: updates.many(a, buf, jax.random.PRNGKey(0), MASK, start))
 
 
@@ -435,6 +436,31 @@ def test_population_learns_on_toy_env(pop):
     acts = np.asarray(s.buffer.data.action)[:, :n]
     assert np.all(acts[0, :, 3] == 0) and np.all(acts[1, :, 2:] == 0)
     assert np.all(acts[0, :, :3] != 0) and np.all(acts[2] != 0)
+
+
+def test_critic_options_build_what_they_say_and_learn_on_toy_env(pop):
+    """td3.critic_hidden and td3.critic_layer_norm (FastTD3's critic): the critics get those
+    widths and a LayerNorm per hidden layer, the actor is untouched (a run's saved actors read
+    the same), param_count counts them, and the population still learns the toy env."""
+    env, base, _, keys, _ = pop
+    cfg = base.replace(critic_hidden=(96, 48), critic_layer_norm=True)
+    agent = _init_agent(jax.random.PRNGKey(0), OBS, ACT, cfg)
+    critic = agent.critic_params["params"]["ensemble"]["mlp"]
+    assert [critic[f"hidden_{i}"]["kernel"].shape for i in range(2)] == [(2, OBS + ACT, 96), (2, 96, 48)]
+    assert set(critic["norm_1"]) == {"scale", "bias"}
+    assert jax.tree.map(jnp.shape, agent.actor_params) == \
+        jax.tree.map(jnp.shape, _init_agent(jax.random.PRNGKey(0), OBS, ACT, base).actor_params)
+    n = sum(x.size for x in jax.tree.leaves((agent.actor_params, agent.critic_params)))
+    assert networks.param_count(OBS, ACT, cfg) == n
+    pt = make_population_train(env, cfg, donate=False)
+    b = stack_bodies(CLEAN)
+    s, log = pt.train(keys, b, NUM_EVALS)
+    ev = np.stack([m["eval_return"] for m in log])
+    rand = _random_policy_returns(env, cfg, b, jax.random.PRNGKey(7))
+    # it learns (the default critic's bar, +15 for every body, is not this one's: with a LayerNorm
+    # critic of 96-48 the first body reached 12.0 against its untrained 4.2 in these 1.2k updates)
+    assert np.all(ev.max(0) > np.maximum(rand, np.asarray(s.history.returns[:, 0]))), (ev, rand)
+    assert np.mean(ev.max(0)) > np.mean(rand) + 15, (ev, rand)
 
 
 def test_nan_rewards_do_not_poison_other_bodies(pop):

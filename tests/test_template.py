@@ -197,7 +197,7 @@ def _trained_agent(cfg_env, spec, genome, td3, updates=2):
     (masked) observations and actions, and that buffer."""
     from evojax_morph.td3 import networks
     from evojax_morph.td3 import replay
-    from evojax_morph.td3.learner import Updates
+    from evojax_morph.td3.updates import Updates
 
     task = tasks.get(cfg_env.task)
     n_obs, n_act = task.observation_size(cfg_env, spec), spec.slots
@@ -225,7 +225,7 @@ def test_an_agent_moved_into_a_grown_template_computes_the_same_functions():
     actions and both critics' values on the same states are those of before; the new entries'
     weights and moments are exactly 0 and stay 0 through further updates."""
     from evojax_morph.td3.config import TD3Config
-    from evojax_morph.td3.learner import Updates
+    from evojax_morph.td3.updates import Updates
     from evojax_morph.td3.networks import make_networks
 
     cfg, td3 = EnvConfig(), TD3Config(hidden=(32, 32), batch_size=16, buffer_size=64, policy_delay=1)

@@ -19,7 +19,6 @@ import sys
 from evojax_morph import errors, files
 from evojax_morph.body import genome as G
 from evojax_morph.errors import one_line
-from evojax_morph.loop import stopping
 from evojax_morph.store import rundir
 
 # what a command reports as one line and exit 2 (bad input), never as a traceback
@@ -82,6 +81,6 @@ def leave(code: int) -> None:
 def end(code: int) -> None:
     """End the process with ``code``; after a stop (130, or --max-wall's 3 and 4) without
     tearing down the runtime under XLA's threads."""
-    if code in (130, stopping.EXIT_BUDGET, stopping.EXIT_TOO_LONG):
+    if code in (errors.EXIT_INTERRUPTED, errors.EXIT_BUDGET, errors.EXIT_TOO_LONG):
         leave(code)
     sys.exit(code)

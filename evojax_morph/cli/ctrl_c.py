@@ -11,7 +11,8 @@ import threading
 import time
 
 from evojax_morph.cli.command import leave, say
-from evojax_morph.loop.stopping import Budget, EXIT_BUDGET, StopRequest, before_leaving, budget_reached
+from evojax_morph.errors import EXIT_BUDGET, EXIT_INTERRUPTED
+from evojax_morph.loop.stopping import Budget, StopRequest, before_leaving, budget_reached
 
 PROG = "python -m evojax_morph.train"
 STOP_GRACE_S = 5.0  # after a first Ctrl-C, the longest wait for the current evaluation chunk
@@ -112,7 +113,7 @@ class CtrlC(StopRequest):
                 else:
                     before_leaving()
                     say(f"quitting now; the completed generations are saved; {self.hint()}")
-                    leave(130)
+                    leave(EXIT_INTERRUPTED)
 
     def _deadline(self) -> None:
         time.sleep(self.grace)
@@ -121,4 +122,4 @@ class CtrlC(StopRequest):
                 before_leaving()
                 say(f"quitting now (no evaluation chunk ended within {self.grace:.0f} s); the completed "
                     f"generations are saved; {self.hint()}")
-                leave(130)
+                leave(EXIT_INTERRUPTED)

@@ -9,9 +9,8 @@ import textwrap
 import typing
 
 from evojax_morph import config as C
-from evojax_morph import fields, tasks
+from evojax_morph import errors, fields, tasks
 from evojax_morph.cli.ctrl_c import PROG
-from evojax_morph.loop import stopping
 
 SECTIONS = {"run": "what the evolution loop does", "env": "the task (env.task) and the body template",
             "td3": "the TD3 learner of every body", "evolve": "the evolution operators"}
@@ -87,7 +86,7 @@ def short_help() -> str:
         _entry("--resume RUN_DIR", "continue a run from its checkpoint; only --run.generations and --devices may "
                                    "change"),
         _entry("--devices N", "devices the population is sharded over, 0 = every visible one (= --run.devices)"),
-        _entry("--max-wall SECONDS", f"this job's wall time: stop cleanly at a chunk's end, exit {stopping.EXIT_BUDGET}"),
+        _entry("--max-wall SECONDS", f"this job's wall time: stop cleanly at a chunk's end, exit {errors.EXIT_BUDGET}"),
         _entry("--baseline {ant,none}", "train the Ant in the same batch, or not (= --run.baseline)"),
         _entry("--section.field V", "set any config field, e.g. --td3.batch_size 512 --env.physics.integrator RK4"),
         _entry("--help-all", "every field, with its description, default and allowed values"),

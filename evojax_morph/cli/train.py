@@ -153,7 +153,7 @@ def main(argv=None) -> int:
     refused = resume and budget and stopping.refusal(run_dir, budget.seconds)
     if refused:
         say(refused)
-        return stopping.EXIT_TOO_LONG
+        return errors.EXIT_TOO_LONG
     ctrl_c = CtrlC(run_dir, budget=budget)
     ctrl_c.total = cfg.run.generations
     ctrl_c.install()
@@ -168,7 +168,7 @@ def main(argv=None) -> int:
         print(f"run directory: {run_dir}", flush=True)
         rc = evolution.run(cfg, run_dir, resume=resume, stop=ctrl_c)
     except KeyboardInterrupt:  # only when the handler could not be installed (not the main thread)
-        rc = 130
+        rc = errors.EXIT_INTERRUPTED
     except USER_ERRORS as e:
         rc = fail(e)
     except OSError as e:  # a full disk, a vanished directory: what the checkpoint holds is intact
@@ -181,10 +181,10 @@ def main(argv=None) -> int:
     if rc == 0 and stopping.writes_run_dir():
         for line in progress.closing_lines(run_dir):
             print(line, flush=True)
-    if rc == 130 and ctrl_c.by_budget:
+    if rc == errors.EXIT_INTERRUPTED and ctrl_c.by_budget:
         rc, line = stopping.budget_reached(run_dir, budget, cfg.run.generations, ctrl_c.hint)
         say(line)
-    elif rc == 130:
+    elif rc == errors.EXIT_INTERRUPTED:
         say(f"interrupted: {checkpoint.completed(run_dir)}/{cfg.run.generations} generations are saved; "
             f"{ctrl_c.hint()}")
     ctrl_c.uninstall()

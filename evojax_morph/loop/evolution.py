@@ -80,7 +80,7 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop
             session = _Session(cfg, report, stop, compiled=set())
             while state.generation < cfg.run.generations:
                 if stop.boundary(state.generation):
-                    return 130
+                    return errors.EXIT_INTERRUPTED
                 t0 = time.time()
                 if env is None or env.spec != state.template:
                     env = make_env(cfg.env, state.template)
@@ -92,7 +92,7 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop
                 try:
                     trained, train_state = _train(session, trainer, env, cohort, state.generation, policy.carried)
                 except Interrupted:
-                    return 130
+                    return errors.EXIT_INTERRUPTED
                 results = cohort.rows(trained)
                 lineage = list(state.lineage) + [{"index": i, "parents": [], "ops": [roles[i]]}
                                                  for i in range(len(state.population), len(roles))]

@@ -18,10 +18,9 @@ import threading
 import time
 
 from evojax_morph import files
+from evojax_morph.errors import EXIT_BUDGET, EXIT_TOO_LONG
 from evojax_morph.store import checkpoint, formats, rundir
 
-EXIT_BUDGET = 3  # --max-wall: stopped cleanly before the budget ran out; --resume continues the run
-EXIT_TOO_LONG = 4  # --max-wall: a generation cannot finish within one job of that budget
 RECORD_FORMAT = "evojax-morph/max-wall@1"
 
 

@@ -71,6 +71,10 @@ class TD3Config:
     noise_clip: float = described(0.5, "target policy smoothing noise is clipped to +-this")
     policy_delay: int = described(2, "the actor and the targets update on every this-th critic update")
     hidden: tuple[int, ...] = described((256, 256), "hidden layer widths of the actor and the critics")
+    critic_hidden: Optional[tuple[int, ...]] = described(None, "hidden layer widths of the critics alone (FastTD3's: "
+                                                               "[1024,512,256]); null = td3.hidden")
+    critic_layer_norm: bool = described(False, "LayerNorm before each hidden activation of the critics (FastTD3, "
+                                               "CrossQ); false = Fujimoto's plain MLP")
     activation: str = described("relu", "hidden activation of the actor and the critics (the actor's output is tanh)")
     actor_lr: float = described(3e-4, "Adam learning rate of the actor")
     critic_lr: float = described(3e-4, "Adam learning rate of the critics")
@@ -92,8 +96,9 @@ class TD3Config:
     history_length: int = described(256, "evaluations kept per body (the running max is exact regardless)")
 
     def __post_init__(self):
-        if isinstance(self.hidden, list):
-            object.__setattr__(self, "hidden", tuple(self.hidden))
+        for name in ("hidden", "critic_hidden"):  # a JSON config gives lists
+            if isinstance(getattr(self, name), list):
+                object.__setattr__(self, name, tuple(getattr(self, name)))
         for name in ("batch_size", "policy_delay", "buffer_size", "num_envs", "eval_every",
                      "eval_episodes", "history_length"):
             v = getattr(self, name)
@@ -127,6 +132,11 @@ class TD3Config:
         if (not isinstance(self.hidden, tuple) or len(self.hidden) == 0
                 or not all(_is_int(h) and h >= 1 for h in self.hidden)):
             _fail("hidden", "must be a non-empty tuple of ints >= 1", self.hidden)
+        if self.critic_hidden is not None and (not isinstance(self.critic_hidden, tuple) or not self.critic_hidden
+                                               or not all(_is_int(h) and h >= 1 for h in self.critic_hidden)):
+            _fail("critic_hidden", "must be None or a non-empty tuple of ints >= 1", self.critic_hidden)
+        if not isinstance(self.critic_layer_norm, bool):
+            _fail("critic_layer_norm", "must be true or false", self.critic_layer_norm)
         if self.activation not in ACTIVATIONS:
             _fail("activation", f"must be one of {ACTIVATIONS}", self.activation)
         if self.storage_dtype not in STORAGE_DTYPES:
@@ -146,6 +156,11 @@ class TD3Config:
     def updates_per_vector_step(self) -> int:
         """Gradient updates per vector step: ``int(num_envs × updates_per_env_step)``."""
         return int(self.num_envs * self.updates_per_env_step + 1e-9)
+
+    @property
+    def critic_widths(self) -> tuple[int, ...]:
+        """The critics' hidden widths: ``critic_hidden``, or ``hidden`` where it is None."""
+        return tuple(self.hidden if self.critic_hidden is None else self.critic_hidden)
 
     @property
     def vector_steps_per_eval(self) -> int:

@@ -43,12 +43,14 @@ class MLP(nn.Module):
     hidden: Sequence[int]
     out: int
     activation: str = "relu"
+    layer_norm: bool = False  # LayerNorm before each hidden activation (as FastTD3's and CrossQ's critics)
 
     @nn.compact
     def __call__(self, x):
         act = _ACTIVATIONS[self.activation]
         for i, h in enumerate(self.hidden):
-            x = act(_dense(h, x.shape[-1], f"hidden_{i}")(x))
+            x = _dense(h, x.shape[-1], f"hidden_{i}")(x)
+            x = act(nn.LayerNorm(name=f"norm_{i}")(x) if self.layer_norm else x)
         return _dense(self.out, x.shape[-1], "out")(x)
 
 
@@ -74,11 +76,12 @@ class QNetwork(nn.Module):
 
     hidden: Sequence[int]
     activation: str = "relu"
+    layer_norm: bool = False
 
     @nn.compact
     def __call__(self, obs, action):
         x = jnp.concatenate([obs, action], axis=-1)
-        return MLP(self.hidden, 1, self.activation, name="mlp")(x)[..., 0]
+        return MLP(self.hidden, 1, self.activation, self.layer_norm, name="mlp")(x)[..., 0]
 
 
 class DoubleCritic(nn.Module):
@@ -87,12 +90,13 @@ class DoubleCritic(nn.Module):
 
     hidden: Sequence[int]
     activation: str = "relu"
+    layer_norm: bool = False
 
     @nn.compact
     def __call__(self, obs, action):
         ensemble = nn.vmap(QNetwork, variable_axes={"params": 0}, split_rngs={"params": True},
                            in_axes=None, out_axes=0, axis_size=2)
-        return ensemble(self.hidden, self.activation, name="ensemble")(obs, action)
+        return ensemble(self.hidden, self.activation, self.layer_norm, name="ensemble")(obs, action)
 
 
 class Networks(NamedTuple):
@@ -104,7 +108,7 @@ class Networks(NamedTuple):
     def q1(self, critic_params, obs, action):
         """Q1 alone (half the work of ``critic.apply``): (..., obs), (..., act) -> (...,)."""
         p1 = jax.tree.map(lambda p: p[0], critic_params["params"]["ensemble"])
-        return QNetwork(self.critic.hidden, self.critic.activation).apply(
+        return QNetwork(self.critic.hidden, self.critic.activation, self.critic.layer_norm).apply(
             {"params": p1}, obs, action)
 
 
@@ -120,7 +124,7 @@ def make_networks(cfg: TD3Config, action_size: int) -> Networks:
     (``learner.Learner``) and everything of it closes over."""
     return Networks(
         actor=Actor(tuple(cfg.hidden), action_size, cfg.activation),
-        critic=DoubleCritic(tuple(cfg.hidden), cfg.activation),
+        critic=DoubleCritic(cfg.critic_widths, cfg.activation, cfg.critic_layer_norm),
         actor_opt=_adam(cfg.actor_lr, cfg.max_grad_norm),
         critic_opt=_adam(cfg.critic_lr, cfg.max_grad_norm),
     )
@@ -159,10 +163,11 @@ def init_agent(key: jax.Array, nets: Networks, obs_size: int) -> AgentState:
 
 def param_count(obs_size: int, action_size: int, cfg: TD3Config) -> int:
     """Number of online parameters (actor + both critics) — for memory estimates."""
-    def mlp(n_in, n_out):
-        sizes = (n_in, *cfg.hidden, n_out)
-        return sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:]))
-    return mlp(obs_size, action_size) + 2 * mlp(obs_size + action_size, 1)
+    def mlp(n_in, hidden, n_out, norm=False):
+        sizes = (n_in, *hidden, n_out)
+        return sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:])) + (2 * sum(hidden) if norm else 0)
+    return (mlp(obs_size, cfg.hidden, action_size)
+            + 2 * mlp(obs_size + action_size, cfg.critic_widths, 1, cfg.critic_layer_norm))
 
 
 def polyak(target, online, tau: float):
