@@ -129,8 +129,9 @@ class BraxEnv(Env):
         The task's terms update ``metrics``, whose other keys (a wrapper's) are kept."""
         cfg, info = self.cfg, state.info["task"]
         per_slot = jnp.zeros(cfg.capacity.slots).at[self.action_slots].set(action)
+        wiring = recipe.Wiring(self.hinge, self.ball, self.index, self.mj_model.nu, self.obs_mask)
         data, (obs, reward, healthy, _, terms) = recipe.step(
-            env.MJX, self.task, jnp, self.sys, state.pipeline_state, per_slot, self.hinge, self.ball, self.index,
-            self.mj_model.nu, self.obs_mask, lambda d: env.reading(d, info, self.healthy_z), cfg)
+            env.MJX, self.task, cfg, self.sys, state.pipeline_state, per_slot, wiring,
+            lambda d: env.reading(d, info, self.healthy_z))
         return state.replace(pipeline_state=data, obs=obs[self.obs_index], reward=reward,
                              done=(~healthy).astype(jnp.float32), metrics={**state.metrics, **terms})

@@ -51,9 +51,10 @@ def _repeat(n, f, d):
     return d
 
 
-# MuJoCo C's physics for the recipe (``recipe.Physics``): MjData stepped in place
-CPU = recipe.Physics(step=_in_place(mujoco.mj_step), forward=_in_place(mujoco.mj_forward),
-                     rne_postconstraint=_in_place(mujoco.mj_rnePostConstraint), set_ctrl=_set_ctrl, repeat=_repeat)
+# MuJoCo C for the recipe (``recipe.Simulator``): MjData stepped in place
+CPU = recipe.Simulator(step=_in_place(mujoco.mj_step), forward=_in_place(mujoco.mj_forward),
+                       rne_postconstraint=_in_place(mujoco.mj_rnePostConstraint), set_ctrl=_set_ctrl, repeat=_repeat,
+                       xp=np)
 
 
 def init_qpos(m: mujoco.MjModel) -> np.ndarray:
@@ -230,9 +231,9 @@ class CpuEnv:
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool]:
         """action: (slots,) in [-1, 1]. Returns (obs, reward, terminated, truncated)."""
         cfg, m = self.cfg, self.model
+        wiring = recipe.Wiring(self.hinge, self.ball, self.index, m.nu, self.obs_mask)
         _, (obs, reward, healthy, _, _) = recipe.step(
-            CPU, self.task, np, m, self.data, np.asarray(action, np.float64), self.hinge, self.ball, self.index, m.nu,
-            self.obs_mask, lambda d: self.reading(), cfg)
+            CPU, self.task, cfg, m, self.data, np.asarray(action, np.float64), wiring, lambda d: self.reading())
         self.steps += 1
         healthy = bool(healthy)
         truncated = healthy and self.steps >= cfg.episode_length

@@ -55,10 +55,10 @@ class State:
     info: dict[str, Any]
 
 
-# MJX's physics for the recipe (``recipe.Physics``): pure functions, the frame-skip loop a fori_loop
-MJX = recipe.Physics(step=mjx.step, forward=mjx.forward, rne_postconstraint=mjx.rne_postconstraint,
-                     set_ctrl=lambda d, ctrl: d.replace(ctrl=ctrl),
-                     repeat=lambda n, f, d: jax.lax.fori_loop(0, n, lambda _, d: f(d), d))
+# MJX for the recipe (``recipe.Simulator``): pure functions, the frame-skip loop a fori_loop
+MJX = recipe.Simulator(step=mjx.step, forward=mjx.forward, rne_postconstraint=mjx.rne_postconstraint,
+                       set_ctrl=lambda d, ctrl: d.replace(ctrl=ctrl),
+                       repeat=lambda n, f, d: jax.lax.fori_loop(0, n, lambda _, d: f(d), d), xp=jnp)
 
 
 def make_env(cfg: EnvConfig, spec: TemplateSpec | None = None) -> "MorphEnv":
@@ -164,9 +164,9 @@ class MorphEnv:
         """Advance one control step; returns (data, obs, reward, terminated, nonfinite, terms).
         info: the episode's task draws (``State.info["task"]``; a task drawing nothing needs none)."""
         t, hz = self.layout, self.healthy_z(body)
+        wiring = recipe.Wiring(body.slot_hinge, body.slot_ball, t, t.nu, body.obs_mask)
         data, (obs, reward, healthy, finite, terms) = recipe.step(
-            MJX, self.task, jnp, body.model, data, action, body.slot_hinge, body.slot_ball, t, t.nu, body.obs_mask,
-            lambda d: reading(d, info, hz), self.cfg)
+            MJX, self.task, self.cfg, body.model, data, action, wiring, lambda d: reading(d, info, hz))
         f32 = lambda x: x.astype(jnp.float32)  # noqa: E731
         return data, obs, reward, f32(~healthy), f32(~finite), terms
 

@@ -1,7 +1,7 @@
 """The one reset and control-step recipe every simulator follows: the MJX env (``env.py``),
-the CPU twin (``cpu.py``) and the Brax env (``brax_env.py``) each bring their physics (a
-:class:`Physics`: MJX's pure functions, or MuJoCo C's, which step ``MjData`` in place) and
-their arrays (``jax.numpy`` or ``numpy``); what a reset and a step do is written here once.
+the CPU twin (``cpu.py``) and the Brax env (``brax_env.py``) each bring their simulator (a
+:class:`Simulator`: MJX's pure functions over ``jax.numpy``, or MuJoCo C's, which step
+``MjData`` in place, over ``numpy``); what a reset and a step do is written here once.
 
 * A reset: the start pose with its reset noise, the free joint's and the ball joints'
   quaternions made unit again (:func:`unit_quaternions`), then :func:`settle` (forward
@@ -16,21 +16,35 @@ Imports no JAX, so the CPU twin stays free of it.
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
 from evojax_morph.tasks.base import controls, outcome
 
 
-class Physics(NamedTuple):
-    """A simulator's physics, as functions of (model, data) that return the data."""
+class Simulator(NamedTuple):
+    """A simulator's physics, as functions of (model, data) that return the data, and the
+    array namespace its states live in."""
 
     step: Callable  # (m, d) -> d: one physics step
     forward: Callable  # (m, d) -> d: forward kinematics and dynamics
     rne_postconstraint: Callable  # (m, d) -> d: the constraint (contact) forces, cfrc_ext
     set_ctrl: Callable  # (d, ctrl) -> d
     repeat: Callable  # (n, f, d) -> d: f applied n times (a loop, or lax.fori_loop under JAX)
+    xp: Any  # jax.numpy or numpy
+
+
+class Wiring(NamedTuple):
+    """Where one body's action and observation entries sit in its model: which slots carry a
+    hinge or a ball motor, their actuator indices, how many motors there are and which
+    observation entries the body has."""
+
+    hinge: Any  # (slots,) 1 where the slot's segment has a hinge
+    ball: Any  # (slots,) 1 where it has a ball joint
+    slots: Any  # tasks.base.SlotIndex: each slot's actuator (and qpos/qvel) indices
+    nu: int  # motors of the model
+    obs_mask: Any  # (obs,) 1 for the observation entries the body has
 
 
 def reset_keys(key):
@@ -54,22 +68,23 @@ def unit_quaternions(xp, qpos, idx):
     return out
 
 
-def settle(physics: Physics, m, d, cfg):
+def settle(physics: Simulator, m, d, cfg):
     """The state ``d`` made consistent: forward kinematics, then (``cfg.contact_forces``) the
     post-constraint forces the observation and the contact cost read."""
     d = physics.forward(m, d)
     return physics.rne_postconstraint(m, d) if cfg.contact_forces else d
 
 
-def step(physics: Physics, task, xp, m, d, action, hinge, ball, slots, nu: int, obs_mask, read, cfg):
+def step(physics: Simulator, task, cfg, m, d, action, wiring: Wiring, read):
     """One control step of ``task`` from state ``d`` under ``action`` (slots,): the controls of
     the body's motors set, ``cfg.frame_skip`` physics steps, the post-constraint forces.
     ``read(d)`` is the task's ``Reading`` of a state (a copy where the physics steps in place).
     Returns (data, (obs, reward, healthy, finite, terms)) (``tasks.base.outcome``)."""
-    a, ctrl = controls(xp, action, hinge, ball, slots, nu)
+    xp, w = physics.xp, wiring
+    a, ctrl = controls(xp, action, w.hinge, w.ball, w.slots, w.nu)
     before = read(d)
     d = physics.set_ctrl(d, ctrl)
     d = physics.repeat(cfg.frame_skip, lambda d: physics.step(m, d), d)
     if cfg.contact_forces:
         d = physics.rne_postconstraint(m, d)
-    return d, outcome(task, xp, before, read(d), a, slots, obs_mask, cfg)
+    return d, outcome(task, xp, before, read(d), a, w.slots, w.obs_mask, cfg)
