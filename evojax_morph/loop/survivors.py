@@ -54,9 +54,9 @@ from typing import Callable, Union
 import jax
 import numpy as np
 
-from evojax_morph import files
 from evojax_morph.evolve.evolver import EvolutionState
 from evojax_morph.loop.cohort import Row, Rows
+from evojax_morph.store import carried as carried_rows
 from evojax_morph.store import rundir
 from evojax_morph.store.generation import load_actor_arrays, load_generation
 from evojax_morph.td3 import rows as state_rows
@@ -256,31 +256,22 @@ def _read_kept(run_dir: str, state: EvolutionState) -> dict[int, Row]:
 
 def save(run_dir: str, generation: int, carried: Carried) -> None:
     """Write the rows that generation ``generation`` continues from."""
-    arrays = {f"{i}/{k}": leaf for i, row in carried.items() for k, leaf in enumerate(jax.tree.leaves(row))}
-    files.write_npz(rundir.survivors_path(run_dir, generation), arrays)
+    carried_rows.write_rows(rundir.survivors_path(run_dir, generation), carried)
 
 
 def load(run_dir: str, generation: int, like_state) -> Carried:
     """Read what :func:`save` wrote; ``like_state`` (a population TrainState of the same
     config) gives the tree structure."""
-    treedef = jax.tree.structure(state_rows.parts(like_state))
-    with np.load(rundir.survivors_path(run_dir, generation), allow_pickle=False) as z:
-        index = sorted({int(name.split("/")[0]) for name in z.files})
-        n = treedef.num_leaves
-        return {i: jax.tree.unflatten(treedef, [z[f"{i}/{k}"] for k in range(n)]) for i in index}
+    return carried_rows.read_rows(rundir.survivors_path(run_dir, generation),
+                                  jax.tree.structure(state_rows.parts(like_state)))
 
 
 def save_agents(run_dir: str, generation: int, agents: dict) -> None:
     """Write the agents generation ``generation``'s children start from ({row: agent})."""
-    arrays = {f"{i}/{k}": leaf for i, agent in agents.items() for k, leaf in enumerate(jax.tree.leaves(agent))}
-    files.write_npz(rundir.inherit_path(run_dir, generation), arrays)
+    carried_rows.write_rows(rundir.inherit_path(run_dir, generation), agents)
 
 
 def load_agents(run_dir: str, generation: int, like_state) -> dict:
     """Read what :func:`save_agents` wrote; ``like_state`` (a population TrainState of the
     same config) gives the tree structure."""
-    treedef = jax.tree.structure(like_state.agent)
-    with np.load(rundir.inherit_path(run_dir, generation), allow_pickle=False) as z:
-        index = sorted({int(name.split("/")[0]) for name in z.files})
-        n = treedef.num_leaves
-        return {i: jax.tree.unflatten(treedef, [z[f"{i}/{k}"] for k in range(n)]) for i in index}
+    return carried_rows.read_rows(rundir.inherit_path(run_dir, generation), jax.tree.structure(like_state.agent))
