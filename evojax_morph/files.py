@@ -133,8 +133,10 @@ def _probe(directory: str) -> str | None:
 
 def missing_dirs(path: str | os.PathLike) -> list[str]:
     """The directories ``os.makedirs(path)`` would create, outermost first (so that a failed
-    command can remove exactly those)."""
-    path, out = os.path.abspath(path), []
+    command can remove exactly those). The path is walked as the kernel walks it, not
+    normalised: in ``DIR/missing/../x`` the ``..`` follows a folder that is not there yet."""
+    path = os.fspath(path).rstrip(os.sep) or os.sep
+    path, out = (path if os.path.isabs(path) else os.path.join(os.getcwd(), path)), []
     while not os.path.lexists(path):
         out.append(path)
         path = os.path.dirname(path)
@@ -149,7 +151,12 @@ def _dir_problem(path: str) -> str | None:
             return "exists and is not a directory"
         why = _probe(path)
         return f"cannot be written ({why})" if why else None
-    parent = os.path.dirname(missing_dirs(path)[0])
+    missing = missing_dirs(path)
+    through = [d for d in missing if os.path.basename(d) == os.pardir]
+    if through:  # which folder it means depends on one that does not exist yet: ask for a plain path
+        return (f"is not a plain path: '..' follows {os.path.dirname(through[0])}, which does not exist "
+                "(give the path without it)")
+    parent = os.path.dirname(missing[0])
     if not os.path.isdir(parent):
         return f"cannot be created ({parent} is not a directory)"
     why = _probe(parent)

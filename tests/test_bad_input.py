@@ -167,6 +167,23 @@ def test_a_run_directory_that_cannot_be_made_is_named_before_anything_runs(tmp_p
     assert afile.read_text() == "x" and sorted(os.listdir(tmp_path)) == ["afile"]
 
 
+def test_run_directories_that_are_no_place_for_a_run(tmp_path):
+    """An empty --run-dir or --resume (which read as "not given": a smoke run into runs/), a
+    path whose '..' follows a folder that does not exist (an IndexError once), and an existing
+    folder of other files: one line each, nothing created, the other files untouched."""
+    (tmp_path / "afile").write_text("x")
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "todo.txt").write_text("y")
+    dotdot = str(tmp_path / "missing" / ".." / "afile")
+    for args, needles in [(["--run-dir", ""], ["--run-dir", "empty"]), (["--resume", ""], ["--resume", "empty"]),
+                          (["--run-dir", dotdot], [dotdot, f"'..' follows {tmp_path / 'missing'}"]),
+                          (["--run-dir", str(tmp_path / "notes")], ["holds other files (todo.txt) and no run"])]:
+        p = _run("train", *args)
+        _one_line(p, *needles)
+        assert p.stdout == "", p.stdout  # no "run directory: runs/smoke-..." either
+    assert sorted(os.listdir(tmp_path)) == ["afile", "notes"] and os.listdir(tmp_path / "notes") == ["todo.txt"]
+
+
 def test_run_directory_checks_come_before_jax(tmp_path):
     code = ("import json, sys\nfrom evojax_morph.cli import train as cli\n"
             f"rc = cli.main(['--run-dir', {str(tmp_path / 'f' / 'run')!r}])\n"
@@ -186,8 +203,9 @@ def test_more_devices_than_there_are_is_one_line_and_creates_nothing(tmp_path):
 
 
 def test_a_write_failure_says_what_was_saved(tmp_path, monkeypatch, capsys):
-    """An OSError from the run itself (here: a stub) says "the completed generations are
-    saved" and how to resume only where a checkpoint exists; otherwise that nothing was."""
+    """An OSError from the run itself (here: a stub) says how to resume only where a
+    checkpoint exists, and how many generations it holds (none here: the stub fails in
+    generation 0); otherwise that nothing was saved."""
     import errno
 
     from evojax_morph.store import checkpoint
@@ -212,7 +230,7 @@ def test_a_write_failure_says_what_was_saved(tmp_path, monkeypatch, capsys):
     saved.append(True)
     d2 = str(tmp_path / "run2")
     assert cli.main(["--run-dir", d2]) == 1
-    _err(capsys, "No space left on device", "the completed generations are saved", f"--resume {d2}")
+    _err(capsys, "No space left on device", "no generation was completed yet", f"--resume {d2}")
 
 
 def _state(cfg):

@@ -107,7 +107,7 @@ def test_after_ctrl_c_on_a_terminal_the_last_line_and_the_prompt_start_on_their_
     assert "gen 0 (1 of 2)" in text and "stopping after the current evaluation chunk" in text  # the bar was drawn
     plain = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", text)
     last = plain.rstrip("\n").split("\n")[-1].split("\r")[-1]
-    assert text.endswith("\n") and last.startswith("quitting now; the completed generations are saved"), repr(text[-400:])
+    assert text.endswith("\n") and last.startswith("quitting now; nothing of the run was saved"), repr(text[-400:])
 
 
 def test_a_run_closes_with_a_summary_and_the_next_commands(tmp_path):

@@ -11,6 +11,7 @@ import threading
 import time
 
 from evojax_morph.cli.command import leave, say
+from evojax_morph.store import checkpoint, rundir
 from evojax_morph.loop.stopping import Budget, EXIT_BUDGET, StopRequest, before_leaving, budget_reached
 
 PROG = "python -m evojax_morph.train"
@@ -111,7 +112,7 @@ class CtrlC(StopRequest):
                     threading.Thread(target=self._deadline, name="ctrl-c-deadline", daemon=True).start()
                 else:
                     before_leaving()
-                    say(f"quitting now; the completed generations are saved; {self.hint()}")
+                    say(f"quitting now; {what_was_saved(self.run_dir, self.hint())}")
                     leave(130)
 
     def _deadline(self) -> None:
@@ -122,3 +123,13 @@ class CtrlC(StopRequest):
                 say(f"quitting now (no evaluation chunk ended within {self.grace:.0f} s); the completed "
                     f"generations are saved; {self.hint()}")
                 leave(130)
+
+
+def what_was_saved(run_dir: str, hint: str) -> str:
+    """After a run stopped or failed: what its checkpoint holds, and how to go on (``hint``)."""
+    if not os.path.isfile(rundir.run_file(run_dir, rundir.CHECKPOINT)):
+        return "nothing of the run was saved"
+    done = checkpoint.completed(run_dir)
+    if done == 0:
+        return f"no generation was completed yet ({hint} starts generation 0 again)"
+    return f"the {done} completed generation{'s are' if done > 1 else ' is'} saved; {hint}"

@@ -15,7 +15,7 @@ from evojax_morph import config as C
 from evojax_morph import errors, fields, files
 from evojax_morph.cli import command, xla_cache
 from evojax_morph.cli.command import USER_ERRORS, fail, say
-from evojax_morph.cli.ctrl_c import PROG, CtrlC
+from evojax_morph.cli.ctrl_c import PROG, CtrlC, what_was_saved
 from evojax_morph.cli.help import full_help, short_help, show
 from evojax_morph.evolve.operators import load_seeds
 from evojax_morph.loop import progress, stopping
@@ -67,7 +67,10 @@ def configure(args: argparse.Namespace):
         overrides["run.baseline"], option["run.baseline"] = args.baseline, "--baseline"
     if args.devices is not None:
         overrides["run.devices"], option["run.devices"] = args.devices, "--devices"
-    if not args.resume:
+    for name, given in (("--run-dir", args.run_dir), ("--resume", args.resume)):
+        if given is not None and not given.strip():  # '' would otherwise read as "not given"
+            raise errors.ConfigError(name, "is empty (give a directory)")
+    if args.resume is None:
         preset = args.preset or "smoke"
         file_data = C.load_file(args.config) if args.config else None
         cfg = C.resolve(preset, file_data, overrides)
@@ -76,6 +79,7 @@ def configure(args: argparse.Namespace):
         _not_running(run_dir)  # a busy directory: say who runs it, not "use --resume" (which it would refuse)
         if os.path.exists(rundir.run_file(run_dir, rundir.CHECKPOINT)):
             raise errors.ConfigError(run_dir, f"already holds a run (use --resume {run_dir} to continue it)")
+        _not_someone_elses(run_dir)
         files.check_output_dir(run_dir, "run directory")  # now, not once JAX is up and nothing can be saved
         return cfg, run_dir, False
 
@@ -107,6 +111,19 @@ def configure(args: argparse.Namespace):
         print(f"{run_dir}: complete ({done}/{total} generations); add --run.generations N to extend it")
         return None
     return cfg, run_dir, True
+
+
+def _not_someone_elses(run_dir: str) -> None:
+    """Refuse an existing directory that holds files but no run: a run writes gen_*/ and
+    config.json among them, and a later ``rm -r`` of the run would take them too. (A run's
+    own directory without a checkpoint, one stopped before generation 0 ended, is taken.)"""
+    if not os.path.isdir(run_dir) or os.path.exists(rundir.run_file(run_dir, rundir.CONFIG)):
+        return
+    own = {rundir.LOCK, rundir.MAX_WALL, rundir.TENSORBOARD}  # what a run writes before its config.json
+    entries = sorted(set(os.listdir(run_dir)) - own)
+    if entries:
+        shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
+        raise errors.ConfigError(run_dir, f"holds other files ({shown}) and no run; give a new or empty directory")
 
 
 def _not_running(run_dir: str) -> None:
@@ -172,9 +189,7 @@ def main(argv=None) -> int:
     except USER_ERRORS as e:
         rc = fail(e)
     except OSError as e:  # a full disk, a vanished directory: what the checkpoint holds is intact
-        saved = (f"the completed generations are saved ({ctrl_c.hint()} once it is fixed)"
-                 if os.path.isfile(rundir.run_file(run_dir, rundir.CHECKPOINT)) else "nothing of the run was saved")
-        rc = fail(f"{e}; {saved}", code=1)
+        rc = fail(f"{e}; {what_was_saved(run_dir, ctrl_c.hint())}", code=1)
     finally:
         with ctrl_c.lock:
             ctrl_c.finished = True
