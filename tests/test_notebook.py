@@ -70,10 +70,13 @@ def test_notebook_runs_top_to_bottom(gl, smoke_run, tmp_path, monkeypatch):
     svgs = [o["data"]["image/svg+xml"] for o in outputs if "image/svg+xml" in o.get("data", {})]
     assert len(svgs) == 1 and svgs[0].count('class="node') == 10 and "#cc0000" in svgs[0]
     assert mimes.count("image/gif") == 1
-    # the replay check, rounded, with its verdict (view.replay.ReplayCheck: render's and report's words)
-    assert re.search(r"replayed return -?\d+\.\d \(CPU MuJoCo, (?:1 episode|mean of \d+ episodes)\) vs batch evaluation -?\d+\.\d \(its latest, "
-                     r"at [\d,]+ env steps\); agree: (yes|no) \(difference \d+\.\d, (within|more than) the \d+\.\d allowed\)",
-                     text), text
+    # the replay check, with its verdict (view.replay.ReplayCheck: render's and report's words)
+    assert re.search(r"^replay check, open loop \(.*\): torso [\d.]+ mm apart \(allowed 20\), observations \S+ apart "
+                     r"\(allowed 0\.01\); same body and physics: yes$", text, re.M), text
+    assert re.search(r"^replay check, returns: CPU MuJoCo -?\d+\.\d, the mean of 10 episodes \(sd \d+\.\d\) vs batch "
+                     r"evaluation -?\d+\.\d \(its latest, at [\d,]+ env steps, a mean of 2 episodes\): (inside|outside) "
+                     r"the 95% interval \[-?\d+\.\d, -?\d+\.\d\] of a 2-episode mean", text, re.M), text
+    assert "error:" not in text
 
 
 def test_the_notebooks_own_run_is_what_train_run_takes(tmp_path, monkeypatch):

@@ -144,7 +144,6 @@ def test_render_cli(gl, run, tmp_path):
     d = run[0]
     out = tmp_path / "out"
     p = _cli(d, "--individual", "1", "--out", str(out), "--frames", "4", "--seed", "3")
-    assert p.returncode in (0, 1), p.stderr  # 1: the returns disagree (checked below)
     still, gif = out / "gen_001_ind_01.png", out / "gen_001_ind_01.gif"
     assert still.read_bytes()[:8] == PNG_MAGIC
     import imageio.v3 as iio
@@ -152,14 +151,17 @@ def test_render_cli(gl, run, tmp_path):
     frames = iio.imread(gif, index=None)
     assert frames.shape[0] == 4 and frames.shape[1:3] == (240, 320)
     assert frames.std() > 0  # not a blank image
-    m = re.search(r"^replayed return (-?[\d.]+) \(CPU MuJoCo, mean of 2 episodes\) vs batch evaluation (-?[\d.]+) "
-                  r"\(its latest, at 200 env steps\); agree: (yes|no) \(difference [\d.]+, (within|more than) the "
-                  r"10.0 allowed\)$", p.stdout, re.M)
+    assert re.search(r"^replay check, open loop \(the policy's actions from the start pose, 0\.5 s, through the "
+                     r"batch's MJX and CPU MuJoCo\): torso [\d.]+ mm apart \(allowed 20\), observations \S+ apart "
+                     r"\(allowed 0\.01\); same body and physics: yes$", p.stdout, re.M), p.stdout
+    m = re.search(r"^replay check, returns: CPU MuJoCo (-?[\d.]+), the mean of 10 episodes \(sd [\d.]+\) vs batch "
+                  r"evaluation (-?[\d.]+) \(its latest, at 200 env steps, a mean of 2 episodes\): (inside|outside) "
+                  r"the 95% interval \[(-?[\d.]+), (-?[\d.]+)\] of a 2-episode mean", p.stdout, re.M)
     assert m, p.stdout
     assert float(m.group(2)) == -3.0
-    r_cpu = float(m.group(1))
-    assert m.group(3) == ("yes" if abs(r_cpu + 3.0) <= 10 else "no")
-    assert p.returncode == (0 if m.group(3) == "yes" else 1)
+    lo, hi = float(m.group(4)), float(m.group(5))
+    assert m.group(3) == ("inside" if lo <= -3.0 <= hi else "outside")
+    assert p.returncode == 0, p.stderr  # the open loop decides; the returns are said
 
 
 def test_render_bad_inputs(run, tmp_path, capsys):
@@ -201,8 +203,8 @@ def test_a_generation_trained_in_a_fitted_template_replays_in_its_layout(gl, run
         generation.load_actor(d, 0, 1, replay.SavedActor(TD3, ENV).template())
     for ind in (0, 1):
         assert cli_render.main([d, "--individual", str(ind), "--out", str(tmp_path / "out"), "--frames", "2",
-                            "--size", "32x24", "--episodes", "1", "--allow-mismatch"]) == 0
-    assert "replayed return" in capsys.readouterr().out
+                            "--size", "32x24", "--episodes", "1"]) == 0
+    assert "same body and physics: yes" in capsys.readouterr().out  # the fitted layout, in both simulators
     files.write_json(os.path.join(R.gen_dir(d, 0), R.TEMPLATE), template.TemplateSpec.full(CAP).to_dict())
     assert cli_render.main([d, "--individual", "1", "--out", str(tmp_path / "out")]) == 2  # not the layout it trained in
     assert "shape" in capsys.readouterr().err
@@ -213,61 +215,131 @@ def test_a_generation_trained_in_a_fitted_template_replays_in_its_layout(gl, run
 
 
 def _small_render_args(d, out):
-    return [d, "--individual", "1", "--out", str(out), "--frames", "2", "--size", "32x24", "--episodes", "1"]
+    return [d, "--individual", "1", "--out", str(out), "--frames", "2", "--size", "32x24", "--episodes", "3"]
 
 
-def test_render_fails_when_returns_disagree(gl, run, tmp_path, monkeypatch, capsys):
-    """A batch return far from anything the replay gives (500): exit 1 with one line naming
-    both returns; --allow-mismatch exits 0 and still says so."""
+def _policy(actors, i, genome, spec):
+    from evojax_morph.body.template import action_mask
+
+    return replay.SavedActor(TD3, ENV, spec).policy(jax.tree.map(lambda x: x[i], actors), action_mask(genome, spec))
+
+
+def test_open_loop_fails_on_a_wrong_model_and_passes_on_the_right_one(run):
+    """The replay check's deciding part (view/fidelity.py): the saved policy's actions through
+    the batch's simulator (MJX, the padded template) and CPU MuJoCo on the body's own MJCF.
+    The right model agrees to float32 rounding; the CPU model made wrong (a gear 20% larger,
+    the torso twice as heavy, the joints more damped) is told apart, on the observations of
+    the first steps, for the Ant and the small body. (One program for all: the template's.)"""
+    from evojax_morph.body.template import TemplateSpec
+    from evojax_morph.sim.cpu import CpuEnv
+    from evojax_morph.view import fidelity
+
+    spec = TemplateSpec.full(CAP)
+    wrong = {
+        "gear x 1.2": lambda m: m.actuator_gear.__setitem__((slice(None), 0), m.actuator_gear[:, 0] * 1.2),
+        "torso mass x 2": lambda m: m.body_mass.__setitem__(1, m.body_mass[1] * 2),
+        "damping x 1.5": lambda m: m.dof_damping.__setitem__(slice(None), m.dof_damping * 1.5),
+    }
+    for i, genome in enumerate(run[1]):
+        policy = _policy(run[3], i, genome, spec)
+        right = fidelity.open_loop(CpuEnv(genome, ENV, spec), policy, spec)
+        assert right.agree and right.steps == 10 and right.seconds == pytest.approx(0.5), right
+        assert right.torso_mm < 1 and right.obs_gap < 1e-3 and right.mismatch() == "", right
+        assert right.line().endswith("same body and physics: yes")
+        short = fidelity.open_loop(CpuEnv(genome, dataclasses.replace(ENV, episode_length=4), spec), policy, spec)
+        assert short.agree and short.steps == 4 and short.seconds == pytest.approx(0.2), short  # ended early
+        for name, change in wrong.items():
+            walker = CpuEnv(genome, ENV, spec)
+            change(walker.model)
+            f = fidelity.open_loop(walker, policy, spec)
+            assert not f.agree and f.obs_gap > fidelity.OBS_GAP, (i, name, f)
+            assert f.line().endswith("same body and physics: no")
+            assert f.mismatch().startswith("the batch's MJX and CPU MuJoCo simulate this body differently under "
+                                           "the same actions: "), f.mismatch()
+            assert f"in the first {fidelity.OBS_STEPS} steps (allowed {fidelity.OBS_GAP:g})" in f.mismatch()
+
+
+def _failing_open_loop(walker, policy, spec, seconds=0.5):
+    from evojax_morph.view import fidelity
+
+    return fidelity.Fidelity(torso_mm=55.0, obs_gap=0.5, seconds=0.5, steps=10)
+
+
+def test_render_fails_when_the_open_loop_disagrees(gl, run, tmp_path, monkeypatch, capsys):
+    """An open-loop comparison that finds the two simulators apart: exit 1, the check's lines
+    on stdout and one ``error:`` line on stderr naming what disagrees; --allow-mismatch exits 0
+    with a warning instead."""
+    monkeypatch.setattr(render.fidelity, "open_loop", _failing_open_loop)
     d = run[0]
-    monkeypatch.setattr(generation.Generation, "latest_eval", lambda self, ind: (200.0, 500.0))
     assert cli_render.main(_small_render_args(d, tmp_path)) == 1
     cap = capsys.readouterr()
-    m = re.search(r"^replayed return (-?[\d.]+) \(CPU MuJoCo, 1 episode\) vs batch evaluation 500\.0 \(its latest, "
-                  r"at 200 env steps\); agree: no \(difference [\d.]+, more than the 50.0 allowed\)$", cap.out, re.M)
-    assert m, cap.out
-    assert cap.err.count("\n") == 1 and cap.err.startswith("error: "), cap.err
-    assert f"return {m.group(1)} and the batch's evaluation return 500.0 disagree" in cap.err
-    assert "--allow-mismatch" in cap.err
+    assert re.search(r"^replay check, open loop .*: torso 55\.00 mm apart \(allowed 20\), observations 0\.5 apart "
+                     r"\(allowed 0\.01\); same body and physics: no$", cap.out, re.M), cap.out
+    assert cap.err == ("error: the batch's MJX and CPU MuJoCo simulate this body differently under the same actions: "
+                       "the torso 55.0 mm apart within 0.5 s (allowed 20) and observations 0.5 apart in the first 3 "
+                       "steps (allowed 0.01): the replay does not show what the batch trained; pass --allow-mismatch "
+                       "to accept\n"), cap.err
 
     assert cli_render.main(_small_render_args(d, tmp_path) + ["--allow-mismatch"]) == 0
     cap = capsys.readouterr()
     assert cap.err == ""
-    assert "500.0 disagree" in cap.out and "allowed by --allow-mismatch" in cap.out
+    assert "warning: the batch's MJX and CPU MuJoCo simulate this body differently" in cap.out
+    assert "(allowed by --allow-mismatch)" in cap.out
 
 
-def test_render_agreeing_returns_exit_0(gl, run, tmp_path, monkeypatch, capsys):
-    """A batch return 9 units from the (deterministic) replay's: agree, exit 0, nothing on stderr."""
+def test_returns_outside_their_interval_are_said_not_failed(gl, run, tmp_path, monkeypatch, capsys):
+    """A batch return far from anything the replay gives (500): the returns' line says it is
+    outside the interval and why that is not a failure; the open loop agrees, so exit 0."""
     d = run[0]
-    r_cpu = render.render_individual(d, individual=1, out_dir=str(tmp_path), frames=2, size=(32, 24),
-                                     episodes=1).cpu_return
-    monkeypatch.setattr(generation.Generation, "latest_eval", lambda self, ind: (200.0, r_cpu + 9.0))
+    monkeypatch.setattr(generation.Generation, "latest_eval", lambda self, ind: (200.0, 500.0))
     assert cli_render.main(_small_render_args(d, tmp_path)) == 0
     cap = capsys.readouterr()
-    assert "agree: yes (difference 9.0, within the 10.0 allowed)" in cap.out and cap.err == ""
+    assert re.search(r"^replay check, returns: CPU MuJoCo -?[\d.]+, the mean of 3 episodes \(sd [\d.]+\) vs batch "
+                     r"evaluation 500\.0 \(its latest, at 200 env steps, a mean of 2 episodes\): outside the 95% "
+                     r"interval \[-?[\d.]+, -?[\d.]+\] of a 2-episode mean \(closed-loop returns are chaotic: said, "
+                     r"not failed\)$", cap.out, re.M), cap.out
+    assert "same body and physics: yes" in cap.out and cap.err == ""
 
 
 def test_one_replay_check_one_rule_one_wording():
-    """ReplayCheck: the mean of the replayed episodes against the batch's latest evaluation,
-    agreeing within max(10% of the batch's, 10); rounded to 0.1 in its one line."""
-    c = replay.ReplayCheck((21.43, 31.33), 34.0021, 400.0)
-    assert c.cpu_return == pytest.approx(26.38) and c.agree is True and c.allowed == 10.0
-    assert c.line() == ("replayed return 26.4 (CPU MuJoCo, mean of 2 episodes) vs batch evaluation 34.0 (its latest, "
-                        "at 400 env steps); agree: yes (difference 7.6, within the 10.0 allowed)")
-    assert c.mismatch() == ""
-    one = replay.ReplayCheck((21.43,), 34.0, 400.0)  # the first episode alone is further off
-    assert one.agree is False and one.line().endswith("agree: no (difference 12.6, more than the 10.0 allowed)")
-    assert one.mismatch() == ("the CPU replay's return 21.4 and the batch's evaluation return 34.0 disagree "
-                              "(difference 12.6, more than the 10.0 allowed)")
-    big = replay.ReplayCheck((-31.1,), 50.57268142700195, 1000.0)
-    assert big.agree is False and "batch evaluation 50.6 (its latest, at 1,000 env steps)" in big.line()
-    assert replay.ReplayCheck((180.0,), 200.0).agree is True  # 10% of 200 = 20 allowed
-    assert replay.ReplayCheck((179.0,), 200.0).agree is False
-    none = replay.ReplayCheck((5.0,), None)
-    assert none.agree is None and none.mismatch() == ""
-    assert none.line() == "replayed return 5.0 (CPU MuJoCo, 1 episode) vs batch evaluation n/a (none in curves.csv); " \
-                          "agree: n/a"
-    assert replay.ReplayCheck((5.0,), float("nan")).agree is None
+    """ReplayCheck: the open loop decides (agree); the replayed returns give a t interval for
+    a mean of the batch's episodes, inside or outside, said in one line, rounded to 0.1."""
+    from evojax_morph.view.fidelity import Fidelity
+
+    ok, bad = Fidelity(0.06, 6.1e-05, 0.5, 10), Fidelity(30.0, 0.002, 0.5, 10)
+    c = replay.ReplayCheck((21.43, 31.33, 26.0), 34.0021, 400.0, 2, ok)
+    assert c.cpu_return == pytest.approx(26.2533, abs=1e-4) and c.agree is True and c.mismatch() == ""
+    lo, hi = c.interval()  # mean +- t(0.975, 2) sd sqrt(1/2 + 1/3)
+    assert (lo + hi) / 2 == pytest.approx(26.2533, abs=1e-4) and (hi - lo) / 2 == pytest.approx(
+        4.302653 * np.std(c.cpu_returns, ddof=1) * (1 / 2 + 1 / 3) ** 0.5, rel=1e-5)
+    assert c.consistent is True
+    assert c.lines() == [
+        "replay check, open loop (the policy's actions from the start pose, 0.5 s, through the batch's MJX and CPU "
+        "MuJoCo): torso 0.06 mm apart (allowed 20), observations 6.1e-05 apart (allowed 0.01); same body and "
+        "physics: yes",
+        f"replay check, returns: CPU MuJoCo 26.3, the mean of 3 episodes (sd 5.0) vs batch evaluation 34.0 (its "
+        f"latest, at 400 env steps, a mean of 2 episodes): inside the 95% interval [{lo:.1f}, {hi:.1f}] of a "
+        f"2-episode mean"]
+    assert c.line() == "; ".join(c.lines())
+    far = replay.ReplayCheck((21.43, 31.33, 26.0), 500.0, 1000.0, 2, ok)
+    assert far.agree is True and far.consistent is False and far.lines()[1].endswith(
+        "(closed-loop returns are chaotic: said, not failed)") and "at 1,000 env steps" in far.lines()[1]
+    wrong = replay.ReplayCheck((21.43, 31.33), 26.0, 400.0, 2, bad)
+    assert wrong.agree is False and wrong.consistent is True
+    assert wrong.mismatch() == ("the batch's MJX and CPU MuJoCo simulate this body differently under the same "
+                                "actions: the torso 30.0 mm apart within 0.5 s (allowed 20): the replay does not "
+                                "show what the batch trained")
+    one = replay.ReplayCheck((21.43,), 34.0, 400.0, 2, ok)
+    assert one.interval() is None and one.consistent is None
+    assert one.lines()[1] == ("replay check, returns: CPU MuJoCo 21.4, the mean of 1 episode vs batch evaluation "
+                              "34.0 (its latest, at 400 env steps, a mean of 2 episodes); no interval from one "
+                              "episode (--episodes 10 gives one)")
+    none = replay.ReplayCheck((5.0, 6.0), None)
+    assert none.agree is None and none.mismatch() == "" and none.consistent is None
+    assert none.lines() == ["replay check, open loop: not compared",
+                            "replay check, returns: CPU MuJoCo 5.5, the mean of 2 episodes (sd 0.7); batch "
+                            "evaluation: none in curves.csv"]
+    assert replay.ReplayCheck((5.0, 6.0), float("nan")).consistent is None
 
 
 def test_gl_backend_is_not_chosen_on_import():
@@ -351,13 +423,15 @@ def test_termination_reason_matches_step(falling_run):
                                        walker.termination()), walker.termination()
 
 
-def test_fallen_body_video_goes_on_and_says_why(gl, falling_run, tmp_path, capsys):
+def test_fallen_body_video_goes_on_and_says_why(gl, falling_run, tmp_path, monkeypatch, capsys):
     """The episode ends within a few steps: the video still lasts --min-seconds (0.5 s = 10
     frames at one frame per 0.05 s step), the frames past the end have a red border, and
     the command says when and why the episode ended."""
     out = tmp_path / "out"
+    # the open loop stubbed: FALL_ENV's health range would be one more program to compile
+    monkeypatch.setattr(render.fidelity, "open_loop", lambda walker, policy, spec: None)
     rc = cli_render.main([falling_run, "--individual", "1", "--out", str(out), "--frames", "50", "--every", "1",
-                      "--size", "32x24", "--episodes", "1", "--min-seconds", "0.5", "--allow-mismatch"])
+                      "--size", "32x24", "--episodes", "1", "--min-seconds", "0.5"])
     assert rc == 0
     stdout = capsys.readouterr().out
     assert "(10 frames)" in stdout, stdout

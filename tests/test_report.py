@@ -166,17 +166,37 @@ def test_report_file_is_self_contained(report_file):
 def test_report_and_render_state_the_same_replay_check(report_file, run_dir, tmp_path):
     """The report's animation and ``render`` replay the same episodes of the same body: the
     same replay check, word for word (the report once replayed one episode, render the run's
-    td3.eval_episodes, and they disagreed about the same body)."""
+    td3.eval_episodes, and they disagreed about the same body), and the same exit status."""
     page = open(report_file, encoding="utf-8").read()
-    note = html.unescape(re.search(r'<p class="muted" id="animation-note">(.*?)</p>', page, re.S).group(1))
+    items = [html.unescape(x) for x in re.findall(r"<li>(.*?)</li>",
+                                                  re.search(r'<ul id="replay-check">(.*?)</ul>', page, re.S).group(1))]
     best = generation.load_generation(run_dir, 1).best(R.ROLE_EVOLVED)
     p = subprocess.run([sys.executable, "-m", "evojax_morph.render", run_dir, "--generation", "1", "--individual",
-                        str(best), "--out", str(tmp_path), "--frames", "2", "--size", "32x24", "--allow-mismatch"],
+                        str(best), "--out", str(tmp_path), "--frames", "2", "--size", "32x24"],
                        capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=600)
-    assert p.returncode == 0, p.stderr[-2000:]
-    line = next(x for x in p.stdout.splitlines() if x.startswith("replayed return"))
-    assert "mean of 2 episodes" in line  # the smoke preset's td3.eval_episodes
-    assert line in note, (line, note)
+    assert p.returncode == 0, p.stderr[-2000:]  # as the report's (report_file: exit 0)
+    lines = [x for x in p.stdout.splitlines() if x.startswith("replay check, ")]
+    assert len(lines) == 2 and lines[0].endswith("same body and physics: yes"), p.stdout
+    assert "the mean of 10 episodes" in lines[1] and "a mean of 2 episodes" in lines[1]  # the smoke preset's 2
+    assert lines == items, (lines, items)
+
+
+def test_report_exits_1_after_writing_when_the_open_loop_disagrees(gl, run_dir, tmp_path, monkeypatch, capsys):
+    """The replay check's verdict is the report's exit status too: the page is written with the
+    check in it, then exit 1 with render's error line (--allow-mismatch: 0 and a warning)."""
+    from evojax_morph.view import fidelity, render
+
+    monkeypatch.setattr(render.fidelity, "open_loop",
+                        lambda walker, policy, spec: fidelity.Fidelity(55.0, 0.5, 0.5, 10))
+    out = tmp_path / "r.html"
+    assert cli_report.main([run_dir, "-o", str(out), "--frames", "2"]) == 1
+    cap = capsys.readouterr()
+    assert f"wrote {out}" in cap.out and "same body and physics: no" in out.read_text()
+    assert cap.err.count("\n") == 1 and cap.err.startswith("error: the batch's MJX and CPU MuJoCo simulate this body "
+                                                           "differently") and "--allow-mismatch" in cap.err, cap.err
+    assert cli_report.main([run_dir, "-o", str(out), "--frames", "2", "--allow-mismatch"]) == 0
+    cap = capsys.readouterr()
+    assert cap.err == "" and "(allowed by --allow-mismatch)" in cap.out
 
 
 def test_report_errors_are_one_line_exit_2(tmp_path, run_dir, capsys):

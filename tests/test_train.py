@@ -318,7 +318,7 @@ def test_render_replays_a_trained_smoke_body(gl, smoke_run, tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     files = os.listdir(tmp_path)
     assert any(f.endswith(".png") for f in files) and any(f.endswith(".gif") for f in files)
-    assert "agree: yes" in out.stdout, out.stdout
+    assert "same body and physics: yes" in out.stdout, out.stdout
 
 
 @pytest.mark.parametrize("process", [0, 1])

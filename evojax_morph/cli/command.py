@@ -85,3 +85,21 @@ def end(code: int) -> None:
     if code in (130, stopping.EXIT_BUDGET, stopping.EXIT_TOO_LONG):
         leave(code)
     sys.exit(code)
+
+
+EXIT_MISMATCH = 1  # render and report: the open-loop check found the two simulators apart
+
+
+def replay_verdict(check, allow_mismatch: bool = False) -> int:
+    """The replay check's lines on stdout and its exit status, the same for render and
+    report: 0, or EXIT_MISMATCH with one ``error:`` line when the open-loop comparison finds
+    the batch and CPU MuJoCo apart (``--allow-mismatch``: a warning, 0). Returns outside
+    their interval are said in the lines and never fail: closed-loop returns are chaotic."""
+    for line in check.lines():
+        print(line)
+    if check.agree is not False:
+        return 0
+    if allow_mismatch:
+        print(f"warning: {check.mismatch()} (allowed by --allow-mismatch)")
+        return 0
+    return fail(f"{check.mismatch()}; pass --allow-mismatch to accept", code=EXIT_MISMATCH)

@@ -5,14 +5,14 @@ a run's body rendered (a still and a video of its policy) and its CPU replay che
 from __future__ import annotations
 
 import argparse
-import sys
 
 from evojax_morph.body import genome as G
-from evojax_morph.cli import command
+from evojax_morph.cli import command, xla_cache
 from evojax_morph.store import rundir
 from evojax_morph.store.generation import load_generation
 from evojax_morph.view.gl import RenderError
-from evojax_morph.view.render import DEFAULT_EVERY, DEFAULT_FRAMES, DEFAULT_SIZE, MIN_SECONDS, render_individual
+from evojax_morph.view.render import (DEFAULT_EVERY, DEFAULT_FRAMES, DEFAULT_SIZE, MIN_EPISODES, MIN_SECONDS,
+                                      render_individual)
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -37,15 +37,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--every", type=int, default=DEFAULT_EVERY, help="a frame every N control steps (default 2)")
     p.add_argument("--size", type=_size, default=DEFAULT_SIZE, help="video WIDTHxHEIGHT (default 320x240)")
     p.add_argument("--seed", type=int, default=0, help="reset-noise seed of the replay (default 0)")
-    p.add_argument("--episodes", type=int, help="episodes replayed for the return (default: td3.eval_episodes)")
+    p.add_argument("--episodes", type=int,
+                   help=f"episodes replayed for the returns (default: td3.eval_episodes, at least {MIN_EPISODES})")
     p.add_argument("--min-seconds", type=float, default=MIN_SECONDS,
                    help=f"an episode that ends early is rendered on to this length (default {MIN_SECONDS:g})")
     p.add_argument("--allow-mismatch", action="store_true",
-                   help="exit 0 even if the replay's return disagrees with the batch's (default: exit 1)")
+                   help="exit 0 even if the open-loop check finds the two simulators apart (default: exit 1)")
     args = p.parse_args(argv)
+    xla_cache.enable()  # before JAX is imported: the replay check's program is kept for the next render
     try:  # render_individual checks the request before it chooses the OpenGL backend
         res = render_individual(args.run_dir, args.generation, args.individual, args.out, args.format, args.frames,
-                                args.seed, args.every, args.size, args.episodes, args.min_seconds)
+                                args.seed, args.every, args.size, args.episodes, args.min_seconds,
+                                progress=lambda m: print(m, flush=True))
     except (rundir.RunDirError, RenderError, G.GenomeError) as e:
         return command.fail(e)
     except OSError as e:  # the output was checked, yet a disk can fill or a folder vanish
@@ -53,16 +56,14 @@ def main(argv: list[str] | None = None) -> int:
     g = load_generation(args.run_dir, res.generation)
     genome = g.genomes[res.individual]
     print(f"generation {res.generation}, individual {res.individual} ({g.roles[res.individual]}, fitness "
-          f"{g.fitness[res.individual]:.2f}): {len(genome.legs)} legs, {genome.num_segments} segments")
+          f"{g.fitness[res.individual]:.2f}): {_count(len(genome.legs), 'leg')}, "
+          f"{_count(genome.num_segments, 'segment')}")
     print(f"wrote {res.still}")
     print(f"wrote {res.video} ({res.frames} frames)")
     if res.ended is not None:
         print(res.ending())
-    print(res.check.line())
-    if res.agree is not False:
-        return 0
-    if args.allow_mismatch:
-        print(f"warning: {res.mismatch()} (allowed by --allow-mismatch)")
-        return 0
-    print(f"error: {res.mismatch()}; pass --allow-mismatch to accept", file=sys.stderr)
-    return 1
+    return command.replay_verdict(res.check, args.allow_mismatch)
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"

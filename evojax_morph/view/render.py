@@ -23,19 +23,24 @@ simulation blew up), the command says why and when, and the video goes on to at 
 ``--min-seconds`` (2 s) with the body's physics continued past the end (the policy still
 acting; the last frame held if the state is not finite); those frames have a red border.
 
-It then compares the CPU replay with the batch (:class:`ReplayCheck`, which ``report`` and
-the notebook show too): the mean return of the replayed episodes (the rendered one plus
-more, as many as the run's ``td3.eval_episodes`` by default, reset noise from ``--seed``)
-against the individual's latest evaluation in curves.csv, and prints
+It then checks the replay against the batch (:class:`ReplayCheck`, which ``report`` and
+the notebook show too), in two parts:
 
-    replayed return R_cpu (CPU MuJoCo, mean of N episodes) vs batch evaluation R_batch (...); agree: yes|no (...)
+* open loop (what decides): the policy's own actions from the noise-free start pose, applied
+  to the body in the batch's simulator (MJX, float32, the generation's template) and in CPU
+  MuJoCo, over the first 0.5 s: the torso within 20 mm and the first steps' observations
+  within 0.01 (``view/fidelity.py`` says why these numbers). A wrong model, physics or
+  observation layout fails it; float32 rounding and chaos do not, this early.
+* returns: the mean and spread of the replayed episodes (the rendered one plus more, as
+  many as the run's ``td3.eval_episodes`` and at least 10 by default, reset noise from
+  ``--seed``) against the individual's latest evaluation in curves.csv (a mean of
+  ``td3.eval_episodes`` episodes): inside or outside the 95% interval of such a mean.
+  A barely trained policy's closed-loop return is chaotic, so this is said, never failed.
 
-with agree = ``|R_cpu - R_batch| <= max(0.1 |R_batch|, 10)``. Reset noise differs (numpy vs
-JAX random numbers) and the batch steps the padded template, so only rough agreement is
-expected. Exit status: 0 done; 1 when they disagree (one line on stderr with both returns),
-unless ``--allow-mismatch`` (then 0, and the disagreement is still printed); 2 bad run dir /
-generation / individual / option, an output directory that cannot be written, or no usable
-OpenGL (one line on stderr; the request is checked before the OpenGL backend).
+Exit status: 0 done; 1 when the open-loop comparison finds the simulators apart (one
+``error:`` line on stderr), unless ``--allow-mismatch`` (then 0, and a warning); 2 bad run
+dir / generation / individual / option, an output directory that cannot be written, or no
+usable OpenGL (one line on stderr; the request is checked before the OpenGL backend).
 
 Headless OpenGL: MuJoCo reads ``MUJOCO_GL`` when it is first imported, so the backend is
 chosen by an explicit call, :func:`setup_gl`, made by this command, ``report`` and the
@@ -62,6 +67,7 @@ from evojax_morph.body.template import action_mask
 from evojax_morph.store import rundir, run_config
 from evojax_morph.store.generation import load_actor, load_generation, load_template
 from evojax_morph.tasks.config import EnvConfig
+from evojax_morph.view import fidelity
 from evojax_morph.view.gl import RenderError, setup_gl
 from evojax_morph.view.replay import ReplayCheck, SavedActor
 
@@ -71,6 +77,7 @@ BODY_SIZE = (200, 150)  # stills of whole populations (body_image)
 DEFAULT_FRAMES = 250
 DEFAULT_EVERY = 2
 MIN_SECONDS = 2.0  # a video of a body that fell still lasts this long (frames allowing)
+MIN_EPISODES = 10  # replayed by default (or td3.eval_episodes if more): enough for the returns' interval
 CAMERA = "track"
 
 
@@ -209,13 +216,15 @@ def render_individual(
     size: tuple[int, int] = DEFAULT_SIZE,
     episodes: int | None = None,
     min_seconds: float = MIN_SECONDS,
+    progress=None,
 ) -> RenderResult:
     """Render one individual (defaults: last generation, its fittest) and replay-check it.
 
     An episode that ends early is rendered on past its end to ``min_seconds`` of video (at
     most ``frames`` frames), see the module's docstring. Raises RunDirError for a bad run
     dir / generation / damaged files, RenderError for a bad individual, option, missing
-    OpenGL library or rendering failure."""
+    OpenGL library or rendering failure. ``progress(message)``: told before the open-loop
+    check's compile (about a minute on 2 CPU cores the first time)."""
     if fmt not in ("gif", "mp4"):
         raise RenderError(f"--format: must be gif or mp4, got {fmt!r}")
     if fmt == "mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
@@ -307,14 +316,18 @@ def render_individual(
             images[n_episode_frames:] = [_mark_after_end(im) for im in images[n_episode_frames:]]
     finally:
         renderer.close()
-    n_episodes = td3_cfg.eval_episodes if episodes is None else episodes
+    n_episodes = max(td3_cfg.eval_episodes, MIN_EPISODES) if episodes is None else episodes
     for _ in range(max(n_episodes, 1) - 1):
         returns.append(walker.episode(policy, rng))
     video_path = f"{stem}.{fmt}"
     _write_video(video_path, images, fps=1.0 / (replay_cfg.dt * every), fmt=fmt)
 
     batch_steps, batch_ret = g.latest_eval(ind) or (None, None)
-    check = ReplayCheck(tuple(float(r) for r in returns), batch_ret, batch_steps)
+    if progress is not None:
+        progress("replay check: the policy's actions through the batch's simulator (MJX) and CPU MuJoCo "
+                 "(the first time: about a minute of compiling on a CPU)")
+    check = ReplayCheck(tuple(float(r) for r in returns), batch_ret, batch_steps, td3_cfg.eval_episodes,
+                        fidelity.open_loop(walker, policy, spec))
     return RenderResult(gen, ind, still_path, video_path, len(images), check, episode_steps, ended,
                         None if ended is None else episode_steps * replay_cfg.dt,
                         len(images) - n_episode_frames if ended is not None else 0,
@@ -331,18 +344,18 @@ class Animation:
 
 def animate(run_dir: str | os.PathLike, gen: int | None = None, ind: int | None = None, frames: int = 150,
             size: tuple[int, int] = DEFAULT_SIZE, every: int = DEFAULT_EVERY, seed: int = 0,
-            episodes: int | None = None) -> Animation:
+            episodes: int | None = None, progress=None) -> Animation:
     """A GIF of one body's saved policy (default: the fittest of the last generation),
     through :func:`render_individual`, returned as bytes; nothing is left on disk. A body
     whose episode ends early is shown on past its end (``result.ending()`` says why).
 
     ``result.check`` is the same replay check as the render command's: the same episodes
-    (``seed``; ``episodes`` default the run's ``td3.eval_episodes``), so the same numbers.
+    (``seed``; ``episodes`` default as ``render``'s), so the same numbers.
     (It once replayed one episode where ``render`` replayed the run's number: the two
     disagreed about the same body.)"""
     with tempfile.TemporaryDirectory() as d:
         res = render_individual(run_dir, gen, ind, out_dir=d, fmt="gif", frames=frames, seed=seed,
-                                every=every, size=size, episodes=episodes)
+                                every=every, size=size, episodes=episodes, progress=progress)
         with open(res.video, "rb") as f:
             gif = f.read()
     return Animation(gif, res)

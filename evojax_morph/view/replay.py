@@ -1,11 +1,12 @@
 """A saved policy replayed on the CPU: the actor rebuilt from ``actors.npz`` and run as a
-numpy function (:class:`SavedActor`), and the replay check against the batch's evaluation
+numpy function (:class:`SavedActor`), and the replay check against the batch
 (:class:`ReplayCheck`, the one rule and wording ``render``, ``report`` and the notebook show).
 JAX is imported when an actor is built, not with the module.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -13,21 +14,30 @@ import numpy as np
 
 from evojax_morph import tasks
 from evojax_morph.tasks.base import template_of
+from evojax_morph.view.fidelity import Fidelity
+
+LEVEL = 0.95  # how often the returns' interval holds the batch's mean when both sample one distribution
 
 
 @dataclass(frozen=True)
 class ReplayCheck:
-    """The CPU replay of a saved policy against the batch's evaluation of it: the one rule
-    and the one wording of the replay check, for ``render``, ``report`` and the notebook.
+    """Whether the CPU replay shows what the batch trained, in two parts, one rule and one
+    wording for ``render``, ``report`` and the notebook.
 
-    ``cpu_returns``: the replayed episodes' returns (``render_individual``: as many as the
-    run's ``td3.eval_episodes`` by default, reset noise from ``numpy.random.default_rng(seed)``);
-    ``batch_return``: the individual's latest evaluation in curves.csv (None: none there).
-    They agree when ``|R_cpu - R_batch| <= max(0.1 |R_batch|, 10)``."""
+    ``fidelity``: the open-loop comparison (:mod:`evojax_morph.view.fidelity`), the same
+    actions in both simulators: it decides (:attr:`agree`), since it tells a wrong model or
+    physics apart from chaos. ``cpu_returns``: the replayed episodes' returns (reset noise
+    from ``numpy.random.default_rng(seed)``); ``batch_return``: the individual's latest
+    evaluation in curves.csv, a mean of ``batch_episodes`` episodes (None: none there). A
+    barely trained policy's closed-loop return is chaotic, so the returns are compared as a
+    distribution: :meth:`interval` is where a mean of ``batch_episodes`` episodes drawn like
+    the replayed ones falls 95% of the time; the batch's outside it is reported, not failed."""
 
     cpu_returns: tuple[float, ...]
     batch_return: float | None
     batch_env_steps: float | None = None
+    batch_episodes: int = 1
+    fidelity: Fidelity | None = None
 
     @property
     def cpu_return(self) -> float:
@@ -35,46 +45,65 @@ class ReplayCheck:
         return float(np.mean(self.cpu_returns))
 
     @property
-    def allowed(self) -> float | None:
-        return None if self.agree is None else tolerance(self.batch_return)
+    def agree(self) -> bool | None:
+        """Whether both simulators step the same body the same way (None: not compared)."""
+        return None if self.fidelity is None else self.fidelity.agree
+
+    def interval(self) -> tuple[float, float] | None:
+        """(low, high): where the mean of ``batch_episodes`` episodes falls with probability
+        LEVEL if they come from the replayed episodes' distribution (Student's t prediction
+        interval, mean ± t sd sqrt(1/k + 1/n)); None with fewer than 2 finite episodes."""
+        r = np.asarray(self.cpu_returns, float)
+        r = r[np.isfinite(r)]
+        if len(r) < 2:
+            return None
+        from scipy.stats import t  # scipy comes with JAX
+
+        half = float(t.ppf(0.5 + LEVEL / 2, len(r) - 1)) * float(np.std(r, ddof=1)) * math.sqrt(
+            1 / max(self.batch_episodes, 1) + 1 / len(r))
+        return float(np.mean(r)) - half, float(np.mean(r)) + half
 
     @property
-    def agree(self) -> bool | None:
-        """None when there is no (finite) batch evaluation to compare with."""
-        if self.batch_return is None or not np.isfinite(self.batch_return):
+    def consistent(self) -> bool | None:
+        """Whether the batch's return lies in :meth:`interval` (None: nothing to compare)."""
+        iv = self.interval()
+        if iv is None or self.batch_return is None or not np.isfinite(self.batch_return):
             return None
-        return agrees(self.cpu_return, self.batch_return)
+        return bool(iv[0] <= self.batch_return <= iv[1])
+
+    def returns_line(self) -> str:
+        """``returns: CPU MuJoCo mean R over N episodes (sd S) vs batch R_b (...): inside|outside ...``."""
+        r = np.asarray(self.cpu_returns, float)
+        n = len(r)
+        cpu = (f"returns: CPU MuJoCo {self.cpu_return:.1f}, the mean of {n} episode{'s' if n != 1 else ''}"
+               + (f" (sd {np.std(r, ddof=1):.1f})" if n > 1 else ""))
+        if self.batch_return is None or not np.isfinite(self.batch_return):
+            return f"{cpu}; batch evaluation: none in curves.csv"
+        at = "" if self.batch_env_steps is None else f", at {self.batch_env_steps:,.0f} env steps"
+        k = self.batch_episodes
+        batch = f"batch evaluation {self.batch_return:.1f} (its latest{at}, a mean of {k} episode{'s' if k != 1 else ''})"
+        iv = self.interval()
+        if iv is None:
+            return f"{cpu} vs {batch}; no interval from one episode (--episodes 10 gives one)"
+        where = "inside" if self.consistent else "outside"
+        note = "" if self.consistent else " (closed-loop returns are chaotic: said, not failed)"
+        return (f"{cpu} vs {batch}: {where} the {LEVEL:.0%} interval [{iv[0]:.1f}, {iv[1]:.1f}] of a "
+                f"{k}-episode mean{note}")
+
+    def lines(self) -> list[str]:
+        """The check in words: the open loop's line (what decides), then the returns'."""
+        fid = (["open loop: not compared"] if self.fidelity is None else [self.fidelity.line()])
+        return [f"replay check, {fid[0]}", f"replay check, {self.returns_line()}"]
 
     def line(self) -> str:
-        """``replayed return R_cpu (...) vs batch evaluation R_batch (...); agree: yes|no|n/a (...)``."""
-        n = len(self.cpu_returns)
-        replayed = f"replayed return {self.cpu_return:.1f} (CPU MuJoCo, {'mean of ' if n > 1 else ''}{n} " \
-                   f"episode{'s' if n > 1 else ''})"
-        if self.agree is None:
-            return f"{replayed} vs batch evaluation n/a (none in curves.csv); agree: n/a"
-        at = "" if self.batch_env_steps is None else f", at {self.batch_env_steps:,.0f} env steps"
-        diff = abs(self.cpu_return - self.batch_return)
-        verdict = (f"agree: yes (difference {diff:.1f}, within the {self.allowed:.1f} allowed)" if self.agree else
-                   f"agree: no (difference {diff:.1f}, more than the {self.allowed:.1f} allowed)")
-        return f"{replayed} vs batch evaluation {self.batch_return:.1f} (its latest{at}); {verdict}"
+        """:meth:`lines` as one line."""
+        return "; ".join(self.lines())
 
     def mismatch(self) -> str:
-        """The disagreement in one line ('' when the returns agree or there is nothing to compare)."""
+        """The disagreement in one line ('' when both simulators agree or were not compared)."""
         if self.agree is not False:
             return ""
-        return (f"the CPU replay's return {self.cpu_return:.1f} and the batch's evaluation return "
-                f"{self.batch_return:.1f} disagree (difference {abs(self.cpu_return - self.batch_return):.1f}, "
-                f"more than the {self.allowed:.1f} allowed)")
-
-
-def tolerance(batch_return: float) -> float:
-    """How far the CPU replay's return may be from the batch's: max(0.1 |R_batch|, 10)."""
-    return max(0.1 * abs(batch_return), 10.0)
-
-
-def agrees(cpu_return: float, batch_return: float) -> bool:
-    """|R_cpu - R_batch| <= max(0.1 |R_batch|, 10)."""
-    return bool(abs(cpu_return - batch_return) <= tolerance(batch_return))
+        return f"{self.fidelity.mismatch()}: the replay does not show what the batch trained"
 
 
 class SavedActor:

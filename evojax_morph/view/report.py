@@ -16,12 +16,14 @@ SVG: generations as columns, bodies as nodes, parent -> child edges, survivors l
 generations, the Ant marked, the best body's ancestry in red) with a table of
 every birth and its operators; a MuJoCo still of every body of the last generation; and a
 GIF of the best body's policy walking (CPU MuJoCo replay, see ``view.render``) with
-its replay check (``replay.ReplayCheck``: the same episodes, numbers and words as ``render``).
+its replay check (``replay.ReplayCheck``: the same episodes, numbers and words as ``render``,
+and the same exit status: the command exits 1 when its open-loop part fails, after writing
+the page, unless ``--allow-mismatch``).
 
 ``--no-render`` leaves out the stills and the animation (no OpenGL needed). Default output:
 ``RUN_DIR/report.html`` (``-o`` elsewhere; missing folders are made); the path written is
 printed. The run directory and the output are checked first, then the OpenGL backend, then
-the page is built. Exit status 0; 2 with one line on stderr for a bad run directory, a damaged
+the page is built. Exit status 0 (1: the replay check's open loop failed, as above); 2 with one line on stderr for a bad run directory, a damaged
 file, an output that cannot be written, a missing OpenGL library or a rendering failure; 1
 when writing fails after those checks (a full disk).
 
@@ -129,9 +131,12 @@ def _config_html(config: dict) -> str:
     return "".join(parts)
 
 
-def build(run_dir: str | os.PathLike, frames: int = DEFAULT_FRAMES, pictures: bool = True, progress=None) -> str:
+def build(run_dir: str | os.PathLike, frames: int = DEFAULT_FRAMES, pictures: bool = True, progress=None,
+          on_check=None) -> str:
     """The report of ``run_dir`` as an HTML string. ``pictures=False`` skips the MuJoCo
-    stills and the animation. Raises RunDirError, gl.RenderError, GenomeError."""
+    stills and the animation. ``on_check(check)``: called with the animation's replay check
+    (``replay.ReplayCheck``), for the command's exit status. Raises RunDirError,
+    gl.RenderError, GenomeError."""
     say = progress or (lambda msg: None)
     run_dir = os.fspath(run_dir)
     config = run_config.read_config(run_dir)
@@ -213,14 +218,17 @@ def build(run_dir: str | os.PathLike, frames: int = DEFAULT_FRAMES, pictures: bo
 
     if pictures:
         say(f"animation of individual {best}")
-        anim = render.animate(run_dir, last, best, frames=frames)
+        anim = render.animate(run_dir, last, best, frames=frames, progress=say)
         res = anim.result
         ending = f" {html.escape(res.ending()[:1].upper() + res.ending()[1:])}." if res.ended else ""
         parts.append(_section(
             "animation", f"The best body walking (generation {last}, individual {best})",
             _img(anim.gif, "best-animation", "the best body's policy walking", cls="animation", mime="image/gif")
-            + f'<p class="muted" id="animation-note">{res.frames} frames of the saved policy replayed in CPU MuJoCo; '
-              f'{html.escape(res.check.line())} (as <code>python -m evojax_morph.render</code> says).{ending}</p>'))
+            + f'<p class="muted" id="animation-note">{res.frames} frames of the saved policy replayed in CPU MuJoCo.{ending} '
+              'The replay check (as <code>python -m evojax_morph.render</code> states it):</p>'
+            + '<ul id="replay-check">' + "".join(f"<li>{html.escape(line)}</li>" for line in res.check.lines()) + "</ul>"))
+        if on_check is not None:
+            on_check(res.check)
     curves = "".join(_img(draw.fitness_curves_png(run_dir, gen), f"fig-curves-{gen:03d}",
                           f"fitness curves of generation {gen}") for gen in gens)
     parts.append(_section("curves", "Fitness curves (evaluation return over training, per body)",
@@ -233,7 +241,7 @@ def build(run_dir: str | os.PathLike, frames: int = DEFAULT_FRAMES, pictures: bo
 
 
 def write(run_dir: str | os.PathLike, out: str | None = None, frames: int = DEFAULT_FRAMES, pictures: bool = True,
-          progress=None) -> str:
+          progress=None, on_check=None) -> str:
     """Write the report (default ``RUN_DIR/report.html``, atomically, its missing folders
     created); returns the path. Whether ``out`` can be written is checked first, before the
     seconds of rendering (ReportError)."""
@@ -243,7 +251,7 @@ def write(run_dir: str | os.PathLike, out: str | None = None, frames: int = DEFA
         files.check_output_file(out, "report file")
     except files.OutputError as e:
         raise ReportError(str(e)) from None
-    page = build(run_dir, frames=frames, pictures=pictures, progress=progress)
+    page = build(run_dir, frames=frames, pictures=pictures, progress=progress, on_check=on_check)
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
     files.atomic_write(out, page)
     return out
