@@ -4,8 +4,9 @@ Given a run directory (``EXPLORE_RUN_DIR``) the notebook explores it without tra
 here a copy of the session's smoke run (tests/conftest.py), whose every view it shows.
 Without one it trains its own tiny run, which would compile programs of its own for
 minutes: that cell runs here in-process with the training stubbed, so what it hands
-``loop.evolution.run`` is checked without the compile. The executed copy, outputs included, is kept
-as ``test-artifacts/explore_batched_run.ipynb``.
+``loop.evolution.run`` is checked without the compile, and so is the removal of its temporary
+folder when the interpreter exits. It runs without OpenGL too (the MuJoCo views skipped, saying
+why). The executed copies, outputs included, are kept in ``test-artifacts/``.
 """
 
 from __future__ import annotations
@@ -37,7 +38,8 @@ def test_notebook_uses_the_public_api_only():
     assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), "commit the notebook without outputs"
 
 
-def test_notebook_runs_top_to_bottom(gl, smoke_run, tmp_path, monkeypatch):
+def _execute(smoke_run, tmp_path, monkeypatch, artifact: str):
+    """The notebook run in a real kernel on a copy of the session's smoke run; its cells."""
     run_dir = smoke_run.copy("run", tmp_path / "run")
     monkeypatch.setenv("EXPLORE_RUN_DIR", run_dir)  # a trained run: the notebook explores it
     monkeypatch.setenv("JAX_PLATFORMS", "cpu")
@@ -53,8 +55,12 @@ def test_notebook_runs_top_to_bottom(gl, smoke_run, tmp_path, monkeypatch):
         if not os.path.exists(ignore):
             with open(ignore, "w") as f:
                 f.write("# written by the tests: screenshots and executed notebooks, not sources\n*\n")
-        nbformat.write(nb, os.path.join(ARTIFACTS, "explore_batched_run.ipynb"))
+        nbformat.write(nb, os.path.join(ARTIFACTS, artifact))
+    return run_dir, nb
 
+
+def test_notebook_runs_top_to_bottom(gl, smoke_run, tmp_path, monkeypatch):
+    run_dir, nb = _execute(smoke_run, tmp_path, monkeypatch, "explore_batched_run.ipynb")
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
     assert not [o for o in outputs if o.output_type == "error"]
     mimes = [m for o in outputs if o.output_type in ("display_data", "execute_result") for m in o.get("data", {})]
@@ -77,6 +83,56 @@ def test_notebook_runs_top_to_bottom(gl, smoke_run, tmp_path, monkeypatch):
                      r"evaluation -?\d+\.\d \(its latest, at [\d,]+ env steps, a mean of 2 episodes\): (inside|outside) "
                      r"the 95% interval \[-?\d+\.\d, -?\d+\.\d\] of a 2-episode mean", text, re.M), text
     assert "error:" not in text
+
+
+def test_notebook_runs_without_opengl(smoke_run, tmp_path, monkeypatch):
+    """No usable OpenGL (here: MUJOCO_GL=osmesa with PYOPENGL_PLATFORM=egl, which gl.check_gl
+    refuses, standing in for a missing library): the first cell says so and why, the two
+    MuJoCo views say they were skipped, and every other view is there."""
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    monkeypatch.setenv("PYOPENGL_PLATFORM", "egl")
+    run_dir, nb = _execute(smoke_run, tmp_path, monkeypatch, "explore_batched_run_no_gl.ipynb")
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
+    assert not [o for o in outputs if o.output_type == "error"]
+    text = "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
+    why = "MUJOCO_GL=osmesa needs PYOPENGL_PLATFORM=osmesa or unset, got 'egl'"
+    assert f"no OpenGL: {why}; the stills and the animation below are skipped, everything else runs" in text, text
+    assert f"skipped: the stills need OpenGL ({why})" in text and "skipped: the animation" in text
+    mimes = [m for o in outputs if o.output_type in ("display_data", "execute_result") for m in o.get("data", {})]
+    assert mimes.count("image/png") == 3 and mimes.count("image/svg+xml") == 1 and "image/gif" not in mimes
+    assert sum(1 for o in outputs if o.get("data", {}).get("text/html", "").startswith("<table")) >= 4
+
+
+def test_the_notebooks_own_run_is_deleted_when_the_kernel_stops(tmp_path):
+    """Without EXPLORE_RUN_DIR the notebook trains into a folder of its own (``explore-*``
+    under the temporary folder), removed when the interpreter exits: its first cells run in
+    a fresh one, training stubbed (it writes a file where the run would be)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import json, os, sys\n"
+        "from evojax_morph.loop import evolution\n"
+        "def fake_run(cfg, run_dir):\n"
+        "    os.makedirs(run_dir); open(os.path.join(run_dir, 'trained'), 'w').close()\n"
+        "evolution.run = fake_run\n"
+        "cells = json.loads(sys.argv[1]); scope = {}\n"
+        "for src in cells:\n"
+        "    exec(compile(src, 'notebook', 'exec'), scope)\n"
+        "print('RUN', scope['run_dir'], os.path.isfile(os.path.join(scope['run_dir'], 'trained')))\n")
+    cells = [c.source for c in nbformat.read(NOTEBOOK, as_version=4).cells if c.cell_type == "code"]
+    upto = next(i for i, src in enumerate(cells) if "evolution.run(" in src)
+    import json
+
+    env = {k: v for k, v in os.environ.items() if k != "EXPLORE_RUN_DIR"}
+    env.update(TMPDIR=str(tmp_path), JAX_PLATFORMS="cpu", PYTHONPATH=ROOT + os.pathsep + env.get("PYTHONPATH", ""))
+    p = subprocess.run([sys.executable, "-c", code, json.dumps(cells[: upto + 1])], capture_output=True, text=True,
+                       env=env, cwd=str(tmp_path), timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    run_dir, trained = p.stdout.split("RUN ")[-1].split()
+    assert trained == "True" and os.path.basename(os.path.dirname(run_dir)).startswith("explore-")
+    assert os.path.dirname(os.path.dirname(run_dir)) == str(tmp_path)
+    assert not os.path.exists(os.path.dirname(run_dir)) and not list(tmp_path.glob("explore-*"))
 
 
 def test_the_notebooks_own_run_is_what_train_run_takes(tmp_path, monkeypatch):
