@@ -14,6 +14,7 @@ fields translates them first: its class's ``upgrade(data, base)``, if it has one
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import json
 import typing
 from typing import Any
@@ -47,7 +48,9 @@ def from_dict(cls, data: dict, base=None, path: str = ""):
     for key, value in data.items():
         p = f"{path}.{key}" if path else key
         if key not in names:
-            raise ConfigError(p, f"unknown field (allowed: {', '.join(names)})")
+            close = difflib.get_close_matches(str(key), list(names), n=1, cutoff=0.6)
+            mean = f"did you mean {f'{path}.' if path else ''}{close[0]}? " if close else ""
+            raise ConfigError(p, f"unknown field ({mean}allowed: {', '.join(names)})")
         current = getattr(base, key)
         if dataclasses.is_dataclass(current):
             changes[key] = from_dict(type(current), value, current, p)

@@ -61,7 +61,7 @@ GL_BACKEND, GL_MISSING = choose_gl()
 # picture in a fresh interpreter (MuJoCo reads MUJOCO_GL once, when first imported).
 GL_PROBE = ("import mujoco; m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size=\"1\"/></worldbody>"
             "</mujoco>'); r = mujoco.Renderer(m, 8, 8); r.render(); r.close()")
-GL_INSTALL = "apt-get install libosmesa6 (MUJOCO_GL=osmesa), or libegl1 and a GPU driver (MUJOCO_GL=egl)"
+GL_INSTALL = "apt-get install libosmesa6 (MUJOCO_GL=osmesa), or libegl1 libgl1-mesa-dri (MUJOCO_GL=egl)"
 
 
 @pytest.fixture(scope="session")

@@ -123,6 +123,22 @@ def test_a_config_files_other_mistakes_name_the_file(tmp_path):
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.parametrize("content, needle", [
+    ('{"td3": {"batchsize": 512}}', "td3.batchsize: unknown field (did you mean td3.batch_size? allowed: "),
+    ('{"evolve": {"populaton": 8}}', "evolve.populaton: unknown field (did you mean evolve.population? allowed: "),
+    ('{"env": {"capacity": {"max_leg": 8}}}', "env.capacity.max_leg: unknown field (did you mean "
+                                              "env.capacity.max_legs? allowed: max_legs, max_segments)"),
+    ('{"tdd3": {}}', "tdd3: unknown field (did you mean td3? allowed: run, env, td3, evolve)"),
+    ('{"zzz": 1}', "zzz: unknown field (allowed: run, env, td3, evolve)")])
+def test_an_unknown_field_in_a_config_file_names_the_closest(tmp_path, content, needle):
+    """As a mistyped option on the command line names the closest option, so does a field of
+    a --config file (and of a genome file, tests/test_genome.py)."""
+    path = tmp_path / "c.json"
+    path.write_text(content)
+    _one_line(_run("train", "--config", str(path), "--run-dir", str(tmp_path / "run")), needle)
+    assert not (tmp_path / "run").exists()
+
+
 @pytest.mark.parametrize("content, needle", [(b"[1]", "genome: must be an object, got a list"),
                                              (b"\xff\xfe", "cannot read genome file")])
 def test_a_seed_genome_file_is_named(tmp_path, capsys, content, needle):
@@ -251,6 +267,38 @@ def test_mjcf_names_the_genome_file(tmp_path, via, content, needle):
     path = tmp_path / "g.json"
     path.write_bytes(content)
     _one_line(_run("mjcf", str(path), via=via), f"{path}: ", needle)
+
+
+def test_mjcf_refuses_more_than_the_capacity(tmp_path):
+    """docs/genome.md: more legs or segments than the capacity are refused, by mjcf too: the
+    capacity a run's env.capacity gives (--capacity, default 6x4), and --padded within it;
+    each one line naming the option (and the run's) that makes room."""
+    eight = tmp_path / "eight.json"
+    G.save(G.ant().replace(legs=G.ant().legs * 2), eight)
+    _one_line(_run("mjcf", str(eight)), f"{eight}: legs: 8 legs exceed the capacity of 6 (raise it: --capacity 8x4; "
+                                         "a run needs --env.capacity.max_legs 8)")
+    p = _run("mjcf", str(eight), "--capacity", "8x4")
+    assert p.returncode == 0 and p.stdout.count("<body name=\"leg") >= 8 and p.stderr == "", p.stderr
+    _one_line(_run("mjcf", ANT, "--padded", "9x9"),
+              "--padded 9x9: larger than the capacity 6x4 (a run's env.capacity; --capacity 9x9 for a run that raised it)")
+    assert _run("mjcf", ANT, "--padded", "9x9", "--capacity", "9x9").returncode == 0
+    _one_line(_run("mjcf", ANT, "--padded", "3x2"), "legs: 4 legs exceed the capacity of 3 (raise it: --padded 4x2)")
+    _one_line(_run("mjcf", ANT, "--capacity", "4x1", via="package"),
+              "legs[0].segments: 2 segments exceed the capacity of 1 (raise it: --capacity 4x2; a run needs "
+              "--env.capacity.max_segments 2)")
+    for bad in ("0x4", "4x-1"):
+        _one_line(_run("mjcf", ANT, "--capacity", bad), f"--capacity: legs and segments must be >= 1, got '{bad}'")
+    _one_line(_run("mjcf", ANT, "--capacity", "six"), "--capacity: must look like 6x4")
+
+
+def test_a_seed_genome_beyond_the_capacity_names_the_option(tmp_path, capsys):
+    from evojax_morph.cli import train as cli
+
+    assert cli.main(["--evolve.seed_genomes", "ant", "--env.capacity.max_legs", "3", "--evolve.init_legs", "[1, 3]",
+                     "--run-dir", str(tmp_path / "run")]) == 2
+    _err(capsys, "evolve.seed_genomes[0]: ant: legs: 4 legs exceed the capacity of 3 (env.capacity.max_legs: raise it "
+                 "with --env.capacity.max_legs 4)")
+    assert not (tmp_path / "run").exists()
 
 
 @needs_proc

@@ -254,7 +254,8 @@ def test_unreadable_file(tmp_path):
         (lambda d: d["body"].update(color="red"), "body.color: unknown field"),
         (lambda d: d["legs"][1].update(name="x"), "legs[1].name: unknown field"),
         (lambda d: seg(d, 0, 1).update(mass=1.0), "legs[0].segments[1].mass: unknown field"),
-        (lambda d: seg(d, 3, 0).update(Length=1.0), "legs[3].segments[0].Length: unknown field"),
+        (lambda d: seg(d, 3, 0).update(Length=1.0), "legs[3].segments[0].Length: unknown field (did you mean length? "),
+        (lambda d: d["body"].update(radiu=1.0), "body.radiu: unknown field (did you mean radius? allowed: "),
     ],
 )
 def test_unknown_field(edit, prefix):

@@ -67,7 +67,8 @@ def test_no_opengl_library_skips_the_rendering_tests_saying_what_to_install(tmp_
     outcomes, reasons, seen, out = _session(tmp_path, loadable=())
     assert outcomes == {"passed": 1, "skipped": 1}, out
     assert reasons == ["needs OpenGL to render: no headless OpenGL library: apt-get install libosmesa6 "
-                       "(then MUJOCO_GL=osmesa), or MUJOCO_GL=egl on a GPU machine"], out
+                       "(MUJOCO_GL=osmesa) or libegl1 libgl1-mesa-dri (MUJOCO_GL=egl; Mesa's EGL renders on a CPU "
+                       "too)"], out
     assert seen == "None", out
 
 

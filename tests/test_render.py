@@ -363,7 +363,7 @@ def test_missing_gl_library_is_one_line(run, tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("MUJOCO_GL", "osmesa")
     monkeypatch.delenv("PYOPENGL_PLATFORM", raising=False)
     fix = ("MUJOCO_GL=osmesa needs libOSMesa: apt-get install libosmesa6 "
-           "(or unset MUJOCO_GL / use MUJOCO_GL=egl on a GPU machine)")
+           "(or MUJOCO_GL=egl with libegl1 and libgl1-mesa-dri: Mesa's EGL renders on a CPU too)")
     with pytest.raises(gl.RenderError) as e:
         gl.check_gl()
     assert str(e.value) == fix
@@ -393,6 +393,24 @@ def test_missing_gl_library_checked_before_mujoco_import(run):
                        timeout=120)
     assert p.stdout.split() == ["2", "False"], (p.stdout, p.stderr)
     assert p.stderr.count("\n") == 1 and "apt-get install libosmesa6" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_glfw_without_a_display_is_one_line_and_makes_no_folder(run, tmp_path):
+    """MUJOCO_GL=glfw with no display: glfw's warnings and MuJoCo's error become one line that
+    says glfw needs a display and what renders headless (exit 2); the output folder (by
+    default RUN_DIR/renders) is not made, and report writes nothing either."""
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "PYOPENGL_PLATFORM")}
+    env.update(MUJOCO_GL="glfw", JAX_PLATFORMS="cpu", PYTHONPATH=ROOT + os.pathsep + env.get("PYTHONPATH", ""))
+    out = tmp_path / "renders"
+    for argv in (["evojax_morph.render", run[0], "--out", str(out)],
+                 ["evojax_morph.report", run[0], "-o", str(tmp_path / "r.html")]):
+        p = subprocess.run([sys.executable, "-m", *argv], capture_output=True, text=True, env=env, cwd=ROOT,
+                           timeout=300)
+        assert p.returncode == 2 and p.stderr.count("\n") == 1 and "Traceback" not in p.stderr, p.stderr
+        assert p.stderr.startswith("error: cannot create a MuJoCo renderer with MUJOCO_GL=glfw: "), p.stderr
+        assert "(glfw needs a display; headless: MUJOCO_GL=egl with libegl1 and libgl1-mesa-dri, or MUJOCO_GL=osmesa " \
+               "with libosmesa6; both render on a CPU)" in p.stderr, p.stderr
+    assert not out.exists() and not (tmp_path / "r.html").exists() and not os.path.exists(os.path.join(run[0], "renders"))
 
 
 FALL_ENV = dataclasses.replace(ENV, healthy_z=(0.6, 2.0))  # the small body starts at 0.75 and drops below 0.6

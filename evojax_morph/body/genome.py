@@ -16,6 +16,7 @@ e.g. ``legs[2].segments[0].radius: must be > 0, got -0.1``.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import json
 import math
 import os
@@ -36,6 +37,16 @@ Vec3 = tuple[float, float, float]
 
 class GenomeError(ValueError):
     """A genome (or genome file) is invalid. The message starts with the field path."""
+
+
+class CapacityError(GenomeError):
+    """A genome with more legs or segments than the capacity it must fit: ``limit`` names the
+    Capacity field (``max_legs`` or ``max_segments``), ``needed`` the value that would hold
+    it, so that a command can say which of its options raises it."""
+
+    def __init__(self, message: str, limit: str, needed: int):
+        super().__init__(message)
+        self.limit, self.needed = limit, needed
 
 
 @dataclass(frozen=True)
@@ -194,19 +205,16 @@ def validate(genome: Genome, capacity: Capacity | None = None) -> Genome:
     if not genome.legs:
         raise GenomeError("legs: a genome needs at least one leg, got 0")
     if capacity is not None and len(genome.legs) > capacity.max_legs:
-        raise GenomeError(
-            f"legs: {len(genome.legs)} legs exceed the capacity of {capacity.max_legs} (raise max_legs)"
-        )
+        raise CapacityError(f"legs: {len(genome.legs)} legs exceed the capacity of {capacity.max_legs}",
+                            "max_legs", len(genome.legs))
     for i, leg in enumerate(genome.legs):
         p = f"legs[{i}]"
         _vec3(leg.attach, f"{p}.attach")
         if not leg.segments:
             raise GenomeError(f"{p}.segments: a leg needs at least one segment, got 0")
         if capacity is not None and len(leg.segments) > capacity.max_segments:
-            raise GenomeError(
-                f"{p}.segments: {len(leg.segments)} segments exceed the capacity of "
-                f"{capacity.max_segments} (raise max_segments)"
-            )
+            raise CapacityError(f"{p}.segments: {len(leg.segments)} segments exceed the capacity of "
+                                f"{capacity.max_segments}", "max_segments", len(leg.segments))
         if _distance_to_axis_point(b, leg.attach) < 1e-6:
             raise GenomeError(f"{p}.attach: coincides with the body centre line; the connector needs length")
         for j, s in enumerate(leg.segments):
@@ -307,7 +315,9 @@ class _Obj:
             raise GenomeError(f"{where}: must be an object, got {_typename(raw)}")
         for key in raw:
             if key not in allowed:
-                raise GenomeError(f"{_join(path, key)}: unknown field (allowed: {', '.join(sorted(allowed))})")
+                close = difflib.get_close_matches(str(key), sorted(allowed), n=1, cutoff=0.6)
+                mean = f"did you mean {close[0]}? " if close else ""
+                raise GenomeError(f"{_join(path, key)}: unknown field ({mean}allowed: {', '.join(sorted(allowed))})")
         for key in sorted(required):
             if key not in raw:
                 raise GenomeError(f"{_join(path, key)}: missing required field")

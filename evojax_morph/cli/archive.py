@@ -43,7 +43,8 @@ def main_unpack(argv=None) -> int:
         manifest = unpack(archives, run_dir)
     except rundir.RunDirError as e:
         return command.fail(e)
-    print(f"{run_dir}: {manifest['files']} files, {manifest.get('generations')} generations completed"
+    done = manifest.get("generations")
+    print(f"{run_dir}: {manifest['files']} files, {done} generation{'' if done == 1 else 's'} completed"
           f"{' (resume only)' if manifest.get('resume_only') else ''}; continue with python -m evojax_morph.train "
           f"--resume {run_dir}")
     return 0

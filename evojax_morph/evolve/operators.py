@@ -184,6 +184,8 @@ def load_seeds(cfg: EvolveConfig, capacity: G.Capacity) -> list[G.Genome]:
                 out.append(G.load(name, capacity))
         except G.GenomeError as e:
             text = " ".join(str(e).split())
+            if isinstance(e, G.CapacityError):  # the run's option that makes room for it
+                text += f" (env.capacity.{e.limit}: raise it with --env.capacity.{e.limit} {e.needed})"
             raise ConfigError(f"evolve.seed_genomes[{k}]", text if text.startswith(name) else f"{name}: {text}") from None
     return out
 

@@ -13,9 +13,9 @@ import sys
 GL_LIBRARIES = {"osmesa": "OSMesa", "egl": "EGL"}
 GL_FIXES = {
     "osmesa": "MUJOCO_GL=osmesa needs libOSMesa: apt-get install libosmesa6 "
-              "(or unset MUJOCO_GL / use MUJOCO_GL=egl on a GPU machine)",
-    "egl": "MUJOCO_GL=egl needs libEGL: apt-get install libegl1 and a GPU driver "
-           "(or use MUJOCO_GL=osmesa with libosmesa6 on a CPU machine)",
+              "(or MUJOCO_GL=egl with libegl1 and libgl1-mesa-dri: Mesa's EGL renders on a CPU too)",
+    "egl": "MUJOCO_GL=egl needs libEGL: apt-get install libegl1 libgl1-mesa-dri (Mesa's EGL renders on a CPU; "
+           "a GPU's driver brings its own) or use MUJOCO_GL=osmesa with libosmesa6",
 }
 
 
@@ -77,8 +77,8 @@ def setup_gl() -> str:
     if "mujoco" not in sys.modules and not os.environ.get("MUJOCO_GL") and not os.environ.get("DISPLAY"):
         backend = _default_gl()
         if backend is None:
-            raise RenderError("no headless OpenGL library: apt-get install libosmesa6 (then MUJOCO_GL=osmesa), "
-                              "or MUJOCO_GL=egl on a GPU machine")
+            raise RenderError("no headless OpenGL library: apt-get install libosmesa6 (MUJOCO_GL=osmesa) or "
+                              "libegl1 libgl1-mesa-dri (MUJOCO_GL=egl; Mesa's EGL renders on a CPU too)")
         os.environ["MUJOCO_GL"] = backend
     check_gl()
     return os.environ.get("MUJOCO_GL") or "glfw"

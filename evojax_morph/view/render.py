@@ -56,6 +56,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import os
+import re
 import tempfile
 from dataclasses import dataclass
 
@@ -115,19 +116,27 @@ class RenderResult:
 
 
 def _renderer(model, width: int, height: int):
+    import warnings
+
     import mujoco
 
     g = model.vis.global_
     g.offwidth, g.offheight = max(g.offwidth, width), max(g.offheight, height)
-    try:
-        return mujoco.Renderer(model, height, width)
-    except Exception as e:  # GL context failures come as many exception types
-        backend = os.environ.get("MUJOCO_GL", "glfw")
-        msg = " ".join(str(e).split()) or type(e).__name__
-        raise RenderError(
-            f"cannot create a MuJoCo renderer with MUJOCO_GL={backend}: {msg} "
-            "(headless: MUJOCO_GL=egl on a GPU machine, MUJOCO_GL=osmesa with libosmesa6 elsewhere)"
-        ) from None
+    with warnings.catch_warnings(record=True) as caught:  # glfw warns (several lines) before it fails
+        warnings.simplefilter("always")
+        try:
+            return mujoco.Renderer(model, height, width)
+        except Exception as e:  # GL context failures come as many exception types
+            error = e
+    backend = os.environ.get("MUJOCO_GL", "glfw")
+    why = next((str(w.message) for w in caught), None) or " ".join(str(error).split()) or type(error).__name__
+    why = " ".join(why.split())
+    why = re.sub(r"^\(\d+\) b'(.*)'$", r"\1", why)  # glfw's "(65550) b'X11: ...'"
+    headless = ("MUJOCO_GL=egl with libegl1 and libgl1-mesa-dri, or MUJOCO_GL=osmesa with libosmesa6; both render "
+                "on a CPU")
+    hint = (f"glfw needs a display; headless: {headless}" if backend == "glfw" and not os.environ.get("DISPLAY")
+            else f"headless: {headless}")
+    raise RenderError(f"cannot create a MuJoCo renderer with MUJOCO_GL={backend}: {why} ({hint})") from None
 
 
 def still(walker, size: tuple[int, int]) -> np.ndarray:
@@ -272,13 +281,15 @@ def render_individual(
     model = walker.model
     if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, CAMERA) < 0:
         raise RenderError(f"the body's MJCF has no camera {CAMERA!r}")
-    os.makedirs(out_dir, exist_ok=True)
     stem = os.path.join(out_dir, f"gen_{gen:03d}_{rundir.ind_name(ind)}")
 
-    # The still: the start pose without reset noise.
+    # The still: the start pose without reset noise. Its OpenGL context is the first: a
+    # backend that cannot draw (glfw without a display) fails here, before the folder is made.
     walker.reset(None)
+    still_image = still(walker, STILL_SIZE)
+    os.makedirs(out_dir, exist_ok=True)
     still_path = stem + ".png"
-    _write_png(still_path, still(walker, STILL_SIZE))
+    _write_png(still_path, still_image)
 
     # The video: the first replayed episode, then (if it ended early) the body past its end.
     rng = np.random.default_rng(seed)

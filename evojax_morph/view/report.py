@@ -210,7 +210,7 @@ def build(run_dir: str | os.PathLike, frames: int = DEFAULT_FRAMES, pictures: bo
         env_cfg = run_config.env_config(config)
         images = [render.body_image(g, env_cfg) for g in g_last.genomes]
         caps = [f"ind {r['individual']}{' (Ant)' if r['role'] == rundir.ROLE_ANT else ''}{' best' if r['best'] else ''}: "
-                f"{_num(r['fitness'])}, {r['legs']} legs / {r['segments']} seg" for r in pop]
+                f"{_num(r['fitness'])}, {r['legs']} leg{'' if r['legs'] == 1 else 's'} / {r['segments']} seg" for r in pop]
         bodies = draw.images_html(images, caps, img_class="body") + bodies
     else:
         bodies = '<p class="muted">(pictures left out: --no-render)</p>' + bodies
