@@ -38,9 +38,11 @@ included), but for its wall clock.
 ``compare`` prints, at every evaluation step all sides have, the mean and range over seeds of
 each side, then per peer the verdict: **parity** when the seed-mean of ours over the last three
 common evaluations lies within the range of the peer's per-seed means over those evaluations,
-or above it. ``--window LO HI`` adds, per peer, both sides' per-seed means over the
+or above it. ``--window LO HI`` (repeatable) adds, per peer, both sides' per-seed means over the
 evaluations in [LO, HI] and an exact permutation test over seeds (:func:`window_test`): whether
-a few seeds a side can tell the two apart at all.
+a few seeds a side can tell the two apart at all. ``--rows`` picks the table's rows,
+``--no-table`` drops it, ``--above X`` says when each seed first scores above X. The blocks of
+``benchmarks/RESULTS.md`` that quote it are written by ``benchmarks/results_doc.py``.
 """
 
 from __future__ import annotations
@@ -335,20 +337,53 @@ def table_cell(side: dict[int, dict[int, float]], step: int) -> str:
     return f"{v.mean():16.1f} {f'[{v.min():.1f}, {v.max():.1f}]{of}':>24}"
 
 
-def compare(directory: str, window: tuple[int, int] | None = None) -> int:
+def shown_path(directory: str) -> str:
+    """``directory`` relative to the repository when inside it (output that is the same on
+    every checkout, for the blocks of RESULTS.md that benchmarks/results_doc.py writes)."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    rel = os.path.relpath(os.path.abspath(directory), root)
+    return directory if rel.startswith("..") else rel
+
+
+def extent(side: dict[int, dict[int, float]]) -> str:
+    """``seeds [0, 1, 2] to 200000 steps`` (``to 190000, 200000, 200000 steps`` where they differ)."""
+    ends = [max(c) for _, c in sorted(side.items())]
+    to = str(ends[0]) if len(set(ends)) == 1 else ", ".join(map(str, ends))
+    return f"seeds {sorted(side)} to {to} steps"
+
+
+def crossing(curve: dict[int, float], level: float) -> tuple[int | None, int | None]:
+    """(the first evaluation step above ``level``, the step from which every later one is
+    above it), None for either that does not happen."""
+    steps = sorted(curve)
+    first = next((t for t in steps if curve[t] > level), None)
+    stays = None
+    for t in reversed(steps):
+        if curve[t] <= level:
+            break
+        stays = t
+    return first, stays
+
+
+def compare(directory: str, windows=(), table: bool = True, rows=None, above=None) -> int:
+    """Print the sides' extents, the table (every common step, or ``rows``), the verdicts,
+    then per window of ``windows`` the permutation test, and per ``above`` level when each
+    seed first scores above it and from when it stays above it."""
     names = sides_in(directory)
     if not names:
         print(f"error: no *_ant_seed*.csv in {directory}", file=sys.stderr)
         return 2
     data = {n: read(n, directory) for n in names}
-    print(f"{directory}: " + ", ".join(f"{n} seeds {sorted(d)} to {max(max(c) for c in d.values())} steps"
-                                       for n, d in data.items()))
+    print(f"{shown_path(directory)}: " + ", ".join(f"{n} {extent(d)}" for n, d in data.items()))
+    raw = data
     # every side on the first side's evaluation steps (the nearest within half an interval)
     grid = sorted(set().union(*(set(c) for c in data[names[0]].values())))
     data = {n: snap(d, grid) for n, d in data.items()}
-    print(f"{'step':>7} " + " ".join(f"{n + ' mean':>16} {'[min, max]':>24}" for n in names))
-    for t in common_steps([data[names[0]]]):
-        print(f"{t:7d} " + " ".join(table_cell(data[n], t) for n in names))
+    if table:
+        print(f"{'step':>7} " + " ".join(f"{n + ' mean':>16} {'[min, max]':>24}" for n in names))
+        for t in common_steps([data[names[0]]]):
+            if rows is None or t in rows:
+                print(f"{t:7d} " + " ".join(table_cell(data[n], t) for n in names))
     for ours in (n for n in names if n.startswith("ours")):
         for peer in (n for n in names if not n.startswith("ours")):
             word, why = verdict(data[ours], data[peer])
@@ -356,8 +391,18 @@ def compare(directory: str, window: tuple[int, int] | None = None) -> int:
     if "ours" in data and "ours-fast" in data:
         word, why = verdict(data["ours-fast"], data["ours"])
         print(f"ours-fast vs ours (faithful): {word} ({why})")
-    if window:
-        print_window(data, names, *window)
+    for lo, hi in windows or ():
+        print_window(data, names, lo, hi)
+    if above is not None:
+        print(f"above {above:g}: the first evaluation above it, and the step from which every later one is")
+        for n, side in raw.items():
+            for seed, curve in sorted(side.items()):
+                first, stays = crossing(curve, above)
+                if first is None:
+                    print(f"  {n} seed {seed}: never (to {max(curve)})")
+                else:
+                    since = f"above it from {stays} on" if stays is not None else "not above it at the end"
+                    print(f"  {n} seed {seed}: first at {first}, {since} (to {max(curve)})")
     return 0
 
 
@@ -439,8 +484,13 @@ def main(argv=None) -> int:
     c = sub.add_parser("compare", help="print every side and the verdicts")
     c.add_argument("--task", choices=TASKS, default="walk")
     c.add_argument("--dir", help="default benchmarks/parity/TASK")
-    c.add_argument("--window", type=int, nargs=2, metavar=("LO", "HI"),
-                   help="also per-seed means over the evaluations in [LO, HI] and a permutation test over seeds")
+    c.add_argument("--window", type=int, nargs=2, metavar=("LO", "HI"), action="append", default=[],
+                   help="also per-seed means over the evaluations in [LO, HI] and a permutation test over seeds "
+                        "(repeatable)")
+    c.add_argument("--no-table", dest="table", action="store_false", help="leave out the table")
+    c.add_argument("--rows", type=int, nargs="+", metavar="STEP", help="the table at these steps only")
+    c.add_argument("--above", type=float, metavar="X",
+                   help="per seed, the first evaluation above X and the step from which every later one is")
     g = sub.add_parser("plot", help="one PNG of every curve under both rewards")
     g.add_argument("--root", default=HERE)
     g.add_argument("--out", default=os.path.join(HERE, "parity.png"))
@@ -453,7 +503,7 @@ def main(argv=None) -> int:
     if a.cmd == "plot":
         plot(a.root, a.out)
         return 0
-    return compare(task_dir(a.dir, a.task), a.window)
+    return compare(task_dir(a.dir, a.task), a.window, a.table, a.rows, a.above)
 
 
 if __name__ == "__main__":

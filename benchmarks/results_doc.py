@@ -1,0 +1,80 @@
+"""The blocks of ``benchmarks/RESULTS.md`` that a script prints, written by that script, so
+that the figures they hold cannot drift from the CSVs in the repository:
+
+    python benchmarks/results_doc.py            # rewrite every block from the committed CSVs
+    python benchmarks/results_doc.py --check    # exit 1 naming the blocks that differ
+
+A block is a comment naming the command, then a ``text`` fence holding its output:
+
+    <!-- results_doc: parity.py compare --task walk --no-table -->
+    ```text
+    ...
+    ```
+
+Only commands that read files and compute nothing heavy are allowed (``parity.py compare``,
+which reads ``benchmarks/parity/<task>/*.csv``); ``tests/test_results_doc.py`` runs the check.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import os
+import re
+import shlex
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+RESULTS = os.path.join(HERE, "RESULTS.md")
+BLOCK = re.compile(r"(<!-- results_doc: (?P<cmd>[^\n]*?) -->\n```text\n)(?P<out>.*?)(```\n)", re.S)
+
+
+def output(cmd: str) -> str:
+    """What ``cmd`` (``parity.py compare ...``) prints, run in this process."""
+    sys.path.insert(0, HERE)
+    import parity
+
+    argv = shlex.split(cmd)
+    if argv[:2] != ["parity.py", "compare"]:
+        raise SystemExit(f"error: {RESULTS}: results_doc runs only 'parity.py compare ...', got {cmd!r}")
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = parity.main(argv[1:])
+    if rc:
+        raise SystemExit(f"error: {cmd!r} exited {rc}")
+    return buf.getvalue()
+
+
+def stale(text: str) -> list[tuple[str, str]]:
+    """(command, its current output) of every block whose text differs from it."""
+    return [(m["cmd"], out) for m in BLOCK.finditer(text) if (out := output(m["cmd"])) != m["out"]]
+
+
+def rewrite(text: str) -> str:
+    return BLOCK.sub(lambda m: m.group(1) + output(m["cmd"]) + m.group(4), text)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--check", action="store_true", help="exit 1 if a block differs from its command's output")
+    a = p.parse_args(argv)
+    with open(RESULTS, encoding="utf-8") as f:
+        text = f.read()
+    n = len(BLOCK.findall(text))
+    if a.check:
+        bad = stale(text)
+        for cmd, _ in bad:
+            print(f"{RESULTS}: the block of '{cmd}' differs from its output (python benchmarks/results_doc.py "
+                  "rewrites it)")
+        return 1 if bad else 0
+    new = rewrite(text)
+    if new != text:
+        with open(RESULTS, "w", encoding="utf-8") as f:
+            f.write(new)
+    print(f"{RESULTS}: {n} blocks, {'rewritten' if new != text else 'already current'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,25 @@
+"""The blocks of benchmarks/RESULTS.md that a script prints (``<!-- results_doc: parity.py
+compare ... -->``) are that script's output on the CSVs in the repository: the figures they
+hold cannot drift from the curves. ``python benchmarks/results_doc.py`` rewrites them."""
+
+import os
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
+import results_doc  # noqa: E402
+
+
+def test_results_blocks_are_the_scripts_output():
+    with open(results_doc.RESULTS, encoding="utf-8") as f:
+        text = f.read()
+    assert len(results_doc.BLOCK.findall(text)) >= 6  # the walk and walk-ant-v5 parity blocks
+    stale = [cmd for cmd, _ in results_doc.stale(text)]
+    assert not stale, f"benchmarks/RESULTS.md blocks differ from their output (python benchmarks/results_doc.py): {stale}"
+
+
+def test_a_block_that_drifted_is_found_and_rewritten():
+    block = ("<!-- results_doc: parity.py compare --task walk --no-table -->\n```text\n"
+             "ours vs reference: parity (steps 90000-100000: ours seed-mean -104.5)\n```\n")
+    assert [cmd for cmd, _ in results_doc.stale(block)] == ["parity.py compare --task walk --no-table"]
+    fixed = results_doc.rewrite(block)
+    assert results_doc.stale(fixed) == [] and "steps 190000-200000" in fixed and "90000-100000" not in fixed
