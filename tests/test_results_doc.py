@@ -22,4 +22,5 @@ def test_a_block_that_drifted_is_found_and_rewritten():
              "ours vs reference: parity (steps 90000-100000: ours seed-mean -104.5)\n```\n")
     assert [cmd for cmd, _ in results_doc.stale(block)] == ["parity.py compare --task walk --no-table"]
     fixed = results_doc.rewrite(block)
-    assert results_doc.stale(fixed) == [] and "steps 190000-200000" in fixed and "90000-100000" not in fixed
+    # one window for every side: the last evaluations all of them have (SB3 seed 0 ends at 190k)
+    assert results_doc.stale(fixed) == [] and "steps 180000-190000" in fixed and "90000-100000" not in fixed
