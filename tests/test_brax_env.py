@@ -26,7 +26,7 @@ def test_the_interface_is_the_body_s_own(task):
         assert env.backend == "mjx" and env.dt == pytest.approx(0.05)
         twin = CpuEnv(genome, env.cfg)  # the same model and tight capacity
         assert twin.model.nq == env.mj_model.nq and twin.task.observation_size(env.cfg) == env.obs_mask.size
-        if task == "walk-ant-v5":  # the body's own healthy range, the twin's (and the batch's: test_tasks)
+        if env.cfg.healthy_z_mode == "relative":  # walk-ant-v5/v4: the body's own healthy range, the twin's (and the batch's: test_tasks)
             np.testing.assert_array_equal(np.asarray(env.healthy_z), np.float32(twin.healthy_z))
         else:
             assert env.healthy_z is None and twin.healthy_z is None

@@ -136,8 +136,9 @@ def _cli(*args):
     env = dict(os.environ)  # MUJOCO_GL as tests/conftest.py chose it
     env["PYTHONPATH"] = ROOT + os.pathsep + env.get("PYTHONPATH", "")
     env["JAX_PLATFORMS"] = "cpu"
+    # 600 s: the replay check compiles its program (a minute on 2 idle cores; much more on a loaded machine)
     return subprocess.run([sys.executable, "-m", "evojax_morph.render", *args], capture_output=True, text=True,
-                          env=env, cwd=ROOT, timeout=120)
+                          env=env, cwd=ROOT, timeout=600)
 
 
 def test_render_cli(gl, run, tmp_path):
