@@ -102,8 +102,8 @@ def _batch_program(env_cfg, spec):
     serves every body of a template and JAX's persistent cache keeps it across processes)."""
     import jax
     import jax.numpy as jnp
-    from mujoco import mjx
 
+    from evojax_morph.body._mjx import mjx  # quiet: without the warp package, mujoco.mjx prints two lines
     from evojax_morph.sim import recipe
     from evojax_morph.sim.env import MJX, MorphEnv, reading
 
