@@ -12,7 +12,7 @@ from evojax_morph.store import rundir
 from evojax_morph.store.generation import load_generation
 from evojax_morph.view.gl import RenderError
 from evojax_morph.view.render import (DEFAULT_EVERY, DEFAULT_FRAMES, DEFAULT_SIZE, MIN_EPISODES, MIN_SECONDS,
-                                      render_individual)
+                                      Video, render_individual)
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -46,8 +46,9 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     xla_cache.enable()  # before JAX is imported: the replay check's program is kept for the next render
     try:  # render_individual checks the request before it chooses the OpenGL backend
-        res = render_individual(args.run_dir, args.generation, args.individual, args.out, args.format, args.frames,
-                                args.seed, args.every, args.size, args.episodes, args.min_seconds,
+        video = Video(args.format, args.frames, args.seed, args.every, tuple(args.size), args.episodes,
+                      args.min_seconds)
+        res = render_individual(args.run_dir, args.generation, args.individual, args.out, video,
                                 progress=lambda m: print(m, flush=True))
     except (rundir.RunDirError, RenderError, G.GenomeError) as e:
         return command.fail(e)

@@ -58,7 +58,7 @@ import math
 import os
 import re
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -213,37 +213,48 @@ def _mark_after_end(image: np.ndarray) -> np.ndarray:
     return image
 
 
-def render_individual(
-    run_dir: str | os.PathLike,
-    generation: int | None = None,
-    individual: int | None = None,
-    out_dir: str | None = None,
-    fmt: str = "gif",
-    frames: int = DEFAULT_FRAMES,
-    seed: int = 0,
-    every: int = DEFAULT_EVERY,
-    size: tuple[int, int] = DEFAULT_SIZE,
-    episodes: int | None = None,
-    min_seconds: float = MIN_SECONDS,
-    progress=None,
-) -> RenderResult:
-    """Render one individual (defaults: last generation, its fittest) and replay-check it.
+@dataclass(frozen=True)
+class Video:
+    """How a body is filmed and replayed: the file format, at most ``frames`` frames of one
+    every ``every`` control steps at ``size`` pixels, ``episodes`` replayed for the returns
+    (None: td3.eval_episodes, at least MIN_EPISODES) from ``seed``, and an episode that ends
+    early filmed on to ``min_seconds``. Checked where it is made (RenderError, named as the
+    render command's options)."""
 
-    An episode that ends early is rendered on past its end to ``min_seconds`` of video (at
-    most ``frames`` frames), see the module's docstring. Raises RunDirError for a bad run
-    dir / generation / damaged files, RenderError for a bad individual, option, missing
-    OpenGL library or rendering failure. ``progress(message)``: told before the open-loop
-    check's compile (about a minute on 2 CPU cores the first time)."""
-    if fmt not in ("gif", "mp4"):
-        raise RenderError(f"--format: must be gif or mp4, got {fmt!r}")
-    if fmt == "mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
-        raise RenderError("--format mp4 needs imageio-ffmpeg (pip install imageio-ffmpeg); use --format gif")
-    if frames < 1 or every < 1 or min(size) < 16:
-        raise RenderError(f"--frames and --every must be >= 1 and the size >= 16x16, got {frames}, {every}, {size}")
-    if not min_seconds >= 0:
-        raise RenderError(f"--min-seconds: must be >= 0, got {min_seconds}")
-    if episodes is not None and episodes < 1:
-        raise RenderError(f"--episodes: must be >= 1, got {episodes}")
+    fmt: str = "gif"
+    frames: int = DEFAULT_FRAMES
+    seed: int = 0
+    every: int = DEFAULT_EVERY
+    size: tuple[int, int] = DEFAULT_SIZE
+    episodes: int | None = None
+    min_seconds: float = MIN_SECONDS
+
+    def __post_init__(self):
+        if self.fmt not in ("gif", "mp4"):
+            raise RenderError(f"--format: must be gif or mp4, got {self.fmt!r}")
+        if self.fmt == "mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
+            raise RenderError("--format mp4 needs imageio-ffmpeg (pip install imageio-ffmpeg); use --format gif")
+        if self.frames < 1 or self.every < 1 or min(self.size) < 16:
+            raise RenderError(f"--frames and --every must be >= 1 and the size >= 16x16, got {self.frames}, "
+                              f"{self.every}, {self.size}")
+        if not self.min_seconds >= 0:
+            raise RenderError(f"--min-seconds: must be >= 0, got {self.min_seconds}")
+        if self.episodes is not None and self.episodes < 1:
+            raise RenderError(f"--episodes: must be >= 1, got {self.episodes}")
+
+
+def render_individual(run_dir: str | os.PathLike, generation: int | None = None, individual: int | None = None,
+                      out_dir: str | None = None, video: Video = Video(), progress=None) -> RenderResult:
+    """Render one individual (defaults: last generation, its fittest) as ``video`` says, and
+    replay-check it.
+
+    An episode that ends early is rendered on past its end to ``video.min_seconds`` (at most
+    ``video.frames`` frames), see the module's docstring. Raises RunDirError for a bad run
+    dir / generation / damaged files, RenderError for a bad individual, missing OpenGL
+    library or rendering failure. ``progress(message)``: told before the open-loop check's
+    compile (about a minute on 2 CPU cores the first time)."""
+    fmt, frames, seed, every, size = video.fmt, video.frames, video.seed, video.every, video.size
+    episodes, min_seconds = video.episodes, video.min_seconds
     # The request first (run directory, generation, individual, output), then the OpenGL
     # backend: a mistake in the request is what a user should hear about.
     run_dir = os.fspath(run_dir)
@@ -354,19 +365,21 @@ class Animation:
 
 
 def animate(run_dir: str | os.PathLike, gen: int | None = None, ind: int | None = None, frames: int = 150,
-            size: tuple[int, int] = DEFAULT_SIZE, every: int = DEFAULT_EVERY, seed: int = 0,
-            episodes: int | None = None, progress=None) -> Animation:
+            progress=None, video: Video | None = None) -> Animation:
     """A GIF of one body's saved policy (default: the fittest of the last generation),
     through :func:`render_individual`, returned as bytes; nothing is left on disk. A body
     whose episode ends early is shown on past its end (``result.ending()`` says why).
+    ``video``, when given, sets frames, size, sampling, seed and episodes (``frames`` is then
+    unused; the format is GIF whatever it says); without it, the render command's defaults
+    with ``frames`` frames.
 
     ``result.check`` is the same replay check as the render command's: the same episodes
-    (``seed``; ``episodes`` default as ``render``'s), so the same numbers.
+    (``video.seed``; ``video.episodes`` default as ``render``'s), so the same numbers.
     (It once replayed one episode where ``render`` replayed the run's number: the two
     disagreed about the same body.)"""
+    video = Video(frames=frames) if video is None else replace(video, fmt="gif")
     with tempfile.TemporaryDirectory() as d:
-        res = render_individual(run_dir, gen, ind, out_dir=d, fmt="gif", frames=frames, seed=seed,
-                                every=every, size=size, episodes=episodes, progress=progress)
+        res = render_individual(run_dir, gen, ind, out_dir=d, video=video, progress=progress)
         with open(res.video, "rb") as f:
             gif = f.read()
     return Animation(gif, res)
