@@ -82,3 +82,24 @@ def test_the_command_line_imports_no_loop_until_it_trains():
                          env={**os.environ, "PYTHONPATH": ROOT})
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "[]", out.stdout
+
+
+def test_no_function_takes_more_than_8_parameters():
+    """Data travels as records (GenerationRecord, Video, Simulator + Wiring, a TrainState),
+    not as long argument lists: no function or method of the package takes more than 8."""
+    import ast
+
+    long = []
+    for folder, _, names in os.walk(PACKAGE):
+        for name in (n for n in names if n.endswith(".py")):
+            path = os.path.join(folder, name)
+            with open(path, encoding="utf-8") as f:
+                tree = ast.parse(f.read())
+            for node in ast.walk(tree):
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    a = node.args
+                    params = [*a.posonlyargs, *a.args, *a.kwonlyargs, *filter(None, (a.vararg, a.kwarg))]
+                    n = len([p for p in params if p.arg not in ("self", "cls")])
+                    if n > 8:
+                        long.append(f"{os.path.relpath(path, ROOT)}:{node.lineno} {node.name} ({n})")
+    assert not long, long
