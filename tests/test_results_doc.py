@@ -24,3 +24,20 @@ def test_a_block_that_drifted_is_found_and_rewritten():
     fixed = results_doc.rewrite(block)
     # one window for every side: the last evaluations all of them have (SB3 seed 0 ends at 190k)
     assert results_doc.stale(fixed) == [] and "steps 180000-190000" in fixed and "90000-100000" not in fixed
+
+
+def test_results_holds_the_current_tables_only():
+    """RESULTS.md keeps the current figures, at most 500 lines (issue 34); the history moves to the
+    dated files of benchmarks/results-log/, each listed in its README, whose copies of the blocks
+    carry a renamed marker, so that the only live blocks (checked above) are RESULTS.md's."""
+    with open(results_doc.RESULTS, encoding="utf-8") as f:
+        lines = f.read().splitlines()
+    assert len(lines) <= 500, f"benchmarks/RESULTS.md has {len(lines)} lines (at most 500: move history to results-log/)"
+    log = os.path.join(os.path.dirname(results_doc.RESULTS), "results-log")
+    with open(os.path.join(log, "README.md"), encoding="utf-8") as f:
+        index = f.read()
+    dated = sorted(n for n in os.listdir(log) if n != "README.md")
+    assert dated and all(n.endswith(".md") and f"({n})" in index for n in dated), (dated, "results-log/README.md")
+    for name in dated:
+        with open(os.path.join(log, name), encoding="utf-8") as f:
+            assert not results_doc.BLOCK.search(f.read()), f"results-log/{name} holds a live results_doc block"
