@@ -5,13 +5,14 @@
 
 For each population size P (E = 1, the faithful recipe: one update of batch 256 per env step)
 it times, in ms per sequential step of the whole population (the fastest of ``--repeats``
-calls of ``--steps`` steps, after a compile call; the whole step is train_throughput.measure's row):
+calls of ``--steps`` steps, after a compile call; the whole step is train_throughput.py's row,
+``common.measure_train``):
 
 * ``ours``: the whole ``train_chunk`` (collect + update), the Ant in its own fitted template;
 * ``ours env``: the env alone, ``env.step`` of the same template under ``lax.scan`` with the
   actor's output replaced by zeros (physics, observation and reward: what collection costs
   beyond the policy);
-* ``ours learner``: ``train_chunk`` on learner.py's ``LinearEnv`` at the Ant's observation
+* ``ours learner``: ``train_chunk`` on ``common.LinearEnv`` at the Ant's observation
   and action sizes (the env is a few vector ops, so this is the learner: sampling, critic and
   delayed actor steps, Adam, Polyak, the non-finite guards);
 * ``ours learner @27``: the same at Brax's Ant's observation size (27), i.e. what the
@@ -20,7 +21,7 @@ calls of ``--steps`` steps, after a compile call; the whole step is train_throug
 * ``brax env``: Brax's Ant (``brax.envs.get_environment("ant", backend="mjx")``) stepped alone
   under ``lax.scan`` with zero actions.
 
-and XLA's cost analysis of one update of one agent (``learner.update_cost``: FLOPs averaged
+and XLA's cost analysis of one update of one agent (``common.update_cost``: FLOPs averaged
 over a policy-delay cycle) at both observation sizes. The sums need not add up exactly (the
 parts are separate programs), but they say which part to work on. Needs the peer extra
 (``pip install -e .[peer]``) for the rejax and Brax rows.
@@ -35,22 +36,16 @@ show on a busy CPU what a change does; the copies tell whether the replay is cop
 from __future__ import annotations
 
 import argparse
-import os
 import re
-import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # the other benchmarks
+import evojax_morph  # noqa: F401  (XLA:CPU workarounds)
+import jax
+import jax.numpy as jnp
 
-import evojax_morph  # noqa: E402,F401  (XLA:CPU workarounds)
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
+from evojax_morph.td3.config import TD3Config
 
-from evojax_morph.td3.config import TD3Config  # noqa: E402
-from learner import LinearEnv, _Body, time_chunks, update_cost  # noqa: E402
-from physics import PRESETS  # noqa: E402
-from train_throughput import make_env, measure, population  # noqa: E402
+from common import PRESETS, LinearEnv, linear_bodies, measure_train, population, time_chunks, train_env, update_cost
 
 
 def time_scan(step, state, steps: int, repeats: int) -> float:
@@ -85,7 +80,7 @@ def brax_env_ms(pop: int, steps: int, repeats: int) -> float:
 
 def learner_ms(cfg: TD3Config, pop: int, obs: int, act: int, steps: int, repeats: int) -> float:
     env = LinearEnv(observation_size=obs, action_size=act)
-    bodies = _Body(jnp.ones((pop, act)), jnp.linspace(0.5, 1.5, pop)[:, None])
+    bodies = linear_bodies(pop, act)
     _, _, _, _, walls = time_chunks(env, cfg, bodies, steps, repeats)
     return 1e3 * min(walls) / steps
 
@@ -110,7 +105,7 @@ def print_hlo(env, cfg: TD3Config, pop: int, steps: int) -> None:
     obs, act = env.observation_size, env.action_size
     programs = {"ours": (env, env.bodies(population(pop, "ant"))),
                 "learner": (LinearEnv(observation_size=obs, action_size=act),
-                            _Body(jnp.ones((pop, act)), jnp.linspace(0.5, 1.5, pop)[:, None]))}
+                            linear_bodies(pop, act))}
     cols = ("instructions", "fusions", "copies", "custom-calls", "MFLOP", "MB")
     print(f"  optimised HLO of train_chunk ({steps} vector steps, P = {pop}):")
     print(f"  {'program':>8} " + " ".join(f"{c:>12}" for c in cols))
@@ -126,13 +121,13 @@ def main() -> None:
     p.add_argument("--rejax-steps", type=int, default=1000, help="env steps per agent per timed rejax call")
     p.add_argument("--repeats", type=int, default=2)
     p.add_argument("--buffer", type=int, default=50_000, help="replay per agent, both sides")
-    p.add_argument("--physics", default="default", choices=sorted(PRESETS), help="our physics (physics.py's presets)")
+    p.add_argument("--physics", default="default", choices=sorted(PRESETS), help="our physics (common.PRESETS)")
     p.add_argument("--no-rejax", action="store_true", help="only our rows (no peer extra needed)")
     p.add_argument("--hlo", action="store_true", help="also the optimised HLO's counts of our two programs, per P")
     a = p.parse_args()
 
     cfg = TD3Config(warmup_steps=0, num_envs=1, buffer_size=a.buffer)
-    env = make_env("ant", None, a.pop, PRESETS[a.physics] or None)
+    env = train_env("ant", None, a.pop, PRESETS[a.physics] or None)
     obs, act = env.observation_size, env.action_size
     print(f"device: {jax.default_backend()} | jax {jax.__version__} | our physics {a.physics} "
           f"(Ant template nv {env.layout.nv}, observation {obs}, action {act}) | buffer {a.buffer}")
@@ -142,7 +137,7 @@ def main() -> None:
     print(f"{'P':>4} {'ours':>8} {'ours env':>9} {'learner':>8} {'lrn @27':>8} {'rejax':>8} {'brax env':>9} "
           f"{'x rejax':>8}   ms per sequential step of all P bodies")
     for pop in a.pop:
-        row = {"ours": measure(env, cfg, pop, a.steps, "ant")["seq_step_ms"]}  # train_throughput's own row
+        row = {"ours": measure_train(env, cfg, pop, a.steps, "ant")["seq_step_ms"]}  # train_throughput's own row
         row["ours env"] = ours_env_ms(env, pop, a.steps, a.repeats)
         row["learner"] = learner_ms(cfg, pop, obs, act, a.steps, a.repeats)
         row["lrn @27"] = learner_ms(cfg, pop, 27, act, a.steps, a.repeats)

@@ -24,14 +24,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # the other benchmarks
-
-from parity import build, parse_sets  # noqa: E402
+from common import build, parse_sets
 
 
 def timed(fn, state, bodies, repeats: int, chained: bool):

@@ -4,7 +4,7 @@ For a fixed set of genomes (tests/test_env.py's mixed population: the Ant, a cap
 with ball joints, a sphere with unrestricted hinges, a ball-only body; the five- and
 six-legged examples with mixed joints, ``genome.examples_many_legs()``; as a diagnostic,
 the Ant with every joint range removed; with ``--random N``, N random genomes of 5-6 legs)
-and every physics preset of ``benchmarks/physics.py``, three trajectories are run from the
+and every physics preset (``common.PRESETS``, physics.py's ``--physics``), three trajectories are run from the
 noise-free initial pose with the same random slot actions (numpy ``default_rng(seed)``,
 uniform in [-1, 1], one row per control step, the same sequence for every genome, masked by
 ``bodies.action_mask``; ``--sequences K`` runs seeds ``--seed`` .. ``--seed`` + K - 1, all in
@@ -43,55 +43,30 @@ import argparse
 import dataclasses
 import json
 import math
-import os
 import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import jax  # noqa: E402
+import jax
 
 if "--x64" in sys.argv:  # must happen before any array is made
     jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
-import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from mujoco import mjx  # noqa: E402
 
 from evojax_morph.sim import cpu  # noqa: E402
 from evojax_morph.body import genome as G  # noqa: E402
-from evojax_morph.body import mjcf  # noqa: E402
 from evojax_morph.sim.cpu import CpuEnv  # noqa: E402
 from evojax_morph.tasks.config import EnvConfig  # noqa: E402
 from evojax_morph.sim.env import MorphEnv  # noqa: E402
 
-from physics import PRESETS, device_line, make_physics, parse_preset, physics_label, versions  # noqa: E402
+from common import (GENOMES, PRESETS, device_line, make_physics, parse_preset, physics_label,  # noqa: E402
+                    run_cpu, run_cpu_padded, versions)
 
 S = G.Segment
 CHECK_TIMES = (0.5, 1.0, 2.0)
 GAP_MM = 1.0
-
-
-def mixed_population() -> list[G.Genome]:
-    return G.examples()
-
-
-def without_limits(g: G.Genome) -> G.Genome:
-    legs = tuple(G.Leg(l.attach, tuple(dataclasses.replace(s, range=None) for s in l.segments)) for l in g.legs)
-    return G.Genome(g.body, legs)
-
-
-GENOMES = {
-    "ant": lambda: mixed_population()[0],
-    "capsule-ball": lambda: mixed_population()[1],
-    "sphere-hinge": lambda: mixed_population()[2],
-    "ball-only": lambda: mixed_population()[3],
-    "five-legs": lambda: G.examples_many_legs()[0],
-    "six-legs": lambda: G.examples_many_legs()[1],
-    "ant-nolimits": lambda: without_limits(G.ant()),  # diagnostic: are the Ant's joint limits the cause?
-}
 
 
 def random_many_legs(n: int, seed: int) -> list[G.Genome]:
@@ -158,57 +133,6 @@ def run_mjx_own(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, lift: float = 
     t0 = time.perf_counter()
     pos, finite = jax.jit(jax.vmap(rollout, in_axes=1, out_axes=1))(jnp.asarray(actions, dtype))
     return np.asarray(pos), np.asarray(finite), time.perf_counter() - t0
-
-
-def _limit_active(m, d) -> bool:
-    return bool(np.any(d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT))
-
-
-def _bad(m, d) -> bool:
-    return (not np.all(np.isfinite(d.qpos))) or d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
-
-
-def run_cpu(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, qpos_eps: dict | None = None):
-    """The per-genome model via CpuEnv, qpos[i] moved by eps for each {i: eps} at t = 0.
-    actions (T, slots) -> (T+1, 3), ok, first limit time."""
-    w = CpuEnv(g, cfg)
-    w.reset()
-    if qpos_eps:
-        for i, eps in qpos_eps.items():
-            w.data.qpos[i] += eps
-        mujoco.mj_forward(w.model, w.data)
-    pos, ok, t_lim = [w.data.qpos[:3].copy()], True, None
-    for t, a in enumerate(actions):
-        w.step(a)
-        pos.append(w.data.qpos[:3].copy())
-        ok &= not _bad(w.model, w.data)
-        if t_lim is None and _limit_active(w.model, w.data):
-            t_lim = (t + 1) * cfg.dt
-    return np.array(pos), ok, t_lim
-
-
-def run_cpu_padded(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, lift: float = 0.0):
-    """The padded template model of the genome in CPU MuJoCo. actions (T, slots) -> (T+1, 3), ok."""
-    m = mjcf.compile_model(g, cfg.physics, cfg.capacity)
-    d = mujoco.MjData(m)
-    d.qpos[:] = cpu.init_qpos(m)
-    d.qpos[2] += lift
-    mujoco.mj_forward(m, d)
-    slot_act = {}
-    for i, leg in enumerate(g.legs):
-        for j, seg in enumerate(leg.segments):
-            name = f"leg{i}_seg{j}_{'hinge' if seg.joint == 'hinge' else 'ball'}"
-            slot_act[i * cfg.capacity.max_segments + j] = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
-    pos, ok = [d.qpos[:3].copy()], True
-    for a in actions:
-        d.ctrl[:] = 0.0
-        for s, aid in slot_act.items():
-            d.ctrl[aid] = np.clip(a[s], -1, 1)
-        for _ in range(cfg.frame_skip):
-            mujoco.mj_step(m, d)
-        pos.append(d.qpos[:3].copy())
-        ok &= not _bad(m, d)
-    return np.array(pos), ok
 
 
 # -- report -------------------------------------------------------------------------------

@@ -1,12 +1,12 @@
 """What padding does to the dynamics, told apart from what any tiny perturbation does.
 
 For each example genome (``genome.examples()`` and ``genome.examples_many_legs()``, i.e.
-fidelity.py's genomes but the diagnostic one) and each solver setting, both models run in
+``common.GENOMES``, fidelity.py's, but the diagnostic one) and each solver setting, both models run in
 CPU MuJoCo (float64) from the same start with the same random slot actions (``--seeds``
 sequences, numpy ``default_rng(1000 + i)``, uniform in [-1, 1], one per control step):
 
 * the genome's own MJCF (``CpuEnv``) and the padded template MJCF
-  (``benchmarks/fidelity.py``'s ``run_cpu_padded``): the torso gap at 0.5 s is "padding";
+  (``common.run_cpu_padded``, as fidelity.py runs it): the torso gap at 0.5 s is "padding";
 * the genome's own MJCF against itself with one hinge moved by ``--eps`` rad at t = 0 (each
   hinge in turn; the largest gap counts): the torso gap at 0.5 s is "perturbed", how far
   the task itself amplifies a tiny change.
@@ -24,20 +24,16 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
 import sys
 
 import mujoco
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from evojax_morph.body import genome as G
+from evojax_morph.sim.cpu import CpuEnv
+from evojax_morph.tasks.config import EnvConfig
 
-from evojax_morph.body import genome as G  # noqa: E402
-from evojax_morph.sim.cpu import CpuEnv  # noqa: E402
-from evojax_morph.tasks.config import EnvConfig  # noqa: E402
-
-from fidelity import GENOMES, run_cpu, run_cpu_padded  # noqa: E402
+from common import GENOMES, run_cpu, run_cpu_padded
 
 HORIZON_S = 0.5
 

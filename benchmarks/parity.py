@@ -60,8 +60,6 @@ import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
 HERE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "parity")
 TASKS = ("walk", "walk-ant-v5", "walk-ant-v4")
 PEERS = ("reference", "sb3")  # outside the project's TD3 (reference_td3.py is a separate PyTorch loop)
@@ -86,39 +84,7 @@ def task_dir(out: str | None, task: str) -> str:
 
 
 # ---------------------------------------------------------------------------------------
-# Our side
-
-
-def build(task: str, recipe: str, template: str, seeds: list[int], knobs: dict):
-    """(env, trainer, bodies, keys, cfg) of one Ant per seed; ``knobs``: TD3Config fields and
-    the env's episode_length, only to check the script at tiny sizes."""
-    import dataclasses
-
-    import jax
-
-    from evojax_morph.body import genome as G
-    from evojax_morph import tasks
-    from evojax_morph.body import template as T
-    from evojax_morph.sim.env import make_env
-    from evojax_morph.td3.config import TD3Config
-    from evojax_morph.td3.learner import make_population_train
-
-    knobs = dict(knobs)
-    env_fields = {k[4:]: knobs.pop(k) for k in list(knobs) if k.startswith("env.")}
-    if "episode_length" in knobs:
-        env_fields["episode_length"] = knobs.pop("episode_length")
-    env_cfg = tasks.get(task).default_config(**env_fields)
-    knobs = {k.removeprefix("td3."): v for k, v in knobs.items()}
-    if isinstance(knobs.get("hidden"), list):
-        knobs["hidden"] = tuple(knobs["hidden"])
-    cfg = TD3Config.fast(**knobs) if recipe == "fast" else TD3Config(**knobs)
-    ant = G.ant()
-    spec = T.grow(None, [ant], env_cfg.capacity, template)
-    env = make_env(env_cfg, spec)
-    trainer = make_population_train(env, cfg)
-    bodies = env.bodies([ant] * len(seeds))
-    keys = jax.numpy.stack([jax.random.key(s) for s in seeds])
-    return env, trainer, bodies, keys, cfg
+# Our side (its env, trainer, bodies and keys: common.build)
 
 
 def _leaves(state) -> tuple[list[str], list]:
@@ -197,6 +163,8 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
     ``max_wall`` stopped it first (run it again to continue). The state is saved every
     ``save_every`` evaluations and at the end (0: never, e.g. a GPU call whose disk is gone after)."""
     import jax
+
+    from common import build  # JAX and the package: not imported by compare and plot
 
     t_start = time.time()
     knobs = knobs or {}
@@ -502,21 +470,6 @@ def plot(root: str, path: str) -> None:
     print(f"wrote {path}")
 
 
-def parse_sets(parser, items: list[str]) -> dict:
-    """``["td3.tau=0.005", "env.contact_forces=false"]`` -> {"td3.tau": 0.005, ...}; a VALUE that
-    is not JSON is taken as a string."""
-    out = {}
-    for item in items:
-        name, eq, text = item.partition("=")
-        if not eq or name.split(".")[0] not in ("td3", "env") or name.count(".") != 1:
-            parser.error(f"--set {item!r}: expected td3.FIELD=VALUE or env.FIELD=VALUE")
-        try:
-            out[name] = json.loads(text)
-        except json.JSONDecodeError:
-            out[name] = text
-    return out
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -552,6 +505,8 @@ def main(argv=None) -> int:
     g.add_argument("--out", default=os.path.join(HERE, "parity.png"))
     a = p.parse_args(argv)
     if a.cmd == "ours":
+        from common import parse_sets
+
         knobs = {k: getattr(a, k) for k in CHECK_KNOBS if getattr(a, k) is not None}
         knobs.update(parse_sets(p, a.set))
         return run_ours(a.task, a.recipe, a.template, a.steps, a.seeds, task_dir(a.out, a.task),

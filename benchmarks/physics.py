@@ -39,117 +39,24 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib.metadata
 import json
-import os
 import statistics
 import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import jax
+import jax.numpy as jnp
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+from evojax_morph.body import genome as G
+from evojax_morph.body import mjcf
+from evojax_morph.body import template as T
+from evojax_morph.tasks.config import EnvConfig
+from evojax_morph.sim.env import MorphEnv
 
-from evojax_morph.evolve import operators  # noqa: E402
-from evojax_morph.evolve import config as evolve_config  # noqa: E402
-from evojax_morph.body import genome as G  # noqa: E402
-from evojax_morph.body import mjcf  # noqa: E402
-from evojax_morph.body import template as T  # noqa: E402
-from evojax_morph.tasks.config import EnvConfig  # noqa: E402
-from evojax_morph.sim.env import MorphEnv  # noqa: E402
+from common import (PRESETS, compiled_cost, device_line, make_physics, mixed_genomes, parse_preset, physics_label,
+                    versions)
 
-# -- physics presets (shared with benchmarks/fidelity.py) ----------------------------------
-
-# Each preset is a set of mjcf.Physics overrides on top of EnvConfig's default physics.
-PRESETS: dict[str, dict] = {
-    "default": {},  # EnvConfig's (at the time of writing: Euler, Newton 4/8, elliptic cones)
-    "rk4": {"integrator": "RK4"},
-    "newton1": {"solver": "Newton", "iterations": 1, "ls_iterations": 4},
-    "newton8": {"solver": "Newton", "iterations": 8, "ls_iterations": 16},
-    "cg4": {"solver": "CG", "iterations": 4, "ls_iterations": 8},
-}
-
-_KNOB_TYPES = {f.name: f.type for f in dataclasses.fields(mjcf.Physics)}
-
-
-def _parse_value(key: str, text: str):
-    if key not in _KNOB_TYPES:
-        raise argparse.ArgumentTypeError(f"unknown physics knob {key!r} (known: {', '.join(_KNOB_TYPES)})")
-    kind = str(_KNOB_TYPES[key])
-    if "bool" in kind:
-        if text.lower() not in ("1", "0", "true", "false", "yes", "no"):
-            raise argparse.ArgumentTypeError(f"{key}: expected a boolean, got {text!r}")
-        return text.lower() in ("1", "true", "yes")
-    if "int" in kind:
-        return int(text)
-    if "float" in kind:
-        return float(text)
-    return text
-
-
-def parse_preset(spec: str) -> tuple[str, dict]:
-    """``NAME`` (a known preset) or ``NAME=k=v,k=v`` (a custom one)."""
-    if "=" not in spec:
-        if spec not in PRESETS:
-            raise argparse.ArgumentTypeError(f"unknown preset {spec!r} (known: {', '.join(PRESETS)}; or NAME=k=v,...)")
-        return spec, dict(PRESETS[spec])
-    name, body = spec.split("=", 1)
-    knobs = {}
-    for item in filter(None, body.split(",")):
-        if "=" not in item:
-            raise argparse.ArgumentTypeError(f"preset {name!r}: expected k=v, got {item!r}")
-        k, v = item.split("=", 1)
-        knobs[k.strip()] = _parse_value(k.strip(), v.strip())
-    return name, knobs
-
-
-def make_physics(knobs: dict, self_collision: bool = False, cone: str | None = None) -> mjcf.Physics:
-    """EnvConfig's default physics with a preset's knobs (and the command-line overrides)."""
-    extra = dict(knobs)
-    if self_collision:
-        extra["self_collision"] = True
-    if cone is not None:
-        extra["cone"] = cone
-    return dataclasses.replace(EnvConfig().physics, **extra)
-
-
-def physics_label(p: mjcf.Physics) -> str:
-    s = f"{p.integrator} {p.solver} {p.iterations}/{p.ls_iterations}"
-    if p.integrator == "Euler" and not p.eulerdamp:
-        s += " nodamp"
-    cone = getattr(p, "cone", "pyramidal")
-    return s + (" ell" if cone == "elliptic" else " pyr")
-
-
-def versions() -> str:
-    def v(pkg):
-        try:
-            return importlib.metadata.version(pkg)
-        except importlib.metadata.PackageNotFoundError:
-            return "?"
-
-    return (f"jax {jax.__version__}  jaxlib {v('jaxlib')}  mujoco {mujoco.__version__}  "
-            f"mujoco-mjx {v('mujoco-mjx')}  numpy {np.__version__}")
-
-
-def device_line() -> str:
-    d = jax.devices()[0]
-    return f"device: {d.device_kind} ({d.platform}, {jax.device_count()} device(s), using 1)"
-
-
-# -- populations --------------------------------------------------------------------------
-
-
-def mixed_genomes(pop: int, seed: int) -> list[G.Genome]:
-    """init_population on one generator, called again until there are ``pop`` genomes."""
-    rng = np.random.default_rng(seed)
-    out: list[G.Genome] = []
-    while len(out) < pop:
-        out += operators.init_population(rng, evolve_config.EvolveConfig())
-    return out[:pop]
+# -- populations (the presets, the mixed genomes: common.py) ------------------------------
 
 
 def make_env(physics: mjcf.Physics, contact_forces: bool, template: str, pop: int, seed: int) -> MorphEnv:
@@ -244,16 +151,6 @@ class Programs:
 # physics options, so the ratio is the cost of one compiled program for many bodies.
 
 
-def _cost(compiled) -> dict:
-    """XLA's cost analysis (FLOPs, bytes accessed) and the optimised HLO's instruction count."""
-    ca = compiled.cost_analysis()
-    ca = ca[0] if isinstance(ca, (list, tuple)) else (ca or {})
-    hlo = compiled.as_text() or ""
-    n_instr = sum(1 for line in hlo.splitlines() if " = " in line and not line.lstrip().startswith(("//", "HloModule")))
-    return {"flops": float(ca.get("flops", float("nan"))), "bytes": float(ca.get("bytes accessed", float("nan"))),
-            "hlo_instructions": n_instr}
-
-
 def bare_rollout(model, model_axis, pop: int, envs: int, steps: int, frame_skip: int):
     """Compiled K control steps of bare physics over a (pop, envs) batch of ``model``.
 
@@ -295,7 +192,7 @@ def bare_rollout(model, model_axis, pop: int, envs: int, steps: int, frame_skip:
     # analysis counts a loop body once, so the scan's own figures would not scale with K
     one_step = jax.vmap(jax.vmap(step_env, in_axes=(None, 0, 0)), in_axes=(model_axis, 0, 0))
     a0 = jnp.zeros((pop, envs, d0.ctrl.shape[-1]), jnp.float32)
-    cost = _cost(jax.jit(one_step).lower(model, d0, a0).compile())
+    cost = compiled_cost(jax.jit(one_step).lower(model, d0, a0).compile())
     return compiled, d0, compile_s, cost
 
 

@@ -31,22 +31,18 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
-import os
 import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import jax
+import jax.numpy as jnp
+import numpy as np
+from mujoco.mjx._src import solver as mjx_solver
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
-from mujoco.mjx._src import solver as mjx_solver  # noqa: E402
+from evojax_morph.tasks.config import EnvConfig
+from evojax_morph.sim.env import MorphEnv
 
-from evojax_morph.tasks.config import EnvConfig  # noqa: E402
-from evojax_morph.sim.env import MorphEnv  # noqa: E402
-
-from physics import _cost, device_line, mixed_genomes, versions  # noqa: E402
+from common import compiled_cost, device_line, mixed_genomes, versions
 
 
 def _select(keep, new, old):
@@ -89,7 +85,7 @@ def step_cost(genomes, it: int, ls: int, base: EnvConfig = EnvConfig()) -> dict:
     with unrolled(it):
         lowered = jax.jit(jax.vmap(lambda b, d: mjx.step(b.model, d))).lower(bodies, data)
     compiled = lowered.compile()
-    c = _cost(compiled)
+    c = compiled_cost(compiled)
     text = compiled.as_text() or ""
     P = len(genomes)
     return {"iterations": it, "ls_iterations": ls, "flops": c["flops"] / P, "bytes": c["bytes"] / P,

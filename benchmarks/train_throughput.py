@@ -41,85 +41,14 @@ and plotted, and the error is raised after.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
-import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import jax
 
-import jax  # noqa: E402
-import numpy as np  # noqa: E402
+from evojax_morph.td3.config import TD3Config
 
-from evojax_morph.evolve import operators  # noqa: E402
-from evojax_morph.evolve import config as evolve_config  # noqa: E402
-from evojax_morph.body import genome as G  # noqa: E402
-from evojax_morph.tasks.config import EnvConfig  # noqa: E402
-from evojax_morph.sim.env import MorphEnv, make_env as make_morph_env  # noqa: E402
-from evojax_morph.td3.config import TD3Config  # noqa: E402
-from evojax_morph.td3.replay import bytes_per_transition  # noqa: E402
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # the other benchmarks
-from learner import time_chunks  # noqa: E402
-
-
-def population(n: int, bodies: str = "mixed") -> list[G.Genome]:
-    """``n`` bodies: the Ant ``n`` times, or a mixed population (the seed's initial
-    distribution, seeds 0, 1, ... in turn)."""
-    if bodies == "ant":
-        return [G.ant()] * n
-    out, seed = [], 0
-    while len(out) < n:
-        out += operators.init_population(np.random.default_rng(seed), evolve_config.EvolveConfig())
-        seed += 1
-    return out[:n]
-
-
-def _memory_stats() -> dict | None:
-    try:
-        return jax.devices()[0].memory_stats()
-    except Exception:  # noqa: BLE001 - backends without it (CPU) return None or raise
-        return None
-
-
-def memory_per_body(chunk, state, bodies, pop: int, before: dict | None) -> dict:
-    """MiB of device memory per body, and how it was measured (module docstring)."""
-    m = chunk.lower(state, bodies).compile().memory_analysis()  # cached from the timed calls: no compile
-    compiled = m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes - m.alias_size_in_bytes
-    after, peak = _memory_stats(), "peak_bytes_in_use"
-    if before and after and after.get(peak, 0) > before.get(peak, 0):
-        used, source = after[peak] - before["bytes_in_use"], "peak"
-    else:
-        used, source = compiled, "compiled"
-    return {"mib_body": used / pop / 2**20, "mem_source": source, "mib_body_compiled": compiled / pop / 2**20}
-
-
-def make_env(bodies: str, template: str | None, pops, physics: dict | None = None) -> MorphEnv:
-    """The env the bodies are timed in: ``template`` fit (the template fitted to the largest
-    population's bodies: the Ant's own 4 x 2 hinges, nv 14, for ``--bodies ant``) or full (the
-    6 x 4 capacity template); default fit for the Ant, full for mixed bodies."""
-    from evojax_morph.body import template as T
-
-    cfg = EnvConfig()
-    if physics:  # a physics.py preset's mjcf.Physics overrides
-        cfg = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, **physics))
-    template = template or ("fit" if bodies == "ant" else "full")
-    return make_morph_env(cfg, T.grow(None, population(max(pops), bodies), cfg.capacity, template))
-
-
-def measure(env, cfg: TD3Config, pop: int, steps: int, kind: str = "mixed") -> dict:
-    before = _memory_stats()
-    bodies = env.bodies(population(pop, kind))
-    chunk, state, _, compile_s, walls = time_chunks(env, cfg, bodies, steps, 2)
-    wall = min(walls)
-    return {
-        "pop": pop, "envs": cfg.num_envs, "batch": cfg.batch_size, "updates/vstep": cfg.updates_per_vector_step,
-        "compile_s": compile_s, "seq_step_ms": 1e3 * wall / steps,
-        "agent_steps_s": pop * cfg.num_envs * steps / wall,
-        "agent_updates_s": pop * cfg.updates_per_vector_step * steps / wall,
-        **memory_per_body(chunk, state, bodies, pop, before),
-        "replay_mib_body": cfg.buffer_size * bytes_per_transition(env.observation_size, env.action_size, cfg) / 2**20,
-    }
+from common import measure_train, parse_preset, physics_label, train_env
 
 
 def plot(rows: list[dict], path: str, ref: float | None, title: str) -> None:
@@ -160,7 +89,7 @@ def main() -> None:
     p.add_argument("--bodies", choices=("mixed", "ant"), default="mixed",
                    help="a mixed population (the seed's initial bodies) or the Ant P times")
     p.add_argument("--physics", default="default", metavar="PRESET",
-                   help="physics.py's presets (default, newton1, ...) or NAME=k=v,k=v: mjcf.Physics overrides")
+                   help="a preset of common.PRESETS (default, newton1, ...) or NAME=k=v,k=v: mjcf.Physics overrides")
     p.add_argument("--template", choices=("fit", "full"), default=None,
                    help="the template fitted to the bodies or the 6x4 capacity one (default: fit for the Ant, "
                         "full for mixed bodies)")
@@ -187,9 +116,7 @@ def main() -> None:
         import rejax_td3  # imported up front so a missing optional extra fails before any compile
 
     print(f"device: {jax.devices()[0].device_kind} | jax {jax.__version__} | mujoco {mujoco.__version__}")
-    from physics import parse_preset, physics_label
-
-    env = make_env(args.bodies, args.template, args.pop, parse_preset(args.physics)[1])
+    env = train_env(args.bodies, args.template, args.pop, parse_preset(args.physics)[1])
     print(f"bodies: {args.bodies}, template {env.spec} (nv {env.layout.nv}, observation {env.observation_size}, "
           f"action {env.action_size}), physics {physics_label(env.cfg.physics)}")
     rows = []
@@ -199,7 +126,7 @@ def main() -> None:
         for E in args.envs:
             cfg = TD3Config(warmup_steps=0, num_envs=E, buffer_size=args.buffer)
             for P in args.pop:
-                rows.append(("faithful", measure(env, cfg, P, args.steps, args.bodies)))
+                rows.append(("faithful", measure_train(env, cfg, P, args.steps, args.bodies)))
                 print(rows[-1], flush=True)
                 if args.rejax and E == args.envs[0]:
                     # right after ours, so a run cut short by a timeout still has whole pairs
@@ -209,7 +136,7 @@ def main() -> None:
         if args.fast:
             cfg = TD3Config.fast(warmup_steps=0, buffer_size=args.buffer)
             for P in args.pop:
-                rows.append(("fast", measure(env, cfg, P, args.steps, args.bodies)))
+                rows.append(("fast", measure_train(env, cfg, P, args.steps, args.bodies)))
                 print(rows[-1], flush=True)
     except Exception as e:  # noqa: BLE001 - e.g. out of memory at the largest P: keep the rows measured
         failed = e

@@ -1,0 +1,436 @@
+"""What the benchmark scripts share: the one module of ``benchmarks/`` that the others import.
+
+A script imports its helpers from here (``from common import ...``: the script's own folder is
+on ``sys.path`` when it runs as ``python benchmarks/X.py``), never another script's names; the
+package comes installed (``pip install -e .``) or from ``PYTHONPATH`` (``gpu_session.sh``).
+``tests/test_layers.py`` holds the rule. Every name here is public, and this module imports
+no other script.
+
+* versions and the device: ``versions``, ``device_line``;
+* physics presets (physics.py's ``--physics``, also fidelity.py's, train_throughput.py's and
+  breakdown.py's): ``PRESETS``, ``parse_preset``, ``make_physics``, ``physics_label``;
+* XLA's cost of a compiled program: ``compiled_cost``;
+* populations: ``mixed_genomes`` (one generator), ``population`` (seeds 0, 1, ... or the Ant);
+* the learner alone on a linear env: ``LinearEnv``, ``linear_bodies``, ``time_chunks``,
+  ``update_cost`` (learner_flops.py, breakdown.py, train_throughput.py);
+* a training chunk's throughput and memory: ``train_env``, ``measure_train``
+  (train_throughput.py, breakdown.py);
+* one genome in CPU MuJoCo, own or padded model: ``GENOMES``, ``run_cpu``, ``run_cpu_padded``
+  (fidelity.py, padding.py);
+* our side of the learning parity: ``build``, ``parse_sets`` (parity.py, eval_share.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib.metadata
+import json
+import time
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from flax import struct
+
+from evojax_morph.body import genome as G
+from evojax_morph.body import mjcf
+from evojax_morph.evolve import config as evolve_config
+from evojax_morph.evolve import operators
+from evojax_morph.sim.cpu import CpuEnv, init_qpos
+from evojax_morph.sim.env import POPULATION, MorphEnv
+from evojax_morph.tasks.config import EnvConfig
+from evojax_morph.td3 import replay
+from evojax_morph.td3.config import TD3Config
+from evojax_morph.td3.learner import Learner, Updates
+from evojax_morph.td3.networks import init_agent, make_networks
+from evojax_morph.td3.state import state_axes
+
+# -- versions and the device --------------------------------------------------------------
+
+
+def versions() -> str:
+    def v(pkg):
+        try:
+            return importlib.metadata.version(pkg)
+        except importlib.metadata.PackageNotFoundError:
+            return "?"
+
+    return (f"jax {jax.__version__}  jaxlib {v('jaxlib')}  mujoco {mujoco.__version__}  "
+            f"mujoco-mjx {v('mujoco-mjx')}  numpy {np.__version__}")
+
+
+def device_line() -> str:
+    d = jax.devices()[0]
+    return f"device: {d.device_kind} ({d.platform}, {jax.device_count()} device(s), using 1)"
+
+
+# -- physics presets ------------------------------------------------------------------------
+
+# Each preset is a set of mjcf.Physics overrides on top of EnvConfig's default physics.
+PRESETS: dict[str, dict] = {
+    "default": {},  # EnvConfig's (at the time of writing: Euler, Newton 4/8, elliptic cones)
+    "rk4": {"integrator": "RK4"},
+    "newton1": {"solver": "Newton", "iterations": 1, "ls_iterations": 4},
+    "newton8": {"solver": "Newton", "iterations": 8, "ls_iterations": 16},
+    "cg4": {"solver": "CG", "iterations": 4, "ls_iterations": 8},
+}
+
+KNOB_TYPES = {f.name: f.type for f in dataclasses.fields(mjcf.Physics)}
+
+
+def parse_knob(key: str, text: str):
+    """The value of one ``mjcf.Physics`` field ``key`` written as ``text``."""
+    if key not in KNOB_TYPES:
+        raise argparse.ArgumentTypeError(f"unknown physics knob {key!r} (known: {', '.join(KNOB_TYPES)})")
+    kind = str(KNOB_TYPES[key])
+    if "bool" in kind:
+        if text.lower() not in ("1", "0", "true", "false", "yes", "no"):
+            raise argparse.ArgumentTypeError(f"{key}: expected a boolean, got {text!r}")
+        return text.lower() in ("1", "true", "yes")
+    if "int" in kind:
+        return int(text)
+    if "float" in kind:
+        return float(text)
+    return text
+
+
+def parse_preset(spec: str) -> tuple[str, dict]:
+    """``NAME`` (a known preset) or ``NAME=k=v,k=v`` (a custom one)."""
+    if "=" not in spec:
+        if spec not in PRESETS:
+            raise argparse.ArgumentTypeError(f"unknown preset {spec!r} (known: {', '.join(PRESETS)}; or NAME=k=v,...)")
+        return spec, dict(PRESETS[spec])
+    name, body = spec.split("=", 1)
+    knobs = {}
+    for item in filter(None, body.split(",")):
+        if "=" not in item:
+            raise argparse.ArgumentTypeError(f"preset {name!r}: expected k=v, got {item!r}")
+        k, v = item.split("=", 1)
+        knobs[k.strip()] = parse_knob(k.strip(), v.strip())
+    return name, knobs
+
+
+def make_physics(knobs: dict, self_collision: bool = False, cone: str | None = None) -> mjcf.Physics:
+    """EnvConfig's default physics with a preset's knobs (and the command-line overrides)."""
+    extra = dict(knobs)
+    if self_collision:
+        extra["self_collision"] = True
+    if cone is not None:
+        extra["cone"] = cone
+    return dataclasses.replace(EnvConfig().physics, **extra)
+
+
+def physics_label(p: mjcf.Physics) -> str:
+    s = f"{p.integrator} {p.solver} {p.iterations}/{p.ls_iterations}"
+    if p.integrator == "Euler" and not p.eulerdamp:
+        s += " nodamp"
+    cone = getattr(p, "cone", "pyramidal")
+    return s + (" ell" if cone == "elliptic" else " pyr")
+
+
+# -- XLA's cost -----------------------------------------------------------------------------
+
+
+def compiled_cost(compiled) -> dict:
+    """XLA's cost analysis (FLOPs, bytes accessed) and the optimised HLO's instruction count."""
+    ca = compiled.cost_analysis()
+    ca = ca[0] if isinstance(ca, (list, tuple)) else (ca or {})
+    hlo = compiled.as_text() or ""
+    n_instr = sum(1 for line in hlo.splitlines() if " = " in line and not line.lstrip().startswith(("//", "HloModule")))
+    return {"flops": float(ca.get("flops", float("nan"))), "bytes": float(ca.get("bytes accessed", float("nan"))),
+            "hlo_instructions": n_instr}
+
+
+# -- populations ----------------------------------------------------------------------------
+
+
+def mixed_genomes(pop: int, seed: int) -> list[G.Genome]:
+    """init_population on one generator, called again until there are ``pop`` genomes."""
+    rng = np.random.default_rng(seed)
+    out: list[G.Genome] = []
+    while len(out) < pop:
+        out += operators.init_population(rng, evolve_config.EvolveConfig())
+    return out[:pop]
+
+
+def population(n: int, bodies: str = "mixed") -> list[G.Genome]:
+    """``n`` bodies: the Ant ``n`` times, or a mixed population (the seed's initial
+    distribution, seeds 0, 1, ... in turn)."""
+    if bodies == "ant":
+        return [G.ant()] * n
+    out, seed = [], 0
+    while len(out) < n:
+        out += operators.init_population(np.random.default_rng(seed), evolve_config.EvolveConfig())
+        seed += 1
+    return out[:n]
+
+
+# -- the learner alone: a linear env ----------------------------------------------------------
+
+
+@struct.dataclass
+class LinearBody:
+    action_mask: jax.Array
+    gain: jax.Array
+
+
+@struct.dataclass
+class LinearState:
+    obs: jax.Array
+    reward: jax.Array
+    done: jax.Array
+    info: dict
+    metrics: dict
+    t: jax.Array
+
+
+@dataclass(frozen=True)
+class LinearEnv:
+    """obs' = 0.9 obs + gain * pad(action); reward = obs'[0]; truncation every 1000."""
+
+    observation_size: int = 100
+    action_size: int = 18
+
+    def reset(self, body, keys):
+        e = keys.shape[0]
+        obs = jax.vmap(lambda k: 0.1 * jax.random.normal(k, (self.observation_size,)))(keys)
+        z = jnp.zeros((e,))
+        return LinearState(obs, z, z, {"truncation": z, "final_obs": obs}, {}, jnp.zeros((e,), int))
+
+    def step(self, body, s, action):
+        a = jnp.zeros_like(s.obs).at[:, : self.action_size].set(action * body.action_mask)
+        obs = 0.9 * s.obs + body.gain * a
+        t = s.t + 1
+        done = (t >= 1000).astype(jnp.float32)
+        return LinearState(jnp.where(done[:, None] > 0, 0.0, obs), obs[:, 0], done,
+                           {"truncation": done, "final_obs": obs}, {}, jnp.where(done > 0, 0, t))
+
+
+def linear_bodies(pop: int, action_size: int) -> LinearBody:
+    """``pop`` bodies of ``LinearEnv``: every slot moves, gains 0.5 to 1.5."""
+    return LinearBody(jnp.ones((pop, action_size)), jnp.linspace(0.5, 1.5, pop)[:, None])
+
+
+def time_chunks(env, cfg: TD3Config, bodies, steps: int, repeats: int, axes=None):
+    """Init a population (one row per body of ``bodies``) and time ``train_chunk`` of
+    ``steps`` vector steps, vmapped and jitted (the state donated off CPU), as the trainer
+    runs it. ``axes``: the state's vmap axes (default ``state_axes()``; 0 for plain vmap).
+    Returns (chunk, state, metrics of the last call, compile_s: init and the first call,
+    walls: the next ``repeats`` calls)."""
+    axes = state_axes() if axes is None else axes
+    learner = Learner(env, cfg)
+    init_fn = jax.jit(jax.vmap(lambda k, b: learner.init(k, b), out_axes=axes, axis_name=POPULATION))
+    chunk = jax.jit(
+        jax.vmap(lambda s, b: learner.train_chunk(s, b, steps), in_axes=(axes, 0), out_axes=(axes, 0),
+                 axis_name=POPULATION),
+        donate_argnums=(0,) if jax.default_backend() != "cpu" else (),
+    )
+    t = time.perf_counter()
+    state = init_fn(jax.random.split(jax.random.key(0), jax.tree.leaves(bodies)[0].shape[0]), bodies)
+    state, m = chunk(state, bodies)
+    jax.block_until_ready(state)
+    compile_s, walls = time.perf_counter() - t, []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        state, m = chunk(state, bodies)
+        jax.block_until_ready(state)
+        walls.append(time.perf_counter() - t)
+    return chunk, state, m, compile_s, walls
+
+
+def update_cost(cfg: TD3Config, obs_size: int, action_size: int) -> dict:
+    """XLA's cost of one TD3 update of one agent, averaged over a policy_delay cycle:
+    FLOPs, bytes accessed, and the optimised HLO's instruction count (of the update with the
+    delayed actor/target step). Visible on any backend, so a change shows without a GPU."""
+    nets = make_networks(cfg, action_size)
+    agent = init_agent(jax.random.PRNGKey(0), nets, obs_size)
+    updates = Updates(nets, cfg)
+    buf = replay.init_buffer(cfg.buffer_size, obs_size, action_size, cfg.storage_dtype)
+    buf = buf.replace(count=jnp.asarray(cfg.buffer_size, jnp.int32))
+    mask, key = jnp.ones((action_size,)), jax.random.PRNGKey(1)
+
+    def cost(actor_due: bool) -> dict:
+        fn = jax.jit(lambda a, b, k: updates.update(a, b, k, mask, None, actor_due=actor_due))
+        compiled = fn.lower(agent, buf, key).compile()
+        ca = compiled.cost_analysis()
+        ca = ca[0] if isinstance(ca, (list, tuple)) else ca  # older jax: one per device
+        hlo = sum(1 for line in compiled.as_text().splitlines() if " = " in line)
+        return {"flops": float(ca["flops"]), "bytes": float(ca.get("bytes accessed", float("nan"))), "hlo": hlo}
+
+    d = cfg.policy_delay
+    plain, delayed = cost(False), cost(True)
+    mean = {k: ((d - 1) * plain[k] + delayed[k]) / d for k in ("flops", "bytes")}
+    return {**mean, "hlo_instructions": delayed["hlo"]}
+
+
+# -- a training chunk: throughput and memory ----------------------------------------------------
+
+
+def memory_stats() -> dict | None:
+    try:
+        return jax.devices()[0].memory_stats()
+    except Exception:  # noqa: BLE001 - backends without it (CPU) return None or raise
+        return None
+
+
+def memory_per_body(chunk, state, bodies, pop: int, before: dict | None) -> dict:
+    """MiB of device memory per body, and how it was measured (train_throughput.py's docstring)."""
+    m = chunk.lower(state, bodies).compile().memory_analysis()  # cached from the timed calls: no compile
+    compiled = m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes - m.alias_size_in_bytes
+    after, peak = memory_stats(), "peak_bytes_in_use"
+    if before and after and after.get(peak, 0) > before.get(peak, 0):
+        used, source = after[peak] - before["bytes_in_use"], "peak"
+    else:
+        used, source = compiled, "compiled"
+    return {"mib_body": used / pop / 2**20, "mem_source": source, "mib_body_compiled": compiled / pop / 2**20}
+
+
+def train_env(bodies: str, template: str | None, pops, physics: dict | None = None) -> MorphEnv:
+    """The env the bodies are timed in: ``template`` fit (the template fitted to the largest
+    population's bodies: the Ant's own 4 x 2 hinges, nv 14, for ``--bodies ant``) or full (the
+    6 x 4 capacity template); default fit for the Ant, full for mixed bodies."""
+    from evojax_morph.body import template as T
+    from evojax_morph.sim.env import make_env
+
+    cfg = EnvConfig()
+    if physics:  # a preset's mjcf.Physics overrides (PRESETS)
+        cfg = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, **physics))
+    template = template or ("fit" if bodies == "ant" else "full")
+    return make_env(cfg, T.grow(None, population(max(pops), bodies), cfg.capacity, template))
+
+
+def measure_train(env, cfg: TD3Config, pop: int, steps: int, kind: str = "mixed") -> dict:
+    """One row of train_throughput.py: ``train_chunk`` of ``steps`` vector steps over ``pop``
+    bodies (``population(pop, kind)``), timed after a compile call (the faster of two)."""
+    before = memory_stats()
+    bodies = env.bodies(population(pop, kind))
+    chunk, state, _, compile_s, walls = time_chunks(env, cfg, bodies, steps, 2)
+    wall = min(walls)
+    return {
+        "pop": pop, "envs": cfg.num_envs, "batch": cfg.batch_size, "updates/vstep": cfg.updates_per_vector_step,
+        "compile_s": compile_s, "seq_step_ms": 1e3 * wall / steps,
+        "agent_steps_s": pop * cfg.num_envs * steps / wall,
+        "agent_updates_s": pop * cfg.updates_per_vector_step * steps / wall,
+        **memory_per_body(chunk, state, bodies, pop, before),
+        "replay_mib_body": cfg.buffer_size * replay.bytes_per_transition(env.observation_size, env.action_size, cfg)
+        / 2**20,
+    }
+
+
+# -- one genome in CPU MuJoCo ---------------------------------------------------------------
+
+
+def without_limits(g: G.Genome) -> G.Genome:
+    legs = tuple(G.Leg(l.attach, tuple(dataclasses.replace(s, range=None) for s in l.segments)) for l in g.legs)
+    return G.Genome(g.body, legs)
+
+
+# tests/test_env.py's mixed population (genome.examples()), the five- and six-legged examples
+GENOMES = {
+    "ant": lambda: G.examples()[0],
+    "capsule-ball": lambda: G.examples()[1],
+    "sphere-hinge": lambda: G.examples()[2],
+    "ball-only": lambda: G.examples()[3],
+    "five-legs": lambda: G.examples_many_legs()[0],
+    "six-legs": lambda: G.examples_many_legs()[1],
+    "ant-nolimits": lambda: without_limits(G.ant()),  # diagnostic: are the Ant's joint limits the cause?
+}
+
+
+def limit_active(m, d) -> bool:
+    return bool(np.any(d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT))
+
+
+def went_bad(m, d) -> bool:
+    """Non-finite, or MuJoCo C reset a bad acceleration."""
+    return (not np.all(np.isfinite(d.qpos))) or d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
+
+
+def run_cpu(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, qpos_eps: dict | None = None):
+    """The per-genome model via CpuEnv, qpos[i] moved by eps for each {i: eps} at t = 0.
+    actions (T, slots) -> (T+1, 3), ok, first limit time."""
+    w = CpuEnv(g, cfg)
+    w.reset()
+    if qpos_eps:
+        for i, eps in qpos_eps.items():
+            w.data.qpos[i] += eps
+        mujoco.mj_forward(w.model, w.data)
+    pos, ok, t_lim = [w.data.qpos[:3].copy()], True, None
+    for t, a in enumerate(actions):
+        w.step(a)
+        pos.append(w.data.qpos[:3].copy())
+        ok &= not went_bad(w.model, w.data)
+        if t_lim is None and limit_active(w.model, w.data):
+            t_lim = (t + 1) * cfg.dt
+    return np.array(pos), ok, t_lim
+
+
+def run_cpu_padded(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, lift: float = 0.0):
+    """The padded template model of the genome in CPU MuJoCo. actions (T, slots) -> (T+1, 3), ok."""
+    m = mjcf.compile_model(g, cfg.physics, cfg.capacity)
+    d = mujoco.MjData(m)
+    d.qpos[:] = init_qpos(m)
+    d.qpos[2] += lift
+    mujoco.mj_forward(m, d)
+    slot_act = {}
+    for i, leg in enumerate(g.legs):
+        for j, seg in enumerate(leg.segments):
+            name = f"leg{i}_seg{j}_{'hinge' if seg.joint == 'hinge' else 'ball'}"
+            slot_act[i * cfg.capacity.max_segments + j] = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+    pos, ok = [d.qpos[:3].copy()], True
+    for a in actions:
+        d.ctrl[:] = 0.0
+        for s, aid in slot_act.items():
+            d.ctrl[aid] = np.clip(a[s], -1, 1)
+        for _ in range(cfg.frame_skip):
+            mujoco.mj_step(m, d)
+        pos.append(d.qpos[:3].copy())
+        ok &= not went_bad(m, d)
+    return np.array(pos), ok
+
+
+# -- our side of the learning parity --------------------------------------------------------
+
+
+def build(task: str, recipe: str, template: str, seeds: list[int], knobs: dict):
+    """(env, trainer, bodies, keys, cfg) of one Ant per seed; ``knobs``: TD3Config fields and
+    the env's episode_length, only to check the script at tiny sizes."""
+    from evojax_morph import tasks
+    from evojax_morph.body import template as T
+    from evojax_morph.sim.env import make_env
+    from evojax_morph.td3.learner import make_population_train
+
+    knobs = dict(knobs)
+    env_fields = {k[4:]: knobs.pop(k) for k in list(knobs) if k.startswith("env.")}
+    if "episode_length" in knobs:
+        env_fields["episode_length"] = knobs.pop("episode_length")
+    env_cfg = tasks.get(task).default_config(**env_fields)
+    knobs = {k.removeprefix("td3."): v for k, v in knobs.items()}
+    if isinstance(knobs.get("hidden"), list):
+        knobs["hidden"] = tuple(knobs["hidden"])
+    cfg = TD3Config.fast(**knobs) if recipe == "fast" else TD3Config(**knobs)
+    ant = G.ant()
+    spec = T.grow(None, [ant], env_cfg.capacity, template)
+    env = make_env(env_cfg, spec)
+    trainer = make_population_train(env, cfg)
+    bodies = env.bodies([ant] * len(seeds))
+    keys = jax.numpy.stack([jax.random.key(s) for s in seeds])
+    return env, trainer, bodies, keys, cfg
+
+
+def parse_sets(parser, items: list[str]) -> dict:
+    """``["td3.tau=0.005", "env.contact_forces=false"]`` -> {"td3.tau": 0.005, ...}; a VALUE that
+    is not JSON is taken as a string."""
+    out = {}
+    for item in items:
+        name, eq, text = item.partition("=")
+        if not eq or name.split(".")[0] not in ("td3", "env") or name.count(".") != 1:
+            parser.error(f"--set {item!r}: expected td3.FIELD=VALUE or env.FIELD=VALUE")
+        try:
+            out[name] = json.loads(text)
+        except json.JSONDecodeError:
+            out[name] = text
+    return out
