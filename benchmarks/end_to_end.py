@@ -56,18 +56,16 @@ import tempfile
 import time
 from unittest import mock
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import jax
 
-import jax  # noqa: E402
-
-from evojax_morph.cli import train as cli  # noqa: E402
-from evojax_morph import config as C  # noqa: E402
-from evojax_morph import fields  # noqa: E402
-from evojax_morph import errors  # noqa: E402
-from evojax_morph.loop import progress  # noqa: E402
-from evojax_morph.store import rundir  # noqa: E402
-from evojax_morph.store import metrics as store_metrics  # noqa: E402
-from evojax_morph.loop import evolution as T  # noqa: E402
+from evojax_morph.cli import train as cli
+from evojax_morph import config as C
+from evojax_morph import fields
+from evojax_morph import errors
+from evojax_morph.loop import progress
+from evojax_morph.store import rundir
+from evojax_morph.store import metrics as store_metrics
+from evojax_morph.loop import evolution as T
 
 
 class OutOfTime(Exception):
@@ -278,8 +276,7 @@ def main(argv=None) -> int:
           f"persistent compilation cache: {os.environ.get('JAX_COMPILATION_CACHE_DIR') or 'off'}", flush=True)
     ref = None
     if args.reference_steps:
-        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-        import reference_td3
+        import reference_td3  # the peer, a sibling script: measured in this process
 
         ref = reference_td3.measure_steps_per_s(args.reference_steps, args.reference_device)
         print(f"reference loop: {ref:.1f} steps/s (torch on {args.reference_device})", flush=True)

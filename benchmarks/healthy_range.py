@@ -14,19 +14,16 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
 import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-from evojax_morph import config as C  # noqa: E402
-from evojax_morph.sim import cpu  # noqa: E402
-from evojax_morph.body import genome as G  # noqa: E402
-from evojax_morph.tasks import walk  # noqa: E402
-from evojax_morph.tasks.config import EnvConfig  # noqa: E402
-from evojax_morph.evolve.evolver import Evolver  # noqa: E402
+from evojax_morph import config as C
+from evojax_morph.sim import cpu
+from evojax_morph.body import genome as G
+from evojax_morph.tasks import walk
+from evojax_morph.tasks.config import EnvConfig
+from evojax_morph.evolve.evolver import Evolver
 
 
 def lasts(genome: G.Genome, cfg: EnvConfig) -> tuple[int, float]:

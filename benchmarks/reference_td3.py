@@ -32,17 +32,14 @@ from __future__ import annotations
 import argparse
 import copy
 import csv
-import os
 import sys
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-from evojax_morph.body import genome as G  # noqa: E402
-from evojax_morph.body import mjcf  # noqa: E402
-from evojax_morph.sim.cpu import init_qpos  # noqa: E402
+from evojax_morph.body import genome as G
+from evojax_morph.body import mjcf
+from evojax_morph.sim.cpu import init_qpos
 
 
 # --------------------------------------------------------------------------------------

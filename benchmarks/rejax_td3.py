@@ -55,15 +55,11 @@ workload", not as like for like:
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import jax
 
-import jax  # noqa: E402
-
-from evojax_morph.td3.config import TD3Config  # noqa: E402
+from evojax_morph.td3.config import TD3Config
 
 
 def _no_eval(algo, ts, rng):

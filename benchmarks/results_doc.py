@@ -32,8 +32,7 @@ BLOCK = re.compile(r"(<!-- results_doc: (?P<cmd>[^\n]*?) -->\n```text\n)(?P<out>
 
 def output(cmd: str) -> str:
     """What ``cmd`` (``parity.py compare ...``) prints, run in this process."""
-    sys.path.insert(0, HERE)
-    import parity
+    import parity  # a sibling, on sys.path as this script's folder (tests/test_results_doc.py puts it there)
 
     argv = shlex.split(cmd)
     if argv[:2] != ["parity.py", "compare"]:

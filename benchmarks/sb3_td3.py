@@ -70,7 +70,6 @@ def model_xml(model: str, cone: str | None, physics: str = "own") -> str | None:
 
     if model == "gymnasium" and physics == "own" and cone in (None, "pyramidal"):
         return None
-    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     from evojax_morph.body import genome, mjcf
     from evojax_morph.tasks.config import EnvConfig
 
@@ -105,7 +104,6 @@ def mjx_ant(weights: str):
     import jax
     import jax.numpy as jnp
 
-    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     from evojax_morph.body import genome
     from evojax_morph.sim import brax_env
 

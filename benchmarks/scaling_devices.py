@@ -26,15 +26,14 @@ import os
 import sys
 import time
 
+import jax
+import numpy as np
+
+from evojax_morph.td3 import sharding as shard
+from evojax_morph.td3.config import TD3Config
+from evojax_morph.td3.learner import make_population_train
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-
-import jax  # noqa: E402
-import numpy as np  # noqa: E402
-
-from evojax_morph.td3 import sharding as shard  # noqa: E402
-from evojax_morph.td3.config import TD3Config  # noqa: E402
-from evojax_morph.td3.learner import make_population_train  # noqa: E402
 
 
 def walk_setup(pop: int, tiny: bool):
@@ -57,8 +56,13 @@ def walk_setup(pop: int, tiny: bool):
 
 
 def toy_setup(pop: int, tiny: bool):
-    sys.path.insert(0, os.path.join(ROOT, "tests"))
-    from toy_env import ToyEnv, make_body, stack_bodies
+    # the tests' toy env, loaded from its file (tests/ is no package and not on sys.path)
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("toy_env", os.path.join(ROOT, "tests", "toy_env.py"))
+    toy = sys.modules[spec.name] = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(toy)
+    ToyEnv, make_body, stack_bodies = toy.ToyEnv, toy.make_body, toy.stack_bodies
     env = ToyEnv(episode_length=30 if tiny else 1000)
     masks = [(1, 1, 1, 0), (1, 1, 0, 0), (1, 1, 1, 1), (1, 0, 1, 0)]
     return env, (lambda n: stack_bodies([make_body(mask=masks[i % 4], mass=0.8 + 0.05 * i)

@@ -19,10 +19,9 @@ import subprocess
 import sys
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
+from evojax_morph import tasks  # no JAX: the registry is plain Python
 
-from evojax_morph import tasks  # noqa: E402  (no JAX: the registry is plain Python)
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def run(cmd: list[str], log) -> tuple[int, float]:

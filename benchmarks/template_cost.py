@@ -28,24 +28,21 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import jax
+import numpy as np
 
-import jax  # noqa: E402
-import numpy as np  # noqa: E402
-
-from evojax_morph.body import padded as batch  # noqa: E402
-from evojax_morph.evolve import evolver as evolve  # noqa: E402
-from evojax_morph import config as C  # noqa: E402
-from evojax_morph.body import genome as G  # noqa: E402
-from evojax_morph.body import mjcf  # noqa: E402
-from evojax_morph.body import template as T  # noqa: E402
-from evojax_morph.body._mjx import mjx  # noqa: E402
-from evojax_morph.tasks.config import EnvConfig  # noqa: E402
+from evojax_morph.body import padded as batch
+from evojax_morph.evolve import evolver as evolve
+from evojax_morph import config as C
+from evojax_morph.body import genome as G
+from evojax_morph.body import mjcf
+from evojax_morph.body import template as T
+from evojax_morph.body._mjx import mjx
+from evojax_morph.tasks.config import EnvConfig
 
 
 def _capacity(text: str) -> G.Capacity:
