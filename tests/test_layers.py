@@ -2,7 +2,9 @@
 pyproject.toml ([tool.importlinter]: the folders' order, and no circles within a folder) hold
 for the package as it is, and an upward import added to a copy of it breaks them with a
 message naming that import. import-linter comes with the ``test`` extra (CI installs it).
-And the tree stays one a reader can follow: a few modules at the top, none of them long."""
+And the tree stays one a reader can follow: a few modules at the top, none of them long. The
+scripts of benchmarks/ are held too: they import the package as installed (no sys.path edits)
+and share helpers only through benchmarks/common.py."""
 
 from __future__ import annotations
 
@@ -103,3 +105,113 @@ def test_no_function_takes_more_than_8_parameters():
                     if n > 8:
                         long.append(f"{os.path.relpath(path, ROOT)}:{node.lineno} {node.name} ({n})")
     assert not long, long
+
+
+# ---------------------------------------------------------------------------------------
+# benchmarks/: scripts run from the repository root, not a second package
+
+BENCHMARKS = os.path.join(ROOT, "benchmarks")
+SHARED = "common"  # the one module of benchmarks/ that the others import helpers from
+# The few names of a script that another script may use: each is a whole program that the
+# other runs in its own process, not a helper (a helper goes into common.py).
+ENTRY_POINTS = {
+    "reference_td3": {"measure_steps_per_s"},  # the paper's loop, timed by end_to_end.py and train_throughput.py
+    "rejax_td3": {"measure"},  # the rejax peer, timed by train_throughput.py and breakdown.py
+    "parity": {"main"},  # results_doc.py runs `parity.py compare ...` and keeps its output
+}
+
+
+def benchmark_problems(folder: str) -> list[str]:
+    """What breaks the benchmarks' rule in ``folder``'s scripts: a mention of ``sys.path`` in
+    code (the package comes installed or from PYTHONPATH; a script's own folder is on the path
+    already), a relative import, and a name used from a sibling script other than a public name
+    of common.py or one of ENTRY_POINTS (by ``from X import n`` or by ``X.n`` after ``import X``,
+    however deep in the file). common.py imports no other script and defines no ``_private``
+    top-level name."""
+    import ast
+
+    scripts = sorted(n[:-3] for n in os.listdir(folder) if n.endswith(".py"))
+    problems = []
+    for name in scripts:
+        path = os.path.join(folder, name + ".py")
+        with open(path, encoding="utf-8") as f:
+            tree = ast.parse(f.read(), path)
+
+        def bad(node, what):
+            problems.append(f"benchmarks/{name}.py:{node.lineno}: {what}")
+
+        def use(node, module, attr):
+            if module == name:
+                return
+            if name == SHARED:
+                bad(node, f"common.py imports {module}.{attr}: it imports no other script")
+            elif module == SHARED:
+                if attr == "*" or attr.startswith("_"):
+                    bad(node, f"uses {module}.{attr}: only common.py's public names")
+            elif attr not in ENTRY_POINTS.get(module, ()):
+                bad(node, f"uses {module}.{attr} of the script {module}.py: put a shared helper in common.py")
+
+        aliases = {}  # a sibling imported whole: the name it is bound to -> the script
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Attribute) and node.attr == "path" and getattr(node.value, "id", None) == "sys":
+                bad(node, "touches sys.path")
+            elif isinstance(node, ast.ImportFrom) and node.level:
+                bad(node, "a relative import")
+            elif isinstance(node, ast.ImportFrom) and node.module == "sys" and any(a.name == "path" for a in node.names):
+                bad(node, "touches sys.path")
+            elif isinstance(node, ast.ImportFrom) and node.module.split(".")[0] in scripts:
+                for a in node.names:
+                    use(node, node.module, a.name)
+            elif isinstance(node, ast.Import):
+                for a in node.names:
+                    if a.name.split(".")[0] in scripts:
+                        aliases[a.asname or a.name] = a.name
+                        if name == SHARED:
+                            bad(node, f"common.py imports {a.name}: it imports no other script")
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in aliases:
+                use(node, aliases[node.value.id], node.attr)
+        if name == SHARED:
+            for node in tree.body:
+                targets = ([node] if isinstance(node, (ast.FunctionDef, ast.ClassDef)) else
+                           node.targets if isinstance(node, ast.Assign) else
+                           [node.target] if isinstance(node, ast.AnnAssign) else [])
+                for t in targets:
+                    n = getattr(t, "name", getattr(t, "id", ""))
+                    if n.startswith("_"):
+                        bad(node, f"common.py defines {n}: its names are public")
+    return problems
+
+
+def test_the_benchmarks_import_the_package_and_share_only_common():
+    """No benchmark edits sys.path or reaches into another script: what several share is a
+    public name of benchmarks/common.py, and a script uses another only through its entry point
+    (ENTRY_POINTS)."""
+    assert os.path.isfile(os.path.join(BENCHMARKS, SHARED + ".py"))
+    assert benchmark_problems(BENCHMARKS) == []
+
+
+def test_the_benchmarks_rule_names_what_breaks_it(tmp_path):
+    for name in os.listdir(BENCHMARKS):
+        if name.endswith(".py"):
+            shutil.copy(os.path.join(BENCHMARKS, name), tmp_path / name)
+    with open(tmp_path / "padding.py", "a", encoding="utf-8") as f:
+        f.write("\n\ndef _broken():\n    import sys\n    sys.path.insert(0, '..')\n"
+                "    from physics import ant_bodies  # noqa: F401\n    from common import _hidden  # noqa: F401\n"
+                "    import parity as p\n    return p.snap\n")
+    with open(tmp_path / "common.py", "a", encoding="utf-8") as f:
+        f.write("\n\n_cache = {}\n\n\ndef helper():\n    import fidelity\n    return fidelity.run_mjx\n")
+    problems = "\n".join(benchmark_problems(str(tmp_path)))
+    for want in ("padding.py", "touches sys.path"), ("padding.py", "physics.ant_bodies of the script physics.py"), \
+            ("padding.py", "common._hidden"), ("padding.py", "parity.snap"), ("common.py", "defines _cache"), \
+            ("common.py", "imports fidelity.run_mjx"):
+        assert any(want[0] in line and want[1] in line for line in problems.splitlines()), (want, problems)
+    assert "parity.main" not in problems and "reference_td3" not in problems
+
+
+def test_a_benchmark_starts_from_the_repository_root():
+    """`python benchmarks/X.py` as documented: the script's folder gives it common.py, the
+    package comes from PYTHONPATH (as benchmarks/gpu_session.sh sets it) or an install."""
+    out = subprocess.run([sys.executable, os.path.join("benchmarks", "eval_share.py"), "--help"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": ROOT})
+    assert out.returncode == 0 and "--pops" in out.stdout, out.stdout + out.stderr
