@@ -107,6 +107,32 @@ def test_no_function_takes_more_than_8_parameters():
     assert not long, long
 
 
+# Who may call files.py's writers: store/ (every file of a run directory), and three writers of
+# files the user names or views derive (a genome file, an exported MJCF, the HTML report).
+WRITERS_OUTSIDE_STORE = {"body/genome.py", "cli/mjcf.py", "view/report.py"}
+
+
+def test_only_store_writes_the_run_directory():
+    """Every run-directory file is written by store/: no other module calls files.py's writers
+    (atomic_write, write_json, write_npz) but the three named above."""
+    import ast
+
+    writers = {"atomic_write", "write_json", "write_npz"}
+    found = set()
+    for folder, _, names in os.walk(PACKAGE):
+        for name in (n for n in names if n.endswith(".py")):
+            path = os.path.join(folder, name)
+            rel = os.path.relpath(path, PACKAGE).replace(os.sep, "/")
+            with open(path, encoding="utf-8") as f:
+                tree = ast.parse(f.read())
+            for node in ast.walk(tree):
+                called = node.func if isinstance(node, ast.Call) else None
+                name_ = getattr(called, "attr", None) or getattr(called, "id", None)
+                if name_ in writers and not rel.startswith("store/") and rel != "files.py":
+                    found.add(rel)
+    assert found == WRITERS_OUTSIDE_STORE, found
+
+
 # ---------------------------------------------------------------------------------------
 # benchmarks/: scripts run from the repository root, not a second package
 

@@ -30,7 +30,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 from rich.table import Table
 
 from evojax_morph.loop import stopping
-from evojax_morph.store import rundir, metrics, run_config, summary
+from evojax_morph.store import metrics, rundir, run_config, summary, tensorboard
 from evojax_morph.store.generation import GenerationRecord
 from evojax_morph.td3 import fitness as F
 
@@ -65,7 +65,7 @@ class Reporter:
             transient=True,
         )
         self.quiet = quiet
-        self._tb_path, self._tb = rundir.run_file(run_dir, rundir.TENSORBOARD), None
+        self._run_dir, self._tb = run_dir, None
         self.total_steps = 0
         self.note = None  # "compiling (...)" until the generation's first evaluation chunk is back
         self.gen = None  # the generation in progress (None between generations)
@@ -78,7 +78,7 @@ class Reporter:
     def tb(self):
         """The TensorBoard writer, created on first use (None when quiet or not installed)."""
         if self._tb is None and not self.quiet:
-            self._tb = _tensorboard(self._tb_path) or False
+            self._tb = tensorboard.writer(self._run_dir) or False
         return self._tb or None
 
     @property
@@ -231,14 +231,6 @@ def _operators(entry: dict) -> str:
         trained = entry.get("trained_in")
         return "survivor" + (f" (trained in gen {trained})" if isinstance(trained, int) else "")
     return ", ".join(ops)
-
-
-def _tensorboard(path: str):
-    try:
-        from tensorboardX import SummaryWriter
-    except ImportError:  # optional on bare machines; metrics.csv always has the same numbers
-        return None
-    return SummaryWriter(path)
 
 
 def closing_lines(run_dir: str, prog: str = "python -m evojax_morph") -> list[str]:

@@ -3,7 +3,7 @@
 
 :class:`StopRequest` is what ``evolution.run`` checks; the command line's Ctrl-C
 (``cli/ctrl_c.py``) is one; :class:`Budget` is ``--max-wall SECONDS`` (:func:`budget_reached`
-says what a budget stop left and writes ``RUN/max_wall.json``; :func:`refusal` refuses a job
+says what a budget stop left and records it in ``RUN/max_wall.json``, ``store/max_wall.py``; :func:`refusal` refuses a job
 that cannot finish its generation). :func:`on_leave` registers what must happen before the
 process leaves from a thread (the progress bar taken down).
 """
@@ -17,12 +17,8 @@ import sys
 import threading
 import time
 
-from evojax_morph import files
 from evojax_morph.errors import EXIT_BUDGET, EXIT_TOO_LONG
-from evojax_morph.store import checkpoint, formats, rundir
-
-RECORD_FORMAT = "evojax-morph/max-wall@1"
-
+from evojax_morph.store import checkpoint, max_wall, rundir
 
 _ON_LEAVE: list = []  # what must happen before a line that ends the process from a thread (progress: the bar)
 
@@ -190,17 +186,6 @@ def writes_run_dir() -> bool:
     return jax is None or jax.process_index() == 0
 
 
-def read_record(run_dir: str) -> dict | None:
-    """``RUN/max_wall.json``: the last --max-wall stop inside a generation (None: none, or unreadable)."""
-    path = rundir.run_file(run_dir, rundir.MAX_WALL)
-    try:
-        data = formats.read_json(path) if os.path.isfile(path) else None
-    except rundir.RunDirError:
-        return None
-    ok = isinstance(data, dict) and data.get("format") == RECORD_FORMAT
-    return data if ok and isinstance(data.get("generation"), int) and isinstance(data.get("strikes"), int) else None
-
-
 def _needs(seconds) -> str:
     return "" if seconds is None else f" (one job needs about {seconds:.0f} s for it)"
 
@@ -229,12 +214,12 @@ def budget_reached(run_dir: str, budget: Budget, total, hint, in_chunk: bool = F
     est, worst = budget.generation_s(), budget.fitting_s()
     fits = advised(worst) if worst is not None and (worst > seconds or budget.completed == 0) else None
     fits = fits if fits is None or fits > seconds else advised(seconds)  # never the same or a smaller one
-    last = read_record(run_dir)
+    last = max_wall.read(run_dir)
     again = last is not None and last["generation"] == done and last.get("max_wall_s", 0) >= seconds
     strikes = last["strikes"] + 1 if again else 1
     if writes_run_dir() and os.path.isfile(rundir.run_file(run_dir, rundir.CHECKPOINT)):
-        files.write_json(rundir.run_file(run_dir, rundir.MAX_WALL), {
-            "format": RECORD_FORMAT, "generation": done, "max_wall_s": seconds, "strikes": strikes,
+        max_wall.write(run_dir, {
+            "generation": done, "max_wall_s": seconds, "strikes": strikes,
             "generation_s": est, "fits_max_wall_s": fits, "chunks_done": budget.chunk, "chunks": budget.chunks,
             "used_s": round(used, 3)})
     if strikes >= 2:
@@ -261,7 +246,7 @@ def budget_reached(run_dir: str, budget: Budget, total, hint, in_chunk: bool = F
 def refusal(run_dir: str, seconds: float) -> str | None:
     """The line refusing a resumed job of ``seconds`` at once: two jobs in a row with at least
     that budget stopped in the generation the checkpoint is at (RUN/max_wall.json)."""
-    last, done = read_record(run_dir), checkpoint.completed(run_dir)
+    last, done = max_wall.read(run_dir), checkpoint.completed(run_dir)
     if last is None or last["generation"] != done or last["strikes"] < 2 or seconds > last.get("max_wall_s", 0):
         return None
     fits = last.get("fits_max_wall_s")

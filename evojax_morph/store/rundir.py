@@ -10,11 +10,11 @@ individual, both as written by :func:`gen_dir` / :func:`ind_name`)::
     RUN/inherit_genNNN.npz        --run.inherit parent: the agents generation NNN's children start from
     RUN/.lock                     held (flock) by the run writing RUN; a second one is refused (lock.py)
     RUN/max_wall.json             the last --max-wall stop inside a generation: which, the budget, how many jobs
-                                  in a row stopped in it (loop.stopping.budget_reached; absent if none)
+                                  in a row stopped in it (max_wall.py, for loop.stopping; absent if none)
     RUN/metrics.csv               (metrics.py) generation,best_fitness,mean_fitness,ant_fitness,wall_s,env_steps,
                                   distinct_legs,distinct_joints,genome_distance (evolve.diversity; files
                                   written before have the first six columns, read as NaN for the others)
-    RUN/tb/                       TensorBoard scalars (loop/progress.py)
+    RUN/tb/                       TensorBoard scalars (tensorboard.py, for loop/progress.py)
     RUN/best_vs_ant.png           (figures.py)
     RUN/renders/, RUN/report.html (view/render.py, view/report.py)
     RUN/gen_GGG/                  one generation (generation.py):
