@@ -91,7 +91,8 @@ def test_a_log_is_never_silent_for_long_while_compiling(tmp_path, monkeypatch):
 
 
 def test_after_ctrl_c_on_a_terminal_the_last_line_and_the_prompt_start_on_their_own_lines(tmp_path):
-    """Two Ctrl-C while the bar is drawn (XLA compiling): the process leaves from the
+    """Two Ctrl-C while the bar is drawn (XLA compiling; the Reporter given the run's stop request, as
+    evolution.run gives it): the process leaves from the
     watcher thread, never reaching the Reporter's exit. The bar is taken down first, so the
     output ends with the quit line and a newline, not with the bar's last frame."""
     code = textwrap.dedent(f"""
@@ -102,7 +103,7 @@ def test_after_ctrl_c_on_a_terminal_the_last_line_and_the_prompt_start_on_their_
         c = CtrlC({str(tmp_path)!r}, grace=60)
         c.total = 2
         c.install()
-        with progress.Reporter({str(tmp_path)!r}, 2, Console(force_terminal=True, width=100)) as r:
+        with progress.Reporter({str(tmp_path)!r}, 2, Console(force_terminal=True, width=100), stop=c) as r:
             r.start_generation(0, 3, 5)
             r.compiling("first generation")
             time.sleep(1.0)

@@ -12,7 +12,7 @@ import time
 
 from evojax_morph.cli.command import leave, say
 from evojax_morph.errors import EXIT_BUDGET, EXIT_INTERRUPTED
-from evojax_morph.loop.stopping import Budget, StopRequest, before_leaving, budget_reached
+from evojax_morph.loop.stopping import Budget, StopRequest, budget_reached
 from evojax_morph.store import checkpoint, rundir
 
 PROG = "python -m evojax_morph.train"
@@ -91,7 +91,7 @@ class CtrlC(StopRequest):
                 code, line = budget_reached(self.run_dir, self.budget, self.total, self.hint, in_chunk=True)
             except Exception as e:  # noqa: BLE001  (a full disk, say: leave all the same)
                 code, line = EXIT_BUDGET, f"budget reached (--max-wall {self.budget.seconds:g} s): {e}; {self.hint()}"
-            before_leaving()
+            self.before_leaving()
             say(line)
             leave(code)
 
@@ -112,7 +112,7 @@ class CtrlC(StopRequest):
                         "(Ctrl-C again to quit now)")
                     threading.Thread(target=self._deadline, name="ctrl-c-deadline", daemon=True).start()
                 else:
-                    before_leaving()
+                    self.before_leaving()
                     say(f"quitting now; {what_was_saved(self.run_dir, self.hint())}")
                     leave(EXIT_INTERRUPTED)
 
@@ -120,7 +120,7 @@ class CtrlC(StopRequest):
         time.sleep(self.grace)
         with self.lock:  # never while the run directory is being written
             if not self.finished:
-                before_leaving()
+                self.before_leaving()
                 say(f"quitting now (no evaluation chunk ended within {self.grace:.0f} s); the completed "
                     f"generations are saved; {self.hint()}")
                 leave(EXIT_INTERRUPTED)

@@ -76,7 +76,7 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop
             survivors.grow(policy, _remap(cfg, load_template(run_dir, state.generation - 1), state.template))
         env = trainer = None  # built for each generation's template: a new template is a new program
         roles = [rundir.ROLE_EVOLVED] * len(state.population) + [rundir.ROLE_ANT] * len(baseline)
-        with progress.Reporter(run_dir, cfg.run.generations, console, quiet=not writer) as report:
+        with progress.Reporter(run_dir, cfg.run.generations, console, quiet=not writer, stop=stop) as report:
             session = _Session(cfg, report, stop, compiled=set())
             while state.generation < cfg.run.generations:
                 if stop.boundary(state.generation):

@@ -49,10 +49,14 @@ def _console(quiet: bool) -> Console:
 
 
 class Reporter:
-    """``quiet``: show and write nothing (the processes other than 0 of a multi-host run)."""
+    """``quiet``: show and write nothing (the processes other than 0 of a multi-host run);
+    ``stop``: the run's stopping.StopRequest, which takes the bar down before the process
+    leaves from one of its threads."""
 
-    def __init__(self, run_dir: str, generations: int, console: Console | None = None, quiet: bool = False):
+    def __init__(self, run_dir: str, generations: int, console: Console | None = None, quiet: bool = False,
+                 stop: stopping.StopRequest | None = None):
         self.console = console or _console(quiet)
+        self.stop = stop or stopping.StopRequest()
         self.generations = generations
         self.progress = Progress(
             TextColumn("gen {task.fields[gen]} ({task.fields[count]} of {task.fields[gens]})"),
@@ -93,7 +97,7 @@ class Reporter:
             # A process that leaves from a thread (Ctrl-C's grace period, a second Ctrl-C, the
             # --max-wall watchdog) never reaches __exit__: the bar is taken down first, so the
             # last line and the shell's prompt start on lines of their own.
-            stopping.on_leave(self.progress.stop)
+            self.stop.on_leave(self.progress.stop)
         elif not self.console.quiet:
             threading.Thread(target=self._heartbeat, name="progress-heartbeat", daemon=True).start()
         return self
@@ -101,7 +105,7 @@ class Reporter:
     def __exit__(self, *exc):
         self._quit.set()
         if self._bar:
-            stopping.forget(self.progress.stop)
+            self.stop.forget(self.progress.stop)
             self.progress.stop()
         if self._tb:
             self._tb.close()

@@ -4,8 +4,8 @@
 :class:`StopRequest` is what ``evolution.run`` checks; the command line's Ctrl-C
 (``cli/ctrl_c.py``) is one; :class:`Budget` is ``--max-wall SECONDS`` (:func:`budget_reached`
 says what a budget stop left and records it in ``RUN/max_wall.json``, ``store/max_wall.py``; :func:`refusal` refuses a job
-that cannot finish its generation). :func:`on_leave` registers what must happen before the
-process leaves from a thread (the progress bar taken down).
+that cannot finish its generation). :meth:`StopRequest.on_leave` registers what must happen
+before the process leaves from a thread (the progress bar taken down).
 """
 
 from __future__ import annotations
@@ -19,29 +19,6 @@ import time
 
 from evojax_morph.errors import EXIT_BUDGET, EXIT_TOO_LONG
 from evojax_morph.store import checkpoint, max_wall, rundir
-
-_ON_LEAVE: list = []  # what must happen before a line that ends the process from a thread (progress: the bar)
-
-
-def on_leave(fn) -> None:
-    """Call ``fn()`` before the process leaves from one of this module's threads (a second
-    Ctrl-C, the grace period, the --max-wall watchdog), before their last line."""
-    _ON_LEAVE.append(fn)
-
-
-def forget(fn) -> None:
-    if fn in _ON_LEAVE:
-        _ON_LEAVE.remove(fn)
-
-
-def before_leaving() -> None:
-    """Each on_leave function once, each given at most 2 s (one stuck behind a lock held by
-    the busy main thread must not keep the process from leaving)."""
-    while _ON_LEAVE:
-        t = threading.Thread(target=_ON_LEAVE.pop(), name="before-leaving", daemon=True)
-        t.start()
-        t.join(2.0)
-
 
 def now() -> float:
     """The clock a Budget reads (seconds; tests put a fake one here)."""
@@ -156,6 +133,24 @@ class StopRequest:
         self.lock = threading.RLock()
         self.budget = budget
         self.by_budget = False
+        self._leaving: list = []  # what must happen before the process leaves from a thread
+
+    def on_leave(self, fn) -> None:
+        """Call ``fn()`` before the process leaves from a thread of this request's (a second
+        Ctrl-C, the grace period, the --max-wall watchdog), before their last line."""
+        self._leaving.append(fn)
+
+    def forget(self, fn) -> None:
+        if fn in self._leaving:
+            self._leaving.remove(fn)
+
+    def before_leaving(self) -> None:
+        """Each on_leave function once, each given at most 2 s (one stuck behind a lock held by
+        the busy main thread must not keep the process from leaving)."""
+        while self._leaving:
+            t = threading.Thread(target=self._leaving.pop(), name="before-leaving", daemon=True)
+            t.start()
+            t.join(2.0)
 
     def request(self) -> None:
         self._event.set()
