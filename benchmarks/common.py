@@ -35,6 +35,7 @@ import mujoco
 import numpy as np
 from flax import struct
 
+from evojax_morph import fields
 from evojax_morph.body import genome as G
 from evojax_morph.body import mjcf
 from evojax_morph.evolve import config as evolve_config
@@ -407,7 +408,8 @@ def build(task: str, recipe: str, template: str, seeds: list[int], knobs: dict):
     env_fields = {k[4:]: knobs.pop(k) for k in list(knobs) if k.startswith("env.")}
     if "episode_length" in knobs:
         env_fields["episode_length"] = knobs.pop("episode_length")
-    env_cfg = tasks.get(task).default_config(**env_fields)
+    # nested fields (env.physics.integrator) through the config's own reader, its errors included
+    env_cfg = fields.from_dict(EnvConfig, fields.nest(env_fields), tasks.get(task).default_config(), "env")
     knobs = {k.removeprefix("td3."): v for k, v in knobs.items()}
     if isinstance(knobs.get("hidden"), list):
         knobs["hidden"] = tuple(knobs["hidden"])
@@ -422,13 +424,14 @@ def build(task: str, recipe: str, template: str, seeds: list[int], knobs: dict):
 
 
 def parse_sets(parser, items: list[str]) -> dict:
-    """``["td3.tau=0.005", "env.contact_forces=false"]`` -> {"td3.tau": 0.005, ...}; a VALUE that
-    is not JSON is taken as a string."""
+    """``["td3.tau=0.005", "env.physics.integrator=RK4"]`` -> {"td3.tau": 0.005, ...}; a VALUE
+    that is not JSON is taken as a string. env fields may nest (env.physics.X); td3's do not."""
     out = {}
     for item in items:
         name, eq, text = item.partition("=")
-        if not eq or name.split(".")[0] not in ("td3", "env") or name.count(".") != 1:
-            parser.error(f"--set {item!r}: expected td3.FIELD=VALUE or env.FIELD=VALUE")
+        section, depth = name.split(".")[0], name.count(".")
+        if not eq or not ((section == "td3" and depth == 1) or (section == "env" and depth >= 1)):
+            parser.error(f"--set {item!r}: expected td3.FIELD=VALUE or env.FIELD=VALUE (env.physics.FIELD=VALUE)")
         try:
             out[name] = json.loads(text)
         except json.JSONDecodeError:

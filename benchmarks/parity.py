@@ -489,7 +489,7 @@ def main(argv=None) -> int:
         o.add_argument(f"--{name.replace('_', '-')}", type=int, dest=name)
     o.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                    help="override a td3.* or env.* field of the recipe (VALUE as JSON), e.g. "
-                        "--set td3.updates_per_env_step=0.5 --set env.contact_forces=false; repeatable")
+                        "--set td3.updates_per_env_step=0.5 --set env.physics.integrator=RK4; repeatable")
     c = sub.add_parser("compare", help="print every side and the verdicts")
     c.add_argument("--task", choices=TASKS, default="walk")
     c.add_argument("--dir", help="default benchmarks/parity/TASK")
@@ -509,8 +509,13 @@ def main(argv=None) -> int:
 
         knobs = {k: getattr(a, k) for k in CHECK_KNOBS if getattr(a, k) is not None}
         knobs.update(parse_sets(p, a.set))
-        return run_ours(a.task, a.recipe, a.template, a.steps, a.seeds, task_dir(a.out, a.task),
-                        a.max_wall, a.fresh, knobs, a.save_every)
+        from evojax_morph.errors import ConfigError
+
+        try:
+            return run_ours(a.task, a.recipe, a.template, a.steps, a.seeds, task_dir(a.out, a.task),
+                            a.max_wall, a.fresh, knobs, a.save_every)
+        except ConfigError as e:  # a --set of a field that is not one, or a value it refuses
+            p.error(f"--set: {e}")
     if a.cmd == "plot":
         plot(a.root, a.out)
         return 0
