@@ -5,8 +5,9 @@ A run is configured by ``RunConfig`` = ``run`` fields + ``env`` (EnvConfig, with
 leaf field can be set on the command line as ``--section.field VALUE`` (for example
 ``--td3.batch_size 512`` or ``--env.physics.integrator RK4``) and in a JSON config file
 of the same nesting; the resolved config is saved with every run. What ``--help`` /
-``--help-all`` say of a field is written beside it (``fields.described``, in the section's own
-module); ``CHOICES`` and ``PRESET_HELP`` are the allowed values and the presets' lines;
+``--help-all`` say of a field, and what values it takes, is declared once beside it
+(``fields.setting``, in the section's own module); :func:`choices` collects the allowed
+values of every field that takes one of a few, ``PRESET_HELP`` is the presets' lines;
 ``RESUMABLE`` lists what ``--resume`` may change. Importing this module imports no JAX.
 """
 
@@ -21,14 +22,11 @@ from evojax_morph import tasks
 from evojax_morph.body import genome as G
 from evojax_morph.body.template import MODES as TEMPLATE_MODES
 from evojax_morph.errors import ConfigError
-from evojax_morph.evolve.config import EvolveConfig, SELECTIONS, check_capacity
-from evojax_morph.fields import as_config_error, from_dict, get_path, nest, to_dict
-from evojax_morph.tasks.config import EnvConfig, HEALTHY_Z_MODES
+from evojax_morph.evolve.config import EvolveConfig, check_capacity
+from evojax_morph.fields import check_fields, field_choices, from_dict, get_path, nest, setting, to_dict
+from evojax_morph.tasks.config import EnvConfig
 from evojax_morph.td3 import fitness as F
-from evojax_morph.td3.config import ACTIVATIONS as TD3_ACTIVATIONS
-from evojax_morph.td3.config import STORAGE_DTYPES as TD3_STORAGE_DTYPES
 from evojax_morph.td3.config import TD3Config
-from evojax_morph.fields import described
 
 
 INHERIT = ("none", "parent")
@@ -38,70 +36,52 @@ BASELINES = ("ant", "none")
 BATCH_MODES = ("exact", "first")
 
 
-def _one_of(path: str, value, choices) -> None:
-    """ConfigError at ``path`` unless ``value`` is one of ``choices`` ("must be 'a', 'b' or 'c'")."""
-    if value not in choices:
-        names = [repr(c) for c in choices]
-        listed = names[0] if len(names) == 1 else f"{', '.join(names[:-1])} or {names[-1]}"
-        raise ConfigError(path, f"must be {listed}, got {value!r}")
-
-
 @dataclass(frozen=True)
 class Run:
     """What the evolution loop does (the other sections say how bodies train)."""
 
-    generations: int = described(9, "generations to evolve (--resume may raise it)")
-    budget: str = described("linear", "env steps per body in a generation: linear = steps_per_generation x "
-                                      "(generation + 1), as the paper; static = steps_per_generation")
-    steps_per_generation: int = described(50_000, "env steps per body in a generation (the linear budget multiplies "
-                                                  "it)")
-    survivors: str = described("keep", "bodies kept into the next generation: keep their fitness and trained actor "
-                                       "(the published code; not trained again), retrain them from scratch, or "
-                                       "continue training them",
-                                       short="the bodies kept: keep their fitness (the published code), retrain, or "
-                                             "continue")
-    inherit: str = described("none", "children: parent = start from the first parent's trained actor, critics and "
-                                     "optimiser states (replay buffer empty, warm-up kept; where the policy shapes "
-                                     "match), none = fresh",
-                                     short="children start from their first parent's trained agent, or fresh")
-    baseline: str = described("ant", "ant: train the hand-designed Ant in the same batch, for best vs Ant; none "
-                                     "(shortcut --baseline)")
-    template: str = described("fit", "fit: the padded template sized to each generation's bodies (legs, segments, "
-                                     "joint kinds, torso shapes; grown, never shrunk, so a run compiles a program "
-                                     "per growth); full: always env.capacity's, with every part")
-    batch: str = described("exact", "exact = a generation's batch holds only the bodies that train (kept survivors "
-                                    "leave it: one more compile in generation 1); first = every generation pads to "
-                                    "generation 0's batch size (the padding's results dropped): one compile per "
-                                    "template, more compute per generation once survivors are kept")
-    seed: int = described(0, "seed of the evolution and of every JAX key")
-    devices: int = described(0, "devices the population is sharded over, 0 = every visible device (shortcut "
-                                "--devices; --resume may change it)")
-    fitness: str = described("max", "a body's fitness from its evaluations (every td3.eval_every env steps and one "
-                                    "at t = 0, before any update): max = the maximum over all of them, t = 0 "
-                                    "included (the seed's rule; reproduces the paper, but at short budgets ranks "
-                                    "bodies by how well their untrained policy stands still: under the seed's reward"
-                                    " the untrained Ant's -8.8 beat every later evaluation through 100k steps); max-"
-                                    "trained = the maximum over the evaluations after td3.warmup_steps (learning "
-                                    "started; for every body alike, continued and inheriting ones too): ranks what "
-                                    "TD3 taught; mean-last = the mean of the last fitness_last evaluations: robust "
-                                    "to one lucky evaluation, rewards where training ended",
-                                    short="max incl. t = 0 (the paper's; short budgets rank untrained policies), "
-                                          "max-trained (what TD3 taught), mean-last (robust)")
-    fitness_last: int = described(5, "evaluations run.fitness mean-last averages (all of them when there are fewer)")
+    generations: int = setting(9, "generations to evolve (--resume may raise it)", ge=1)
+    budget: str = setting("linear", "env steps per body in a generation: linear = steps_per_generation x "
+                                    "(generation + 1), as the paper; static = steps_per_generation", choices=BUDGETS)
+    steps_per_generation: int = setting(50_000, "env steps per body in a generation (the linear budget multiplies "
+                                                "it)", ge=1)
+    survivors: str = setting("keep", "bodies kept into the next generation: keep their fitness and trained actor "
+                                     "(the published code; not trained again), retrain them from scratch, or "
+                                     "continue training them",
+                             short="the bodies kept: keep their fitness (the published code), retrain, or continue",
+                             choices=SURVIVORS)
+    inherit: str = setting("none", "children: parent = start from the first parent's trained actor, critics and "
+                                   "optimiser states (replay buffer empty, warm-up kept; where the policy shapes "
+                                   "match), none = fresh",
+                           short="children start from their first parent's trained agent, or fresh", choices=INHERIT)
+    baseline: str = setting("ant", "ant: train the hand-designed Ant in the same batch, for best vs Ant; none "
+                                   "(shortcut --baseline)", choices=BASELINES)
+    template: str = setting("fit", "fit: the padded template sized to each generation's bodies (legs, segments, "
+                                   "joint kinds, torso shapes; grown, never shrunk, so a run compiles a program "
+                                   "per growth); full: always env.capacity's, with every part", choices=TEMPLATE_MODES)
+    batch: str = setting("exact", "exact = a generation's batch holds only the bodies that train (kept survivors "
+                                  "leave it: one more compile in generation 1); first = every generation pads to "
+                                  "generation 0's batch size (the padding's results dropped): one compile per "
+                                  "template, more compute per generation once survivors are kept", choices=BATCH_MODES)
+    seed: int = setting(0, "seed of the evolution and of every JAX key")
+    devices: int = setting(0, "devices the population is sharded over, 0 = every visible device (shortcut "
+                              "--devices; --resume may change it)", ge=0)
+    fitness: str = setting("max", "a body's fitness from its evaluations (every td3.eval_every env steps and one "
+                                  "at t = 0, before any update): max = the maximum over all of them, t = 0 "
+                                  "included (the seed's rule; reproduces the paper, but at short budgets ranks "
+                                  "bodies by how well their untrained policy stands still: under the seed's reward"
+                                  " the untrained Ant's -8.8 beat every later evaluation through 100k steps); max-"
+                                  "trained = the maximum over the evaluations after td3.warmup_steps (learning "
+                                  "started; for every body alike, continued and inheriting ones too): ranks what "
+                                  "TD3 taught; mean-last = the mean of the last fitness_last evaluations: robust "
+                                  "to one lucky evaluation, rewards where training ended",
+                           short="max incl. t = 0 (the paper's; short budgets rank untrained policies), "
+                                 "max-trained (what TD3 taught), mean-last (robust)", choices=F.MODES)
+    fitness_last: int = setting(5, "evaluations run.fitness mean-last averages (all of them when there are fewer)",
+                                ge=1)
 
     def __post_init__(self):
-        if self.devices < 0:
-            raise ConfigError("run.devices", f"must be >= 0, got {self.devices}")
-        if self.generations < 1:
-            raise ConfigError("run.generations", f"must be >= 1, got {self.generations}")
-        if self.steps_per_generation < 1:
-            raise ConfigError("run.steps_per_generation", f"must be >= 1, got {self.steps_per_generation}")
-        for name, choices in (("budget", BUDGETS), ("survivors", SURVIVORS), ("inherit", INHERIT),
-                              ("baseline", BASELINES), ("template", TEMPLATE_MODES), ("batch", BATCH_MODES),
-                              ("fitness", F.MODES)):
-            _one_of(f"run.{name}", getattr(self, name), choices)
-        if self.fitness_last < 1:
-            raise ConfigError("run.fitness_last", f"must be >= 1, got {self.fitness_last}")
+        check_fields(self, "run")
 
     def steps(self, generation: int) -> int:
         """Env steps per body in generation ``generation`` (0-based)."""
@@ -303,37 +283,13 @@ def resolve(preset_name: str, file_data: dict | None, flat_overrides: dict[str, 
         cfg = dataclasses.replace(cfg, env=task_env(task, cfg.env))
     if file_data:
         cfg = from_dict(RunConfig, file_data, cfg)
-    cfg = apply(cfg, flat_overrides)
-    try:
-        return dataclasses.replace(cfg)
-    except ConfigError:
-        raise
-    except (ValueError, TypeError) as e:
-        raise as_config_error(e, "config") from None
+    return dataclasses.replace(apply(cfg, flat_overrides))  # validated as a whole
 
-
-# Allowed values of the fields that take one of a few strings (the dataclasses refuse others);
-# env.task's are the registry's when asked (choices()), a task registered later included.
-CHOICES = {
-    "run.budget": BUDGETS,
-    "run.survivors": SURVIVORS,
-    "run.inherit": INHERIT,
-    "evolve.selection": SELECTIONS,
-    "run.baseline": BASELINES,
-    "run.template": TEMPLATE_MODES,
-    "run.batch": BATCH_MODES,
-    "run.fitness": F.MODES,
-    "env.physics.integrator": ("Euler", "RK4", "implicitfast"),
-    "env.physics.solver": ("Newton", "CG"),
-    "env.physics.cone": ("elliptic", "pyramidal"),
-    "env.healthy_z_mode": HEALTHY_Z_MODES,
-    "td3.activation": TD3_ACTIVATIONS,
-    "td3.storage_dtype": TD3_STORAGE_DTYPES,
-}
 
 def choices() -> dict[str, tuple]:
-    """CHOICES with env.task's: every task registered now."""
-    return {**CHOICES, "env.task": tasks.names()}
+    """{path: allowed values} of every field that takes one of a few: what each field's
+    ``fields.setting`` lists, and env.task's, every task registered now."""
+    return {**field_choices(RunConfig()), "env.task": tasks.names()}
 
 
 # What ``--resume`` may change: more (or fewer, not below the done) generations, and where it runs.

@@ -3,7 +3,8 @@ path), and :func:`one_line`, how every error is said in one line.
 
 The bottom of the package: it imports nothing, so that every config dataclass of every
 layer (``config.Run``, ``evolve.config.EvolveConfig``, ``td3.config.TD3Config``,
-``tasks.config.EnvConfig``, ``body.mjcf.Physics``) raises it.
+``tasks.config.EnvConfig``, ``body.mjcf.Physics``, ``body.genome.Capacity``) raises it,
+through ``fields.check_fields`` and its own cross-field checks.
 """
 
 from __future__ import annotations

@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 from evojax_morph.evolve import operators
 from evojax_morph.evolve import config as evolve_config
 from evojax_morph.body import genome as G
+from evojax_morph import errors
 
 SETTINGS = settings(max_examples=150, deadline=None, database=None, derandomize=True)
 
@@ -493,7 +494,9 @@ def test_capacity():
 
 @pytest.mark.parametrize("legs, segs", [(0, 4), (6, 0), (-1, -1)])
 def test_capacity_itself_validated(legs, segs):
-    with pytest.raises(G.GenomeError, match="^capacity:"):
+    """A Capacity is a config section (env.capacity): its error names the field."""
+    bad = "max_legs" if legs < 1 else "max_segments"
+    with pytest.raises(errors.ConfigError, match=rf"^capacity\.{bad}: must be >= 1, got {min(legs, segs)}$"):
         G.Capacity(max_legs=legs, max_segments=segs)
 
 

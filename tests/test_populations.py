@@ -121,7 +121,7 @@ def test_a_bad_seed_file_on_the_command_line_is_one_line_exit_2(tmp_path, capsys
     (dict(seed_genomes=("ant", "ant"), seed_unmutated=6), r"evolve\.seed_unmutated: 2 seed genomes x this exceed"),
     (dict(seed_unmutated=-1), r"evolve\.seed_unmutated: must be >= 0"),
     (dict(seed_genomes=("ant", " ")), r"evolve\.seed_genomes\[1\]: must be 'ant' or a genome file's path"),
-    (dict(selection="best"), r"evolve\.selection: must be one of truncation, tournament, aging, got 'best'"),
+    (dict(selection="best"), r"evolve\.selection: must be 'truncation', 'tournament' or 'aging', got 'best'"),
     (dict(tournament_size=0), r"evolve\.tournament_size: must be >= 1"),
 ])
 def test_config_refuses_bad_seeding_and_selection(changes, message):

@@ -48,7 +48,7 @@ def test_registry():
         tasks.get("fly")
     with pytest.raises(ValueError, match=r"^env\.task: must be one of"):
         RunConfig(env=EnvConfig(task="fly"))  # a whole config checks its task (EnvConfig sits below the registry)
-    with pytest.raises(ValueError, match=r"^env\.goal_distance: must be 0 <= lower <= upper"):
+    with pytest.raises(ValueError, match=r"^env\.goal_distance: must satisfy low <= high, got \(3\.0, 1\.0\)$"):
         EnvConfig(task="goal", goal_distance=(3.0, 1.0))
     assert EnvConfig(task="jump").task == "jump"  # any registered name validates
     v5 = walk.ant_v5_config()

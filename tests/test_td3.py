@@ -95,7 +95,7 @@ def test_config_defaults_are_faithful():
     (dict(num_envs=4, updates_per_env_step=0.1), "td3.updates_per_env_step:"),
     (dict(buffer_size=2, num_envs=4), "td3.buffer_size:"),
     (dict(expl_noise=float("nan")), "td3.expl_noise:"),
-    (dict(batch_size=True), "td3.batch_size: must be an int, got True"),
+    (dict(batch_size=True), "td3.batch_size: must be an integer, got True"),
 ])
 def test_config_validation(kw, msg):
     with pytest.raises(ValueError, match=re.escape(msg)):

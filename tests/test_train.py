@@ -245,7 +245,7 @@ def test_help_is_short_and_help_all_documents_every_field(capsys, monkeypatch):
     entries = [line.split()[0] for line in full.splitlines() if line.startswith("  --")]
     assert len(entries) == len(set(entries))  # nothing twice
     paths = [p for p, _, _ in fields.leaf_fields(C.preset("smoke"))]
-    described = fields.field_help(C.preset("smoke"))  # each field's own text (fields.described)
+    described = fields.field_help(C.preset("smoke"))  # each field's own text (fields.setting)
     assert not [p for p in paths if not described[p][0]]  # every field has a description
     assert sorted(entries) == sorted(f"--{p}" for p in paths)
     flat = " ".join(full.split())
@@ -269,6 +269,62 @@ def test_choices_are_what_the_config_accepts():
             assert fields.get_path(C.resolve("smoke", None, {path: value}), path) == value
         with pytest.raises(errors.ConfigError, match=path.split(".")[-1]):
             C.resolve("smoke", None, {path: "no-such-value"})
+
+
+def test_choices_are_declared_once_with_their_fields():
+    """The allowed values come from the fields' declarations (fields.setting), the module
+    tuples they name, not from a second list."""
+    from evojax_morph import config as C
+    from evojax_morph.body import mjcf
+    from evojax_morph.td3 import config as td3_config
+
+    got = C.choices()
+    assert got["env.physics.integrator"] is mjcf.INTEGRATORS and got["td3.activation"] is td3_config.ACTIVATIONS
+    assert got["run.survivors"] is C.SURVIVORS and set(got) >= {"env.physics.solver", "env.physics.cone",
+                                                                 "env.healthy_z_mode", "evolve.selection", "env.task"}
+
+
+def test_a_setting_checks_its_type_bounds_and_rule():
+    """fields.check_fields: one generic check of every field from its type hint and its
+    setting's rule, each error naming the field."""
+    from dataclasses import dataclass
+    from typing import Optional
+    from evojax_morph import errors, fields
+
+    @dataclass(frozen=True)
+    class Section:
+        n: int = fields.setting(1, "", ge=1)
+        p: float = fields.setting(0.5, "", ge=0, le=1)
+        rate: Optional[float] = fields.setting(None, "", gt=0)
+        widths: tuple[int, ...] = fields.setting((4,), "", ge=1, nonempty=True)
+        span: tuple[float, float] = fields.setting((0.0, 1.0), "", order="<")
+        mode: str = fields.setting("a", "", choices=("a", "b"))
+        pair: int = fields.setting(2, "", ge=2, why="it takes two")
+
+        def __post_init__(self):
+            fields.check_fields(self, "s")
+
+    assert Section(widths=[2, 3]).widths == (2, 3)  # a list, as JSON gives, becomes a tuple
+    assert Section(rate=0.1).rate == 0.1 and Section(n=5).n == 5
+    for kw, message in [
+        (dict(n=True), "s.n: must be an integer, got True"),
+        (dict(n=0), "s.n: must be >= 1, got 0"),
+        (dict(p=1.5), "s.p: must be in [0, 1], got 1.5"),
+        (dict(p=float("nan")), "s.p: must be in [0, 1], got nan"),
+        (dict(rate=float("inf")), "s.rate: must be finite, got inf"),
+        (dict(rate=0), "s.rate: must be > 0, got 0"),
+        (dict(widths=()), "s.widths: must not be empty, got ()"),
+        (dict(widths=(4, 0)), "s.widths[1]: must be >= 1, got 0"),
+        (dict(widths=(4, "8")), "s.widths[1]: must be an integer, got '8'"),
+        (dict(span=(1.0, 1.0)), "s.span: must satisfy low < high, got (1.0, 1.0)"),
+        (dict(span=(1.0,)), "s.span: must be a list of 2 values, got 1: [1.0]"),
+        (dict(mode="c"), "s.mode: must be 'a' or 'b', got 'c'"),
+        (dict(pair=1), "s.pair: must be >= 2 (it takes two), got 1"),
+    ]:
+        with pytest.raises(errors.ConfigError) as e:
+            Section(**kw)
+        assert str(e.value) == message
+    assert fields.field_choices(Section()) == {"mode": ("a", "b")}
 
 
 def test_a_named_task_brings_its_defaults_under_the_preset_and_overrides():
@@ -809,7 +865,7 @@ def test_config_json_from_before_the_mirrored_fields_went_still_resumes(tmp_path
     ({"env.physics.iterations": 0}, "env.physics.iterations"),
     ({"env.physics.integrator": "Leapfrog"}, "env.physics.integrator"),
     ({"env.frame_skip": 0}, "env.frame_skip"),
-    ({"env.capacity.max_legs": 0}, "env.capacity"),
+    ({"env.capacity.max_legs": 0}, "env.capacity.max_legs"),
     ({"env.capacity.max_legs": 3}, "evolve.init_legs"),
     ({"evolve.p_add_leg": 2.0}, "evolve.p_add_leg"),
     ({"run.survivors": "all"}, "run.survivors"),

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from evojax_morph.files import atomic_write
-from evojax_morph.fields import described
+from evojax_morph.fields import check_fields, setting
 
 FORMAT = "evojax-morph/genome@1"
 DEFAULT_GEAR = 100.0  # the seed's motor gear; the hand-designed Ant uses 150
@@ -57,12 +57,12 @@ class Capacity:
     breeding two such parents commonly yields. Operators never exceed them.
     """
 
-    max_legs: int = described(6, "legs of the padded template every genome fits into")
-    max_segments: int = described(4, "segments per leg of the padded template")
+    max_legs: int = setting(6, "legs of the padded template every genome fits into", ge=1)
+    max_segments: int = setting(4, "segments per leg of the padded template", ge=1)
 
     def __post_init__(self):
-        if self.max_legs < 1 or self.max_segments < 1:
-            raise GenomeError(f"capacity: max_legs and max_segments must be >= 1, got {self}")
+        # a config section (a run's env.capacity): a ConfigError naming the field, as every section's
+        check_fields(self, "capacity")
 
     @property
     def slots(self) -> int:

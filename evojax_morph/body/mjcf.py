@@ -34,8 +34,7 @@ from dataclasses import dataclass
 
 from evojax_morph.body import genome as G
 from evojax_morph.body.template import TemplateSpec, as_spec
-from evojax_morph.errors import ConfigError
-from evojax_morph.fields import described
+from evojax_morph.fields import check_fields, setting
 
 # Template constants. Chosen by measuring padded vs. per-genome trajectories (docs/padding.md, "Fidelity").
 HELD_RANGE_DEG = 1e-4  # held hinge: +-this; held ball: cone of this
@@ -52,6 +51,11 @@ PAD_MASS = 1e-9
 # more than its radius - 0.02 m, a force the genome's own model does not have.
 PAD_MARGIN = -1.0
 
+# What MuJoCo's <option> takes that a Physics may choose
+INTEGRATORS = ("Euler", "RK4", "implicitfast")
+SOLVERS = ("Newton", "CG")
+CONES = ("elliptic", "pyramidal")
+
 
 @dataclass(frozen=True)
 class Physics:
@@ -62,33 +66,24 @@ class Physics:
     environment may choose faster ones (see ``evojax_morph.sim.env``).
     """
 
-    timestep: float = described(0.01, "simulation timestep in seconds")
-    integrator: str = described("RK4", "MuJoCo integrator (the seed: RK4)")
-    solver: str = described("Newton", "constraint solver")
+    timestep: float = setting(0.01, "simulation timestep in seconds", gt=0)
+    integrator: str = setting("RK4", "MuJoCo integrator (the seed: RK4)", choices=INTEGRATORS)
+    solver: str = setting("Newton", "constraint solver", choices=SOLVERS)
     # Elliptic friction cones: a pyramidal cone depends on the contact's tangent frame,
     # which MJX and MuJoCo C choose differently for capsule-plane contacts, so an exported
     # model would not replay what the batch simulated (the seed used MuJoCo's pyramidal).
-    cone: str = described("elliptic", "friction cone (pyramidal: exported models replay differently, see docs/padding.md)")
-    iterations: int = described(100, "constraint solver iterations")
-    ls_iterations: int = described(50, "constraint solver line-search iterations")
-    self_collision: bool = described(False, "segments collide with everything, as the seed's code; false: only with "
-                                            "the floor")
-    eulerdamp: bool = described(True, "implicit joint damping in the Euler integrator (MuJoCo's eulerdamp flag)")
-    start_height: float = described(0.75, "torso start height in metres (raised when a body would start in the "
-                                          "floor)")
+    cone: str = setting("elliptic", "friction cone (pyramidal: exported models replay differently, see "
+                                    "docs/padding.md)", choices=CONES)
+    iterations: int = setting(100, "constraint solver iterations", ge=1)
+    ls_iterations: int = setting(50, "constraint solver line-search iterations", ge=1)
+    self_collision: bool = setting(False, "segments collide with everything, as the seed's code; false: only with "
+                                          "the floor")
+    eulerdamp: bool = setting(True, "implicit joint damping in the Euler integrator (MuJoCo's eulerdamp flag)")
+    start_height: float = setting(0.75, "torso start height in metres (raised when a body would start in the "
+                                        "floor)")
 
     def __post_init__(self):
-        if self.integrator not in ("Euler", "RK4", "implicitfast"):
-            raise ConfigError("physics.integrator", f"must be Euler, RK4 or implicitfast, got {self.integrator!r}")
-        if self.cone not in ("elliptic", "pyramidal"):
-            raise ConfigError("physics.cone", f"must be elliptic or pyramidal, got {self.cone!r}")
-        if self.solver not in ("Newton", "CG"):
-            raise ConfigError("physics.solver", f"must be Newton or CG, got {self.solver!r}")
-        if not self.timestep > 0:
-            raise ConfigError("physics.timestep", f"must be > 0, got {self.timestep}")
-        for name in ("iterations", "ls_iterations"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"physics.{name}", f"must be >= 1, got {getattr(self, name)}")
+        check_fields(self, "physics")
 
 
 def _f(*values: float) -> str:

@@ -49,7 +49,7 @@ def _metavar(path: str, hint, choices: dict) -> str:
 
 def _field_entries():
     """(path, metavar, description with defaults, --help's shorter description or None) of
-    every field; the descriptions are the fields' own (``fields.described``), env.task's
+    every field; the descriptions are the fields' own (``fields.setting``), env.task's
     followed by every registered task's summary."""
     smoke = C.preset("smoke")
     paper = {path: value for path, value, _ in fields.leaf_fields(C.preset("paper"))}
@@ -59,7 +59,7 @@ def _field_entries():
         if paper[path] != value:
             default += f"; paper {show(paper[path])}"
         text, short = described[path]
-        text = text or "(not described yet: give the field a fields.described text)"
+        text = text or "(not described yet: give the field a fields.setting text)"
         if path == "env.task":
             text += ": " + ", ".join(f"{name} = {tasks.get(name).summary}" for name in tasks.names())
         yield path, _metavar(path, hint, choices), f"{text} ({default})", short and f"{short} ({default})"

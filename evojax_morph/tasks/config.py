@@ -10,7 +10,7 @@ import dataclasses
 from evojax_morph.body import genome as G
 from evojax_morph.body import mjcf
 from evojax_morph.errors import ConfigError
-from evojax_morph.fields import described
+from evojax_morph.fields import check_fields, setting
 
 # env.healthy_z_mode: how env.healthy_z applies to a body (cpu.healthy_range)
 HEALTHY_Z_MODES = ("absolute", "relative")
@@ -24,53 +24,42 @@ class EnvConfig:
     ``default_config()`` gives its own defaults; the weights below are its reward's."""
 
     # its --help text ends with every registered task's summary (cli/help.py)
-    task: str = described("walk", "the task every body learns (evojax_morph/tasks; it brings its own env defaults)",
-                          short="the task every body learns (each brings its own env defaults; docs/tasks.md)")
+    task: str = setting("walk", "the task every body learns (evojax_morph/tasks; it brings its own env defaults)",
+                        short="the task every body learns (each brings its own env defaults; docs/tasks.md)")
     capacity: G.Capacity = G.Capacity()
     physics: mjcf.Physics = mjcf.Physics(integrator="Euler", iterations=4, ls_iterations=8)
-    frame_skip: int = described(5, "physics steps per control step")
-    episode_length: int = described(1000, "control steps per episode, in training and evaluation")
-    forward_weight: float = described(1.0, "reward weight of the task's main term (walk: the torso's x-velocity; "
-                                           "turn: yaw rate; jump: height; goal: progress)")
-    ctrl_cost_weight: float = described(0.05, "cost weight of sum(action^2)")
-    contact_cost_weight: float = described(5e-4, "cost weight of sum(clip(cfrc_ext, -1, 1)^2)")
-    healthy_reward: float = described(0.0, "reward per step while the torso is within healthy_z (Gymnasium Ant-v5: "
-                                           "1)")
-    healthy_z: tuple[float, float] = described((0.0, 2.0), "[low, high]: an episode ends when the torso height "
-                                                           "leaves it (healthy_z_mode relative: the Ant's range, "
-                                                           "fitted to each body)")
-    healthy_z_mode: str = described("absolute", "absolute = every body's episode ends outside env.healthy_z (the "
-                                                "seed's); relative = env.healthy_z is the Ant's range and each body "
-                                                "gets it fitted to its own size: the lower end scaled by its rest "
-                                                "height over the Ant's (the torso heights both settle at under zero "
-                                                "actions), the upper end by its start height over the Ant's (walk-"
-                                                "ant-v5's default: Gymnasium's [0.2, 1] is the Ant's)")
-    reset_noise: float = described(0.1, "scale of the random perturbation of the initial joint positions and "
-                                        "velocities")
-    contact_forces: bool = described(True, "external contact forces in the observation and the contact cost")
-    max_velocity: float = described(1e3, "a |qvel| beyond this counts as a blown-up simulation, like NaN")
-    goal_distance: tuple[float, float] = described((2.0, 5.0), "[low, high] metres from the start of the goal task's"
-                                                               " target, drawn per episode")
+    frame_skip: int = setting(5, "physics steps per control step", ge=1)
+    episode_length: int = setting(1000, "control steps per episode, in training and evaluation", ge=1)
+    forward_weight: float = setting(1.0, "reward weight of the task's main term (walk: the torso's x-velocity; "
+                                         "turn: yaw rate; jump: height; goal: progress)")
+    ctrl_cost_weight: float = setting(0.05, "cost weight of sum(action^2)")
+    contact_cost_weight: float = setting(5e-4, "cost weight of sum(clip(cfrc_ext, -1, 1)^2)")
+    healthy_reward: float = setting(0.0, "reward per step while the torso is within healthy_z (Gymnasium Ant-v5: "
+                                         "1)")
+    healthy_z: tuple[float, float] = setting((0.0, 2.0), "[low, high]: an episode ends when the torso height "
+                                                         "leaves it (healthy_z_mode relative: the Ant's range, "
+                                                         "fitted to each body)", order="<")
+    healthy_z_mode: str = setting("absolute", "absolute = every body's episode ends outside env.healthy_z (the "
+                                              "seed's); relative = env.healthy_z is the Ant's range and each body "
+                                              "gets it fitted to its own size: the lower end scaled by its rest "
+                                              "height over the Ant's (the torso heights both settle at under zero "
+                                              "actions), the upper end by its start height over the Ant's (walk-"
+                                              "ant-v5's default: Gymnasium's [0.2, 1] is the Ant's)",
+                                  choices=HEALTHY_Z_MODES)
+    reset_noise: float = setting(0.1, "scale of the random perturbation of the initial joint positions and "
+                                      "velocities", ge=0)
+    contact_forces: bool = setting(True, "external contact forces in the observation and the contact cost")
+    max_velocity: float = setting(1e3, "a |qvel| beyond this counts as a blown-up simulation, like NaN")
+    goal_distance: tuple[float, float] = setting((2.0, 5.0), "[low, high] metres from the start of the goal task's"
+                                                             " target, drawn per episode", ge=0, order="<=")
 
     def __post_init__(self):
         # env.task is checked against the registry by its users (tasks.get, and RunConfig for a
         # whole config): the registry imports the task modules, which import this one
-        if self.frame_skip < 1:
-            raise ConfigError("env.frame_skip", f"must be >= 1, got {self.frame_skip}")
-        if self.episode_length < 1:
-            raise ConfigError("env.episode_length", f"must be >= 1, got {self.episode_length}")
-        lo, hi = self.healthy_z
-        if not lo < hi:
-            raise ConfigError("env.healthy_z", f"lower must be < upper, got {self.healthy_z}")
-        if self.healthy_z_mode not in HEALTHY_Z_MODES:
-            raise ConfigError("env.healthy_z_mode", f"must be 'absolute' or 'relative', got {self.healthy_z_mode!r}")
-        if self.healthy_z_mode == "relative" and not 0 <= lo:
-            raise ConfigError("env.healthy_z", f"relative (env.healthy_z_mode) needs a lower end >= 0, got {lo:g}")
-        if self.reset_noise < 0:
-            raise ConfigError("env.reset_noise", f"must be >= 0, got {self.reset_noise}")
-        lo, hi = self.goal_distance
-        if not 0 <= lo <= hi:
-            raise ConfigError("env.goal_distance", f"must be 0 <= lower <= upper, got {self.goal_distance}")
+        check_fields(self, "env")
+        if self.healthy_z_mode == "relative" and not 0 <= self.healthy_z[0]:
+            raise ConfigError("env.healthy_z", f"relative (env.healthy_z_mode) needs a lower end >= 0, got "
+                                               f"{self.healthy_z[0]:g}")
 
     @property
     def dt(self) -> float:
