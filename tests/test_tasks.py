@@ -21,7 +21,7 @@ import pytest
 from evojax_morph.body.padded import compile_padded
 from evojax_morph.sim import env as E
 from evojax_morph.body import genome as G
-from evojax_morph import tasks
+from evojax_morph import fields, tasks
 from evojax_morph.body._mjx import mjx
 from evojax_morph.sim.cpu import CpuEnv
 from evojax_morph.sim.cpu import init_qpos as cpu_init_qpos
@@ -48,8 +48,8 @@ def test_registry():
         tasks.get("fly")
     with pytest.raises(ValueError, match=r"^env\.task: must be one of"):
         RunConfig(env=EnvConfig(task="fly"))  # a whole config checks its task (EnvConfig sits below the registry)
-    with pytest.raises(ValueError, match=r"^env\.goal_distance: must satisfy low <= high, got \(3\.0, 1\.0\)$"):
-        EnvConfig(task="goal", goal_distance=(3.0, 1.0))
+    with pytest.raises(ValueError, match=r"^env\.goal\.distance: must satisfy low <= high, got \(3\.0, 1\.0\)$"):
+        fields.from_dict(EnvConfig, {"task": "goal", "goal": {"distance": [3, 1]}}, path="env")
     assert EnvConfig(task="jump").task == "jump"  # any registered name validates
     v5 = walk.ant_v5_config()
     assert v5 == tasks.get("walk-ant-v5").default_config()
@@ -58,6 +58,24 @@ def test_registry():
     assert tasks.get("walk").default_config() == EnvConfig()  # the seed's task is the default
     with pytest.raises(ValueError, match=r"^env\.healthy_z_mode: must be 'absolute' or 'relative', got 'fitted'$"):
         EnvConfig(healthy_z_mode="fitted")
+
+
+def test_a_task_only_setting_is_its_tasks_section_and_old_files_still_load():
+    """env.goal.distance, which only the goal task reads, is the goal task's section; a config
+    file from when it was env.goal_distance (every run's config.json) still loads, and one
+    giving both differently is refused naming both."""
+    from evojax_morph import errors
+    from evojax_morph.tasks.config import GoalConfig
+
+    assert EnvConfig().goal == GoalConfig() and GoalConfig().distance == (2.0, 5.0)
+    old = fields.from_dict(EnvConfig, {"task": "goal", "goal_distance": [1, 3]}, path="env")
+    assert old.goal.distance == (1.0, 3.0) and "goal_distance" not in fields.to_dict(old)
+    agreeing = {"goal_distance": [1, 3], "goal": {"distance": [1.0, 3.0]}}
+    assert fields.from_dict(EnvConfig, agreeing, path="env") == fields.from_dict(EnvConfig, {"goal_distance": [1, 3]})
+    with pytest.raises(errors.ConfigError, match=r"^env\.goal_distance: no longer a field \(env\.goal\.distance is "
+                                                 r"used\); this config has \[1, 3\], but env\.goal\.distance is "
+                                                 r"\[2, 4\]: set env\.goal\.distance alone$"):
+        fields.from_dict(EnvConfig, {"goal_distance": [1, 3], "goal": {"distance": [2, 4]}}, path="env")
 
 
 def test_reward_terms_are_the_metrics():
@@ -333,7 +351,7 @@ def test_goal_scores_progress_towards_the_goal_it_observes():
     # the goal in the torso frame: turned 90 degrees left, the goal is on the right (-y)
     turned = twin.set_state(_moved(quat=_yaw(np.pi / 2))(twin.data.qpos.copy()))
     np.testing.assert_allclose(turned[-4:], [0.0, -1.0, 0.0, 3.5], atol=1e-6)
-    # goals drawn per episode: a direction all round, a distance within env.goal_distance
+    # goals drawn per episode: a direction all round, a distance within env.goal.distance
     rng = np.random.default_rng(0)
     goals = []
     for _ in range(50):

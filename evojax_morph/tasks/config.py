@@ -1,11 +1,13 @@
 """``EnvConfig``, the environment's settings (the task, the body template, physics, reward
-weights): a module of its own, free of JAX and MJX, so the command line can read and
-validate a config before anything heavy is imported. Below the task modules (their
-``default_config`` builds one) and so below the registry, which it does not import."""
+weights, and what only one task reads in that task's own section: ``GoalConfig``, env.goal):
+a module of its own, free of JAX and MJX, so the command line can read and validate a config
+before anything heavy is imported. Below the task modules (their ``default_config`` builds
+one) and so below the registry, which it does not import."""
 
 from __future__ import annotations
 
 import dataclasses
+import json
 
 from evojax_morph.body import genome as G
 from evojax_morph.body import mjcf
@@ -17,11 +19,23 @@ HEALTHY_Z_MODES = ("absolute", "relative")
 
 
 @dataclasses.dataclass(frozen=True)
+class GoalConfig:
+    """The goal task's own settings (``env.goal``): no other task reads them."""
+
+    distance: tuple[float, float] = setting((2.0, 5.0), "[low, high] metres from the start of the goal task's "
+                                                        "target, drawn per episode", ge=0, order="<=")
+
+    def __post_init__(self):
+        check_fields(self, "goal")
+
+
+@dataclasses.dataclass(frozen=True)
 class EnvConfig:
     """Environment settings. Defaults are the seed's walking task; physics defaults are the
     fast MJX options (measured in benchmarks/RESULTS.md); ``physics=mjcf.Physics()`` gives
     the seed's RK4. ``task`` names a registered task (``evojax_morph.tasks``), whose
-    ``default_config()`` gives its own defaults; the weights below are its reward's."""
+    ``default_config()`` gives its own defaults; the weights below are its reward's. What
+    only one task reads is that task's own section, named after it (``goal``)."""
 
     # its --help text ends with every registered task's summary (cli/help.py)
     task: str = setting("walk", "the task every body learns (evojax_morph/tasks; it brings its own env defaults)",
@@ -50,8 +64,13 @@ class EnvConfig:
                                       "velocities", ge=0)
     contact_forces: bool = setting(True, "external contact forces in the observation and the contact cost")
     max_velocity: float = setting(1e3, "a |qvel| beyond this counts as a blown-up simulation, like NaN")
-    goal_distance: tuple[float, float] = setting((2.0, 5.0), "[low, high] metres from the start of the goal task's"
-                                                             " target, drawn per episode", ge=0, order="<=")
+    goal: GoalConfig = GoalConfig()
+
+    @staticmethod
+    def upgrade(data: dict, base: "EnvConfig") -> dict:
+        """An older file's fields that moved into their task's section (``MOVED``) where they
+        are now (``fields.from_dict`` calls it first)."""
+        return _moved(data)
 
     def __post_init__(self):
         # env.task is checked against the registry by its users (tasks.get, and RunConfig for a
@@ -64,3 +83,25 @@ class EnvConfig:
     @property
     def dt(self) -> float:
         return self.physics.timestep * self.frame_skip
+
+
+# Fields that moved into their task's section: a config file written before (every run's
+# config.json) holds them at the old place; read, they go to the new one. A file giving both,
+# differently, is refused naming both.
+MOVED = {"goal_distance": ("goal", "distance")}
+
+
+def _moved(data: dict) -> dict:
+    out = dict(data)
+    for old, (task, name) in MOVED.items():
+        if old not in out:
+            continue
+        value, section = out.pop(old), out.get(task, {})
+        if not isinstance(section, dict):  # from_dict refuses it, naming env.TASK
+            continue
+        if name in section and section[name] != value:
+            raise ConfigError(f"env.{old}", f"no longer a field (env.{task}.{name} is used); this config has "
+                                            f"{json.dumps(value)}, but env.{task}.{name} is "
+                                            f"{json.dumps(section[name])}: set env.{task}.{name} alone")
+        out[task] = {**section, name: value}
+    return out

@@ -5,7 +5,7 @@
 
 The distance is horizontal, from the torso to the goal; the progress term is the torso's
 velocity towards the goal over the control step. At reset the goal is drawn at a uniform
-direction and a distance uniform in ``cfg.goal_distance`` from the start position (the
+direction and a distance uniform in ``cfg.goal.distance`` from the start position (the
 twin's reset without an rng puts it straight ahead along +x at the middle distance). The
 body sees it: 4 entries after its proprioception, the horizontal direction to the goal in
 the torso frame (a unit vector, 3) and the distance (m).
@@ -28,7 +28,7 @@ def reset_info(xp, rng, qpos0, cfg) -> dict:
     """{"goal": (2,)}: the goal's world x, y, drawn around the start position qpos0[:2]."""
     k_angle, k_dist = base.split(rng, 2)
     angle = base.uniform(xp, k_angle, (), -math.pi, math.pi)
-    dist = base.uniform(xp, k_dist, (), *cfg.goal_distance)
+    dist = base.uniform(xp, k_dist, (), *cfg.goal.distance)
     return {"goal": qpos0[:2] + dist * xp.stack([xp.cos(angle), xp.sin(angle)])}
 
 
