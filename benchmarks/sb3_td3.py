@@ -56,7 +56,7 @@ WEIGHTS = {
 }
 
 
-def model_xml(model: str, cone: str | None, physics: str = "own") -> str | None:
+def model_xml(model: str, cone: str | None, physics: str = "own", integrator: str | None = None) -> str | None:
     """The path of the Ant model to give Ant-v5 (None: Gymnasium's own, unchanged): the
     project's MJCF of the Ant genome, or Gymnasium's ant.xml with its ``<option>`` replaced by
     the project's (``mjcf.option_element``), written to a temporary file (Gymnasium loads a path).
@@ -64,17 +64,18 @@ def model_xml(model: str, cone: str | None, physics: str = "own") -> str | None:
     ``physics``: "own" keeps RK4 at 0.01 s with 100/50 iterations (``mjcf.Physics()``, which is
     what ant.xml's option means with MuJoCo's defaults); "batch" takes the batched env's options
     (``EnvConfig().physics``: Euler, Newton 4 / line search 8, eulerdamp). The cone, unless given,
-    is the options' own: elliptic for ours, while ant.xml sets none (MuJoCo's pyramidal)."""
+    is the options' own: elliptic for ours, while ant.xml sets none (MuJoCo's pyramidal); so is the
+    integrator, unless ``integrator`` is given (RK4 with the batch's solver options, say)."""
     import tempfile
     import xml.etree.ElementTree as ET
 
-    if model == "gymnasium" and physics == "own" and cone in (None, "pyramidal"):
+    if model == "gymnasium" and physics == "own" and cone in (None, "pyramidal") and integrator in (None, "RK4"):
         return None
     from evojax_morph.body import genome, mjcf
     from evojax_morph.tasks.config import EnvConfig
 
     options = EnvConfig().physics if physics == "batch" else mjcf.Physics()
-    options = dataclasses.replace(options, cone=cone or options.cone)
+    options = dataclasses.replace(options, cone=cone or options.cone, integrator=integrator or options.integrator)
     if model == "ours":
         text = mjcf.to_mjcf(genome.ant(), options)
     else:
@@ -91,6 +92,12 @@ def model_xml(model: str, cone: str | None, physics: str = "own") -> str | None:
     with f:
         f.write(text)
     return f.name
+
+
+def mjcf_integrators() -> tuple[str, ...]:
+    from evojax_morph.body import mjcf
+
+    return mjcf.INTEGRATORS
 
 
 TASKS = {"v5": "walk-ant-v5", "v4": "walk-ant-v4", "seed": "walk"}  # the project's task of each weighting
@@ -161,6 +168,8 @@ def main(argv=None) -> int:
                    help="the model's own RK4 with 100/50 solver iterations, or the batched env's options "
                         "(Euler, Newton 4/8, eulerdamp; elliptic unless --cone), or mjx: the project's own "
                         "env of the Ant (MJX, float32; --model and --cone do not apply)")
+    p.add_argument("--integrator", choices=mjcf_integrators(),
+                   help="the integrator instead of the --physics options' own (e.g. RK4 with --physics batch)")
     p.add_argument("--out", help="write step,eval_return,wall_s rows to this CSV (rewritten after every evaluation)")
     a = p.parse_args(argv)
 
@@ -176,13 +185,13 @@ def main(argv=None) -> int:
 
     torch.set_num_threads(1)  # one core per seed, as reference_td3.py
     if a.physics == "mjx":
-        if a.model != "gymnasium" or a.cone:
-            print("error: --physics mjx is the project's own env of the Ant: no --model or --cone", file=sys.stderr)
+        if a.model != "gymnasium" or a.cone or a.integrator:
+            print("error: --physics mjx is the project's own env of the Ant: no --model, --cone or --integrator", file=sys.stderr)
             return 2
         env, eval_env = mjx_ant(a.weights), mjx_ant(a.weights)
     else:
         kwargs = dict(WEIGHTS[a.weights])
-        xml = model_xml(a.model, a.cone, a.physics)
+        xml = model_xml(a.model, a.cone, a.physics, a.integrator)
         if xml:
             kwargs["xml_file"] = xml
         env = gym.make("Ant-v5", **kwargs)
