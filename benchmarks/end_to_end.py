@@ -65,7 +65,7 @@ from evojax_morph import errors
 from evojax_morph.loop import progress
 from evojax_morph.store import rundir
 from evojax_morph.store import metrics as store_metrics
-from evojax_morph.loop import evolution as T
+from evojax_morph.loop import evolution
 
 
 class OutOfTime(Exception):
@@ -122,7 +122,7 @@ def run_preset(name: str, overrides: dict, run_dir: str, max_wall: float | None)
     stopped = False
     with mock.patch.object(progress, "Reporter", lambda *a, **k: TimedReporter(log, deadline, *a, **k)):
         try:
-            T.run(cfg, run_dir)
+            evolution.run(cfg, run_dir)
         except OutOfTime:
             stopped = True
     metrics = store_metrics.read_metrics(run_dir) if os.path.exists(os.path.join(run_dir, rundir.METRICS)) else []

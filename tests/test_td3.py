@@ -19,7 +19,7 @@ from evojax_morph.td3 import losses
 from evojax_morph.td3 import networks
 from evojax_morph.td3.updates import Updates
 from evojax_morph.td3 import replay
-from evojax_morph.td3 import learner as T
+from evojax_morph.td3 import learner
 from evojax_morph.td3 import state
 from toy_env import ToyEnv, make_body, stack_bodies
 
@@ -152,7 +152,7 @@ def test_truncation_bootstraps_termination_does_not():
         done = jnp.array([1.0, 1.0, 0.0])
         info = {"truncation": jnp.array([1.0, 0.0, 0.0]),
                 "final_obs": jnp.arange(3.0)[:, None] * jnp.ones((3, OBS))}
-    tr = T.make_transition(jnp.zeros((3, OBS)), jnp.zeros((3, ACT)), Next)
+    tr = learner.make_transition(jnp.zeros((3, OBS)), jnp.zeros((3, ACT)), Next)
     np.testing.assert_array_equal(np.asarray(tr.terminated), [0.0, 1.0, 0.0])
     np.testing.assert_array_equal(np.asarray(tr.next_obs), np.asarray(Next.info["final_obs"]))
     y = td_target(tr.reward, tr.terminated, jnp.full(3, 5.0), jnp.full(3, 6.0), 0.9)
@@ -170,7 +170,7 @@ def test_toy_env_truncation_and_termination_flags():
     for _ in range(10):
         prev = st
         st = step(st, a)
-        tr = T.make_transition(prev.obs, a, st)
+        tr = learner.make_transition(prev.obs, a, st)
         flags.append((np.asarray(st.done), np.asarray(tr.terminated), tr, st))
     done, term, tr, last = flags[-1]
     assert done[0] == 1.0 and term[0] == 0.0  # truncated at the limit: bootstraps
@@ -197,7 +197,7 @@ def test_actor_masks_padded_actions_and_their_gradients():
     assert np.any(np.asarray(out["kernel"])[:, :3] != 0.0)
     # exploration: warm-up random actions and policy noise are masked
     for steps in (0, 10_000):
-        act = np.asarray(T.Learner(ToyEnv(), cfg).explore(agent.actor_params, obs, MASK,
+        act = np.asarray(learner.Learner(ToyEnv(), cfg).explore(agent.actor_params, obs, MASK,
                                                           jax.random.PRNGKey(2), steps))
         assert np.all(act[:, 3] == 0.0) and np.all(np.abs(act) <= 1.0)
         assert np.all(act[:, :3] != 0.0)
@@ -391,7 +391,7 @@ def _random_policy_returns(env, cfg, bodies, key):
             es = env.step(body, es, a)
             return (es, ret + jnp.where(alive, es.reward, 0), alive & (es.done == 0)), None
         c0 = (es, jnp.zeros(cfg.eval_episodes), jnp.ones(cfg.eval_episodes, bool))
-        (_, ret, _), _ = jax.lax.scan(step, c0, jax.random.split(k1, T.episode_length(env)))
+        (_, ret, _), _ = jax.lax.scan(step, c0, jax.random.split(k1, learner.episode_length(env)))
         return ret.mean()
     return np.asarray(jax.jit(jax.vmap(run, in_axes=(0, None)))(bodies, key))
 
@@ -423,10 +423,10 @@ def test_population_learns_on_toy_env(pop):
     steps = np.asarray(s.history.steps)[:, :NUM_EVALS + 1].astype(float)
     for mode in MODES:
         rule = Rule(mode, 2, cfg.warmup_steps)
-        np.testing.assert_allclose(np.asarray(T.fitness(s.history, rule)), of_curves(curves, steps, rule)[0],
+        np.testing.assert_allclose(np.asarray(learner.fitness(s.history, rule)), of_curves(curves, steps, rule)[0],
                                    rtol=1e-6)
     trained = steps > cfg.warmup_steps
-    np.testing.assert_allclose(np.asarray(T.fitness(s.history, Rule("max-trained", 5, cfg.warmup_steps))),
+    np.testing.assert_allclose(np.asarray(learner.fitness(s.history, Rule("max-trained", 5, cfg.warmup_steps))),
                                np.where(trained, curves, -np.inf).max(1), rtol=1e-6)
     # evaluation is deterministic (fixed eval key)
     np.testing.assert_allclose(np.asarray(pt.evaluate(s, bodies)), ev[-1], rtol=1e-5)
@@ -494,8 +494,8 @@ def test_plain_vmap_matches_population_step(pop):
     n = cfg.vector_steps_per_eval
     bcast = lambda x: jnp.broadcast_to(x, (3,) + x.shape)  # noqa: E731
     naive = s0.replace(env_steps=bcast(s0.env_steps), num_updates=bcast(s0.num_updates))
-    learner = T.Learner(env, cfg)
-    chunk = jax.jit(jax.vmap(lambda st, b: learner.train_chunk(st, b, n)))
+    one = learner.Learner(env, cfg)
+    chunk = jax.jit(jax.vmap(lambda st, b: one.train_chunk(st, b, n)))
     naive, _ = chunk(naive, bodies)
     naive, _ = chunk(naive, bodies)
     assert tree_close(naive.agent, s.agent, atol=1e-5)
@@ -508,15 +508,15 @@ def test_single_body_with_new_style_keys():
     env = ToyEnv(episode_length=20)
     cfg = tiny_cfg(warmup_steps=8, eval_episodes=2)
     body = make_body((1, 0, 1, 0))
-    learner = T.Learner(env, cfg)
-    s = jax.jit(lambda k: learner.init(k, body))(jax.random.key(0))
+    one = learner.Learner(env, cfg)
+    s = jax.jit(lambda k: one.init(k, body))(jax.random.key(0))
     assert s.env_state.obs.shape == (cfg.num_envs, env.observation_size)
-    s, m = jax.jit(lambda s: learner.train_chunk(s, body, 5))(s)
+    s, m = jax.jit(lambda s: one.train_chunk(s, body, 5))(s)
     assert int(s.env_steps) == 20 and int(s.num_updates) == 3 * cfg.num_envs
     assert float(m["critic_updates"]) == 12 and float(m["actor_updates"]) == 6
     acts = np.asarray(s.buffer.data.action[:20])
     assert np.all(acts[:, [1, 3]] == 0) and np.all(acts[:, [0, 2]] != 0)
-    s, ret = jax.jit(lambda s: learner.evaluate_and_record(s, body))(s)
+    s, ret = jax.jit(lambda s: one.evaluate_and_record(s, body))(s)
     assert np.isfinite(float(ret)) and int(s.history.count) == 1
 
 
@@ -537,7 +537,7 @@ def test_evaluation_lanes_give_the_sequential_evaluations(eval_every):
     cfg = tiny_cfg(eval_every=eval_every, warmup_steps=160)
     seq, _ = make_population_train(env, cfg, donate=False).train(keys, bodies, chunks)
     pt = make_population_train(env, cfg.replace(eval_lanes=True), donate=False)
-    assert T.Learner(env, pt.cfg).lane_slots() == (1 if eval_every == 400 else 3)
+    assert learner.Learner(env, pt.cfg).lane_slots() == (1 if eval_every == 400 else 3)
     s, expected, steps = pt.init(keys, bodies), [], []
     for _ in range(chunks):  # what each evaluation should score: the actor the chunk starts from
         expected.append(np.asarray(pt.evaluate(s, bodies)))
@@ -556,6 +556,8 @@ def test_evaluation_lanes_give_the_sequential_evaluations(eval_every):
     if eval_every == 400:  # an evaluation ends within its chunk: the chunk's metrics report it
         np.testing.assert_allclose(np.asarray(m["eval_return"]), expected[-2], rtol=1e-5, atol=1e-5)
     before_updates = cfg.warmup_steps // cfg.num_envs * cfg.num_envs
-    np.testing.assert_array_equal(np.asarray(s.buffer.data.obs)[:, :before_updates],
-                                  np.asarray(seq.buffer.data.obs)[:, :before_updates])
+    # the same transitions, to float32 rounding: the lanes widen the env batch, which XLA may
+    # vectorise differently (3e-8 apart on one CPU here)
+    np.testing.assert_allclose(np.asarray(s.buffer.data.obs)[:, :before_updates],
+                               np.asarray(seq.buffer.data.obs)[:, :before_updates], rtol=1e-5, atol=1e-6)
     assert np.all(np.asarray(s.lanes.ordinal) == -1)  # nothing left in flight

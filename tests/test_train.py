@@ -460,11 +460,11 @@ def test_the_learner_and_the_evolver_take_the_env_values():
     from evojax_morph import errors
     from evojax_morph.sim.env import make_env
     from evojax_morph.evolve.evolver import Evolver
-    from evojax_morph.td3 import learner as T
+    from evojax_morph.td3 import learner
 
     cfg = C.resolve("smoke", None, {"env.episode_length": 50, "env.capacity.max_legs": 5})
     assert not hasattr(cfg.td3, "episode_length") and not hasattr(cfg.evolve, "capacity")
-    assert T.episode_length(make_env(cfg.env)) == 50
+    assert learner.episode_length(make_env(cfg.env)) == 50
     assert Evolver(cfg.evolve, cfg.env.capacity).capacity.max_legs == 5
     old = {"env": {"episode_length": 70}, "td3": {"episode_length": 70}, "evolve": {"capacity": {"max_legs": 4}}}
     assert C.resolve("smoke", old, {}) == C.resolve("smoke", {"env": {"episode_length": 70}}, {})
