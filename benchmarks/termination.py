@@ -7,7 +7,8 @@ The Ant in the CPU twin (``sim.cpu.CpuEnv``: its own MJCF, MuJoCo C in float64, 
 reset noise and healthy range; MJX steps the same options to float32 rounding), actions
 i.i.d. uniform in [-a, a] every control step, ``--episodes`` seeds, until the episode ends
 (the torso leaves the healthy range) or ``env.episode_length`` steps. One row per physics
-option: the batch's default (Euler, Newton 4 / line search 8, elliptic), the same with RK4,
+option: the batch's default (Euler, Newton 4 / line search 8, elliptic), the same with RK4
+(walk-ant-v4's and walk-ant-v5's own since this finding),
 Euler at half the timestep and twice the frame skip (the same 0.05 s control step), and the
 seed's own (``mjcf.Physics()``: RK4 with MuJoCo's 100/50 iterations). Columns: the mean
 episode length, how many episodes reach the end, how many ended above the range (the torso
@@ -36,10 +37,10 @@ from evojax_morph.tasks.config import EnvConfig
 
 def options(cfg: EnvConfig) -> dict[str, EnvConfig]:
     """The physics options compared, each as the task's env config with that physics."""
-    batch = cfg.physics
+    batch = EnvConfig().physics  # the batch's default, whatever the task's own
     half = dataclasses.replace(batch, timestep=batch.timestep / 2)
     return {
-        "batch default (Euler, 4/8)": cfg,
+        "batch default (Euler, 4/8)": dataclasses.replace(cfg, physics=batch),
         "RK4, 4/8": dataclasses.replace(cfg, physics=dataclasses.replace(batch, integrator="RK4")),
         "Euler, dt/2 x 2 frames": dataclasses.replace(cfg, physics=half, frame_skip=2 * cfg.frame_skip),
         "the seed's (RK4, 100/50)": dataclasses.replace(cfg, physics=mjcf.Physics()),

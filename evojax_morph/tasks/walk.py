@@ -23,6 +23,12 @@ import dataclasses
 from evojax_morph.tasks.config import EnvConfig
 from evojax_morph.tasks import base
 
+# Gymnasium's ant.xml steps RK4 (its <option>), so the tasks named after its Ant do too, with the
+# batch's solver options. Under the batch's Euler the Ant's torso is thrown above the healthy
+# range when its legs move (U(-0.5, 0.5) actions: 317-step episodes against 806 under RK4,
+# benchmarks/termination.py), which makes standing still a trap no TD3 here left (issue 31).
+GYMNASIUM_PHYSICS = dataclasses.replace(EnvConfig().physics, integrator="RK4")
+
 
 def reward(xp, before: base.Reading, after: base.Reading, a, healthy, cfg):
     forward = cfg.forward_weight * (after.qpos[0] - before.qpos[0]) / cfg.dt
@@ -39,18 +45,18 @@ def default_config(**overrides) -> EnvConfig:
 
 def ant_v5_config(**overrides) -> EnvConfig:
     """Gymnasium Ant-v5's weights: healthy reward 1, ctrl cost 0.5, torso z in [0.2, 1] for the
-    Ant, fitted to every other body (relative)."""
+    Ant, fitted to every other body (relative); its integrator, RK4."""
     weights = dict(ctrl_cost_weight=0.5, contact_cost_weight=5e-4, healthy_reward=1.0, healthy_z=(0.2, 1.0),
-                   healthy_z_mode="relative")
+                   healthy_z_mode="relative", physics=GYMNASIUM_PHYSICS)
     return EnvConfig(**{"task": ANT_V5.name, **weights, **overrides})
 
 
 def ant_v4_config(**overrides) -> EnvConfig:
     """Gymnasium Ant-v4's defaults (``use_contact_forces=False``): healthy reward 1, ctrl cost 0.5,
     no contact forces in the observation and no contact cost, torso z in [0.2, 1] for the Ant,
-    fitted to every other body (relative)."""
+    fitted to every other body (relative); its integrator, RK4."""
     weights = dict(ctrl_cost_weight=0.5, contact_cost_weight=0.0, contact_forces=False, healthy_reward=1.0,
-                   healthy_z=(0.2, 1.0), healthy_z_mode="relative")
+                   healthy_z=(0.2, 1.0), healthy_z_mode="relative", physics=GYMNASIUM_PHYSICS)
     return EnvConfig(**{"task": ANT_V4.name, **weights, **overrides})
 
 
@@ -64,10 +70,10 @@ TASK = base.Task(
 ANT_V5 = dataclasses.replace(
     TASK, name="walk-ant-v5", default_config=ant_v5_config,
     summary="walk with Gymnasium Ant-v5's weights (healthy reward 1, ctrl cost 0.5, z in [0.2, 1] for the Ant, "
-            "fitted to each body)",
+            "fitted to each body; RK4)",
 )
 ANT_V4 = dataclasses.replace(
     TASK, name="walk-ant-v4", default_config=ant_v4_config,
     summary="walk with Gymnasium Ant-v4's defaults (healthy reward 1, ctrl cost 0.5, no contact forces in the "
-            "observation or the cost; z in [0.2, 1] for the Ant, fitted to each body)",
+            "observation or the cost; z in [0.2, 1] for the Ant, fitted to each body; RK4)",
 )
