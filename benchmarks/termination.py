@@ -42,7 +42,7 @@ def options(cfg: EnvConfig) -> dict[str, EnvConfig]:
     return {
         "batch default (Euler, 4/8)": dataclasses.replace(cfg, physics=batch),
         "RK4, 4/8": dataclasses.replace(cfg, physics=dataclasses.replace(batch, integrator="RK4")),
-        "Euler, dt/2 x 2 frames": dataclasses.replace(cfg, physics=half, frame_skip=2 * cfg.frame_skip),
+        "Euler, dt/2, 2 x frame_skip": dataclasses.replace(cfg, physics=half, frame_skip=2 * cfg.frame_skip),
         "the seed's (RK4, 100/50)": dataclasses.replace(cfg, physics=mjcf.Physics()),
     }
 
