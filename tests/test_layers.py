@@ -21,7 +21,9 @@ PACKAGE = os.path.join(ROOT, "evojax_morph")
 
 def test_few_modules_at_the_top_and_none_long():
     top = sorted(f for f in os.listdir(PACKAGE) if f.endswith(".py") and f not in ("__init__.py", "__main__.py"))
-    assert len(top) <= 8, top  # the rest lives in the layers' folders
+    # the entries (train, render, report, mjcf), config, and the bottom (errors, stop, fields, files):
+    # the rest lives in the layers' folders
+    assert len(top) <= 9, top
     long = {}
     for folder, _, names in os.walk(PACKAGE):
         for name in names:

@@ -32,8 +32,8 @@ def stubbed(monkeypatch):
     after a stop gives the same files. Returns (clock, calls)."""
     import jax
 
+    from evojax_morph import stop
     from evojax_morph.body import genome as G
-    from evojax_morph.loop import stopping
     from evojax_morph.loop import evolution
     from evojax_morph.loop.cohort import Rows
 
@@ -55,7 +55,7 @@ def stubbed(monkeypatch):
         return Rows(curves.max(axis=1), curves, np.tile(200.0 * np.arange(k), (n, 1)), actors), None
 
     monkeypatch.setattr(evolution, "train_cohort", fake_cohort)
-    monkeypatch.setattr(stopping, "now", clock)
+    monkeypatch.setattr(stop, "now", clock)
     return clock, calls
 
 
@@ -156,7 +156,7 @@ def test_the_advised_budget_fits_the_generation(tmp_path, stubbed, capsys):
     from evojax_morph.store import checkpoint
 
     assert rc in (0, 3) and checkpoint.completed(d) >= 1, err
-    from evojax_morph.loop.stopping import advised as advise
+    from evojax_morph.stop import advised as advise
 
     assert [advise(s) for s in (8, 35, 40, 480, 481, 1000)] == [10, 50, 50, 600, 660, 1260]
 
@@ -165,7 +165,7 @@ def test_budget_estimates():
     """The next chunk: the longest later chunk (the first one, compile included, while there
     is none), plus the longest writing before a generation's last chunk; before a generation:
     the longest first chunk. What a generation needs in one job."""
-    from evojax_morph.loop.stopping import Budget
+    from evojax_morph.stop import Budget
 
     t = [0.0]
     b = Budget(100, clock=lambda: t[0])
@@ -201,8 +201,8 @@ def test_the_watchdog_ends_a_job_whose_chunk_outlasts_the_budget(tmp_path):
     code = textwrap.dedent(f"""
         import time
         from evojax_morph.cli import ctrl_c
-        from evojax_morph.loop import stopping
-        c = ctrl_c.CtrlC({str(tmp_path)!r}, budget=stopping.Budget(0.5))
+        from evojax_morph import stop
+        c = ctrl_c.CtrlC({str(tmp_path)!r}, budget=stop.Budget(0.5))
         c.total = 2
         c.install()
         c.boundary(0)

@@ -645,7 +645,7 @@ def test_a_stop_between_chunks_writes_nothing_of_the_generation(tmp_path, monkey
     from evojax_morph import config as C
     from evojax_morph.store import rundir
     from evojax_morph.loop import evolution
-    from evojax_morph.loop.stopping import StopRequest
+    from evojax_morph.stop import StopRequest
 
     stop = StopRequest()
     _stub_training(monkeypatch, [], stop_at=(1, stop))

@@ -1,5 +1,5 @@
 """Ctrl-C and ``--max-wall`` for the train command: :class:`CtrlC`, the command line's
-``loop.stopping.StopRequest``, answered at once whatever XLA is doing (a thread watches the
+``evojax_morph.stop.StopRequest``, answered at once whatever XLA is doing (a thread watches the
 signal; a second Ctrl-C, the grace period and the budget's watchdog end the process from it,
 never while the run directory is being written)."""
 
@@ -12,7 +12,8 @@ import time
 
 from evojax_morph.cli.command import leave, say
 from evojax_morph.errors import EXIT_BUDGET, EXIT_INTERRUPTED
-from evojax_morph.loop.stopping import Budget, StopRequest, budget_reached
+from evojax_morph.loop.stopping import budget_reached
+from evojax_morph.stop import Budget, StopRequest
 from evojax_morph.store import checkpoint, rundir
 
 PROG = "python -m evojax_morph.train"

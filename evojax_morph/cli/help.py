@@ -25,14 +25,16 @@ def _width() -> int:
 
 def _entry(left: str, text: str, indent: int = 2, column: int = 30) -> str:
     """An option and its description, argparse style (the description wrapped at the
-    terminal's width, on the next line when the option is long)."""
+    terminal's width, on the next line when the option is long; names such as walk-ant-v4 and
+    --env.task are never broken at their hyphens)."""
     width = _width()
     lead = " " * indent + left
     pad = " " * column
     if len(lead) + 2 <= column:
         first = lead.ljust(column)
-        return textwrap.fill(text, width, initial_indent=first, subsequent_indent=pad)
-    return lead + "\n" + textwrap.fill(text, width, initial_indent=pad, subsequent_indent=pad)
+        return textwrap.fill(text, width, initial_indent=first, subsequent_indent=pad, break_on_hyphens=False)
+    return lead + "\n" + textwrap.fill(text, width, initial_indent=pad, subsequent_indent=pad,
+                                       break_on_hyphens=False)
 
 
 def _metavar(path: str, hint, choices: dict) -> str:

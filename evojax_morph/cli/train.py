@@ -18,6 +18,7 @@ from evojax_morph.cli.command import USER_ERRORS, fail, say
 from evojax_morph.cli.ctrl_c import PROG, CtrlC, what_was_saved
 from evojax_morph.cli.help import full_help, short_help, show
 from evojax_morph.evolve.operators import load_seeds
+from evojax_morph import stop
 from evojax_morph.loop import progress, stopping
 from evojax_morph.store import checkpoint, rundir, lock, run_config
 from evojax_morph.view import gl
@@ -145,16 +146,16 @@ def gl_off_if_unusable() -> None:
 
 
 def _budget(seconds, started: float):
-    """The stopping.Budget of ``--max-wall SECONDS`` (None without it), its clock started at ``started``."""
+    """The stop.Budget of ``--max-wall SECONDS`` (None without it), its clock started at ``started``."""
     if seconds is None:
         return None
     if not 0 < seconds < float("inf"):
         raise errors.ConfigError("--max-wall", f"must be a number of seconds > 0, got {seconds:g}")
-    return stopping.Budget(seconds, start=started)
+    return stop.Budget(seconds, start=started)
 
 
 def main(argv=None) -> int:
-    started = stopping.now()  # a --max-wall budget counts from here
+    started = stop.now()  # a --max-wall budget counts from here
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as e:  # --help (0), or a usage error already printed as one line (2)
@@ -193,7 +194,7 @@ def main(argv=None) -> int:
     finally:
         with ctrl_c.lock:
             ctrl_c.finished = True
-    if rc == 0 and stopping.writes_run_dir():
+    if rc == 0 and stop.writes_run_dir():
         for line in progress.closing_lines(run_dir):
             print(line, flush=True)
     if rc == errors.EXIT_INTERRUPTED and ctrl_c.by_budget:

@@ -36,7 +36,7 @@ from evojax_morph.evolve.diversity import diversity
 from evojax_morph.evolve.evolver import Evolver
 from evojax_morph.loop import progress, survivors
 from evojax_morph.loop.cohort import Cohort, Rows
-from evojax_morph.loop.stopping import Interrupted, StopRequest
+from evojax_morph.stop import Interrupted, StopRequest
 from evojax_morph.sim.env import make_env
 from evojax_morph.store import checkpoint, rundir, lock, metrics, run_config
 from evojax_morph.store.generation import GenerationRecord, load_template, write_generation

@@ -29,7 +29,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from evojax_morph.loop import stopping
+from evojax_morph.stop import StopRequest
 from evojax_morph.store import metrics, rundir, run_config, summary, tensorboard
 from evojax_morph.store.generation import GenerationRecord
 from evojax_morph.td3 import fitness as F
@@ -50,13 +50,13 @@ def _console(quiet: bool) -> Console:
 
 class Reporter:
     """``quiet``: show and write nothing (the processes other than 0 of a multi-host run);
-    ``stop``: the run's stopping.StopRequest, which takes the bar down before the process
+    ``stop``: the run's StopRequest, which takes the bar down before the process
     leaves from one of its threads."""
 
     def __init__(self, run_dir: str, generations: int, console: Console | None = None, quiet: bool = False,
-                 stop: stopping.StopRequest | None = None):
+                 stop: StopRequest | None = None):
         self.console = console or _console(quiet)
-        self.stop = stop or stopping.StopRequest()
+        self.stop = stop or StopRequest()
         self.generations = generations
         self.progress = Progress(
             TextColumn("gen {task.fields[gen]} ({task.fields[count]} of {task.fields[gens]})"),
