@@ -33,8 +33,10 @@ options too (Euler, Newton 4 / line search 8, eulerdamp, elliptic unless ``--con
 in float64 still, where the batch is MJX in float32): with it, a gap that remains is the
 learner's, the observation's or float32's. ``--physics mjx`` steps the project's own env of
 the Ant instead (``brax_env.make(genome.ant(), task=...)``: MJX in float32 on our MJCF, the
-batch's options, the task's reward, termination and 81-wide observation, as ``parity.py ours``
-trains on), so SB3 then differs from ``ours`` only in the learner: a gap left is the learner's.
+task's physics options (walk-ant-v4/v5: RK4, the batch's solver), reward, termination and
+observation, as ``parity.py ours`` trains on), so SB3 then differs from ``ours`` only in the
+learner: a gap left is the learner's. ``--integrator`` replaces the options' integrator
+(``--physics batch --integrator RK4``: the batch's solver options under RK4, as walk-ant-v4's).
 """
 
 from __future__ import annotations
