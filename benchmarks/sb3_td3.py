@@ -50,6 +50,8 @@ import time
 
 import numpy as np
 
+from evojax_morph.body.mjcf import INTEGRATORS
+
 WEIGHTS = {
     "v5": {},  # Ant-v5's defaults
     # Ant-v4's defaults on Ant-v5 (the walk-ant-v4 task's): obs 27 wide, no contact cost
@@ -94,12 +96,6 @@ def model_xml(model: str, cone: str | None, physics: str = "own", integrator: st
     with f:
         f.write(text)
     return f.name
-
-
-def mjcf_integrators() -> tuple[str, ...]:
-    from evojax_morph.body import mjcf
-
-    return mjcf.INTEGRATORS
 
 
 TASKS = {"v5": "walk-ant-v5", "v4": "walk-ant-v4", "seed": "walk"}  # the project's task of each weighting
@@ -170,7 +166,7 @@ def main(argv=None) -> int:
                    help="the model's own RK4 with 100/50 solver iterations, or the batched env's options "
                         "(Euler, Newton 4/8, eulerdamp; elliptic unless --cone), or mjx: the project's own "
                         "env of the Ant (MJX, float32; --model and --cone do not apply)")
-    p.add_argument("--integrator", choices=mjcf_integrators(),
+    p.add_argument("--integrator", choices=INTEGRATORS,
                    help="the integrator instead of the --physics options' own (e.g. RK4 with --physics batch)")
     p.add_argument("--out", help="write step,eval_return,wall_s rows to this CSV (rewritten after every evaluation)")
     a = p.parse_args(argv)

@@ -31,7 +31,7 @@ from evojax_morph import tasks
 from evojax_morph.body import genome as G
 from evojax_morph.body import mjcf
 from evojax_morph.errors import ConfigError
-from evojax_morph.sim.cpu import CpuEnv, healthy_range
+from evojax_morph.sim.cpu import CpuEnv
 from evojax_morph.tasks.config import EnvConfig
 
 
@@ -47,11 +47,11 @@ def options(cfg: EnvConfig) -> dict[str, EnvConfig]:
     }
 
 
-def episode(cfg: EnvConfig, amplitude: float, seed: int) -> tuple[int, str | None]:
+def episode(twin: CpuEnv, amplitude: float, seed: int) -> tuple[int, str | None]:
     """(control steps the episode lasted, why it ended: "high", "low" or None at its end)."""
-    twin, rng = CpuEnv(G.ant(), cfg), np.random.default_rng(seed)
+    cfg, rng = twin.cfg, np.random.default_rng(seed)
     twin.reset(rng)
-    high = healthy_range(G.ant(), cfg)[1]
+    high = (cfg.healthy_z if twin.healthy_z is None else twin.healthy_z)[1]  # the twin's own range
     for t in range(cfg.episode_length):
         _, _, terminated, _ = twin.step(rng.uniform(-amplitude, amplitude, twin.slots))
         if terminated:
@@ -74,7 +74,8 @@ def main(argv=None) -> int:
     for amplitude in a.amplitudes:
         base = None
         for name, c in options(cfg).items():
-            runs = [episode(c, amplitude, s) for s in range(a.episodes)]
+            twin = CpuEnv(G.ant(), c)
+            runs = [episode(twin, amplitude, s) for s in range(a.episodes)]
             lengths = np.array([n for n, _ in runs])
             why = [w for _, w in runs]
             base = base or lengths.mean()
