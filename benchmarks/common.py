@@ -413,7 +413,7 @@ def build(task: str, recipe: str, template: str, seeds: list[int], knobs: dict):
     knobs = {k.removeprefix("td3."): v for k, v in knobs.items()}
     if isinstance(knobs.get("hidden"), list):
         knobs["hidden"] = tuple(knobs["hidden"])
-    cfg = TD3Config.fast(**knobs) if recipe == "fast" else TD3Config(**knobs)
+    cfg = {"fast": TD3Config.fast, "parallel": TD3Config.parallel}.get(recipe, TD3Config)(**knobs)
     ant = G.ant()
     spec = T.grow(None, [ant], env_cfg.capacity, template)
     env = make_env(env_cfg, spec)

@@ -2,14 +2,16 @@
 
     python benchmarks/parity.py ours --task walk --steps 200000 --seeds 0 1 2     # grows over several runs
     python benchmarks/parity.py ours --task walk --recipe fast --steps 200000     # FastTD3-style recipe
+    python benchmarks/parity.py ours --task walk-ant-v4 --recipe parallel --seeds 0 1 2 3 4 5 6 7 \
+        --steps 20000000 --max-wall 480 --save-every 0                           # 1024 envs a body (issue 39)
     python benchmarks/parity.py compare --task walk                               # the table + verdicts
     python benchmarks/parity.py plot --out parity.png                             # every curve, both rewards
 
 Curves live in ``benchmarks/parity/<task>/<side>_ant_seedS.csv`` (``step,eval_return,wall_s``,
 one row per evaluation, t = 0 included). The sides:
 
-* ``ours`` / ``ours-fast``: this script, the project's population TD3 (``TD3Config()`` or
-  ``TD3Config.fast()``), every seed at once (one Ant per seed in one batch), **in the Ant's own
+* ``ours`` / ``ours-fast`` / ``ours-parallel``: this script, the project's population TD3
+  (``TD3Config()``, ``TD3Config.fast()`` or ``TD3Config.parallel()``), every seed at once (one Ant per seed in one batch), **in the Ant's own
   fitted template** (``--template fit``, the default: 4 x 2 hinges, nv 14, the Ant's own model;
   ``full``: the 6 x 4 capacity template);
 * ``reference``: ``benchmarks/reference_td3.py`` (the seed's loop: CPU MuJoCo on the Ant's own
@@ -475,7 +477,8 @@ def main(argv=None) -> int:
     sub = p.add_subparsers(dest="cmd", required=True)
     o = sub.add_parser("ours", help="train (or continue) our side, one Ant per seed at once")
     o.add_argument("--task", choices=TASKS, default="walk")
-    o.add_argument("--recipe", choices=("faithful", "fast"), default="faithful")
+    o.add_argument("--recipe", choices=("faithful", "fast", "parallel"), default="faithful",
+                   help="TD3Config(), TD3Config.fast() or TD3Config.parallel() (FastTD3's massively parallel recipe)")
     o.add_argument("--template", choices=("fit", "full"), default="fit",
                    help="fit: the Ant's own 4x2 template (default); full: the 6x4 capacity template")
     o.add_argument("--steps", type=int, default=200_000)

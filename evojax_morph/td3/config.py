@@ -31,6 +31,7 @@ from evojax_morph.errors import ConfigError
 from evojax_morph.fields import check_fields, setting
 
 STORAGE_DTYPES = ("float32", "bfloat16")
+MATMUL_PRECISIONS = ("default", "high", "highest")
 ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "silu")
 
 
@@ -74,6 +75,19 @@ class TD3Config:
     num_envs: int = setting(1, "parallel envs per body", ge=1)
     updates_per_env_step: float = setting(1.0, "gradient updates per env step: int(num_envs x this) per vector "
                                                "step, at least 1", gt=0)
+    # ---- the massively-parallel recipe's options (FastTD3, PQL; each off by default) ------
+    obs_norm: bool = setting(False, "normalise observations by running mean and std per body (Brax's "
+                                    "running_statistics), updated from every vector step's training "
+                                    "observations, applied to acting and to every sampled batch")
+    n_step: int = setting(1, "n-step TD returns: each stored transition sums up to this many rewards of one env "
+                             "(fewer where its episode ends; a time limit still bootstraps); 1 = Fujimoto's",
+                          ge=1, le=64)
+    expl_noise_range: Optional[tuple[float, float]] = setting(
+        None, "per-env exploration std drawn uniformly from [lo, hi] at each episode's start (FastTD3: "
+              "[0.001, 0.4]); null = td3.expl_noise for every env", ge=0)
+    matmul_precision: str = setting("default", "precision of float32 matmuls inside the learner's programs "
+                                               "(jax.default_matmul_precision): default = TF32 on an H100, "
+                                               "highest = full float32", choices=MATMUL_PRECISIONS)
     eval_every: int = setting(5_000, "env steps between evaluations (one evaluation chunk; Ctrl-C stops between "
                                      "chunks)", ge=1)
     eval_episodes: int = setting(10, "deterministic episodes per evaluation, run in parallel", ge=1)
@@ -91,6 +105,9 @@ class TD3Config:
             raise ConfigError("td3.updates_per_env_step", f"int(num_envs={self.num_envs} × updates_per_env_step) must "
                                                           f"be >= 1 (at least one update per vector step), got "
                                                           f"{self.updates_per_env_step!r}")
+        if self.expl_noise_range is not None and self.expl_noise_range[0] > self.expl_noise_range[1]:
+            raise ConfigError("td3.expl_noise_range", f"must be [lo, hi] with lo <= hi, got "
+                                                      f"{list(self.expl_noise_range)!r}")
         if self.buffer_size < self.num_envs:
             raise ConfigError("td3.buffer_size", f"must be >= num_envs ({self.num_envs}), got {self.buffer_size!r}")
 
@@ -129,6 +146,38 @@ class TD3Config:
             tau=0.1,
             buffer_size=500_000,
             storage_dtype="bfloat16",
+            eval_lanes=True,
+        )
+        base.update(overrides)
+        return cls(**base)
+
+    @classmethod
+    def parallel(cls, **overrides) -> "TD3Config":
+        """The massively-parallel off-policy recipe (FastTD3, Seo et al. 2025; PQL) for a few
+        bodies trained fast on one GPU: 1024 envs per body, 2 updates of batch 32768 per vector
+        step, tau 0.1, observation normalisation, 3-step returns, per-env exploration std drawn
+        from [0.001, 0.4] at each episode's start, FastTD3's critic (1024-512-256) and actor
+        (512-256-128) widths, a replay of 10,240 transitions per env (FastTD3's per-env capacity,
+        bfloat16; the oldest are overwritten) and evaluations in lanes. Warm-up: 10 vector steps
+        of random actions (FastTD3's ``learning_starts``). Fujimoto's target smoothing (0.2, clip
+        0.5) and policy delay 2 stay. The updates, replay, warm-up and evaluation interval are
+        per vector step and per env: an override of ``num_envs`` here (as ``parity.py --set
+        td3.num_envs=N`` gives it) scales them with it. Any field can be overridden."""
+        envs = overrides.get("num_envs", 1024)
+        base = dict(
+            num_envs=envs,
+            batch_size=32768,
+            updates_per_env_step=2 / envs,  # 2 updates per vector step
+            tau=0.1,
+            buffer_size=envs * 10_240,
+            storage_dtype="bfloat16",
+            warmup_steps=10 * envs,
+            obs_norm=True,
+            n_step=3,
+            expl_noise_range=(0.001, 0.4),
+            hidden=(512, 256, 128),
+            critic_hidden=(1024, 512, 256),
+            eval_every=100 * envs,
             eval_lanes=True,
         )
         base.update(overrides)

@@ -10,6 +10,12 @@ Per vector step (all under ``lax.scan``; E = cfg.num_envs, U = cfg.updates_per_v
      update; the actor and both targets are updated on every policy_delay-th update
      (counting all updates since the start, 1-based), on the same batch, after the critic.
 
+The parallel recipe's options (each off by default; docs/td3.md): td3.obs_norm (the agent's
+observation statistics take each step's observations, the actor acts through them, every batch
+is normalised by them), td3.n_step (the replay gets each env's n-step transitions,
+``nstep.py``), td3.expl_noise_range (a per-env std for each episode in place of expl_noise),
+td3.matmul_precision (the programs traced under it).
+
 Shapes: one body's state holds buffers (N, ...), env state (E, ...), scalars ();
 the population version adds a leading (pop,) axis to everything except the two step
 counters ``env_steps`` and ``num_updates``, which are shared by all bodies (they depend
@@ -24,13 +30,14 @@ optimiser state kept) and counted in ``metrics["skipped_updates"]``.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any, Callable, Optional
 
 import jax
 import jax.numpy as jnp
 
 from evojax_morph.sim.env import POPULATION
-from evojax_morph.td3 import replay, sharding
+from evojax_morph.td3 import nstep, obsnorm, replay, sharding
 from evojax_morph.td3.config import TD3Config
 from evojax_morph.td3.fitness import Rule as FitnessRule
 from evojax_morph.td3.fitness import select
@@ -85,10 +92,14 @@ class Learner:
             typed = jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
             k_eval = (jax.random.key if typed else jax.random.PRNGKey)(cfg.eval_seed)
         agent = init_agent(k_agent, self.nets, env.observation_size)
+        if cfg.obs_norm:
+            agent = agent.replace(obs_stats=obsnorm.init(env.observation_size))
+        if cfg.expl_noise_range is not None:  # the first episodes' stds, from a key of their own
+            k_state, k_std = jax.random.split(k_state)
         return TrainState(
             agent=agent,
             buffer=replay.init_buffer(cfg.buffer_size, env.observation_size, env.action_size,
-                                      cfg.storage_dtype),
+                                      cfg.storage_dtype, cfg.n_step),
             env_state=env.reset(body, jax.random.split(k_env, cfg.num_envs)),
             ep_return=jnp.zeros((cfg.num_envs,), jnp.float32),
             key=k_state,
@@ -96,42 +107,74 @@ class Learner:
             history=init_history(cfg.history_length),
             env_steps=jnp.zeros((), jnp.int32),
             num_updates=jnp.zeros((), jnp.int32),
-            lanes=self.init_lanes(body, k_eval, agent.actor_params) if cfg.eval_lanes else None,
+            lanes=self.init_lanes(body, k_eval, agent) if cfg.eval_lanes else None,
+            nstep=(nstep.init_window(cfg.n_step, cfg.num_envs, env.observation_size, env.action_size)
+                   if cfg.n_step > 1 else None),
+            expl_std=None if cfg.expl_noise_range is None else self.draw_expl_std(k_std),
         )
+
+    # -- acting ----------------------------------------------------------------------------
+
+    def act(self, actor_params, norm, obs, mask):
+        """The deterministic actor on raw observations (..., obs) -> (..., act): through the
+        observation statistics ``norm`` (td3.obs_norm; ``obsnorm.Stats`` or ``MeanStd``) first,
+        as it was trained; ``norm`` None: the raw observations."""
+        return self.nets.actor.apply(actor_params, obs if norm is None else obsnorm.normalize(norm, obs), mask)
+
+    def draw_expl_std(self, key):
+        """(E,) exploration stds uniform in td3.expl_noise_range (one per env, for its episode)."""
+        lo, hi = self.cfg.expl_noise_range
+        return jax.random.uniform(key, (self.cfg.num_envs,), minval=lo, maxval=hi)
 
     # -- collection ----------------------------------------------------------------------
 
-    def explore(self, actor_params, obs, mask, key, env_steps):
+    def explore(self, actor_params, obs, mask, key, env_steps, norm=None, std=None):
         """(E, obs) -> (E, act): masked uniform random during warm-up, else the masked policy
-        plus masked Gaussian noise, clipped to [-1, 1]. Non-finite entries become 0."""
+        (through ``norm``, see :meth:`act`) plus masked Gaussian noise of std ``std`` ((E,), per
+        env; default td3.expl_noise), clipped to [-1, 1]. Non-finite entries become 0."""
         cfg = self.cfg
         k_rand, k_noise = jax.random.split(key)
-        pi = self.nets.actor.apply(actor_params, obs, mask)
-        noisy = jnp.clip(pi + cfg.expl_noise * jax.random.normal(k_noise, pi.shape) * mask,
-                         -1.0, 1.0)
+        pi = self.act(actor_params, norm, obs, mask)
+        std = cfg.expl_noise if std is None else std[:, None]
+        noisy = jnp.clip(pi + std * jax.random.normal(k_noise, pi.shape) * mask, -1.0, 1.0)
         rand = jax.random.uniform(k_rand, pi.shape, minval=-1.0, maxval=1.0) * mask
         a = jnp.where(env_steps < cfg.warmup_steps, rand, noisy)
         return jnp.where(jnp.isfinite(a), a, 0.0)
 
     def collect(self, state: TrainState, body):
-        """One vector step of E envs; stores the finite transitions. -> (state, metrics)."""
+        """One vector step of E envs; stores the finite transitions (td3.n_step > 1: the n-step
+        transitions the step completes, ``nstep.py``); td3.obs_norm: the statistics take the
+        step's finite observations first, then the actor acts through them. -> (state, metrics)."""
         env, cfg = self.env, self.cfg
         key, k_act = jax.random.split(state.key)
         obs = state.env_state.obs
-        action = self.explore(state.agent.actor_params, obs, body.action_mask, k_act, state.env_steps)
+        agent = state.agent
+        if cfg.obs_norm:
+            agent = agent.replace(obs_stats=obsnorm.update(agent.obs_stats, obs, obsnorm.finite_rows(obs)))
+            state = state.replace(agent=agent)
+        action = self.explore(agent.actor_params, obs, body.action_mask, k_act, state.env_steps,
+                              agent.obs_stats, state.expl_std)
         if state.lanes is None:
             nxt = env.step(body, state.env_state, action)
         else:  # one env step for the training envs and the evaluations in flight
             nxt, lane_nxt = self.step_with_lanes(body, state, action)
             state = self.advance_lanes(state, lane_nxt)
         tr = make_transition(obs, action, nxt)
-        valid = replay.is_finite(tr)
+        done = nxt.done > 0
+        filled = jnp.ones_like(done)
+        if state.nstep is not None:  # store the n-step transition of each env's oldest step instead
+            window = nstep.push(state.nstep, tr, done)
+            tr, filled = nstep.oldest(window, cfg.discount)
+            state = state.replace(nstep=window)
+        valid = filled & replay.is_finite(tr)
         buffer = replay.add(state.buffer, tr, valid)
 
-        done = nxt.done > 0
+        if state.expl_std is not None:  # an episode that ended: the next one draws its own std
+            key, k_std = jax.random.split(key)
+            state = state.replace(expl_std=jnp.where(done, self.draw_expl_std(k_std), state.expl_std))
         ep_ret = state.ep_return + nxt.reward
         metrics = {
-            "dropped_transitions": jnp.sum(~valid).astype(jnp.float32),
+            "dropped_transitions": jnp.sum(filled & ~valid).astype(jnp.float32),
             "episodes": jnp.sum(done).astype(jnp.float32),
             "episode_return_sum": jnp.sum(jnp.where(done, ep_ret, 0.0)),
             "reward": jnp.mean(nxt.reward),
@@ -179,11 +222,11 @@ class Learner:
         batch of envs, each summed until its first done, at most ``max_steps`` steps (default:
         the env's episode length, where the env ends an episode anyway). ``key`` defaults to
         the state's fixed eval key. -> () float32 (NaN if non-finite)."""
-        env, nets = self.env, self.nets
+        env = self.env
         max_steps = episode_length(env) if max_steps is None else max_steps
         key = state.eval_key if key is None else key
         n = self.cfg.eval_episodes
-        params, mask = state.agent.actor_params, body.action_mask
+        params, norm, mask = state.agent.actor_params, self.frozen_norm(state.agent), body.action_mask
         es = env.reset(body, jax.random.split(key, n))
 
         def cond(c):
@@ -192,7 +235,7 @@ class Learner:
 
         def step(c):
             t, es, ret, alive = c
-            a = nets.actor.apply(params, es.obs, mask)
+            a = self.act(params, norm, es.obs, mask)
             es = env.step(body, es, jnp.where(jnp.isfinite(a), a, 0.0), auto_reset=False)
             ret = ret + jnp.where(alive, es.reward, 0.0)
             return t + 1, es, ret, alive & (es.done == 0)
@@ -215,10 +258,15 @@ class Learner:
         """K: evaluations in flight at once. One starts every chunk and lasts at most an episode."""
         return max(1, -(-episode_length(self.env) // self.cfg.vector_steps_per_eval))
 
-    def init_lanes(self, body, eval_key, actor_params) -> EvalLanes:
+    def frozen_norm(self, agent):
+        """What acting needs of the agent's observation statistics (a copy's mean and std), or None."""
+        return None if agent.obs_stats is None else obsnorm.mean_std(agent.obs_stats)
+
+    def init_lanes(self, body, eval_key, agent) -> EvalLanes:
         """K free slots (their envs a valid state to step, their actor copies placeholders)."""
         k, n = self.lane_slots(), self.cfg.eval_episodes
-        return EvalLanes(params=jax.tree.map(lambda x: jnp.stack([x] * k), actor_params),
+        stack = lambda tree: jax.tree.map(lambda x: jnp.stack([x] * k), tree)  # noqa: E731
+        return EvalLanes(params=stack(agent.actor_params), obs_norm=stack(self.frozen_norm(agent)),
                          env_state=self.env.reset(body, jax.random.split(eval_key, k * n)),
                          ret=jnp.zeros((k * n,), jnp.float32), alive=jnp.zeros((k * n,), bool),
                          ordinal=jnp.full((k,), -1, jnp.int32), step=jnp.full((k,), -1, jnp.int32),
@@ -234,6 +282,8 @@ class Learner:
         fresh = self.env.reset(body, jax.random.split(state.eval_key, n))
         return state.replace(lanes=lanes.replace(
             params=jax.tree.map(lambda all_, p: all_.at[slot].set(p), lanes.params, state.agent.actor_params),
+            obs_norm=jax.tree.map(lambda all_, p: all_.at[slot].set(p), lanes.obs_norm,
+                                  self.frozen_norm(state.agent)),
             env_state=jax.tree.map(lambda all_, new: all_.at[rows].set(new), lanes.env_state, fresh),
             ret=lanes.ret.at[rows].set(0.0), alive=lanes.alive.at[rows].set(True),
             ordinal=lanes.ordinal.at[slot].set(lanes.started), step=lanes.step.at[slot].set(state.env_steps),
@@ -243,7 +293,7 @@ class Learner:
         """(K * N, act): each slot's deterministic actions from its own actor copy."""
         k = lanes.ordinal.shape[0]
         obs = lanes.env_state.obs.reshape(k, -1, lanes.env_state.obs.shape[-1])
-        a = jax.vmap(self.nets.actor.apply, in_axes=(0, 0, None))(lanes.params, obs, mask)
+        a = jax.vmap(self.act, in_axes=(0, 0, 0, None))(lanes.params, lanes.obs_norm, obs, mask)
         a = a.reshape(lanes.env_state.obs.shape[0], -1)
         return jnp.where(jnp.isfinite(a), a, 0.0)
 
@@ -446,12 +496,14 @@ def make_population_train(env, cfg: TD3Config, *, mesh=None, donate: Optional[bo
     def _finish(state, body):
         return learner.finish_evals(state, body)
 
-    # named, so the env may skip work no body needs (env.any_in_population: resets)
-    fns = (jax.vmap(_init, in_axes=(0, 0), out_axes=axes, axis_name=POPULATION),
-           jax.vmap(_step, in_axes=(axes, 0), out_axes=(axes, 0), axis_name=POPULATION),
-           jax.vmap(_evaluate, in_axes=(axes, 0), axis_name=POPULATION),
+    # named, so the env may skip work no body needs (env.any_in_population: resets); traced
+    # under td3.matmul_precision, so every matmul of the programs (networks and physics) has it
+    at = functools.partial(_at_precision, cfg.matmul_precision)
+    fns = (at(jax.vmap(_init, in_axes=(0, 0), out_axes=axes, axis_name=POPULATION)),
+           at(jax.vmap(_step, in_axes=(axes, 0), out_axes=(axes, 0), axis_name=POPULATION)),
+           at(jax.vmap(_evaluate, in_axes=(axes, 0), axis_name=POPULATION)),
            lambda s: fitness(s.history, rule),
-           jax.vmap(_finish, in_axes=(axes, 0), out_axes=axes, axis_name=POPULATION))
+           at(jax.vmap(_finish, in_axes=(axes, 0), out_axes=axes, axis_name=POPULATION)))
     if mesh is None:
         v_init, v_step, v_eval, v_fit, v_finish = fns
         donated = (0,) if donate else ()
@@ -464,6 +516,18 @@ def make_population_train(env, cfg: TD3Config, *, mesh=None, donate: Optional[bo
                            fitness_fn=fitness_fn, finish_fn=finish_fn, memory_check=memory_check,
                            device_bytes=device_bytes, obs_size=env.observation_size,
                            action_size=env.action_size, mesh=mesh)
+
+
+def _at_precision(precision: str, fn: Callable) -> Callable:
+    """``fn`` traced under ``jax.default_matmul_precision(precision)`` ("default": as it is)."""
+    if precision == "default":
+        return fn
+
+    @functools.wraps(fn)
+    def traced(*args):
+        with jax.default_matmul_precision(precision):
+            return fn(*args)
+    return traced
 
 
 def make_trainer(env, cfg: TD3Config, devices: Optional[int] = None, **kw):

@@ -132,7 +132,8 @@ def make_networks(cfg: TD3Config, action_size: int) -> Networks:
 
 @struct.dataclass
 class AgentState:
-    """Online and target parameters and Adam states of one body's agent."""
+    """Online and target parameters and Adam states of one body's agent (and, with
+    ``td3.obs_norm``, the observation statistics its networks read their inputs through)."""
 
     actor_params: Any
     critic_params: Any  # leaves have a leading axis of 2 (the twin critics)
@@ -140,6 +141,8 @@ class AgentState:
     target_critic_params: Any
     actor_opt_state: Any
     critic_opt_state: Any
+    obs_stats: Any = None  # td3.obs_norm: the running statistics the networks' inputs are normalised by
+    #   (``obsnorm.Stats``, leaves (obs,)); here so they travel with the actor; None: raw observations
 
 
 def init_agent(key: jax.Array, nets: Networks, obs_size: int) -> AgentState:

@@ -6,7 +6,8 @@ new entries belong to parts a body of the old template does not have, which its 
 at exactly 0. So an agent moves over exactly: the first-layer rows (actor and critics) and
 output columns (actor) of the new entries are zero, the Adam moments likewise, the stored
 replay observations and actions are scattered into the new layout, and the policy computes
-the same function (``tests/test_template.py``). Arrays are numpy; a pytree is walked with
+the same function (``tests/test_template.py``); the observation statistics of ``td3.obs_norm``
+(``AgentState.obs_stats``) move with their entries. Arrays are numpy; a pytree is walked with
 ``jax.tree_util``.
 """
 
@@ -69,11 +70,24 @@ class Remap:
             return self.critic_input_array(x) if critic else self.obs_array(x, axis=-2)
         if parts[-2:] in (["out", "kernel"], ["out", "bias"]) and not critic:
             return self.act_array(x)
+        if "obs_stats" in parts and parts[-1] in ("mean", "summed_variance", "std"):
+            return self.obs_stats_array(parts[-1], x)
         if parts[-1] in ("obs", "next_obs") and "mlp" not in parts:
             return self.obs_array(x)
         if parts[-1] == "action" and "mlp" not in parts:
             return self.act_array(x)
         return x
+
+    def obs_stats_array(self, name: str, x) -> np.ndarray:
+        """A leaf of the observation statistics (td3.obs_norm): mean and summed variance 0 at the
+        new entries, std 1 there, so a new entry (0 in every observation of the old body)
+        normalises to 0 and the old ones as before."""
+        out = self.obs_array(x)
+        if name == "std":
+            new = np.ones(self.obs_size, bool)
+            new[self.obs] = False
+            out[..., new] = 1.0
+        return out
 
     def actor(self, flat: dict) -> dict:
         """An actor as actors.npz holds it ({param path: array})."""

@@ -2,7 +2,8 @@
 
 Layout (N = buffer_size, storage dtype S = cfg.storage_dtype):
   obs (N, obs) S, action (N, act) S, reward (N,) f32, next_obs (N, obs) S,
-  terminated (N,) bool, plus ptr () int32 (next write slot) and count () int32.
+  terminated (N,) bool, plus ptr () int32 (next write slot) and count () int32;
+  with td3.n_step > 1 also discount (N,) f32, each n-step transition's bootstrap factor.
 
 ``add`` writes the E transitions of one vector step; rows flagged invalid (non-finite
 obs/reward/action from the env) are dropped without touching the buffer, the valid ones
@@ -34,6 +35,8 @@ class Transition:
     reward: jax.Array       # (B,)
     next_obs: jax.Array     # (B, obs) true next observation (before any auto-reset)
     terminated: jax.Array   # (B,) 1 = true terminal (no bootstrap); truncation is 0
+    discount: Optional[jax.Array] = None  # (B,) f32 bootstrap factor of an n-step transition
+    #   (discount^steps, ``td3/nstep.py``); None: one step, the config's discount
 
 
 @struct.dataclass
@@ -48,8 +51,8 @@ class ReplayBuffer:
 
 
 def init_buffer(capacity: int, obs_size: int, action_size: int,
-                storage_dtype: str = "float32") -> ReplayBuffer:
-    """An empty buffer of ``capacity`` rows."""
+                storage_dtype: str = "float32", n_step: int = 1) -> ReplayBuffer:
+    """An empty buffer of ``capacity`` rows (n_step > 1: with the discount column)."""
     dt = _DTYPES[storage_dtype]
     data = Transition(
         obs=jnp.zeros((capacity, obs_size), dt),
@@ -57,6 +60,7 @@ def init_buffer(capacity: int, obs_size: int, action_size: int,
         reward=jnp.zeros((capacity,), jnp.float32),
         next_obs=jnp.zeros((capacity, obs_size), dt),
         terminated=jnp.zeros((capacity,), jnp.bool_),
+        discount=jnp.zeros((capacity,), jnp.float32) if n_step > 1 else None,
     )
     return ReplayBuffer(data, jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32))
 
@@ -64,6 +68,8 @@ def init_buffer(capacity: int, obs_size: int, action_size: int,
 def is_finite(tr: Transition) -> jax.Array:
     """(E,) bool: every field of the row is finite."""
     ok = jnp.isfinite(tr.reward) & jnp.isfinite(tr.terminated.astype(jnp.float32))
+    if tr.discount is not None:
+        ok = ok & jnp.isfinite(tr.discount)
     for x in (tr.obs, tr.action, tr.next_obs):
         ok = ok & jnp.all(jnp.isfinite(x), axis=-1)
     return ok
@@ -101,9 +107,9 @@ def sample(buffer: ReplayBuffer, key: jax.Array, batch_size: int) -> Transition:
 
 def bytes_per_transition(obs_size: int, action_size: int, cfg: TD3Config) -> int:
     """Bytes one stored transition takes: 2 obs + action in storage dtype, f32 reward,
-    bool terminal flag."""
+    bool terminal flag (n_step > 1: and an f32 discount)."""
     s = _ITEMSIZE[cfg.storage_dtype]
-    return (2 * obs_size + action_size) * s + 4 + 1
+    return (2 * obs_size + action_size) * s + 4 + 1 + (4 if cfg.n_step > 1 else 0)
 
 
 def agent_bytes(obs_size: int, action_size: int, cfg: TD3Config) -> int:

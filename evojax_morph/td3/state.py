@@ -86,6 +86,8 @@ class EvalLanes:
     ordinal: jax.Array
     step: jax.Array
     started: jax.Array
+    obs_norm: Optional[Any] = None  # td3.obs_norm: each slot's frozen copy of the statistics (mean,
+    #   std), leaves (K, obs), taken with its actor; None: raw observations
 
 
 @struct.dataclass
@@ -102,9 +104,12 @@ class TrainState:
     env_steps: jax.Array    # () int32 transitions collected per env-batch so far (E per step)
     num_updates: jax.Array  # () int32 critic updates done so far
     lanes: Optional[EvalLanes] = None  # td3.eval_lanes: the evaluations in flight; None: sequential
+    nstep: Optional[Any] = None        # td3.n_step > 1: every env's last n steps (``nstep.Window``)
+    expl_std: Optional[jax.Array] = None  # td3.expl_noise_range: (E,) each env's exploration std
+    #   this episode; None: td3.expl_noise for all
 
 
 def state_axes() -> TrainState:
     """vmap axes of a population TrainState: 0 everywhere but the shared counters."""
     return TrainState(agent=0, buffer=0, env_state=0, ep_return=0, key=0, eval_key=0,
-                      history=0, env_steps=None, num_updates=None, lanes=0)
+                      history=0, env_steps=None, num_updates=None, lanes=0, nstep=0, expl_std=0)

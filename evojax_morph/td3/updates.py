@@ -7,7 +7,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from evojax_morph.td3 import replay
+from evojax_morph.td3 import obsnorm, replay
 from evojax_morph.td3.config import TD3Config
 from evojax_morph.td3.losses import make_losses
 from evojax_morph.td3.networks import AgentState, Networks, polyak
@@ -92,6 +92,9 @@ class Updates:
         cfg = self.cfg
         k_batch, k_noise = jax.random.split(key)
         batch = replay.sample(buffer, k_batch, cfg.batch_size)
+        if agent.obs_stats is not None:  # td3.obs_norm: both observations through today's statistics
+            batch = batch.replace(obs=obsnorm.normalize(agent.obs_stats, batch.obs),
+                                  next_obs=obsnorm.normalize(agent.obs_stats, batch.next_obs))
         has_data = buffer.count > 0
         agent, mc = self.critic(agent, batch, k_noise, mask, has_data)
         m = _add(zero_metrics(), mc)

@@ -1,0 +1,274 @@
+"""The massively-parallel recipe's options of the learner (issue 39), each on CPU: observation
+normalisation (td3.obs_norm), n-step returns (td3.n_step), per-env exploration noise
+(td3.expl_noise_range), matmul precision (td3.matmul_precision) and the recipe
+``TD3Config.parallel()``."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from evojax_morph.td3 import learner, networks, nstep, obsnorm, replay
+from evojax_morph.td3.config import TD3Config
+from evojax_morph.td3.learner import Learner, make_population_train
+from evojax_morph.td3.remap import Remap
+from toy_env import ToyEnv, make_body, stack_bodies
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
+import parity  # noqa: E402
+
+BODIES = [make_body(), make_body(mask=(1, 1, 0, 0), mass=2.0)]
+
+
+def small_cfg(**kw) -> TD3Config:
+    base = dict(hidden=(32, 32), batch_size=32, buffer_size=2048, warmup_steps=40, num_envs=4, eval_every=80,
+                eval_episodes=2, history_length=8)
+    base.update(kw)
+    return TD3Config(**base)
+
+
+# ---- td3.obs_norm ------------------------------------------------------------------------
+
+def test_statistics_are_the_finite_rows_mean_and_std_and_padding_stays_zero():
+    rng = np.random.default_rng(0)
+    rows = [rng.normal(2.0, 3.0, size=(5, 4)).astype(np.float32) for _ in range(3)]
+    for r in rows:
+        r[:, 3] = 0.0  # a padded entry
+    rows[1][2, 0] = np.nan  # a non-finite row: left out
+    stats = obsnorm.init(4)
+    for r in rows:
+        stats = obsnorm.update(stats, jnp.asarray(r), obsnorm.finite_rows(jnp.asarray(r)))
+    seen = np.concatenate(rows)
+    seen = seen[np.all(np.isfinite(seen), axis=1)]
+    np.testing.assert_allclose(np.asarray(stats.mean), seen.mean(0), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(stats.std)[:3], seen.std(0)[:3], rtol=1e-4)
+    x = obsnorm.normalize(stats, jnp.asarray(seen))
+    assert np.all(np.asarray(x)[:, 3] == 0.0)  # exactly: padding stays padding
+    np.testing.assert_allclose(np.asarray(x)[:, :3].mean(0), 0.0, atol=1e-5)
+    # no valid row at all keeps the statistics (Brax's update alone would divide 0 by 0 first)
+    kept = obsnorm.update(obsnorm.init(4), jnp.full((2, 4), jnp.nan), jnp.zeros((2,), bool))
+    np.testing.assert_array_equal(np.asarray(kept.mean), 0.0)
+    np.testing.assert_array_equal(np.asarray(kept.std), 1.0)
+
+
+@pytest.fixture(scope="module")
+def trained():
+    """Two bodies, every option of the recipe on (evaluations in lanes), 3 chunks of 80 env steps."""
+    env = ToyEnv(episode_length=20)
+    cfg = small_cfg(obs_norm=True, n_step=3, expl_noise_range=(0.05, 0.4), eval_lanes=True)
+    pt = make_population_train(env, cfg, donate=False)
+    bodies = stack_bodies(BODIES)
+    keys = jax.random.split(jax.random.PRNGKey(0), 2)
+    s0 = pt.init(keys, bodies)
+    expected, s = [], s0
+    for _ in range(3):
+        expected.append(np.asarray(pt.evaluate(s, bodies)))
+        s, _ = pt.step(s, bodies)
+    expected.append(np.asarray(pt.evaluate(s, bodies)))
+    return env, cfg, pt, bodies, keys, s0, pt.finish(s, bodies), expected
+
+
+def test_obs_norm_reads_every_training_observation_and_acting_uses_it(trained):
+    env, cfg, pt, bodies, keys, s0, s, expected = trained
+    stats = s.agent.obs_stats
+    n = int(s.env_steps)
+    # the statistics saw each vector step's observations: the n-step transitions' first ones
+    # (in the replay) and the last n - 1 steps' (still in the windows)
+    obs = np.concatenate([np.asarray(s.buffer.data.obs)[:, :int(s.buffer.count[0])],
+                          np.asarray(s.nstep.step.obs)[:, :, 1:].reshape(2, -1, env.observation_size)], axis=1)
+    assert obs.shape[1] == n and int(stats.count.lo[0]) == n
+    np.testing.assert_allclose(np.asarray(stats.mean), obs.mean(1), rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(stats.std), np.maximum(obs.std(1), 1e-6), rtol=1e-3, atol=1e-6)
+    # padded entries (the toy's 2 pads, body 1's masked motors) stay exactly 0 after normalising
+    normed = np.asarray(jax.vmap(obsnorm.normalize)(stats, jnp.asarray(obs)))
+    assert np.all(normed[:, :, -2:] == 0.0) and np.all(normed[1, :, 5:7] == 0.0)
+    # acting goes through them: the policy differs from the one on raw observations
+    lrn = Learner(env, cfg)
+    one = jax.tree.map(lambda x: x[0], s.agent)
+    raw = lrn.act(one.actor_params, None, jnp.asarray(obs[0]), bodies.action_mask[0])
+    through = lrn.act(one.actor_params, one.obs_stats, jnp.asarray(obs[0]), bodies.action_mask[0])
+    direct = lrn.nets.actor.apply(one.actor_params, jnp.asarray(normed[0]), bodies.action_mask[0])
+    np.testing.assert_allclose(np.asarray(through), np.asarray(direct), rtol=1e-6, atol=1e-6)
+    assert not np.allclose(np.asarray(raw), np.asarray(through), atol=1e-3)
+    # evaluations in lanes froze the statistics with the actor: they score what evaluate scores
+    np.testing.assert_allclose(np.asarray(s.history.returns)[:, :4], np.stack(expected, 1), rtol=1e-5, atol=1e-5)
+    assert len({tuple(np.round(r, 4)) for r in expected}) == 4  # the actor and its statistics changed
+
+
+def test_obs_norm_batches_go_through_the_current_statistics(trained):
+    """An update normalises both observations of its sampled batch with the agent's statistics."""
+    env, cfg, pt, bodies, keys, s0, s, expected = trained
+    lrn = Learner(env, cfg)
+    one = s.replace(**{part: jax.tree.map(lambda x: x[0], getattr(s, part)) for part in ("agent", "buffer")})
+    seen = {}
+
+    def spy(critic_params, target_actor_params, target_critic_params, batch, key, mask):
+        seen["batch"] = batch
+        return jnp.zeros(()), {"q1": jnp.zeros(())}
+    lrn.updates.critic_loss = spy
+    lrn.updates.update(one.agent, one.buffer, jax.random.PRNGKey(1), bodies.action_mask[0], 0, actor_due=False)
+    raw = replay.sample(one.buffer, jax.random.split(jax.random.PRNGKey(1))[0], cfg.batch_size)
+    np.testing.assert_allclose(np.asarray(seen["batch"].obs), np.asarray(obsnorm.normalize(one.agent.obs_stats, raw.obs)),
+                               rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(seen["batch"].next_obs),
+                               np.asarray(obsnorm.normalize(one.agent.obs_stats, raw.next_obs)), rtol=1e-6)
+
+
+def test_the_options_survive_a_saved_and_resumed_state(trained, tmp_path):
+    env, cfg, pt, bodies, keys, s0, s, expected = trained
+    path = str(tmp_path / "state.npz")
+    parity.save_state(path, s, {})
+    back, _ = parity.load_state(path, pt.init(jax.random.split(jax.random.PRNGKey(5), 2), bodies))
+    for part in ("agent", "nstep", "expl_std", "buffer"):
+        a, b = jax.tree.leaves(getattr(s, part)), jax.tree.leaves(getattr(back, part))
+        assert len(a) == len(b) > 0
+        for x, y in zip(a, b):
+            np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    assert back.agent.obs_stats is not None and back.buffer.data.discount is not None
+
+
+def test_remap_moves_the_statistics_into_a_grown_layout(trained):
+    """A grown template scatters the old observation entries to new positions: the statistics
+    move with them, and the new entries (0 in every observation of the old body) normalise to 0."""
+    env, cfg, pt, bodies, keys, s0, s, expected = trained
+    agent = jax.tree.map(lambda x: np.asarray(x[0]), s.agent)
+    o = env.observation_size
+    new_pos = np.array([0, 2, 3, 5, 6, 7, 8, 10, 11])[:o]
+    rm = Remap(old=None, new=None, obs=new_pos, obs_size=12, act=np.arange(4), act_size=4)
+    moved = rm.tree(agent)
+    x = np.random.default_rng(1).normal(size=(6, o)).astype(np.float32)
+    want = rm.obs_array(np.asarray(obsnorm.normalize(agent.obs_stats, x)))
+    got = np.asarray(obsnorm.normalize(moved.obs_stats, rm.obs_array(x)))
+    np.testing.assert_allclose(got, want, rtol=1e-6)
+    assert np.all(got[:, [1, 4, 9]] == 0.0)
+
+
+# ---- td3.n_step ------------------------------------------------------------------------
+
+def _step(r, term=0.0, trunc=False, t=0):
+    one = lambda v: jnp.asarray([v], jnp.float32)  # noqa: E731
+    tr = replay.Transition(obs=one(10.0 + t)[:, None], action=one(t)[:, None], reward=one(r),
+                           next_obs=one(11.0 + t)[:, None], terminated=one(term))
+    return tr, jnp.asarray([bool(term) or trunc])
+
+
+def test_n_step_transitions_against_a_hand_computed_sequence():
+    """One env, n = 3, discount 0.5: rewards 1..7; step 1 terminates, step 4 is truncated (a time
+    limit). Hand-computed: step 0 sums r0 + .5 r1 and stops at the termination (no bootstrap);
+    step 2 sums r2 + .5 r3 + .25 r4 and bootstraps from the truncated step's final observation."""
+    g = 0.5
+    seq = [_step(1, t=0), _step(2, term=1.0, t=1), _step(3, t=2), _step(4, t=3), _step(5, trunc=True, t=4),
+           _step(6, t=5), _step(7, t=6)]
+    w = nstep.init_window(3, 1, 1, 1)
+    out = []
+    for tr, ended in seq:
+        w = nstep.push(w, tr, ended)
+        got, filled = nstep.oldest(w, g)
+        if bool(filled[0]):
+            out.append(jax.tree.map(lambda x: float(np.asarray(x).reshape(-1)[0]), got))
+    # (start step, R, next_obs = 11 + last step, terminated, bootstrap discount)
+    want = [(0, 1 + g * 2, 12.0, 1.0, g ** 2), (1, 2, 12.0, 1.0, g), (2, 3 + g * 4 + g * g * 5, 15.0, 0.0, g ** 3),
+            (3, 4 + g * 5, 15.0, 0.0, g ** 2), (4, 5, 15.0, 0.0, g)]
+    assert len(out) == len(seq) - 2
+    for tr, (t, r, nxt, term, disc) in zip(out, want):
+        assert (tr.obs, tr.action, tr.next_obs, tr.terminated) == (10.0 + t, t, nxt, term), (t, tr)
+        assert tr.reward == pytest.approx(r) and tr.discount == pytest.approx(disc), (t, tr)
+    # a non-finite reward inside the summed part makes the transition non-finite (the replay drops it)
+    w = nstep.init_window(3, 1, 1, 1)
+    for tr, ended in (_step(1), _step(float("nan")), _step(1)):
+        w = nstep.push(w, tr, ended)
+    assert not bool(replay.is_finite(nstep.oldest(w, g)[0])[0])
+
+
+def test_n_step_targets_use_the_transition_s_own_discount():
+    from evojax_morph.td3.losses import bootstrap_discount, td_target
+    cfg = small_cfg(n_step=3)
+    batch = replay.Transition(obs=jnp.zeros((2, 1)), action=jnp.zeros((2, 1)), reward=jnp.array([1.0, 1.0]),
+                              next_obs=jnp.zeros((2, 1)), terminated=jnp.array([0.0, 0.0]),
+                              discount=jnp.array([0.25, 0.125]))
+    y = td_target(batch.reward, batch.terminated, jnp.array([4.0, 8.0]), jnp.array([5.0, 9.0]),
+                  bootstrap_discount(batch, cfg))
+    np.testing.assert_allclose(np.asarray(y), [2.0, 2.0])
+    assert bootstrap_discount(batch.replace(discount=None), cfg) == cfg.discount
+    buf = replay.init_buffer(8, 3, 2, n_step=3)
+    assert buf.data.discount.shape == (8,) and replay.init_buffer(8, 3, 2).data.discount is None
+    assert replay.bytes_per_transition(3, 2, cfg) == replay.bytes_per_transition(3, 2, small_cfg()) + 4
+
+
+def test_the_replay_holds_each_env_s_n_step_transitions(trained):
+    env, cfg, pt, bodies, keys, s0, s, expected = trained
+    n = int(s.env_steps)
+    # every env step's transition but the last n - 1 vector steps' (still in the windows)
+    np.testing.assert_array_equal(np.asarray(s.buffer.count), n - (cfg.n_step - 1) * cfg.num_envs)
+    d = np.asarray(s.buffer.data.discount)[:, :int(s.buffer.count[0])]
+    assert {round(float(v), 6) for v in np.unique(d)} <= {round(cfg.discount ** k, 6) for k in (1, 2, 3)}
+    assert np.mean(d == np.float32(cfg.discount ** 3)) > 0.5  # most windows hold no episode's end
+
+
+# ---- td3.expl_noise_range ----------------------------------------------------------------
+
+def test_per_env_noise_is_drawn_in_range_and_redrawn_at_each_episode_start():
+    env = ToyEnv(episode_length=5)
+    cfg = small_cfg(expl_noise_range=(0.1, 0.3), warmup_steps=0)
+    lrn = Learner(env, cfg)
+    body = BODIES[0]
+    s = jax.jit(lrn.init)(jax.random.PRNGKey(0), body)
+    collect = jax.jit(lrn.collect)
+    changed_when_done = []
+    for _ in range(12):
+        before = np.asarray(s.expl_std)
+        s, _ = collect(s, body)
+        after, done = np.asarray(s.expl_std), np.asarray(s.env_state.done) > 0
+        assert np.all((after >= 0.1) & (after <= 0.3))
+        np.testing.assert_array_equal(after[~done], before[~done])
+        changed_when_done.extend(after[done] != before[done])
+    assert len(changed_when_done) >= 8 and all(changed_when_done)
+    # the noise of each env has its own std: an env at std 0 acts as the policy does
+    agent = s.agent
+    obs = s.env_state.obs
+    a = lrn.explore(agent.actor_params, obs, body.action_mask, jax.random.PRNGKey(3), jnp.asarray(10**6),
+                    std=jnp.array([0.0, 0.3, 0.0, 0.3]))
+    pi = lrn.act(agent.actor_params, None, obs, body.action_mask)
+    np.testing.assert_array_equal(np.asarray(a)[[0, 2]], np.asarray(pi)[[0, 2]])
+    assert np.all(np.asarray(a)[[1, 3], :3] != np.asarray(pi)[[1, 3], :3])
+
+
+def test_noise_range_is_checked():
+    from evojax_morph.errors import ConfigError
+    with pytest.raises(ConfigError, match="td3.expl_noise_range"):
+        small_cfg(expl_noise_range=(0.4, 0.1))
+
+
+# ---- td3.matmul_precision ----------------------------------------------------------------
+
+def test_matmul_precision_reaches_every_dot_of_the_training_program():
+    env = ToyEnv(episode_length=20)
+    bodies = stack_bodies(BODIES)
+    keys = jax.random.split(jax.random.PRNGKey(0), 2)
+    texts = {}
+    for p in ("default", "highest"):
+        pt = make_population_train(env, small_cfg(matmul_precision=p), donate=False)
+        state = jax.eval_shape(pt.init_fn, keys, bodies)
+        texts[p] = [line for line in pt.step_fn.lower(state, bodies).as_text().splitlines() if "dot_general" in line]
+    assert texts["highest"] and all("HIGHEST" in line for line in texts["highest"])
+    assert not any("HIGHEST" in line for line in texts["default"])
+
+
+# ---- the recipe ------------------------------------------------------------------------------
+
+def test_the_parallel_recipe_fits_eight_ants_on_an_80_gb_card():
+    cfg = TD3Config.parallel()
+    assert cfg.obs_norm and cfg.n_step == 3 and cfg.expl_noise_range == (0.001, 0.4) and cfg.tau == 0.1
+    assert cfg.num_envs >= 512 and cfg.batch_size >= 8192 and cfg.updates_per_vector_step >= 1
+    assert cfg.buffer_size % cfg.num_envs == 0
+    assert TD3Config().obs_norm is False and TD3Config().n_step == 1 and TD3Config().expl_noise_range is None
+    obs, act = 27, 8  # the Ant in its fitted template (walk-ant-v4: Gymnasium's 27-wide observation)
+    need = replay.check_memory(8, obs, act, cfg, device_bytes=80 * 10**9)
+    assert need < 0.9 * 80e9
+    with pytest.raises(ValueError, match="td3.buffer_size"):
+        replay.check_memory(8, obs, act, cfg.replace(buffer_size=8 * cfg.buffer_size), device_bytes=80 * 10**9)
