@@ -17,12 +17,12 @@ if it has one (``config.RunConfig``'s). Imports nothing of the package but ``err
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import json
 import math
 import typing
 from typing import Any
 
+from evojax_morph import errors
 from evojax_morph.errors import ConfigError
 
 
@@ -52,8 +52,8 @@ def from_dict(cls, data: dict, base=None, path: str = ""):
     for key, value in data.items():
         p = f"{path}.{key}" if path else key
         if key not in names:
-            close = difflib.get_close_matches(str(key), list(names), n=1, cutoff=0.6)
-            mean = f"did you mean {f'{path}.' if path else ''}{close[0]}? " if close else ""
+            close = errors.suggest(str(key), names)
+            mean = errors.did_you_mean([f"{path}.{c}" if path else c for c in close]) + " " if close else ""
             raise ConfigError(p, f"unknown field ({mean}allowed: {', '.join(names)})")
         current = getattr(base, key)
         if dataclasses.is_dataclass(current):

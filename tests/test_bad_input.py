@@ -500,3 +500,43 @@ def test_every_command_parser_is_the_shared_one():
         command.Parser(prog="x").parse_args(["--nope"])
     assert main(["render", "--individual", "x", "/nonexistent"]) == 2
     assert argparse.ArgumentParser.error is error
+
+
+# ---------------------------------------------------------------------------------------
+# the first hour: a platform JAX cannot start, an option named by what it does
+
+
+@pytest.mark.parametrize("platform, needle", [
+    ("nosuchplatform", "'nosuchplatform' cannot be used on this machine (Unable to initialize backend"),
+    ("cuda", "'cuda' cannot be used on this machine (no cuda device, or no JAX plugin for it, here)"),
+])
+def test_a_platform_jax_cannot_start_is_one_line_with_the_fix(tmp_path, platform, needle):
+    """``JAX_PLATFORMS=nosuchplatform python -m evojax_morph.train --run-dir DIR`` (and ``cuda`` on a
+    machine without one) was a traceback and exit 1; now the line says how to fix it, and the run
+    directory is not created. (Skipped for cuda where JAX does find a GPU.)"""
+    if platform == "cuda":
+        probe = subprocess.run([sys.executable, "-c", "import jax; jax.devices('cuda')"], env={**ENV, "JAX_PLATFORMS": ""},
+                               capture_output=True, text=True, timeout=120)
+        if probe.returncode == 0:
+            pytest.skip("JAX finds a CUDA device here")
+    run = tmp_path / "jp_run"
+    p = _run("train", "--run-dir", str(run), env={"JAX_PLATFORMS": platform})
+    _one_line(p, f"error: JAX_PLATFORMS: {needle}", "unset JAX_PLATFORMS to let JAX choose, or set it to cpu")
+    assert not run.exists()
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--td3.learning_rate", "abc"], "unknown option --td3.learning_rate (did you mean --td3.actor_lr or --td3.critic_lr?)"),
+    (["--td3.lr", "1e-3"], "(did you mean --td3.actor_lr or --td3.critic_lr?)"),
+    (["--td3.batchsize", "5"], "unknown option --td3.batchsize (did you mean --td3.batch_size?)"),
+    (["--bogus", "1"], "unknown option --bogus (see --help-all)"),
+])
+def test_a_mistyped_option_is_matched_by_its_parts_and_its_spelling(args, needle):
+    _one_line(_run("train", *args), needle)
+
+
+def test_a_mistyped_field_in_a_config_file_is_matched_by_its_parts(tmp_path):
+    f = tmp_path / "c.json"
+    f.write_text('{"td3": {"learning_rate": 0.001}}')
+    _one_line(_run("train", "--config", str(f)), "td3.learning_rate: unknown field (did you mean td3.actor_lr or "
+                                                 "td3.critic_lr? allowed: ")

@@ -12,7 +12,6 @@ nothing heavy, so a command can fail in a fraction of a second.
 from __future__ import annotations
 
 import argparse
-import difflib
 import os
 import sys
 
@@ -64,8 +63,8 @@ def unknown(arg: str, options, more_help: str = "--help") -> str:
     if not arg.startswith("-"):
         return f"unexpected argument {arg!r} (see --help)"
     name = arg.split("=", 1)[0]
-    close = difflib.get_close_matches(name, options, n=1, cutoff=0.6)
-    return f"unknown option {name} " + (f"(did you mean {close[0]}?)" if close else f"(see {more_help})")
+    close = errors.suggest(name, options)
+    return f"unknown option {name} " + (f"({errors.did_you_mean(close)})" if close else f"(see {more_help})")
 
 
 def leave(code: int) -> None:

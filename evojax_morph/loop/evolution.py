@@ -118,11 +118,26 @@ def check_devices(devices: int) -> None:
     run directory is created or written. Brings up the distributed system first (a
     multi-host run's devices are every host's; it must precede any other JAX call)."""
     sharding.initialize_distributed_from_env()
-    visible = jax.devices()
+    visible = _visible_devices()
     if devices > len(visible):
         n = len(visible)
         raise errors.ConfigError("run.devices", f"asks for {devices} devices, but {n} {visible[0].platform} "
                                                 f"device{' is' if n == 1 else 's are'} visible (0: every visible one)")
+
+
+def _visible_devices() -> list:
+    """jax.devices(), or a ConfigError naming JAX_PLATFORMS when the platform it asks for cannot
+    start here (an unknown name is JAX's RuntimeError; ``cuda`` without a GPU or without JAX's
+    CUDA plugin, a bare AssertionError in JAX 0.10)."""
+    try:
+        return jax.devices()
+    except (RuntimeError, AssertionError) as e:
+        asked = os.environ.get("JAX_PLATFORMS", "").strip()
+        if not asked:
+            raise
+        why = str(e).split(" (set JAX_PLATFORMS=")[0].rstrip(". ") or f"no {asked} device, or no JAX plugin for it, here"
+        raise errors.ConfigError("JAX_PLATFORMS", f"{asked!r} cannot be used on this machine ({why}); unset "
+                                                  "JAX_PLATFORMS to let JAX choose, or set it to cpu") from None
 
 
 @dataclasses.dataclass(frozen=True)
