@@ -125,6 +125,7 @@ class StopRequest:
 
     def __init__(self, budget: Budget | None = None):
         self._event = threading.Event()
+        self._reached = threading.Event()  # the run met a boundary since the request: it is stopping there
         self.lock = threading.RLock()
         self.budget = budget
         self.by_budget = False
@@ -153,6 +154,11 @@ class StopRequest:
     def requested(self) -> bool:
         return self._event.is_set()
 
+    def reached(self) -> bool:
+        """Whether the run met a boundary after the request (and so stops there by itself: a
+        thread must not end the process then, and no line but the run's own last one is due)."""
+        return self._reached.is_set()
+
     def boundary(self, generation: int, chunk: int = 0, chunks: int = 0) -> bool:
         """Where ``evolution.run`` can stop: before generation ``generation`` (``chunk`` 0) or after
         its evaluation chunk ``chunk`` of ``chunks``. Returns whether to stop there."""
@@ -162,6 +168,8 @@ class StopRequest:
             if over and not self.requested():
                 self.by_budget = True
                 self.request()
+        if self.requested():
+            self._reached.set()
         return self.requested()
 
     @contextlib.contextmanager

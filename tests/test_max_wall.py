@@ -125,7 +125,7 @@ def test_a_generation_longer_than_the_budget_is_said_once_and_not_retried(tmp_pa
                         "from this job's estimate)\n"), err  # 35 s and a quarter more, rounded up to 10 s
     rc, err = _job(clock, capsys, "--resume", d, "--max-wall", "30")
     assert rc == 4 and err == ("error: generation 0 cannot finish within --max-wall 30 s: 2 jobs in a row "
-                               "stopped in it (one job needs about 35 s for it); 0/2 generations are saved; give "
+                               "stopped in it (one job needs about 35 s for it); no generation was completed yet; give "
                                "--max-wall 50 or more (a budget it fits) or more --devices\n"), err
     assert len(calls) == 2
     rc, err = _job(clock, capsys, "--resume", d, "--max-wall", "25")
@@ -149,7 +149,7 @@ def test_the_advised_budget_fits_the_generation(tmp_path, stubbed, capsys):
     clock, _ = stubbed
     d = str(tmp_path / "run")
     rc, err = _job(clock, capsys, "--run-dir", d, "--max-wall", "20")  # 15 s in: the second chunk would not fit
-    assert rc == 3 and " 0/2 generations are saved; generation 0 stopped after 1 of its 3" in err, err
+    assert rc == 3 and ": no generation was completed yet; generation 0 stopped after 1 of its 3" in err, err
     advised = re.search(rf"continue with python -m evojax_morph.train --resume {re.escape(d)} --max-wall (\d+) ", err)
     assert advised and float(advised.group(1)) > 20, err
     rc, err = _job(clock, capsys, "--resume", d, "--max-wall", advised.group(1))
@@ -202,8 +202,7 @@ def test_the_watchdog_ends_a_job_whose_chunk_outlasts_the_budget(tmp_path):
         import time
         from evojax_morph.cli import ctrl_c
         from evojax_morph import stop
-        c = ctrl_c.CtrlC({str(tmp_path)!r}, budget=stop.Budget(0.5))
-        c.total = 2
+        c = ctrl_c.CtrlC({str(tmp_path)!r}, 2, budget=stop.Budget(0.5))
         c.install()
         c.boundary(0)
         with c.writing():
@@ -213,7 +212,7 @@ def test_the_watchdog_ends_a_job_whose_chunk_outlasts_the_budget(tmp_path):
     t = time.time()
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert out.returncode == 3 and 1.5 <= time.time() - t < 15, out
-    pattern = (r"budget reached \(--max-wall 0.5 s, \d+ s used\): 0/2 generations are saved; generation 0 "
+    pattern = (r"budget reached \(--max-wall 0.5 s, \d+ s used\): nothing of the run was saved; generation 0 "
                r"stopped before its first evaluation chunk ended and is trained again from its start; "
                r"it needs more than \d+ s in one job, more than the budget, so a job no faster than this one never "
                rf"finishes it; continue with python -m evojax_morph.train --resume {re.escape(str(tmp_path))} "

@@ -100,8 +100,7 @@ def test_after_ctrl_c_on_a_terminal_the_last_line_and_the_prompt_start_on_their_
         from rich.console import Console
         from evojax_morph.cli.ctrl_c import CtrlC
         from evojax_morph.loop import progress
-        c = CtrlC({str(tmp_path)!r}, grace=60)
-        c.total = 2
+        c = CtrlC({str(tmp_path)!r}, 2, grace=60)
         c.install()
         with progress.Reporter({str(tmp_path)!r}, 2, Console(force_terminal=True, width=100), stop=c) as r:
             r.start_generation(0, 3, 5)
@@ -119,7 +118,7 @@ def test_after_ctrl_c_on_a_terminal_the_last_line_and_the_prompt_start_on_their_
     assert "gen 0 (1 of 2)" in text and "stopping after the current evaluation chunk" in text  # the bar was drawn
     plain = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", text)
     last = plain.rstrip("\n").split("\n")[-1].split("\r")[-1]
-    assert text.endswith("\n") and last.startswith("quitting now; nothing of the run was saved"), repr(text[-400:])
+    assert text.endswith("\n") and last.startswith("quitting now: nothing of the run was saved"), repr(text[-400:])
 
 
 def test_a_run_closes_with_a_summary_and_the_next_commands(tmp_path):

@@ -180,6 +180,9 @@ def test_ctrl_c_stops_cleanly_and_keeps_the_checkpoint(tmp_path, smoke_run):
     text = out.finish(timeout=STOP_GRACE_S + 30)
     assert out.proc.returncode == 130, text[-3000:]
     _interrupted_cleanly(run_dir, text)
+    # the run stopped after a chunk: its own line alone, never the grace period's as well
+    assert "quitting now" not in text and (f"interrupted: no generation was completed yet; continue with python -m "
+                                           f"evojax_morph.train --resume {run_dir}") in text, text[-3000:]
 
 
 @pytest.mark.parametrize(

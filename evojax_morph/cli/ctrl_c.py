@@ -12,9 +12,8 @@ import time
 
 from evojax_morph.cli.command import leave, say
 from evojax_morph.errors import EXIT_BUDGET, EXIT_INTERRUPTED
-from evojax_morph.loop.stopping import budget_reached
+from evojax_morph.loop.stopping import budget_reached, stopped_line
 from evojax_morph.stop import Budget, StopRequest
-from evojax_morph.store import checkpoint, rundir
 
 PROG = "python -m evojax_morph.train"
 STOP_GRACE_S = 5.0  # after a first Ctrl-C, the longest wait for the current evaluation chunk
@@ -32,7 +31,8 @@ class CtrlC(StopRequest):
     * first: the run stops after the current evaluation chunk (nothing of the unfinished
       generation is written); if no chunk ends within ``grace`` seconds (XLA compiling, a
       long chunk), the process leaves with ``os._exit(130)`` as soon as no file of the run
-      directory is being written;
+      directory is being written (a chunk that ended in time leaves the stop to the run,
+      however long it then takes to leave: ``StopRequest.reached``);
     * second: ``os._exit(130)`` at once.
 
     Leaving without writing is always safe: the checkpoint is replaced atomically, and a
@@ -42,13 +42,16 @@ class CtrlC(StopRequest):
     With a budget, a watchdog thread also ends the process once the budget is spent without
     the run having stopped (a chunk or a compile longer than estimated): as the grace period
     does, as soon as no file of the run directory is being written, with the budget's exit
-    code and line (:func:`budget_reached`)."""
+    code and line (:func:`budget_reached`).
 
-    def __init__(self, run_dir: str, grace: float = STOP_GRACE_S, budget: Budget | None = None):
+    Every line that ends the run is :func:`~evojax_morph.loop.stopping.stopped_line`'s (what
+    the checkpoint holds of the run's ``generations``), and :meth:`line` says it for the main
+    thread too."""
+
+    def __init__(self, run_dir: str, generations: int, grace: float = STOP_GRACE_S, budget: Budget | None = None):
         super().__init__(budget)
-        self.run_dir, self.grace = run_dir, grace
+        self.run_dir, self.generations, self.grace = run_dir, generations, grace
         self.finished = False  # main is leaving on its own (set under self.lock)
-        self.total = None  # the run's generations, for the watchdog's line
         self._done = threading.Event()
 
     def install(self) -> bool:
@@ -81,6 +84,10 @@ class CtrlC(StopRequest):
         budget = "" if max_wall is None else f" --max-wall {max_wall:g}"
         return f"continue with {PROG} --resume {self.run_dir}{budget}"
 
+    def line(self, why: str) -> str:
+        """The run's last line: ``why`` it ended, what was saved and how to go on."""
+        return stopped_line(self.run_dir, self.generations, why, self.hint())
+
     def _watchdog(self) -> None:
         if self._done.wait(max(0.0, self.budget.seconds - self.budget.used())):
             return
@@ -89,7 +96,7 @@ class CtrlC(StopRequest):
                 return
             self.by_budget = True
             try:
-                code, line = budget_reached(self.run_dir, self.budget, self.total, self.hint, in_chunk=True)
+                code, line = budget_reached(self.run_dir, self.budget, self.generations, self.hint, in_chunk=True)
             except Exception as e:  # noqa: BLE001  (a full disk, say: leave all the same)
                 code, line = EXIT_BUDGET, f"budget reached (--max-wall {self.budget.seconds:g} s): {e}; {self.hint()}"
             self.before_leaving()
@@ -114,24 +121,14 @@ class CtrlC(StopRequest):
                     threading.Thread(target=self._deadline, name="ctrl-c-deadline", daemon=True).start()
                 else:
                     self.before_leaving()
-                    say(f"quitting now; {what_was_saved(self.run_dir, self.hint())}")
+                    say(self.line("quitting now"))
                     leave(EXIT_INTERRUPTED)
 
     def _deadline(self) -> None:
         time.sleep(self.grace)
         with self.lock:  # never while the run directory is being written
-            if not self.finished:
+            if not self.finished and not self.reached():  # a chunk ended: the run stops there itself
                 self.before_leaving()
-                say(f"quitting now (no evaluation chunk ended within {self.grace:.0f} s); the completed "
-                    f"generations are saved; {self.hint()}")
+                say(self.line(f"quitting now (no evaluation chunk ended within {self.grace:.0f} s)"))
                 leave(EXIT_INTERRUPTED)
 
-
-def what_was_saved(run_dir: str, hint: str) -> str:
-    """After a run stopped or failed: what its checkpoint holds, and how to go on (``hint``)."""
-    if not os.path.isfile(rundir.run_file(run_dir, rundir.CHECKPOINT)):
-        return "nothing of the run was saved"
-    done = checkpoint.completed(run_dir)
-    if done == 0:
-        return f"no generation was completed yet ({hint} starts generation 0 again)"
-    return f"the {done} completed generation{'s are' if done > 1 else ' is'} saved; {hint}"

@@ -15,7 +15,7 @@ from evojax_morph import config as C
 from evojax_morph import errors, fields, files
 from evojax_morph.cli import command, xla_cache
 from evojax_morph.cli.command import USER_ERRORS, fail, say
-from evojax_morph.cli.ctrl_c import PROG, CtrlC, what_was_saved
+from evojax_morph.cli.ctrl_c import PROG, CtrlC
 from evojax_morph.cli.help import full_help, short_help, show
 from evojax_morph.evolve.operators import load_seeds
 from evojax_morph import stop
@@ -172,8 +172,7 @@ def main(argv=None) -> int:
     if refused:
         say(refused)
         return errors.EXIT_TOO_LONG
-    ctrl_c = CtrlC(run_dir, budget=budget)
-    ctrl_c.total = cfg.run.generations
+    ctrl_c = CtrlC(run_dir, cfg.run.generations, budget=budget)
     ctrl_c.install()
     try:
         xla_cache.enable()  # before JAX is imported: a later run of the same programs skips compiling
@@ -190,7 +189,7 @@ def main(argv=None) -> int:
     except USER_ERRORS as e:
         rc = fail(e)
     except OSError as e:  # a full disk, a vanished directory: what the checkpoint holds is intact
-        rc = fail(f"{e}; {what_was_saved(run_dir, ctrl_c.hint())}", code=1)
+        rc = fail(ctrl_c.line(str(e)), code=1)
     finally:
         with ctrl_c.lock:
             ctrl_c.finished = True
@@ -201,7 +200,6 @@ def main(argv=None) -> int:
         rc, line = stopping.budget_reached(run_dir, budget, cfg.run.generations, ctrl_c.hint)
         say(line)
     elif rc == errors.EXIT_INTERRUPTED:
-        say(f"interrupted: {checkpoint.completed(run_dir)}/{cfg.run.generations} generations are saved; "
-            f"{ctrl_c.hint()}")
+        say(ctrl_c.line("interrupted"))
     ctrl_c.uninstall()
     return rc

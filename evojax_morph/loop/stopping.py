@@ -1,7 +1,9 @@
-"""What a ``--max-wall`` stop leaves and says: :func:`budget_reached` (the exit code and the line,
-recorded in ``RUN/max_wall.json`` through ``store/max_wall.py``) and :func:`refusal` (a resumed
-job refused at once when its generation cannot finish within its budget). The stop signal itself,
-``StopRequest`` and ``Budget``, is ``evojax_morph.stop``'s.
+"""What a run that ends early says it left: :func:`saved` (from the checkpoint, the one record of
+it) and :func:`stopped_line`, the words of every such line (Ctrl-C at a chunk's end, its grace
+period, a second Ctrl-C, a failed write, ``--max-wall``); :func:`budget_reached` (a ``--max-wall``
+stop's exit code and line, recorded in ``RUN/max_wall.json`` through ``store/max_wall.py``) and
+:func:`refusal` (a resumed job refused at once when its generation cannot finish within its
+budget). The stop signal itself, ``StopRequest`` and ``Budget``, is ``evojax_morph.stop``'s.
 """
 
 from __future__ import annotations
@@ -11,6 +13,28 @@ import os
 from evojax_morph.errors import EXIT_BUDGET, EXIT_TOO_LONG
 from evojax_morph.stop import Budget, advised, writes_run_dir
 from evojax_morph.store import checkpoint, max_wall, rundir
+
+
+NOTHING = "nothing of the run was saved"
+
+
+def saved(run_dir: str, generations: int) -> str:
+    """What a run that ended early has kept, read from its checkpoint (a new run writes generation
+    0's at its start, so only a run stopped before that has none): ``1/2 generations are saved``,
+    ``no generation was completed yet`` or :data:`NOTHING`."""
+    if not os.path.isfile(rundir.run_file(run_dir, rundir.CHECKPOINT)):
+        return NOTHING
+    done = checkpoint.completed(run_dir)
+    return f"{done}/{generations} generations are saved" if done else "no generation was completed yet"
+
+
+def stopped_line(run_dir: str, generations: int, why: str, hint: str) -> str:
+    """``WHY: WHAT WAS SAVED; HINT``, the one line of a run that ended early; ``hint`` (the command
+    that continues it) is left out when nothing was saved, as ``--resume`` would refuse the directory."""
+    what = saved(run_dir, generations)
+    if what == NOTHING:
+        return f"{why}: {what}"
+    return f"{why}: {what}; {hint}" + (" (it starts generation 0 again)" if "no generation" in what else "")
 
 
 def _needs(seconds) -> str:
@@ -33,8 +57,9 @@ def budget_reached(run_dir: str, budget: Budget, total, hint, in_chunk: bool = F
     (:func:`advised`). A job that completed no generation stopped where a job as fast with
     the same budget would stop again, so it is always advised a larger one."""
     done, used, seconds = checkpoint.completed(run_dir), budget.used(), budget.seconds
+    kept = saved(run_dir, total)
     if budget.chunk == 0 and not in_chunk:  # before a generation started
-        return EXIT_BUDGET, (f"budget reached: {done}/{total} generations are saved; the next generation's first "
+        return EXIT_BUDGET, (f"budget reached: {kept}; the next generation's first "
                              f"evaluation chunk (about {budget.next_s:.0f} s) would end past --max-wall {seconds:g} s "
                              f"({used:.0f} s used); {hint(seconds)}")
     gen = f"generation {done}"
@@ -51,7 +76,7 @@ def budget_reached(run_dir: str, budget: Budget, total, hint, in_chunk: bool = F
             "used_s": round(used, 3)})
     if strikes >= 2:
         return EXIT_TOO_LONG, (f"error: {gen} cannot finish within --max-wall {seconds:g} s: {strikes} jobs in a row "
-                               f"stopped in it{_needs(est)}; {done}/{total} generations are saved; give "
+                               f"stopped in it{_needs(est)}; {kept}; give "
                                f"{_larger(fits)} or more --devices")
     if in_chunk:
         where = (f"during its evaluation chunk {budget.chunk + 1} of {budget.chunks}" if budget.chunks else
@@ -66,8 +91,8 @@ def budget_reached(run_dir: str, budget: Budget, total, hint, in_chunk: bool = F
         advice = f"{hint(fits)} (a budget it fits, from this job's estimate)"
     elif budget.completed == 0:  # how long it needs is unknown, but more than this budget
         advice = f"{hint(advised(2 * max(used, seconds)))} (more than twice this budget: how long the generation needs is not known yet)"
-    return EXIT_BUDGET, (f"budget reached (--max-wall {seconds:g} s, {used:.0f} s used): {done}/{total} generations "
-                         f"are saved; {gen} stopped {where} and is trained again from its start{note}; {advice}")
+    return EXIT_BUDGET, (f"budget reached (--max-wall {seconds:g} s, {used:.0f} s used): {kept}; {gen} stopped "
+                         f"{where} and is trained again from its start{note}; {advice}")
 
 
 def refusal(run_dir: str, seconds: float) -> str | None:
