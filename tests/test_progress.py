@@ -178,3 +178,36 @@ def test_the_table_says_where_each_fitness_came_from_and_notes_untrained_winners
     other = table([-9.0, -9.6, 3.0], [200, 400, 400], [-8.8, -9.5, -20.0], rule="max-trained")
     assert "2 of 3 bodies trained never beat" in other and "under run.fitness max" not in other
     assert re.search(r"-inf +│ +- +│ +-", table([-np.inf, 1.0, 2.0], [np.nan, 0, 0], [np.nan, 1.0, 2.0])), "no step"
+
+
+def test_with_programs_in_the_cache_the_log_does_not_say_compiling(tmp_path, monkeypatch):
+    """Where the persistent cache may hold the programs, the note says they are traced, then
+    compiled or loaded, and the heartbeat says what the time went on (a warm cache printed
+    "still compiling (first generation), 31 s so far" where nothing compiled)."""
+    from evojax_morph.loop import xla_time
+
+    class Watch:  # what JAX reported since the note: tracing 12 s, 3 programs from the cache
+        def __init__(self):
+            self.now = xla_time.Totals()
+
+        def totals(self):
+            return self.now
+
+    fake = Watch()
+    monkeypatch.setattr(xla_time, "watch", lambda: fake)
+    monkeypatch.setattr(progress, "HEARTBEAT_S", 0.2)
+    buf = io.StringIO()
+    with progress.Reporter(str(tmp_path), 2, Console(file=buf, width=80)) as report:
+        report.start_generation(0, 3, 3)
+        report.compiling("first generation", cached=True)
+        fake.now = xla_time.Totals(tracing_s=12.2, loaded=3, loading_s=0.4)
+        text = _wait_for(buf, "still tracing")
+        report.eval_done(1, 200, np.array([1.0, 2.0, 3.0]), 2)
+    lines = buf.getvalue().splitlines()
+    assert lines[0] == ("gen 0 (1 of 2): tracing its programs, then compiling them or loading them from the XLA cache "
+                        "(first generation)..."), lines
+    assert not [x for x in lines if "compiling (" in x or "compiling included" in x], lines
+    assert re.search(r"so far \(of it tracing 12 s, 3 programs loaded from the XLA cache \(0.4 s\); the rest "
+                     r"building and training\)\n", text), text
+    assert lines[-1].endswith(" s (of it tracing 12 s, 3 programs loaded from the XLA cache (0.4 s); the rest building "
+                              "and training)"), lines

@@ -18,6 +18,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 
 import numpy as np
 import pytest
@@ -418,3 +419,27 @@ def test_report_renders_in_chromium(report_file):
     assert len(colors) > 200  # text, figures and photos, not a flat fill
     # the figures band (below the tables) is not blank either
     assert im[600:2400].std() > 10
+
+
+def test_the_report_s_lines_say_how_long_each_stage_took(tmp_path, monkeypatch, capsys):
+    """Each stage's line carries its own seconds, so that they add up to the total the last line
+    gives (they carried the time since the start: "(31s)" after lines that read as 6 s)."""
+    from evojax_morph.cli import report as cli
+
+    def write(run_dir, out, frames, pictures, progress=None, on_check=None):
+        time.sleep(0.6)  # reading the run
+        for stage, s in (("figures", 0.1), ("replay check", 1.2)):
+            progress(stage)
+            time.sleep(s)
+        path = tmp_path / "report.html"
+        path.write_text("x")
+        return str(path)
+
+    monkeypatch.setattr(cli, "write", write)
+    assert cli.main([str(tmp_path), "--no-render"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [re.sub(r"\d+ s$", "N s", x) for x in lines[:3]] == ["  reading the run... N s", "  figures... N s",
+                                                                 "  replay check... N s"], lines
+    seconds = [int(x.rsplit(" ", 2)[1]) for x in lines[:3]]
+    total = int(re.fullmatch(rf"wrote {tmp_path}/report.html \(0.0 MB\) in (\d+) s", lines[3]).group(1))
+    assert total >= 2 and abs(sum(seconds) - total) <= 1, lines  # rounded each

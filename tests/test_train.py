@@ -54,7 +54,7 @@ def test_smoke_run_leaves_every_artifact(smoke_run):
         assert len(z.files) > 0
     # one numbering: generation G is gen_GGG; a count is a count
     assert "gen 1 (2 of 2): " in out.stdout and "gen 1 (2 of 2): best" in out.stdout and "gen_0" not in out.stdout
-    assert "gen 0 (1 of 2): compiling (first generation)..." in out.stdout  # generation 0 does not look hung
+    assert "(first generation)..." in out.stdout  # generation 0 does not look hung (compiling, or loading from the cache)
     assert "NaN or Inf" not in out.stdout + out.stderr  # nothing undefined goes to TensorBoard
     assert out.stdout.splitlines()[-4:] == [
         f"done: 2 generations (gen 0 to gen 1) in {run_dir}",
@@ -150,7 +150,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_the_checkpoint(tmp_path, smoke_run):
     # once, while compiling: the first evaluation chunk cannot end, so the grace period does
     run_dir = str(tmp_path / "once")
     out = _Lines(_start("--preset", "smoke", "--run-dir", run_dir))
-    out.wait_for("compiling (first generation)")
+    out.wait_for("(first generation)...")  # compiling, or with the programs in the cache tracing and loading them
     time.sleep(1)
     t = time.time()
     out.proc.send_signal(signal.SIGINT)
@@ -163,7 +163,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_the_checkpoint(tmp_path, smoke_run):
     # twice: the second one quits at once
     run_dir = str(tmp_path / "twice")
     out = _Lines(_start("--preset", "smoke", "--run-dir", run_dir))
-    out.wait_for("compiling (first generation)")
+    out.wait_for("(first generation)...")
     out.proc.send_signal(signal.SIGINT)
     out.wait_for("Ctrl-C again", timeout=30)
     t = time.time()
@@ -635,7 +635,7 @@ def test_resume_changes_only_what_may_change(tmp_path, monkeypatch, capsys):
     assert _checkpoint(d)["generation"] == 2
     out = capsys.readouterr().out
     assert "gen 1 (2 of 2): " in out and "gen_001" not in out
-    assert "gen 1 (2 of 2): compiling (resumed: this process's first compile)..." in out  # not "first generation"
+    assert "(resumed: this process's first compile)..." in out  # not "first generation"
     assert f"done: 2 generations (gen 0 to gen 1) in {d}" in out
     assert cli.main(["--resume", d, "--run.generations", "1"]) == 2
     assert "the run already has 2 generations" in capsys.readouterr().err

@@ -47,3 +47,31 @@ def test_a_compile_lands_in_the_cache_whether_jax_was_imported_first_or_not(tmp_
         assert chosen == str(folder) and config == f"{folder} {xla_cache.MAX_BYTES}", (when, p.stdout)
         assert any(folder.iterdir()), f"{when}: nothing was written to {folder}"
         shutil.rmtree(folder)  # the second probe must write its own
+
+
+# what the progress is told of a first call: tracing, compiling, or loading from the cache
+_WATCH = """
+import os, sys
+os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"  # this small program is kept too
+from evojax_morph.cli import xla_cache
+xla_cache.enable()
+import jax, jax.numpy as jnp
+from evojax_morph.loop import xla_time
+had = xla_time.cache_has_programs()
+watch = xla_time.watch()
+before = watch.totals()
+jax.jit(lambda x: jnp.tanh(x @ x.T).sum())(jnp.ones((64, 64))).block_until_ready()
+print(had, "|", watch.totals().since(before).words())
+"""
+
+
+def test_a_warm_cache_is_said_to_load_not_to_compile(tmp_path):
+    """The first run compiles the program (and its cache was empty); the second loads it from the
+    cache and says so, and says no compile (the progress said "compiling" either way)."""
+    env = {**os.environ, "JAX_COMPILATION_CACHE_DIR": str(tmp_path / "xla"), "JAX_PLATFORMS": "cpu",
+           "PYTHONPATH": os.path.dirname(os.path.dirname(os.path.abspath(__file__)))}
+    said = [subprocess.run([sys.executable, "-c", _WATCH], env=env, capture_output=True, text=True, timeout=120)
+            for _ in range(2)]
+    (cold_had, cold), (warm_had, warm) = [tuple(p.stdout.strip().split(" | ")) for p in said]
+    assert cold_had == "False" and cold.startswith("compiling ") and "loaded" not in cold, said[0]
+    assert warm_had == "True" and "loaded from the XLA cache" in warm and "compiling" not in warm, said[1]

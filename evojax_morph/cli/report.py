@@ -13,6 +13,29 @@ from evojax_morph.view import gl
 from evojax_morph.view.report import DEFAULT_FRAMES, ReportError, write
 
 
+class _Stages:
+    """The report's stages, each a line with the seconds it took, so that the lines add up to
+    the total (each line used to carry the time since the start, read as durations): ``start``
+    ends the stage before it, ``end`` the last."""
+
+    def __init__(self):
+        self.t0 = self._t = time.time()
+        self._open = self._begun = False
+
+    def start(self, what: str) -> None:
+        if not self._begun:  # the run read and checked (an error before this prints no stage)
+            self._begun = True
+            print(f"  reading the run... {time.time() - self.t0:.0f} s", flush=True)
+        self.end()
+        print(f"  {what}...", end="", flush=True)
+        self._open, self._t = True, time.time()
+
+    def end(self) -> None:
+        if self._open:
+            print(f" {time.time() - self._t:.0f} s", flush=True)
+        self._open = False
+
+
 def main(argv: list[str] | None = None) -> int:
     p = command.Parser(prog="python -m evojax_morph.report",
                        description="Write a run directory as one self-contained HTML page.")
@@ -24,19 +47,22 @@ def main(argv: list[str] | None = None) -> int:
                    help="exit 0 even if the open-loop check finds the two simulators apart (default: exit 1)")
     args = p.parse_args(argv)
     xla_cache.enable()  # before JAX is imported: the replay check's program is kept for the next report
-    t0 = time.time()
+    stages = _Stages()
     checks = []  # the animation's replay check (none with --no-render)
     try:
         if args.frames < 1:
             raise ReportError(f"--frames: must be >= 1, got {args.frames}")
         # the run and the output are checked first, then the OpenGL backend (in build)
-        path = write(args.run_dir, args.out, args.frames, not args.no_render,
-                     progress=lambda m: print(f"  {m} ({time.time() - t0:.0f}s)", flush=True), on_check=checks.append)
+        path = write(args.run_dir, args.out, args.frames, not args.no_render, progress=stages.start,
+                     on_check=checks.append)
+        stages.end()
     except gl.RenderError as e:
+        stages.end()
         return command.fail(f"{e} (or leave the pictures out: --no-render)")
     except (rundir.RunDirError, G.GenomeError, ReportError) as e:
+        stages.end()
         return command.fail(e)
     except OSError as e:  # the output was checked, yet a disk can fill or a folder vanish
         return command.fail(f"{e.filename or args.out}: cannot write: {e.strerror or e}", code=1)
-    print(f"wrote {path} ({os.path.getsize(path) / 1e6:.1f} MB, {time.time() - t0:.0f}s)")
+    print(f"wrote {path} ({os.path.getsize(path) / 1e6:.1f} MB) in {time.time() - stages.t0:.0f} s")
     return command.replay_verdict(checks[0], args.allow_mismatch) if checks else 0

@@ -4,7 +4,9 @@ and the lines that close a run.
 A generation is named by its directory's index everywhere (``gen_001`` is generation 1);
 where a count helps it comes as a count: ``gen 1 (2 of 9)``. The bar (rich) shows that,
 env steps per body, agent-steps/s, the best fitness so far and the ETA of the generation,
-or "compiling (...)" with the elapsed time while XLA compiles; after each generation a
+or "compiling (...)" with the elapsed time while XLA compiles (where the persistent cache may
+hold the programs, that they are traced, then compiled or loaded; the first chunk's line and the
+log's heartbeat say how the time went: ``loop/xla_time.py``); after each generation a
 summary table lists every body: its fitness, the env step of the evaluation that gave it and
 its t = 0 evaluation (the policy it started with), and a note when most bodies trained never
 beat that t = 0 score (``fitness.t0_note``). Without a terminal (a log file) the bar is replaced by one
@@ -29,6 +31,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
+from evojax_morph.loop import xla_time
 from evojax_morph.stop import StopRequest
 from evojax_morph.store import metrics, rundir, run_config, summary, tensorboard
 from evojax_morph.store.generation import GenerationRecord
@@ -72,6 +75,7 @@ class Reporter:
         self._run_dir, self._tb = run_dir, None
         self.total_steps = 0
         self.note = None  # "compiling (...)" until the generation's first evaluation chunk is back
+        self._xla = self._xla_before = None  # where the compile time goes (xla_time), from the note on
         self.gen = None  # the generation in progress (None between generations)
         self.evals = self.n_evals = 0  # its evaluation chunks done, of how many
         self._said = time.monotonic()  # when the last line went out (the heartbeat's clock)
@@ -132,7 +136,15 @@ class Reporter:
             elapsed = time.time() - self.t0
             doing = (f"still {self.note.rstrip('.')}" if self.note else "writing the generation"
                      if self.evals >= self.n_evals else f"evaluation chunk {self.evals + 1}/{self.n_evals} under way")
-            self._line(f"{self._gen(gen)}: {doing}, {elapsed:.0f} s so far")
+            spent = self._spent()
+            self._line(f"{self._gen(gen)}: {doing}, {elapsed:.0f} s so far" + (f" ({spent})" if spent else ""))
+
+    def _spent(self) -> str:
+        """Since the note: what JAX spent the time on (tracing, compiling, loading), '' if nothing yet."""
+        if self._xla is None or self.note is None:
+            return ""
+        words = self._xla.totals().since(self._xla_before).words()
+        return f"of it {words}; the rest building and training" if words else ""
 
     def start_generation(self, gen: int, n_evals: int, n_bodies: int) -> None:
         """``n_bodies``: the bodies trained in this generation (kept survivors are not)."""
@@ -141,9 +153,15 @@ class Reporter:
                                            status=f"{0:>9,} steps/body")
         self._said, self.gen = time.monotonic(), gen
 
-    def compiling(self, why: str) -> None:
-        """XLA compiles this generation's programs before its first evaluation chunk ends."""
-        self.note = f"compiling ({why})..."
+    def compiling(self, why: str, cached: bool | None = None) -> None:
+        """XLA compiles this generation's programs before its first evaluation chunk ends, or
+        loads them from the persistent cache where it may hold them (``cached``; default: it
+        holds any program, xla_time.cache_has_programs)."""
+        cached = xla_time.cache_has_programs() if cached is None else cached
+        doing = "tracing its programs, then compiling them or loading them from the XLA cache" if cached else "compiling"
+        self.note = f"{doing} ({why})..."
+        self._xla = xla_time.watch()
+        self._xla_before = self._xla.totals() if self._xla else None
         self.progress.update(self.task, status=self.note)
         if not self.live:
             self._line(f"{self._gen(self.gen)}: {self.note}")
@@ -159,7 +177,7 @@ class Reporter:
         self.progress.update(self.task, completed=evals, status=status)
         self.evals = evals
         if not self.live:
-            done = " (compiling included)" if self.note else ""
+            done = (f" ({self._spent() or 'compiling included'})" if self.note else "")
             self._line(f"{self._gen(self.gen)}: evaluation {evals}/{self.n_evals}, {env_steps:,} steps/body, "
                        f"{rate:,.0f} agent-steps/s, best {shown.strip()}, {elapsed:.0f} s{done}")
         self.note = None
