@@ -15,6 +15,7 @@ import dataclasses
 import os
 import sys
 import threading
+import time
 
 TRACE = "/jax/core/compile/jaxpr_trace_duration"
 COMPILE = "/jax/core/compile/backend_compile_duration"  # a program's compile, or its load from the cache
@@ -27,23 +28,27 @@ class Totals:
     """Seconds and programs since the watch was installed; spans are merged where they nest
     (a jit traced inside another's tracing counts once)."""
 
-    tracing_s: float = 0.0
+    tracing_s: float = 0.0  # a span still open counts up to now
     compile_s: float = 0.0  # XLA compiling, the cache's loads taken out
-    compiled: int = 0
+    compiled: int = 0  # compiles ended (XLA's, not the cache's loads)
     loaded: int = 0  # programs the persistent cache had
     loading_s: float = 0.0
+    busy: str = ""  # under way now: "compiling" or "tracing" ('' for neither)
 
     def since(self, before: "Totals") -> "Totals":
-        return Totals(*(a - b for a, b in zip(dataclasses.astuple(self), dataclasses.astuple(before))))
+        numbers = [a - b for a, b in zip(dataclasses.astuple(self)[:-1], dataclasses.astuple(before)[:-1])]
+        return Totals(*numbers, busy=self.busy)
 
     def words(self) -> str:
-        """``tracing 12 s, compiling 2 programs 25 s, 3 programs loaded from the XLA cache (0.4 s)``;
-        '' when nothing was traced, compiled or loaded."""
+        """``tracing 12 s, compiling 2 programs 25 s (one still compiling), 3 programs loaded from
+        the XLA cache (0.4 s)``; '' when nothing was traced, compiled or loaded."""
         parts = []
         if self.tracing_s >= 0.5:
-            parts.append(f"tracing {self.tracing_s:.0f} s")
-        if self.compiled:
-            parts.append(f"compiling {_programs(self.compiled)} {self.compile_s:.0f} s")
+            parts.append(f"tracing {self.tracing_s:.0f} s" + (" (one still tracing)" if self.busy == "tracing" else ""))
+        if self.compiled or self.busy == "compiling":
+            n = self.compiled + (self.busy == "compiling")
+            parts.append(f"compiling {_programs(n)} {self.compile_s:.0f} s"
+                         + (" (one still compiling)" if self.busy == "compiling" else ""))
         if self.loaded:
             parts.append(f"{_programs(self.loaded)} loaded from the XLA cache ({self.loading_s:.1f} s)")
         return ", ".join(parts)
@@ -91,6 +96,7 @@ class Watch:
     def __init__(self):
         self._lock = threading.Lock()
         self._trace, self._compile = [], []  # (start, end) spans
+        self._open = {TRACE: [], COMPILE: []}  # the starts of spans not ended yet (JAX says a start as a scalar)
         self._hits, self._load_s = 0, 0.0
 
     @classmethod
@@ -104,14 +110,22 @@ class Watch:
                 monitoring.register_event_time_span_listener(watch._span)
                 monitoring.register_event_listener(watch._event)
                 monitoring.register_event_duration_secs_listener(watch._duration)
+                monitoring.register_scalar_listener(watch._start)
                 cls._one = watch
             return cls._one
+
+    def _start(self, event: str, value: float, **_) -> None:
+        if event in self._open:
+            with self._lock:
+                self._open[event].append(value)
 
     def _span(self, event: str, start: float, end: float, **_) -> None:
         spans = {TRACE: self._trace, COMPILE: self._compile}.get(event)
         if spans is not None:
             with self._lock:
                 spans.append((start, end))
+                if start in self._open[event]:
+                    self._open[event].remove(start)
 
     def _event(self, event: str, **_) -> None:
         if event == HIT:
@@ -124,7 +138,11 @@ class Watch:
                 self._load_s += seconds
 
     def totals(self) -> Totals:
+        now = time.time()  # JAX's spans are time.time()'s
         with self._lock:
             compiled = max(0, len(self._compile) - self._hits)
-            return Totals(_union(self._trace), max(0.0, _union(self._compile) - self._load_s), compiled,
-                          self._hits, self._load_s)
+            trace = self._trace + [(t, now) for t in self._open[TRACE]]
+            compile_ = self._compile + [(t, now) for t in self._open[COMPILE]]
+            busy = "compiling" if self._open[COMPILE] else "tracing" if self._open[TRACE] else ""
+            return Totals(_union(trace), max(0.0, _union(compile_) - self._load_s), compiled, self._hits,
+                          self._load_s, busy)
