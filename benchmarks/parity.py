@@ -143,6 +143,19 @@ def load_state(path: str, fresh):
     return state, meta
 
 
+def save_actors(path: str, state, meta: dict) -> None:
+    """Only what acting needs, leaves (seeds, ...): the actors' parameters and, with
+    ``td3.obs_norm``, their observation statistics (a few MB where the whole state with its
+    replay is GBs); written atomically. What a GPU call brings back to render the policies."""
+    import jax
+
+    agent = jax.device_get(state.agent)
+    names, leaves = _leaves({"actor_params": agent.actor_params, "obs_stats": agent.obs_stats})
+    tmp = path + ".tmp.npz"
+    np.savez(tmp, __meta__=np.array(json.dumps(meta)), **{n: np.asarray(x) for n, x in zip(names, leaves)})
+    os.replace(tmp, path)
+
+
 def write_curves(out_dir: str, side: str, seeds: list[int], state, walls: list[float]) -> None:
     import jax
 
@@ -208,6 +221,7 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
             state = trainer.finish(state, bodies)
         walls.append(time.time() - t_start + offset)
         write_curves(out_dir, side, seeds, state, walls)
+        save_actors(os.path.join(out_dir, f"{side}_actors.npz"), state, {**meta, "env_steps": int(state.env_steps)})
         if save_every and ((i + 1 - done) % save_every == 0 or i + 1 == evals):
             save_state(path, state, {**meta, "walls": walls})
         chunk_s.append(time.time() - t)
