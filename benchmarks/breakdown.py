@@ -26,6 +26,11 @@ over a policy-delay cycle) at both observation sizes. The sums need not add up e
 parts are separate programs), but they say which part to work on. Needs the peer extra
 (``pip install -e .[peer]``) for the rejax and Brax rows.
 
+``--split E ...`` times instead the massively parallel recipe (``TD3Config.parallel()``) on
+``--task`` (default walk-ant-v4, its own physics), ``--pop`` Ants at each E envs a body: the
+whole vector step, the env alone (zero actions) and the learner alone on ``LinearEnv`` at the
+Ant's sizes, in ms per vector step. ``--set td3.FIELD=VALUE`` changes the recipe (as parity.py).
+
 ``--hlo`` adds, per P, the optimised HLO of the two ``train_chunk`` programs (ours, and the
 learner on ``LinearEnv``): instructions, fusions, copies and custom calls (LAPACK and the like),
 and XLA's FLOPs and bytes for one chunk. Counts do not depend on the machine's load, so they
@@ -114,6 +119,24 @@ def print_hlo(env, cfg: TD3Config, pop: int, steps: int) -> None:
         print(f"  {name:>8} " + " ".join(f"{st[c]:>12.0f}" for c in cols), flush=True)
 
 
+def split_rows(task: str, pop: int, envs: list[int], knobs: dict, steps: int, repeats: int) -> None:
+    """The parallel recipe's vector step split into env and learner, per E (``--split``)."""
+    from common import build
+
+    print(f"{'E':>6} {'whole':>8} {'env':>8} {'learner':>8} {'compile s':>9}   ms per vector step of {pop} "
+          f"Ants on {task}, TD3Config.parallel() {knobs or ''}", flush=True)
+    for e in envs:
+        env, _, bodies, _, cfg = build(task, "parallel", "fit", list(range(pop)), {**knobs, "num_envs": e})
+        cfg = cfg.replace(warmup_steps=0)  # timed chunks update from their first step
+        _, _, _, compile_s, walls = time_chunks(env, cfg, bodies, steps, repeats)
+        whole = 1e3 * min(walls) / steps
+        state = env.vmap_reset(bodies, jax.random.split(jax.random.key(0), pop * e).reshape(pop, e))
+        zeros = jnp.zeros((pop, e, env.action_size))
+        env_ms = time_scan(lambda s: env.vmap_step(bodies, s, zeros), state, steps, repeats)
+        lrn = learner_ms(cfg, pop, env.observation_size, env.action_size, steps, repeats)
+        print(f"{e:>6} {whole:>8.2f} {env_ms:>8.2f} {lrn:>8.2f} {compile_s:>9.1f}", flush=True)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--pop", type=int, nargs="+", default=[1, 8])
@@ -124,7 +147,16 @@ def main() -> None:
     p.add_argument("--physics", default="default", choices=sorted(PRESETS), help="our physics (common.PRESETS)")
     p.add_argument("--no-rejax", action="store_true", help="only our rows (no peer extra needed)")
     p.add_argument("--hlo", action="store_true", help="also the optimised HLO's counts of our two programs, per P")
+    p.add_argument("--split", type=int, nargs="+", metavar="E", help="the parallel recipe at E envs a body")
+    p.add_argument("--task", default="walk-ant-v4", help="--split's task")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="--split's recipe")
     a = p.parse_args()
+    if a.split:
+        from common import parse_sets
+
+        for pop in a.pop:
+            split_rows(a.task, pop, a.split, parse_sets(p, a.set), a.steps, a.repeats)
+        return
 
     cfg = TD3Config(warmup_steps=0, num_envs=1, buffer_size=a.buffer)
     env = train_env("ant", None, a.pop, PRESETS[a.physics] or None)

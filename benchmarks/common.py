@@ -194,6 +194,7 @@ class LinearEnv:
 
     observation_size: int = 100
     action_size: int = 18
+    episode_length: int = 1000  # the truncation period, read by evaluations and eval lanes
 
     def reset(self, body, keys):
         e = keys.shape[0]
@@ -205,7 +206,7 @@ class LinearEnv:
         a = jnp.zeros_like(s.obs).at[:, : self.action_size].set(action * body.action_mask)
         obs = 0.9 * s.obs + body.gain * a
         t = s.t + 1
-        done = (t >= 1000).astype(jnp.float32)
+        done = (t >= self.episode_length).astype(jnp.float32)
         return LinearState(jnp.where(done[:, None] > 0, 0.0, obs), obs[:, 0], done,
                            {"truncation": done, "final_obs": obs}, {}, jnp.where(done > 0, 0, t))
 
