@@ -272,3 +272,86 @@ def test_the_parallel_recipe_fits_eight_ants_on_an_80_gb_card():
     assert need < 0.9 * 80e9
     with pytest.raises(ValueError, match="td3.buffer_size"):
         replay.check_memory(8, obs, act, cfg.replace(buffer_size=8 * cfg.buffer_size), device_bytes=80 * 10**9)
+
+
+# ---- td3.critic c51 ------------------------------------------------------------------------
+
+def test_c51_projection_against_a_hand_computed_case():
+    """Support [-1, 0, 1, 2] (spacing 1), p = [.1, .2, .3, .4], r = 0.5, bootstrap 0.5: the atoms
+    move to [0, .5, 1, 1.5]; 0 and 1 land on atoms 1 and 2, 0.5 and 1.5 split half and half:
+    atom 1 gets .1 + .1, atom 2 .1 + .3 + .2, atom 3 .2. A terminal (bootstrap 0) with r = 5
+    puts everything on the top atom (clipped); the mean moves as r + bootstrap * mean."""
+    from evojax_morph.td3.losses import project
+    support = jnp.array([-1.0, 0.0, 1.0, 2.0])
+    p = jnp.array([[0.1, 0.2, 0.3, 0.4], [0.1, 0.2, 0.3, 0.4]])
+    out = np.asarray(project(p, jnp.array([0.5, 5.0]), jnp.array([0.5, 0.0]), support))
+    np.testing.assert_allclose(out, [[0.0, 0.2, 0.6, 0.2], [0.0, 0.0, 0.0, 1.0]], atol=1e-6)
+    assert np.asarray(support) @ out[0] == pytest.approx(0.5 + 0.5 * float(support @ p[0]))
+
+
+def test_c51_target_is_the_lower_valued_projected_distribution():
+    from evojax_morph.td3.losses import c51_target, project
+    cfg = small_cfg(critic="c51", v_min=-1.0, v_max=2.0, num_atoms=4)
+    nets = networks.make_networks(cfg, 4)
+    logits = jnp.log(jnp.array([[[0.7, 0.1, 0.1, 0.1], [0.1, 0.1, 0.1, 0.7]],     # critic 1: low, high
+                                [[0.1, 0.1, 0.1, 0.7], [0.7, 0.1, 0.1, 0.1]]]))   # critic 2: high, low
+    r, boot = jnp.array([0.0, 0.0]), jnp.array([0.9, 0.9])
+    got = np.asarray(c51_target(nets, logits, r, boot))
+    p = jax.nn.softmax(logits, axis=-1)
+    np.testing.assert_allclose(got[0], np.asarray(project(p[0], r, boot, nets.support))[0], atol=1e-6)
+    np.testing.assert_allclose(got[1], np.asarray(project(p[1], r, boot, nets.support))[1], atol=1e-6)
+
+
+@pytest.mark.parametrize("critic", ["mse", "c51"])
+def test_critics_regress_to_the_bellman_fixed_point_of_each_row(critic):
+    """A fixed batch of self-loops (s' = s, a = the target actor's pi(s), no smoothing), the
+    target copied from the online critic every 20 steps: Q1 goes to each row's fixed point,
+    r / (1 - bootstrap): r 1 at the config's discount 0.8 -> 5; r 2 terminated -> 2 (no
+    bootstrap); r 1 at its own n-step discount 0.5 -> 2 (batch.discount replaces the config's)."""
+    from evojax_morph.td3.updates import Updates
+    obs_n, act_n, b = 6, 3, 48
+    cfg = small_cfg(hidden=(64, 64), batch_size=b, buffer_size=b, num_envs=1, discount=0.8, policy_noise=0.0,
+                    critic_lr=3e-3, critic=critic, v_min=-2.0, v_max=12.0, num_atoms=57)
+    nets = networks.make_networks(cfg, act_n)
+    agent = networks.init_agent(jax.random.PRNGKey(0), nets, obs_n)
+    mask = jnp.ones(act_n)
+    obs = jax.random.normal(jax.random.PRNGKey(1), (b, obs_n))
+    act = nets.actor.apply(agent.target_actor_params, obs, mask)
+    kind = np.arange(b) % 3
+    batch = replay.Transition(obs=obs, action=act, reward=jnp.where(kind == 1, 2.0, 1.0), next_obs=obs,
+                              terminated=jnp.asarray(kind == 1, jnp.float32),
+                              discount=jnp.where(kind == 2, 0.5, 0.8))
+    up = Updates(nets, cfg)
+
+    def step(a, i):
+        a, _ = up.critic(a, batch, jax.random.PRNGKey(0), mask, jnp.array(True))
+        return jax.lax.cond(i % 20 == 19, lambda a: a.replace(target_critic_params=a.critic_params),
+                            lambda a: a, a), None
+    agent = jax.jit(lambda a: jax.lax.scan(step, a, jnp.arange(2000))[0])(agent)
+    q = np.asarray(nets.q1(agent.critic_params, obs, act))
+    got = [q[kind == k].mean() for k in range(3)]
+    np.testing.assert_allclose(got, [5.0, 2.0, 2.0], rtol=0.03)
+
+
+def test_c51_critic_learns_the_toy_env():
+    """c51 critics over a support symmetric about 0 ([-100, 100]: an untrained critic's value
+    is 0, as a scalar one's), 3-step returns: every body ends above its untrained policy and a
+    random one, by the scalar critics' margin. (Seen: 34 / 38 / 73 at the best evaluation, the
+    scalar critics 30 / 37 / 43 with 3-step returns; over [-20, 80] every value started at the
+    support's middle, 30, and the first body reached only 12.)"""
+    import test_td3 as T  # the scalar critics' learning test's bodies, sizes and random baseline
+    env = ToyEnv(episode_length=50)
+    cfg = T.tiny_cfg(critic="c51", v_min=-100.0, v_max=100.0, num_atoms=101, n_step=3)
+    agent = T._init_agent(jax.random.PRNGKey(0), T.OBS, T.ACT, cfg)
+    assert agent.critic_params["params"]["ensemble"]["mlp"]["out"]["kernel"].shape == (2, 64, 101)
+    assert networks.param_count(T.OBS, T.ACT, cfg) == sum(
+        x.size for x in jax.tree.leaves((agent.actor_params, agent.critic_params)))
+    pt = make_population_train(env, cfg, donate=False)
+    b = stack_bodies(T.CLEAN)
+    s, log = pt.train(jax.random.split(jax.random.PRNGKey(42), 3), b, T.NUM_EVALS)
+    ev = np.stack([m["eval_return"] for m in log])
+    rand = T._random_policy_returns(env, cfg, b, jax.random.PRNGKey(7))
+    init = np.asarray(s.history.returns[:, 0])
+    print(f"random {rand}, initial {init}, evals {ev.T}")
+    assert np.all(ev.max(0) > np.maximum(rand, init) + 15), (ev, rand, init)
+    assert np.all(np.isfinite(np.stack([m["critic_loss"] for m in log[1:]])))

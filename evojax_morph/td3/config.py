@@ -32,6 +32,7 @@ from evojax_morph.fields import check_fields, setting
 
 STORAGE_DTYPES = ("float32", "bfloat16")
 MATMUL_PRECISIONS = ("default", "high", "highest")
+CRITICS = ("mse", "c51")
 ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "silu")
 
 
@@ -88,6 +89,14 @@ class TD3Config:
     matmul_precision: str = setting("default", "precision of float32 matmuls inside the learner's programs "
                                                "(jax.default_matmul_precision): default = TF32 on an H100, "
                                                "highest = full float32", choices=MATMUL_PRECISIONS)
+    critic: str = setting("mse", "the twin critics: mse = Fujimoto's scalar Q regressed on the TD target; c51 = "
+                                 "distributional (FastTD3): td3.num_atoms probabilities over [v_min, v_max], "
+                                 "cross-entropy against the projected target distribution of the target critic "
+                                 "with the lower value", choices=CRITICS)
+    v_min: float = setting(-250.0, "c51: the support's lowest value (returns are clipped into [v_min, v_max]; "
+                                   "FastTD3's default; an Ant at ~5 a step and discount 0.99 needs ~[-100, 700])")
+    v_max: float = setting(250.0, "c51: the support's highest value")
+    num_atoms: int = setting(101, "c51: atoms of the support (FastTD3: 101)", ge=2)
     eval_every: int = setting(5_000, "env steps between evaluations (one evaluation chunk; Ctrl-C stops between "
                                      "chunks)", ge=1)
     eval_episodes: int = setting(10, "deterministic episodes per evaluation, run in parallel", ge=1)
@@ -108,6 +117,8 @@ class TD3Config:
         if self.expl_noise_range is not None and self.expl_noise_range[0] > self.expl_noise_range[1]:
             raise ConfigError("td3.expl_noise_range", f"must be [lo, hi] with lo <= hi, got "
                                                       f"{list(self.expl_noise_range)!r}")
+        if self.v_min >= self.v_max:
+            raise ConfigError("td3.v_max", f"must be above td3.v_min ({self.v_min!r}), got {self.v_max!r}")
         if self.buffer_size < self.num_envs:
             raise ConfigError("td3.buffer_size", f"must be >= num_envs ({self.num_envs}), got {self.buffer_size!r}")
 
@@ -121,6 +132,11 @@ class TD3Config:
     def critic_widths(self) -> tuple[int, ...]:
         """The critics' hidden widths: ``critic_hidden``, or ``hidden`` where it is None."""
         return tuple(self.hidden if self.critic_hidden is None else self.critic_hidden)
+
+    @property
+    def critic_outputs(self) -> int:
+        """Outputs of each critic: 1 (a value) or, c51, num_atoms (logits over the support)."""
+        return self.num_atoms if self.critic == "c51" else 1
 
     @property
     def vector_steps_per_eval(self) -> int:

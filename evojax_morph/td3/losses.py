@@ -9,6 +9,16 @@ Critic: clipped double-Q with target policy smoothing,
 batch (``td3.n_step``) carries its own bootstrap factor per row (``batch.discount``: discount^m,
 m <= n the steps it sums), which replaces ``discount``.
 Actor: L = -mean(Q1(s, pi(s))).
+
+Distributional critics (``td3.critic`` c51, FastTD3's): each critic gives logits over the
+``num_atoms`` values of the support z in [v_min, v_max], Q = sum softmax(logits) * z. The target
+is each target critic's distribution at (s', a') projected onto the support after
+z -> r + bootstrap * z (:func:`project`; bootstrap = discount^m (1 - terminated)), the one whose
+value is lower taken for every sample (the clipped double-Q choice, made on the projected
+distributions as FastTD3 makes it); both critics minimise its cross-entropy, summed as the
+scalar critics' squared errors are. Truncation bootstraps here too (only ``terminated`` zeroes
+the bootstrap). The actor ascends Q1's expected value, as Fujimoto's (FastTD3's ascends the
+lower of both critics' values).
 """
 
 from __future__ import annotations
@@ -39,6 +49,36 @@ def target_action(next_pi, key, mask, policy_noise: float, noise_clip: float):
     return jnp.clip(next_pi + eps * mask, -1.0, 1.0)
 
 
+def project(probs, reward, bootstrap, support):
+    """C51's projection: the distribution ``probs`` (B, K) over ``support`` (K,) moved by z ->
+    reward + bootstrap * z ((B,) each), clipped into the support's range, and split back onto its
+    atoms, each moved atom between its two neighbours in proportion to its distance (all of it
+    on one where it lands on an atom). -> (B, K), rows summing to 1."""
+    k = support.shape[0]
+    v_min, v_max = support[0], support[-1]
+    dz = (v_max - v_min) / (k - 1)
+    z = jnp.clip(reward[:, None] + bootstrap[:, None] * support[None], v_min, v_max)
+    b = (z - v_min) / dz                                     # (B, K) position in atoms
+    lo, hi = jnp.floor(b), jnp.ceil(b)
+    exact = lo == hi
+    w_lo = probs * jnp.where(exact, 1.0, hi - b)
+    w_hi = probs * jnp.where(exact, 0.0, b - lo)
+    lo, hi = lo.astype(jnp.int32).clip(0, k - 1), hi.astype(jnp.int32).clip(0, k - 1)
+
+    def one(lo, hi, w_lo, w_hi):
+        return jnp.zeros((k,), probs.dtype).at[lo].add(w_lo).at[hi].add(w_hi)
+    return jax.vmap(one)(lo, hi, w_lo, w_hi)
+
+
+def c51_target(nets: Networks, next_logits, reward, bootstrap):
+    """(2, B, K) target critics' logits at (s', a') -> (B, K): both projected (:func:`project`),
+    for each sample the one of lower value."""
+    p = jax.nn.softmax(next_logits, axis=-1)
+    proj = jax.vmap(project, in_axes=(0, None, None, None))(p, reward, bootstrap, nets.support)
+    value = jnp.sum(proj * nets.support, axis=-1)            # (2, B)
+    return jnp.where((value[0] < value[1])[:, None], proj[0], proj[1])
+
+
 def make_losses(nets: Networks, cfg: TD3Config):
     """(critic_loss, actor_loss) of one body, closing over its networks and config (Brax's
     ``make_losses`` style):
@@ -52,10 +92,16 @@ def make_losses(nets: Networks, cfg: TD3Config):
     def critic_loss(critic_params, target_actor_params, target_critic_params, batch: Transition, key, mask):
         next_pi = nets.actor.apply(target_actor_params, batch.next_obs, mask)
         next_a = target_action(next_pi, key, mask, cfg.policy_noise, cfg.noise_clip)
-        next_q = nets.critic.apply(target_critic_params, batch.next_obs, next_a)  # (2, B)
+        next_q = nets.critic.apply(target_critic_params, batch.next_obs, next_a)  # (2, B), c51 (2, B, K)
+        q = nets.critic.apply(critic_params, batch.obs, batch.action)
+        if nets.support is not None:
+            bootstrap = bootstrap_discount(batch, cfg) * (1.0 - batch.terminated)
+            target = jax.lax.stop_gradient(c51_target(nets, next_q, batch.reward, bootstrap))
+            loss = -jnp.mean(jnp.sum(target * jax.nn.log_softmax(q, axis=-1), axis=-1), axis=-1).sum()
+            return loss, {"critic_loss": loss, "q1": nets.value(q[0]).mean(),
+                          "target": jnp.sum(target * nets.support, axis=-1).mean()}
         y = jax.lax.stop_gradient(
             td_target(batch.reward, batch.terminated, next_q[0], next_q[1], bootstrap_discount(batch, cfg)))
-        q = nets.critic.apply(critic_params, batch.obs, batch.action)  # (2, B)
         loss = jnp.mean((q - y[None]) ** 2, axis=-1).sum()
         return loss, {"critic_loss": loss, "q1": q[0].mean(), "target": y.mean()}
 

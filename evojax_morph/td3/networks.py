@@ -2,7 +2,8 @@
 
 Shapes (B = any batch of observations; leading axes broadcast):
   Actor:        (B, obs), mask (act,)      -> (B, act) in [-1, 1], exactly 0 where mask == 0
-  DoubleCritic: (B, obs), (B, act)         -> (2, B)  (Q1, Q2 as one batched network)
+  DoubleCritic: (B, obs), (B, act)         -> (2, B)  (Q1, Q2 as one batched network);
+                td3.critic c51: (2, B, atoms), logits over the support (``Networks.support``)
 
 Layers use PyTorch's default initialisation (uniform ±1/sqrt(fan_in) for weights and
 biases), as Fujimoto's reference implementation does.
@@ -72,16 +73,18 @@ class Actor(nn.Module):
 
 
 class QNetwork(nn.Module):
-    """One critic: (..., obs), (..., act) -> (...,)."""
+    """One critic: (..., obs), (..., act) -> (...,), or with ``atoms`` > 1 (..., atoms) logits."""
 
     hidden: Sequence[int]
     activation: str = "relu"
     layer_norm: bool = False
+    atoms: int = 1
 
     @nn.compact
     def __call__(self, obs, action):
         x = jnp.concatenate([obs, action], axis=-1)
-        return MLP(self.hidden, 1, self.activation, self.layer_norm, name="mlp")(x)[..., 0]
+        out = MLP(self.hidden, self.atoms, self.activation, self.layer_norm, name="mlp")(x)
+        return out[..., 0] if self.atoms == 1 else out
 
 
 class DoubleCritic(nn.Module):
@@ -91,12 +94,13 @@ class DoubleCritic(nn.Module):
     hidden: Sequence[int]
     activation: str = "relu"
     layer_norm: bool = False
+    atoms: int = 1
 
     @nn.compact
     def __call__(self, obs, action):
         ensemble = nn.vmap(QNetwork, variable_axes={"params": 0}, split_rngs={"params": True},
                            in_axes=None, out_axes=0, axis_size=2)
-        return ensemble(self.hidden, self.activation, self.layer_norm, name="ensemble")(obs, action)
+        return ensemble(self.hidden, self.activation, self.layer_norm, self.atoms, name="ensemble")(obs, action)
 
 
 class Networks(NamedTuple):
@@ -104,12 +108,18 @@ class Networks(NamedTuple):
     critic: DoubleCritic
     actor_opt: optax.GradientTransformation
     critic_opt: optax.GradientTransformation
+    support: Any = None  # td3.critic c51: (atoms,) the values the critics' probabilities are over
+
+    def value(self, logits):
+        """A c51 critic's expected value: (..., atoms) logits -> (...,)."""
+        return jnp.sum(jax.nn.softmax(logits, axis=-1) * self.support, axis=-1)
 
     def q1(self, critic_params, obs, action):
-        """Q1 alone (half the work of ``critic.apply``): (..., obs), (..., act) -> (...,)."""
+        """Q1's value alone (half the work of ``critic.apply``): (..., obs), (..., act) -> (...,)."""
         p1 = jax.tree.map(lambda p: p[0], critic_params["params"]["ensemble"])
-        return QNetwork(self.critic.hidden, self.critic.activation, self.critic.layer_norm).apply(
-            {"params": p1}, obs, action)
+        c = self.critic
+        out = QNetwork(c.hidden, c.activation, c.layer_norm, c.atoms).apply({"params": p1}, obs, action)
+        return out if self.support is None else self.value(out)
 
 
 def _adam(lr: float, max_grad_norm) -> optax.GradientTransformation:
@@ -124,9 +134,11 @@ def make_networks(cfg: TD3Config, action_size: int) -> Networks:
     (``learner.Learner``) and everything of it closes over."""
     return Networks(
         actor=Actor(tuple(cfg.hidden), action_size, cfg.activation),
-        critic=DoubleCritic(cfg.critic_widths, cfg.activation, cfg.critic_layer_norm),
+        critic=DoubleCritic(cfg.critic_widths, cfg.activation, cfg.critic_layer_norm, cfg.critic_outputs),
         actor_opt=_adam(cfg.actor_lr, cfg.max_grad_norm),
         critic_opt=_adam(cfg.critic_lr, cfg.max_grad_norm),
+        support=(jnp.linspace(cfg.v_min, cfg.v_max, cfg.num_atoms, dtype=jnp.float32) if cfg.critic == "c51"
+                 else None),
     )
 
 
@@ -170,7 +182,7 @@ def param_count(obs_size: int, action_size: int, cfg: TD3Config) -> int:
         sizes = (n_in, *hidden, n_out)
         return sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:])) + (2 * sum(hidden) if norm else 0)
     return (mlp(obs_size, cfg.hidden, action_size)
-            + 2 * mlp(obs_size + action_size, cfg.critic_widths, 1, cfg.critic_layer_norm))
+            + 2 * mlp(obs_size + action_size, cfg.critic_widths, cfg.critic_outputs, cfg.critic_layer_norm))
 
 
 def polyak(target, online, tau: float):
