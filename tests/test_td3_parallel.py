@@ -355,3 +355,22 @@ def test_c51_critic_learns_the_toy_env():
     print(f"random {rand}, initial {init}, evals {ev.T}")
     assert np.all(ev.max(0) > np.maximum(rand, init) + 15), (ev, rand, init)
     assert np.all(np.isfinite(np.stack([m["critic_loss"] for m in log[1:]])))
+
+
+def test_c51_support_follows_the_return_scale_and_is_checked():
+    """Unset, the support is ±reward_bound / (1 - discount): the parallel recipe's covers an
+    Ant's values (~500 at ~5 a step, walk-ant-v4) symmetric about 0; either end can be set alone."""
+    from evojax_morph.errors import ConfigError
+    cfg = TD3Config.parallel(critic="c51")
+    lo, hi = cfg.support_range
+    assert lo == -hi and -100 > lo and hi > 700 and hi == pytest.approx(cfg.reward_bound / (1 - cfg.discount))
+    support = np.asarray(networks.make_networks(cfg, 8).support)
+    assert support.shape == (cfg.num_atoms,) and support[0] == pytest.approx(lo) and support[-1] == pytest.approx(hi)
+    assert TD3Config(critic="c51", discount=0.9, reward_bound=2.0, v_min=-5.0).support_range == pytest.approx((-5, 20))
+    with pytest.raises(ConfigError, match="td3.v_max"):
+        TD3Config(critic="c51", v_min=5.0, v_max=1.0)
+    with pytest.raises(ConfigError, match="td3.v_max"):
+        TD3Config(critic="c51", discount=1.0)
+    assert TD3Config(discount=1.0).critic == "mse"  # a scalar critic needs no support
+    from common import parse_sets  # parity.py --set td3.critic=c51 (a bare string)
+    assert parse_sets(None, ["td3.critic=c51", "td3.v_max=800"]) == {"td3.critic": "c51", "td3.v_max": 800}

@@ -24,6 +24,7 @@ updates_per_env_step)`` gradient updates (static, must be >= 1).
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Optional
 
@@ -93,9 +94,15 @@ class TD3Config:
                                  "distributional (FastTD3): td3.num_atoms probabilities over [v_min, v_max], "
                                  "cross-entropy against the projected target distribution of the target critic "
                                  "with the lower value", choices=CRITICS)
-    v_min: float = setting(-250.0, "c51: the support's lowest value (returns are clipped into [v_min, v_max]; "
-                                   "FastTD3's default; an Ant at ~5 a step and discount 0.99 needs ~[-100, 700])")
-    v_max: float = setting(250.0, "c51: the support's highest value")
+    v_min: Optional[float] = setting(None, "c51: the support's lowest value (values are clipped into the "
+                                           "support); null = -td3.reward_bound / (1 - discount)")
+    v_max: Optional[float] = setting(None, "c51: the support's highest value; null = td3.reward_bound / "
+                                           "(1 - discount)")
+    reward_bound: float = setting(10.0, "c51, where v_min or v_max is null: a bound on the task's reward per step, "
+                                        "which sets the support symmetric about 0 (an untrained critic's value is "
+                                        "0, as a scalar critic's): 10 at discount 0.99 gives [-1000, 1000], over "
+                                        "an Ant's ~500 at ~5 a step (walk-ant-v4) and its ~6 a step at 6000",
+                                  gt=0)
     num_atoms: int = setting(101, "c51: atoms of the support (FastTD3: 101)", ge=2)
     eval_every: int = setting(5_000, "env steps between evaluations (one evaluation chunk; Ctrl-C stops between "
                                      "chunks)", ge=1)
@@ -117,8 +124,8 @@ class TD3Config:
         if self.expl_noise_range is not None and self.expl_noise_range[0] > self.expl_noise_range[1]:
             raise ConfigError("td3.expl_noise_range", f"must be [lo, hi] with lo <= hi, got "
                                                       f"{list(self.expl_noise_range)!r}")
-        if self.v_min >= self.v_max:
-            raise ConfigError("td3.v_max", f"must be above td3.v_min ({self.v_min!r}), got {self.v_max!r}")
+        if self.critic == "c51":
+            self._check_support()
         if self.buffer_size < self.num_envs:
             raise ConfigError("td3.buffer_size", f"must be >= num_envs ({self.num_envs}), got {self.buffer_size!r}")
 
@@ -137,6 +144,20 @@ class TD3Config:
     def critic_outputs(self) -> int:
         """Outputs of each critic: 1 (a value) or, c51, num_atoms (logits over the support)."""
         return self.num_atoms if self.critic == "c51" else 1
+
+    @property
+    def support_range(self) -> tuple[float, float]:
+        """c51's (v_min, v_max): each as set, or where null ∓``reward_bound / (1 - discount)``."""
+        bound = self.reward_bound / (1.0 - self.discount) if self.discount < 1 else float("inf")
+        return (-bound if self.v_min is None else self.v_min, bound if self.v_max is None else self.v_max)
+
+    def _check_support(self):
+        lo, hi = self.support_range
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise ConfigError("td3.v_max", "c51 at discount 1 needs td3.v_min and td3.v_max set (the default "
+                                           "support is td3.reward_bound / (1 - discount))")
+        if lo >= hi:
+            raise ConfigError("td3.v_max", f"must be above td3.v_min ({lo!r}), got {hi!r}")
 
     @property
     def vector_steps_per_eval(self) -> int:

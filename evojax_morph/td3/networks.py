@@ -137,7 +137,7 @@ def make_networks(cfg: TD3Config, action_size: int) -> Networks:
         critic=DoubleCritic(cfg.critic_widths, cfg.activation, cfg.critic_layer_norm, cfg.critic_outputs),
         actor_opt=_adam(cfg.actor_lr, cfg.max_grad_norm),
         critic_opt=_adam(cfg.critic_lr, cfg.max_grad_norm),
-        support=(jnp.linspace(cfg.v_min, cfg.v_max, cfg.num_atoms, dtype=jnp.float32) if cfg.critic == "c51"
+        support=(jnp.linspace(*cfg.support_range, cfg.num_atoms, dtype=jnp.float32) if cfg.critic == "c51"
                  else None),
     )
 
