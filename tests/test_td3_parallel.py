@@ -1,7 +1,7 @@
 """The massively-parallel recipe's options of the learner (issue 39), each on CPU: observation
 normalisation (td3.obs_norm), n-step returns (td3.n_step), per-env exploration noise
-(td3.expl_noise_range), matmul precision (td3.matmul_precision) and the recipe
-``TD3Config.parallel()``."""
+(td3.expl_noise_range), matmul precision (td3.matmul_precision), the distributional critic
+(td3.critic c51) and the recipe ``TD3Config.parallel()``."""
 
 from __future__ import annotations
 
@@ -374,3 +374,39 @@ def test_c51_support_follows_the_return_scale_and_is_checked():
     assert TD3Config(discount=1.0).critic == "mse"  # a scalar critic needs no support
     from common import parse_sets  # parity.py --set td3.critic=c51 (a bare string)
     assert parse_sets(None, ["td3.critic=c51", "td3.v_max=800"]) == {"td3.critic": "c51", "td3.v_max": 800}
+
+
+def test_a_c51_agent_with_its_statistics_survives_saving_and_carrying(tmp_path):
+    """A c51 agent with td3.obs_norm: parity.py's saved state resumes to the same next chunk,
+    and a survivor's row written to and read from its .npz (``store/carried.py``) merges back
+    with its atoms' critic and its observation statistics whole."""
+    from evojax_morph.store import carried
+    from evojax_morph.td3 import rows
+    env = ToyEnv(episode_length=20)
+    cfg = small_cfg(critic="c51", num_atoms=21, obs_norm=True, n_step=3)
+    pt = make_population_train(env, cfg, donate=False)
+    bodies = stack_bodies(BODIES)
+    s = pt.init(jax.random.split(jax.random.PRNGKey(0), 2), bodies)
+    for _ in range(2):
+        s, _ = pt.step(s, bodies)
+    fresh = pt.init(jax.random.split(jax.random.PRNGKey(5), 2), bodies)
+    assert s.agent.critic_params["params"]["ensemble"]["mlp"]["out"]["kernel"].shape[-1] == 21
+    assert int(s.agent.obs_stats.count.lo[0]) == int(s.env_steps) > 0
+    path = str(tmp_path / "state.npz")
+    parity.save_state(path, s, {})
+    back, _ = parity.load_state(path, fresh)
+    a, b = jax.tree.leaves(s), jax.tree.leaves(back)
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    (s1, m1), (s2, m2) = pt.step(s, bodies), pt.step(back, bodies)
+    for x, y in zip(jax.tree.leaves((s1.agent, m1)), jax.tree.leaves((s2.agent, m2))):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    rows_path = str(tmp_path / "survivors.npz")
+    taken = rows.take(s, [1])
+    carried.write_rows(rows_path, taken)
+    merged = rows.merge(fresh, carried.read_rows(rows_path, jax.tree.structure(taken[1])))
+    for k, want in ((0, fresh.agent), (1, s.agent)):  # row 1 the carried agent's, row 0 untouched
+        for x, y in zip(jax.tree.leaves(jax.tree.map(lambda x: x[k], want)),
+                        jax.tree.leaves(jax.tree.map(lambda x: x[k], merged.agent))):
+            np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
