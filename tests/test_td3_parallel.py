@@ -289,6 +289,24 @@ def test_c51_projection_against_a_hand_computed_case():
     assert np.asarray(support) @ out[0] == pytest.approx(0.5 + 0.5 * float(support @ p[0]))
 
 
+def test_c51_projection_is_the_categorical_formula_on_random_cases():
+    """Against C51's closed form (Bellemare et al. 2017, eq. 7): target atom j gets
+    sum_i p_i clip(1 - |clip(r + b z_i, v_min, v_max) - z_j| / dz, 0, 1), over random
+    distributions, rewards that push atoms past both ends and terminals (b = 0)."""
+    from evojax_morph.td3.losses import project
+    rng = np.random.default_rng(3)
+    support = np.linspace(-10.0, 30.0, 41)
+    p = rng.dirichlet(np.ones(41), size=64)
+    r = rng.uniform(-15, 35, size=64)
+    boot = np.where(rng.random(64) < 0.25, 0.0, rng.uniform(0.5, 1.0, size=64))
+    tz = np.clip(r[:, None] + boot[:, None] * support[None], support[0], support[-1])
+    w = np.clip(1 - np.abs(tz[:, :, None] - support[None, None, :]) / (support[1] - support[0]), 0, 1)
+    want = np.einsum("bi,bij->bj", p, w)
+    got = np.asarray(project(*(jnp.asarray(x, jnp.float32) for x in (p, r, boot, support))))
+    np.testing.assert_allclose(got, want, atol=2e-5)
+    np.testing.assert_allclose(got.sum(1), 1.0, atol=1e-5)
+
+
 def test_c51_target_is_the_lower_valued_projected_distribution():
     from evojax_morph.td3.losses import c51_target, project
     cfg = small_cfg(critic="c51", v_min=-1.0, v_max=2.0, num_atoms=4)

@@ -219,16 +219,19 @@ def _trained_agent(cfg_env, spec, genome, td3, updates=2):
     return agent, buf, mask, jnp.asarray(obs_mask)
 
 
-def test_an_agent_moved_into_a_grown_template_computes_the_same_functions():
+@pytest.mark.parametrize("critic", ["mse", "c51"])
+def test_an_agent_moved_into_a_grown_template_computes_the_same_functions(critic):
     """Actor, critics, targets, Adam moments and replay remapped from the Ant's 4 x 2 hinge
     template into a 5 x 4 hinge+ball one (the growth a 5-legged child brings): the policy's
-    actions and both critics' values on the same states are those of before; the new entries'
-    weights and moments are exactly 0 and stay 0 through further updates."""
+    actions and both critics' values (c51: their logits over the atoms, which the template does
+    not touch) on the same states are those of before; the new entries' weights and moments are
+    exactly 0 and stay 0 through further updates."""
     from evojax_morph.td3.config import TD3Config
     from evojax_morph.td3.updates import Updates
     from evojax_morph.td3.networks import make_networks
 
-    cfg, td3 = EnvConfig(), TD3Config(hidden=(32, 32), batch_size=16, buffer_size=64, policy_delay=1)
+    cfg, td3 = EnvConfig(), TD3Config(hidden=(32, 32), batch_size=16, buffer_size=64, policy_delay=1,
+                                     critic=critic, num_atoms=11)
     old, new = fit([ANT], CAP), _spec(5, 4, "hinge+ball", "sphere+capsule")
     agent, buf, mask, obs_mask = _trained_agent(cfg, old, ANT, td3)
     r = Remap.between(cfg, old, new)
