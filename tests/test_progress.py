@@ -201,13 +201,18 @@ def test_with_programs_in_the_cache_the_log_does_not_say_compiling(tmp_path, mon
         report.start_generation(0, 3, 3)
         report.compiling("first generation", cached=True)
         fake.now = xla_time.Totals(tracing_s=12.2, loaded=3, loading_s=0.4)
-        text = _wait_for(buf, "still tracing")
+        text = _wait_for(buf, "evaluation chunk 1/3 under way (first generation), ")  # neither tracing nor compiling now
+        fake.now = xla_time.Totals(tracing_s=12.2, compile_s=3.0, loaded=3, loading_s=0.4, busy="compiling")
+        _wait_for(buf, "gen 0 (1 of 2): still compiling (first generation), ")  # one the cache did not have
+        fake.now = xla_time.Totals(tracing_s=12.2, loaded=3, loading_s=0.4)
         report.eval_done(1, 200, np.array([1.0, 2.0, 3.0]), 2)
     lines = buf.getvalue().splitlines()
     assert lines[0] == ("gen 0 (1 of 2): tracing its programs, then compiling them or loading them from the XLA cache "
                         "(first generation)..."), lines
-    assert not [x for x in lines if "compiling (" in x or "compiling included" in x], lines
+    said = [x for x in lines if "compiling (" in x or "compiling included" in x]
+    assert [x.split(", ")[0] for x in said] == ["gen 0 (1 of 2): still compiling (first generation)"], lines
     assert re.search(r"so far \(of it tracing 12 s, 3 programs loaded from the XLA cache \(0.4 s\); the rest "
                      r"building and training\)\n", text), text
-    assert lines[-1].endswith(" s (of it tracing 12 s, 3 programs loaded from the XLA cache (0.4 s); the rest building "
-                              "and training)"), lines
+    first = next(x for x in lines if ": evaluation 1/3, " in x)
+    assert first.endswith(" s (of it tracing 12 s, 3 programs loaded from the XLA cache (0.4 s); the rest building "
+                          "and training)"), lines

@@ -134,10 +134,19 @@ class Reporter:
             if gen is None or quiet_s < HEARTBEAT_S:
                 continue
             elapsed = time.time() - self.t0
-            doing = (f"still {self.note.rstrip('.')}" if self.note else "writing the generation"
+            doing = (self._first_chunk() if self.note else "writing the generation"
                      if self.evals >= self.n_evals else f"evaluation chunk {self.evals + 1}/{self.n_evals} under way")
             spent = self._spent()
             self._line(f"{self._gen(gen)}: {doing}, {elapsed:.0f} s so far" + (f" ({spent})" if spent else ""))
+
+    def _first_chunk(self) -> str:
+        """What the generation's first chunk is doing now: JAX's account where it has one
+        (compiling, tracing, or neither: the chunk runs), else the note."""
+        busy = self._xla.totals().busy if self._xla is not None else None
+        if busy is None:
+            return f"still {self.note.rstrip('.')}"
+        doing = f"still {busy}" if busy else f"evaluation chunk 1/{self.n_evals} under way"
+        return f"{doing} ({self._why})"
 
     def _spent(self) -> str:
         """Since the note: what JAX spent the time on (tracing, compiling, loading), '' if nothing yet."""
@@ -159,7 +168,7 @@ class Reporter:
         holds any program, xla_time.cache_has_programs)."""
         cached = xla_time.cache_has_programs() if cached is None else cached
         doing = "tracing its programs, then compiling them or loading them from the XLA cache" if cached else "compiling"
-        self.note = f"{doing} ({why})..."
+        self.note, self._why = f"{doing} ({why})...", why
         self._xla = xla_time.watch()
         self._xla_before = self._xla.totals() if self._xla else None
         self.progress.update(self.task, status=self.note)
