@@ -56,6 +56,10 @@ RUNS = (
     Curves("walk-ant-v4", "parity/walk-ant-v4", "ours-rk4", "ours, CPU"),
     Curves("walk-ant-v4", "parity/h200-2026-12-24/walk-ant-v4-utd05", "ours-fast",
            "ours, 0.5 updates per env step, H200"),
+    Curves("walk-ant-v4", "parity/h100-2026-12-24/walk-ant-v4-rk4-utd1", "ours-fast",
+           "ours, 1 update of 256 per env step, H100"),
+    Curves("walk-ant-v4", "parity/h100-2026-12-24/walk-ant-v4-parallel-e256", "ours-parallel",
+           "ours, parallel recipe (256 envs a body), H100"),
 )
 # Outside TD3s on the same tasks (dashed; provenance: benchmarks/anchors/README.md)
 ANCHORS = (
