@@ -471,3 +471,109 @@ def test_fallen_body_video_goes_on_and_says_why(gl, falling_run, tmp_path, monke
     red = np.array([220, 30, 30])
     assert np.abs(frames[-1, 0, 0] - red).max() < 40 and np.abs(frames[-1, 12, 0] - red).max() < 40
     assert np.abs(frames[0, 0, 0] - red).max() > 60  # frames of the episode itself are unmarked
+
+
+# ---------------------------------------------------------------------------------------
+# td3.obs_norm: the statistics saved beside the actor, and the replay through them
+
+
+NORM_TD3 = dataclasses.replace(TD3, obs_norm=True)
+
+
+def _norm_agent(n: int, spec=None):
+    """A population's agent as train_cohort holds it (AgentState's two fields it saves): n
+    actors and observation statistics far from the identity (mean ~ 0.5, std 0.2-0.5)."""
+    from types import SimpleNamespace
+
+    from evojax_morph.td3 import obsnorm
+
+    size = tasks.get(ENV.task).observation_size(ENV, spec)
+    rng = np.random.default_rng(1)
+    stats = jax.vmap(lambda _: obsnorm.init(size))(jnp.arange(n))
+    stats = stats.replace(mean=jnp.asarray(rng.normal(0.5, 0.3, (n, size)), jnp.float32),
+                          std=jnp.asarray(rng.uniform(0.2, 0.5, (n, size)), jnp.float32))
+    return SimpleNamespace(actor_params=init_actors(n, spec), obs_stats=stats)
+
+
+@pytest.fixture(scope="module")
+def norm_run(tmp_path_factory):
+    """A run trained with td3.obs_norm, its actors.npz written from the agent as the loop writes it."""
+    from evojax_morph.loop.evolution import acting_arrays
+
+    d = str(tmp_path_factory.mktemp("norm_run"))
+    run_config.write_config(d, {"env": ENV, "td3": NORM_TD3, "evolve": {}, "run": {"seed": 0}})
+    agent = _norm_agent(2)
+    generation.write_generation(d, generation.GenerationRecord(
+        0, [G.ant(), small_genome()], [1.0, -3.0], [R.ROLE_ANT, R.ROLE_EVOLVED], np.array([[1.0], [-3.0]]), [100],
+        [{"index": 0, "parents": [], "ops": []}, {"index": 1, "parents": [], "ops": ["init"]}],
+        actors=acting_arrays(agent, 2)), ENV.physics)
+    return d, agent
+
+
+def test_the_loop_saves_the_observation_statistics_beside_the_actors(norm_run, run):
+    from evojax_morph.loop.evolution import acting_arrays
+
+    d, agent = norm_run
+    for ind in (0, 1):
+        mean, std = generation.load_obs_stats(d, 0, ind)
+        np.testing.assert_array_equal(mean, np.asarray(agent.obs_stats.mean)[ind])
+        np.testing.assert_array_equal(std, np.asarray(agent.obs_stats.std)[ind])
+        p = generation.load_actor(d, 0, ind, replay.SavedActor(NORM_TD3, ENV).template())  # the stats are no param
+        jax.tree.map(lambda a, b: np.testing.assert_array_equal(a, np.asarray(b)[ind]), p, agent.actor_params)
+    assert generation.load_obs_stats(run[0], 0, 0) is None  # obs_norm off, or a run from before: none
+    no_norm = acting_arrays(type(agent)(actor_params=agent.actor_params, obs_stats=None), 2)
+    assert not set(generation.OBS_STATS) & set(no_norm)
+
+
+def _episodes(genome, policy, seed: int, n: int) -> list[float]:
+    from evojax_morph.sim.cpu import CpuEnv
+
+    walker, rng = CpuEnv(genome, ENV), np.random.default_rng(seed)
+    return [walker.episode(policy, rng) for _ in range(n)]
+
+
+def test_render_replays_an_obs_norm_actor_through_its_statistics(gl, norm_run, tmp_path, monkeypatch, capsys):
+    """The saved policy acts as the learner does (``Learner.act``: the actor on (obs - mean) /
+    std), not on raw observations, and render's replayed returns are that policy's, episode
+    for episode; fed raw observations (the statistics ignored) they are other returns."""
+    from evojax_morph.body.template import action_mask
+    from evojax_morph.td3 import obsnorm
+
+    d, agent = norm_run
+    genome, nets = G.ant(), make_networks(NORM_TD3, CAP.slots)
+    params = jax.tree.map(lambda x: x[0], agent.actor_params)
+    norm = obsnorm.MeanStd(mean=agent.obs_stats.mean[0], std=agent.obs_stats.std[0])
+    mask = jnp.asarray(action_mask(genome, CAP), jnp.float32)
+
+    # Learner.act for one body, and the same actor fed raw observations; jitted as the saved
+    # policy is, so that the two replays below take the same float32 actions step for step
+    act = jax.jit(lambda o: nets.actor.apply(params, obsnorm.normalize(norm, o), mask))
+    raw = jax.jit(lambda o: nets.actor.apply(params, o, mask))
+    learner_act = lambda obs: np.asarray(act(jnp.asarray(obs, jnp.float32)))  # noqa: E731
+    raw_act = lambda obs: np.asarray(raw(jnp.asarray(obs, jnp.float32)))  # noqa: E731
+
+    saved = replay.SavedActor(NORM_TD3, ENV).policy(params, action_mask(genome, CAP), generation.load_obs_stats(d, 0, 0))
+    obs = np.random.default_rng(2).normal(size=(5, tasks.get(ENV.task).observation_size(ENV, None)))
+    for o in obs:
+        np.testing.assert_allclose(saved(o), learner_act(o), atol=1e-6)
+        assert np.abs(saved(o) - raw_act(o)).max() > 0.05
+
+    monkeypatch.setattr(render.fidelity, "open_loop", lambda walker, policy, spec: None)  # no MJX compile
+    res = render.render_individual(d, 0, 0, str(tmp_path), render.Video(frames=2, size=(32, 24), episodes=3, seed=4))
+    want = _episodes(genome, learner_act, 4, 3)
+    np.testing.assert_allclose(res.cpu_returns, want, rtol=1e-6)
+    ignored = _episodes(genome, raw_act, 4, 3)
+    assert np.abs(np.subtract(res.cpu_returns, ignored)).max() > 1.0, (res.cpu_returns, ignored)
+
+    # a run from before the statistics were saved still renders, on raw observations, and says so
+    old = str(tmp_path / "old")
+    run_config.write_config(old, {"env": ENV, "td3": NORM_TD3, "evolve": {}, "run": {"seed": 0}})
+    generation.write_generation(old, generation.GenerationRecord(
+        0, [genome], [1.0], [R.ROLE_ANT], np.array([[1.0]]), [100], [{"index": 0, "parents": [], "ops": []}],
+        actors=jax.tree.map(lambda x: x[:1], agent.actor_params)), ENV.physics)
+    said = []
+    res = render.render_individual(old, 0, 0, str(tmp_path), render.Video(frames=2, size=(32, 24), episodes=3, seed=4),
+                                   progress=said.append)
+    np.testing.assert_allclose(res.cpu_returns, ignored, rtol=1e-6)
+    assert any(m.startswith("note: td3.obs_norm is on but ") and "holds no observation statistics" in m
+               for m in said), said

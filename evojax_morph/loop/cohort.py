@@ -20,6 +20,7 @@ import numpy as np
 
 from evojax_morph.body import genome as G
 from evojax_morph.body import padded
+from evojax_morph.store.generation import OBS_STD
 from evojax_morph.td3 import sharding
 
 
@@ -117,6 +118,8 @@ class Cohort:
             if self.trained:
                 out[self.trained] = leaf
             for i, r in self.kept.items():
-                out[i] = r.actor[name]
+                # a survivor kept from a generation written before the observation statistics
+                # were saved (td3.obs_norm) has none: the identity, what a replay fed it then
+                out[i] = r.actor[name] if name in r.actor else float(name == OBS_STD)
             actors[name] = out
         return Rows(fitness, curves, steps, actors)

@@ -39,7 +39,7 @@ from evojax_morph.loop.cohort import Cohort, Rows
 from evojax_morph.stop import Interrupted, StopRequest
 from evojax_morph.sim.env import make_env
 from evojax_morph.store import checkpoint, rundir, lock, metrics, run_config
-from evojax_morph.store.generation import GenerationRecord, load_template, write_generation
+from evojax_morph.store.generation import OBS_MEAN, OBS_STD, GenerationRecord, load_template, write_generation
 from evojax_morph.store.summary import summarize
 from evojax_morph.td3 import fitness, learner, pytrees, remap, sharding
 from evojax_morph.td3 import rows as state_rows
@@ -203,10 +203,22 @@ def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=N
     state = trainer.finish(state, bodies)  # eval_lanes: the last evaluations end here
     h = sharding.unpad(sharding.gather(state.history), n)
     count = int(np.asarray(h.count).max())
-    actors = pytrees.flat_arrays(sharding.unpad(sharding.gather(state.agent.actor_params), n))
+    actors = acting_arrays(state.agent, n)
     out = Rows(np.asarray(trainer.fitness(state), np.float64)[:n], np.asarray(h.returns)[:, :count],
                np.asarray(h.steps)[:, :count], actors)
     return out, state
+
+
+def acting_arrays(agent, n: int) -> dict:
+    """What actors.npz keeps of the first ``n`` rows of a population's agent (AgentState):
+    {'/'-joined path: (n, ...) array} of the actors' params and, with td3.obs_norm, the mean and
+    std they read observations through (store.generation.OBS_STATS), so that a replay acts as
+    the batch did."""
+    actors = pytrees.flat_arrays(sharding.unpad(sharding.gather(agent.actor_params), n))
+    if agent.obs_stats is not None:
+        stats = sharding.unpad(sharding.gather(agent.obs_stats), n)
+        actors |= {OBS_MEAN: np.asarray(stats.mean), OBS_STD: np.asarray(stats.std)}
+    return actors
 
 
 def _fitted(state, baseline, cfg: C.RunConfig):

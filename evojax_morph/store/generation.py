@@ -28,6 +28,11 @@ from evojax_morph.td3.pytrees import flatten_with_paths
 FITNESS_FIELDS = ("individual", "fitness", "role", "fitness_step", "t0_return")
 FITNESS_FIELDS_V1 = FITNESS_FIELDS[:3]  # fitness.csv before the columns saying where each fitness came from
 CURVES_FIELDS = ("individual", "eval_index", "env_steps", "eval_return")
+# td3.obs_norm: the mean and std the actor reads its observations through, beside its params in
+# actors.npz (ind_II/obs_stats/mean, .../std; each (obs,)): without them the saved actor would be
+# fed raw observations it never saw in training. Runs from before, or without obs_norm, have none.
+OBS_MEAN, OBS_STD = "obs_stats/mean", "obs_stats/std"
+OBS_STATS = (OBS_MEAN, OBS_STD)
 
 
 @dataclass(frozen=True)
@@ -262,7 +267,7 @@ def load_actor(run_dir: str | os.PathLike, gen: int, ind: int, template_params):
                 if a.shape != want:
                     raise RunDirError(f"{path}: {key!r} has shape {a.shape}, the network expects {want}")
                 out.append(a.astype(np.float32, copy=False))
-            extra = sorted(f for f in files if f.startswith(prefix) and f[len(prefix):] not in set(names))
+            extra = sorted(f for f in files if f.startswith(prefix) and f[len(prefix):] not in {*names, *OBS_STATS})
             if extra:
                 raise RunDirError(f"{path}: array {extra[0]!r} is not a parameter of the network")
     except RunDirError:
@@ -272,6 +277,20 @@ def load_actor(run_dir: str | os.PathLike, gen: int, ind: int, template_params):
     import jax
 
     return jax.tree_util.tree_unflatten(treedef, out)
+
+
+def load_obs_stats(run_dir: str | os.PathLike, gen: int, ind: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """(mean, std), each (obs,) float32: the observation statistics one individual's actor was
+    trained with (td3.obs_norm), or None where actors.npz holds none (obs_norm off, or a run
+    from before they were saved)."""
+    actor = load_actor_arrays(run_dir, gen, ind)
+    if not any(k in actor for k in OBS_STATS):
+        return None
+    path = os.path.join(generation_dir(run_dir, gen), ACTORS)
+    if not all(k in actor for k in OBS_STATS) or actor[OBS_MEAN].shape != actor[OBS_STD].shape:
+        raise RunDirError(f"{path}: individual {ind}'s observation statistics are incomplete "
+                          f"(expected {' and '.join(OBS_STATS)} of one shape)")
+    return actor[OBS_MEAN].astype(np.float32), actor[OBS_STD].astype(np.float32)
 
 
 def _load_npz(path: str):

@@ -23,7 +23,9 @@ individual, both as written by :func:`gen_dir` / :func:`ind_name`)::
     RUN/gen_GGG/curves.csv        individual,eval_index,env_steps,eval_return
     RUN/gen_GGG/lineage.json      [{"index", "parents", "ops"}, ...]; a survivor: "ops": ["survivor"] (kept with
                                   its fitness: also "trained_in": the generation whose training its row is)
-    RUN/gen_GGG/actors.npz        "ind_II/<param path joined by '/'>" -> float32 array (no pickle)
+    RUN/gen_GGG/actors.npz        "ind_II/<param path joined by '/'>" -> float32 array (no pickle); with
+                                  td3.obs_norm also "ind_II/obs_stats/mean" and ".../std" (obs,): what the actor
+                                  normalises its observations by (absent in runs from before they were saved)
     RUN/gen_GGG/template.json     the padded template the generation trained in (template.TemplateSpec: the
                                   layout of its actors' observations and actions; absent in runs from before
                                   fitted templates: the full capacity template)

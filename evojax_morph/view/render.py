@@ -11,7 +11,8 @@ Defaults: the last complete generation and its fittest individual (any role; NaN
 counts as -inf). The body is the genome's own MJCF (what ``ind_II.xml`` holds), stepped by
 CPU MuJoCo through :class:`evojax_morph.sim.cpu.CpuEnv` with the run's ``EnvConfig``
 (rebuilt from config.json); the policy is the saved actor (flax ``apply``, deterministic,
-masked by the genome's action mask), exactly as the batched evaluation applies it, fed the
+masked by the genome's action mask; with ``td3.obs_norm`` through the observation statistics
+saved beside it), exactly as the batched evaluation applies it, fed the
 observation in the layout of the template the generation trained in
 (``gen_GGG/template.json``; a run from before fitted templates: the full capacity template).
 
@@ -66,7 +67,7 @@ from evojax_morph import files
 from evojax_morph.body import genome as G
 from evojax_morph.body.template import action_mask
 from evojax_morph.store import rundir, run_config
-from evojax_morph.store.generation import load_actor, load_generation, load_template
+from evojax_morph.store.generation import load_actor, load_generation, load_obs_stats, load_template
 from evojax_morph.tasks.config import EnvConfig
 from evojax_morph.view import fidelity
 from evojax_morph.view.gl import RenderError, setup_gl
@@ -281,11 +282,19 @@ def render_individual(run_dir: str | os.PathLike, generation: int | None = None,
     setup_gl()  # a fraction of a second; the actor below needs JAX, seconds
     actor = SavedActor(td3_cfg, env_cfg, spec)
     params = load_actor(run_dir, gen, ind, actor.template())
+    norm = load_obs_stats(run_dir, gen, ind)
+    if norm is not None and norm[0].shape != (actor.obs_size,):
+        raise rundir.RunDirError(f"{rundir.gen_dir(run_dir, gen)}/actors.npz: individual {ind}'s observation "
+                                 f"statistics have shape {norm[0].shape}, the actor reads ({actor.obs_size},)")
+    if norm is None and td3_cfg.obs_norm and progress is not None:
+        progress(f"note: td3.obs_norm is on but {rundir.gen_dir(run_dir, gen)}/actors.npz holds no observation "
+                 "statistics (written before they were saved): the replay feeds the actor raw observations, "
+                 "not the normalised ones it was trained on")
     import mujoco  # here, after setup_gl: mujoco reads MUJOCO_GL when it is first imported
 
     from evojax_morph.sim.cpu import CpuEnv  # (it imports mujoco too)
 
-    policy = actor.policy(params, action_mask(genome, spec))
+    policy = actor.policy(params, action_mask(genome, spec), norm)
 
     replay_cfg = env_cfg  # the batch's evaluations last the env's episodes too
     walker = CpuEnv(genome, replay_cfg, spec)

@@ -129,15 +129,21 @@ class SavedActor:
         obs = jnp.zeros((1, self.obs_size), jnp.float32)
         return jax.eval_shape(lambda: self.actor.init(jax.random.key(0), obs, jnp.ones((self.slots,))))
 
-    def policy(self, params, mask: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    def policy(self, params, mask: np.ndarray, norm=None) -> Callable[[np.ndarray], np.ndarray]:
         """obs (obs,) -> action (slots,) numpy: the deterministic actor with ``params``, run on
-        the CPU; a non-finite action is replaced by 0 (as the batched evaluation does)."""
+        the CPU, fed (obs - mean) / std where ``norm`` = (mean, std) (td3.obs_norm's statistics,
+        ``store.generation.load_obs_stats``; None: raw observations), as ``Learner.act`` feeds
+        it; a non-finite action is replaced by 0 (as the batched evaluation does)."""
         import jax
 
         cpu = jax.devices("cpu")[0]
         params = jax.device_put(params, cpu)
         mask = jax.device_put(np.asarray(mask, np.float32), cpu)
-        apply = jax.jit(lambda p, m, o: self.actor.apply(p, o, m))
+        if norm is None:
+            apply = jax.jit(lambda p, m, o: self.actor.apply(p, o, m))
+        else:
+            mean, std = (jax.device_put(np.asarray(x, np.float32), cpu) for x in norm)
+            apply = jax.jit(lambda p, m, o: self.actor.apply(p, (o - mean) / std, m))
 
         def policy(obs: np.ndarray) -> np.ndarray:
             a = np.asarray(apply(params, mask, jax.device_put(np.asarray(obs, np.float32), cpu)))
