@@ -400,10 +400,29 @@ def run_cpu_padded(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, lift: float
 def build(task: str, recipe: str, template: str, seeds: list[int], knobs: dict):
     """(env, trainer, bodies, keys, cfg) of one Ant per seed; ``knobs``: TD3Config fields and
     the env's episode_length, only to check the script at tiny sizes."""
-    from evojax_morph import tasks
-    from evojax_morph.body import template as T
     from evojax_morph.sim.env import make_env
     from evojax_morph.td3.learner import make_population_train
+
+    env_cfg, cfg = configs(task, recipe, knobs)
+    ant = G.ant()
+    env = make_env(env_cfg, ant_template(env_cfg, template))
+    trainer = make_population_train(env, cfg)
+    bodies = env.bodies([ant] * len(seeds))
+    keys = jax.numpy.stack([jax.random.key(s) for s in seeds])
+    return env, trainer, bodies, keys, cfg
+
+
+def ant_template(env_cfg, template: str):
+    """The padded template the Ant trains in: ``fit`` its own, ``full`` the capacity's."""
+    from evojax_morph.body import template as T
+
+    return T.grow(None, [G.ant()], env_cfg.capacity, template)
+
+
+def configs(task: str, recipe: str, knobs: dict):
+    """(EnvConfig, TD3Config) of a run of :func:`build`: the task's env and the recipe's TD3
+    with ``knobs`` ({"td3.FIELD" or "env.FIELD" or a bare TD3 field: value}) over them."""
+    from evojax_morph import tasks
 
     knobs = dict(knobs)
     env_fields = {k[4:]: knobs.pop(k) for k in list(knobs) if k.startswith("env.")}
@@ -415,13 +434,7 @@ def build(task: str, recipe: str, template: str, seeds: list[int], knobs: dict):
     if isinstance(knobs.get("hidden"), list):
         knobs["hidden"] = tuple(knobs["hidden"])
     cfg = {"fast": TD3Config.fast, "parallel": TD3Config.parallel}.get(recipe, TD3Config)(**knobs)
-    ant = G.ant()
-    spec = T.grow(None, [ant], env_cfg.capacity, template)
-    env = make_env(env_cfg, spec)
-    trainer = make_population_train(env, cfg)
-    bodies = env.bodies([ant] * len(seeds))
-    keys = jax.numpy.stack([jax.random.key(s) for s in seeds])
-    return env, trainer, bodies, keys, cfg
+    return env_cfg, cfg
 
 
 def parse_sets(parser, items: list[str]) -> dict:

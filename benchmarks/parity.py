@@ -6,6 +6,7 @@
         --steps 20000000 --max-wall 480 --save-every 0                           # 1024 envs a body (issue 39)
     python benchmarks/parity.py compare --task walk                               # the table + verdicts
     python benchmarks/parity.py plot --out parity.png                             # every curve, both rewards
+    python benchmarks/parity.py render --dir DIR --out docs/img --name ant-parallel  # a GIF of the best seed's actor
 
 Curves live in ``benchmarks/parity/<task>/<side>_ant_seedS.csv`` (``step,eval_return,wall_s``,
 one row per evaluation, t = 0 included). The sides:
@@ -236,6 +237,115 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
         write_curves(out_dir, side, seeds, state, walls)
         print(f"{side}: already at {done * cfg.eval_every} env steps", flush=True)
     return 0
+
+
+# ---------------------------------------------------------------------------------------
+# Rendering a side's saved actors, by the project's renderer (view/render.py)
+
+
+def run_dir_names(keystrs: list[str]) -> dict[str, str]:
+    """{save_actors' name (a jax keystr, ``['actor_params']['params']['mlp']...``): the name a run
+    directory's actors.npz gives the same leaf (``params/mlp/...``; ``obs_stats/mean``, ``/std``)}
+    for the leaves acting needs; the statistics' other leaves (count, ...) are left out."""
+    import re
+
+    from evojax_morph.store.generation import OBS_STATS
+
+    out = {}
+    for k in keystrs:
+        parts = [a or b or c for a, b, c in re.findall(r"\['([^']*)'\]|\.(\w+)|\[(\d+)\]", k)]
+        name = "/".join(parts)
+        if parts[:1] == ["actor_params"]:
+            out[k] = name.removeprefix("actor_params/")
+        elif name in OBS_STATS:
+            out[k] = name
+    return out
+
+
+def saved_actor(path: str, seed: int) -> tuple[dict, dict]:
+    """(meta, {run-directory actors.npz name: (1, ...) array}) of one seed of ``save_actors``'
+    file ``path``: that Ant's actor and, with td3.obs_norm, its observation statistics."""
+    with np.load(path) as z:
+        meta = json.loads(str(z["__meta__"]))
+        if seed not in meta["seeds"]:
+            raise SystemExit(f"error: {path}: no seed {seed} (seeds {meta['seeds']})")
+        k = meta["seeds"].index(seed)
+        names = run_dir_names([f for f in z.files if f != "__meta__"])
+        return meta, {name: z[key][k:k + 1] for key, name in names.items()}
+
+
+def best_seed(directory: str, side: str) -> int:
+    """The seed whose last evaluation in ``{side}_ant_seed*.csv`` is the highest."""
+    curves = read(side, directory)
+    if not curves:
+        raise SystemExit(f"error: no {side}_ant_seed*.csv in {directory}")
+    return max(curves, key=lambda s: (curves[s][max(curves[s])], -s))
+
+
+def write_run_dir(run_dir: str, meta: dict, actor: dict, curve: dict[int, float]) -> None:
+    """A one-generation run directory of the Ant with ``actor`` (its config the side's: task,
+    recipe, knobs; its curves.csv the seed's CSV), which ``render`` reads as it reads a run's."""
+    from common import ant_template, configs
+    from evojax_morph.body import genome as G
+    from evojax_morph.store import generation, run_config
+    from evojax_morph.store.rundir import ROLE_ANT
+
+    env_cfg, cfg = configs(meta["task"], meta["recipe"], meta["knobs"])
+    spec = ant_template(env_cfg, meta["template"])
+    if str(spec) != meta["spec"]:
+        raise SystemExit(f"error: the Ant's template is {spec} here, the actors were trained in {meta['spec']}")
+    run_config.write_config(run_dir, {"env": env_cfg, "td3": cfg, "evolve": {}, "run": {"seed": 0}})
+    steps = sorted(curve)
+    generation.write_generation(run_dir, generation.GenerationRecord(
+        0, [G.ant()], [curve[steps[-1]]], [ROLE_ANT], np.array([[curve[t] for t in steps]]), steps,
+        [{"index": 0, "parents": [], "ops": []}], template=spec, actors=actor), env_cfg.physics)
+
+
+def render_side(directory: str, seed: int | None, out: str, name: str | None, video, allow_mismatch=False) -> int:
+    """Render one seed's saved actor (``*_actors.npz`` in ``directory``; default seed: the best
+    by the CSVs' last evaluation) by ``view.render.render_individual``: the deterministic policy
+    replayed in CPU MuJoCo, through its observation statistics where it has them. Writes
+    OUT/NAME.gif and OUT/NAME.png; prints every replayed episode's return and the replay check."""
+    import shutil
+    import tempfile
+
+    from evojax_morph.view.gl import setup_gl
+
+    setup_gl()  # before anything imports mujoco, which reads MUJOCO_GL once
+    from evojax_morph.cli import command, xla_cache
+
+    found = sorted(glob.glob(os.path.join(directory, "*_actors.npz")))
+    if len(found) != 1:
+        raise SystemExit(f"error: {directory}: {len(found)} *_actors.npz files, expected one")
+    side = os.path.basename(found[0]).removesuffix("_actors.npz")
+    seed = best_seed(directory, side) if seed is None else seed
+    meta, actor = saved_actor(found[0], seed)
+    curve = read(side, directory).get(seed)
+    if not curve:
+        raise SystemExit(f"error: no {side}_ant_seed{seed}.csv in {directory}")
+    xla_cache.enable()  # before JAX compiles the replay check's program
+    from evojax_morph.view.render import render_individual
+
+    name = name or f"ant-{meta['recipe']}-seed{seed}"
+    with tempfile.TemporaryDirectory() as tmp:
+        write_run_dir(os.path.join(tmp, "run"), meta, actor, curve)
+        res = render_individual(os.path.join(tmp, "run"), 0, 0, os.path.join(tmp, "out"), video,
+                                progress=lambda m: print(m, flush=True))
+        os.makedirs(out, exist_ok=True)
+        paths = [os.path.join(out, f"{name}{os.path.splitext(f)[1]}") for f in (res.still, res.video)]
+        for src, dst in zip((res.still, res.video), paths):
+            shutil.copyfile(src, dst)
+    last = max(curve)
+    print(f"{meta['task']}, {side}, seed {seed}: the actor saved at {meta['env_steps']:,} env steps; the CSV's last "
+          f"evaluation {curve[last]:.1f} (of the policy at {last:,} env steps)")
+    print("replayed returns, CPU MuJoCo (float64), deterministic policy: "
+          + ", ".join(f"{r:.1f}" for r in res.cpu_returns) + f" (mean {res.cpu_return:.1f} of {len(res.cpu_returns)})")
+    for p in paths:
+        print(f"wrote {p} ({os.path.getsize(p) / 1e6:.2f} MB)")
+    print(f"{res.frames} frames")
+    if res.ended is not None:
+        print(res.ending())
+    return command.replay_verdict(res.check, allow_mismatch)
 
 
 # ---------------------------------------------------------------------------------------
@@ -520,6 +630,17 @@ def main(argv=None) -> int:
     g = sub.add_parser("plot", help="one PNG of every curve under both rewards")
     g.add_argument("--root", default=HERE)
     g.add_argument("--out", default=os.path.join(HERE, "parity.png"))
+    r = sub.add_parser("render", help="a GIF and a still of one seed's saved actor (*_actors.npz), its CPU replay")
+    r.add_argument("--dir", required=True, help="the directory of the CSVs and the *_actors.npz")
+    r.add_argument("--seed", type=int, help="default: the seed with the best last evaluation in the CSVs")
+    r.add_argument("--out", required=True, help="output directory")
+    r.add_argument("--name", help="file names NAME.gif, NAME.png (default ant-RECIPE-seedS)")
+    r.add_argument("--frames", type=int, default=250, help="most frames (default 250)")
+    r.add_argument("--every", type=int, default=2, help="a frame every N control steps (default 2)")
+    r.add_argument("--size", default="320x240", help="WIDTHxHEIGHT (default 320x240)")
+    r.add_argument("--episodes", type=int, default=10, help="episodes replayed for the returns (default 10)")
+    r.add_argument("--replay-seed", type=int, default=0, help="the replay's reset-noise seed (default 0)")
+    r.add_argument("--allow-mismatch", action="store_true", help="exit 0 when the open-loop check fails")
     a = p.parse_args(argv)
     if a.cmd == "ours":
         from common import parse_sets
@@ -533,6 +654,21 @@ def main(argv=None) -> int:
                             a.max_wall, a.fresh, knobs, a.save_every)
         except ConfigError as e:  # a --set of a field that is not one, or a value it refuses
             p.error(f"--set: {e}")
+    if a.cmd == "render":
+        from evojax_morph.cli import command
+        from evojax_morph.cli.render import _size
+        from evojax_morph.store.rundir import RunDirError
+        from evojax_morph.view.render import RenderError, Video
+
+        try:
+            size = _size(a.size)
+        except argparse.ArgumentTypeError as e:
+            p.error(f"--size: {e}")
+        try:
+            video = Video("gif", a.frames, a.replay_seed, a.every, size, a.episodes)
+            return render_side(a.dir, a.seed, a.out, a.name, video, a.allow_mismatch)
+        except (RunDirError, RenderError, OSError) as e:
+            return command.fail(e)
     if a.cmd == "plot":
         plot(a.root, a.out)
         return 0

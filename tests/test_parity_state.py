@@ -117,3 +117,56 @@ def test_a_partial_side_keeps_its_place_in_the_table():
     assert parity.table_cell(side, 5000).split() == ["5.0", "[3.0,", "7.0]", "2/3"]
     assert parity.table_cell(side, 10000).split() == ["5.0", "[5.0,", "5.0]", "1/3"]
     assert parity.table_cell(side, 15000).split() == ["-"]
+
+
+@struct.dataclass
+class _Agent:
+    actor_params: dict
+    obs_stats: object
+
+
+@struct.dataclass
+class _AgentState:
+    agent: _Agent
+
+
+def test_saved_actors_render_as_a_run_directory_s_with_their_statistics(tmp_path):
+    """``save_actors``' file (leaves (seeds, ...), jax keystr names) read back for one seed into
+    a run directory (``render``'s input): its actor rebuilds in the network render builds, and
+    its observation statistics are the ones it was trained with; the best seed is the CSVs'."""
+    from common import ant_template, configs
+    from evojax_morph.store import generation
+    from evojax_morph.td3 import obsnorm
+    from evojax_morph.td3.networks import make_networks
+    from evojax_morph.view.replay import SavedActor
+
+    knobs = {"td3.hidden": [16, 16]}
+    env_cfg, cfg = configs("walk-ant-v4", "parallel", knobs)
+    spec = ant_template(env_cfg, "fit")
+    saved = SavedActor(cfg, env_cfg, spec)
+    nets = make_networks(cfg, spec.slots)
+    obs = jnp.zeros((1, saved.obs_size))
+    params = jax.vmap(lambda k: nets.actor.init(k, obs, jnp.ones((spec.slots,))))(jax.random.split(jax.random.key(0), 2))
+    rng = np.random.default_rng(0)
+    stats = jax.vmap(lambda _: obsnorm.init(saved.obs_size))(jnp.arange(2))
+    stats = stats.replace(mean=jnp.asarray(rng.normal(size=(2, saved.obs_size)), jnp.float32),
+                          std=jnp.asarray(rng.uniform(0.5, 2, (2, saved.obs_size)), jnp.float32))
+    meta = {"task": "walk-ant-v4", "recipe": "parallel", "template": "fit", "seeds": [3, 5], "knobs": knobs,
+            "spec": str(spec), "nv": 14}
+    path = str(tmp_path / "ours-parallel_actors.npz")
+    parity.save_actors(path, _AgentState(_Agent(params, stats)), {**meta, "env_steps": 200})
+
+    back, actor = parity.saved_actor(path, 5)
+    assert back["env_steps"] == 200 and set(generation.OBS_STATS) <= set(actor)
+    d = str(tmp_path / "run")
+    parity.write_run_dir(d, back, actor, {0: 1.0, 100: 2.0})
+    p = generation.load_actor(d, 0, 0, saved.template())
+    jax.tree.map(lambda a, b: np.testing.assert_array_equal(a, np.asarray(b)[1]), p, params)
+    mean, std = generation.load_obs_stats(d, 0, 0)
+    np.testing.assert_array_equal(mean, np.asarray(stats.mean)[1])
+    np.testing.assert_array_equal(std, np.asarray(stats.std)[1])
+    assert generation.load_generation(d, 0).latest_eval(0) == (100.0, 2.0)
+
+    for seed, last in ((3, 5.0), (5, 7.0), (6, 6.0)):
+        (tmp_path / f"ours-parallel_ant_seed{seed}.csv").write_text(f"step,eval_return,wall_s\n0,9,0\n100,{last},1\n")
+    assert parity.best_seed(str(tmp_path), "ours-parallel") == 5
