@@ -268,7 +268,7 @@ def saved_actor(path: str, seed: int) -> tuple[dict, dict]:
     with np.load(path) as z:
         meta = json.loads(str(z["__meta__"]))
         if seed not in meta["seeds"]:
-            raise SystemExit(f"error: {path}: no seed {seed} (seeds {meta['seeds']})")
+            raise ValueError(f"{path}: no seed {seed} (seeds {meta['seeds']})")
         k = meta["seeds"].index(seed)
         names = run_dir_names([f for f in z.files if f != "__meta__"])
         return meta, {name: z[key][k:k + 1] for key, name in names.items()}
@@ -278,7 +278,7 @@ def best_seed(directory: str, side: str) -> int:
     """The seed whose last evaluation in ``{side}_ant_seed*.csv`` is the highest."""
     curves = read(side, directory)
     if not curves:
-        raise SystemExit(f"error: no {side}_ant_seed*.csv in {directory}")
+        raise ValueError(f"no {side}_ant_seed*.csv in {directory}")
     return max(curves, key=lambda s: (curves[s][max(curves[s])], -s))
 
 
@@ -293,7 +293,7 @@ def write_run_dir(run_dir: str, meta: dict, actor: dict, curve: dict[int, float]
     env_cfg, cfg = configs(meta["task"], meta["recipe"], meta["knobs"])
     spec = ant_template(env_cfg, meta["template"])
     if str(spec) != meta["spec"]:
-        raise SystemExit(f"error: the Ant's template is {spec} here, the actors were trained in {meta['spec']}")
+        raise ValueError(f"the Ant's template is {spec} here, the actors were trained in {meta['spec']}")
     run_config.write_config(run_dir, {"env": env_cfg, "td3": cfg, "evolve": {}, "run": {"seed": 0}})
     steps = sorted(curve)
     generation.write_generation(run_dir, generation.GenerationRecord(
@@ -316,13 +316,13 @@ def render_side(directory: str, seed: int | None, out: str, name: str | None, vi
 
     found = sorted(glob.glob(os.path.join(directory, "*_actors.npz")))
     if len(found) != 1:
-        raise SystemExit(f"error: {directory}: {len(found)} *_actors.npz files, expected one")
+        raise ValueError(f"{directory}: {len(found)} *_actors.npz files, expected one")
     side = os.path.basename(found[0]).removesuffix("_actors.npz")
     seed = best_seed(directory, side) if seed is None else seed
     meta, actor = saved_actor(found[0], seed)
     curve = read(side, directory).get(seed)
     if not curve:
-        raise SystemExit(f"error: no {side}_ant_seed{seed}.csv in {directory}")
+        raise ValueError(f"no {side}_ant_seed{seed}.csv in {directory}")
     xla_cache.enable()  # before JAX compiles the replay check's program
     from evojax_morph.view.render import render_individual
 
@@ -596,6 +596,12 @@ def plot(root: str, path: str) -> None:
     print(f"wrote {path}")
 
 
+def size(text: str) -> tuple[int, int]:
+    """``240x180`` -> (240, 180) (argparse names the option and the value when it fails)."""
+    w, h = (int(v) for v in text.lower().split("x"))
+    return w, h
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -637,7 +643,7 @@ def main(argv=None) -> int:
     r.add_argument("--name", help="file names NAME.gif, NAME.png (default ant-RECIPE-seedS)")
     r.add_argument("--frames", type=int, default=250, help="most frames (default 250)")
     r.add_argument("--every", type=int, default=2, help="a frame every N control steps (default 2)")
-    r.add_argument("--size", default="320x240", help="WIDTHxHEIGHT (default 320x240)")
+    r.add_argument("--size", type=size, default=(320, 240), help="WIDTHxHEIGHT (default 320x240)")
     r.add_argument("--episodes", type=int, default=10, help="episodes replayed for the returns (default 10)")
     r.add_argument("--replay-seed", type=int, default=0, help="the replay's reset-noise seed (default 0)")
     r.add_argument("--allow-mismatch", action="store_true", help="exit 0 when the open-loop check fails")
@@ -656,19 +662,16 @@ def main(argv=None) -> int:
             p.error(f"--set: {e}")
     if a.cmd == "render":
         from evojax_morph.cli import command
-        from evojax_morph.cli.render import _size
         from evojax_morph.store.rundir import RunDirError
         from evojax_morph.view.render import RenderError, Video
 
         try:
-            size = _size(a.size)
-        except argparse.ArgumentTypeError as e:
-            p.error(f"--size: {e}")
-        try:
-            video = Video("gif", a.frames, a.replay_seed, a.every, size, a.episodes)
+            video = Video("gif", a.frames, a.replay_seed, a.every, a.size, a.episodes)
             return render_side(a.dir, a.seed, a.out, a.name, video, a.allow_mismatch)
-        except (RunDirError, RenderError, OSError) as e:
+        except (RunDirError, RenderError, ValueError) as e:  # a bad directory, seed or option: one line, exit 2
             return command.fail(e)
+        except OSError as e:
+            return command.fail(e, code=1)
     if a.cmd == "plot":
         plot(a.root, a.out)
         return 0
