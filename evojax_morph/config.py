@@ -24,7 +24,7 @@ from evojax_morph.body.template import MODES as TEMPLATE_MODES
 from evojax_morph.errors import ConfigError
 from evojax_morph.evolve.config import EvolveConfig, check_capacity
 from evojax_morph.fields import check_fields, field_choices, from_dict, get_path, nest, setting, to_dict
-from evojax_morph.tasks.config import EnvConfig
+from evojax_morph.tasks.config import PAPER_FITNESS, EnvConfig
 from evojax_morph.td3 import fitness as F
 from evojax_morph.td3.config import TD3Config
 
@@ -134,17 +134,26 @@ def _smoke() -> RunConfig:
     )
 
 
+def _paper_env() -> EnvConfig:
+    """The ``paper*`` presets' env (issue 40, docs/tasks.md): trained under Gymnasium Ant-v4's
+    shaping (``walk-ant-v4``: healthy reward 1, ctrl cost 0.5, the healthy range fitted to each
+    body, no contact forces, RK4), ranked under the paper's reward (``env.fitness``: the ``walk``
+    task's weights, no healthy reward), so a body that only stands scores about 0, as in the
+    paper. Under the paper's reward itself no TD3 tried here learnt to walk (docs/td3.md)."""
+    return tasks.get("walk-ant-v4").default_config(fitness=PAPER_FITNESS)
+
+
 PRESETS = {
     "smoke": _smoke,
-    "paper": lambda: RunConfig(),
-    "paper-static": lambda: RunConfig(run=Run(budget="static", steps_per_generation=500_000)),
+    "paper": lambda: RunConfig(env=_paper_env()),
+    "paper-static": lambda: RunConfig(run=Run(budget="static", steps_per_generation=500_000), env=_paper_env()),
     # The paper's population and env-step budget with the FastTD3-style recipe (32 envs per
     # body, 2 updates of batch 4096 per vector step): 1/16 of the sequential updates, the
     # route to running the whole experiment in minutes on one GPU. Its learning against the
     # faithful recipe is still to be measured on a GPU (benchmarks/RESULTS.md).
-    "paper-fast": lambda: RunConfig(td3=TD3Config.fast()),
+    "paper-fast": lambda: RunConfig(td3=TD3Config.fast(), env=_paper_env()),
     # the paper's named future work: the hand-made Ant against mutated copies of itself
-    "paper-seeded": lambda: RunConfig(evolve=EvolveConfig(seed_genomes=("ant",))),
+    "paper-seeded": lambda: RunConfig(evolve=EvolveConfig(seed_genomes=("ant",)), env=_paper_env()),
     "large": lambda: RunConfig(
         run=Run(generations=20, budget="static", steps_per_generation=200_000),
         # 256 bodies x 100k bfloat16 transitions x 1.6 kB = 40 GB of replay on one 80 GB card
@@ -156,7 +165,7 @@ PRESETS = {
 
 PRESET_HELP = {  # one line each in --help
     "smoke": "a few CPU minutes: 2 generations of 4 bodies + the Ant, tiny TD3",
-    "paper": "the paper's run: 10 bodies, 9 generations, 50k x generation steps/body",
+    "paper": "the paper's run: 10 bodies, 9 generations; Ant-v4 shaping, paper's fitness",
     "paper-static": "as paper, with the published code's static 500k steps per body",
     "paper-fast": "as paper, same env steps, fast TD3: 32 envs/body, 1/16 the updates",
     "paper-seeded": "as paper, the first population the Ant and 9 mutated copies of it",
@@ -256,12 +265,14 @@ def _retire(data: dict, base: "RunConfig") -> dict:
 
 
 def task_env(task: str, preset_env: EnvConfig) -> EnvConfig:
-    """``task``'s default env config with every field the preset set differently from walk's
-    defaults (capacity, episode length, physics...) carried over."""
+    """``task``'s default env config with every field the preset set differently from its own
+    task's defaults (capacity, episode length...) carried over. Not its fitness weights: they
+    are its task's (the ``paper*`` presets': the paper's reward beside Ant-v4's shaping);
+    another task is ranked by its own reward unless env.fitness is given."""
     base = tasks.get(task).default_config()  # ConfigError (env.task) for an unknown task
-    walk = EnvConfig()
+    own = tasks.get(preset_env.task).default_config()
     changed = {f.name: getattr(preset_env, f.name) for f in dataclasses.fields(EnvConfig)
-               if f.name != "task" and getattr(preset_env, f.name) != getattr(walk, f.name)}
+               if f.name not in ("task", "fitness") and getattr(preset_env, f.name) != getattr(own, f.name)}
     return dataclasses.replace(base, **changed)
 
 

@@ -68,5 +68,9 @@ def test_a_run_directory_from_before_the_layers_resumes_to_what_the_old_code_wro
             wall = ours.splitlines()[0].split(",").index("wall_s")
             ours, theirs = ([line.split(",")[:wall] + line.split(",")[wall + 1:] for line in text.splitlines()]
                             for text in (ours, theirs))
+        if name == "curves.csv":  # and the fitness_return column: an old run's is its eval_return
+            rows = [line.split(",") for line in ours.splitlines()]
+            assert rows[0][-1] == "fitness_return" and all(r[-1] == r[-2] for r in rows[1:]), rows[:3]
+            ours = "".join(",".join(r[:-1]) + "\n" for r in rows)
         assert ours == theirs, name
     assert "error" not in capsys.readouterr().err

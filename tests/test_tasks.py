@@ -200,7 +200,8 @@ def test_batch_and_cpu_twin_agree_on_the_same_state(task):
                 want = np.clip(action[leg * CAP.max_segments + seg], -1, 1)
                 assert ctrl[pad_a] == pytest.approx(want) and twin.data.ctrl[own_a] == pytest.approx(want), where
             assert np.count_nonzero(ctrl) == np.count_nonzero(twin.data.ctrl), where
-            assert set(terms) == set(env.task.metrics), where
+            assert set(terms) == {*env.task.metrics, base.FITNESS}, where
+            assert float(terms[base.FITNESS]) == reward, where  # env.fitness null: the reward itself
 
 
 def small_ant(scale: float = 0.2, torso: float = 0.04) -> G.Genome:

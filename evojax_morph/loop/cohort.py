@@ -25,30 +25,44 @@ from evojax_morph.td3 import sharding
 
 @dataclasses.dataclass(frozen=True)
 class Row:
-    """One body's results: its fitness, its evaluations (returns and the env steps of
-    each) and its trained actor ({param path: array}, no population axis)."""
+    """One body's results: its fitness, its evaluations (fitness returns, the env steps of
+    each, and their training returns: None = the same) and its trained actor ({param path:
+    array}, no population axis)."""
 
     fitness: float
     curve: np.ndarray
     steps: np.ndarray
     actor: dict
+    train_curve: np.ndarray | None = None
+
+    @property
+    def trained_curve(self) -> np.ndarray:
+        """The training returns of the evaluations (the fitness returns where none are given)."""
+        return self.curve if self.train_curve is None else self.train_curve
 
 
 @dataclasses.dataclass(frozen=True)
 class Rows:
     """A generation's results, one row per body; curves of different lengths are padded
-    with NaN ("no evaluation"). ``actors`` is {param path: (n, ...) float32}, the paths of
-    actors.npz."""
+    with NaN ("no evaluation"). ``curves`` are the fitness returns (``env.fitness``: what
+    ``run.fitness`` ranks), ``train_curves`` the training returns of the same evaluations
+    (None: the same). ``actors`` is {param path: (n, ...) float32}, the paths of actors.npz."""
 
     fitness: np.ndarray  # (n,)
     curves: np.ndarray  # (n, k)
     steps: np.ndarray  # (n, k)
     actors: dict
+    train_curves: np.ndarray | None = None  # (n, k)
+
+    @property
+    def trained_curves(self) -> np.ndarray:
+        """(n, k) the training returns (the fitness returns where none are given)."""
+        return self.curves if self.train_curves is None else self.train_curves
 
     def row(self, i: int) -> Row:
         ok = ~np.isnan(self.steps[i])
         return Row(float(self.fitness[i]), self.curves[i][ok].copy(), self.steps[i][ok].copy(),
-                   {k: v[i].copy() for k, v in self.actors.items()})
+                   {k: v[i].copy() for k, v in self.actors.items()}, self.trained_curves[i][ok].copy())
 
 
 class Cohort:
@@ -100,16 +114,19 @@ class Cohort:
         n = len(self.genomes)
         kept = self.kept.values()
         width = max([len(r.curve) for r in kept] + ([trained.curves.shape[1]] if self.trained else []), default=0)
-        fitness, curves, steps = np.full(n, -np.inf), np.full((n, width), np.nan), np.full((n, width), np.nan)
+        fitness = np.full(n, -np.inf)
+        curves, steps, train = (np.full((n, width), np.nan) for _ in range(3))
         if self.trained:
             fit = np.where(np.isfinite(trained.fitness) & np.asarray(self.ok), trained.fitness, -np.inf)
             fitness[self.trained] = fit
             curves[self.trained, : trained.curves.shape[1]] = trained.curves
             steps[self.trained, : trained.steps.shape[1]] = trained.steps
+            train[self.trained, : trained.curves.shape[1]] = trained.trained_curves
         for i, r in self.kept.items():
             fitness[i] = r.fitness
             curves[i, : len(r.curve)] = r.curve
             steps[i, : len(r.steps)] = r.steps
+            train[i, : len(r.curve)] = r.trained_curve
         like = trained.actors if self.trained else {k: v[None] for k, v in next(iter(kept)).actor.items()}
         actors = {}
         for name, leaf in like.items():
@@ -119,4 +136,4 @@ class Cohort:
             for i, r in self.kept.items():
                 out[i] = r.actor[name]
             actors[name] = out
-        return Rows(fitness, curves, steps, actors)
+        return Rows(fitness, curves, steps, actors, train)

@@ -179,7 +179,8 @@ def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=N
     if carried:
         state = state_rows.merge(state, carried)
         if not trainer.cfg.eval_lanes:  # init evaluated the fresh agents at t = 0: evaluate the carried ones
-            state = state_rows.redo_first_eval(state, list(carried), trainer.evaluate(state, bodies))
+            train, fit = trainer.evaluate_both(state, bodies)
+            state = state_rows.redo_first_eval(state, list(carried), fit, train)
     n = len(cohort.trained)
     for e in range(max(1, -(-steps // trainer.cfg.eval_every))):
         state, m = trainer.step(state, bodies)
@@ -190,7 +191,7 @@ def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=N
     count = int(np.asarray(h.count).max())
     actors = pytrees.flat_arrays(sharding.unpad(sharding.gather(state.agent.actor_params), n))
     out = Rows(np.asarray(trainer.fitness(state), np.float64)[:n], np.asarray(h.returns)[:, :count],
-               np.asarray(h.steps)[:, :count], actors)
+               np.asarray(h.steps)[:, :count], actors, np.asarray(h.train_returns)[:, :count])
     return out, state
 
 
@@ -235,7 +236,8 @@ def _record(generation: int, cohort, rows, lineage, cfg: C.RunConfig) -> Generat
     _, at = fitness.of_curves(rows.curves, rows.steps, C.fitness_rule(cfg))
     return GenerationRecord(generation, cohort.genomes, rows.fitness, cohort.roles, rows.curves, rows.steps, lineage,
                             np.where(np.isfinite(rows.fitness), at, np.nan),
-                            fitness.t0_returns(rows.curves, rows.steps), cohort.layout.spec, rows.actors)
+                            fitness.t0_returns(rows.curves, rows.steps), cohort.layout.spec, rows.actors,
+                            train_curves=rows.trained_curves)
 
 
 def _write_generation(run_dir, record: GenerationRecord, cfg: C.RunConfig, wall: float, spread, say) -> None:

@@ -248,7 +248,7 @@ def _read_kept(run_dir: str, state: EvolutionState) -> dict[int, Row]:
         for i in kept:
             actor = load_actor_arrays(run_dir, generation, i)
             ok = ~np.isnan(g.env_steps[i])
-            out[i] = Row(float(state.fitness[i]), g.curves[i][ok], g.env_steps[i][ok], actor)
+            out[i] = Row(float(state.fitness[i]), g.curves[i][ok], g.env_steps[i][ok], actor, g.train_curves[i][ok])
         return out
     except rundir.RunDirError as e:
         raise rundir.RunDirError(f"cannot resume the kept survivors from generation {generation}: {e}") from None

@@ -25,7 +25,7 @@ built from its MuJoCo names (``cpu.own_slots``). Only the interface is the body'
   slots (``obs_index``: the padded layout's entries kept, in order), the task's extra last.
 
 ``cfg.capacity`` is not used (the body has exactly its own parts). ``state.info["task"]``
-holds the episode's draws; Brax's auto-reset restores the first state of the batch, and
+holds the episode's draws, ``state.info["fitness"]`` the step's fitness reward (``env.fitness``); Brax's auto-reset restores the first state of the batch, and
 with it those draws, as it does for its own environments. ``sys`` is the ``mjx.Model``,
 read on every call, so Brax's domain randomisation (``randomization_fn``) can replace it;
 ``mj_model`` is the MuJoCo model (for rendering a rollout's ``pipeline_state``).
@@ -46,6 +46,7 @@ from evojax_morph.body import mjcf
 from evojax_morph.body._mjx import mjx
 from evojax_morph.body.template import slot_masks
 from evojax_morph.sim import cpu, env, recipe
+from evojax_morph.tasks.base import FITNESS
 from evojax_morph.tasks.config import EnvConfig
 
 # Brax 0.14.2's agents (PPO, SAC, APG) replicate their state with jax.device_put_replicated,
@@ -121,7 +122,7 @@ class BraxEnv(Env):
         obs = (self.task.observation(jnp, env.reading(data, info), self.index, cfg) * self.obs_mask)[self.obs_index]
         zero = jnp.zeros(())
         return State(pipeline_state=data, obs=obs, reward=zero, done=zero,
-                     metrics={k: zero for k in self.task.metrics}, info={"task": info})
+                     metrics={k: zero for k in self.task.metrics}, info={"task": info, FITNESS: zero})
 
     def step(self, state: State, action: jax.Array) -> State:
         """action (action_size,) -> the state one control step later; ``done`` 1.0 when the
@@ -133,5 +134,7 @@ class BraxEnv(Env):
         data, (obs, reward, healthy, _, terms) = recipe.step(
             env.MJX, self.task, cfg, self.sys, state.pipeline_state, per_slot, wiring,
             lambda d: env.reading(d, info, self.healthy_z))
+        fitness = terms.pop(FITNESS)  # the step's fitness reward (env.fitness), as the batch's info holds it
         return state.replace(pipeline_state=data, obs=obs[self.obs_index], reward=reward,
-                             done=(~healthy).astype(jnp.float32), metrics={**state.metrics, **terms})
+                             done=(~healthy).astype(jnp.float32), metrics={**state.metrics, **terms},
+                             info={**state.info, FITNESS: fitness})

@@ -28,7 +28,7 @@ from evojax_morph.body import genome as G
 from evojax_morph.body import mjcf
 from evojax_morph.body.template import TemplateSpec, as_spec, slot_masks
 from evojax_morph.sim import recipe
-from evojax_morph.tasks.base import Reading, Slots, inside_range, is_finite
+from evojax_morph.tasks.base import FITNESS, Reading, Slots, inside_range, is_finite
 from evojax_morph.tasks.config import EnvConfig
 
 
@@ -181,6 +181,7 @@ class CpuEnv:
         self.hinge, self.ball = slot_masks(genome, self.spec)
         self.obs_mask = self.task.obs_mask(cfg, self.hinge, self.ball, self.spec)
         self.steps = 0
+        self.fitness, self.fitness_return = 0.0, 0.0  # the last step's fitness reward; the episode's sum (episode)
         self.info = self.task.reset_info(np, None, init_qpos(self.model), cfg)  # the episode's draws (reset)
         # the body's own healthy range (healthy_range), None where env.healthy_z applies as it is
         self.healthy_z = np.asarray(healthy_range(genome, cfg)) if cfg.healthy_z_mode == "relative" else None
@@ -207,7 +208,7 @@ class CpuEnv:
         # drawn after the noise, so that a seed's noise is what it was before tasks drew anything
         self.info = self.task.reset_info(np, rng, qpos0, self.cfg)
         self._forward()
-        self.steps = 0
+        self.steps, self.fitness, self.fitness_return = 0, 0.0, 0.0
         return self.obs()
 
     def set_state(self, qpos: np.ndarray, qvel: np.ndarray | None = None) -> np.ndarray:
@@ -229,11 +230,14 @@ class CpuEnv:
     # -- one control step ------------------------------------------------------------------
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool]:
-        """action: (slots,) in [-1, 1]. Returns (obs, reward, terminated, truncated)."""
+        """action: (slots,) in [-1, 1]. Returns (obs, reward, terminated, truncated); the
+        step's fitness reward (``env.fitness``, as the batch's ``info["fitness"]``) is left in
+        ``self.fitness``."""
         cfg, m = self.cfg, self.model
         wiring = recipe.Wiring(self.hinge, self.ball, self.index, m.nu, self.obs_mask)
-        _, (obs, reward, healthy, _, _) = recipe.step(
+        _, (obs, reward, healthy, _, terms) = recipe.step(
             CPU, self.task, cfg, m, self.data, np.asarray(action, np.float64), wiring, lambda d: self.reading())
+        self.fitness = float(terms[FITNESS])
         self.steps += 1
         healthy = bool(healthy)
         truncated = healthy and self.steps >= cfg.episode_length
@@ -260,13 +264,15 @@ class CpuEnv:
         return self.task.why_unhealthy(self.reading(), cfg)
 
     def episode(self, policy, rng: np.random.Generator | None = None, frames: list | None = None, render=None):
-        """Run one episode with ``policy(obs) -> action``; returns the return.
+        """Run one episode with ``policy(obs) -> action``; returns the return (its fitness
+        return is left in ``self.fitness_return``).
 
         ``render(model, data)`` is called after every step when given (for videos)."""
         obs, ret = self.reset(rng), 0.0
         for _ in range(self.cfg.episode_length):
             obs, r, terminated, truncated = self.step(policy(obs))
             ret += r
+            self.fitness_return += self.fitness
             if render is not None:
                 render(self.model, self.data)
             if terminated or truncated:

@@ -17,6 +17,8 @@ reset; vmap keeps every body's numbers apart.
 
 What a task draws for an episode at reset (``Task.reset_info``: a goal, a rest height) is
 kept in ``State.info["task"]`` (``(E, ...)`` arrays), drawn again whenever an env resets.
+``State.info["fitness"]`` (E,) is each step's fitness reward beside its ``reward``: the task's
+reward under ``env.fitness``'s weights (``tasks.base.outcome``; the reward itself by default).
 
 The template is ``spec`` (``template.TemplateSpec``, fitted to the bodies a generation
 trains; default: the full template of ``cfg.capacity``): it fixes the observation and action
@@ -38,7 +40,7 @@ from evojax_morph.body import padded
 from evojax_morph.body._mjx import mjx
 from evojax_morph.body.template import TemplateSpec, as_spec
 from evojax_morph.sim import cpu, recipe
-from evojax_morph.tasks.base import Reading, inside_range
+from evojax_morph.tasks.base import FITNESS, Reading, inside_range
 from evojax_morph.tasks.config import EnvConfig
 
 
@@ -180,7 +182,7 @@ class MorphEnv:
         metrics = {"episode_return": zeros, "episode_length": zeros, "nonfinite": zeros}
         metrics.update({k: zeros for k in self.task.metrics})
         info = {"steps": zeros, "truncation": zeros, "final_obs": obs, "key": keys, "return": zeros,
-                "task": task_info}
+                "task": task_info, FITNESS: zeros}
         return State(pipeline_state=data, obs=obs, reward=zeros, done=zeros, metrics=metrics, info=info)
 
     def step(self, body: padded.Bodies, state: State, action: jax.Array, auto_reset: bool = True) -> State:
@@ -213,7 +215,7 @@ class MorphEnv:
                 any_in_population(jnp.any(done > 0)), fresh, lambda _: (data, obs, state.info["task"]), None)
         else:
             next_obs, task_info = obs, state.info["task"]
-        metrics = dict(terms)
+        metrics = {k: v for k, v in terms.items() if k != FITNESS}
         metrics["nonfinite"] = nonfinite
         metrics["episode_return"] = jnp.where(done > 0, ret, state.metrics["episode_return"])
         metrics["episode_length"] = jnp.where(done > 0, steps, state.metrics["episode_length"])
@@ -224,6 +226,7 @@ class MorphEnv:
             "key": keys,
             "return": jnp.where(done > 0, 0.0, ret),
             "task": task_info,
+            FITNESS: terms[FITNESS],  # the step's fitness reward (env.fitness), beside its reward
         }
         return State(pipeline_state=data, obs=next_obs, reward=reward, done=done, metrics=metrics, info=info)
 

@@ -42,7 +42,9 @@ def _finite(x: np.ndarray) -> np.ndarray:
 
 
 def fitness_curves(run_dir: str | os.PathLike, gen: int, out: str | None = None) -> str:
-    """Plot eval return over training for every body of generation ``gen``; returns the PNG path."""
+    """Plot eval return over training for every body of generation ``gen`` (the fitness return;
+    where env.fitness scores otherwise, the best's and the baselines' training returns dotted
+    beside theirs); returns the PNG path."""
     path = out or os.path.join(rundir.gen_dir(run_dir, gen), rundir.FITNESS_CURVES)
     return _save(fitness_curves_figure(run_dir, gen), path)
 
@@ -56,6 +58,8 @@ def fitness_curves_figure(run_dir: str | os.PathLike, gen: int) -> Figure:
     best = s.best_index
     cmap = matplotlib.colormaps["tab20"]
     label_all = g.size <= _LEGEND_MAX
+    # the training return is drawn too (dotted, the best and the baselines) where env.fitness scores otherwise
+    scored = not np.array_equal(g.curves, g.train_curves, equal_nan=True)
     for i in range(g.size):
         ok = ~np.isnan(g.env_steps[i])
         x, y = g.env_steps[i][ok], _finite(g.curves[i][ok])
@@ -75,9 +79,13 @@ def fitness_curves_figure(run_dir: str | os.PathLike, gen: int) -> Figure:
                 label += " best"
         show = label_all or baseline or i == best
         ax.plot(x, y, label=label if show else None, **style)
+        if scored and (baseline or i == best):
+            ax.plot(x, _finite(g.train_curves[i][ok]), label=f"{name} training return",
+                    **{**style, "linestyle": ":", "linewidth": 1.2, "marker": None})
+    what = "fitness return" if scored else "evaluation return"
     ax.set_xlabel("env steps (per body)")
-    ax.set_ylabel("evaluation return")
-    title = f"Generation {gen}: evaluation return per body ({g.size} bodies)"
+    ax.set_ylabel(what + (" (dotted: training return)" if scored else ""))
+    title = f"Generation {gen}: {what} per body ({g.size} bodies)"
     if best is not None and rundir.ROLE_ANT in g.roles:
         title += f"\n{s.versus}"
     ax.set_title(title)

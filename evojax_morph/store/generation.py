@@ -27,7 +27,8 @@ from evojax_morph.td3.pytrees import flatten_with_paths
 
 FITNESS_FIELDS = ("individual", "fitness", "role", "fitness_step", "t0_return")
 FITNESS_FIELDS_V1 = FITNESS_FIELDS[:3]  # fitness.csv before the columns saying where each fitness came from
-CURVES_FIELDS = ("individual", "eval_index", "env_steps", "eval_return")
+CURVES_FIELDS = ("individual", "eval_index", "env_steps", "eval_return", "fitness_return")
+CURVES_FIELDS_V1 = CURVES_FIELDS[:4]  # curves.csv before the fitness return: it is then the training return
 
 
 @dataclass(frozen=True)
@@ -41,7 +42,7 @@ class GenerationRecord:
     genomes: list  # (P,) body.genome.Genome
     fitness: np.ndarray  # (P,) float64, under the run's fitness rule (computed once, by the learner)
     roles: list  # (P,) str: rundir.ROLE_EVOLVED or a baseline's role
-    curves: np.ndarray  # (P, n) float64 evaluation returns
+    curves: np.ndarray  # (P, n) float64 each evaluation's fitness return (env.fitness: what run.fitness ranks)
     env_steps: np.ndarray  # (P, n) float64 env step of each evaluation; (n,) is broadcast
     lineage: list  # (P,) {"index", "parents", "ops"}
     fitness_step: np.ndarray | None = None  # (P,) env step of the evaluation that gave the fitness, NaN if none
@@ -49,6 +50,7 @@ class GenerationRecord:
     template: TemplateSpec | None = None  # the padded template it trained in (None: the capacity's full one)
     actors: dict | None = None  # {param path: (P, ...) float32}; None when read back (load_actor reads one)
     run_dir: str = ""  # the run it was read from ("" for one not yet written)
+    train_curves: np.ndarray | None = None  # (P, n) the same evaluations' training returns (None: curves)
 
     def __post_init__(self):
         P = len(self.genomes)
@@ -66,6 +68,10 @@ class GenerationRecord:
         except ValueError:
             raise ValueError(f"generation record: env_steps has shape {np.shape(self.env_steps)}, expected "
                              f"({self.curves.shape[1]},) or {self.curves.shape}") from None
+        train = self.curves if self.train_curves is None else np.asarray(self.train_curves, dtype=np.float64)
+        if train.shape != self.curves.shape:
+            raise ValueError(f"generation record: train_curves has shape {train.shape}, expected {self.curves.shape}")
+        put("train_curves", train.copy())
         put("roles", [ROLE_EVOLVED] * P if self.roles is None else [str(r) for r in self.roles])
         if len(self.lineage) != P or len(self.roles) != P:
             raise ValueError(f"generation record: {P} genomes but {len(self.lineage)} lineage entries and "
@@ -97,8 +103,9 @@ class GenerationRecord:
         return max(idx, key=lambda i: (f[i], -i))
 
     def latest_eval(self, ind: int) -> tuple[float, float] | None:
-        """(env_steps, eval_return) of the individual's last recorded evaluation, or None."""
-        row = self.curves[ind]
+        """(env_steps, eval_return) of the individual's last recorded evaluation, or None:
+        its training return (the reward a replay of the policy sums)."""
+        row = self.train_curves[ind]
         ok = np.nonzero(~np.isnan(self.env_steps[ind]) & ~np.isnan(row))[0]
         if len(ok) == 0:
             return None
@@ -152,7 +159,8 @@ def write_generation(run_dir: str | os.PathLike, record: GenerationRecord, physi
         write_json(os.path.join(d, TEMPLATE), r.template.to_dict())
     atomic_write(os.path.join(d, LINEAGE), lineage_json)
     n = r.curves.shape[1]
-    rows = [(i, k, step_text(r.env_steps[i, k]), float_text(r.curves[i, k])) for i in range(P) for k in range(n)]
+    rows = [(i, k, step_text(r.env_steps[i, k]), float_text(r.train_curves[i, k]), float_text(r.curves[i, k]))
+            for i in range(P) for k in range(n)]
     atomic_write(os.path.join(d, CURVES), csv_text(CURVES_FIELDS, rows))
     atomic_write(os.path.join(d, FITNESS), csv_text(FITNESS_FIELDS, [
         (i, float_text(r.fitness[i]), r.roles[i], step_text(r.fitness_step[i]), float_text(r.t0_return[i]))
@@ -199,19 +207,7 @@ def load_generation(run_dir: str | os.PathLike, gen: int) -> GenerationRecord:
             text = one_line(e)
             raise RunDirError(text if text.startswith(gp) else f"{gp}: {text}") from None
 
-    path = os.path.join(d, CURVES)
-    per: list[list[tuple[int, float, float]]] = [[] for _ in range(P)]
-    for k, r in enumerate(read_csv(path, CURVES_FIELDS)):
-        i = parse_int(r["individual"], path, k)
-        if not 0 <= i < P:
-            raise RunDirError(f"{path}: row {k + 2}: individual {i} out of range 0..{P - 1}")
-        per[i].append((parse_int(r["eval_index"], path, k), parse_float(r["env_steps"], path, k), parse_float(r["eval_return"], path, k)))
-    n = max((len(p) for p in per), default=0)
-    curves, steps = np.full((P, n), np.nan), np.full((P, n), np.nan)
-    for i, p in enumerate(per):
-        p.sort()
-        for k, (_, s, ret) in enumerate(p):
-            steps[i, k], curves[i, k] = s, ret
+    curves, steps, train = _load_curves(os.path.join(d, CURVES), P)
 
     path = os.path.join(d, LINEAGE)
     lineage = read_json(path)
@@ -219,7 +215,29 @@ def load_generation(run_dir: str | os.PathLike, gen: int) -> GenerationRecord:
         raise RunDirError(f"{path}: must be a list of {P} objects")
     template = load_template(run_dir, gen) if os.path.isfile(os.path.join(d, TEMPLATE)) else None
     return GenerationRecord(gen, genomes, fitness, roles, curves, steps, lineage,
-                            at if sourced else None, t0 if sourced else None, template, run_dir=run_dir)
+                            at if sourced else None, t0 if sourced else None, template, run_dir=run_dir,
+                            train_curves=train)
+
+
+def _load_curves(path: str, P: int):
+    """curves.csv of P individuals -> (fitness returns, env steps, training returns), (P, n)
+    each, NaN past a row's evaluations. A file from before the fitness_return column scored
+    by the training return: its eval_return is both."""
+    per: list[list[tuple[int, float, float, float]]] = [[] for _ in range(P)]
+    for k, r in enumerate(read_csv(path, CURVES_FIELDS, CURVES_FIELDS_V1)):
+        i = parse_int(r["individual"], path, k)
+        if not 0 <= i < P:
+            raise RunDirError(f"{path}: row {k + 2}: individual {i} out of range 0..{P - 1}")
+        train = parse_float(r["eval_return"], path, k)
+        fit = parse_float(r["fitness_return"], path, k) if "fitness_return" in r else train
+        per[i].append((parse_int(r["eval_index"], path, k), parse_float(r["env_steps"], path, k), fit, train))
+    n = max((len(p) for p in per), default=0)
+    curves, steps, trains = (np.full((P, n), np.nan) for _ in range(3))
+    for i, p in enumerate(per):
+        p.sort()
+        for k, (_, s, fit, train) in enumerate(p):
+            steps[i, k], curves[i, k], trains[i, k] = s, fit, train
+    return curves, steps, trains
 
 
 def load_template(run_dir: str | os.PathLike, gen: int):

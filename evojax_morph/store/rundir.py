@@ -20,7 +20,10 @@ individual, both as written by :func:`gen_dir` / :func:`ind_name`)::
     RUN/gen_GGG/                  one generation (generation.py):
     RUN/gen_GGG/ind_II.json       genome file (genome.dumps)
     RUN/gen_GGG/ind_II.xml        the genome's own MJCF (mjcf.to_mjcf(genome, physics))
-    RUN/gen_GGG/curves.csv        individual,eval_index,env_steps,eval_return
+    RUN/gen_GGG/curves.csv        individual,eval_index,env_steps,eval_return,fitness_return: each evaluation's
+                                  mean training return and fitness return of the same episodes (env.fitness;
+                                  what run.fitness ranks). Files written before have the first four columns:
+                                  their eval_return is both
     RUN/gen_GGG/lineage.json      [{"index", "parents", "ops"}, ...]; a survivor: "ops": ["survivor"] (kept with
                                   its fitness: also "trained_in": the generation whose training its row is)
     RUN/gen_GGG/actors.npz        "ind_II/<param path joined by '/'>" -> float32 array (no pickle)
@@ -30,7 +33,7 @@ individual, both as written by :func:`gen_dir` / :func:`ind_name`)::
     RUN/gen_GGG/fitness.csv       individual,fitness,role,fitness_step,t0_return   (written last: marks the
                                   generation complete). fitness_step: the env step of the evaluation that gave
                                   the fitness under run.fitness (mean-last: the first averaged); t0_return: the
-                                  evaluation at t = 0 (before any update); NaN where none. Files written before
+                                  fitness return of the evaluation at t = 0 (before any update); NaN where none. Files written before
                                   have the first three columns: both are then read off curves.csv
     RUN/gen_GGG/fitness_curves.png (figures.py)
 

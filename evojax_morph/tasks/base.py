@@ -352,15 +352,25 @@ class Task:
         return proprioception_labels(cfg, spec) + [("extra", k) for k in range(self.extra_size)]
 
 
+# The key of ``outcome``'s terms that holds the step's fitness reward (``env.fitness``); the
+# simulators move it out of the task's terms into their step's info
+FITNESS = "fitness"
+
+
 def outcome(task: Task, xp, before: Reading, after: Reading, a, slots: SlotIndex, obs_mask, cfg):
     """One control step's consequences, the same in both simulators.
 
-    Returns (obs (obs,), reward, healthy, finite, terms). A state that is not finite
-    (:func:`is_finite`) is unhealthy (the episode ends) and its observation, reward and terms
-    are zeroed, so nothing non-finite reaches the learner."""
+    Returns (obs (obs,), reward, healthy, finite, terms): terms are the task's (``metrics``)
+    and :data:`FITNESS`, the step's fitness reward: the task's reward under ``env.fitness``'s
+    weights (``EnvConfig.fitness_config``), of the same step, the same terms and the same
+    health (so episodes end where training's do); the reward itself where those weights are
+    the training's. A state that is not finite (:func:`is_finite`) is unhealthy (the episode
+    ends) and its observation, rewards and terms are zeroed, so nothing non-finite reaches
+    the learner."""
     obs = task.observation(xp, after, slots, cfg) * obs_mask
     finite = is_finite(xp, after, obs, cfg)
     healthy = task.healthy(xp, after, cfg) & finite
     reward, terms = task.reward(xp, before, after, a, healthy, cfg)
+    fitness = task.reward(xp, before, after, a, healthy, cfg.fitness_config())[0] if cfg.fitness_differs else reward
     zero = lambda x: xp.where(finite, x, 0.0)  # noqa: E731
-    return zero(obs), zero(reward), healthy, finite, {k: zero(v) for k, v in terms.items()}
+    return zero(obs), zero(reward), healthy, finite, {**{k: zero(v) for k, v in terms.items()}, FITNESS: zero(fitness)}

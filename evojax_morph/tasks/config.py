@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from typing import Optional
 
 from evojax_morph.body import genome as G
 from evojax_morph.body import mjcf
@@ -27,6 +28,35 @@ class GoalConfig:
 
     def __post_init__(self):
         check_fields(self, "goal")
+
+
+# The reward weights every task reads (its terms: the main one, the two costs, the healthy bonus)
+WEIGHTS = ("forward_weight", "ctrl_cost_weight", "contact_cost_weight", "healthy_reward")
+
+
+@dataclasses.dataclass(frozen=True)
+class FitnessWeights:
+    """``env.fitness``: the weights of the fitness reward, the second reward every step is
+    scored by beside the training reward: the same task, the same terms and the same episodes
+    (they end where training's end), other weights. Evaluations record both returns; run.fitness
+    ranks bodies by the fitness return. A weight left null is the training's (``env.X``), so
+    the default section makes the fitness the training return itself."""
+
+    forward_weight: Optional[float] = setting(None, "fitness weight of the task's main term; null = env.forward_weight")
+    ctrl_cost_weight: Optional[float] = setting(None, "fitness cost weight of sum(action^2); null = "
+                                                      "env.ctrl_cost_weight")
+    contact_cost_weight: Optional[float] = setting(None, "fitness cost weight of the contact forces; null = "
+                                                         "env.contact_cost_weight (0 either way without "
+                                                         "env.contact_forces: they are not computed)")
+    healthy_reward: Optional[float] = setting(None, "fitness reward per healthy step; null = env.healthy_reward")
+
+    def __post_init__(self):
+        check_fields(self, "fitness")
+
+
+# The paper's reward (the ``walk`` task's weights) as the fitness of a run that trains under another
+PAPER_FITNESS = FitnessWeights(forward_weight=1.0, ctrl_cost_weight=0.05, contact_cost_weight=5e-4,
+                               healthy_reward=0.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,6 +95,7 @@ class EnvConfig:
     contact_forces: bool = setting(True, "external contact forces in the observation and the contact cost")
     max_velocity: float = setting(1e3, "a |qvel| beyond this counts as a blown-up simulation, like NaN")
     goal: GoalConfig = GoalConfig()
+    fitness: FitnessWeights = FitnessWeights()
 
     @staticmethod
     def upgrade(data: dict, base: "EnvConfig") -> dict:
@@ -83,6 +114,17 @@ class EnvConfig:
     @property
     def dt(self) -> float:
         return self.physics.timestep * self.frame_skip
+
+    def fitness_config(self) -> "EnvConfig":
+        """This config with ``env.fitness``'s weights in place of the training's (null ones
+        kept): the task's reward called with it is the fitness reward."""
+        given = {name: getattr(self.fitness, name) for name in WEIGHTS if getattr(self.fitness, name) is not None}
+        return dataclasses.replace(self, **given) if given else self
+
+    @property
+    def fitness_differs(self) -> bool:
+        """Whether the fitness reward differs from the training reward (some weight set otherwise)."""
+        return any(getattr(self.fitness_config(), name) != getattr(self, name) for name in WEIGHTS)
 
 
 # Fields that moved into their task's section: a config file written before (every run's

@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 
 from evojax_morph.sim.env import POPULATION
+from evojax_morph.tasks.base import FITNESS
 from evojax_morph.td3 import replay, sharding
 from evojax_morph.td3.config import TD3Config
 from evojax_morph.td3.fitness import Rule as FitnessRule
@@ -50,6 +51,13 @@ def make_transition(obs, action, next_state) -> Transition:
     return Transition(obs=obs, action=action, reward=next_state.reward.astype(jnp.float32),
                       next_obs=next_state.info["final_obs"],
                       terminated=done * (1.0 - trunc))
+
+
+def fitness_reward(env_state):
+    """(E,) the step's fitness reward of an env state (``info["fitness"]``, ``env.fitness``):
+    its reward where the env gives none (an env of its own, e.g. a test's toy)."""
+    info = getattr(env_state, "info", None)
+    return info[FITNESS] if isinstance(info, dict) and FITNESS in info else env_state.reward
 
 
 def episode_length(env) -> int:
@@ -175,10 +183,11 @@ class Learner:
     # -- evaluation ----------------------------------------------------------------------
 
     def evaluate(self, state: TrainState, body, key=None, max_steps: Optional[int] = None):
-        """Mean return of cfg.eval_episodes deterministic (noise-free) episodes run as one
+        """Mean returns of cfg.eval_episodes deterministic (noise-free) episodes run as one
         batch of envs, each summed until its first done, at most ``max_steps`` steps (default:
         the env's episode length, where the env ends an episode anyway). ``key`` defaults to
-        the state's fixed eval key. -> () float32 (NaN if non-finite)."""
+        the state's fixed eval key. -> (training return, fitness return of the same episodes
+        (:func:`fitness_reward`)), () float32 each (NaN if non-finite)."""
         env, nets = self.env, self.nets
         max_steps = episode_length(env) if max_steps is None else max_steps
         key = state.eval_key if key is None else key
@@ -194,17 +203,19 @@ class Learner:
             t, es, ret, alive = c
             a = nets.actor.apply(params, es.obs, mask)
             es = env.step(body, es, jnp.where(jnp.isfinite(a), a, 0.0), auto_reset=False)
-            ret = ret + jnp.where(alive, es.reward, 0.0)
+            ret = ret + jnp.where(alive, jnp.stack([es.reward, fitness_reward(es)]), 0.0)
             return t + 1, es, ret, alive & (es.done == 0)
 
-        c = (jnp.zeros((), jnp.int32), es, jnp.zeros((n,), jnp.float32), jnp.ones((n,), bool))
+        c = (jnp.zeros((), jnp.int32), es, jnp.zeros((2, n), jnp.float32), jnp.ones((n,), bool))
         _, _, ret, _ = jax.lax.while_loop(cond, step, c)
-        return jnp.mean(ret)
+        train, fit = jnp.mean(ret, axis=-1)
+        return train, fit
 
     def evaluate_and_record(self, state: TrainState, body):
-        """Evaluate with the fixed eval key and append to the history. -> (state, return)."""
-        ret = self.evaluate(state, body)
-        return state.replace(history=record_eval(state.history, ret, state.env_steps)), ret
+        """Evaluate with the fixed eval key and append both returns to the history. ->
+        (state, training return); the history ranks by the fitness return."""
+        train, fit = self.evaluate(state, body)
+        return state.replace(history=record_eval(state.history, fit, state.env_steps, train)), train
 
     # -- evaluation lanes (cfg.eval_lanes) -----------------------------------------------
     # Where the device is latency-bound (a GPU at these sizes), an env step of more envs costs
@@ -222,7 +233,7 @@ class Learner:
                          env_state=self.env.reset(body, jax.random.split(eval_key, k * n)),
                          ret=jnp.zeros((k * n,), jnp.float32), alive=jnp.zeros((k * n,), bool),
                          ordinal=jnp.full((k,), -1, jnp.int32), step=jnp.full((k,), -1, jnp.int32),
-                         started=jnp.zeros((), jnp.int32))
+                         started=jnp.zeros((), jnp.int32), fitness_ret=jnp.zeros((k * n,), jnp.float32))
 
     def start_eval(self, state: TrainState, body) -> TrainState:
         """Evaluation number ``lanes.started`` of the actor as it is now: its copy and its N
@@ -235,7 +246,8 @@ class Learner:
         return state.replace(lanes=lanes.replace(
             params=jax.tree.map(lambda all_, p: all_.at[slot].set(p), lanes.params, state.agent.actor_params),
             env_state=jax.tree.map(lambda all_, new: all_.at[rows].set(new), lanes.env_state, fresh),
-            ret=lanes.ret.at[rows].set(0.0), alive=lanes.alive.at[rows].set(True),
+            ret=lanes.ret.at[rows].set(0.0), fitness_ret=lanes.fitness_ret.at[rows].set(0.0),
+            alive=lanes.alive.at[rows].set(True),
             ordinal=lanes.ordinal.at[slot].set(lanes.started), step=lanes.step.at[slot].set(state.env_steps),
             started=lanes.started + 1))
 
@@ -258,16 +270,17 @@ class Learner:
         return jax.tree.map(lambda x: x[:e], nxt), jax.tree.map(lambda x: x[e:], nxt)
 
     def advance_lanes(self, state: TrainState, lane_nxt) -> TrainState:
-        """The lanes after their env step ``lane_nxt``: returns summed while alive (as in
+        """The lanes after their env step ``lane_nxt``: both returns summed while alive (as in
         :meth:`evaluate`, the step that ends an episode counted), ended evaluations recorded."""
         lanes = state.lanes
         k = lanes.ordinal.shape[0]
         ret = lanes.ret + jnp.where(lanes.alive, lane_nxt.reward, 0.0)
+        fit = lanes.fitness_ret + jnp.where(lanes.alive, fitness_reward(lane_nxt), 0.0)
         alive = lanes.alive & (lane_nxt.done == 0)
         ended = (lanes.ordinal >= 0) & ~jnp.any(alive.reshape(k, -1), axis=1)
-        history = record_lanes(state.history, lanes.ordinal, ret.reshape(k, -1).mean(axis=1), lanes.step, ended,
-                               lanes.started)
-        lanes = lanes.replace(env_state=lane_nxt, ret=ret, alive=alive,
+        mean = lambda x: x.reshape(k, -1).mean(axis=1)  # noqa: E731  (K,): each slot's evaluation
+        history = record_lanes(state.history, lanes.ordinal, mean(fit), lanes.step, ended, lanes.started, mean(ret))
+        lanes = lanes.replace(env_state=lane_nxt, ret=ret, fitness_ret=fit, alive=alive,
                               ordinal=jnp.where(ended, -1, lanes.ordinal))
         return state.replace(lanes=lanes, history=history)
 
@@ -310,7 +323,8 @@ class PopulationTrain:
     init(keys (P,) or (P, 2), bodies) -> state        fresh agents + the t = 0 evaluation
     step(state, bodies) -> (state, metrics)            cfg.eval_every env steps + one eval
     finish(state, bodies) -> state                     eval_lanes: the evaluations in flight ended
-    evaluate(state, bodies) -> (P,)                    mean eval return per body (not recorded)
+    evaluate(state, bodies) -> (P,)                    mean eval (training) return per body (not recorded)
+    evaluate_both(state, bodies) -> ((P,), (P,))       its training and fitness returns (not recorded)
     fitness(state) -> (P,)                             under the fitness rule (``fitness``)
     train(keys, bodies, num_evals, callback=None)      host loop: init, then num_evals steps
 
@@ -373,11 +387,17 @@ class PopulationTrain:
         return self.finish_fn(state, self.place(bodies)) if self.cfg.eval_lanes else state
 
     def evaluate(self, state, bodies):
-        return self.evaluate_fn(state, self.place(bodies))[1]["eval_return"]
+        """(P,) each body's training return of one evaluation, not recorded (:meth:`evaluate_both`)."""
+        return self.evaluate_both(state, bodies)[0]
+
+    def evaluate_both(self, state, bodies):
+        """((P,) training returns, (P,) fitness returns) of one evaluation, not recorded."""
+        m = self.evaluate_fn(state, self.place(bodies))[1]
+        return m["eval_return"], m["fitness_return"]
 
     def _evaluated(self, state, bodies):
-        """One evaluation recorded in the state's history -> (state, {eval_return, fitness,
-        env_steps}: (P,) each)."""
+        """One evaluation recorded in the state's history -> (state, {eval_return (training),
+        fitness_return, fitness (the rule's), env_steps}: (P,) each)."""
         history, m = self.evaluate_fn(state, bodies)
         return state.replace(history=history), m
 
@@ -433,15 +453,14 @@ def make_population_train(env, cfg: TD3Config, *, mesh=None, donate: Optional[bo
         return state, ({**m, **_read(state)} if cfg.eval_lanes else m)
 
     def _evaluate(state, body):  # -> (the history with this evaluation, what the host reads)
-        state, ret = learner.evaluate_and_record(state, body)
-        return state.history, {"eval_return": ret, "fitness": fitness(state.history, rule),
-                               "env_steps": state.env_steps}
+        state, _ = learner.evaluate_and_record(state, body)
+        return state.history, _read(state)
 
-    def _read(state):  # with lanes: the latest evaluation that has ended, in the sequential's words
+    def _read(state):  # the latest evaluation that has ended (lanes: one may be in flight)
         h = state.history
-        latest = h.returns[(h.count - 1) % h.returns.shape[0]]
-        return {"eval_return": jnp.where(h.count > 0, latest, jnp.nan), "fitness": fitness(h, rule),
-                "env_steps": state.env_steps}
+        latest = lambda x: jnp.where(h.count > 0, x[(h.count - 1) % x.shape[0]], jnp.nan)  # noqa: E731
+        return {"eval_return": latest(h.train_returns), "fitness_return": latest(h.returns),
+                "fitness": fitness(h, rule), "env_steps": state.env_steps}
 
     def _finish(state, body):
         return learner.finish_evals(state, body)

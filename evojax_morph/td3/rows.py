@@ -61,16 +61,21 @@ def _keep_sharding(new, old):
     return jax.device_put(new, old.sharding)
 
 
-def redo_first_eval(state, indices, returns):
+def redo_first_eval(state, indices, returns, train_returns=None):
     """Overwrite the t = 0 evaluation of rows ``indices`` (made by init with the fresh agent)
-    with ``returns`` (P,), the evaluation of the carried agent."""
+    with the evaluation of the carried agent: ``returns`` (P,) its fitness returns,
+    ``train_returns`` (P,) its training returns (None: the same)."""
     if len(indices) == 0:
         return state
     idx = np.array(sorted(indices))
-    r = jax.numpy.where(jax.numpy.isfinite(returns[idx]), returns[idx], -jax.numpy.inf)
+    finite = lambda x: jax.numpy.where(jax.numpy.isfinite(x[idx]), x[idx], -jax.numpy.inf)  # noqa: E731
+    r = finite(returns)
+    t = r if train_returns is None else finite(train_returns)
     h = state.history
-    returns = _keep_sharding(h.returns.at[idx, 0].set(r), h.returns)
-    return state.replace(history=h.replace(returns=returns, best=_keep_sharding(h.best.at[idx].set(r), h.best)))
+    return state.replace(history=h.replace(returns=_keep_sharding(h.returns.at[idx, 0].set(r), h.returns),
+                                           best=_keep_sharding(h.best.at[idx].set(r), h.best),
+                                           train_returns=_keep_sharding(h.train_returns.at[idx, 0].set(t),
+                                                                        h.train_returns)))
 
 
 def take_agents(state, indices) -> dict:

@@ -20,49 +20,64 @@ from evojax_morph.td3.replay import ReplayBuffer
 class EvalHistory:
     """Evaluation record of one body (H = cfg.history_length, a ring).
 
-    returns (H,) f32 mean eval return (-inf if it was non-finite; NaN = unused slot);
-    steps (H,) int32 env steps at the evaluation (-1 = unused); count () int32 number of
-    evaluations so far (may exceed H); best () f32 running max over all of them.
+    returns (H,) f32 mean fitness return of each evaluation's episodes (``env.fitness``'s
+    weights: what ``run.fitness`` ranks; -inf if it was non-finite; NaN = unused slot);
+    train_returns (H,) f32 their mean training return (the reward TD3 learns from; the same
+    numbers where the fitness weights are the training's); steps (H,) int32 env steps at the
+    evaluation (-1 = unused); count () int32 number of evaluations so far (may exceed H);
+    best () f32 running max of the fitness returns over all of them.
     """
 
     returns: jax.Array
     steps: jax.Array
     count: jax.Array
     best: jax.Array
+    train_returns: jax.Array
 
 
 def init_history(length: int) -> EvalHistory:
     return EvalHistory(returns=jnp.full((length,), jnp.nan, jnp.float32),
                        steps=jnp.full((length,), -1, jnp.int32),
                        count=jnp.zeros((), jnp.int32),
-                       best=jnp.full((), -jnp.inf, jnp.float32))
+                       best=jnp.full((), -jnp.inf, jnp.float32),
+                       train_returns=jnp.full((length,), jnp.nan, jnp.float32))
 
 
-def record_eval(history: EvalHistory, ret, env_steps) -> EvalHistory:
-    """Append one evaluation (non-finite returns are recorded as -inf)."""
-    ret = jnp.where(jnp.isfinite(ret), ret, -jnp.inf).astype(jnp.float32)
+def _finite_or_minus_inf(ret):
+    return jnp.where(jnp.isfinite(ret), ret, -jnp.inf).astype(jnp.float32)
+
+
+def record_eval(history: EvalHistory, ret, env_steps, train_ret=None) -> EvalHistory:
+    """Append one evaluation: its fitness return ``ret`` and its training return ``train_ret``
+    (None: the same; non-finite returns are recorded as -inf)."""
+    ret = _finite_or_minus_inf(ret)
+    train_ret = ret if train_ret is None else _finite_or_minus_inf(train_ret)
     i = history.count % history.returns.shape[-1]
     return EvalHistory(returns=history.returns.at[i].set(ret),
                        steps=history.steps.at[i].set(jnp.asarray(env_steps, jnp.int32)),
                        count=history.count + 1,
-                       best=jnp.maximum(history.best, ret))
+                       best=jnp.maximum(history.best, ret),
+                       train_returns=history.train_returns.at[i].set(train_ret))
 
 
-def record_lanes(history: EvalHistory, ordinal, ret, steps, ended, started) -> EvalHistory:
+def record_lanes(history: EvalHistory, ordinal, ret, steps, ended, started, train_ret=None) -> EvalHistory:
     """Write the evaluations of the lane slots that ``ended`` (K,) — evaluation number
-    ``ordinal`` (K,), mean return ``ret``, taken at env step ``steps`` — into the ring at
-    ``ordinal % H``, as :func:`record_eval` would have in order. ``count`` becomes the number of
-    evaluations before the oldest still running (``started`` when none runs), so the history
-    reads chronologically at any time (one that ended early waits, unheld, for its elders)."""
+    ``ordinal`` (K,), mean fitness return ``ret`` and training return ``train_ret`` (None: the
+    same), taken at env step ``steps`` — into the ring at ``ordinal % H``, as
+    :func:`record_eval` would have in order. ``count`` becomes the number of evaluations
+    before the oldest still running (``started`` when none runs), so the history reads
+    chronologically at any time (one that ended early waits, unheld, for its elders)."""
     H = history.returns.shape[-1]
-    ret = jnp.where(jnp.isfinite(ret), ret, -jnp.inf).astype(jnp.float32)
+    ret = _finite_or_minus_inf(ret)
+    train_ret = ret if train_ret is None else _finite_or_minus_inf(train_ret)
     i = jnp.where(ended, ordinal % H, H)  # H is out of range: dropped
     running = (ordinal >= 0) & ~ended
     count = jnp.where(jnp.any(running), jnp.min(jnp.where(running, ordinal, started)), started)
     return EvalHistory(returns=history.returns.at[i].set(ret, mode="drop"),
                        steps=history.steps.at[i].set(jnp.asarray(steps, jnp.int32), mode="drop"),
                        count=count.astype(jnp.int32),
-                       best=jnp.maximum(history.best, jnp.max(jnp.where(ended, ret, -jnp.inf))))
+                       best=jnp.maximum(history.best, jnp.max(jnp.where(ended, ret, -jnp.inf))),
+                       train_returns=history.train_returns.at[i].set(train_ret, mode="drop"))
 
 
 @struct.dataclass
@@ -75,9 +90,10 @@ class EvalLanes:
     recorded as evaluation ``ordinal`` (:func:`record_lanes`) and the slot is free again.
 
     params: actor params, leaves (K, ...); env_state: the env's State, leaves (K * N, ...);
-    ret (K * N,) f32 returns so far; alive (K * N,) bool episodes still running; ordinal (K,)
-    int32 which evaluation a slot runs (-1: free); step (K,) int32 the env step its actor copy
-    was taken at; started () int32 evaluations started so far."""
+    ret (K * N,) f32 training returns so far; alive (K * N,) bool episodes still running;
+    ordinal (K,) int32 which evaluation a slot runs (-1: free); step (K,) int32 the env step its
+    actor copy was taken at; started () int32 evaluations started so far; fitness_ret (K * N,)
+    f32 the fitness returns so far (``env.fitness``) of the same episodes."""
 
     params: Any
     env_state: Any
@@ -86,6 +102,7 @@ class EvalLanes:
     ordinal: jax.Array
     step: jax.Array
     started: jax.Array
+    fitness_ret: jax.Array
 
 
 @struct.dataclass

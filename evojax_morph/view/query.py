@@ -163,7 +163,9 @@ def population(run_dir: str | os.PathLike, gen: int | None = None) -> list[dict]
     """One dict per body of generation ``gen`` (default: the last complete one).
 
     Keys: individual, role, fitness, fitness_step (the env step of the evaluation that gave
-    it), t0_return (its evaluation at t = 0), best (fittest evolved body), origin (initial,
+    it), train_return (that evaluation's training return: the fitness return is what
+    ``env.fitness`` weighs, the same number unless it sets a weight), t0_return (its
+    evaluation at t = 0), best (fittest evolved body), origin (initial,
     survivor, child, baseline), parents, ops (short text, see :func:`describe_ops`), body,
     legs, segments, hinges, balls, last_eval (the latest evaluation return)."""
     gen = rundir.last_generation(run_dir) if gen is None else gen
@@ -179,6 +181,7 @@ def population(run_dir: str | os.PathLike, gen: int | None = None) -> list[dict]
             "role": g.roles[i],
             "fitness": _finite_or_none(g.fitness[i]),
             "fitness_step": None if np.isnan(g.fitness_step[i]) else int(g.fitness_step[i]),
+            "train_return": _train_return_at(g, i, g.fitness_step[i]),
             "t0_return": _finite_or_none(g.t0_return[i]),
             "best": i == best,
             "origin": _origin(gen, e),
@@ -194,15 +197,24 @@ def population(run_dir: str | os.PathLike, gen: int | None = None) -> list[dict]
     return rows
 
 
+def _train_return_at(g, i: int, step: float):
+    """Body ``i``'s training return of its evaluation at env step ``step`` (None: none there)."""
+    hit = np.flatnonzero(g.env_steps[i] == step) if np.isfinite(step) else []
+    return _finite_or_none(g.train_curves[i, hit[0]]) if len(hit) else None
+
+
 def curves(run_dir: str | os.PathLike, gen: int | None = None) -> list[dict]:
     """The evaluation curves of generation ``gen`` (default: the last), one dict per body:
-    individual, role, env_steps (list, per evaluation), returns (list; None where an
-    evaluation is missing or not finite)."""
+    individual, role, env_steps (list, per evaluation), returns (list: the fitness returns,
+    what run.fitness ranks; None where an evaluation is missing or not finite) and
+    train_returns (the training returns of the same evaluations)."""
     gen = rundir.last_generation(run_dir) if gen is None else gen
     g = load_generation(run_dir, gen)
+    def listed(values, i):
+        return [_finite_or_none(v) for v, s in zip(values[i], g.env_steps[i]) if np.isfinite(s)]
     return [{"individual": i, "role": g.roles[i],
              "env_steps": [int(s) for s in g.env_steps[i] if np.isfinite(s)],
-             "returns": [_finite_or_none(v) for v, s in zip(g.curves[i], g.env_steps[i]) if np.isfinite(s)]}
+             "returns": listed(g.curves, i), "train_returns": listed(g.train_curves, i)}
             for i in range(g.size)]
 
 

@@ -52,8 +52,8 @@ from evojax_morph.view import draw, gl, query, render
 SUMMARY_COLUMNS = ("generation", "bodies", "children", "best_individual", "best_fitness", "mean_fitness",
                    "ant_fitness", "vs_ant", "env_steps", "wall_s", "distinct_legs", "distinct_joints",
                    "genome_distance", "never_beat_t0")
-POPULATION_COLUMNS = ("individual", "role", "fitness", "fitness_step", "t0_return", "origin", "parents", "ops",
-                      "body", "legs", "segments", "hinges", "balls")
+POPULATION_COLUMNS = ("individual", "role", "fitness", "fitness_step", "train_return", "t0_return", "origin",
+                      "parents", "ops", "body", "legs", "segments", "hinges", "balls")
 DEFAULT_FRAMES = 150
 
 _CSS = """
@@ -118,6 +118,18 @@ def _img(data: bytes, img_id: str | None, alt: str, cls: str = "figure", mime: s
     return f'<img{i} class="{cls}" alt="{html.escape(alt)}" src="{draw.data_uri(data, mime)}"/>'
 
 
+def _fitness_reward_text(config: dict) -> str:
+    """What the fitness return weighs (a run's config.json ``env.fitness``), in one sentence."""
+    env = config.get("env", {}) if isinstance(config.get("env"), dict) else {}
+    given = env.get("fitness", {}) if isinstance(env.get("fitness"), dict) else {}
+    set_ = {k: v for k, v in given.items() if v is not None}
+    if not set_:
+        return "The fitness return is the training return (env.fitness sets no weight)."
+    weights = ", ".join(f"{k} {v:g}" if isinstance(v, (int, float)) else f"{k} {v}" for k, v in set_.items())
+    return (f"The fitness return weighs the training's terms by env.fitness ({weights}; the others as "
+            "trained): the same episodes, scored by another reward.")
+
+
 def _num(v, digits=1) -> str:
     return "n/a" if v is None or (isinstance(v, float) and not np.isfinite(v)) else f"{v:.{digits}f}"
 
@@ -171,8 +183,9 @@ def build(run_dir: str | os.PathLike, frames: int = DEFAULT_FRAMES, pictures: bo
                        f"generation {r['generation']}", rule) for r in summary]
     parts.append(f'<p class="muted" id="fitness-rule">fitness: run.fitness {html.escape(rule)} '
                  f'({html.escape(_RULES.get(rule, ""))}); each body\'s fitness_step is the env step of the '
-                 'evaluation that gave it (mean-last: the first averaged), its t0_return the evaluation at t = 0, '
-                 'before any update.</p>')
+                 'evaluation that gave it (mean-last: the first averaged), its train_return the training return '
+                 'of that evaluation, its t0_return the evaluation at t = 0, before any update. '
+                 f'{html.escape(_fitness_reward_text(config))}</p>')
     if any(notes):
         parts.append('<div class="note" id="t0-note">' + "".join(f"<p>{html.escape(n)}</p>" for n in notes if n)
                      + "</div>")
