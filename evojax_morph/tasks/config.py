@@ -7,6 +7,7 @@ one) and so below the registry, which it does not import."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 from typing import Optional
 
@@ -118,13 +119,19 @@ class EnvConfig:
     def fitness_config(self) -> "EnvConfig":
         """This config with ``env.fitness``'s weights in place of the training's (null ones
         kept): the task's reward called with it is the fitness reward."""
-        given = {name: getattr(self.fitness, name) for name in WEIGHTS if getattr(self.fitness, name) is not None}
-        return dataclasses.replace(self, **given) if given else self
+        return self._fitness[0]
 
     @property
     def fitness_differs(self) -> bool:
         """Whether the fitness reward differs from the training reward (some weight set otherwise)."""
-        return any(getattr(self.fitness_config(), name) != getattr(self, name) for name in WEIGHTS)
+        return self._fitness[1]
+
+    @functools.cached_property
+    def _fitness(self) -> tuple["EnvConfig", bool]:
+        # cached on the (frozen) instance: the CPU twin asks every step, and a replace costs ~0.1 ms
+        given = {name: getattr(self.fitness, name) for name in WEIGHTS if getattr(self.fitness, name) is not None}
+        scored = dataclasses.replace(self, **given) if given else self
+        return scored, any(getattr(scored, name) != getattr(self, name) for name in WEIGHTS)
 
 
 # Fields that moved into their task's section: a config file written before (every run's
