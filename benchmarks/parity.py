@@ -6,7 +6,9 @@
     python benchmarks/parity.py plot --out parity.png                             # every curve, both rewards
 
 Curves live in ``benchmarks/parity/<task>/<side>_ant_seedS.csv`` (``step,eval_return,wall_s``,
-one row per evaluation, t = 0 included). The sides:
+one row per evaluation, t = 0 included; ours also ``fitness_return``, the return of the same
+episodes under ``env.fitness``, e.g. ``--set env.fitness.healthy_reward=0``: the same number by
+default). The sides:
 
 * ``ours`` / ``ours-fast``: this script, the project's population TD3 (``TD3Config()`` or
   ``TD3Config.fast()``), every seed at once (one Ant per seed in one batch), **in the Ant's own
@@ -44,7 +46,9 @@ seed-means differ by at most ``EQUIV`` times the peer's gain over its own t = 0 
 else ours is **below** or **above**. ``--window LO HI`` (repeatable) adds, per peer, both sides' per-seed means over the
 evaluations in [LO, HI] and an exact permutation test over seeds (:func:`window_test`): whether
 a few seeds a side can tell the two apart at all. ``--rows`` picks the table's rows,
-``--no-table`` drops it, ``--above X`` says when each seed first scores above X. The blocks of
+``--no-table`` drops it, ``--above X`` says when each seed first scores above X, ``--column
+fitness_return`` compares the fitness returns (a peer's ``paper_return``, the anchors' name for
+the paper's return of its episodes; sides without either are left out) with `walk`'s margin. The blocks of
 ``benchmarks/RESULTS.md`` that quote it are written by ``benchmarks/results_doc.py``.
 """
 
@@ -71,6 +75,13 @@ LAST = 3
 # when their seed-means over the window differ by at most EQUIV x the peer's gain over its t = 0.
 WARMUP = 25_000  # env steps of random actions before TD3's first update, on every side
 LEARN_MARGIN = {"walk": 25.0, "walk-ant-v5": 250.0, "walk-ant-v4": 250.0}
+# compare --column: the return a curve is read from. The fitness return is on the paper's
+# reward's scale (no healthy term: about 0 untrained), so it takes walk's margin.
+COLUMNS = ("eval_return", "fitness_return")
+ALIASES = {"fitness_return": ("fitness_return", "paper_return")}  # the SB3 anchors' name for it
+# TrainState leaves a state saved before issue 40 lacks, and the saved leaf that holds their value
+# (the fitness returns were the training returns then)
+SAVED_AS = {".history.train_returns": ".history.returns", ".lanes.fitness_ret": ".lanes.ret"}
 EQUIV = 0.2
 CHECK_KNOBS = ("warmup_steps", "eval_every", "eval_episodes", "episode_length", "buffer_size")
 
@@ -134,6 +145,7 @@ def load_state(path: str, fresh):
                 saved = saved_as(z[name], x)
                 out.append(x.at[:, : saved.shape[1]].set(saved))
             else:
+                name = name if name in z or name not in SAVED_AS else SAVED_AS[name]
                 out.append(saved_as(z[name], x).reshape(x.shape))
     # committed to the device as jit's outputs are: an uncommitted argument is another cache
     # entry, so the first chunk after a resume would compile twice
@@ -150,9 +162,10 @@ def write_curves(out_dir: str, side: str, seeds: list[int], state, walls: list[f
         path = os.path.join(out_dir, f"{side}_ant_seed{s}.csv")
         with open(path + ".tmp", "w", newline="") as f:
             w = csv.writer(f)
-            w.writerow(["step", "eval_return", "wall_s"])
-            for j in range(int(h.count[k])):
-                w.writerow([int(h.steps[k, j]), f"{float(h.returns[k, j]):.4f}", f"{walls[j]:.3f}"])
+            w.writerow(["step", "eval_return", "fitness_return", "wall_s"])
+            for j in range(int(h.count[k])):  # the history's returns are the fitness ones (env.fitness)
+                w.writerow([int(h.steps[k, j]), f"{float(h.train_returns[k, j]):.4f}", f"{float(h.returns[k, j]):.4f}",
+                            f"{walls[j]:.3f}"])
         os.replace(path + ".tmp", path)
 
 
@@ -226,13 +239,17 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
 # Comparing and plotting
 
 
-def read(side: str, directory: str) -> dict[int, dict[int, float]]:
-    """{seed: {step: eval_return}} from ``{side}_ant_seed*.csv``."""
+def read(side: str, directory: str, column: str = "eval_return") -> dict[int, dict[int, float]]:
+    """{seed: {step: return}} from ``{side}_ant_seed*.csv``'s ``column`` (or its ``ALIASES``);
+    a file with none of them is left out."""
     out = {}
     for path in sorted(glob.glob(os.path.join(directory, f"{side}_ant_seed*.csv"))):
         seed = int(path.rsplit("seed", 1)[1].split(".")[0])
         with open(path) as f:
-            out[seed] = {int(r["step"]): float(r["eval_return"]) for r in csv.DictReader(f)}
+            rows = csv.DictReader(f)
+            name = next((c for c in ALIASES.get(column, (column,)) if c in (rows.fieldnames or ())), None)
+            if name is not None:
+                out[seed] = {int(r["step"]): float(r[name]) for r in rows}
     return out
 
 
@@ -386,15 +403,26 @@ def crossing(curve: dict[int, float], level: float) -> tuple[int | None, int | N
     return first, stays
 
 
-def compare(directory: str, task: str = "walk", windows=(), table: bool = True, rows=None, above=None) -> int:
+def compare(directory: str, task: str = "walk", windows=(), table: bool = True, rows=None, above=None,
+            column: str = "eval_return") -> int:
     """Print the sides' extents, the table (every common step, or ``rows``), the verdicts,
     then per window of ``windows`` the permutation test, and per ``above`` level when each
-    seed first scores above it and from when it stays above it."""
+    seed first scores above it and from when it stays above it; every curve read from
+    ``column`` (``fitness_return``: judged by walk's margin)."""
     names = sides_in(directory)
     if not names:
         print(f"error: no *_ant_seed*.csv in {directory}", file=sys.stderr)
         return 2
-    data = {n: read(n, directory) for n in names}
+    data = {n: read(n, directory, column) for n in names}
+    if column != "eval_return":
+        gone = [n for n in names if not data[n]]
+        names = [n for n in names if data[n]]
+        if not names:
+            print(f"error: no curve in {directory} has a {column} column", file=sys.stderr)
+            return 2
+        data = {n: data[n] for n in names}
+        task = "walk"  # the fitness return is on the paper's reward's scale: walk's margin
+        print(f"{column}" + (f" (left out, without the column: {', '.join(gone)})" if gone else ""))
     print(f"{shown_path(directory)}: " + ", ".join(f"{n} {extent(d)}" for n, d in data.items()))
     raw = data
     # every side on the first side's evaluation steps (the nearest within half an interval)
@@ -500,6 +528,9 @@ def main(argv=None) -> int:
     c.add_argument("--rows", type=int, nargs="+", metavar="STEP", help="the table at these steps only")
     c.add_argument("--above", type=float, metavar="X",
                    help="per seed, the first evaluation above X and the step from which every later one is")
+    c.add_argument("--column", choices=COLUMNS, default="eval_return",
+                   help="the return compared: the training one, or the fitness one (env.fitness; a peer's "
+                        "paper_return), judged by walk's margin")
     g = sub.add_parser("plot", help="one PNG of every curve under both rewards")
     g.add_argument("--root", default=HERE)
     g.add_argument("--out", default=os.path.join(HERE, "parity.png"))
@@ -519,7 +550,7 @@ def main(argv=None) -> int:
     if a.cmd == "plot":
         plot(a.root, a.out)
         return 0
-    return compare(task_dir(a.dir, a.task), a.task, a.window, a.table, a.rows, a.above)
+    return compare(task_dir(a.dir, a.task), a.task, a.window, a.table, a.rows, a.above, a.column)
 
 
 if __name__ == "__main__":

@@ -117,3 +117,48 @@ def test_a_partial_side_keeps_its_place_in_the_table():
     assert parity.table_cell(side, 5000).split() == ["5.0", "[3.0,", "7.0]", "2/3"]
     assert parity.table_cell(side, 10000).split() == ["5.0", "[5.0,", "5.0]", "1/3"]
     assert parity.table_cell(side, 15000).split() == ["-"]
+
+
+@struct.dataclass
+class _History:
+    returns: jax.Array
+    steps: jax.Array
+    count: jax.Array
+
+
+@struct.dataclass
+class _ScoredHistory(_History):
+    train_returns: jax.Array
+
+
+@struct.dataclass
+class _Trained:
+    history: _History
+    buffer: _Buffer = None
+
+
+def test_both_returns_are_written_compared_by_column_and_an_older_state_still_loads(tmp_path, capsys):
+    """Issue 40: ours' CSVs hold the training return (eval_return) and the fitness return;
+    compare --column fitness_return reads them, a peer's paper_return (the SB3 anchors'), and
+    leaves out a side with neither; a state saved before the history held training returns
+    loads with its returns as both."""
+    h = _ScoredHistory(returns=jnp.asarray([[0.4, 30.0]]), steps=jnp.asarray([[0, 5000]]), count=jnp.asarray([2]),
+                       train_returns=jnp.asarray([[990.0, 700.0]]))
+    parity.write_curves(str(tmp_path), "ours", [0], _Trained(h), [1.0, 2.0])
+    lines = (tmp_path / "ours_ant_seed0.csv").read_text().splitlines()
+    assert lines == ["step,eval_return,fitness_return,wall_s", "0,990.0000,0.4000,1.000", "5000,700.0000,30.0000,2.000"]
+    (tmp_path / "sb3_ant_seed0.csv").write_text("step,eval_return,paper_return,wall_s\n0,1000,0.5,1\n5000,600,-20,2\n")
+    (tmp_path / "reference_ant_seed0.csv").write_text("step,eval_return,wall_s\n0,-7,1\n5000,-100,2\n")
+    assert parity.read("ours", str(tmp_path)) == {0: {0: 990.0, 5000: 700.0}}
+    assert parity.read("ours", str(tmp_path), "fitness_return") == {0: {0: 0.4, 5000: 30.0}}
+    assert parity.read("sb3", str(tmp_path), "fitness_return") == {0: {0: 0.5, 5000: -20.0}}
+    assert parity.read("reference", str(tmp_path), "fitness_return") == {}
+    assert parity.compare(str(tmp_path), "walk-ant-v4", column="fitness_return") == 0
+    out = capsys.readouterr().out
+    assert "left out, without the column: reference" in out and "more than 25 over" in out
+    old = str(tmp_path / "old.npz")
+    buffer = _Buffer({"reward": jnp.zeros((1, 4))}, jnp.asarray([2], jnp.int32))
+    parity.save_state(old, _Trained(_History(h.returns, h.steps, h.count), buffer), {})
+    back, _ = parity.load_state(old, _Trained(jax.tree.map(jnp.zeros_like, h), buffer))
+    np.testing.assert_array_equal(back.history.train_returns, h.returns)
+    np.testing.assert_array_equal(back.history.returns, h.returns)
