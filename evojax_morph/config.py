@@ -165,7 +165,7 @@ PRESETS = {
 
 PRESET_HELP = {  # one line each in --help
     "smoke": "a few CPU minutes: 2 generations of 4 bodies + the Ant, tiny TD3",
-    "paper": "the paper's run: 10 bodies, 9 generations; Ant-v4 shaping, paper's fitness",
+    "paper": "the paper's run, 10 bodies x 9 gens; Ant-v4 reward, paper fitness",
     "paper-static": "as paper, with the published code's static 500k steps per body",
     "paper-fast": "as paper, same env steps, fast TD3: 32 envs/body, 1/16 the updates",
     "paper-seeded": "as paper, the first population the Ant and 9 mutated copies of it",

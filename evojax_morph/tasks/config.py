@@ -70,7 +70,7 @@ class EnvConfig:
 
     # its --help text ends with every registered task's summary (cli/help.py)
     task: str = setting("walk", "the task every body learns (evojax_morph/tasks; it brings its own env defaults)",
-                        short="the task every body learns (each brings its own env defaults; docs/tasks.md)")
+                        short="what every body learns, with its own env defaults (docs/tasks.md)")
     capacity: G.Capacity = G.Capacity()
     physics: mjcf.Physics = mjcf.Physics(integrator="Euler", iterations=4, ls_iterations=8)
     frame_skip: int = setting(5, "physics steps per control step", ge=1)
