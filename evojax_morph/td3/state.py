@@ -90,19 +90,19 @@ class EvalLanes:
     recorded as evaluation ``ordinal`` (:func:`record_lanes`) and the slot is free again.
 
     params: actor params, leaves (K, ...); env_state: the env's State, leaves (K * N, ...);
-    ret (K * N,) f32 training returns so far; alive (K * N,) bool episodes still running;
+    ret (K * N,) f32 training returns so far; fitness_ret (K * N,) f32 the fitness returns so
+    far (``env.fitness``) of the same episodes; alive (K * N,) bool episodes still running;
     ordinal (K,) int32 which evaluation a slot runs (-1: free); step (K,) int32 the env step its
-    actor copy was taken at; started () int32 evaluations started so far; fitness_ret (K * N,)
-    f32 the fitness returns so far (``env.fitness``) of the same episodes."""
+    actor copy was taken at; started () int32 evaluations started so far."""
 
     params: Any
     env_state: Any
     ret: jax.Array
+    fitness_ret: jax.Array
     alive: jax.Array
     ordinal: jax.Array
     step: jax.Array
     started: jax.Array
-    fitness_ret: jax.Array
 
 
 @struct.dataclass
