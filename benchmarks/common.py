@@ -401,7 +401,7 @@ def build(task: str, recipe: str, template: str, seeds: list[int], knobs: dict):
     """(env, trainer, bodies, keys, cfg) of one Ant per seed; ``knobs``: TD3Config fields and
     the env's episode_length, only to check the script at tiny sizes."""
     from evojax_morph.sim.env import make_env
-    from evojax_morph.td3.learner import make_population_train
+    from evojax_morph.td3.population import make_population_train
 
     env_cfg, cfg = configs(task, recipe, knobs)
     ant = G.ant()

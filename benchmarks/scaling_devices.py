@@ -31,7 +31,7 @@ import numpy as np
 
 from evojax_morph.td3 import sharding as shard
 from evojax_morph.td3.config import TD3Config
-from evojax_morph.td3.learner import make_population_train
+from evojax_morph.td3.population import make_population_train
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

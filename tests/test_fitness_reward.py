@@ -23,7 +23,7 @@ from evojax_morph.sim import env as E
 from evojax_morph.sim.cpu import CpuEnv
 from evojax_morph.tasks import base, walk
 from evojax_morph.tasks.config import PAPER_FITNESS, EnvConfig, FitnessWeights
-from evojax_morph.td3 import learner
+from evojax_morph.td3 import population
 from evojax_morph.td3.config import TD3Config
 from test_tasks import CAP, _batch_step, _to_template
 from toy_env import ToyEnv, make_body, stack_bodies
@@ -98,7 +98,7 @@ def test_every_evaluation_records_both_returns_and_ranks_by_the_fitness(lanes):
     cfg = TD3Config(hidden=(16, 16), batch_size=16, buffer_size=512, warmup_steps=40, num_envs=2, eval_every=40,
                     eval_episodes=2, history_length=8, eval_lanes=lanes)
     bodies = stack_bodies([make_body((1, 1, 1, 0)), make_body((1, 0, 1, 0), mass=2.0)])
-    pt = learner.make_population_train(env, cfg, donate=False)
+    pt = population.make_population_train(env, cfg, donate=False)
     state, log = pt.train(jax.random.split(jax.random.PRNGKey(0), 2), bodies, 3)
     h = jax.device_get(state.history)
     n = 4  # t = 0 and three chunks

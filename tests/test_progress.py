@@ -37,6 +37,17 @@ def record(gen, fitness, at=None, t0=None):
                             nan if at is None else at, nan if t0 is None else t0)
 
 
+@pytest.fixture(autouse=True)
+def no_jax_account(monkeypatch):
+    """The lines as a process without JAX's compile events or a filled XLA cache writes them:
+    whether another test in this worker imported JAX or filled the cache must not change
+    them. A test that wants JAX's account installs its own fake ``xla_time.watch``."""
+    from evojax_morph.loop import xla_time
+
+    monkeypatch.setattr(xla_time, "watch", lambda: None)
+    monkeypatch.setattr(xla_time, "cache_has_programs", lambda: False)
+
+
 def _wait_for(buf: io.StringIO, text: str, timeout: float = 10.0) -> str:
     t = time.time()
     while text not in buf.getvalue():

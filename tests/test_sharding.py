@@ -64,11 +64,11 @@ def test_make_mesh_and_errors():
 
 def test_make_trainer_one_device_is_the_plain_trainer():
     from evojax_morph.td3 import sharding
-    from evojax_morph.td3 import learner
-    from evojax_morph.td3.learner import PopulationTrain
+    from evojax_morph.td3 import population
+    from evojax_morph.td3.population import PopulationTrain
     from evojax_morph.td3.config import TD3Config
     from toy_env import ToyEnv
-    t = learner.make_trainer(ToyEnv(), TD3Config(buffer_size=1000), 1)
+    t = population.make_trainer(ToyEnv(), TD3Config(buffer_size=1000), 1)
     assert type(t) is PopulationTrain and sharding.num_devices(t) == 1
     b = {"x": np.zeros((3, 2))}
     assert sharding.place_bodies(t, b) is b
@@ -221,7 +221,7 @@ def _worker_toy() -> dict:
     import jax
 
     from evojax_morph.td3 import sharding
-    from evojax_morph.td3.learner import make_population_train
+    from evojax_morph.td3.population import make_population_train
     from toy_env import stack_bodies
 
     assert len(jax.devices()) == 4, jax.devices()
@@ -269,7 +269,7 @@ def _worker_toy_multihost() -> dict:
     assert sharding.initialize_distributed_from_env()  # before any other JAX call
     import jax
 
-    from evojax_morph.td3.learner import make_population_train
+    from evojax_morph.td3.population import make_population_train
 
     env, cfg, _, bodies, _, keys = _toy_setup()
     mesh = sharding.make_mesh()  # jax.devices() of both processes
@@ -294,7 +294,7 @@ def _worker_walk() -> dict:
     from evojax_morph.tasks.config import EnvConfig
     from evojax_morph.sim.env import MorphEnv
     from evojax_morph.td3.config import TD3Config
-    from evojax_morph.td3.learner import make_population_train
+    from evojax_morph.td3.population import make_population_train
 
     assert len(jax.devices()) == 2, jax.devices()
     cap = G.Capacity(max_legs=2, max_segments=2)

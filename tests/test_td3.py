@@ -13,7 +13,8 @@ import pytest
 from evojax_morph.td3.fitness import MODES, Rule, no_better_than_t0, of_curves, select, t0_returns
 from evojax_morph.td3.config import TD3Config
 from evojax_morph.td3.replay import bytes_per_transition, check_memory
-from evojax_morph.td3.learner import fitness, make_population_train
+from evojax_morph.td3.learner import fitness
+from evojax_morph.td3.population import make_population_train
 from evojax_morph.td3.losses import td_target, target_action
 from evojax_morph.td3 import losses
 from evojax_morph.td3 import networks

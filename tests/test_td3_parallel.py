@@ -15,7 +15,8 @@ import pytest
 
 from evojax_morph.td3 import learner, networks, nstep, obsnorm, replay
 from evojax_morph.td3.config import TD3Config
-from evojax_morph.td3.learner import Learner, make_population_train
+from evojax_morph.td3.learner import Learner
+from evojax_morph.td3.population import make_population_train
 from evojax_morph.td3.remap import Remap
 from toy_env import ToyEnv, make_body, stack_bodies
 

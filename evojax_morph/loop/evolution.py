@@ -41,7 +41,7 @@ from evojax_morph.sim.env import make_env
 from evojax_morph.store import checkpoint, rundir, lock, metrics, run_config
 from evojax_morph.store.generation import OBS_MEAN, OBS_STD, GenerationRecord, load_template, write_generation
 from evojax_morph.store.summary import summarize
-from evojax_morph.td3 import fitness, learner, pytrees, remap, sharding
+from evojax_morph.td3 import fitness, population, pytrees, remap, sharding
 from evojax_morph.td3 import rows as state_rows
 
 
@@ -84,7 +84,7 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop
                 t0 = time.time()
                 if env is None or env.spec != state.template:
                     env = make_env(cfg.env, state.template)
-                    trainer = learner.make_trainer(env, cfg.td3, cfg.run.devices, fitness_rule=C.fitness_rule(cfg))
+                    trainer = population.make_trainer(env, cfg.td3, cfg.run.devices, fitness_rule=C.fitness_rule(cfg))
                     report.print(f"template {state.template} (nv {env.layout.nv}, observation "
                                  f"{env.observation_size}, action {env.action_size})")
                 cohort = Cohort(list(state.population) + baseline, roles, policy.kept, env.layout,

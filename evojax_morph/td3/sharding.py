@@ -13,7 +13,7 @@ the host, identical on every host).
     mesh = sharding.make_mesh()                       # all visible devices (jax.devices())
     idx = sharding.pad_population(len(genomes), mesh.size)   # P -> ceil(P / D) * D
     bodies = sharding.shard_bodies(env.bodies([genomes[i] for i in idx]), mesh)
-    trainer = make_population_train(env, cfg.td3, mesh=mesh)   # td3.learner
+    trainer = make_population_train(env, cfg.td3, mesh=mesh)   # td3.population
     keys = jax.random.split(key, len(genomes))[idx]
     state = trainer.init(keys, bodies)
     state, metrics = trainer.step(state, bodies)          # the same PopulationTrain interface
@@ -211,7 +211,7 @@ def place(tree, mesh: Mesh, what: str = "bodies"):
 
 
 def jit_over_mesh(v_init, v_step, v_eval, v_fit, v_finish, *, mesh: Mesh, donate: bool):
-    """The vmapped population functions of ``td3.train.make_population_train``, each run
+    """The vmapped population functions of ``td3.population.make_population_train``, each run
     per device on its slice of the population (shard_map) and jitted with explicit
     shardings: state and bodies split along ``pop`` (so is the history an evaluation
     returns), the shared counters and every output the host reads (metrics, evaluations,
