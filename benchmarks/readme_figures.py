@@ -223,18 +223,14 @@ def main(argv=None) -> int:
     with open(README, encoding="utf-8") as f:
         text = f.read()
     names = [m["name"] for m in BLOCK.finditer(text)]
+    from results_doc import check_or_rewrite
+
+    stale_names = [f"the block '{name}'" for name in stale(text)] if a.check else []
+    rc, changed = check_or_rewrite(README, text, a.check, stale_names, rewrite, "readme_figures.py")
     if a.check:
-        bad = stale(text)
-        for name in bad:
-            print(f"{README}: the block '{name}' differs from its data (python benchmarks/readme_figures.py "
-                  "rewrites it)")
-        return 1 if bad else 0
-    new = rewrite(text)
-    if new != text:
-        with open(README, "w", encoding="utf-8") as f:
-            f.write(new)
+        return rc
     plot()
-    print(f"{README}: blocks {', '.join(names)}: {'rewritten' if new != text else 'already current'}; wrote {PLOT}")
+    print(f"{README}: blocks {', '.join(names)}: {'rewritten' if changed else 'already current'}; wrote {PLOT}")
     return 0
 
 
