@@ -27,7 +27,10 @@ patterns (every slot a hinge and a ball, the unused one held by limits); the fit
 template of today (``template.fit``: per slot only the joint kinds some body uses there, the
 slots no body uses left out); with ``--each``, every body in the template fitted to it alone
 (its own model: what the cohort would cost as one program per body), the mean over the
-bodies (sizes: the largest). ``--lowered`` reads the cost of the HLO before XLA's passes
+bodies (sizes: the largest). ``--programs K ...``: the cohort split into K groups of similar bodies, one
+program (template) each (``partition``: greedy, by a FLOP estimate from the template's nv and
+constraint rows), the mean over the bodies of their group's step. ``--lowered`` reads the
+cost of the HLO before XLA's passes
 (seconds instead of a minute a template; FLOPs about 0.8 x the compiled ones, bytes not
 comparable): for quick comparisons only.
 
@@ -179,6 +182,72 @@ def cohort_rows(name: str, each: bool, lowered: bool) -> list[dict]:
     return rows
 
 
+def _sizes(spec: T.TemplateSpec, genome: G.Genome, physics) -> tuple[int, int]:
+    """(nv, nefc) of a template in MJX (no program compiled)."""
+    if (spec, physics) not in _SIZES:
+        m = mjcf.compile_model(genome, physics, spec)
+        _SIZES[spec, physics] = (int(m.nv), int(mjx.make_data(mjx.put_model(m))._impl.efc_J.shape[0]))
+    return _SIZES[spec, physics]
+
+
+_SIZES: dict = {}
+
+
+def proxy(nv: int, nefc: int) -> float:
+    """A step's FLOPs from its sizes: Newton's nv x nv Hessian over the constraint rows and a
+    per-row term (fitted to this script's --lowered rows of 2026-12-24: the Ant, the paper
+    cohort's 5 x 4 before and after patterns and its bodies alone, within 15 %)."""
+    return nefc * (13.4 * nv * nv + 4600.0)
+
+
+def partition(genomes: list[G.Genome], k: int, capacity: G.Capacity, physics) -> list[list[int]]:
+    """The cohort in ``k`` groups, one program each: greedy merging of the pair of groups whose
+    fitted template adds the least to the sum over bodies of ``proxy`` (a group's bodies all
+    pay its template's step). Indices into ``genomes``."""
+    groups = [[i] for i in range(len(genomes))]
+
+    def cost(group):
+        spec = T.fit([genomes[i] for i in group], capacity)
+        return len(group) * proxy(*_sizes(spec, genomes[group[0]], physics))
+
+    costs = [cost(g) for g in groups]
+    while len(groups) > k:
+        best = None
+        for a in range(len(groups)):
+            for b in range(a + 1, len(groups)):
+                merged = cost(groups[a] + groups[b])
+                delta = merged - costs[a] - costs[b]
+                if best is None or delta < best[0]:
+                    best = (delta, a, b, merged)
+        _, a, b, merged = best
+        groups[a], costs[a] = groups[a] + groups[b], merged
+        del groups[b], costs[b]
+    return groups
+
+
+def program_rows(name: str, ks: list[int], lowered: bool) -> list[dict]:
+    """The preset's first cohort split into k programs (:func:`partition`), per k: the FLOPs and
+    bytes of a body's env step averaged over the bodies, each in its group's template."""
+    cfg, genomes, *_ = cohort(name)
+    physics, cap = EnvConfig().physics, cfg.env.capacity
+    rows = []
+    for k in ks:
+        groups = partition(genomes, k, cap, physics)
+        parts = []
+        for group in groups:
+            spec = T.fit([genomes[i] for i in group], cap)
+            parts.append((len(group), spec, step_cost(mjcf.compile_model(genomes[group[0]], physics, spec),
+                                                      lowered=lowered)))
+        n = len(genomes)
+        mean = {key: sum(w * c[key] for w, _, c in parts) / n for key in ("flops", "bytes", "hlo_instructions")}
+        big = {key: max(c[key] for _, _, c in parts) for key in ("nv", "nu", "ncon", "nefc")}
+        rows.append({"model": f"{name} in {len(groups)} programs", "template": "; ".join(str(s) for _, s, _ in parts),
+                     "groups": groups, **big, **mean})
+        print(f"  {len(groups)} programs: " + "; ".join(f"{len(g)} bodies in {s.legs}x{s.segments} (nv {c['nv']})"
+                                                      for g, (_, s, c) in zip(groups, parts)), flush=True)
+    return rows
+
+
 def _cohort_table(rows: list[dict], lowered: bool, json_path: str | None) -> int:
     ant = rows[0]
     print(f"device: {jax.devices()[0].device_kind}  jax {jax.__version__}  physics: {EnvConfig().physics}")
@@ -214,13 +283,19 @@ def main(argv=None) -> int:
     ap.add_argument("--cohort", choices=sorted(C.PRESETS), metavar="PRESET",
                     help="instead, price the preset's first cohort against the plain Ant (module docstring)")
     ap.add_argument("--each", action="store_true", help="with --cohort: also every body in its own template")
+    ap.add_argument("--programs", type=int, nargs="+", metavar="K", default=[],
+                    help="with --cohort: also the cohort split into K programs of similar bodies (greedy, by "
+                         "template size), the mean over its bodies")
     ap.add_argument("--lowered", action="store_true",
                     help="with --cohort: the cost of the HLO before XLA's passes (no compile; quick comparisons)")
     args = ap.parse_args(argv)
-    if (args.each or args.lowered) and not args.cohort:
-        ap.error("--each and --lowered go with --cohort")
+    if (args.each or args.lowered or args.programs) and not args.cohort:
+        ap.error("--each, --programs and --lowered go with --cohort")
+    if any(k < 1 for k in args.programs):
+        ap.error("--programs: counts must be >= 1")
     if args.cohort:
-        return _cohort_table(cohort_rows(args.cohort, args.each, args.lowered), args.lowered, args.json)
+        rows = cohort_rows(args.cohort, args.each, args.lowered) + program_rows(args.cohort, args.programs, args.lowered)
+        return _cohort_table(rows, args.lowered, args.json)
     physics = EnvConfig().physics
     if args.population:
         rows = populations(args.population, args.generations, physics, args.time)
