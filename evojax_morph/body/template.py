@@ -24,7 +24,9 @@ generation after, while a recompile costs one compile. Rounding 5 legs up to 6 (
 {2, 4, 6}) would have made the paper's and the large preset's initial populations (5 legs of
 4 segments at their seeds) train in the full template. Growth only (below) already bounds the
 programs a run compiles: one per size step, at most ``(6 - 4) + (4 - 2) + 2`` with the Ant's
-4 x 2 hinges as the floor. Above the default capacity every second size is skipped, so a
+4 x 2 hinges as the floor, plus one per slot pattern step (a slot gains a kind at most twice;
+over 9 generations of random fitness: 2 programs for ``paper``, 7 for ``paper-seeded``, whose
+mutated Ants start with few mixed slots; ``benchmarks/RESULTS.md``). Above the default capacity every second size is skipped, so a
 larger capacity does not mean more recompiles. Sizes below 2 are raised to 2 (a 1-leg or
 1-segment template only ever arises with ``--baseline none`` and saves next to nothing).
 
