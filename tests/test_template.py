@@ -97,6 +97,17 @@ def test_a_spec_is_a_small_frozen_key():
             TemplateSpec.from_dict(bad)
     with pytest.raises(G.GenomeError, match=r"legs\[0\].segments\[0\].joint: ball, but the template 4x3 hinge"):
         s.check(BALL_ONLY)
+    p = _spec(2, 3, "hinge+ball", "sphere", "hxb/b--")
+    assert TemplateSpec.from_dict(p.to_dict()) == p and str(p) == "2x3 hinge+ball, sphere torso, slots hxb/b--"
+    assert p.slot_joints(0, 1) == ("hinge", "ball") and p.slot_joints(1, 1) == () and s.slot_joints(1, 1) == ("hinge",)
+    for bad, match in [(("hxb",), "2 strings of 3"), (("hxb", "b-b"), "used slots must come first"),
+                       (("hxq", "b--"), "characters"), (("---", "b--"), "first leg")]:
+        with pytest.raises(ValueError, match=match):
+            TemplateSpec.from_dict({**p.to_dict(), "pattern": list(bad)})
+    with pytest.raises(ValueError, match="uses ball joints, which the template leaves out"):
+        _spec(2, 3, "hinge", "sphere", "hhb/h--")
+    with pytest.raises(G.GenomeError, match=r"legs\[0\].segments\[0\].joint: ball, .* no ball joint in that slot"):
+        _spec(4, 3, "hinge+ball", "sphere", "hhh/bbb/bbb/bbb").check(BALL_ONLY)
     with pytest.raises(G.GenomeError, match="body.shape: capsule"):
         _spec(4, 3, "hinge+ball", "sphere").check(CAPSULE_MIXED)
 
