@@ -54,27 +54,14 @@ def rewrite(text: str) -> str:
     return BLOCK.sub(lambda m: m.group(1) + output(m["cmd"]) + m.group(4), text)
 
 
-def check_or_rewrite(path: str, text: str, check: bool, stale_names: list[str], rewrite, script: str):
-    """A file of generated blocks (RESULTS.md here, the README in readme_figures.py): with
-    ``check``, name each stale block and -> (1 if any else 0, False); else write
-    ``rewrite(text)`` where it differs -> (0, whether it did)."""
-    if check:
-        for name in stale_names:
-            print(f"{path}: {name} differs from its data (python benchmarks/{script} rewrites it)")
-        return (1 if stale_names else 0), False
-    new = rewrite(text)
-    if new != text:
-        with open(path, "w", encoding="utf-8") as f:
-            f.write(new)
-    return 0, new != text
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--check", action="store_true", help="exit 1 if a block differs from its command's output")
     a = p.parse_args(argv)
     with open(RESULTS, encoding="utf-8") as f:
         text = f.read()
+    from common import check_or_rewrite  # imports JAX: only when run
+
     n = len(BLOCK.findall(text))
     stale_names = [f"the block of '{cmd}'" for cmd, _ in stale(text)] if a.check else []
     rc, changed = check_or_rewrite(RESULTS, text, a.check, stale_names, rewrite, "results_doc.py")
