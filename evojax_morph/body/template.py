@@ -139,10 +139,7 @@ class TemplateSpec:
             return False
 
     def to_dict(self) -> dict:
-        """As JSON: a template without a pattern is written as one recorded before patterns
-        was (no ``pattern`` key), so an old run resumed writes the files it always wrote."""
-        data = dataclasses.asdict(self)
-        return data if self.pattern is not None else {k: v for k, v in data.items() if k != "pattern"}
+        return dataclasses.asdict(self)
 
     @classmethod
     def from_dict(cls, data) -> "TemplateSpec":
