@@ -198,3 +198,32 @@ def test_a_kept_row_keeps_its_training_returns_beside_its_fitness_returns():
     np.testing.assert_array_equal(rows.train_curves[0, :2], [990.0, 900.0])
     np.testing.assert_array_equal(rows.train_curves[1], [1.0, 3.0, 2.0])
     np.testing.assert_array_equal(rows.row(0).trained_curve, [990.0, 900.0])
+
+
+def test_the_generation_table_shows_the_training_return_where_the_fitness_scores_otherwise(tmp_path):
+    """After a generation the console table gives each fitness's training return beside it
+    (the same evaluation), only when env.fitness scores the episodes otherwise."""
+    import io
+    import re
+
+    from rich.console import Console
+
+    from evojax_morph.loop import progress
+    from evojax_morph.store.generation import GenerationRecord
+
+    lineage = [{"index": i, "parents": [], "ops": ["init"]} for i in range(2)]
+    fit, steps = np.array([[0.4, 250.0], [0.3, -20.0]]), np.array([[0, 5000], [0, 5000]])
+
+    def table(train):
+        record = GenerationRecord(0, [G.ant()] * 2, [250.0, 0.3], None, fit, steps, lineage, [5000, 0], [0.4, 0.3],
+                                  train_curves=train)
+        buf = io.StringIO()
+        with progress.Reporter(str(tmp_path), 1, Console(file=buf, width=120)) as report:
+            report.start_generation(0, 1, 1)
+            report.end_generation(record, 1.0, 5000)
+        return buf.getvalue()
+
+    out = table(np.array([[990.0, 1400.0], [980.0, 600.0]]))
+    assert re.search(r"\bfitness\b.*\btraining\b.*\bat step\b", out), out
+    assert re.search(r"250\.0 +│ +1400\.0 +│ +5,000", out) and re.search(r"0\.3 +│ +980\.0 +│ +0 ", out), out
+    assert "training" not in table(None)  # one reward: no column of its own

@@ -184,12 +184,15 @@ class Reporter:
         gen, fitness = record.generation, record.fitness
         s = summary.summarize(fitness, record.roles)
         table = Table(title=f"{self._gen(gen)}: {wall_s:.0f} s, {env_steps:,} env steps per body")
-        for col in ("body", "role", "fitness", "at step", "t = 0", "parents", "operators"):
+        # env.fitness scores the episodes otherwise: the training return of the same evaluation beside it
+        trained_col = ("training",) if record.scored else ()
+        for col in ("body", "role", "fitness", *trained_col, "at step", "t = 0", "parents", "operators"):
             table.add_column(col)
         order = np.argsort(-np.where(np.isfinite(fitness), fitness, -np.inf), kind="stable")
         for i in order:
             info = record.lineage[i]
-            table.add_row(str(i), record.roles[i], f"{fitness[i]:.1f}", _step(record.fitness_step[i]),
+            train = (_value(record.train_return(i)),) if record.scored else ()
+            table.add_row(str(i), record.roles[i], f"{fitness[i]:.1f}", *train, _step(record.fitness_step[i]),
                           _value(record.t0_return[i]), ", ".join(map(str, info.get("parents", []))), _operators(info))
         self.print(table)
         rows = range(record.size) if trained is None else list(trained)

@@ -59,7 +59,7 @@ def fitness_curves_figure(run_dir: str | os.PathLike, gen: int) -> Figure:
     cmap = matplotlib.colormaps["tab20"]
     label_all = g.size <= _LEGEND_MAX
     # the training return is drawn too (dotted, the best and the baselines) where env.fitness scores otherwise
-    scored = not np.array_equal(g.curves, g.train_curves, equal_nan=True)
+    scored = g.scored
     for i in range(g.size):
         ok = ~np.isnan(g.env_steps[i])
         x, y = g.env_steps[i][ok], _finite(g.curves[i][ok])

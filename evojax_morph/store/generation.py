@@ -102,6 +102,17 @@ class GenerationRecord:
             raise RunDirError(f"{gen_dir(self.run_dir, self.generation)}: no individual with role {role!r}")
         return max(idx, key=lambda i: (f[i], -i))
 
+    @property
+    def scored(self) -> bool:
+        """Whether the fitness returns differ from the training returns (env.fitness set a weight)."""
+        return not np.array_equal(self.curves, self.train_curves, equal_nan=True)
+
+    def train_return(self, ind: int) -> float:
+        """The training return of the evaluation that gave the individual's fitness (at
+        ``fitness_step``), NaN where there is none."""
+        hit = np.flatnonzero(self.env_steps[ind] == self.fitness_step[ind]) if np.isfinite(self.fitness_step[ind]) else []
+        return float(self.train_curves[ind, hit[0]]) if len(hit) else float("nan")
+
     def latest_eval(self, ind: int) -> tuple[float, float] | None:
         """(env_steps, eval_return) of the individual's last recorded evaluation, or None:
         its training return (the reward a replay of the policy sums)."""

@@ -181,7 +181,7 @@ def population(run_dir: str | os.PathLike, gen: int | None = None) -> list[dict]
             "role": g.roles[i],
             "fitness": _finite_or_none(g.fitness[i]),
             "fitness_step": None if np.isnan(g.fitness_step[i]) else int(g.fitness_step[i]),
-            "train_return": _train_return_at(g, i, g.fitness_step[i]),
+            "train_return": _finite_or_none(g.train_return(i)),
             "t0_return": _finite_or_none(g.t0_return[i]),
             "best": i == best,
             "origin": _origin(gen, e),
@@ -195,12 +195,6 @@ def population(run_dir: str | os.PathLike, gen: int | None = None) -> list[dict]
             "last_eval": None if last is None else _finite_or_none(last[1]),
         })
     return rows
-
-
-def _train_return_at(g, i: int, step: float):
-    """Body ``i``'s training return of its evaluation at env step ``step`` (None: none there)."""
-    hit = np.flatnonzero(g.env_steps[i] == step) if np.isfinite(step) else []
-    return _finite_or_none(g.train_curves[i, hit[0]]) if len(hit) else None
 
 
 def curves(run_dir: str | os.PathLike, gen: int | None = None) -> list[dict]:
