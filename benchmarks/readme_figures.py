@@ -11,7 +11,8 @@ one differs from what the data gives now). The blocks:
 * ``learning``: what our TD3 reaches on the Ant (a row per line of RUNS) beside the outside TD3s
   of the same task (ANCHORS), and the plot of all their curves (``benchmarks/learning.png``);
 * ``speed``: ``paper-fast``'s generation 0 per GPU call (SPEED: ``end_to_end.py``'s JSON);
-* ``first-hour``: what the first hour takes on 2 CPU cores (``benchmarks/first_hour.csv``).
+* ``first-hour``: what the first hour takes on 2 CPU cores (``benchmarks/first_hour.csv``);
+* ``headline``: the prose sentence of what the learner reaches in about 10 minutes (HEADLINE's CSVs).
 
 New learning curves (``benchmarks/parity/<device-date>/<task>/<side>_ant_seedS.csv``, one CSV
 per seed, ``step,eval_return,wall_s``): add a line to RUNS and run the first command above.
@@ -60,6 +61,8 @@ RUNS = (
            "ours, 1 update of 256 per env step, H100"),
     Curves("walk-ant-v4", "parity/h100-2026-12-24/walk-ant-v4-parallel-e256", "ours-parallel",
            "ours, parallel recipe (256 envs a body), H100"),
+    Curves("walk-ant-v4", "parity/h100-2026-12-25/walk-ant-v4-parallel-e256-10min", "ours-parallel",
+           "ours, parallel recipe, about 10 min of training, H100"),
 )
 # Outside TD3s on the same tasks (dashed; provenance: benchmarks/anchors/README.md)
 ANCHORS = (
@@ -167,7 +170,45 @@ def first_hour_block() -> str:
     return "\n".join(out) + "\n"
 
 
-BLOCKS = {"learning": learning_block, "speed": speed_block, "first-hour": first_hour_block}
+# The run the README's prose quotes: training time is the number of chunks done times a chunk's
+# median wall (the first chunk and a resumed call's first hold compilation; the lanes' evaluations
+# ride inside the chunks), and HEADLINE_S the budget it is read at.
+HEADLINE = RUNS[-1]
+HEADLINE_S = 600
+
+
+def columns(c: Curves) -> dict[str, np.ndarray]:
+    """{column: (seeds, evaluations)} of ``c``'s CSVs (step, eval_return, fitness_return, wall_s)."""
+    folder = os.path.join(HERE, c.folder)
+    names = sorted((n for n in os.listdir(folder) if re.fullmatch(rf"{re.escape(c.side)}_ant_seed\d+\.csv", n)),
+                   key=lambda n: int(re.search(r"(\d+)\.csv$", n).group(1)))
+    per_seed = []
+    for name in names:
+        with open(os.path.join(folder, name), newline="") as f:
+            per_seed.append(list(csv.DictReader(f)))
+    n = min(len(r) for r in per_seed)
+    return {k: np.array([[float(r[i][k]) for i in range(n)] for r in per_seed]) for k in per_seed[0][0]}
+
+
+def headline_block() -> str:
+    c = columns(HEADLINE)
+    steps, wall = c["step"][0], c["wall_s"][0]
+    chunk_s = float(np.median(np.diff(wall)))
+    trained = np.arange(len(steps)) * chunk_s  # the policy at evaluation i: i chunks of training
+    i = int(np.flatnonzero(trained <= HEADLINE_S)[-1])
+
+    def at(k: str, j: int) -> str:
+        v = c[k][:, j]
+        return f"{num(v.mean())} ({num(v.min())} to {num(v.max())})"
+
+    return (f"Under Ant-v4's weights ours walks now: the parallel recipe took {c['step'].shape[0]} Ants to "
+            f"**{at('eval_return', i)}** in {trained[i]:.0f} s of an H100 after compilation ({steps[i]:,.0f} env steps "
+            f"each), and to {at('eval_return', -1)} by {trained[-1]:.0f} s. Under the paper's return the same "
+            f"episodes score {num(c['fitness_return'][:, i].mean())} and {num(c['fitness_return'][:, -1].mean())} "
+            f"(the paper's Ant: about 3,000).\n")
+
+
+BLOCKS = {"headline": headline_block, "learning": learning_block, "speed": speed_block, "first-hour": first_hour_block}
 
 
 def body(name: str) -> str:

@@ -38,7 +38,8 @@ def output(cmd: str) -> str:
     if argv[:2] != ["parity.py", "compare"]:
         raise SystemExit(f"error: {RESULTS}: results_doc runs only 'parity.py compare ...', got {cmd!r}")
     buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
+    # run where the command is written from (a --dir is relative to benchmarks/), whatever the caller's folder
+    with contextlib.redirect_stdout(buf), contextlib.chdir(HERE):
         rc = parity.main(argv[1:])
     if rc:
         raise SystemExit(f"error: {cmd!r} exited {rc}")
