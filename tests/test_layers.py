@@ -4,7 +4,8 @@ for the package as it is, and an upward import added to a copy of it breaks them
 message naming that import. import-linter comes with the ``test`` extra (CI installs it).
 And the tree stays one a reader can follow: a few modules at the top, none of them long. The
 scripts of benchmarks/ are held too: they import the package as installed (no sys.path edits)
-and share helpers only through benchmarks/common.py."""
+and share helpers only through benchmarks/common.py (and rows.py, the results writer); the
+entry point, ``python -m benchmarks``, runs the scripts in their own processes and imports none."""
 
 from __future__ import annotations
 
@@ -140,6 +141,8 @@ def test_only_store_writes_the_run_directory():
 
 BENCHMARKS = os.path.join(ROOT, "benchmarks")
 SHARED = "common"  # the one module of benchmarks/ that the others import helpers from
+ROWS = "rows"  # the results writer (standard library only): the scripts and the entry point may use it
+ENTRY = "__main__"  # python -m benchmarks: runs scripts by path, in their own process; imports only rows
 # The few names of a script that another script may use: each is a whole program that the
 # other runs in its own process, not a helper (a helper goes into common.py).
 ENTRY_POINTS = {
@@ -171,9 +174,9 @@ def benchmark_problems(folder: str) -> list[str]:
         def use(node, module, attr):
             if module == name:
                 return
-            if name == SHARED:
-                bad(node, f"common.py imports {module}.{attr}: it imports no other script")
-            elif module == SHARED:
+            if name in (SHARED, ROWS):
+                bad(node, f"{name}.py imports {module}.{attr}: it imports no other script")
+            elif module in (SHARED, ROWS):
                 if attr == "*" or attr.startswith("_"):
                     bad(node, f"uses {module}.{attr}: only common.py's public names")
             elif attr not in ENTRY_POINTS.get(module, ()):
@@ -187,6 +190,9 @@ def benchmark_problems(folder: str) -> list[str]:
                 bad(node, "a relative import")
             elif isinstance(node, ast.ImportFrom) and node.module == "sys" and any(a.name == "path" for a in node.names):
                 bad(node, "touches sys.path")
+            elif isinstance(node, (ast.Import, ast.ImportFrom)) and _package_siblings(node) - {ROWS}:
+                for sibling in sorted(_package_siblings(node) - {ROWS}):
+                    bad(node, f"imports benchmarks.{sibling}: the entry point runs a script in its own process")
             elif isinstance(node, ast.ImportFrom) and node.module.split(".")[0] in scripts:
                 for a in node.names:
                     use(node, node.module, a.name)
@@ -194,12 +200,12 @@ def benchmark_problems(folder: str) -> list[str]:
                 for a in node.names:
                     if a.name.split(".")[0] in scripts:
                         aliases[a.asname or a.name] = a.name
-                        if name == SHARED:
-                            bad(node, f"common.py imports {a.name}: it imports no other script")
+                        if name in (SHARED, ROWS):
+                            bad(node, f"{name}.py imports {a.name}: it imports no other script")
         for node in ast.walk(tree):
             if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in aliases:
                 use(node, aliases[node.value.id], node.attr)
-        if name == SHARED:
+        if name in (SHARED, ROWS):
             for node in tree.body:
                 targets = ([node] if isinstance(node, (ast.FunctionDef, ast.ClassDef)) else
                            node.targets if isinstance(node, ast.Assign) else
@@ -207,8 +213,21 @@ def benchmark_problems(folder: str) -> list[str]:
                 for t in targets:
                     n = getattr(t, "name", getattr(t, "id", ""))
                     if n.startswith("_"):
-                        bad(node, f"common.py defines {n}: its names are public")
+                        bad(node, f"{name}.py defines {n}: its names are public")
     return problems
+
+
+def _package_siblings(node) -> set[str]:
+    """The modules of benchmarks/ that ``import benchmarks.X`` / ``from benchmarks(.X) import ...``
+    names (what the entry point, run as ``python -m benchmarks``, would import)."""
+    import ast
+
+    if isinstance(node, ast.Import):
+        return {a.name.split(".")[1] for a in node.names if a.name.startswith("benchmarks.")}
+    parts = (node.module or "").split(".")
+    if parts[0] != "benchmarks" or node.level:
+        return set()
+    return {parts[1]} if len(parts) > 1 else {a.name for a in node.names}
 
 
 def test_the_benchmarks_import_the_package_and_share_only_common():
@@ -229,10 +248,12 @@ def test_the_benchmarks_rule_names_what_breaks_it(tmp_path):
                 "    import parity as p\n    return p.snap\n")
     with open(tmp_path / "common.py", "a", encoding="utf-8") as f:
         f.write("\n\n_cache = {}\n\n\ndef helper():\n    import fidelity\n    return fidelity.run_mjx\n")
+    with open(tmp_path / "__main__.py", "a", encoding="utf-8") as f:
+        f.write("\n\ndef _inline():\n    from benchmarks import physics  # noqa: F401\n")
     problems = "\n".join(benchmark_problems(str(tmp_path)))
     for want in ("padding.py", "touches sys.path"), ("padding.py", "physics.ant_bodies of the script physics.py"), \
             ("padding.py", "common._hidden"), ("padding.py", "parity.snap"), ("common.py", "defines _cache"), \
-            ("common.py", "imports fidelity.run_mjx"):
+            ("common.py", "imports fidelity.run_mjx"), ("__main__.py", "imports benchmarks.physics"):
         assert any(want[0] in line and want[1] in line for line in problems.splitlines()), (want, problems)
     assert "parity.main" not in problems and "reference_td3" not in problems
 
