@@ -231,7 +231,7 @@ COVERAGE = {
     "scaling_devices.py": ("-", "stays a script for now: several GPUs, weak scaling"),
     "parity.py": ("learn", "the benchmark's script: ours, then compare against the anchors; also plot, render"),
     "sb3_td3.py": ("learn", "makes the SB3 anchor curves (CPU, hours a seed); stays a script"),
-    "eval_share.py": ("-", "to be retired: issue 32's question (evaluations in lanes), answered in the log"),
+    "eval_share.py": ("-", "to be retired: what evaluations cost, sequential against in lanes (answered in the log)"),
     "end_to_end.py": ("e2e", "the benchmark's script"),
     "task_runs.py": ("-", "stays a script for now: a smoke run and a report per task, a check more than a measure"),
     "fidelity.py": ("fidelity", "the benchmark's script"),

@@ -1,0 +1,130 @@
+"""The named benchmarks, ``python -m benchmarks``: their help, their bad input, the list of
+scripts they cover, and their results as data (one CSV row per run, benchmarks/rows.py).
+
+The runs are tiny (``--size tiny``: a CPU check) and share the train command's persistent
+XLA cache, as the entry point's scripts do; two benchmarks run, the fastest on CPU."""
+
+from __future__ import annotations
+
+import csv
+import os
+import re
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BENCHMARKS = os.path.join(ROOT, "benchmarks")
+NAMES = ("physics", "train", "learn", "e2e", "fidelity")
+PROVENANCE = ("date", "commit", "device", "jax", "mujoco", "flax", "size", "options", "status", "wall_s")
+
+
+def bench(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": ROOT, "PYTHONUNBUFFERED": "1"}
+    return subprocess.run([sys.executable, "-m", "benchmarks", *args], cwd=ROOT, env=env, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def test_help_lists_every_benchmark_one_line_each():
+    p = bench("--help")
+    assert p.returncode == 0, p.stderr
+    for name in (*NAMES, "list"):
+        assert re.search(rf"^  {name} +\S.*$", p.stdout, re.M), (name, p.stdout)
+
+
+@pytest.mark.parametrize("args, says", [(["nope"], "no benchmark 'nope'"), (["physics", "--size", "huge"], "--size"),
+                                        (["train", "--max-wall", "0"], "--max-wall")])
+def test_bad_input_is_one_line_and_exit_2(args, says):
+    p = bench(*args)
+    assert p.returncode == 2 and p.stdout == "", (p.returncode, p.stdout)
+    assert len(p.stderr.strip().splitlines()) == 1 and says in p.stderr, p.stderr
+
+
+def test_list_covers_every_script_and_the_readme_shows_it():
+    p = bench("list")
+    assert p.returncode == 0, p.stderr
+    listed = {line.split()[0] for line in p.stdout.splitlines()}
+    scripts = {n for n in os.listdir(BENCHMARKS) if n.endswith(".py")} - {"__main__.py", "rows.py"}
+    assert listed == scripts, (scripts - listed, listed - scripts)
+    table = bench("list", "--markdown").stdout.strip()
+    with open(os.path.join(BENCHMARKS, "README.md"), encoding="utf-8") as f:
+        readme = f.read()
+    assert table in readme, "benchmarks/README.md's list is stale: python -m benchmarks list --readme"
+    assert len(table.splitlines()) == len(scripts) + 2
+
+
+def test_a_new_script_must_be_listed(tmp_path, monkeypatch):
+    sys.path.insert(0, ROOT)
+    try:
+        from benchmarks import __main__ as suite
+    finally:
+        sys.path.remove(ROOT)
+    monkeypatch.setattr(suite, "HERE", str(tmp_path))
+    for name in (*suite.COVERAGE, "__main__.py", "rows.py"):
+        (tmp_path / name).write_text("")
+    assert suite.list_scripts(False, False) == 0
+    (tmp_path / "new_question.py").write_text("")
+    assert suite.list_scripts(False, False) == 1
+
+
+def rows_module():
+    sys.path.insert(0, BENCHMARKS)
+    try:
+        import rows
+    finally:
+        sys.path.remove(BENCHMARKS)
+    return rows
+
+
+def test_append_adds_rows_and_columns_and_never_leaves_half_a_file(tmp_path, monkeypatch):
+    rows = rows_module()
+    path = str(tmp_path / "results" / "x.csv")
+    assert rows.append(path, {"date": "d1", "a": 1}) == 1
+    assert rows.append(path, {"date": "d2", "a": 2, "b": None, "c": 3.5}) == 2
+    assert rows.read(path) == [{"date": "d1", "a": "1", "b": "", "c": ""}, {"date": "d2", "a": "2", "b": "", "c": "3.5"}]
+    before = open(path).read()
+
+    def broken(self, rows_):  # the disk fills (or the run is killed) halfway through the rewrite
+        self.writer.writerow(["half"])
+        raise OSError("no space left")
+
+    monkeypatch.setattr(csv.DictWriter, "writerows", broken)
+    with pytest.raises(OSError):
+        rows.append(path, {"date": "d3"})
+    assert open(path).read() == before
+    assert os.listdir(tmp_path / "results") == ["x.csv"]  # no temporary file left
+
+
+def test_provenance_names_the_machine_and_versions():
+    rows = rows_module()
+    p = rows.provenance("tiny", "")
+    assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", p["date"]), p
+    assert re.fullmatch(r"[0-9a-f]{12}(\+dirty)?", p["commit"]), p  # the tests run in a git checkout
+    assert p["device"] and p["device"] != "-" and re.fullmatch(r"\d[\w.]*", p["jax"]), p
+    assert p["mujoco"] != "-" and p["flax"] != "-", p
+
+
+# the two fastest benchmarks on 2 CPU cores (benchmarks/README.md gives the times)
+FAST = ("fidelity", "e2e")
+FIGURES = {"physics": ("padded_over_plain", "mixed_over_ant"), "learn": ("return_mean", "vs_reference"),
+           "fidelity": ("mjx_pad_vs_c_mm_max", "c_pad_vs_c_mm_max"), "e2e": ("total_s", "full_h_extrapolated"),
+           "train": ("agent_steps_s",)}
+
+
+def test_tiny_runs_append_a_row_each(tmp_path):
+    """Each of FAST at --size tiny appends one row of provenance and figures to its CSV; the
+    first one run again appends a second row, with the option it was given."""
+    results = tmp_path / "results"
+    for name in FAST:
+        p = bench(name, "--size", "tiny", "--out", str(tmp_path / name), "--results", str(results), timeout=900)
+        assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+        (row,) = rows_module().read(str(results / f"{name}.csv"))
+        assert tuple(row)[:len(PROVENANCE)] == PROVENANCE, row
+        assert row["size"] == "tiny" and row["status"] == "ok" and row["options"] == "", row
+        for figure in FIGURES[name]:
+            assert row[figure] not in ("", None), (figure, row)
+    p = bench(FAST[0], "--out", str(tmp_path / "again"), "--results", str(results), "--max-wall", "600", timeout=900)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    first, second = rows_module().read(str(results / f"{FAST[0]}.csv"))
+    assert second["options"] == "--max-wall 600" and second["date"] >= first["date"], (first, second)
