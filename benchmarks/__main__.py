@@ -178,13 +178,13 @@ LEARN_TINY = ("--steps 300 --seeds 0 1 --warmup-steps 50 --eval-every 100 --eval
 BENCHMARKS = {
     "physics": Benchmark(
         "MJX physics steps/s: the padded mixed population against the plain Ant, and the env step (physics.py)",
-        {"tiny": ["physics.py --plain-ant --pop 2 --envs 2 --steps 5 --repeats 2 --no-step-compile --json {run}/physics.json"],
+        {"tiny": ["physics.py --pop 2 --envs 2 --steps 5 --repeats 2 --no-step-compile --json {run}/physics.json"],
          "paper": ["physics.py --plain-ant --pop 256 --envs 4 32 --steps 20 --json {run}/physics.json"],
          "large": ["physics.py --plain-ant --pop 256 --envs 32 128 --steps 20 --no-step-compile --json {run}/physics.json"]},
         physics_figures),
     "train": Benchmark(
         "training agent-steps/s against P, against rejax and the paper's loop (train_throughput.py, rejax_td3.py)",
-        {"tiny": ["train_throughput.py --pop 1 2 --envs 1 --steps 5 --reference-steps 0 --json {run}/train.json"],
+        {"tiny": ["train_throughput.py --pop 2 --envs 1 --steps 5 --reference-steps 0 --json {run}/train.json"],
          "paper": ["train_throughput.py --pop 1 10 64 256 --envs 1 --steps 200 --buffer 50000 --reference-steps 1000 "
                    "--rejax --rejax-steps 2000 --json {run}/train.json --plot {run}/scaling.png"],
          "large": ["train_throughput.py --pop 1 64 256 --envs 1 16 --steps 200 --buffer 50000 --fast --reference-steps 0 "
