@@ -179,8 +179,8 @@ BENCHMARKS = {
     "physics": Benchmark(
         "MJX physics steps/s: the padded mixed population against the plain Ant, and the env step (physics.py)",
         {"tiny": ["physics.py --pop 2 --envs 2 --steps 5 --repeats 2 --no-step-compile --json {run}/physics.json"],
-         "paper": ["physics.py --plain-ant --pop 256 --envs 4 32 --steps 20 --json {run}/physics.json"],
-         "large": ["physics.py --plain-ant --pop 256 --envs 32 128 --steps 20 --no-step-compile --json {run}/physics.json"]},
+         "paper": ["physics.py --plain-only --template fit --pop 256 --envs 32 --steps 20 --json {run}/physics.json"],
+         "large": ["physics.py --plain-ant --pop 256 --envs 4 32 --steps 20 --json {run}/physics.json"]},
         physics_figures),
     "train": Benchmark(
         "training agent-steps/s against P, against rejax and the paper's loop (train_throughput.py, rejax_td3.py)",

@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import os
 import re
+import shutil
 import subprocess
 import sys
 
@@ -54,12 +55,18 @@ def test_list_covers_every_script_and_the_readme_shows_it():
     assert len(table.splitlines()) == len(scripts) + 2
 
 
-def test_a_new_script_must_be_listed(tmp_path, monkeypatch):
+def suite_module():
+    """benchmarks/__main__.py as a module (what `python -m benchmarks` runs), from the root."""
     sys.path.insert(0, ROOT)
     try:
         from benchmarks import __main__ as suite
     finally:
         sys.path.remove(ROOT)
+    return suite
+
+
+def test_a_new_script_must_be_listed(tmp_path, monkeypatch):
+    suite = suite_module()
     monkeypatch.setattr(suite, "HERE", str(tmp_path))
     for name in (*suite.COVERAGE, "__main__.py", "rows.py"):
         (tmp_path / name).write_text("")
@@ -128,3 +135,21 @@ def test_tiny_runs_append_a_row_each(tmp_path):
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     first, second = rows_module().read(str(results / f"{FAST[0]}.csv"))
     assert second["options"] == "--max-wall 600" and second["date"] >= first["date"], (first, second)
+
+
+@pytest.mark.parametrize("name, saved, want", [
+    # the bare-physics row RESULTS.md quotes: 166,406 against 1,300,074 physics steps/s, 0.128x
+    ("physics", "2026-12-22-h100/physics_fit.json", {"batch": 8192, "padded_phys_s": 166406.0,
+                                                     "plain_phys_s": 1300074.0, "padded_over_plain": 0.128}),
+    ("train", "2026-12-21-h100-four/ant_n1_rejax.json", {"P": 256, "E": 1, "agent_steps_s": 27336.0,
+                                                         "rejax_agent_steps_s": 39785.0, "x_rejax": 0.69}),
+    ("e2e", "2026-12-24-h200/e2e_fast.json", {"preset": "paper-fast", "generations": "1/9", "stopped": True,
+                                              "total_s": 431.4, "full_h_extrapolated": 3.281}),
+])
+def test_the_figures_of_a_gpu_run(tmp_path, name, saved, want):
+    """The paper sizes' readers on JSON files the scripts wrote on a GPU (benchmarks/gpu_results/):
+    the plain side of physics, the rejax side of train, a stopped e2e extrapolated."""
+    suite = suite_module()
+    shutil.copy(os.path.join(BENCHMARKS, "gpu_results", saved), tmp_path / f"{name}.json")
+    got = getattr(suite, f"{name}_figures")(str(tmp_path))
+    assert {k: got[k] for k in want} == want, got
