@@ -131,10 +131,12 @@ def learn_figures(run: str) -> dict:
 
 
 def learn_anchors(run: str, size: str) -> None:
-    """Copy the task's committed peer curves (every side but ours) beside the new ones, for compare."""
+    """Copy the task's committed peer curves (every side but ours; under walk-ant-v4 also CleanRL's
+    published points, anchors/) beside the new ones, for compare."""
     task = {"large": "walk-ant-v4"}.get(size, "walk")
     os.makedirs(os.path.join(run, task), exist_ok=True)
-    for p in glob.glob(os.path.join(HERE, "parity", task, "*_ant_seed*.csv")):
+    extra = glob.glob(os.path.join(HERE, "anchors", "*_ant_seed*.csv")) if task == "walk-ant-v4" else []
+    for p in glob.glob(os.path.join(HERE, "parity", task, "*_ant_seed*.csv")) + extra:
         if not os.path.basename(p).startswith("ours"):
             shutil.copy(p, os.path.join(run, task))
 

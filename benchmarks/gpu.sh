@@ -3,6 +3,7 @@
 # Installs the carried wheels, runs QUEUE's `python -m benchmarks ...` lines in order within BUDGET_S (default 540)
 # -- a line whose --max-wall (default 540) no longer fits is skipped, and says so -- then packs benchmarks/results/
 # and the run folders (runs/bench/) into $OUT/bench.tgz, with the queue's log beside it. Example: benchmarks/queue.example.
+# Where the tree has no .git (a lent machine's copy), the rows' commit is $BENCH_COMMIT: BENCH_COMMIT=abc123 bash benchmarks/gpu.sh ...
 queue=${1:?usage: bash benchmarks/gpu.sh QUEUE [BUDGET_S]}; budget=${2:-540}; OUT=${OUT:-/tmp/out}
 [ -f "$queue" ] || { echo "error: no queue file $queue" >&2; exit 2; }
 if ls .whl/*.whl >/dev/null 2>&1; then

@@ -153,3 +153,14 @@ def test_the_figures_of_a_gpu_run(tmp_path, name, saved, want):
     shutil.copy(os.path.join(BENCHMARKS, "gpu_results", saved), tmp_path / f"{name}.json")
     got = getattr(suite, f"{name}_figures")(str(tmp_path))
     assert {k: got[k] for k in want} == want, got
+
+
+def test_a_run_past_its_budget_is_stopped_and_still_leaves_its_row(tmp_path):
+    """--max-wall 3: the script is stopped while it starts (its process group ended), the row
+    says timeout with the option and no figures, and the exit code is the budget's, 3."""
+    results = tmp_path / "results"
+    p = bench("fidelity", "--max-wall", "3", "--out", str(tmp_path / "run"), "--results", str(results))
+    assert p.returncode == 3, p.stdout[-2000:] + p.stderr[-2000:]
+    (row,) = rows_module().read(str(results / "fidelity.csv"))
+    assert row["status"] == "timeout" and row["options"] == "--max-wall 3" and float(row["wall_s"]) < 30, row
+    assert "mjx_pad_vs_c_mm_max" not in row, row
