@@ -120,8 +120,9 @@ FIGURES = {"physics": ("padded_over_plain", "mixed_over_ant"), "learn": ("return
 
 
 def test_tiny_runs_append_a_row_each(tmp_path):
-    """Each of FAST at --size tiny appends one row of provenance and figures to its CSV; the
-    first one run again appends a second row, with the option it was given."""
+    """Each of FAST at --size tiny appends one row of provenance and figures to its CSV. The
+    first one run again past its budget (--max-wall 3: stopped while it starts, its process
+    group ended) appends a second row: status timeout, the option, no figures, exit 3."""
     results = tmp_path / "results"
     for name in FAST:
         p = bench(name, "--size", "tiny", "--out", str(tmp_path / name), "--results", str(results), timeout=900)
@@ -131,10 +132,12 @@ def test_tiny_runs_append_a_row_each(tmp_path):
         assert row["size"] == "tiny" and row["status"] == "ok" and row["options"] == "", row
         for figure in FIGURES[name]:
             assert row[figure] not in ("", None), (figure, row)
-    p = bench(FAST[0], "--out", str(tmp_path / "again"), "--results", str(results), "--max-wall", "600", timeout=900)
-    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    p = bench(FAST[0], "--max-wall", "3", "--out", str(tmp_path / "again"), "--results", str(results))
+    assert p.returncode == 3, p.stdout[-2000:] + p.stderr[-2000:]
     first, second = rows_module().read(str(results / f"{FAST[0]}.csv"))
-    assert second["options"] == "--max-wall 600" and second["date"] >= first["date"], (first, second)
+    assert second["status"] == "timeout" and second["options"] == "--max-wall 3", second
+    assert float(second["wall_s"]) < 30 and second["date"] >= first["date"], (first, second)
+    assert all(second[f] == "" for f in FIGURES[FAST[0]]), second
 
 
 @pytest.mark.parametrize("name, saved, want", [
@@ -154,13 +157,3 @@ def test_the_figures_of_a_gpu_run(tmp_path, name, saved, want):
     got = getattr(suite, f"{name}_figures")(str(tmp_path))
     assert {k: got[k] for k in want} == want, got
 
-
-def test_a_run_past_its_budget_is_stopped_and_still_leaves_its_row(tmp_path):
-    """--max-wall 3: the script is stopped while it starts (its process group ended), the row
-    says timeout with the option and no figures, and the exit code is the budget's, 3."""
-    results = tmp_path / "results"
-    p = bench("fidelity", "--max-wall", "3", "--out", str(tmp_path / "run"), "--results", str(results))
-    assert p.returncode == 3, p.stdout[-2000:] + p.stderr[-2000:]
-    (row,) = rows_module().read(str(results / "fidelity.csv"))
-    assert row["status"] == "timeout" and row["options"] == "--max-wall 3" and float(row["wall_s"]) < 30, row
-    assert "mjx_pad_vs_c_mm_max" not in row, row
