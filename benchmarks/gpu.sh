@@ -14,7 +14,7 @@ mkdir -p "$OUT" runs/bench; log=runs/bench/queue.log; start=$SECONDS
 while read -r line || [ -n "$line" ]; do
   case "$line" in ''|'#'*) continue ;; "python -m benchmarks "*|"python3 -m benchmarks "*) ;;
     *) echo "not a benchmark line, skipped: $line" | tee -a $log; continue ;; esac
-  wall=$(grep -oP -- '--max-wall[ =]\K[0-9]+' <<<"$line" || echo 540); left=$(( budget - (SECONDS - start) ))
+  [[ $line =~ --max-wall[\ =]([0-9]+) ]] && wall=${BASH_REMATCH[1]} || wall=540; left=$(( budget - (SECONDS - start) ))
   if (( wall + 20 > left )); then echo "skipped (needs $wall s, $left s left): $line" | tee -a $log; continue; fi
   echo "== $(date -u +%H:%M:%S) $line" | tee -a $log
   $line </dev/null 2>&1 | grep --line-buffered -v -i "warp\|deprecat" >>$log; echo "   exit ${PIPESTATUS[0]}" >>$log
