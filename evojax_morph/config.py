@@ -91,6 +91,9 @@ class Run:
 
 @dataclass(frozen=True)
 class RunConfig:
+    """A whole run's settings: ``run`` (generations, budgets, survivors), ``env``, ``td3``
+    and ``evolve``, checked together on construction (ConfigError naming the field)."""
+
     run: Run = field(default_factory=Run)
     env: EnvConfig = field(default_factory=EnvConfig)
     td3: TD3Config = field(default_factory=TD3Config)
@@ -174,6 +177,8 @@ PRESET_HELP = {  # one line each in --help
 
 
 def preset(name: str) -> RunConfig:
+    """The RunConfig of preset ``name`` (a key of ``PRESETS``); another name is a ConfigError
+    listing them."""
     if name not in PRESETS:
         raise ConfigError("--preset", f"must be one of {', '.join(PRESETS)}, got {name!r}")
     return PRESETS[name]()

@@ -100,6 +100,9 @@ class Leg:
 
 @dataclass(frozen=True)
 class Genome:
+    """A body: its torso (``body``) and its legs, each a chain of segments. Frozen, so it
+    compares and hashes by value (a genome read back from a run equals the one written)."""
+
     body: Body
     legs: tuple[Leg, ...]
 
