@@ -4,7 +4,7 @@ Given a run directory (``EXPLORE_RUN_DIR``) the notebook explores it without tra
 here a copy of the session's smoke run (tests/conftest.py), whose every view it shows.
 Without one it trains its own tiny run, which would compile programs of its own for
 minutes: that cell runs here in-process with the training stubbed, so what it hands
-``loop.evolution.run`` is checked without the compile, and so is the removal of its temporary
+``evojax_morph.run`` is checked without the compile, and so is the removal of its temporary
 folder when the interpreter exits. It runs without OpenGL too (the MuJoCo views skipped, saying
 why). The executed copies, outputs included, are kept in ``test-artifacts/``.
 """
@@ -27,13 +27,18 @@ def _code(nb) -> str:
 
 
 def test_notebook_uses_the_public_api_only():
+    """Names of ``evojax_morph.__all__`` (docs/api.md), and the ``view`` modules that draw a run."""
+    import evojax_morph
+
     nb = nbformat.read(NOTEBOOK, as_version=4)
     src = _code(nb)
     imported = re.findall(r"from evojax_morph(?:\.(\w+))? import ([\w, ]+)", src)
     assert imported, "the notebook imports nothing from evojax_morph"
+    assert len(imported) == src.count("evojax_morph"), "an import of the package the pattern above does not read"
     for module, names in imported:
-        for name in (n.strip() for n in names.split(",")):
-            assert not name.startswith("_") and not (module or "").startswith("_"), name
+        names = {n.strip() for n in names.split(",")}
+        assert (module == "" and names <= set(evojax_morph.__all__)) or (module == "view" and not any(
+            n.startswith("_") for n in names)), (module, names)
     assert not re.search(r"\b(api|config|rundir|train)\._", src), "private attribute used"
     assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), "commit the notebook without outputs"
 
@@ -121,7 +126,7 @@ def test_the_notebooks_own_run_is_deleted_when_the_kernel_stops(tmp_path):
         "    exec(compile(src, 'notebook', 'exec'), scope)\n"
         "print('RUN', scope['run_dir'], os.path.isfile(os.path.join(scope['run_dir'], 'trained')))\n")
     cells = [c.source for c in nbformat.read(NOTEBOOK, as_version=4).cells if c.cell_type == "code"]
-    upto = next(i for i, src in enumerate(cells) if "evolution.run(" in src)
+    upto = next(i for i, src in enumerate(cells) if "run(cfg, run_dir)" in src)
     import json
 
     env = {k: v for k, v in os.environ.items() if k != "EXPLORE_RUN_DIR"}
@@ -137,7 +142,7 @@ def test_the_notebooks_own_run_is_deleted_when_the_kernel_stops(tmp_path):
 
 def test_the_notebooks_own_run_is_what_train_run_takes(tmp_path, monkeypatch):
     """The notebook's first cells with no run directory to explore: its tiny config resolves
-    and its training cell runs ``loop.evolution.run`` to the end (2 generations written), training
+    and its training cell runs ``evojax_morph.run`` to the end (2 generations written), training
     stubbed (no MJX compile; real smoke-sized training is the smoke run's test)."""
     import numpy as np
 
@@ -155,7 +160,7 @@ def test_the_notebooks_own_run_is_what_train_run_takes(tmp_path, monkeypatch):
     monkeypatch.setattr(gl, "setup_gl", lambda: "none: nothing is drawn here")
     monkeypatch.setenv("EXPLORE_RUN_DIR", str(tmp_path / "run"))  # a fresh directory: the notebook trains
     cells = [c.source for c in nbformat.read(NOTEBOOK, as_version=4).cells if c.cell_type == "code"]
-    upto = next(i for i, src in enumerate(cells) if "evolution.run(" in src)
+    upto = next(i for i, src in enumerate(cells) if "run(cfg, run_dir)" in src)
     scope: dict = {}
     for src in cells[: upto + 1]:  # imports and the OpenGL choice, the config, the run
         exec(compile(src, NOTEBOOK, "exec"), scope)
