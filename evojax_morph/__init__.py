@@ -20,7 +20,7 @@ evolution loop) -> ``view`` (queries, pictures, the report) -> ``cli``; ``errors
 ``files`` and ``fields`` below them all.
 """
 
-import importlib
+from importlib import import_module as _import_module
 
 from evojax_morph.sim import _xla_cpu
 
@@ -30,9 +30,11 @@ from evojax_morph.sim import _xla_cpu
 # importing the package does not import jax itself.
 _xla_cpu.apply_once_jax_is_imported()
 
-# name: (module, attribute there, what it is). In the pipeline's order. None of these names
-# is a module of the package: ``run`` is the train command's loop, not ``train`` (that name is
-# the module of ``python -m evojax_morph.train``, which importing it would put in its place).
+# name: (module, attribute there, what it is), in the pipeline's order. Imported by name when
+# used, so import-linter sees no import here (this module is the layers' container, in none of
+# them). None of these names is a module of the package: ``run`` is the train command's loop,
+# not ``train``, the module of ``python -m evojax_morph.train``, which, once imported, would
+# take that attribute's place.
 PUBLIC = {
     "Genome": ("evojax_morph.body.genome", "Genome", "a body: a torso and its legs of segments (frozen)"),
     "ant": ("evojax_morph.body.genome", "ant", "Gymnasium's Ant as a Genome"),
@@ -65,7 +67,7 @@ def __getattr__(name: str):
     if name not in PUBLIC:
         raise AttributeError(f"module 'evojax_morph' has no attribute {name!r}")
     module, attribute, _ = PUBLIC[name]
-    return getattr(importlib.import_module(module), attribute)
+    return getattr(_import_module(module), attribute)
 
 
 def __dir__() -> list:
