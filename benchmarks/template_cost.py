@@ -15,7 +15,9 @@ carries: contacts x cone rows + limits).
 The last column is the 6 x 4 template's FLOPs over the row's: how much cheaper a
 step gets if the template is fitted to that size.
 
-``--population PRESET ...`` prices what a run of that preset trains in: the preset's initial
+``--population PRESET ...`` prices what a run of that preset trains in, under the preset's own
+physics (printed where it is not the table's: the ``paper*`` presets' walk-ant-v4 steps RK4; a
+control step is the preset's frame_skip of these steps): the preset's initial
 population (drawn with its seed, as ``train`` draws it), the Ant baseline included, in its
 fitted template (``evojax_morph.body.template.fit``: largest leg and segment counts, only the joint
 kinds and torso shapes in use) against the preset's full capacity template, then the Ant
@@ -118,9 +120,12 @@ def populations(names: list[str], generations: int, physics, repeats: int = 0) -
         n_legs = sorted({len(g.legs) for g in genomes})
         print(f"{name}: {len(genomes)} bodies (seed {cfg.run.seed}, {cfg.run.baseline} baseline), legs {n_legs}, "
               f"at most {max(len(leg.segments) for g in genomes for leg in g.legs)} segments -> fitted template {fitted}")
+        own = cfg.env.physics  # what the preset trains under (the paper presets: walk-ant-v4's RK4)
+        if own != physics:
+            print(f"  {name}'s physics (its rows): {own}; a control step is {cfg.env.frame_skip} of its steps")
         for kind, spec in (("full", full), ("fitted", fitted)):
             rows.append({"model": f"{name} {kind} {spec.legs}x{spec.segments}", "preset": name, "template": str(spec),
-                         **spec_cost(spec, physics, repeats)})
+                         **spec_cost(spec, own, repeats)})
         if generations:
             specs = grown_templates(name, generations)
             steps = [f"gen {g}: {s.legs}x{s.segments} {'+'.join(s.joints)}" for g, s in enumerate(specs)

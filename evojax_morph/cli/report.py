@@ -1,5 +1,6 @@
 """``python -m evojax_morph.report RUN_DIR [-o OUT.html] [--frames N] [--no-render]``: a run
-directory as one HTML page (``view/report.py``)."""
+directory as one HTML page (``view/report.py``), after generation 0's verdict on stdout (did its
+bodies learn: ``view/learned.py``)."""
 
 from __future__ import annotations
 
@@ -36,6 +37,18 @@ class _Stages:
         self._open = False
 
 
+def _say_learned(run_dir: str) -> None:
+    """Generation 0's verdict (``view.learned``) on stdout, where the run has a generation 0."""
+    if 0 not in rundir.generations(run_dir):  # a RunDirError for what is not a run directory
+        return
+    from evojax_morph.store.generation import load_generation
+    from evojax_morph.view import learned
+
+    print("generation 0, did it learn (fitness returns):")
+    for line in learned.lines(learned.verdict(load_generation(run_dir, 0))):
+        print(f"  {line}")
+
+
 def main(argv: list[str] | None = None) -> int:
     p = command.Parser(prog="python -m evojax_morph.report",
                        description="Write a run directory as one self-contained HTML page.")
@@ -52,6 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.frames < 1:
             raise ReportError(f"--frames: must be >= 1, got {args.frames}")
+        _say_learned(args.run_dir)  # first: the page's figures and pictures may fail where this cannot
         # the run and the output are checked first, then the OpenGL backend (in build)
         path = write(args.run_dir, args.out, args.frames, not args.no_render, progress=stages.start,
                      on_check=checks.append)

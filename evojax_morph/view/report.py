@@ -8,7 +8,9 @@ the run's headline numbers and its fitness rule (``run.fitness``), with a note f
 generation where most bodies trained never beat their t = 0 evaluation; its resolved config
 (collapsible); the per-generation summary table (fitness.csv, with metrics.csv's env steps
 and wall time, each generation's diversity: distinct leg counts and joint patterns, mean
-genome distance, and how many bodies never beat their t = 0 evaluation); the best-vs-Ant figure and
+genome distance, and how many bodies never beat their t = 0 evaluation); generation 0's verdict
+(:mod:`evojax_morph.view.learned`: per trained body its t = 0 and last fitness, whether it learned,
+k of N, the Ant against 3000; the command prints it too); the best-vs-Ant figure and
 the Ant comparison table (best vs Ant per generation, worded by
 :func:`evojax_morph.store.summary.ant_comparison`); the paper's fitness-curve figure of every
 generation (redrawn from curves.csv into memory); a lineage tree of the whole run (inline
@@ -47,7 +49,7 @@ from evojax_morph.store import rundir, run_config
 from evojax_morph.store.generation import load_generation
 from evojax_morph.store.summary import summarize
 from evojax_morph.td3 import fitness as F
-from evojax_morph.view import draw, gl, query, render
+from evojax_morph.view import draw, gl, learned, query, render
 
 SUMMARY_COLUMNS = ("generation", "bodies", "children", "best_individual", "best_fitness", "mean_fitness",
                    "ant_fitness", "vs_ant", "env_steps", "wall_s", "distinct_legs", "distinct_joints",
@@ -143,6 +145,22 @@ def _config_html(config: dict) -> str:
     return "".join(parts)
 
 
+def _learned_section(run_dir: str, gens: list[int]) -> str:
+    """Generation 0's verdict (``view.learned``): per trained body its t = 0 and last fitness and
+    whether it beat the one by the margin; k of N learned; the Ant against its target."""
+    if 0 not in gens:
+        return ""
+    rows = learned.verdict(load_generation(run_dir, 0))
+    said = "".join(f"<p><b>{html.escape(line)}</b></p>" for line in learned.summary_lines(rows))
+    return _section("learned", "Did generation 0 learn?", said + draw.html_table(learned.table(rows), table_id="learned-table")
+                    + f'<p class="muted">Fitness returns (curves.csv\'s fitness_return). t0_fitness: the evaluation '
+                      f'before any update; last_{learned.LAST}_mean: the mean of the last {learned.LAST} evaluations; '
+                      f'learned: the last mean is at least {learned.LEARN_MARGIN:g} above both the t = 0 fitness and '
+                      f'standing still ({learned.STANDING:g}), a margin fixed before the runs '
+                      '(evojax_morph/view/learned.py says why); best: the best evaluation. The Ant\'s target '
+                      f'({learned.ANT_TARGET:g}) is read off its best evaluation.</p>')
+
+
 def build(run_dir: str | os.PathLike, frames: int = DEFAULT_FRAMES, pictures: bool = True, progress=None,
           on_check=None) -> str:
     """The report of ``run_dir`` as an HTML string. ``pictures=False`` skips the MuJoCo
@@ -201,6 +219,8 @@ def build(run_dir: str | os.PathLike, frames: int = DEFAULT_FRAMES, pictures: bo
                             '+ length and body size differences in metres); never_beat_t0: the bodies trained in '
                             'the generation (kept survivors are not) whose fitness is not above their t = 0 '
                             'evaluation.</p>'))
+
+    parts.append(_learned_section(run_dir, gens))
 
     say("figures")
     ant_body = ('<div class="figs">' + _img(draw.best_vs_ant_png(run_dir), "fig-best-vs-ant", "best evolved fitness vs the Ant")
