@@ -146,17 +146,49 @@ def _paper_env() -> EnvConfig:
     return tasks.get("walk-ant-v4").default_config(fitness=PAPER_FITNESS)
 
 
+# The paper* presets' learner: TD3Config.parallel() (FastTD3's recipe, docs/td3.md) sized for one
+# population of 11 bodies (the paper's 10 and the Ant) in one padded template (the seed's first
+# cohort: 5 x 4, observation 191, action 20) on one 80 GB GPU. 256 envs a body, as the recipe
+# that learnt the Ant (8 Ants, one H100: 2,534 at 435k env steps); its default 1024 would need
+# 11 x 1024 x 10,240 transitions x 817 B = 94 GB of replay, 256 needs 23.5 GB. The batch and
+# the critic stay the recipe's (2 updates of 32,768 per vector step: 256 samples per env step,
+# critics 1024-512-256): by XLA's cost analysis (CPU) the physics of the 5 x 4 template under
+# RK4 (425 MFLOP, 124 MB per control step of one env, a floor) is 60 % of a vector step's bytes
+# with that learner (229 GB against 350), 75 % with a 512-256 critic, so the smaller critic
+# would save at most a quarter of the step's traffic for a learner not measured to learn
+# (docs/td3.md, "The paper* presets' learner").
+PAPER_ENVS = 256
+# Env steps per body in generation 0 (linear: x (generation + 1), the paper's schedule): 10
+# evaluations of 100 vector steps, so the last 3 that judge whether a body learned
+# (view/learned.py) come after the first 175k. The paper's 50,000 is 2 evaluations of this
+# recipe. Provisional: the budget at which the Ant reaches 3,000 is measured on a GPU.
+PAPER_STEPS = 256_000
+
+
+def _paper_td3() -> TD3Config:
+    return TD3Config.parallel(num_envs=PAPER_ENVS)
+
+
+def _paper(**run) -> RunConfig:
+    """A ``paper*`` preset: the paper's population and schedule, its env (:func:`_paper_env`),
+    the parallel learner; ``run``: what the preset changes of the run section."""
+    return RunConfig(run=Run(**{"steps_per_generation": PAPER_STEPS, **run}), env=_paper_env(), td3=_paper_td3())
+
+
 PRESETS = {
     "smoke": _smoke,
-    "paper": lambda: RunConfig(env=_paper_env()),
-    "paper-static": lambda: RunConfig(run=Run(budget="static", steps_per_generation=500_000), env=_paper_env()),
+    "paper": _paper,
+    "paper-static": lambda: _paper(budget="static", steps_per_generation=500_000),
+    # the paper's learner and budget: Fujimoto's TD3 (one update of 256 per env step), 50k x
+    # (generation + 1) env steps per body, as the seed project trained every body
+    "paper-faithful": lambda: RunConfig(env=_paper_env()),
     # The paper's population and env-step budget with the FastTD3-style recipe (32 envs per
     # body, 2 updates of batch 4096 per vector step): 1/16 of the sequential updates, the
     # route to running the whole experiment in minutes on one GPU. Its learning against the
     # faithful recipe is still to be measured on a GPU (benchmarks/RESULTS.md).
     "paper-fast": lambda: RunConfig(td3=TD3Config.fast(), env=_paper_env()),
     # the paper's named future work: the hand-made Ant against mutated copies of itself
-    "paper-seeded": lambda: RunConfig(evolve=EvolveConfig(seed_genomes=("ant",)), env=_paper_env()),
+    "paper-seeded": lambda: dataclasses.replace(_paper(), evolve=EvolveConfig(seed_genomes=("ant",))),
     "large": lambda: RunConfig(
         run=Run(generations=20, budget="static", steps_per_generation=200_000),
         # 256 bodies x 100k bfloat16 transitions x 1.6 kB = 40 GB of replay on one 80 GB card
@@ -168,8 +200,9 @@ PRESETS = {
 
 PRESET_HELP = {  # one line each in --help
     "smoke": "a few CPU minutes: 2 generations of 4 bodies + the Ant, tiny TD3",
-    "paper": "the paper's run, 10 bodies x 9 gens; Ant-v4 reward, paper fitness",
+    "paper": "10 bodies x 9 gens; Ant-v4 reward; parallel TD3",
     "paper-static": "as paper, with the published code's static 500k steps per body",
+    "paper-faithful": "as paper, with the paper's TD3 and 50k x gen",
     "paper-fast": "as paper, same env steps, fast TD3: 32 envs/body, 1/16 the updates",
     "paper-seeded": "as paper, the first population the Ant and 9 mutated copies of it",
     "large": "256 bodies, 20 generations of 200k steps, fast TD3 (one 80 GB GPU)",

@@ -259,7 +259,7 @@ def test_help_is_short_and_help_all_documents_every_field(capsys, monkeypatch):
         assert f"{name} = {tasks.get(name).summary}" in flat, name
     for p, choices in C.choices().items():
         assert f"--{p} {{{','.join(choices)}}}" in full, p
-    assert "(default keep)" in flat and "(default 64; paper 256)" in flat
+    assert "(default keep)" in flat and "(default 64; paper 32768)" in flat
 
 
 def test_choices_are_what_the_config_accepts():
