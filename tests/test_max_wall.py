@@ -39,7 +39,7 @@ def stubbed(monkeypatch):
 
     clock, calls = Clock(), []
 
-    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
+    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None, so_far=None):
         n, k = len(cohort.trained), max(1, -(-steps // trainer.cfg.eval_every))
         calls.append(n)
         seed = float(np.asarray(jax.random.key_data(key), np.uint64).sum() % 997)
@@ -49,6 +49,8 @@ def stubbed(monkeypatch):
         for e in range(k):
             clock.t += CHUNK_S + (COMPILE_S if clock.fresh else 0.0)
             clock.fresh = False
+            if so_far is not None:  # the evaluations ended so far: t = 0 and one per chunk
+                so_far(curves[:, : e + 1], np.tile(200.0 * np.arange(e + 1), (n, 1)), curves[:, : e + 1] + 1000)
             if progress is not None:
                 progress(e + 1, 200 * (e + 1), curves[:, : e + 1].max(axis=1))
         actors = {"layer/w": curves[:, :1] * np.ones((n, 3)), "layer/b": np.full((n, 2), seed)}
@@ -108,6 +110,30 @@ def test_a_run_split_by_max_wall_ends_as_the_unsplit_one(tmp_path, stubbed, caps
     assert [k for k in a if a[k] != b[k]] == []
     record = json.load(open(os.path.join(split, "max_wall.json")))
     assert (record["generation"], record["strikes"], record["max_wall_s"]) == (3, 1, 50.0)
+
+
+def test_a_stop_inside_generation_0_leaves_its_evaluations_so_far_and_the_report_says_them(tmp_path, stubbed,
+                                                                                          capsys):
+    """A 30 s job stops generation 0 after 2 of its 3 chunks: gen_000/so_far.csv holds the
+    evaluations that ended (t = 0 and one a chunk), and the report prints generation 0's verdict
+    of them before it refuses the run (no complete generation: exit 2). Once the generation is
+    written, its curves.csv holds it all and so_far.csv is gone."""
+    from evojax_morph.cli import report
+    from evojax_morph.store import generation
+
+    clock, _ = stubbed
+    d = str(tmp_path / "run")
+    assert _job(clock, capsys, "--run-dir", d, "--max-wall", "30")[0] == 3
+    so_far = generation.load_so_far(d, 0)
+    assert so_far.individuals == list(range(5)) and so_far.roles[-1] == "baseline:ant"
+    assert so_far.curves.shape == (5, 2) and list(so_far.env_steps[0]) == [0.0, 200.0]
+    assert np.allclose(so_far.train_curves, so_far.curves + 1000)
+    assert report.main([d, "--no-render"]) == 2
+    out, err = capsys.readouterr()
+    assert out.startswith("generation 0 stopped before its end; its evaluations so far, to 200 env steps a body")
+    assert "0 of 4 evolved bodies learned" in out and "baseline:ant" in out and "no complete generation" in err
+    assert _job(clock, capsys, "--resume", d)[0] == 0
+    assert generation.load_so_far(d, 0) is None and generation.load_so_far(d, 1) is None
 
 
 def test_a_generation_longer_than_the_budget_is_said_once_and_not_retried(tmp_path, stubbed, capsys):

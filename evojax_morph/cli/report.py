@@ -7,6 +7,8 @@ from __future__ import annotations
 import os
 import time
 
+import numpy as np
+
 from evojax_morph.body import genome as G
 from evojax_morph.cli import command, xla_cache
 from evojax_morph.store import rundir
@@ -38,14 +40,22 @@ class _Stages:
 
 
 def _say_learned(run_dir: str) -> None:
-    """Generation 0's verdict (``view.learned``) on stdout, where the run has a generation 0."""
-    if 0 not in rundir.generations(run_dir):  # a RunDirError for what is not a run directory
-        return
-    from evojax_morph.store.generation import load_generation
+    """Generation 0's verdict (``view.learned``) on stdout: of the written generation, or of the
+    evaluations so far of one stopped before its end (``gen_000/so_far.csv``); nothing without either."""
+    from evojax_morph.store.generation import load_generation, load_so_far
     from evojax_morph.view import learned
 
-    print("generation 0, did it learn (fitness returns):")
-    for line in learned.lines(learned.verdict(load_generation(run_dir, 0))):
+    if 0 in rundir.generations(run_dir):  # a RunDirError for what is not a run directory
+        print("generation 0, did it learn (fitness returns):")
+        rows = learned.verdict(load_generation(run_dir, 0))
+    else:
+        so_far = load_so_far(run_dir, 0)
+        if so_far is None or not np.isfinite(so_far.env_steps).any():
+            return
+        print(f"generation 0 stopped before its end; its evaluations so far, to {np.nanmax(so_far.env_steps):,.0f} "
+              "env steps a body (fitness returns):")
+        rows = learned.bodies(so_far.individuals, so_far.roles, so_far.curves, so_far.env_steps)
+    for line in learned.lines(rows):
         print(f"  {line}")
 
 

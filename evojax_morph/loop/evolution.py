@@ -39,7 +39,8 @@ from evojax_morph.loop.cohort import Cohort, Rows
 from evojax_morph.stop import Interrupted, StopRequest
 from evojax_morph.sim.env import make_env
 from evojax_morph.store import checkpoint, rundir, lock, metrics, run_config
-from evojax_morph.store.generation import OBS_MEAN, OBS_STD, GenerationRecord, load_template, write_generation
+from evojax_morph.store.generation import (OBS_MEAN, OBS_STD, GenerationRecord, SoFar, load_template, remove_so_far,
+                                           write_generation, write_so_far)
 from evojax_morph.store.summary import summarize
 from evojax_morph.td3 import fitness, population, pytrees, remap, sharding
 from evojax_morph.td3 import rows as state_rows
@@ -77,7 +78,7 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop
         env = trainer = None  # built for each generation's template: a new template is a new program
         roles = [rundir.ROLE_EVOLVED] * len(state.population) + [rundir.ROLE_ANT] * len(baseline)
         with progress.Reporter(run_dir, cfg.run.generations, console, quiet=not writer, stop=stop) as report:
-            session = _Session(cfg, report, stop, compiled=set())
+            session = _Session(cfg, report, stop, compiled=set(), run_dir=run_dir if writer else "")
             while state.generation < cfg.run.generations:
                 if stop.boundary(state.generation):
                     return errors.EXIT_INTERRUPTED
@@ -148,6 +149,7 @@ class _Session:
     report: progress.Reporter
     stop: StopRequest
     compiled: set  # (template, batch size) pairs this process has compiled the programs for
+    run_dir: str = ""  # where a generation's evaluations so far are written ("": not by this process)
 
 
 def _train(session: _Session, trainer, env, cohort, generation: int, carried):
@@ -176,17 +178,24 @@ def _train(session: _Session, trainer, env, cohort, generation: int, carried):
         if stop.boundary(generation, evals, n_evals) and evals < n_evals:  # after the last chunk it is written
             raise Interrupted
 
+    def ended(curves, env_steps, train_curves):  # gen_GGG/so_far.csv: what a stop leaves of the generation
+        if session.run_dir:
+            write_so_far(session.run_dir, generation, SoFar(list(cohort.trained), [cohort.roles[i] for i in cohort.trained],
+                                                            curves, env_steps, train_curves))
+
     key = jax.random.fold_in(jax.random.key(cfg.run.seed), generation)
-    return train_cohort(trainer, env, cohort, steps, key, progress, carried)
+    return train_cohort(trainer, env, cohort, steps, key, progress, carried, so_far=ended)
 
 
-def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=None):
+def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=None, so_far=None):
     """Train the cohort's trained rows at once, ``steps`` env steps each.
 
     ``carried`` (survivors.Continue): rows that start from the training state they ended the
     last generation with, or a function that reads them given a TrainState like this one.
-    ``progress(evals, env_steps, fitness)`` is called after each evaluation chunk. Returns
-    (cohort.Rows of the trained rows, in ``cohort.trained`` order; the TrainState)."""
+    ``progress(evals, env_steps, fitness)`` is called after each evaluation chunk, after
+    ``so_far(curves, env_steps, train_curves)`` with every evaluation that has ended ((n, k) each,
+    fitness and training returns, NaN past a row's). Returns (cohort.Rows of the trained rows, in
+    ``cohort.trained`` order; the TrainState)."""
     bodies = sharding.place_bodies(trainer, cohort.bodies(env.obs_mask, env.healthy_range))
     state = trainer.init(cohort.keys(key), bodies)
     if callable(carried):
@@ -199,6 +208,8 @@ def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=N
     n = len(cohort.trained)
     for e in range(max(1, -(-steps // trainer.cfg.eval_every))):
         state, m = trainer.step(state, bodies)
+        if so_far is not None:
+            so_far(*_ended(state, n))
         if progress is not None:
             progress(e + 1, int(np.asarray(m["env_steps"]).max()), np.asarray(m["fitness"])[:n])
     state = trainer.finish(state, bodies)  # eval_lanes: the last evaluations end here
@@ -208,6 +219,18 @@ def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=N
     out = Rows(np.asarray(trainer.fitness(state), np.float64)[:n], np.asarray(h.returns)[:, :count],
                np.asarray(h.steps)[:, :count], actors, np.asarray(h.train_returns)[:, :count])
     return out, state
+
+
+def _ended(state, n: int):
+    """(fitness returns, env steps, training returns), (n, k) each, of the evaluations the first
+    ``n`` rows' histories hold (NaN past a row's count: with evaluation lanes, rows end theirs at
+    different steps)."""
+    h = sharding.unpad(sharding.gather(state.history), n)
+    counts = np.minimum(np.asarray(h.count), np.asarray(h.returns).shape[-1])
+    k = int(counts.max()) if counts.size else 0
+    held = np.arange(k)[None] < counts[:, None]
+    pick = lambda x: np.where(held, np.asarray(x, np.float64)[:, :k], np.nan)  # noqa: E731
+    return pick(h.returns), pick(h.steps), pick(h.train_returns)
 
 
 def acting_arrays(agent, n: int) -> dict:
@@ -270,6 +293,7 @@ def _record(generation: int, cohort, rows, lineage, cfg: C.RunConfig) -> Generat
 def _write_generation(run_dir, record: GenerationRecord, cfg: C.RunConfig, wall: float, spread, say) -> None:
     """gen_GGG/, its metrics.csv row and the run's figures (skipped, said, without matplotlib)."""
     write_generation(run_dir, record, cfg.env.physics)
+    remove_so_far(run_dir, record.generation)  # the generation's curves.csv holds it all now
     s = summarize(record.fitness, record.roles)
     metrics.write_metrics(run_dir, record.generation, s.best, s.mean, s.ant, wall, cfg.run.steps(record.generation),
                           spread)

@@ -20,8 +20,8 @@ from evojax_morph.errors import one_line
 from evojax_morph.files import atomic_write, jsonable, write_json, write_npz
 from evojax_morph.store.formats import csv_text, float_text, parse_float, parse_int, read_csv, read_json, step_text
 from evojax_morph.store.run_config import run_capacity
-from evojax_morph.store.rundir import (ACTORS, CURVES, FITNESS, LINEAGE, ROLE_EVOLVED, RunDirError, TEMPLATE,
-    gen_dir, generation_dir, ind_name)
+from evojax_morph.store.rundir import (ACTORS, CURVES, FITNESS, LINEAGE, ROLE_EVOLVED, RunDirError, SO_FAR,
+    TEMPLATE, gen_dir, generation_dir, ind_name)
 from evojax_morph.td3 import fitness as F
 from evojax_morph.td3.pytrees import flatten_with_paths
 
@@ -29,6 +29,7 @@ FITNESS_FIELDS = ("individual", "fitness", "role", "fitness_step", "t0_return")
 FITNESS_FIELDS_V1 = FITNESS_FIELDS[:3]  # fitness.csv before the columns saying where each fitness came from
 CURVES_FIELDS = ("individual", "eval_index", "env_steps", "eval_return", "fitness_return")
 CURVES_FIELDS_V1 = CURVES_FIELDS[:4]  # curves.csv before the fitness return: it is then the training return
+SO_FAR_FIELDS = ("individual", "role") + CURVES_FIELDS[1:]
 # td3.obs_norm: the mean and std the actor reads its observations through, beside its params in
 # actors.npz (ind_II/obs_stats/mean, .../std; each (obs,)): without them the saved actor would be
 # fed raw observations it never saw in training. Runs from before, or without obs_norm, have none.
@@ -254,6 +255,58 @@ def _load_curves(path: str, P: int):
         for k, (_, s, fit, train) in enumerate(p):
             steps[i, k], curves[i, k], trains[i, k] = s, fit, train
     return curves, steps, trains
+
+
+@dataclass(frozen=True)
+class SoFar:
+    """A generation's evaluations that have ended while it trains (``gen_GGG/so_far.csv``): one
+    row per trained body, in the cohort's order. curves, env_steps, train_curves: (n, k), NaN past
+    a row's evaluations (as in a :class:`GenerationRecord`)."""
+
+    individuals: list
+    roles: list
+    curves: np.ndarray
+    env_steps: np.ndarray
+    train_curves: np.ndarray
+
+
+def write_so_far(run_dir: str | os.PathLike, gen: int, so_far: SoFar) -> None:
+    """Replace ``gen_GGG/so_far.csv`` (atomically) with ``so_far``."""
+    d = gen_dir(run_dir, gen)
+    os.makedirs(d, exist_ok=True)
+    rows = [(ind, so_far.roles[r], k, step_text(so_far.env_steps[r, k]), float_text(so_far.train_curves[r, k]),
+             float_text(so_far.curves[r, k]))
+            for r, ind in enumerate(so_far.individuals) for k in range(so_far.curves.shape[1])
+            if np.isfinite(so_far.env_steps[r, k])]
+    atomic_write(os.path.join(d, SO_FAR), csv_text(SO_FAR_FIELDS, rows))
+
+
+def remove_so_far(run_dir: str | os.PathLike, gen: int) -> None:
+    path = os.path.join(gen_dir(run_dir, gen), SO_FAR)
+    if os.path.exists(path):
+        os.remove(path)
+
+
+def load_so_far(run_dir: str | os.PathLike, gen: int) -> SoFar | None:
+    """``gen_GGG/so_far.csv`` read back, or None where there is none (the generation was written,
+    or never trained)."""
+    path = os.path.join(gen_dir(run_dir, gen), SO_FAR)
+    if not os.path.isfile(path):
+        return None
+    per: dict[int, list] = {}
+    roles: dict[int, str] = {}
+    for k, r in enumerate(read_csv(path, SO_FAR_FIELDS)):
+        i = parse_int(r["individual"], path, k)
+        roles[i] = r["role"]
+        per.setdefault(i, []).append((parse_int(r["eval_index"], path, k), parse_float(r["env_steps"], path, k),
+                                      parse_float(r["fitness_return"], path, k), parse_float(r["eval_return"], path, k)))
+    inds = sorted(per)
+    n = max((len(p) for p in per.values()), default=0)
+    curves, steps, trains = (np.full((len(inds), n), np.nan) for _ in range(3))
+    for row, i in enumerate(inds):
+        for k, (_, s, fit, train) in enumerate(sorted(per[i])):
+            steps[row, k], curves[row, k], trains[row, k] = s, fit, train
+    return SoFar(inds, [roles[i] for i in inds], curves, steps, trains)
 
 
 def load_template(run_dir: str | os.PathLike, gen: int):

@@ -38,6 +38,11 @@ individual, both as written by :func:`gen_dir` / :func:`ind_name`)::
                                   fitness return of the evaluation at t = 0 (before any update); NaN where none. Files written before
                                   have the first three columns: both are then read off curves.csv
     RUN/gen_GGG/fitness_curves.png (figures.py)
+    RUN/gen_GGG/so_far.csv        individual,role,eval_index,env_steps,eval_return,fitness_return: while the
+                                  generation trains, every evaluation that has ended, rewritten after each
+                                  evaluation chunk, so that a generation stopped before its end (--max-wall,
+                                  Ctrl-C) still tells how its bodies were learning (the report's verdict);
+                                  removed once the generation is written
 
 Every file is written by ``files.atomic_write``, so a reader, a crash or a full disk leaves
 the old file or the new one, never a part of one; ``fitness.csv`` is written last, so a
@@ -68,6 +73,7 @@ LINEAGE = "lineage.json"
 TEMPLATE = "template.json"
 ACTORS = "actors.npz"
 FITNESS_CURVES = "fitness_curves.png"
+SO_FAR = "so_far.csv"
 ROLE_EVOLVED = "evolved"
 ROLE_ANT = "baseline:ant"
 

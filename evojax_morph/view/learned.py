@@ -76,15 +76,23 @@ class Body:
 
 def verdict(g: GenerationRecord) -> list[Body]:
     """Every trained body of ``g`` (a kept survivor was not trained in it: left out), in order."""
+    rows = query.trained_rows(g)
+    return bodies(rows, [g.roles[i] for i in rows], g.curves[rows], g.env_steps[rows])
+
+
+def bodies(individuals, roles, curves, env_steps) -> list[Body]:
+    """The verdict of trained rows: their individuals and roles, (n, k) fitness returns and env
+    steps, NaN past a row's evaluations (a written generation's, or ``store.generation.SoFar``'s:
+    the evaluations so far of one that did not finish)."""
     out = []
-    for i in query.trained_rows(g):
-        written = np.isfinite(g.env_steps[i])
-        curve, steps = g.curves[i][written], g.env_steps[i][written]
+    for i, role, row, at in zip(individuals, roles, np.asarray(curves, np.float64), np.asarray(env_steps, np.float64)):
+        written = np.isfinite(at)
+        curve, steps = row[written], at[written]
         t0 = float(curve[0]) if len(curve) and steps[0] == 0 else float("nan")
         tail = curve[-LAST:]
         last = float(np.mean(tail)) if len(tail) and np.all(np.isfinite(tail)) else float("nan")
         best = float(np.nanmax(curve)) if np.any(np.isfinite(curve)) else float("nan")
-        out.append(Body(i, g.roles[i], t0, last, best, len(curve)))
+        out.append(Body(int(i), role, t0, last, best, len(curve)))
     return out
 
 
