@@ -45,12 +45,19 @@ def _say_learned(run_dir: str) -> None:
     from evojax_morph.store.generation import load_generation, load_so_far
     from evojax_morph.view import learned
 
-    if 0 in rundir.generations(run_dir):  # a RunDirError for what is not a run directory
+    try:
+        gens = rundir.generations(run_dir)
+    except rundir.RunDirError:
+        return  # not a run directory: write() says so, in the order it checks
+    if 0 in gens:
         print("generation 0, did it learn (fitness returns):")
         rows = learned.verdict(load_generation(run_dir, 0))
     else:
         so_far = load_so_far(run_dir, 0)
-        if so_far is None or not np.isfinite(so_far.env_steps).any():
+        if so_far is None:
+            return
+        if not np.isfinite(so_far.env_steps).any():  # in lanes, an evaluation ends an episode after it starts
+            print("generation 0 stopped before any of its evaluations ended (gen_000/so_far.csv is empty)")
             return
         print(f"generation 0 stopped before its end; its evaluations so far, to {np.nanmax(so_far.env_steps):,.0f} "
               "env steps a body (fitness returns):")
