@@ -39,7 +39,7 @@ def stubbed(monkeypatch):
 
     clock, calls = Clock(), []
 
-    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None, so_far=None):
+    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
         n, k = len(cohort.trained), max(1, -(-steps // trainer.cfg.eval_every))
         calls.append(n)
         seed = float(np.asarray(jax.random.key_data(key), np.uint64).sum() % 997)
@@ -49,10 +49,9 @@ def stubbed(monkeypatch):
         for e in range(k):
             clock.t += CHUNK_S + (COMPILE_S if clock.fresh else 0.0)
             clock.fresh = False
-            if so_far is not None:  # the evaluations ended so far: t = 0 and one per chunk
-                so_far(curves[:, : e + 1], np.tile(200.0 * np.arange(e + 1), (n, 1)), curves[:, : e + 1] + 1000)
-            if progress is not None:
-                progress(e + 1, 200 * (e + 1), curves[:, : e + 1].max(axis=1))
+            if progress is not None:  # with the evaluations ended so far: t = 0 and one per chunk
+                ended = curves[:, : e + 1], np.tile(200.0 * np.arange(e + 1), (n, 1)), curves[:, : e + 1] + 1000
+                progress(e + 1, 200 * (e + 1), curves[:, : e + 1].max(axis=1), ended=ended)
         actors = {"layer/w": curves[:, :1] * np.ones((n, 3)), "layer/b": np.full((n, 2), seed)}
         return Rows(curves.max(axis=1), curves, np.tile(200.0 * np.arange(k), (n, 1)), actors), None
 

@@ -172,29 +172,27 @@ def _train(session: _Session, trainer, env, cohort, generation: int, carried):
     so_far = np.array([cohort.kept[i].fitness if i in cohort.kept else -np.inf for i in range(len(cohort.genomes))])
     evolved = cohort.roles.count(rundir.ROLE_EVOLVED)
 
-    def progress(evals, env_steps, fitness):
+    def progress(evals, env_steps, fitness, ended=None):
+        if ended is not None and session.run_dir:  # gen_GGG/so_far.csv: what a stop leaves of the generation
+            write_so_far(session.run_dir, generation, SoFar(list(cohort.trained),
+                                                            [cohort.roles[i] for i in cohort.trained], *ended))
         so_far[cohort.trained] = fitness
         report.eval_done(evals, env_steps, so_far, evolved)
         if stop.boundary(generation, evals, n_evals) and evals < n_evals:  # after the last chunk it is written
             raise Interrupted
 
-    def ended(curves, env_steps, train_curves):  # gen_GGG/so_far.csv: what a stop leaves of the generation
-        if session.run_dir:
-            write_so_far(session.run_dir, generation, SoFar(list(cohort.trained), [cohort.roles[i] for i in cohort.trained],
-                                                            curves, env_steps, train_curves))
-
     key = jax.random.fold_in(jax.random.key(cfg.run.seed), generation)
-    return train_cohort(trainer, env, cohort, steps, key, progress, carried, so_far=ended)
+    return train_cohort(trainer, env, cohort, steps, key, progress, carried)
 
 
-def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=None, so_far=None):
+def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=None):
     """Train the cohort's trained rows at once, ``steps`` env steps each.
 
     ``carried`` (survivors.Continue): rows that start from the training state they ended the
     last generation with, or a function that reads them given a TrainState like this one.
-    ``progress(evals, env_steps, fitness)`` is called after each evaluation chunk, after
-    ``so_far(curves, env_steps, train_curves)`` with every evaluation that has ended ((n, k) each,
-    fitness and training returns, NaN past a row's). Returns (cohort.Rows of the trained rows, in
+    ``progress(evals, env_steps, fitness, ended=(curves, env_steps, train_curves))`` is called
+    after each evaluation chunk, ``ended`` every evaluation that has ended ((n, k) each, fitness
+    and training returns, NaN past a row's). Returns (cohort.Rows of the trained rows, in
     ``cohort.trained`` order; the TrainState)."""
     bodies = sharding.place_bodies(trainer, cohort.bodies(env.obs_mask, env.healthy_range))
     state = trainer.init(cohort.keys(key), bodies)
@@ -208,10 +206,8 @@ def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=N
     n = len(cohort.trained)
     for e in range(max(1, -(-steps // trainer.cfg.eval_every))):
         state, m = trainer.step(state, bodies)
-        if so_far is not None:
-            so_far(*_ended(state, n))
         if progress is not None:
-            progress(e + 1, int(np.asarray(m["env_steps"]).max()), np.asarray(m["fitness"])[:n])
+            progress(e + 1, int(np.asarray(m["env_steps"]).max()), np.asarray(m["fitness"])[:n], ended=_ended(state, n))
     state = trainer.finish(state, bodies)  # eval_lanes: the last evaluations end here
     h = sharding.unpad(sharding.gather(state.history), n)
     count = int(np.asarray(h.count).max())
