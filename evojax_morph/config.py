@@ -154,9 +154,9 @@ def _paper_env() -> EnvConfig:
 # the critic stay the recipe's (2 updates of 32,768 per vector step: 256 samples per env step,
 # critics 1024-512-256): by XLA's cost analysis (CPU) the physics of the 5 x 4 template under
 # RK4 (425 MFLOP, 124 MB per control step of one env, a floor) is 60 % of a vector step's bytes
-# with that learner (229 GB against 350), 75 % with a 512-256 critic, so the smaller critic
-# would save at most a quarter of the step's traffic for a learner not measured to learn
-# (docs/td3.md, "The paper* presets' learner").
+# with that learner (229 GB against 350), 75 % with a 512-256 critic: the smaller critic would
+# save at most a quarter of the step's traffic, and on the Ant it learnt less per wall second
+# (docs/td3.md, "The presets against the paper").
 PAPER_ENVS = 256
 # Env steps per body in generation 0 (linear: x (generation + 1), the paper's schedule): 10
 # evaluations of 100 vector steps, so the last 3 that judge whether a body learned
