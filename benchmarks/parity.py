@@ -109,51 +109,18 @@ def _leaves(state) -> tuple[list[str], list]:
 
 
 def save_state(path: str, state, meta: dict) -> None:
-    """The whole TrainState as .npz, the replay cut to its filled rows (a 1e6 buffer holding
-    200k transitions saves 200k), PRNG keys as their raw data; written atomically."""
-    import jax
+    """The whole TrainState (the package's store.paused: the replay cut to its filled rows, PRNG
+    keys as their raw data), written atomically."""
+    from evojax_morph.store import paused
 
-    names, leaves = _leaves(jax.device_get(state))
-    filled = int(np.max(np.asarray(state.buffer.count)))
-    arrays = {}
-    for name, x in zip(names, leaves):
-        if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key):
-            name, x = name + "#key", jax.random.key_data(x)
-        elif name.startswith(".buffer.data"):
-            x = x[:, :filled]  # (P, N, ...): rows >= every body's count are unused
-        arrays[name] = np.asarray(x)
-    tmp = path + ".tmp.npz"
-    np.savez(tmp, __meta__=np.array(json.dumps(meta)), **arrays)
-    os.replace(tmp, path)
+    paused.save(path, state, meta)
 
 
 def load_state(path: str, fresh):
-    """(state, meta): ``fresh`` (a TrainState of the same config, from init) with every leaf
-    replaced by the saved one (the replay's saved rows written into its full-size buffer)."""
-    import jax
-    import jax.numpy as jnp
+    """(state, meta): ``fresh`` with every leaf replaced by the saved one (store.paused.load)."""
+    from evojax_morph.store import paused
 
-    def saved_as(a: np.ndarray, like) -> jax.Array:
-        # npz keeps bfloat16 (the fast recipe's replay) as raw 2-byte void: read it back as bfloat16
-        return jnp.asarray(a.view(like.dtype) if a.dtype.kind == "V" else a, dtype=like.dtype)
-
-    with np.load(path) as z:
-        meta = json.loads(str(z["__meta__"]))
-        names, leaves = _leaves(fresh)
-        out = []
-        for name, x in zip(names, leaves):
-            if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key):
-                out.append(jax.random.wrap_key_data(jnp.asarray(z[name + "#key"]), impl=jax.random.key_impl(x)))
-            elif name.startswith(".buffer.data"):
-                saved = saved_as(z[name], x)
-                out.append(x.at[:, : saved.shape[1]].set(saved))
-            else:
-                name = name if name in z or name not in SAVED_AS else SAVED_AS[name]
-                out.append(saved_as(z[name], x).reshape(x.shape))
-    # committed to the device as jit's outputs are: an uncommitted argument is another cache
-    # entry, so the first chunk after a resume would compile twice
-    state = jax.device_put(jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(fresh), out), jax.devices()[0])
-    return state, meta
+    return paused.load(path, fresh, SAVED_AS)
 
 
 def save_actors(path: str, state, meta: dict) -> None:

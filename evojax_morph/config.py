@@ -63,6 +63,11 @@ class Run:
                                   "leave it: one more compile in generation 1); first = every generation pads to "
                                   "generation 0's batch size (the padding's results dropped): one compile per "
                                   "template, more compute per generation once survivors are kept", choices=BATCH_MODES)
+    pause_state: bool = setting(True, "a generation stopped between its evaluation chunks (--max-wall, Ctrl-C) saves "
+                                      "its whole training state, the replay included, to gen_GGG/paused.npz, and "
+                                      "--resume continues it from there; false = a resumed run trains that "
+                                      "generation again from its start (the file can take GBs)",
+                                short="a stopped generation saves its training state for --resume to continue")
     seed: int = setting(0, "seed of the evolution and of every JAX key")
     devices: int = setting(0, "devices the population is sharded over, 0 = every visible device (shortcut "
                               "--devices; --resume may change it)", ge=0)
@@ -342,7 +347,7 @@ def choices() -> dict[str, tuple]:
 
 
 # What ``--resume`` may change: more (or fewer, not below the done) generations, and where it runs.
-RESUMABLE = ("run.generations", "run.devices")
+RESUMABLE = ("run.generations", "run.devices", "run.pause_state")
 
 
 def apply(cfg: RunConfig, flat_overrides: dict[str, Any]) -> RunConfig:

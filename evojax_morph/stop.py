@@ -73,7 +73,8 @@ class Budget:
         """Evaluation chunk ``chunk`` of ``chunks`` of the generation has ended; True: stop here
         (never after the last: the generation is written next)."""
         t = self.clock()
-        (self.openings if chunk == 1 else self.steady).append(t - self._last)
+        # a generation's first chunk in this job holds its compile, a resumed one's too (chunk > 1)
+        (self.openings if self.chunk == 0 else self.steady).append(t - self._last)
         self._last = t
         self.generation, self.chunk, self.chunks = generation, chunk, chunks
         if chunk >= chunks:

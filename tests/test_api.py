@@ -81,7 +81,7 @@ def test_the_pages_example_runs(tmp_path, monkeypatch, capsys):
     from evojax_morph.loop import evolution
     from evojax_morph.loop.cohort import Rows
 
-    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
+    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None, pause=None):
         n = len(cohort.trained)
         fitness = np.arange(n, dtype=np.float64)
         return Rows(fitness, fitness[:, None], np.full((n, 1), float(steps)), {"w": np.zeros((n, 3))}), None

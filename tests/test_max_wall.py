@@ -39,7 +39,7 @@ def stubbed(monkeypatch):
 
     clock, calls = Clock(), []
 
-    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
+    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None, pause=None):
         n, k = len(cohort.trained), max(1, -(-steps // trainer.cfg.eval_every))
         calls.append(n)
         seed = float(np.asarray(jax.random.key_data(key), np.uint64).sum() % 997)

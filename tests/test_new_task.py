@@ -42,7 +42,7 @@ def _stub_training(monkeypatch, seen):
     from evojax_morph.loop import evolution
     from evojax_morph.loop.cohort import Rows
 
-    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
+    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None, pause=None):
         seen.append(env.cfg.task)
         n, k = len(cohort.trained), max(1, steps // trainer.cfg.eval_every)
         curves = np.arange(n)[:, None] + np.arange(k)[None] / 10

@@ -151,7 +151,7 @@ def test_the_notebooks_own_run_is_what_train_run_takes(tmp_path, monkeypatch):
     from evojax_morph.store import rundir
     from evojax_morph.view import gl
 
-    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
+    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None, pause=None):
         n = len(cohort.trained)
         fitness = np.arange(n, dtype=np.float64)
         return Rows(fitness, fitness[:, None], np.full((n, 1), float(steps)), {"w": np.zeros((n, 3))}), None

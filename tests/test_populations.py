@@ -329,7 +329,7 @@ def _fake_training(monkeypatch, seen):
         buffer: tuple
         key: jax.Array
 
-    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
+    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None, pause=None):
         n, g = len(cohort.trained), len(seen)
         fresh = FakeState(agent={"actor": jnp.full((n, 3), -1.0), "opt": jnp.full((n, 2), -1.0)},
                           buffer=(jnp.full((n, 4), -1.0),), key=jax.random.split(jax.random.key(g), n))

@@ -21,7 +21,7 @@ import pytest
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "run_before_layers")
 
 
-def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
+def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None, pause=None):
     """The stub that wrote the data: every row a function of its genome and the generation's key."""
     import jax
 

@@ -323,7 +323,7 @@ def _stub_training(monkeypatch, seen):
         buffer: dict
         key: jax.Array
 
-    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
+    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None, pause=None):
         n, g, n_obs, n_act = len(cohort.trained), len(seen), env.observation_size, env.action_size
         state = FakeState(agent={"actor_params": {"params": {"mlp": {"hidden_0": {"kernel": jnp.full((n, n_obs, 3), g + 1.0)}}}}},
                           buffer={"obs": jnp.full((n, 2, n_obs), g + 1.0)}, key=jax.random.split(jax.random.key(g), n))

@@ -390,7 +390,7 @@ def test_only_process_0_writes_the_run_directory(tmp_path, monkeypatch, process)
     from evojax_morph.loop import evolution
     from evojax_morph.loop.cohort import Rows
 
-    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
+    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None, pause=None):
         n = len(cohort.trained)
         fitness = np.arange(n, dtype=np.float64)
         curves, curve_steps = np.zeros((n, 2)), np.tile([0.0, steps], (n, 1))
@@ -428,7 +428,7 @@ def test_continue_mode_resume_reloads_the_carried_rows(tmp_path, monkeypatch):
 
     seen = []
 
-    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
+    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None, pause=None):
         n = len(cohort.trained)
         g = len(seen)
         state = FakeState(agent={"w": jnp.full((n, 2), float(g)) + jnp.arange(n)[:, None]},
@@ -486,7 +486,7 @@ def _stub_training(monkeypatch, calls, stop_at=None):
     from evojax_morph.loop import evolution
     from evojax_morph.loop.cohort import Rows
 
-    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
+    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None, pause=None):
         n, gen = len(cohort.trained), len(calls)
         calls.append([G.to_dict(cohort.genomes[i]) for i in cohort.trained])
         k = max(1, steps // 200)
@@ -905,7 +905,7 @@ def test_run_fitness_reaches_the_learner_fitness_csv_and_the_log(tmp_path, monke
     from evojax_morph.td3 import fitness as F
     from evojax_morph.loop.cohort import Rows
 
-    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None):
+    def fake_cohort(trainer, env, cohort, steps, key, progress=None, carried=None, pause=None):
         n, k = len(cohort.trained), steps // 200 + 1
         at = np.tile(200.0 * np.arange(k), (n, 1))
         curves = -np.arange(k)[None] - np.arange(n)[:, None] - 0.0

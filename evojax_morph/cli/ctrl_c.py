@@ -37,7 +37,8 @@ class CtrlC(StopRequest):
 
     Leaving without writing is always safe: the checkpoint is replaced atomically, and a
     generation directory counts as complete only once its ``fitness.csv`` (written last) is
-    there, so an interrupted generation is trained again on ``--resume``.
+    there, so an interrupted generation is continued on ``--resume`` from its paused state
+    (``gen_GGG/paused.npz``, saved after the last chunk that ended) or trained again without one.
 
     With a budget, a watchdog thread also ends the process once the budget is spent without
     the run having stopped (a chunk or a compile longer than estimated): as the grace period

@@ -22,14 +22,17 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import hashlib
+import json
 import os
 import time
+from typing import Callable
 
 import jax
 import numpy as np
 
 from evojax_morph import config as C
-from evojax_morph import errors
+from evojax_morph import errors, fields
 from evojax_morph.body import genome as G
 from evojax_morph.body import template
 from evojax_morph.evolve.diversity import diversity
@@ -38,7 +41,7 @@ from evojax_morph.loop import progress, survivors
 from evojax_morph.loop.cohort import Cohort, Rows
 from evojax_morph.stop import Interrupted, StopRequest
 from evojax_morph.sim.env import make_env
-from evojax_morph.store import checkpoint, rundir, lock, metrics, run_config
+from evojax_morph.store import checkpoint, rundir, lock, metrics, paused, run_config
 from evojax_morph.store.generation import (OBS_MEAN, OBS_STD, GenerationRecord, SoFar, load_template, remove_so_far,
                                            write_generation, write_so_far)
 from evojax_morph.store.summary import summarize
@@ -48,9 +51,9 @@ from evojax_morph.td3 import rows as state_rows
 
 def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop: StopRequest | None = None) -> int:
     """Run (or resume) the evolution in ``run_dir``. Returns 0, or 130 once ``stop`` was
-    requested (Ctrl-C, or its wall-time budget: ``stop.by_budget``): the generation being
-    trained is dropped (nothing of it is written) and the checkpoint stays at the last
-    completed one. A resumed run that is complete returns 0 at
+    requested (Ctrl-C, or its wall-time budget: ``stop.by_budget``): the checkpoint stays at the
+    last completed generation, and the one being trained keeps its training state
+    (``gen_GGG/paused.npz``, ``run.pause_state``) for a resume to continue it. A resumed run that is complete returns 0 at
     once and writes nothing; otherwise a resume writes ``cfg`` into config.json when it
     changed (``--resume`` may change ``C.RESUMABLE`` fields). Another run on ``run_dir``
     is refused (rundir.RunDirError)."""
@@ -182,10 +185,54 @@ def _train(session: _Session, trainer, env, cohort, generation: int, carried):
             raise Interrupted
 
     key = jax.random.fold_in(jax.random.key(cfg.run.seed), generation)
-    return train_cohort(trainer, env, cohort, steps, key, progress, carried)
+    return train_cohort(trainer, env, cohort, steps, key, progress, carried, pause=_pause(session, cohort, generation))
 
 
-def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=None):
+@dataclasses.dataclass(frozen=True)
+class Pause:
+    """Where a generation stopped between its chunks keeps its whole training state
+    (``gen_GGG/paused.npz``, store/paused.py), and ``match``: a digest of what a later process
+    must train the same to continue from it (the bodies, the template, the settings)."""
+
+    path: str
+    match: str
+    say: Callable[[str], None]
+
+
+def _pause(session: _Session, cohort, generation: int) -> Pause | None:
+    """The generation's Pause, or None: not this process's to write (``run_dir`` empty), off
+    (``run.pause_state``), or a multi-host run (each host holds only its shards)."""
+    cfg = session.cfg
+    if not session.run_dir or not cfg.run.pause_state or jax.process_count() > 1:
+        return None
+    what = {"generation": generation, "template": str(cohort.layout.spec), "roles": cohort.roles,
+            "genomes": [G.dumps(g) for g in cohort.genomes], "trained": list(cohort.trained),
+            "steps": cfg.run.steps(generation), "seed": cfg.run.seed,
+            "td3": fields.to_dict(cfg.td3), "env": fields.to_dict(cfg.env)}
+    digest = hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()
+    return Pause(rundir.paused_path(session.run_dir, generation), digest, session.report.print)
+
+
+def _continue_paused(pause: Pause | None, state):
+    """(state, chunks done): the paused state where ``pause``'s file matches, else (state, 0)."""
+    if pause is None or not os.path.exists(pause.path):
+        return state, 0
+    if paused.read_meta(pause.path).get("match") != pause.match:
+        pause.say(f"{pause.path}: trained with other bodies or settings; the generation starts over")
+        return state, 0
+    state, meta = paused.load(pause.path, state)
+    pause.say(f"continuing the generation after its chunk {meta['chunks']} ({pause.path})")
+    return state, int(meta["chunks"])
+
+
+def _keep_paused(pause: Pause | None, state, chunks: int) -> None:
+    if pause is not None:
+        pause.say(f"saving the generation's training state after chunk {chunks}, for --resume ...")
+        size = paused.save(pause.path, state, {"match": pause.match, "chunks": chunks})
+        pause.say(f"saved {pause.path} ({size / 1e9:.2f} GB)")
+
+
+def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=None, pause: Pause | None = None):
     """Train the cohort's trained rows at once, ``steps`` env steps each.
 
     ``carried`` (survivors.Continue): rows that start from the training state they ended the
@@ -193,7 +240,8 @@ def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=N
     ``progress(evals, env_steps, fitness, ended=(curves, env_steps, train_curves))`` is called
     after each evaluation chunk, ``ended`` every evaluation that has ended ((n, k) each, fitness
     and training returns, NaN past a row's). Returns (cohort.Rows of the trained rows, in
-    ``cohort.trained`` order; the TrainState)."""
+    ``cohort.trained`` order; the TrainState). ``pause``: a stop raised by ``progress`` first
+    saves the state there, and a matching state saved there is continued from."""
     bodies = sharding.place_bodies(trainer, cohort.bodies(env.obs_mask, env.healthy_range))
     state = trainer.init(cohort.keys(key), bodies)
     if callable(carried):
@@ -204,10 +252,16 @@ def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=N
             train, fit = trainer.evaluate_both(state, bodies)
             state = state_rows.redo_first_eval(state, list(carried), fit, train)
     n = len(cohort.trained)
-    for e in range(max(1, -(-steps // trainer.cfg.eval_every))):
+    state, done = _continue_paused(pause, state)
+    for e in range(done, max(1, -(-steps // trainer.cfg.eval_every))):
         state, m = trainer.step(state, bodies)
         if progress is not None:
-            progress(e + 1, int(np.asarray(m["env_steps"]).max()), np.asarray(m["fitness"])[:n], ended=_ended(state, n))
+            try:
+                progress(e + 1, int(np.asarray(m["env_steps"]).max()), np.asarray(m["fitness"])[:n],
+                         ended=_ended(state, n))
+            except Interrupted:
+                _keep_paused(pause, state, e + 1)
+                raise
     state = trainer.finish(state, bodies)  # eval_lanes: the last evaluations end here
     h = sharding.unpad(sharding.gather(state.history), n)
     count = int(np.asarray(h.count).max())
@@ -290,6 +344,7 @@ def _write_generation(run_dir, record: GenerationRecord, cfg: C.RunConfig, wall:
     """gen_GGG/, its metrics.csv row and the run's figures (skipped, said, without matplotlib)."""
     write_generation(run_dir, record, cfg.env.physics)
     remove_so_far(run_dir, record.generation)  # the generation's curves.csv holds it all now
+    rundir.remove_paused(run_dir, record.generation)
     s = summarize(record.fitness, record.roles)
     metrics.write_metrics(run_dir, record.generation, s.best, s.mean, s.ant, wall, cfg.run.steps(record.generation),
                           spread)

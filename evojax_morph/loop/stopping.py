@@ -12,7 +12,7 @@ import os
 
 from evojax_morph.errors import EXIT_BUDGET, EXIT_TOO_LONG
 from evojax_morph.stop import Budget, advised, writes_run_dir
-from evojax_morph.store import checkpoint, max_wall, rundir
+from evojax_morph.store import checkpoint, max_wall, paused, rundir
 
 
 NOTHING = "nothing of the run was saved"
@@ -28,12 +28,31 @@ def saved(run_dir: str, generations: int) -> str:
     return f"{done}/{generations} generations are saved" if done else "no generation was completed yet"
 
 
+def paused_chunks(run_dir: str) -> int:
+    """The evaluation chunks of the generation in progress that its saved training state holds
+    (``gen_GGG/paused.npz``, which ``--resume`` continues from), 0 where there is none."""
+    if not os.path.isfile(rundir.run_file(run_dir, rundir.CHECKPOINT)):
+        return 0
+    path = os.path.join(rundir.gen_dir(run_dir, checkpoint.completed(run_dir)), rundir.PAUSED)
+    try:
+        return int(paused.read_meta(path).get("chunks", 0)) if os.path.isfile(path) else 0
+    except (OSError, ValueError, KeyError):  # a damaged file: the generation starts over
+        return 0
+
+
+def _continues(run_dir: str) -> str:
+    k = paused_chunks(run_dir)
+    return f" (generation {checkpoint.completed(run_dir)} continues after its chunk {k})" if k else ""
+
+
 def stopped_line(run_dir: str, generations: int, why: str, hint: str) -> str:
     """``WHY: WHAT WAS SAVED; HINT``, the one line of a run that ended early; ``hint`` (the command
     that continues it) is left out when nothing was saved, as ``--resume`` would refuse the directory."""
     what = saved(run_dir, generations)
     if what == NOTHING:
         return f"{why}: {what}"
+    if paused_chunks(run_dir):
+        return f"{why}: {what}; {hint}{_continues(run_dir)}"
     return f"{why}: {what}; {hint}" + (" (it starts generation 0 again)" if "no generation" in what else "")
 
 
@@ -66,14 +85,17 @@ def budget_reached(run_dir: str, budget: Budget, total, hint, in_chunk: bool = F
     est, worst = budget.generation_s(), budget.fitting_s()
     fits = advised(worst) if worst is not None and (worst > seconds or budget.completed == 0) else None
     fits = fits if fits is None or fits > seconds else advised(seconds)  # never the same or a smaller one
-    last = max_wall.read(run_dir)
-    again = last is not None and last["generation"] == done and last.get("max_wall_s", 0) >= seconds
+    last, kept_chunks = max_wall.read(run_dir), paused_chunks(run_dir)
+    # a job that saved the generation's state further than the last one got is progress, not a strike
+    progressed = kept_chunks > (last or {}).get("chunks_kept", 0)
+    again = (last is not None and last["generation"] == done and last.get("max_wall_s", 0) >= seconds
+             and not progressed)
     strikes = last["strikes"] + 1 if again else 1
     if writes_run_dir() and os.path.isfile(rundir.run_file(run_dir, rundir.CHECKPOINT)):
         max_wall.write(run_dir, {
             "generation": done, "max_wall_s": seconds, "strikes": strikes,
             "generation_s": est, "fits_max_wall_s": fits, "chunks_done": budget.chunk, "chunks": budget.chunks,
-            "used_s": round(used, 3)})
+            "chunks_kept": kept_chunks, "used_s": round(used, 3)})
     if strikes >= 2:
         return EXIT_TOO_LONG, (f"error: {gen} cannot finish within --max-wall {seconds:g} s: {strikes} jobs in a row "
                                f"stopped in it{_needs(est)}; {kept}; give "
@@ -84,6 +106,10 @@ def budget_reached(run_dir: str, budget: Budget, total, hint, in_chunk: bool = F
     else:
         where = f"after {budget.chunk} of its {budget.chunks} evaluation chunks"
     note, advice = "", hint(seconds)
+    if kept_chunks:  # its state is saved: the next job continues it, whatever its length
+        return EXIT_BUDGET, (f"budget reached (--max-wall {seconds:g} s, {used:.0f} s used): {kept}; {gen} stopped "
+                             f"{where}, its training state saved: {hint(seconds)} continues it after chunk "
+                             f"{kept_chunks}")
     if budget.completed == 0 and (est is None or est > seconds):
         note = (f"; it needs {'more than' if est is None else 'about'} {max(est or 0, used):.0f} s in one job, "
                 f"more than the budget, so a job no faster than this one never finishes it")

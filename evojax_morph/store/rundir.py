@@ -43,6 +43,9 @@ individual, both as written by :func:`gen_dir` / :func:`ind_name`)::
                                   evaluation chunk, so that a generation stopped before its end (--max-wall,
                                   Ctrl-C) still tells how its bodies were learning (the report's verdict);
                                   removed once the generation is written
+    RUN/gen_GGG/paused.npz        a generation stopped between its chunks: its whole training state (store/paused.py:
+                                  agents, the filled replay, env states, evaluations, keys), which --resume continues
+                                  from when its bodies and settings match (run.pause_state); removed once written
 
 Every file is written by ``files.atomic_write``, so a reader, a crash or a full disk leaves
 the old file or the new one, never a part of one; ``fitness.csv`` is written last, so a
@@ -74,6 +77,7 @@ TEMPLATE = "template.json"
 ACTORS = "actors.npz"
 FITNESS_CURVES = "fitness_curves.png"
 SO_FAR = "so_far.csv"
+PAUSED = "paused.npz"
 ROLE_EVOLVED = "evolved"
 ROLE_ANT = "baseline:ant"
 
@@ -91,6 +95,18 @@ class RunDirError(Exception):
 
 def gen_dir(run_dir: str | os.PathLike, gen: int) -> str:
     return os.path.join(os.fspath(run_dir), f"gen_{gen:03d}")
+
+
+def paused_path(run_dir: str | os.PathLike, gen: int) -> str:
+    """``gen_GGG/paused.npz`` (its folder made): where a generation stopped between chunks keeps its state."""
+    os.makedirs(gen_dir(run_dir, gen), exist_ok=True)
+    return os.path.join(gen_dir(run_dir, gen), PAUSED)
+
+
+def remove_paused(run_dir: str | os.PathLike, gen: int) -> None:
+    path = os.path.join(gen_dir(run_dir, gen), PAUSED)
+    if os.path.exists(path):
+        os.remove(path)
 
 
 def ind_name(ind: int) -> str:
