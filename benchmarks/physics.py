@@ -9,7 +9,8 @@ every physics preset (``--physics``), two populations are timed at the same tota
 
 The template is the full capacity's (6 x 4, every part) unless ``--template fit``: the one
 fitted to the mixed population and the Ant (``evojax_morph.body.template.fit``, what a run of
-that population trains in).
+that population trains in, its slot pattern included); ``--template kinds``: that template
+as it was before slot patterns (both joint kinds in every slot, the unused one held).
 
 Per row: compile time of the jitted ``vmap_reset`` and ``vmap_step`` (trace + XLA compile,
 reported separately), then the steady state: a jitted ``lax.scan`` of K env steps
@@ -65,7 +66,8 @@ def make_env(physics: mjcf.Physics, contact_forces: bool, template: str, pop: in
     cfg = EnvConfig(physics=physics, contact_forces=contact_forces)
     if template == "full":
         return MorphEnv(cfg)
-    return MorphEnv(cfg, T.fit(mixed_genomes(pop, seed) + [G.ant()], cfg.capacity))
+    spec = T.fit(mixed_genomes(pop, seed) + [G.ant()], cfg.capacity)
+    return MorphEnv(cfg, spec if template == "fit" else dataclasses.replace(spec, pattern=None))
 
 
 def ant_bodies(env: MorphEnv, pop: int):
@@ -311,8 +313,9 @@ def main(argv=None) -> int:
     ap.add_argument("--plain-ant", action="store_true",
                     help="also time bare physics of the mixed padded population vs the Ant's own unpadded MJCF")
     ap.add_argument("--plain-only", action="store_true", help="only the --plain-ant comparison")
-    ap.add_argument("--template", choices=["full", "fit"], default="full",
-                    help="the padded template: the full capacity's (default), or fitted to the mixed population + Ant")
+    ap.add_argument("--template", choices=["full", "fit", "kinds"], default="full",
+                    help="the padded template: the full capacity's (default), or fitted to the mixed population + Ant "
+                         "(kinds: fitted as before slot patterns, both joint kinds in every slot)")
     ap.add_argument("--dry-run", action="store_true", help="list the configurations and sizes, run nothing")
     ap.add_argument("--json", metavar="OUT", help="write the rows (and run metadata) as JSON")
     try:

@@ -15,6 +15,25 @@ carries: contacts x cone rows + limits).
 The last column is the 6 x 4 template's FLOPs over the row's: how much cheaper a
 step gets if the template is fitted to that size.
 
+``--cohort PRESET`` prices one step of the preset's first cohort (its population and the Ant
+baseline) against the plain Ant measured in the same run, per env and physics step, with
+the ratios over the Ant's FLOPs and bytes:
+
+    python benchmarks/template_cost.py --cohort paper --json cost.json
+    python benchmarks/template_cost.py --cohort paper --each --lowered   # fast: no XLA compile
+
+rows: the plain Ant (its own MJCF); the cohort's fitted template as it was before slot
+patterns (every slot a hinge and a ball, the unused one held by limits); the fitted
+template of today (``template.fit``: per slot only the joint kinds some body uses there, the
+slots no body uses left out); with ``--each``, every body in the template fitted to it alone
+(its own model: what the cohort would cost as one program per body), the mean over the
+bodies (sizes: the largest). ``--programs K ...``: the cohort split into K groups of similar bodies, one
+program (template) each (``partition``: greedy, by a FLOP estimate from the template's nv and
+constraint rows), the mean over the bodies of their group's step. ``--lowered`` reads the
+cost of the HLO before XLA's passes
+(seconds instead of a minute a template; FLOPs about 0.8 x the compiled ones, bytes not
+comparable): for quick comparisons only.
+
 ``--population PRESET ...`` prices what a run of that preset trains in: the preset's initial
 population (drawn with its seed, as ``train`` draws it), the Ant baseline included, in its
 fitted template (``evojax_morph.body.template.fit``: largest leg and segment counts, only the joint
@@ -27,6 +46,7 @@ random fitness (the preset's seed): how often a run's template grows, i.e. recom
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import statistics
 import sys
@@ -53,12 +73,21 @@ def _capacity(text: str) -> G.Capacity:
         raise argparse.ArgumentTypeError(f"--capacity: expected LEGSxSEGMENTS like 6x4, got {text!r}") from None
 
 
-def step_cost(mj_model, repeats: int = 0) -> dict:
+def step_cost(mj_model, repeats: int = 0, lowered: bool = False) -> dict:
     """Sizes of ``mj_model`` in MJX and XLA's cost of one compiled mjx.step of one env; with
-    ``repeats``, also that compiled step timed (median of ``repeats`` calls from the same state)."""
+    ``repeats``, also that compiled step timed (median of ``repeats`` calls from the same state);
+    ``lowered``: the cost of the HLO before XLA's passes, nothing compiled."""
     m = mjx.put_model(mj_model)
-    d = jax.jit(mjx.forward)(m, mjx.make_data(m))
-    compiled = jax.jit(mjx.step).lower(m, d).compile()
+    # the cost depends on shapes only; a forward first is for the timed calls' state
+    d = jax.jit(mjx.forward)(m, mjx.make_data(m)) if repeats else mjx.make_data(m)
+    low = jax.jit(mjx.step).lower(m, d)
+    if lowered:
+        ca = low.cost_analysis()
+        impl = d._impl
+        return {"nv": int(mj_model.nv), "nu": int(mj_model.nu), "ncon": int(impl.contact.dist.shape[0]),
+                "nefc": int(impl.efc_J.shape[0]), "flops": float(ca["flops"]),
+                "bytes": float(ca.get("bytes accessed", float("nan"))), "hlo_instructions": 0}
+    compiled = low.compile()
     timed = {}
     if repeats:
         jax.block_until_ready(compiled(m, d))
@@ -133,6 +162,111 @@ def populations(names: list[str], generations: int, physics, repeats: int = 0) -
     return rows
 
 
+def cohort_rows(name: str, each: bool, lowered: bool) -> list[dict]:
+    """The plain Ant, then the preset's first cohort in its fitted template before and after
+    slot patterns, then (``each``) the mean over its bodies, each in its own fitted template."""
+    cfg, genomes, *_ = cohort(name)
+    physics, cap = EnvConfig().physics, cfg.env.capacity
+    fitted = T.fit(genomes, cap)
+    print(f"{name}: {len(genomes)} bodies (seed {cfg.run.seed}, the Ant included); fitted template {fitted}")
+    cost = lambda g, spec: step_cost(mjcf.compile_model(g, physics, spec), lowered=lowered)  # noqa: E731
+    rows = [{"model": "plain Ant (own MJCF)", **step_cost(mjcf.compile_model(G.ant(), physics), lowered=lowered)},
+            {"model": f"{name} before patterns", "template": str(dataclasses.replace(fitted, pattern=None)),
+             **cost(genomes[0], dataclasses.replace(fitted, pattern=None))},
+            {"model": f"{name} slot pattern", "template": str(fitted), **cost(genomes[0], fitted)}]
+    if each:
+        own = [cost(g, T.fit([g], cap)) for g in genomes]
+        mean = {k: (max if k in ("nv", "nu", "ncon", "nefc") else statistics.mean)(r[k] for r in own) for k in own[0]}
+        rows.append({"model": f"{name} each its own", "template": "one per body", **mean,
+                     "bodies": [{"template": str(T.fit([g], cap)), **r} for g, r in zip(genomes, own)]})
+    return rows
+
+
+def _sizes(spec: T.TemplateSpec, genome: G.Genome, physics) -> tuple[int, int]:
+    """(nv, nefc) of a template in MJX (no program compiled)."""
+    if (spec, physics) not in _SIZES:
+        m = mjcf.compile_model(genome, physics, spec)
+        _SIZES[spec, physics] = (int(m.nv), int(mjx.make_data(mjx.put_model(m))._impl.efc_J.shape[0]))
+    return _SIZES[spec, physics]
+
+
+_SIZES: dict = {}
+
+
+def proxy(nv: int, nefc: int) -> float:
+    """A step's FLOPs from its sizes: Newton's nv x nv Hessian over the constraint rows and a
+    per-row term (fitted to this script's --lowered rows of 2026-12-24: the Ant, the paper
+    cohort's 5 x 4 before and after patterns and its bodies alone, within 15 %)."""
+    return nefc * (13.4 * nv * nv + 4600.0)
+
+
+def partition(genomes: list[G.Genome], k: int, capacity: G.Capacity, physics) -> list[list[int]]:
+    """The cohort in ``k`` groups, one program each: greedy merging of the pair of groups whose
+    fitted template adds the least to the sum over bodies of ``proxy`` (a group's bodies all
+    pay its template's step). Indices into ``genomes``."""
+    groups = [[i] for i in range(len(genomes))]
+
+    def cost(group):
+        spec = T.fit([genomes[i] for i in group], capacity)
+        return len(group) * proxy(*_sizes(spec, genomes[group[0]], physics))
+
+    costs = [cost(g) for g in groups]
+    while len(groups) > k:
+        best = None
+        for a in range(len(groups)):
+            for b in range(a + 1, len(groups)):
+                merged = cost(groups[a] + groups[b])
+                delta = merged - costs[a] - costs[b]
+                if best is None or delta < best[0]:
+                    best = (delta, a, b, merged)
+        _, a, b, merged = best
+        groups[a], costs[a] = groups[a] + groups[b], merged
+        del groups[b], costs[b]
+    return groups
+
+
+def program_rows(name: str, ks: list[int], lowered: bool) -> list[dict]:
+    """The preset's first cohort split into k programs (:func:`partition`), per k: the FLOPs and
+    bytes of a body's env step averaged over the bodies, each in its group's template."""
+    cfg, genomes, *_ = cohort(name)
+    physics, cap = EnvConfig().physics, cfg.env.capacity
+    rows = []
+    for k in ks:
+        groups = partition(genomes, k, cap, physics)
+        parts = []
+        for group in groups:
+            spec = T.fit([genomes[i] for i in group], cap)
+            parts.append((len(group), spec, step_cost(mjcf.compile_model(genomes[group[0]], physics, spec),
+                                                      lowered=lowered)))
+        n = len(genomes)
+        mean = {key: sum(w * c[key] for w, _, c in parts) / n for key in ("flops", "bytes", "hlo_instructions")}
+        big = {key: max(c[key] for _, _, c in parts) for key in ("nv", "nu", "ncon", "nefc")}
+        rows.append({"model": f"{name} in {len(groups)} programs", "template": "; ".join(str(s) for _, s, _ in parts),
+                     "groups": groups, **big, **mean})
+        print(f"  {len(groups)} programs: " + "; ".join(f"{len(g)} bodies in {s.legs}x{s.segments} (nv {c['nv']})"
+                                                      for g, (_, s, c) in zip(groups, parts)), flush=True)
+    return rows
+
+
+def _cohort_table(rows: list[dict], lowered: bool, json_path: str | None) -> int:
+    ant = rows[0]
+    print(f"device: {jax.devices()[0].device_kind}  jax {jax.__version__}  physics: {EnvConfig().physics}")
+    h = (f"{'model':<28} {'nv':>4} {'nu':>4} {'ncon':>5} {'nefc':>5} {'MFLOP':>8} {'MB':>7} {'hlo':>6} "
+         f"{'FLOPs/Ant':>10} {'bytes/Ant':>10}")
+    print(h)
+    print("-" * len(h))
+    for r in rows:
+        print(f"{r['model']:<28} {r['nv']:>4} {r['nu']:>4} {r['ncon']:>5} {r['nefc']:>5} {r['flops'] / 1e6:>8.3f} "
+              f"{r['bytes'] / 1e6:>7.3f} {r['hlo_instructions']:>6.0f} {r['flops'] / ant['flops']:>10.2f} "
+              f"{r['bytes'] / ant['bytes']:>10.2f}")
+    print("(one mjx.step of one env, XLA cost analysis" + (" of the HLO before XLA's passes" if lowered else "")
+          + "; each its own: the mean over the bodies, sizes the largest)")
+    if json_path:
+        with open(json_path, "w") as f:
+            json.dump({"lowered": lowered, "physics": str(EnvConfig().physics), "rows": rows}, f, indent=1)
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--capacity", type=_capacity, nargs="+",
@@ -146,7 +280,22 @@ def main(argv=None) -> int:
     ap.add_argument("--time", type=int, default=0, metavar="N",
                     help="also time each compiled one-env step: median of N calls (a CPU latency figure)")
     ap.add_argument("--json", metavar="OUT", help="write the rows as JSON")
+    ap.add_argument("--cohort", choices=sorted(C.PRESETS), metavar="PRESET",
+                    help="instead, price the preset's first cohort against the plain Ant (module docstring)")
+    ap.add_argument("--each", action="store_true", help="with --cohort: also every body in its own template")
+    ap.add_argument("--programs", type=int, nargs="+", metavar="K", default=[],
+                    help="with --cohort: also the cohort split into K programs of similar bodies (greedy, by "
+                         "template size), the mean over its bodies")
+    ap.add_argument("--lowered", action="store_true",
+                    help="with --cohort: the cost of the HLO before XLA's passes (no compile; quick comparisons)")
     args = ap.parse_args(argv)
+    if (args.each or args.lowered or args.programs) and not args.cohort:
+        ap.error("--each, --programs and --lowered go with --cohort")
+    if any(k < 1 for k in args.programs):
+        ap.error("--programs: counts must be >= 1")
+    if args.cohort:
+        rows = cohort_rows(args.cohort, args.each, args.lowered) + program_rows(args.cohort, args.programs, args.lowered)
+        return _cohort_table(rows, args.lowered, args.json)
     physics = EnvConfig().physics
     if args.population:
         rows = populations(args.population, args.generations, physics, args.time)

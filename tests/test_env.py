@@ -245,10 +245,17 @@ def fidelity():
     full, gaps = _batch_vs_cpu(cfg, genomes, actions)
     fitted = [genomes[i] for i in FITTED]
     spec = template.fit(fitted, cfg.capacity)
-    assert spec == template.TemplateSpec(4, 2, hinge=True, ball=False, sphere=True, capsule=False)
+    assert spec == template.TemplateSpec(4, 2, hinge=True, ball=False, sphere=True, capsule=False,
+                                       pattern=("hh", "hh", "hh", "hh"))
     to_full = remap.Remap.between(cfg, spec, template.TemplateSpec.full(cfg.capacity))
     fit_torso, fit_gaps = _batch_vs_cpu(cfg, fitted, actions[:, FITTED][..., to_full.act], spec)
-    return {"gaps": gaps, "full": full, "fitted_gaps": fit_gaps, "fitted": fit_torso}
+    # every genome in the template fitted to all of them: one joint kind in the slots only
+    # one kind of body uses, none in the slots no body uses
+    mixed = template.fit(genomes, cfg.capacity)
+    to_full = remap.Remap.between(cfg, mixed, template.TemplateSpec.full(cfg.capacity))
+    _, mixed_gaps = _batch_vs_cpu(cfg, genomes, actions[..., to_full.act], mixed)
+    return {"gaps": gaps, "full": full, "fitted_gaps": fit_gaps, "fitted": fit_torso, "mixed_gaps": mixed_gaps,
+            "mixed_spec": mixed}
 
 
 def test_fidelity_against_cpu_mujoco(fidelity):
@@ -261,6 +268,16 @@ def test_fidelity_against_cpu_mujoco(fidelity):
           np.round(fitted_mm, 4).tolist())
     assert np.all(gaps_mm < 1.0), f"torso gap (mm) within 0.5 s: {gaps_mm}"
     assert np.all(fitted_mm < 1.0), f"fitted template: torso gap (mm) within 0.5 s: {fitted_mm}"
+
+
+def test_fidelity_in_the_template_fitted_to_the_mixed_population(fidelity):
+    """The same genomes in the template fitted to them (its slot pattern: per slot only the
+    joint kinds some genome uses there, unused slots left out): each follows its own MJCF
+    within 1 mm over 0.5 s."""
+    mixed_mm = fidelity["mixed_gaps"] * 1000
+    print("torso gap (mm) at most, 0.5 s, template", fidelity["mixed_spec"], np.round(mixed_mm, 4).tolist())
+    assert "-" in "".join(fidelity["mixed_spec"].pattern) and "h" in "".join(fidelity["mixed_spec"].pattern)
+    assert np.all(mixed_mm < 1.0), f"torso gap (mm) within 0.5 s: {mixed_mm}"
 
 
 def test_a_fitted_template_steps_a_body_as_the_full_one(fidelity):

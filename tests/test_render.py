@@ -194,7 +194,8 @@ def test_a_generation_trained_in_a_fitted_template_replays_in_its_layout(gl, run
         G.Segment(0.2, 0.05, "hinge", (0.0, 0.0, 1.0), (-30.0, 30.0)),)) for sx in (1, -1)))
     genomes = [G.ant(), hinges]
     spec = template.fit(genomes, CAP)
-    assert spec == template.TemplateSpec(4, 2, hinge=True, ball=False, sphere=True, capsule=False)
+    assert spec == template.TemplateSpec(4, 2, hinge=True, ball=False, sphere=True, capsule=False,
+                                       pattern=("hh", "hh", "hh", "hh"))
     d = str(tmp_path / "fitted")
     run_config.write_config(d, {"env": ENV, "td3": TD3, "evolve": {}, "run": {"seed": 0}})
     lineage = [{"index": 0, "parents": [], "ops": []}, {"index": 1, "parents": [], "ops": ["init"]}]

@@ -92,7 +92,8 @@ def test_a_checkpoint_without_a_template_means_the_full_capacity_template(tmp_pa
     cap = C.preset("smoke").env.capacity
     checkpoint.save(tmp_path, _state())
     data = json.loads((tmp_path / "checkpoint.json").read_text())
-    assert data["template"] == {"legs": 4, "segments": 3, "hinge": True, "ball": True, "sphere": True, "capsule": True}
+    assert data["template"] == {"legs": 4, "segments": 3, "hinge": True, "ball": True, "sphere": True, "capsule": True,
+                                "pattern": list(_state().template.pattern)}
     del data["template"]
     (tmp_path / "checkpoint.json").write_text(json.dumps(data))
     assert checkpoint.load(tmp_path, cap).template == template.TemplateSpec.full(cap)

@@ -165,13 +165,14 @@ def test_a_row_drops_missing_evaluations():
 def test_survivors_continue_training(smoke_run, tmp_path):
     """--run.survivors continue, a whole smoke run on the command line: a survivor's first
     evaluation of generation 1 is its carried agent's (equal to its last of generation 0);
-    children start afresh. It asks for the session's smoke run only to come after it: its
-    programs are the smoke run's (same shapes), read back from the XLA cache instead of
-    compiled again."""
+    children start afresh. In the capacity's template (``run.template full``: the smoke
+    cohort's fitted one grows its slot pattern from generation 0 to 1, and a grown slot's
+    held joint moves a body by a fraction of a millimetre, enough to change a return)."""
     run_dir = str(tmp_path / "continue")
-    # 200 steps (one evaluation chunk after the t = 0 one) instead of 600: the same programs
+    # 200 steps (one evaluation chunk after the t = 0 one) instead of 600
     out = subprocess.run([sys.executable, "-m", "evojax_morph.train", "--preset", "smoke", "--run-dir", run_dir,
-                          "--run.survivors", "continue", "--run.steps_per_generation", "200"],
+                          "--run.survivors", "continue", "--run.steps_per_generation", "200",
+                          "--run.template", "full"],
                          cwd=ROOT, env={**os.environ, "PYTHONUNBUFFERED": "1"}, capture_output=True, text=True,
                          timeout=1500)
     assert out.returncode == 0, out.stderr[-3000:]

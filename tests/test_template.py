@@ -32,8 +32,10 @@ ANT, CAPSULE_MIXED, SPHERE_HINGES, BALL_ONLY = G.examples()
 SIX_LEGS = G.examples_many_legs()[1]
 
 
-def _spec(legs, segments, joints="hinge+ball", shapes="sphere+capsule"):
-    return TemplateSpec(legs, segments, "hinge" in joints, "ball" in joints, "sphere" in shapes, "capsule" in shapes)
+def _spec(legs, segments, joints="hinge+ball", shapes="sphere+capsule", pattern=None):
+    """A template; ``pattern`` "xxb/hh-/...": its joint kinds per slot (None: every slot every kind)."""
+    return TemplateSpec(legs, segments, "hinge" in joints, "ball" in joints, "sphere" in shapes, "capsule" in shapes,
+                        None if pattern is None else tuple(pattern.split("/")))
 
 
 # ---------------------------------------------------------------------------------------
@@ -46,12 +48,12 @@ def test_sizes_are_every_count_to_the_default_capacity_then_even():
 
 
 def test_fit_takes_the_largest_counts_and_only_the_parts_in_use():
-    assert fit([ANT], CAP) == _spec(4, 2, "hinge", "sphere")
-    assert fit([BALL_ONLY], CAP) == _spec(2, 3, "ball", "sphere")  # 1 leg raised to 2
-    assert fit([CAPSULE_MIXED], CAP) == _spec(3, 2, "hinge+ball", "capsule")
-    assert fit([ANT, BALL_ONLY], CAP) == _spec(4, 3, "hinge+ball", "sphere")
-    assert fit(G.examples() + [SIX_LEGS], CAP) == _spec(6, 3)
-    assert needs([BALL_ONLY]) == _spec(1, 3, "ball", "sphere")  # no rounding
+    assert fit([ANT], CAP) == _spec(4, 2, "hinge", "sphere", "hh/hh/hh/hh")
+    assert fit([BALL_ONLY], CAP) == _spec(2, 3, "ball", "sphere", "bbb/---")  # 1 leg raised to 2, an empty one
+    assert fit([CAPSULE_MIXED], CAP) == _spec(3, 2, "hinge+ball", "capsule", "bh/b-/hb")
+    assert fit([ANT, BALL_ONLY], CAP) == _spec(4, 3, "hinge+ball", "sphere", "xxb/hh-/hh-/hh-")
+    assert fit(G.examples() + [SIX_LEGS], CAP) == _spec(6, 3, pattern="xxb/xh-/hxh/xh-/hb-/bhh")
+    assert needs([BALL_ONLY]) == _spec(1, 3, "ball", "sphere", "bbb")  # no rounding
     # the capacity is the upper bound of every size: 7 legs round to 8, capped at 7
     seven = G.Genome(ANT.body, ANT.legs + ANT.legs[:3])
     assert fit([seven], G.Capacity(7, 4)).legs == 7 and fit([seven], G.Capacity(8, 4)).legs == 8
@@ -65,15 +67,18 @@ def test_the_presets_first_populations_fit_5x4(name):
     (rounding legs to even counts would have given the full 6 x 4)."""
     cfg = C.preset(name)
     state = evolve.Evolver(cfg.evolve, cfg.env.capacity).init(np.random.default_rng(cfg.run.seed))
-    assert grow(None, list(state.population) + [G.ant()], cfg.env.capacity) == _spec(5, 4)
+    spec = grow(None, list(state.population) + [G.ant()], cfg.env.capacity)
+    assert dataclasses.replace(spec, pattern=None) == _spec(5, 4)
+    assert all(c in "hbx-" for leg in spec.pattern for c in leg) and "-" not in "".join(spec.pattern[:4])
 
 
 def test_growth_never_shrinks_and_full_mode_is_the_capacity():
     a = grow(None, [ANT], CAP)
     b = grow(a, [BALL_ONLY], CAP)  # the next cohort needs a ball joint and 3 segments
-    assert b == _spec(4, 3, "hinge+ball", "sphere") and b.covers(a)
+    assert b == _spec(4, 3, "hinge+ball", "sphere", "xxb/hh-/hh-/hh-") and b.covers(a)
     assert grow(b, [ANT], CAP) == b  # a smaller cohort keeps the grown template
-    assert grow(b, [CAPSULE_MIXED], CAP) == _spec(4, 3)
+    assert grow(b, [CAPSULE_MIXED], CAP) == _spec(4, 3, pattern="xxb/xh-/hx-/hh-")
+    assert b.union(_spec(4, 3)) == _spec(4, 3, "hinge+ball", "sphere+capsule")  # no pattern: every kind everywhere
     assert grow(None, [ANT], CAP, "full") == grow(b, [ANT], CAP, "full") == TemplateSpec.full(CAP)
     with pytest.raises(ValueError, match="run.template"):
         grow(None, [ANT], CAP, "tight")
@@ -92,6 +97,17 @@ def test_a_spec_is_a_small_frozen_key():
             TemplateSpec.from_dict(bad)
     with pytest.raises(G.GenomeError, match=r"legs\[0\].segments\[0\].joint: ball, but the template 4x3 hinge"):
         s.check(BALL_ONLY)
+    p = _spec(2, 3, "hinge+ball", "sphere", "hxb/b--")
+    assert TemplateSpec.from_dict(p.to_dict()) == p and str(p) == "2x3 hinge+ball, sphere torso, slots hxb/b--"
+    assert p.slot_joints(0, 1) == ("hinge", "ball") and p.slot_joints(1, 1) == () and s.slot_joints(1, 1) == ("hinge",)
+    for bad, match in [(("hxb",), "2 strings of 3"), (("hxb", "b-b"), "used slots must come first"),
+                       (("hxq", "b--"), "characters"), (("---", "b--"), "first leg")]:
+        with pytest.raises(ValueError, match=match):
+            TemplateSpec.from_dict({**p.to_dict(), "pattern": list(bad)})
+    with pytest.raises(ValueError, match="uses ball joints, which the template leaves out"):
+        _spec(2, 3, "hinge", "sphere", "hhb/h--")
+    with pytest.raises(G.GenomeError, match=r"legs\[0\].segments\[0\].joint: ball, .* no ball joint in that slot"):
+        _spec(4, 3, "hinge+ball", "sphere", "hhh/bbb/bbb/bbb").check(BALL_ONLY)
     with pytest.raises(G.GenomeError, match="body.shape: capsule"):
         _spec(4, 3, "hinge+ball", "sphere").check(CAPSULE_MIXED)
 
@@ -125,6 +141,53 @@ def test_a_fitted_template_drops_what_no_body_uses(spec, nv, nu, ngeom):
                 (m.nv, m.nu, m.ngeom, list(m.jnt_type), list(m.geom_type))
 
 
+def _paper_cohort() -> list[G.Genome]:
+    """The paper preset's first cohort as train draws it (its population and the Ant)."""
+    cfg = C.preset("paper")
+    state = evolve.Evolver(cfg.evolve, cfg.env.capacity).init(np.random.default_rng(cfg.run.seed))
+    return list(state.population) + [G.ant()]
+
+
+def _slot_dofs(spec: TemplateSpec) -> int:
+    """The dofs a template's slots carry by its pattern: 1 a hinge, 3 a ball."""
+    return sum({"h": 1, "b": 3, "x": 4, "-": 0}[c] for leg in spec.pattern for c in leg)
+
+
+@pytest.mark.parametrize("cohort", ["paper", "examples", "each"])
+def test_a_cohorts_template_has_exactly_the_dofs_its_bodies_use(cohort):
+    """Fitted to a cohort, a slot carries only the joint kinds some body uses there (a hinge:
+    1 dof, a ball: 3, both: 4, the one a body lacks held), a slot no body uses nothing: no
+    dof, geom or motor. Fitted to one body, the template is the body's own model in size
+    (nv, nu, ngeom, njnt) and holds no joint."""
+    groups = {"paper": [_paper_cohort()], "examples": [G.examples() + [SIX_LEGS]],
+              "each": [[g] for g in _paper_cohort() + G.examples() + [SIX_LEGS]]}[cohort]
+    for genomes in groups:
+        spec = fit(genomes, CAP)
+        used = [(i, j) for g in genomes for i, leg in enumerate(g.legs) for j in range(len(leg.segments))]
+        legs = {i for i, _ in used}
+        geoms = (spec.sphere + spec.capsule) + len(legs) + len(set(used))  # torso, connectors, segments
+        for g in genomes:
+            m = mjcf.compile_model(g, EnvConfig().physics, spec)
+            assert m.nv == 6 + _slot_dofs(spec) and m.ngeom == 1 + geoms, (spec, m.nv, m.ngeom)
+            assert m.nu == sum(len(spec.slot_joints(i, j)) for i, j in set(used))
+        if len(genomes) == 1:
+            own = mjcf.compile_model(genomes[0], EnvConfig().physics)
+            assert (m.nv, m.nu, m.ngeom, m.njnt) == (own.nv, own.nu, own.ngeom, own.njnt)
+            assert "x" not in "".join(spec.pattern)
+    if cohort == "paper":  # the one 5-legged body's fifth leg has one segment: 3 slots of 5 x 4 left out
+        assert fit(groups[0], CAP).pattern[4][1:] == "---"
+
+
+def test_the_paper_cohorts_bodies_move_in_its_template_as_in_their_own_models():
+    """CPU MuJoCo, float64, 0.5 s, the batch's physics: every body of the paper's first cohort
+    in the cohort's fitted template (slots of both kinds hold the one a body lacks) against its
+    own MJCF."""
+    genomes = _paper_cohort()
+    spec = fit(genomes, CAP)
+    gaps = [_padded_vs_own(g, spec) for g in genomes]
+    assert max(gaps) < 1e-3, gaps
+
+
 def _padded_vs_own(g: G.Genome, spec: TemplateSpec, steps: int = 10, seed: int = 0) -> float:
     """Torso gap (m) over ``steps`` control steps between the genome in the padded template
     ``spec`` and its own MJCF, both in CPU MuJoCo (float64, the batch's physics), same actions."""
@@ -151,9 +214,10 @@ def _padded_vs_own(g: G.Genome, spec: TemplateSpec, steps: int = 10, seed: int =
                                                                "six_legs"])
 def test_padding_in_the_fitted_template_moves_a_body_less_than_1mm(g):
     """CPU MuJoCo, float64, 0.5 s: the body in its fitted template against its own MJCF. The
-    Ant's fitted template (4 x 2 hinges, a sphere) is its own model: no held joints."""
+    template fitted to one body is its own model (its slot pattern: no held joint, no unused
+    slot): the same trajectory to rounding."""
     gap = _padded_vs_own(g, fit([g], CAP))
-    assert gap < (1e-9 if g is ANT else 1e-3), gap
+    assert gap < 1e-9, gap
 
 
 # ---------------------------------------------------------------------------------------
@@ -376,7 +440,10 @@ def test_the_template_grows_never_shrinks_and_a_resume_rebuilds_it(tmp_path, mon
         assert prev is None or specs[g].covers(prev)
         prev = specs[g]
     assert len(set(specs)) > 1, specs  # the config is chosen to grow
-    assert _checkpoint_template(a) == grow(specs[-1], generation.load_generation(a, 3).genomes, cfg.env.capacity)
+    from evojax_morph.store import checkpoint
+
+    nxt = checkpoint.load(a, cfg.env.capacity)  # the bred generation 4 (no baseline), in its grown template
+    assert _checkpoint_template(a) == nxt.template == grow(specs[-1], list(nxt.population), cfg.env.capacity)
     for g, spec in enumerate(specs):  # every actor of a generation is in its template's layout
         n_obs = tasks.get(cfg.env.task).observation_size(cfg.env, spec)
         for i in range(generation.load_generation(a, g).size):

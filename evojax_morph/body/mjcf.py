@@ -16,8 +16,9 @@ Two forms come from one builder:
   then.
 
 How a slot of the template holds a segment (the cost is written in docs/padding.md):
-each slot body carries one hinge and one ball joint (those of them the template keeps), each
-with its own motor. The joint the genome uses gets the genome's axis, range and gear; the
+each slot body carries one hinge and one ball joint (those of them the template keeps; a
+template fitted to a cohort keeps per slot only the kinds the cohort uses there, its
+``pattern``, and leaves out the slots no body of it uses), each with its own motor. The joint the genome uses gets the genome's axis, range and gear; the
 other is *held*: a tight limit around zero and a large armature, and its motor has gear 0 so
 actions on it do nothing. Unused slots hold their joints and carry a tiny capsule at their
 parent's tip.
@@ -204,7 +205,10 @@ def _assets(root: ET.Element) -> None:
 
 
 def _leg(torso, actuator, body: G.Body, leg: G.Leg | None, i: int, capacity: TemplateSpec | None) -> None:
-    """Emit leg ``i``: its connector geom on the torso, then the chain of segment bodies."""
+    """Emit leg ``i``: its connector geom on the torso, then the chain of segment bodies (a
+    template's leg whose slots no body of the cohort uses: nothing)."""
+    if capacity is not None and not capacity.slot_joints(i, 0):
+        return
     if leg is None:  # unused leg slot of the template: everything tiny at the torso centre
         start, attach, direction = (0.0, 0.0, 0.0), (PAD_SIZE, 0.0, 0.0), (1.0, 0.0, 0.0)
         conn_radius, pad = PAD_SIZE, {"margin": _f(PAD_MARGIN)}
@@ -217,6 +221,8 @@ def _leg(torso, actuator, body: G.Body, leg: G.Leg | None, i: int, capacity: Tem
     )
     parent, pos = torso, attach
     n_slots = capacity.max_segments if capacity else len(leg.segments)
+    if capacity is not None:  # a slot of no joint kind (no body of the cohort uses it) is left out, with those after it
+        n_slots = sum(1 for j in range(n_slots) if capacity.slot_joints(i, j))
     for j in range(n_slots):
         seg = leg.segments[j] if leg is not None and j < len(leg.segments) else None
         name = f"leg{i}_seg{j}"
@@ -266,13 +272,20 @@ def _slot_joints(node, actuator, name: str, seg: G.Segment | None, spec: Templat
     else:
         ball.update(range=_f(0.0, HELD_RANGE_DEG), armature=_f(HELD_ARMATURE))
     gear = seg.gear if seg is not None else 0.0
+    kinds = spec.slot_joints(*_slot_of(name))
     for kind, attrs in (("hinge", hinge), ("ball", ball)):
-        if getattr(spec, kind):
+        if kind in kinds:
             ET.SubElement(node, "joint", **attrs)
     for kind in ("hinge", "ball"):
-        if getattr(spec, kind):
+        if kind in kinds:
             ET.SubElement(actuator, "motor", name=f"{name}_{kind}", joint=f"{name}_{kind}",
                           gear=_f(gear if use == kind else 0))
+
+
+def _slot_of(name: str) -> tuple[int, int]:
+    """(leg, segment) of a slot body named ``leg{i}_seg{j}``."""
+    leg, seg = name.split("_")
+    return int(leg[3:]), int(seg[3:])
 
 
 def compile_model(genome: G.Genome, physics: Physics = Physics(), capacity: G.Capacity | TemplateSpec | None = None):

@@ -59,8 +59,9 @@ class Bodies:
 class Layout:
     """Index maps of the padded template (identical for every genome of a template); its
     slot fields make it the ``tasks.base.SlotIndex`` the tasks read the batch's state with.
-    A joint kind the template leaves out has its slots' indices at 0 (as the CPU twin's
-    absent slots): the masks zero them, and ``sim/env.py`` skips what reads them."""
+    A joint kind a slot of the template does not carry (the template leaves it out, or its
+    pattern does there) has the slot's indices at 0 (as the CPU twin's absent slots): the
+    masks zero them, and ``sim/env.py`` writes only where ``hinge_on`` / ``ball_on``."""
 
     spec: TemplateSpec
     physics: mjcf.Physics
@@ -77,6 +78,8 @@ class Layout:
     ball_act: np.ndarray  # (slots,)
     slot_body: np.ndarray  # (slots,) body id of each slot
     leg_of_slot: np.ndarray  # (slots,) leg index of each slot
+    hinge_on: np.ndarray  # (slots,) bool: the slot carries a hinge (template.slot_joints)
+    ball_on: np.ndarray  # (slots,) bool: the slot carries a ball
 
     @property
     def slots(self) -> int:
@@ -90,7 +93,8 @@ class Layout:
 def probe(spec: TemplateSpec) -> G.Genome:
     """A genome of one leg of one segment that the template holds."""
     body = G.Body("sphere", 0.25) if spec.sphere else G.Body("capsule", 0.08, 0.5)
-    seg = G.Segment(0.2, 0.08, "hinge", (0, 0, 1)) if spec.hinge else G.Segment(0.2, 0.08, "ball", range=(0.0, 60.0))
+    hinge = "hinge" in spec.slot_joints(0, 0)
+    seg = G.Segment(0.2, 0.08, "hinge", (0, 0, 1)) if hinge else G.Segment(0.2, 0.08, "ball", range=(0.0, 60.0))
     return G.Genome(body, (G.Leg((0.3, 0.0, 0.0), (seg,)),))
 
 
@@ -106,11 +110,14 @@ def layout(spec: TemplateSpec | G.Capacity, physics: mjcf.Physics) -> Layout:
         assert i >= 0, name
         return i
 
-    names = [f"leg{i}_seg{j}" for i in range(spec.max_legs) for j in range(spec.max_segments)]
+    cells = [(i, j) for i in range(spec.max_legs) for j in range(spec.max_segments)]
+    names = [f"leg{i}_seg{j}" for i, j in cells]
+    hinge_on = np.array(["hinge" in spec.slot_joints(i, j) for i, j in cells], bool)
+    ball_on = np.array(["ball" in spec.slot_joints(i, j) for i, j in cells], bool)
     J, A, B = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_ACTUATOR, mujoco.mjtObj.mjOBJ_BODY
-    hinge_j = np.array([idx(J, n + "_hinge", spec.hinge) for n in names])
-    ball_j = np.array([idx(J, n + "_ball", spec.ball) for n in names])
-    zero = np.zeros(len(names), np.int64)
+    hinge_j = np.array([idx(J, n + "_hinge", on) for n, on in zip(names, hinge_on)], np.int64)
+    ball_j = np.array([idx(J, n + "_ball", on) for n, on in zip(names, ball_on)], np.int64)
+    at = lambda table, j, on: np.where(on, table[j], 0)  # noqa: E731  (absent: index 0, masked)
     return Layout(
         spec=spec,
         physics=physics,
@@ -119,14 +126,16 @@ def layout(spec: TemplateSpec | G.Capacity, physics: mjcf.Physics) -> Layout:
         nu=m.nu,
         nbody=m.nbody,
         hinge_jnt=hinge_j,
-        hinge_qpos=m.jnt_qposadr[hinge_j] if spec.hinge else zero,
-        ball_qpos=m.jnt_qposadr[ball_j] if spec.ball else zero,
-        hinge_dof=m.jnt_dofadr[hinge_j] if spec.hinge else zero,
-        ball_dof=m.jnt_dofadr[ball_j] if spec.ball else zero,
-        hinge_act=np.array([idx(A, n + "_hinge", spec.hinge) for n in names]),
-        ball_act=np.array([idx(A, n + "_ball", spec.ball) for n in names]),
-        slot_body=np.array([idx(B, n) for n in names]),
+        hinge_qpos=at(m.jnt_qposadr, hinge_j, hinge_on),
+        ball_qpos=at(m.jnt_qposadr, ball_j, ball_on),
+        hinge_dof=at(m.jnt_dofadr, hinge_j, hinge_on),
+        ball_dof=at(m.jnt_dofadr, ball_j, ball_on),
+        hinge_act=np.array([idx(A, n + "_hinge", on) for n, on in zip(names, hinge_on)], np.int64),
+        ball_act=np.array([idx(A, n + "_ball", on) for n, on in zip(names, ball_on)], np.int64),
+        slot_body=np.array([idx(B, n, h or b) for n, h, b in zip(names, hinge_on, ball_on)], np.int64),
         leg_of_slot=np.repeat(np.arange(spec.max_legs), spec.max_segments),
+        hinge_on=hinge_on,
+        ball_on=ball_on,
     )
 
 

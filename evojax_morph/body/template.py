@@ -4,26 +4,35 @@ which slots of it a genome's segments take.
 A template used to be the whole capacity (6 legs x 4 segments, a hinge and a ball joint in
 every slot, both torso shapes). A :class:`TemplateSpec` says what a template holds instead:
 ``legs`` x ``segments`` slots, whether its slots carry a hinge joint, a ball joint (or both),
-and whether its torso carries a sphere geom, a capsule geom (or both). It is the key of the
-compiled program: every genome it holds compiles into one static structure.
+and whether its torso carries a sphere geom, a capsule geom (or both); and its ``pattern``:
+which of those joint kinds each slot carries (hinge, ball, both, or none: a slot no body
+uses has no body, dof, geom or contact). It is the key of the compiled program: every genome
+it holds compiles into one static structure.
 
 The fit rule (:func:`fit`): the cohort's (every genome trained in the generation, the Ant
 baseline included) largest leg count and largest segment count, each rounded up to a size of
 :func:`round_up` (every count from 2 up to 6 legs / 4 segments, the default capacity, then
 even counts) and capped at ``env.capacity``; a joint kind or torso shape that no genome of the
-cohort uses is dropped. Why these sizes (``benchmarks/RESULTS.md``, "What the template costs"):
+cohort uses is dropped, and per slot the joint kinds no genome uses there (the slot
+pattern, :func:`slot_pattern`). Only a slot that genomes of both kinds use carries both
+joints, one of them held for each genome; a template fitted to one genome is its own model.
+A template without a pattern (the capacity's, ``run.template full``, and every template
+recorded before patterns) carries its kinds in every slot. Why these sizes (``benchmarks/RESULTS.md``, "What the template costs"):
 one ``mjx.step`` costs 2.5 MFLOP at 4x2, 11.7 at 4x4, 21.4 at 5x4 and 35.3 at 6x4 (CPU
 cost analysis): a leg more costs 65-80% more physics at 4 segments, in every step of every
 generation after, while a recompile costs one compile. Rounding 5 legs up to 6 (legs in
 {2, 4, 6}) would have made the paper's and the large preset's initial populations (5 legs of
 4 segments at their seeds) train in the full template. Growth only (below) already bounds the
 programs a run compiles: one per size step, at most ``(6 - 4) + (4 - 2) + 2`` with the Ant's
-4 x 2 hinges as the floor. Above the default capacity every second size is skipped, so a
+4 x 2 hinges as the floor, plus one per slot pattern step (a slot gains a kind at most twice;
+over 9 generations of random fitness: 2 programs for ``paper``, 7 for ``paper-seeded``, whose
+mutated Ants start with few mixed slots; ``benchmarks/RESULTS.md``). Above the default capacity every second size is skipped, so a
 larger capacity does not mean more recompiles. Sizes below 2 are raised to 2 (a 1-leg or
 1-segment template only ever arises with ``--baseline none`` and saves next to nothing).
 
 Growth (:func:`grow`): within a run the template never shrinks; the next generation's is the
-union of the current one and what its cohort needs, so a run compiles one program per growth
+union of the current one and what its cohort needs (per slot: the union of the kinds), so a
+run compiles one program per growth
 (``run.template full`` keeps the capacity template, the behaviour before fitting). The spec of
 each generation is recorded in ``checkpoint.json`` (``EvolutionState.template``: what the
 generation about to be trained uses) and in ``gen_GGG/template.json`` (what its actors were
@@ -64,8 +73,11 @@ class TemplateSpec:
     ball: bool = True
     sphere: bool = True
     capsule: bool = True
+    pattern: tuple[str, ...] | None = None
 
     def __post_init__(self):
+        if self.pattern is not None:  # a JSON list reads back as the same key
+            object.__setattr__(self, "pattern", tuple(self.pattern))
         for name in ("legs", "segments"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
@@ -77,6 +89,8 @@ class TemplateSpec:
             raise ValueError("template: needs a hinge or a ball joint")
         if not (self.sphere or self.capsule):
             raise ValueError("template: needs a sphere or a capsule torso")
+        if self.pattern is not None:
+            _check_pattern(self)
 
     @classmethod
     def full(cls, capacity: G.Capacity) -> "TemplateSpec":
@@ -107,11 +121,24 @@ class TemplateSpec:
     def shapes(self) -> tuple[str, ...]:
         return tuple(k for k in ("sphere", "capsule") if getattr(self, k))
 
+    def slot_joints(self, leg: int, segment: int) -> tuple[str, ...]:
+        """The joint kinds the template's slot (leg, segment) carries: its pattern's, else
+        every kind the template keeps; () for a slot the template leaves out."""
+        if self.pattern is None:
+            return self.joints
+        return SLOT_KINDS[self.pattern[leg][segment]]
+
     def union(self, other: "TemplateSpec") -> "TemplateSpec":
-        """The smallest template holding everything either holds."""
-        return TemplateSpec(max(self.legs, other.legs), max(self.segments, other.segments),
-                            self.hinge or other.hinge, self.ball or other.ball,
-                            self.sphere or other.sphere, self.capsule or other.capsule)
+        """The smallest template holding everything either holds (a template without a
+        pattern holds every kind it keeps in every slot: so does the union)."""
+        legs, segments = max(self.legs, other.legs), max(self.segments, other.segments)
+        pattern = None
+        if self.pattern is not None and other.pattern is not None:
+            a, b = _padded(self.pattern, legs, segments), _padded(other.pattern, legs, segments)
+            pattern = tuple("".join(_char(set(SLOT_KINDS[x]) | set(SLOT_KINDS[y])) for x, y in zip(la, lb))
+                            for la, lb in zip(a, b))
+        return TemplateSpec(legs, segments, self.hinge or other.hinge, self.ball or other.ball,
+                            self.sphere or other.sphere, self.capsule or other.capsule, pattern)
 
     def covers(self, other: "TemplateSpec") -> bool:
         return self.union(other) == self
@@ -129,6 +156,9 @@ class TemplateSpec:
                 if not getattr(self, s.joint):
                     raise G.GenomeError(f"legs[{i}].segments[{j}].joint: {s.joint}, but the template {self} has no "
                                         f"{s.joint} joints")
+                if s.joint not in self.slot_joints(i, j):
+                    raise G.GenomeError(f"legs[{i}].segments[{j}].joint: {s.joint}, but the template {self} has no "
+                                        f"{s.joint} joint in that slot")
         return genome
 
     def holds(self, genome: G.Genome) -> bool:
@@ -147,6 +177,8 @@ class TemplateSpec:
             raise ValueError(f"template: must be an object, got {type(data).__name__}")
         names = [f.name for f in dataclasses.fields(cls)]
         unknown = sorted(set(data) - set(names))
+        # a template recorded before patterns has none: every slot carries every kind it keeps
+        data = {"pattern": None, **data}
         missing = [n for n in names if n not in data]
         if unknown or missing:
             raise ValueError(f"template: fields {', '.join(names)} expected"
@@ -155,7 +187,40 @@ class TemplateSpec:
         return cls(**{n: data[n] for n in names})
 
     def __str__(self) -> str:
-        return f"{self.legs}x{self.segments} {'+'.join(self.joints)}, {'+'.join(self.shapes)} torso"
+        slots = "" if self.pattern is None else f", slots {'/'.join(self.pattern)}"
+        return f"{self.legs}x{self.segments} {'+'.join(self.joints)}, {'+'.join(self.shapes)} torso{slots}"
+
+
+# A slot pattern: one string per leg, one character per segment slot, saying which joints the
+# slot carries. A slot of both kinds holds the one a body does not use (body/mjcf.py); one of
+# a single kind carries only that joint, no held dofs and no limit rows; an unused one has no
+# body, joint, geom or contact at all.
+SLOT_KINDS = {"h": ("hinge",), "b": ("ball",), "x": ("hinge", "ball"), "-": ()}
+
+
+def _char(kinds) -> str:
+    return {(): "-", ("hinge",): "h", ("ball",): "b", ("ball", "hinge"): "x"}[tuple(sorted(kinds))]
+
+
+def _padded(pattern: tuple[str, ...], legs: int, segments: int) -> list[str]:
+    return [(p + "-" * segments)[:segments] for p in pattern] + ["-" * segments] * (legs - len(pattern))
+
+
+def _check_pattern(spec: "TemplateSpec") -> None:
+    """ValueError unless the pattern has a string per leg, a known character per segment,
+    its used slots a prefix of each leg (as a genome's segments are), and only kinds the
+    template keeps."""
+    p = spec.pattern
+    if len(p) != spec.legs or any(not isinstance(x, str) or len(x) != spec.segments for x in p):
+        raise ValueError(f"template.pattern: must be {spec.legs} strings of {spec.segments} characters, got {p!r}")
+    if any(c not in SLOT_KINDS for x in p for c in x):
+        raise ValueError(f"template.pattern: characters are {'/'.join(SLOT_KINDS)}, got {p!r}")
+    if any("-" in x.rstrip("-") for x in p) or p[0][0] == "-":
+        raise ValueError(f"template.pattern: a leg's used slots must come first, and the first leg's, got {p!r}")
+    used = {k for x in p for c in x for k in SLOT_KINDS[c]}
+    if not used <= set(spec.joints):
+        raise ValueError(f"template.pattern: uses {'+'.join(sorted(used - set(spec.joints)))} joints, which the "
+                         f"template leaves out")
 
 
 def as_spec(template) -> TemplateSpec:
@@ -185,8 +250,19 @@ def needs(genomes: Iterable[G.Genome]) -> TemplateSpec:
         raise ValueError("needs: no genomes")
     joints = {s.joint for g in genomes for leg in g.legs for s in leg.segments}
     shapes = {g.body.shape for g in genomes}
-    return TemplateSpec(max(len(g.legs) for g in genomes), max(len(leg.segments) for g in genomes for leg in g.legs),
-                        "hinge" in joints, "ball" in joints, "sphere" in shapes, "capsule" in shapes)
+    legs, segments = max(len(g.legs) for g in genomes), max(len(leg.segments) for g in genomes for leg in g.legs)
+    return TemplateSpec(legs, segments, "hinge" in joints, "ball" in joints, "sphere" in shapes, "capsule" in shapes,
+                        slot_pattern(genomes, legs, segments))
+
+
+def slot_pattern(genomes: Sequence[G.Genome], legs: int, segments: int) -> tuple[str, ...]:
+    """The cohort's joint kinds per slot of a ``legs`` x ``segments`` template ('-': no body uses it)."""
+    kinds = [[set() for _ in range(segments)] for _ in range(legs)]
+    for g in genomes:
+        for i, leg in enumerate(g.legs):
+            for j, s in enumerate(leg.segments):
+                kinds[i][j].add(s.joint)
+    return tuple("".join(_char(k) for k in leg) for leg in kinds)
 
 
 def fit(genomes: Iterable[G.Genome], capacity: G.Capacity) -> TemplateSpec:
@@ -195,8 +271,9 @@ def fit(genomes: Iterable[G.Genome], capacity: G.Capacity) -> TemplateSpec:
     if not n.within(capacity):
         raise G.GenomeError(f"a genome of {n.legs} legs x {n.segments} segments exceeds the capacity "
                             f"{capacity.max_legs} x {capacity.max_segments}")
-    return dataclasses.replace(n, legs=min(round_up(n.legs, EXACT_LEGS), capacity.max_legs),
-                               segments=min(round_up(n.segments, EXACT_SEGMENTS), capacity.max_segments))
+    legs = min(round_up(n.legs, EXACT_LEGS), capacity.max_legs)
+    segments = min(round_up(n.segments, EXACT_SEGMENTS), capacity.max_segments)
+    return dataclasses.replace(n, legs=legs, segments=segments, pattern=tuple(_padded(n.pattern, legs, segments)))
 
 
 def grow(current: TemplateSpec | None, genomes: Sequence[G.Genome], capacity: G.Capacity,

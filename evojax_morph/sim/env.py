@@ -135,31 +135,31 @@ class MorphEnv:
         """The rest pose with every hinge whose range excludes 0 started just inside it
         (``tasks.base.inside_range``)."""
         t = self.layout
-        if not self.spec.hinge:
+        if not t.hinge_on.any():
             return m.qpos0
-        q = m.qpos0[t.hinge_qpos]
-        lo, hi = m.jnt_range[t.hinge_jnt, 0], m.jnt_range[t.hinge_jnt, 1]
-        return m.qpos0.at[t.hinge_qpos].set(inside_range(q, lo, hi, xp=jnp))
+        qpos, jnt = t.hinge_qpos[t.hinge_on], t.hinge_jnt[t.hinge_on]  # the slots that carry a hinge
+        lo, hi = m.jnt_range[jnt, 0], m.jnt_range[jnt, 1]
+        return m.qpos0.at[qpos].set(inside_range(m.qpos0[qpos], lo, hi, xp=jnp))
 
     def _noise_masks(self, body: padded.Bodies):
         """Reset noise only on the torso and joints the genome uses (held joints stay put)."""
         t = self.layout
         qmask = jnp.zeros(t.nq).at[:7].set(1.0)
         vmask = jnp.zeros(t.nv).at[:6].set(1.0)
-        if self.spec.hinge:  # a kind the template leaves out has its indices at 0: not to be written
-            qmask = qmask.at[t.hinge_qpos].set(body.slot_hinge)
-            vmask = vmask.at[t.hinge_dof].set(body.slot_hinge)
-        if self.spec.ball:
-            for k in range(4):
-                qmask = qmask.at[t.ball_qpos + k].set(body.slot_ball)
-            for k in range(3):
-                vmask = vmask.at[t.ball_dof + k].set(body.slot_ball)
+        # a kind a slot does not carry has its indices at 0: only the slots that carry it are written
+        h, b = t.hinge_on, t.ball_on
+        qmask = qmask.at[t.hinge_qpos[h]].set(body.slot_hinge[h])
+        vmask = vmask.at[t.hinge_dof[h]].set(body.slot_hinge[h])
+        for k in range(4):
+            qmask = qmask.at[t.ball_qpos[b] + k].set(body.slot_ball[b])
+        for k in range(3):
+            vmask = vmask.at[t.ball_dof[b] + k].set(body.slot_ball[b])
         return qmask, vmask
 
     def _quaternions(self) -> np.ndarray:
         """(k, 4) qpos indices of the torso's and every slot's ball quaternion."""
         t = self.layout
-        quat_starts = np.concatenate([[3], t.ball_qpos if self.spec.ball else []]).astype(np.int64)
+        quat_starts = np.concatenate([[3], t.ball_qpos[t.ball_on]]).astype(np.int64)
         return quat_starts[:, None] + np.arange(4)
 
     def _step_one(self, body: padded.Bodies, data: mjx.Data, action: jax.Array, info: dict | None = None):
