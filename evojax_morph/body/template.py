@@ -169,7 +169,10 @@ class TemplateSpec:
             return False
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        """As JSON: a template without a pattern is written as one recorded before patterns
+        was (no ``pattern`` key), so an old run resumed writes the files it always wrote."""
+        data = dataclasses.asdict(self)
+        return data if self.pattern is not None else {k: v for k, v in data.items() if k != "pattern"}
 
     @classmethod
     def from_dict(cls, data) -> "TemplateSpec":
