@@ -263,6 +263,39 @@ def test_open_loop_fails_on_a_wrong_model_and_passes_on_the_right_one(run):
             assert f"in the first {fidelity.OBS_STEPS} steps (allowed {fidelity.OBS_GAP:g})" in f.mismatch()
 
 
+# A body of the smoke run (seed 0, generation 0, individual 3: one leg, hinge / ball / hinge)
+# and its trained policy's first 10 actions (its 3 slots, to 3 decimals). Within 0.5 s its
+# second hinge reaches its limit (0.34 s) and its foot's floor contact comes and goes at
+# the margin's edge (0.43 s): float32 MJX against float64 MuJoCo C put the torso 20.4 mm
+# apart there, on the body's own model as in any template; float64 MJX 0.0001 mm.
+EDGE_GENOME = G.Genome(G.Body("sphere", 0.3002682849874866), (G.Leg((-0.03715649754942951, -0.24297595303701422,
+                                                                       0.1974452602857215), (
+    G.Segment(0.4655086579905775, 0.08, "hinge", (2.196018586969682, 1.84311974084699, 0.08509609534056317)),
+    G.Segment(0.02, 0.08, "ball"),
+    G.Segment(0.4645521103985031, 0.08, "hinge", (2.52395183883715, 0.20007002630130422, 1.0329299364123754),
+              (89.0, 119.0)))),))
+EDGE_ACTIONS = ((-0.921, 0.907, 0.781), (-0.963, 0.79, 0.695), (-0.99, 0.601, 0.587), (-0.993, 0.181, 0.229),
+                (-0.997, -0.693, -0.403), (-0.995, -0.992, -0.927), (-0.993, -1.0, -0.988), (-0.997, -1.0, -0.997),
+                (-0.999, -1.0, -0.999), (-1.0, -1.0, -1.0))
+
+
+def test_open_loop_agrees_through_a_joint_limit_and_a_contact_at_the_margin():
+    """A correct body whose first 0.5 s cross a joint limit and a contact's margin (where
+    float32 rounding decides the step a constraint starts on) agrees in the open loop: the
+    batch's MJX side runs in float64, so the check compares models and physics, not
+    float32's rounding against float64's."""
+    from evojax_morph import config as C
+    from evojax_morph.body import template
+    from evojax_morph.sim.cpu import CpuEnv
+    from evojax_morph.view import fidelity
+
+    env = C.preset("smoke").env
+    spec = template.fit([EDGE_GENOME], env.capacity)
+    rows = iter(np.pad(np.asarray(EDGE_ACTIONS, np.float32), ((0, 0), (0, spec.slots - 3))))
+    f = fidelity.open_loop(CpuEnv(EDGE_GENOME, env, spec), lambda obs: next(rows), spec)
+    assert f.steps == 10 and f.agree and f.torso_mm < 0.1, f
+
+
 def _failing_open_loop(walker, policy, spec, seconds=0.5):
     from evojax_morph.view import fidelity
 

@@ -6,10 +6,17 @@ returns that differ by far more than any tolerance on them could allow without a
 a wrong model through. So the replay check compares what must agree instead: from the
 noise-free start pose, the same action sequence (the saved policy's own actions, recorded on
 the CPU) applied to the body in the batch's simulator and in CPU MuJoCo, over the first
-:data:`SECONDS` of simulated time, before contacts have amplified float32 rounding
-(docs/padding.md, "Fidelity": over 96 bodies x action sequences the torso gap at 0.5 s had a
-median of 0.02 mm and a maximum of 7.8 mm). A wrong model, wrong physics options or a wrong
-observation layout moves the torso or the observation far more than that.
+:data:`SECONDS` of simulated time. A wrong model, wrong physics options or a wrong
+observation layout moves the torso or the observation far more than the padding does.
+
+The batch's side runs in float64 (``jax.enable_x64`` around this one program): the same
+template, body construction and step as training's, without float32's rounding. In float32
+a correct body failed: the smoke run's one-legged body (tests/test_render.py, EDGE_GENOME)
+reaches a joint limit at 0.34 s and its foot's floor contact comes and goes at the edge of
+its margin at 0.43 s; which step each constraint starts on is float32's rounding against
+float64's, and the torso ended 20.4 mm apart, on the body's own model as in any template
+(float64 MJX: 0.0001 mm). Over the smoke run's 10 bodies the float64 gap is at most 0.22 mm
+(the held joints of the padded template; CPU MuJoCo in the template gives the same).
 
 :func:`open_loop` runs it and returns a :class:`Fidelity`. JAX and MJX are imported when it
 runs; it compiles one program per template and physics (about a minute on 2 CPU cores,
@@ -25,11 +32,12 @@ from dataclasses import dataclass
 import numpy as np
 
 SECONDS = 0.5  # the window compared: early enough that contacts have not amplified float32 rounding
-TORSO_MM = 20.0  # allowed torso-position gap: over 2x the largest seen on correct bodies (7.8 mm)
+TORSO_MM = 20.0  # allowed torso-position gap: over 2x the largest float32 gap once seen on correct bodies (7.8 mm)
 OBS_GAP = 0.01  # allowed observation gap (largest entry) over the first OBS_STEPS control steps
 OBS_STEPS = 3  # the first steps, where both sides are still the same state to float32 rounding
 
-# Measured (CPU, 4 x 3 template, the batch's default physics; the policy's or random actions):
+# Measured with the batch's side in float32, before it ran in float64 (CPU, 4 x 3 template, the
+# batch's default physics; the policy's or random actions):
 # on correct bodies, the 10 of a smoke run and 5 example bodies x 4 action sequences, the torso
 # gap was at most 3.3 mm and the first steps' observation gap at most 1.2e-4. With the CPU
 # model made wrong, the observation gap was at least 1.1 (every gear x 1.2), 0.21 (every joint
@@ -96,7 +104,8 @@ def _cpu_trajectory(walker, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 @functools.lru_cache(maxsize=8)
 def _batch_program(env_cfg, spec):
-    """(env, jitted (body, actions, info) -> (torso, obs)): the batch's simulator stepping one
+    """(env, jitted (body, actions, info) -> (torso, obs)), built and called under
+    ``jax.enable_x64(True)`` (:func:`_batch_trajectory`): the batch's simulator stepping one
     body of template ``spec`` under a given action sequence, built once per (cfg, template) in
     a process (the body, the actions and the episode's draws are arguments, so one program
     serves every body of a template and JAX's persistent cache keeps it across processes)."""
@@ -126,13 +135,16 @@ def _batch_program(env_cfg, spec):
 
 
 def _batch_trajectory(genome, env_cfg, spec, actions: np.ndarray, info) -> tuple[np.ndarray, np.ndarray]:
-    """The same in the batch's simulator: the genome in the template ``spec`` (MJX, float32)."""
+    """The same in the batch's simulator: the genome in the template ``spec`` (MJX, float64)."""
     import jax
     import jax.numpy as jnp
 
-    env, run = _batch_program(env_cfg, spec)
-    body = jax.tree.map(lambda x: x[0], env.bodies([genome]))
-    torso, obs = run(body, jnp.asarray(actions, jnp.float32), jax.tree.map(jnp.asarray, info))
+    # float64: the check compares models and physics, not float32's rounding (module docstring);
+    # the env is built inside too, so that its constants are traced in the program's precision
+    with jax.enable_x64(True):
+        env, run = _batch_program(env_cfg, spec)
+        body = jax.tree.map(lambda x: x[0], env.bodies([genome]))
+        torso, obs = run(body, jnp.asarray(actions, jnp.float32), jax.tree.map(jnp.asarray, info))
     return np.asarray(torso), np.asarray(obs)
 
 

@@ -28,10 +28,10 @@ It then checks the replay against the batch (:class:`ReplayCheck`, which ``repor
 the notebook show too), in two parts:
 
 * open loop (what decides): the policy's own actions from the noise-free start pose, applied
-  to the body in the batch's simulator (MJX, float32, the generation's template) and in CPU
+  to the body in the batch's simulator (MJX in float64, the generation's template) and in CPU
   MuJoCo, over the first 0.5 s: the torso within 20 mm and the first steps' observations
-  within 0.01 (``view/fidelity.py`` says why these numbers). A wrong model, physics or
-  observation layout fails it; float32 rounding and chaos do not, this early.
+  within 0.01 (``view/fidelity.py`` says why these numbers and why float64). A wrong model,
+  physics or observation layout fails it; float32 rounding does not enter it.
 * returns: the mean and spread of the replayed episodes (the rendered one plus more, as
   many as the run's ``td3.eval_episodes`` and at least 10 by default, reset noise from
   ``--seed``) against the individual's latest evaluation in curves.csv (a mean of
