@@ -32,7 +32,10 @@ program (template) each (``partition``: greedy, by a FLOP estimate from the temp
 constraint rows), the mean over the bodies of their group's step. ``--lowered`` reads the
 cost of the HLO before XLA's passes
 (seconds instead of a minute a template; FLOPs about 0.8 x the compiled ones, bytes not
-comparable): for quick comparisons only.
+comparable): for quick comparisons only. ``--self-collision``: every row with segments that
+collide with everything (``Physics.self_collision``, the seed's code) instead of the
+default's floor only (contype 1 / conaffinity 0 on every body geom: the only contact
+candidates are against the floor).
 
 ``--population PRESET ...`` prices what a run of that preset trains in: the preset's initial
 population (drawn with its seed, as ``train`` draws it), the Ant baseline included, in its
@@ -162,11 +165,12 @@ def populations(names: list[str], generations: int, physics, repeats: int = 0) -
     return rows
 
 
-def cohort_rows(name: str, each: bool, lowered: bool) -> list[dict]:
+def cohort_rows(name: str, each: bool, lowered: bool, physics) -> list[dict]:
     """The plain Ant, then the preset's first cohort in its fitted template before and after
-    slot patterns, then (``each``) the mean over its bodies, each in its own fitted template."""
+    slot patterns, then (``each``) the mean over its bodies, each in its own fitted template;
+    all under ``physics``."""
     cfg, genomes, *_ = cohort(name)
-    physics, cap = EnvConfig().physics, cfg.env.capacity
+    cap = cfg.env.capacity
     fitted = T.fit(genomes, cap)
     print(f"{name}: {len(genomes)} bodies (seed {cfg.run.seed}, the Ant included); fitted template {fitted}")
     cost = lambda g, spec: step_cost(mjcf.compile_model(g, physics, spec), lowered=lowered)  # noqa: E731
@@ -225,11 +229,11 @@ def partition(genomes: list[G.Genome], k: int, capacity: G.Capacity, physics) ->
     return groups
 
 
-def program_rows(name: str, ks: list[int], lowered: bool) -> list[dict]:
+def program_rows(name: str, ks: list[int], lowered: bool, physics) -> list[dict]:
     """The preset's first cohort split into k programs (:func:`partition`), per k: the FLOPs and
     bytes of a body's env step averaged over the bodies, each in its group's template."""
     cfg, genomes, *_ = cohort(name)
-    physics, cap = EnvConfig().physics, cfg.env.capacity
+    cap = cfg.env.capacity
     rows = []
     for k in ks:
         groups = partition(genomes, k, cap, physics)
@@ -248,9 +252,9 @@ def program_rows(name: str, ks: list[int], lowered: bool) -> list[dict]:
     return rows
 
 
-def _cohort_table(rows: list[dict], lowered: bool, json_path: str | None) -> int:
+def _cohort_table(rows: list[dict], lowered: bool, json_path: str | None, physics) -> int:
     ant = rows[0]
-    print(f"device: {jax.devices()[0].device_kind}  jax {jax.__version__}  physics: {EnvConfig().physics}")
+    print(f"device: {jax.devices()[0].device_kind}  jax {jax.__version__}  physics: {physics}")
     h = (f"{'model':<28} {'nv':>4} {'nu':>4} {'ncon':>5} {'nefc':>5} {'MFLOP':>8} {'MB':>7} {'hlo':>6} "
          f"{'FLOPs/Ant':>10} {'bytes/Ant':>10}")
     print(h)
@@ -263,7 +267,7 @@ def _cohort_table(rows: list[dict], lowered: bool, json_path: str | None) -> int
           + "; each its own: the mean over the bodies, sizes the largest)")
     if json_path:
         with open(json_path, "w") as f:
-            json.dump({"lowered": lowered, "physics": str(EnvConfig().physics), "rows": rows}, f, indent=1)
+            json.dump({"lowered": lowered, "physics": str(physics), "rows": rows}, f, indent=1)
     return 0
 
 
@@ -288,14 +292,19 @@ def main(argv=None) -> int:
                          "template size), the mean over its bodies")
     ap.add_argument("--lowered", action="store_true",
                     help="with --cohort: the cost of the HLO before XLA's passes (no compile; quick comparisons)")
+    ap.add_argument("--self-collision", action="store_true",
+                    help="with --cohort: every row under Physics(self_collision=True) (segments collide with "
+                         "everything; the default's segments touch only the floor)")
     args = ap.parse_args(argv)
-    if (args.each or args.lowered or args.programs) and not args.cohort:
-        ap.error("--each, --programs and --lowered go with --cohort")
+    if (args.each or args.lowered or args.programs or args.self_collision) and not args.cohort:
+        ap.error("--each, --programs, --lowered and --self-collision go with --cohort")
     if any(k < 1 for k in args.programs):
         ap.error("--programs: counts must be >= 1")
     if args.cohort:
-        rows = cohort_rows(args.cohort, args.each, args.lowered) + program_rows(args.cohort, args.programs, args.lowered)
-        return _cohort_table(rows, args.lowered, args.json)
+        physics = dataclasses.replace(EnvConfig().physics, self_collision=args.self_collision)
+        rows = (cohort_rows(args.cohort, args.each, args.lowered, physics)
+                + program_rows(args.cohort, args.programs, args.lowered, physics))
+        return _cohort_table(rows, args.lowered, args.json, physics)
     physics = EnvConfig().physics
     if args.population:
         rows = populations(args.population, args.generations, physics, args.time)

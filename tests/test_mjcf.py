@@ -300,6 +300,33 @@ def test_self_collision_flag():
     assert on.geom_conaffinity[on.geom("torso").id] == 0
 
 
+def _candidates(m: mujoco.MjModel) -> set[tuple[str, str]]:
+    """The (body, body) names of every geom pair MJX's collision computes each step
+    (``collision_driver.geom_pairs``: contype / conaffinity, explicit pairs, parent filter)."""
+    from evojax_morph.body._mjx import mjx  # noqa: F401  (quiet: mujoco.mjx without the warp package)
+    from mujoco.mjx._src import collision_driver
+
+    name = lambda g: mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, m.geom_bodyid[g])  # noqa: E731
+    return {tuple(sorted((name(g1), name(g2)))) for g1, g2, _ in collision_driver.geom_pairs(m)}
+
+
+def test_contacts_are_against_the_floor_only_unless_self_collision():
+    """Contact candidates by default: every body geom against the floor, none between the
+    body's own geoms (segment-segment or segment-torso), in a mixed cohort's padded template
+    (unused torso shape and slot pads included) as in a body's own MJCF; with
+    ``self_collision`` segments meet each other and the torso."""
+    from evojax_morph.body import template
+
+    genomes = G.examples() + [G.ant()]
+    spec = template.fit(genomes, G.Capacity())
+    for m in [mjcf.compile_model(genomes[0], capacity=spec)] + [mjcf.compile_model(g) for g in genomes]:
+        pairs = _candidates(m)
+        assert pairs and all("world" in p for p in pairs), sorted(p for p in pairs if "world" not in p)
+        assert len(pairs) == m.nbody - 1  # every body but the world's, once (its geoms: one pair each)
+    on = _candidates(mjcf.compile_model(genomes[0], mjcf.Physics(self_collision=True), spec))
+    assert ("leg0_seg0", "leg1_seg0") in on and ("leg0_seg1", "torso") in on
+
+
 # ---------------------------------------------------------------------------------------
 # The Ant matches Gymnasium's
 
