@@ -108,8 +108,8 @@ def budget_reached(run_dir: str, budget: Budget, total, hint, in_chunk: bool = F
     note, advice = "", hint(seconds)
     if kept_chunks:  # its state is saved: the next job continues it, whatever its length
         return EXIT_BUDGET, (f"budget reached (--max-wall {seconds:g} s, {used:.0f} s used): {kept}; {gen} stopped "
-                             f"{where}, its training state saved: {hint(seconds)} continues it after chunk "
-                             f"{kept_chunks}")
+                             f"{where}, its training state saved; {hint(seconds)} (it continues after chunk "
+                             f"{kept_chunks})")
     if budget.completed == 0 and (est is None or est > seconds):
         note = (f"; it needs {'more than' if est is None else 'about'} {max(est or 0, used):.0f} s in one job, "
                 f"more than the budget, so a job no faster than this one never finishes it")
