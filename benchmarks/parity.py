@@ -101,13 +101,6 @@ def task_dir(out: str | None, task: str) -> str:
 # Our side (its env, trainer, bodies and keys: common.build)
 
 
-def _leaves(state) -> tuple[list[str], list]:
-    import jax
-
-    flat, _ = jax.tree_util.tree_flatten_with_path(state)
-    return [jax.tree_util.keystr(p) for p, _ in flat], [x for _, x in flat]
-
-
 def save_state(path: str, state, meta: dict) -> None:
     """The whole TrainState (the package's store.paused: the replay cut to its filled rows, PRNG
     keys as their raw data), written atomically."""
@@ -130,7 +123,9 @@ def save_actors(path: str, state, meta: dict) -> None:
     import jax
 
     agent = jax.device_get(state.agent)
-    names, leaves = _leaves({"actor_params": agent.actor_params, "obs_stats": agent.obs_stats})
+    from evojax_morph.store.paused import named_leaves
+
+    names, leaves = named_leaves({"actor_params": agent.actor_params, "obs_stats": agent.obs_stats})
     tmp = path + ".tmp.npz"
     np.savez(tmp, __meta__=np.array(json.dumps(meta)), **{n: np.asarray(x) for n, x in zip(names, leaves)})
     os.replace(tmp, path)

@@ -23,7 +23,8 @@ KEY_SUFFIX = "#key"  # PRNG keys are saved as their key data
 REPLAY_ROWS = ".buffer.data"  # leaves (bodies, capacity, ...): rows past every body's count are unused
 
 
-def _leaves(state) -> tuple[list[str], list]:
+def named_leaves(state) -> tuple[list[str], list]:
+    """(jax.tree_util.keystr of every leaf's path, the leaves): the names a saved state's arrays have."""
     import jax
 
     flat, _ = jax.tree_util.tree_flatten_with_path(state)
@@ -34,7 +35,7 @@ def save(path: str, state, meta: dict) -> int:
     """``state`` (a TrainState) and ``meta`` (JSON) to ``path``, atomically. -> bytes written."""
     import jax
 
-    names, leaves = _leaves(jax.device_get(state))
+    names, leaves = named_leaves(jax.device_get(state))
     filled = int(np.max(np.asarray(state.buffer.count)))
     arrays = {}
     for name, x in zip(names, leaves):
@@ -70,7 +71,7 @@ def load(path: str, fresh, renamed: dict | None = None):
 
     with np.load(path) as z:
         meta = json.loads(str(z[META]))
-        names, leaves = _leaves(fresh)
+        names, leaves = named_leaves(fresh)
         out = []
         for name, x in zip(names, leaves):
             if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key):
