@@ -1,10 +1,13 @@
 """``python -m evojax_morph.report RUN_DIR [-o OUT.html] [--frames N] [--no-render]``: a run
-directory as one HTML page (``view/report.py``)."""
+directory as one HTML page (``view/report.py``), after generation 0's verdict on stdout (did its
+bodies learn: ``view/learned.py``)."""
 
 from __future__ import annotations
 
 import os
 import time
+
+import numpy as np
 
 from evojax_morph.body import genome as G
 from evojax_morph.cli import command, xla_cache
@@ -36,6 +39,33 @@ class _Stages:
         self._open = False
 
 
+def _say_learned(run_dir: str) -> None:
+    """Generation 0's verdict (``view.learned``) on stdout: of the written generation, or of the
+    evaluations so far of one stopped before its end (``gen_000/so_far.csv``); nothing without either."""
+    from evojax_morph.store.generation import load_generation, load_so_far
+    from evojax_morph.view import learned
+
+    try:
+        gens = rundir.generations(run_dir)
+    except rundir.RunDirError:
+        return  # not a run directory: write() says so, in the order it checks
+    if 0 in gens:
+        print("generation 0, did it learn (fitness returns):")
+        rows = learned.verdict(load_generation(run_dir, 0))
+    else:
+        so_far = load_so_far(run_dir, 0)
+        if so_far is None:
+            return
+        if not np.isfinite(so_far.env_steps).any():  # in lanes, an evaluation ends an episode after it starts
+            print("generation 0 stopped before any of its evaluations ended (gen_000/so_far.csv is empty)")
+            return
+        print(f"generation 0 stopped before its end; its evaluations so far, to {np.nanmax(so_far.env_steps):,.0f} "
+              "env steps a body (fitness returns):")
+        rows = learned.bodies(so_far.individuals, so_far.roles, so_far.curves, so_far.env_steps)
+    for line in learned.lines(rows):
+        print(f"  {line}")
+
+
 def main(argv: list[str] | None = None) -> int:
     p = command.Parser(prog="python -m evojax_morph.report",
                        description="Write a run directory as one self-contained HTML page.")
@@ -52,6 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.frames < 1:
             raise ReportError(f"--frames: must be >= 1, got {args.frames}")
+        _say_learned(args.run_dir)  # first: the page's figures and pictures may fail where this cannot
         # the run and the output are checked first, then the OpenGL backend (in build)
         path = write(args.run_dir, args.out, args.frames, not args.no_render, progress=stages.start,
                      on_check=checks.append)
