@@ -224,6 +224,7 @@ COVERAGE = {
     "physics.py": ("physics", "the benchmark's script"),
     "template_cost.py": ("-", "stays a script for now: XLA's cost of one step on any backend (later a physics option)"),
     "stages.py": ("-", "stays a script for now: MJX's step cut into stages (later a physics option)"),
+    "blowups.py": ("-", "stays a script for now: which bodies of the bare-physics table blow up, in CPU MuJoCo"),
     "solver_cost.py": ("-", "stays a script for now: the Newton solver's FLOPs fit, 25 min on CPU"),
     "train_throughput.py": ("train", "the benchmark's script"),
     "rejax_td3.py": ("train", "the rejax side (train_throughput.py --rejax); also runs alone"),
