@@ -29,6 +29,7 @@ Usage (CPU defaults are tiny):
     python benchmarks/physics.py --json rows.json
     python benchmarks/physics.py --cone pyramidal           # every preset with pyramidal friction cones
     python benchmarks/physics.py --plain-only --template fit  # the fitted template vs the plain Ant
+    python benchmarks/physics.py --plain-only --impl jax warp # the same under MJX's Warp impl too
 
 A custom preset is ``NAME=k=v,k=v`` with ``mjcf.Physics`` fields as keys (e.g.
 ``integrator``, ``solver``, ``cone``, ``iterations``, ``ls_iterations``, ``timestep``, ``eulerdamp``),
@@ -48,7 +49,7 @@ import jax
 import jax.numpy as jnp
 
 from evojax_morph.body import genome as G
-from evojax_morph.body import mjcf
+from evojax_morph.body import mjcf, mjx_warp, padded
 from evojax_morph.body import template as T
 from evojax_morph.tasks.config import EnvConfig
 from evojax_morph.sim.env import MorphEnv
@@ -151,21 +152,35 @@ class Programs:
 # physics options, so the ratio is the cost of one compiled program for many bodies.
 
 
-def bare_rollout(model, model_axis, pop: int, envs: int, steps: int, frame_skip: int):
+def over_batch(fn, model_axis, envs: int, warp: bool):
+    """``fn(m, *xs)`` of one env vmapped over (pop, envs): envs inner (model shared), bodies outer
+    (the model on ``model_axis``). Under Warp a population-batched model is repeated per env
+    (``mjx_warp.per_env``: Warp reads world p*E+e's fields at index (p*E+e) mod len)."""
+    def per_body(m, *xs):
+        if warp and model_axis == 0:
+            return jax.vmap(fn)(mjx_warp.per_env(m, envs), *xs)
+        return jax.vmap(fn, in_axes=(None,) + (0,) * len(xs))(m, *xs)
+
+    return lambda m, *xs: jax.vmap(per_body, in_axes=(model_axis,) + (0,) * len(xs))(m, *xs)
+
+
+def bare_rollout(model, model_axis, pop: int, envs: int, steps: int, frame_skip: int, warp_data=None):
     """Compiled K control steps of bare physics over a (pop, envs) batch of ``model``.
 
     ``model_axis``: 0 when ``model`` is batched over the population (the padded bodies), None
-    when one model serves every env (the plain Ant)."""
+    when one model serves every env (the plain Ant). ``warp_data``: one world's Data of MJX's
+    Warp implementation (``mjx_warp.make_data``) when ``model`` is a Warp-impl model."""
     from mujoco import mjx
 
+    warp = warp_data is not None
+
     def one_env(m, key):
-        d = mjx.forward(m, mjx.make_data(m))
-        return d, key
+        d = warp_data.replace(qpos=m.qpos0) if warp else mjx.make_data(m)
+        return mjx.forward(m, d), key
 
     def init(m, key):
         keys = jax.random.split(key, pop * envs).reshape(pop, envs)
-        f = jax.vmap(jax.vmap(one_env, in_axes=(None, 0)), in_axes=(model_axis, 0))
-        return f(m, keys)[0]
+        return over_batch(one_env, model_axis, envs, warp)(m, keys)[0]
 
     def step_env(m, d, a):
         d = d.replace(ctrl=a)
@@ -173,8 +188,9 @@ def bare_rollout(model, model_axis, pop: int, envs: int, steps: int, frame_skip:
             d = mjx.step(m, d)
         return d
 
+    step = over_batch(step_env, model_axis, envs, warp)
+
     def rollout(m, d, key):
-        step = jax.vmap(jax.vmap(step_env, in_axes=(None, 0, 0)), in_axes=(model_axis, 0, 0))
 
         def body(carry, _):
             d, k = carry
@@ -190,17 +206,19 @@ def bare_rollout(model, model_axis, pop: int, envs: int, steps: int, frame_skip:
     compiled, compile_s = _compile(rollout, model, d0, jax.random.key(1))
     # cost of ONE control step (frame_skip physics steps, unrolled), compiled apart: XLA's cost
     # analysis counts a loop body once, so the scan's own figures would not scale with K
-    one_step = jax.vmap(jax.vmap(step_env, in_axes=(None, 0, 0)), in_axes=(model_axis, 0, 0))
+    # (under Warp the physics is one custom call, whose cost XLA does not count)
     a0 = jnp.zeros((pop, envs, d0.ctrl.shape[-1]), jnp.float32)
-    cost = compiled_cost(jax.jit(one_step).lower(model, d0, a0).compile())
+    cost = compiled_cost(jax.jit(step).lower(model, d0, a0).compile())
     return compiled, d0, compile_s, cost
 
 
-def time_bare(model, model_axis, pop, envs, steps, frame_skip, repeats) -> dict:
-    compiled, d, compile_s, cost = bare_rollout(model, model_axis, pop, envs, steps, frame_skip)
+def time_bare(model, model_axis, pop, envs, steps, frame_skip, repeats, warp_data=None) -> dict:
+    compiled, d, compile_s, cost = bare_rollout(model, model_axis, pop, envs, steps, frame_skip, warp_data)
     key = jax.random.key(1)
-    d, key, bad = compiled(model, d, key)  # warm-up
+    t0 = time.perf_counter()
+    d, key, bad = compiled(model, d, key)  # warm-up (under Warp: also builds its kernels, unless cached)
     jax.block_until_ready(d)
+    first_s = time.perf_counter() - t0
     walls = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -208,24 +226,27 @@ def time_bare(model, model_axis, pop, envs, steps, frame_skip, repeats) -> dict:
         jax.block_until_ready((d, bad))
         walls.append(time.perf_counter() - t0)
     wall = statistics.median(walls)
-    return {"compile_s": compile_s, "wall_s": wall, "walls_s": walls,
+    return {"compile_s": compile_s, "first_run_s": first_s, "wall_s": wall, "walls_s": walls,
             "physics_steps_per_s": pop * envs * frame_skip * steps / wall,
             "nonfinite_envs_at_end": float(bad), **cost}
 
 
-def plain_vs_padded(env: MorphEnv, label: str, pop: int, envs: int, steps: int, repeats: int, seed: int) -> list[dict]:
+def plain_vs_padded(env: MorphEnv, label: str, pop: int, envs: int, steps: int, repeats: int, seed: int,
+                    impl: str = "jax") -> list[dict]:
     """Bare physics steps/s of the mixed padded population and of the plain Ant (its own
-    MJCF, unpadded, one model), same total batch P*E and physics options."""
+    MJCF, unpadded, one model), same total batch P*E and physics options, under MJX's ``impl``."""
     from mujoco import mjx
 
-    mixed = env.bodies(mixed_genomes(pop, seed)).model
+    mixed_mj = [padded.compile_padded(g, env.layout) for g in mixed_genomes(pop, seed)]
     plain_mj = mjcf.compile_model(G.ant(), env.cfg.physics)
-    plain = mjx.put_model(plain_mj)
+    sides = (("mixed-padded", padded.put(mixed_mj, impl), 0, mixed_mj[0]),
+             ("plain-ant", mjx_warp.put_model(plain_mj) if impl == "warp" else mjx.put_model(plain_mj), None, plain_mj))
     rows = []
-    for kind, model, axis, nv in (("mixed-padded", mixed, 0, env.layout.nv), ("plain-ant", plain, None, plain_mj.nv)):
-        r = time_bare(model, axis, pop, envs, steps, env.cfg.frame_skip, repeats)
-        rows.append({"config": label, "population": kind, "P": pop, "E": envs, "nv": int(nv),
-                     "template": str(env.spec), **r})
+    for kind, model, axis, mj in sides:
+        warp_data = mjx_warp.make_data(mj, pop * envs) if impl == "warp" else None
+        r = time_bare(model, axis, pop, envs, steps, env.cfg.frame_skip, repeats, warp_data)
+        rows.append({"config": label + ("/warp" if impl == "warp" else ""), "impl": impl, "population": kind,
+                     "P": pop, "E": envs, "nv": int(mj.nv), "template": str(env.spec), **r})
     return rows
 
 
@@ -253,6 +274,16 @@ def print_plain(rows: list[dict]) -> list[dict]:
     print("mixed-padded / plain-Ant bare physics steps/s (target >= 0.5 at a batch of >= 8192 envs)")
     for q in ratios:
         print(f"{q['config']:<22} P={q['P']:<5} E={q['E']:<4} batch={q['P'] * q['E']:<7} ratio={q['ratio']:.3f}")
+    warp = [r for r in rows if r.get("impl") == "warp"]
+    if warp:
+        print()
+        print("warp / jax bare physics steps/s (same population, size and physics)")
+    for w in warp:
+        j = next((r for r in rows if r.get("impl") == "jax" and r["config"] + "/warp" == w["config"]
+                  and r["population"] == w["population"] and r["P"] == w["P"] and r["E"] == w["E"]), None)
+        if j is not None:
+            print(f"{w['config']:<22} {w['population']:<13} P={w['P']:<5} E={w['E']:<4} "
+                  f"ratio={w['physics_steps_per_s'] / j['physics_steps_per_s']:.3f}")
     return ratios
 
 
@@ -313,6 +344,9 @@ def main(argv=None) -> int:
     ap.add_argument("--plain-only", action="store_true", help="only the --plain-ant comparison")
     ap.add_argument("--template", choices=["full", "fit"], default="full",
                     help="the padded template: the full capacity's (default), or fitted to the mixed population + Ant")
+    ap.add_argument("--impl", nargs="+", choices=["jax", "warp"], default=["jax"],
+                    help="MJX implementations of the bare-physics rows (--plain-only), each timed in turn "
+                         "(default jax; warp: MJX's Warp implementation, needs warp-lang)")
     ap.add_argument("--dry-run", action="store_true", help="list the configurations and sizes, run nothing")
     ap.add_argument("--json", metavar="OUT", help="write the rows (and run metadata) as JSON")
     try:
@@ -320,6 +354,11 @@ def main(argv=None) -> int:
         configs = _configs(args)
     except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
         ap.error(str(e))
+    if args.impl != ["jax"] and not args.plain_only:
+        ap.error("--impl warp times the bare-physics rows only: add --plain-only")
+    if "warp" in args.impl and not mjx_warp.available():
+        print("error: --impl warp needs warp-lang (NVIDIA Warp), which mujoco.mjx cannot import here", file=sys.stderr)
+        return 2
     sizes = [(p, e) for p in args.pop for e in args.envs]
     if args.sweep:
         sizes = sizes[:1]
@@ -346,11 +385,13 @@ def main(argv=None) -> int:
             for pop, envs in sizes:
                 env = make_env(physics, cfrc, args.template, pop, args.seed)
                 print(f"  template {env.spec} (nv {env.layout.nv})", flush=True)
-                for r in plain_vs_padded(env, label, pop, envs, args.steps, args.repeats, args.seed):
-                    r["frame_skip"] = env.cfg.frame_skip
-                    plain_rows.append(r)
-                    print(f"  bare {label} {r['population']} P={pop} E={envs}: {r['physics_steps_per_s']:.0f} phys/s "
-                          f"(compile {r['compile_s']:.1f} s)", flush=True)
+                for impl in args.impl:
+                    for r in plain_vs_padded(env, label, pop, envs, args.steps, args.repeats, args.seed, impl):
+                        r["frame_skip"] = env.cfg.frame_skip
+                        plain_rows.append(r)
+                        print(f"  bare {r['config']} {r['population']} P={pop} E={envs}: "
+                              f"{r['physics_steps_per_s']:.0f} phys/s (compile {r['compile_s']:.1f} s, "
+                              f"first run {r['first_run_s']:.1f} s)", flush=True)
         if args.plain_only:
             continue
         for pop, envs in sizes:

@@ -150,9 +150,17 @@ def _canonical(mx: mjx.Model) -> mjx.Model:
     return mx.replace(_impl=impl, **fields)
 
 
-def put(models: Sequence[mujoco.MjModel]) -> mjx.Model:
-    """Stack compiled padded MuJoCo models into one batched mjx.Model (leading pop axis)."""
-    mxs = [_canonical(mjx.put_model(m)) for m in models]
+def put(models: Sequence[mujoco.MjModel], impl: str = "jax") -> mjx.Model:
+    """Stack compiled padded MuJoCo models into one batched mjx.Model (leading pop axis).
+
+    ``impl`` "warp": MJX's Warp implementation (``body/mjx_warp.py``); a field that differs
+    across the models but that Warp cannot batch is reported as a static field that differs."""
+    if impl == "warp":
+        from evojax_morph.body import mjx_warp
+
+        mxs = [mjx_warp.put_model(m) for m in models]
+    else:
+        mxs = [_canonical(mjx.put_model(m)) for m in models]
     ref_def = jax.tree_util.tree_structure(mxs[0])
     for k, mx in enumerate(mxs[1:], 1):
         if jax.tree_util.tree_structure(mx) != ref_def:
@@ -167,9 +175,15 @@ def _static_diff(a: mjx.Model, b: mjx.Model) -> list[str]:
             va, vb = getattr(obj_a, f.name), getattr(obj_b, f.name)
             if isinstance(va, np.ndarray) and (va.shape != vb.shape or not np.array_equal(va, vb, equal_nan=True)):
                 out.append(prefix + f.name)
-            elif not isinstance(va, (np.ndarray, jax.Array)) and not dataclasses.is_dataclass(va) and va != vb:
+            elif not isinstance(va, (np.ndarray, jax.Array)) and not dataclasses.is_dataclass(va) and not _same(va, vb):
                 out.append(prefix + f.name)
     return out
+
+
+def _same(a, b) -> bool:
+    # the Warp model's static tuples hold numpy arrays, whose == is elementwise
+    la, lb = jax.tree.leaves(a), jax.tree.leaves(b)
+    return len(la) == len(lb) and all(np.array_equal(x, y) for x, y in zip(la, lb))
 
 
 def build(genomes: Sequence[G.Genome], layout: Layout, obs_mask_fn,

@@ -1,0 +1,93 @@
+"""MJX's Warp implementation (``impl="warp"``, NVIDIA warp-lang) for the padded batch.
+
+Optional: nothing here imports ``warp`` until it is used, and ``available()`` says whether it
+can be. Three things differ from the JAX implementation when many bodies are stacked:
+
+* **Which fields may differ across bodies.** Warp reads a batched model field only where
+  ``mujoco.mjx.warp.types._BATCH_DIM['Model']`` says so (body_pos, geom_size, jnt_axis, ...).
+  :func:`canonical` makes every other field static (numpy), so a population whose bodies differ
+  in one of those fails the stacking's structure check instead of running body 0's value.
+* **Which model a world reads.** MJX flattens nested vmaps into one axis of worlds
+  (population-major: world ``p * E + e``) and Warp's kernels read a batched field at
+  ``world % len(field)``. A model stacked over P bodies alone would give world ``p * E + e`` body
+  ``(p * E + e) % P``. :func:`per_env` repeats the model along the env axis, so the model's batch
+  is the worlds' batch.
+* **Data is allocated from a MuJoCo model** with fixed capacities: constraint rows per world,
+  contacts in one pool shared by all worlds (vmap leaves the pool unbatched). :func:`make_data`
+  sizes both from the JAX implementation's static ones, so Warp never drops a contact or a
+  constraint row that the JAX implementation would keep.
+
+The batch runs the solver at few iterations on purpose, so :func:`put_model` silences Warp's
+"solver (and line-search) iterations limit reached" prints (one per call); its
+warnings of too small capacities (contacts, constraint rows) stay.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+from evojax_morph.body._mjx import mjx
+
+# Static fields that differ between padded genomes but that no Warp step reads (see
+# padded._IGNORED_STATIC; dof_length weights the sleep test, which our models never enable).
+IGNORED_STATIC = ("body_sameframe", "geom_sameframe", "site_sameframe", "body_margin")
+IGNORED_IMPL_STATIC = ("dof_length",)
+
+
+def available() -> bool:
+    """Whether MJX's Warp implementation can run here (warp-lang importable by mujoco.mjx)."""
+    try:
+        from mujoco.mjx import warp as mjxw
+    except ImportError:
+        return False
+    return bool(getattr(mjxw, "WARP_INSTALLED", False))
+
+
+def _batchable() -> dict:
+    from mujoco.mjx.warp import types as wt
+
+    return wt._BATCH_DIM["Model"]  # pylint: disable=protected-access
+
+
+def canonical(mx: mjx.Model) -> mjx.Model:
+    """``mx`` (a Warp-impl model of one genome) with the fields Warp cannot batch made static
+    numpy, and the static fields no Warp step reads zeroed (so padded genomes share a structure)."""
+    from mujoco.mjx._src.types import tree_path_to_attr_str
+
+    batchable = _batchable()
+    impl = mx._impl.replace(**{f: np.zeros_like(getattr(mx._impl, f)) for f in IGNORED_IMPL_STATIC})
+    mx = mx.replace(_impl=impl, **{f: np.zeros_like(getattr(mx, f)) for f in IGNORED_STATIC if hasattr(mx, f)})
+    # fields absent from the map (stat, dof_M0) are not read by Warp: they may stay leaves
+    return jax.tree_util.tree_map_with_path(
+        lambda p, x: x if batchable.get(tree_path_to_attr_str(p), True) else np.asarray(x), mx)
+
+
+def put_model(m: mujoco.MjModel) -> mjx.Model:
+    """The Warp-impl model of ``m``, :func:`canonical`, iteration-limit warnings off."""
+    from mujoco.mjx.third_party.mujoco_warp._src.types import OverflowType
+
+    mx = mjx.put_model(m, impl="warp")
+    quiet = mx.opt._impl.replace(warn_overflow=int(OverflowType.ALL & ~OverflowType.ITERATIONS & ~OverflowType.LS_ITERATIONS))
+    return canonical(mx.replace(opt=mx.opt.replace(_impl=quiet)))
+
+
+def per_env(model: mjx.Model, envs: int) -> mjx.Model:
+    """One body's model repeated ``envs`` times along a new leading axis (vmap it with the envs),
+    so that every world of a nested (bodies, envs) vmap reads its own body's fields."""
+    return jax.tree.map(lambda x: jnp.broadcast_to(x, (envs,) + x.shape), model)
+
+
+def capacities(m: mujoco.MjModel) -> tuple[int, int]:
+    """(contacts, constraint rows) per world that the JAX implementation allocates for ``m``."""
+    d = jax.eval_shape(mjx.make_data, mjx.put_model(m))
+    return int(d._impl.contact.dist.shape[0]), int(d._impl.efc_J.shape[0])
+
+
+def make_data(m: mujoco.MjModel, worlds: int) -> mjx.Data:
+    """One world's Warp-impl Data for ``m``, its contact pool sized for ``worlds`` worlds (vmap a
+    function returning it, or replacing its qpos, to make the batch)."""
+    ncon, nefc = capacities(m)
+    return mjx.make_data(m, impl="warp", naconmax=max(ncon * worlds, 1), njmax=max(nefc, 1))
