@@ -79,6 +79,8 @@ class Physics:
     self_collision: bool = setting(False, "segments collide with everything, as the seed's code; false: only with "
                                           "the floor")
     eulerdamp: bool = setting(True, "implicit joint damping in the Euler integrator (MuJoCo's eulerdamp flag)")
+    impl: str = setting("jax", "MJX implementation the batch steps with (warp: MJX's Warp implementation, needs "
+                               "warp-lang; not written into the MJCF)", choices=("jax", "warp"))
     start_height: float = setting(0.75, "torso start height in metres (raised when a body would start in the "
                                         "floor)")
 

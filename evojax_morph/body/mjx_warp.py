@@ -70,13 +70,15 @@ def put_model(m: mujoco.MjModel) -> mjx.Model:
     from mujoco.mjx.third_party.mujoco_warp._src.types import OverflowType
 
     mx = mjx.put_model(m, impl="warp")
-    quiet = mx.opt._impl.replace(warn_overflow=int(OverflowType.ALL & ~OverflowType.ITERATIONS & ~OverflowType.LS_ITERATIONS))
+    warn = OverflowType.ALL & ~OverflowType.ITERATIONS & ~OverflowType.LS_ITERATIONS
+    quiet = mx.opt._impl.replace(warn_overflow=int(warn))
     return canonical(mx.replace(opt=mx.opt.replace(_impl=quiet)))
 
 
-def per_env(model: mjx.Model, envs: int) -> mjx.Model:
-    """One body's model repeated ``envs`` times along a new leading axis (vmap it with the envs),
-    so that every world of a nested (bodies, envs) vmap reads its own body's fields."""
+def per_env(model, envs: int):
+    """One body's model (or a pytree holding it) repeated ``envs`` times along a new leading
+    axis (vmap it with the envs), so every world of a nested (bodies, envs) vmap reads its own
+    body's fields."""
     return jax.tree.map(lambda x: jnp.broadcast_to(x, (envs,) + x.shape), model)
 
 
@@ -86,8 +88,41 @@ def capacities(m: mujoco.MjModel) -> tuple[int, int]:
     return int(d._impl.contact.dist.shape[0]), int(d._impl.efc_J.shape[0])
 
 
-def make_data(m: mujoco.MjModel, worlds: int) -> mjx.Data:
+def make_data(m: mujoco.MjModel, worlds: int, caps: tuple[int, int] | None = None) -> mjx.Data:
     """One world's Warp-impl Data for ``m``, its contact pool sized for ``worlds`` worlds (vmap a
-    function returning it, or replacing its qpos, to make the batch)."""
-    ncon, nefc = capacities(m)
-    return mjx.make_data(m, impl="warp", naconmax=max(ncon * worlds, 1), njmax=max(nefc, 1))
+    function returning it, or replacing its qpos, to make the batch). ``caps``: ``capacities(m)``
+    when known. Arrays holding one value are made with ``jnp.full``, so a traced program builds
+    the pool instead of embedding it as a constant."""
+    with jax.ensure_compile_time_eval():  # concrete even while a program is traced
+        ncon, nefc = capacities(m) if caps is None else caps
+        d = mjx.make_data(m, impl="warp", naconmax=max(ncon * worlds, 1), njmax=max(nefc, 1))
+        host = jax.tree.map(np.asarray, d)
+
+    def lazy(x, h):
+        if h.size > 64 and (h == h.ravel()[0]).all():
+            return jnp.full(h.shape, h.ravel()[0], h.dtype)
+        return x
+
+    return jax.tree.map(lazy, d, host)
+
+
+def with_contact_forces(mx: mjx.Model, on: bool) -> mjx.Model:
+    """``mx`` whose step also computes cfrc_ext (Warp's run_rne_postconstraint: MJX's separate
+    ``rne_postconstraint`` is JAX-impl only)."""
+    return mx.replace(opt=mx.opt.replace(_impl=mx.opt._impl.replace(run_rne_postconstraint=bool(on))))
+
+
+def select(done: jax.Array, new: mjx.Data, old: mjx.Data) -> mjx.Data:
+    """``new`` where ``done`` (E,) else ``old``, field by field over E worlds; the contact pool,
+    shared by all worlds, stays ``old``'s (``mjx.Data.where`` for a batch)."""
+    from mujoco.mjx._src.types import tree_path_to_attr_str
+    from mujoco.mjx.warp import types as wt
+
+    batched = wt._BATCH_DIM["Data"]  # pylint: disable=protected-access
+
+    def pick(path, n, o):
+        if not batched.get(tree_path_to_attr_str(path), True):
+            return o
+        return jnp.where(done.reshape((-1,) + (1,) * (o.ndim - 1)) > 0, n, o)
+
+    return jax.tree_util.tree_map_with_path(pick, new, old)

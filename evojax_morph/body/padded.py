@@ -203,7 +203,7 @@ def build(genomes: Sequence[G.Genome], layout: Layout, obs_mask_fn,
     hinge, ball = zip(*(slot_masks(g, layout.spec) for g in genomes))
     hinge, ball = np.stack(hinge), np.stack(ball)
     return Bodies(
-        model=put(models),
+        model=put(models, layout.physics.impl),
         action_mask=jnp.asarray(hinge + ball),
         obs_mask=jnp.asarray(np.stack([obs_mask_fn(h, b) for h, b in zip(hinge, ball)])),
         slot_hinge=jnp.asarray(hinge),

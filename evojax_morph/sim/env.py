@@ -36,7 +36,7 @@ import numpy as np
 from flax import struct
 
 from evojax_morph import tasks
-from evojax_morph.body import padded
+from evojax_morph.body import mjx_warp, padded
 from evojax_morph.body._mjx import mjx
 from evojax_morph.body.template import TemplateSpec, as_spec
 from evojax_morph.sim import cpu, recipe
@@ -61,6 +61,9 @@ class State:
 MJX = recipe.Simulator(step=mjx.step, forward=mjx.forward, rne_postconstraint=mjx.rne_postconstraint,
                        set_ctrl=lambda d, ctrl: d.replace(ctrl=ctrl),
                        repeat=lambda n, f, d: jax.lax.fori_loop(0, n, lambda _, d: f(d), d), xp=jnp)
+# MJX's Warp implementation (env.physics.impl "warp"): cfrc_ext comes out of the step itself
+# (the model's run_rne_postconstraint, set in MorphEnv.bodies)
+MJX_WARP = MJX._replace(rne_postconstraint=lambda m, d: d)
 
 
 def make_env(cfg: EnvConfig, spec: TemplateSpec | None = None) -> "MorphEnv":
@@ -93,12 +96,22 @@ class MorphEnv:
         # resets inside a step): tracing MJX is most of a warm start (XLA inlines the calls).
         self._step_one_traced = jax.jit(self._step_one)
         self._reset_one_traced = jax.jit(self._reset_one)
+        self.warp = cfg.physics.impl == "warp"
+        self.sim = MJX_WARP if self.warp else MJX
+        if self.warp:
+            if not mjx_warp.available():
+                raise ValueError("env.physics.impl warp needs warp-lang (NVIDIA Warp), which mujoco.mjx cannot import")
+            self._warp_model = padded.compile_padded(padded.probe(self.spec), self.layout)
+            self._warp_caps = mjx_warp.capacities(self._warp_model)
 
     # -- building the batch -----------------------------------------------------------
 
     def bodies(self, genomes) -> padded.Bodies:
         """Compile genomes into the batched ``Bodies`` this env steps (leading pop axis)."""
-        return padded.build(genomes, self.layout, self.obs_mask, healthy_fn=self.healthy_range)
+        b = padded.build(genomes, self.layout, self.obs_mask, healthy_fn=self.healthy_range)
+        if self.warp:
+            b = b.replace(model=mjx_warp.with_contact_forces(b.model, self.cfg.contact_forces))
+        return b
 
     def healthy_range(self, genome) -> tuple[float, float]:
         """(low, high) torso height of a body's healthy range (``cpu.healthy_range``: the same
@@ -117,8 +130,9 @@ class MorphEnv:
 
     # -- one environment ----------------------------------------------------------------
 
-    def _reset_one(self, body: padded.Bodies, key: jax.Array):
-        """One environment's start: (data, the task's info for the episode, obs)."""
+    def _reset_one(self, body: padded.Bodies, key: jax.Array, data0: mjx.Data | None = None):
+        """One environment's start: (data, the task's info for the episode, obs). ``data0``:
+        the Warp impl's empty Data (``_warp_data``), None under the JAX impl."""
         t, m = self.layout, body.model
         k_pos, k_vel, k_task = recipe.reset_keys(key)
         qmask, vmask = self._noise_masks(body)
@@ -127,7 +141,8 @@ class MorphEnv:
         qpos = qpos0 + qmask * jax.random.uniform(k_pos, (t.nq,), minval=-n, maxval=n)
         qvel = vmask * n * jax.random.normal(k_vel, (t.nv,))
         qpos = recipe.unit_quaternions(jnp, qpos, self._quaternions())
-        data = recipe.settle(MJX, m, mjx.make_data(m).replace(qpos=qpos, qvel=qvel), self.cfg)
+        data = mjx.make_data(m) if data0 is None else data0
+        data = recipe.settle(self.sim, m, data.replace(qpos=qpos, qvel=qvel), self.cfg)
         info = self.task.reset_info(jnp, k_task, qpos0, self.cfg)
         return data, info, self.task.observation(jnp, reading(data, info), t, self.cfg) * body.obs_mask
 
@@ -168,7 +183,7 @@ class MorphEnv:
         t, hz = self.layout, self.healthy_z(body)
         wiring = recipe.Wiring(body.slot_hinge, body.slot_ball, t, t.nu, body.obs_mask)
         data, (obs, reward, healthy, finite, terms) = recipe.step(
-            MJX, self.task, self.cfg, body.model, data, action, wiring, lambda d: reading(d, info, hz))
+            self.sim, self.task, self.cfg, body.model, data, action, wiring, lambda d: reading(d, info, hz))
         f32 = lambda x: x.astype(jnp.float32)  # noqa: E731
         return data, obs, reward, f32(~healthy), f32(~finite), terms
 
@@ -177,7 +192,7 @@ class MorphEnv:
     def reset(self, body: padded.Bodies, keys: jax.Array) -> State:
         """keys: (E,) PRNG keys, one per environment. Returns a State with (E, ...) fields."""
         keys, sub = _split_each(keys)
-        data, task_info, obs = jax.vmap(self._reset_one_traced, in_axes=(None, 0))(body, sub)
+        data, task_info, obs = self._resets(body, sub)
         zeros = jnp.zeros(obs.shape[0])
         metrics = {"episode_return": zeros, "episode_length": zeros, "nonfinite": zeros}
         metrics.update({k: zeros for k in self.task.metrics})
@@ -193,9 +208,9 @@ class MorphEnv:
         (the learner needs it: a time-limit truncation is not terminal). ``auto_reset=False``
         (static) leaves an ended env where it ended: for an evaluation, which sums each
         episode until its first done, so its program compiles no reset inside the step."""
-        data, obs, reward, terminated, nonfinite, terms = jax.vmap(self._step_one_traced, in_axes=(None, 0, 0, 0))(
-            body, state.pipeline_state, action, state.info["task"]
-        )
+        data, obs, reward, terminated, nonfinite, terms = jax.vmap(
+            self._step_one_traced, in_axes=(self._body_axis(), 0, 0, 0))(
+            self._per_env(body, action.shape[0]), state.pipeline_state, action, state.info["task"])
         steps = state.info["steps"] + 1
         truncation = (steps >= self.cfg.episode_length) * (1.0 - terminated)
         done = jnp.maximum(terminated, truncation)
@@ -203,9 +218,10 @@ class MorphEnv:
         keys, sub = _split_each(state.info["key"])
 
         def fresh(_):  # every env reset, then the ended ones picked: (data, obs, the task's info)
-            reset_data, reset_info, reset_obs = jax.vmap(self._reset_one_traced, in_axes=(None, 0))(body, sub)
+            reset_data, reset_info, reset_obs = self._resets(body, sub)
             pick = lambda new, old: jnp.where(done.reshape((-1,) + (1,) * (old.ndim - 1)) > 0, new, old)  # noqa: E731
-            return (jax.tree.map(pick, reset_data, data), pick(reset_obs, obs),
+            picked = mjx_warp.select(done, reset_data, data) if self.warp else jax.tree.map(pick, reset_data, data)
+            return (picked, pick(reset_obs, obs),
                     jax.tree.map(pick, reset_info, state.info["task"]))
 
         # A reset costs about one physics step; most steps end no episode, so it is computed
@@ -229,6 +245,31 @@ class MorphEnv:
             FITNESS: terms[FITNESS],  # the step's fitness reward (env.fitness), beside its reward
         }
         return State(pipeline_state=data, obs=next_obs, reward=reward, done=done, metrics=metrics, info=info)
+
+    # -- E environments of one body under either MJX implementation --------------------------
+
+    def _resets(self, body: padded.Bodies, keys: jax.Array):
+        """``_reset_one`` over the (E,) keys."""
+        data0 = self._warp_data(keys.shape[0]) if self.warp else None
+        return jax.vmap(self._reset_one_traced, in_axes=(self._body_axis(), 0, None))(
+            self._per_env(body, keys.shape[0]), keys, data0)
+
+    def _body_axis(self):
+        return 0 if self.warp else None
+
+    def _per_env(self, body: padded.Bodies, envs: int) -> padded.Bodies:
+        """Under Warp, the body repeated per env: MJX flattens the (bodies, envs) vmaps into one
+        axis of worlds, and Warp reads world w's model at w mod its length (``body/mjx_warp.py``)."""
+        return mjx_warp.per_env(body, envs) if self.warp else body
+
+    def _warp_data(self, envs: int) -> mjx.Data:
+        """The Warp impl's empty Data, its contact pool sized for every world of the call
+        (E envs times the population's size, when under its named vmap)."""
+        try:
+            pop = jax.lax.axis_size(POPULATION)
+        except NameError:
+            pop = 1
+        return mjx_warp.make_data(self._warp_model, pop * envs, self._warp_caps)
 
     # -- the whole population ---------------------------------------------------------------
 

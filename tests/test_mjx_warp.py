@@ -1,0 +1,60 @@
+"""env.physics.impl "warp" (MJX's Warp implementation) steps a padded batch as the JAX impl does.
+
+Skipped where warp-lang is not importable (the default install). On CPU, Warp builds its
+kernels on first use (about 80 s, cached after in ~/.cache/warp)."""
+
+import dataclasses
+
+import jax
+import numpy as np
+import pytest
+
+pytest.importorskip("warp")
+
+from evojax_morph.body import genome as G  # noqa: E402
+from evojax_morph.body import mjx_warp, template  # noqa: E402
+from evojax_morph.sim.env import MorphEnv  # noqa: E402
+from evojax_morph.tasks.config import EnvConfig  # noqa: E402
+
+if not mjx_warp.available():
+    pytest.skip("mujoco.mjx cannot use warp here", allow_module_level=True)
+
+POP, ENVS, STEPS, LATER = 2, 2, 3, 12
+
+
+def _run(impl: str, genomes, spec):
+    """(qpos, qvel, cfrc_ext) after STEPS and after LATER control steps, (pop, envs, ...)."""
+    cfg = EnvConfig(episode_length=50)
+    env = MorphEnv(dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, impl=impl)), spec)
+    bodies = env.bodies(genomes)
+    keys = jax.random.split(jax.random.key(0), POP * ENVS).reshape(POP, ENVS)
+    state = jax.jit(env.vmap_reset)(bodies, keys)
+    step = jax.jit(env.vmap_step)
+    out = []
+    for t in range(LATER):
+        a = jax.random.uniform(jax.random.key(t), (POP, ENVS, env.action_size), minval=-1, maxval=1)
+        state = step(bodies, state, a)
+        if t + 1 in (STEPS, LATER):
+            d = state.pipeline_state
+            out.append(tuple(np.asarray(x) for x in (d.qpos, d.qvel, d._impl.cfrc_ext)))
+    return out
+
+
+def test_warp_padded_batch_matches_jax():
+    # two different bodies, two envs each with different actions: a world that read another
+    # body's model (Warp's world-to-model mapping under nested vmaps) would be off by metres
+    genomes = [G.examples()[0], G.ant()]
+    spec = template.fit(genomes, G.Capacity(max_legs=4, max_segments=3))
+    (q_jax, v_jax, f_jax), (q_jax2, _, _) = _run("jax", genomes, spec)
+    (q_warp, v_warp, f_warp), (q_warp2, _, _) = _run("warp", genomes, spec)
+    print("max |dq| %.2e |dv| %.2e |df| %.2e (max |f| %.2e); later |dq| %.2e" % (
+        np.abs(q_warp - q_jax).max(), np.abs(v_warp - v_jax).max(), np.abs(f_warp - f_jax).max(),
+        np.abs(f_jax).max(), np.abs(q_warp2 - q_jax2).max()))
+    assert np.all(np.isfinite(q_warp2))
+    # measured on CPU (Euler, Newton 4/8): qpos 4e-5, qvel 8e-3 after 15 physics steps; the
+    # solver's 4 iterations leave each implementation's own unconverged answer
+    np.testing.assert_allclose(q_warp, q_jax, atol=1e-4)
+    np.testing.assert_allclose(v_warp, v_jax, atol=2e-2)
+    # the contact forces come out of Warp's step (run_rne_postconstraint), where there is contact
+    assert np.abs(f_jax).max() > 1.0
+    np.testing.assert_allclose(f_warp, f_jax, atol=0.05 * np.abs(f_jax).max())
