@@ -30,6 +30,7 @@ Usage (CPU defaults are tiny):
     python benchmarks/physics.py --cone pyramidal           # every preset with pyramidal friction cones
     python benchmarks/physics.py --plain-only --template fit  # the fitted template vs the plain Ant
     python benchmarks/physics.py --plain-only --impl jax warp # the same under MJX's Warp impl too
+    python benchmarks/physics.py --physics default 'warp=impl=warp'  # env rows under Warp too
 
 A custom preset is ``NAME=k=v,k=v`` with ``mjcf.Physics`` fields as keys (e.g.
 ``integrator``, ``solver``, ``cone``, ``iterations``, ``ls_iterations``, ``timestep``, ``eulerdamp``),
@@ -355,8 +356,8 @@ def main(argv=None) -> int:
     except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
         ap.error(str(e))
     if args.impl != ["jax"] and not args.plain_only:
-        ap.error("--impl warp times the bare-physics rows only: add --plain-only")
-    if "warp" in args.impl and not mjx_warp.available():
+        ap.error("--impl times the bare-physics rows (add --plain-only); env rows under Warp: --physics 'warp=impl=warp'")
+    if ("warp" in args.impl or any(p.impl == "warp" for _, p, _ in configs)) and not mjx_warp.available():
         print("error: --impl warp needs warp-lang (NVIDIA Warp), which mujoco.mjx cannot import here", file=sys.stderr)
         return 2
     sizes = [(p, e) for p in args.pop for e in args.envs]
