@@ -66,8 +66,7 @@ class Run:
     pause_state: bool = setting(True, "a generation stopped between its evaluation chunks (--max-wall, Ctrl-C) saves "
                                       "its whole training state, the replay included, to gen_GGG/paused.npz, and "
                                       "--resume continues it from there; false = a resumed run trains that "
-                                      "generation again from its start (the file can take GBs)",
-                                short="a stopped generation saves its training state for --resume to continue")
+                                      "generation again from its start (the file can take GBs)")
     seed: int = setting(0, "seed of the evolution and of every JAX key")
     devices: int = setting(0, "devices the population is sharded over, 0 = every visible device (shortcut "
                               "--devices; --resume may change it)", ge=0)

@@ -643,8 +643,9 @@ def test_resume_changes_only_what_may_change(tmp_path, monkeypatch, capsys):
 
 def test_a_stop_between_chunks_writes_nothing_of_the_generation(tmp_path, monkeypatch):
     """What the first Ctrl-C asks for: run() returns 130 after the current evaluation chunk;
-    the unfinished generation leaves no directory that looks complete, no temporary file,
-    and the checkpoint stays at the last completed generation."""
+    the unfinished generation leaves no directory that looks complete (at most its paused
+    state, which the stub here has none of), no temporary file, and the checkpoint stays at the
+    last completed generation."""
     from evojax_morph import config as C
     from evojax_morph.store import rundir
     from evojax_morph.loop import evolution

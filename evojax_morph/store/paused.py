@@ -44,6 +44,7 @@ def save(path: str, state, meta: dict) -> int:
         elif name.startswith(REPLAY_ROWS):
             x = x[:, :filled]
         arrays[name] = np.asarray(x)
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     tmp = path + ".tmp.npz"  # numpy.savez adds .npz to a name without it
     np.savez(tmp, **{META: np.array(json.dumps(meta))}, **arrays)
     os.replace(tmp, path)

@@ -98,8 +98,7 @@ def gen_dir(run_dir: str | os.PathLike, gen: int) -> str:
 
 
 def paused_path(run_dir: str | os.PathLike, gen: int) -> str:
-    """``gen_GGG/paused.npz`` (its folder made): where a generation stopped between chunks keeps its state."""
-    os.makedirs(gen_dir(run_dir, gen), exist_ok=True)
+    """``gen_GGG/paused.npz``: where a generation stopped between chunks keeps its state."""
     return os.path.join(gen_dir(run_dir, gen), PAUSED)
 
 

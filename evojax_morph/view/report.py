@@ -273,17 +273,24 @@ def build(run_dir: str | os.PathLike, frames: int = DEFAULT_FRAMES, pictures: bo
             f"<body>{''.join(parts)}</body></html>\n")
 
 
-def write(run_dir: str | os.PathLike, out: str | None = None, frames: int = DEFAULT_FRAMES, pictures: bool = True,
-          progress=None, on_check=None) -> str:
-    """Write the report (default ``RUN_DIR/report.html``, atomically, its missing folders
-    created); returns the path. Whether ``out`` can be written is checked first, before the
-    seconds of rendering (ReportError)."""
+def output_path(run_dir: str | os.PathLike, out: str | None = None) -> tuple[str, str]:
+    """(the run directory, the report's path, default RUN_DIR/report.html), both checked: a run
+    directory, and a file that can be written (RunDirError, ReportError)."""
     run_dir = rundir.check_run_dir(run_dir)
     out = out or os.path.join(run_dir, "report.html")
     try:
         files.check_output_file(out, "report file")
     except files.OutputError as e:
         raise ReportError(str(e)) from None
+    return run_dir, out
+
+
+def write(run_dir: str | os.PathLike, out: str | None = None, frames: int = DEFAULT_FRAMES, pictures: bool = True,
+          progress=None, on_check=None) -> str:
+    """Write the report (default ``RUN_DIR/report.html``, atomically, its missing folders
+    created); returns the path. Whether ``out`` can be written is checked first, before the
+    seconds of rendering (ReportError)."""
+    run_dir, out = output_path(run_dir, out)
     page = build(run_dir, frames=frames, pictures=pictures, progress=progress, on_check=on_check)
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
     files.atomic_write(out, page)
