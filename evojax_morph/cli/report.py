@@ -13,7 +13,7 @@ from evojax_morph.body import genome as G
 from evojax_morph.cli import command, xla_cache
 from evojax_morph.store import rundir
 from evojax_morph.view import gl
-from evojax_morph.view.report import DEFAULT_FRAMES, ReportError, output_path, write
+from evojax_morph.view.report import DEFAULT_FRAMES, ReportError, check_output, write
 
 
 class _Stages:
@@ -82,7 +82,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.frames < 1:
             raise ReportError(f"--frames: must be >= 1, got {args.frames}")
-        output_path(args.run_dir, args.out)  # an output that cannot be written: one line, nothing said or done
+        if args.out:  # an output that cannot be written: one line, nothing said or done (the default's is write's)
+            check_output(args.out)
         _say_learned(args.run_dir)  # then: the page's figures and pictures may fail where this cannot
         # the run and the output are checked first, then the OpenGL backend (in build)
         path = write(args.run_dir, args.out, args.frames, not args.no_render, progress=stages.start,

@@ -278,11 +278,16 @@ def output_path(run_dir: str | os.PathLike, out: str | None = None) -> tuple[str
     directory, and a file that can be written (RunDirError, ReportError)."""
     run_dir = rundir.check_run_dir(run_dir)
     out = out or os.path.join(run_dir, "report.html")
+    check_output(out)
+    return run_dir, out
+
+
+def check_output(out: str) -> None:
+    """ReportError naming ``out`` when the report cannot be written there."""
     try:
         files.check_output_file(out, "report file")
     except files.OutputError as e:
         raise ReportError(str(e)) from None
-    return run_dir, out
 
 
 def write(run_dir: str | os.PathLike, out: str | None = None, frames: int = DEFAULT_FRAMES, pictures: bool = True,
