@@ -93,9 +93,12 @@ case "$1" in
     # in one call, then the report's verdict of its bodies' learning (view/learned.py): per body
     # t = 0 and last-3 fitness, k of N learned, the Ant against 3000; a generation stopped by
     # --max-wall is judged on its evaluations so far (gen_000/so_far.csv). $PRESET, $MAXW, $SETS
-    # (train options, e.g. "--run.steps_per_generation 102400") change it.
-    rm -rf runs/gen0
-    timeout $(( ${MAXW:-500} + 40 )) python3 -m evojax_morph.train --preset ${PRESET:-paper} --run.generations 1 --run-dir runs/gen0 --max-wall ${MAXW:-500} $SETS 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/gen0.txt
+    # (train options, e.g. "--run.steps_per_generation 102400") change it. A later call on the same
+    # warm machine continues it (--resume: the generation's paused state, gen_000/paused.npz, is
+    # still on its disk); FRESH=1 starts over.
+    [ -n "$FRESH" ] && rm -rf runs/gen0
+    if [ -f runs/gen0/config.json ]; then GEN0="--resume runs/gen0"; else GEN0="--preset ${PRESET:-paper} --run.generations 1 --run-dir runs/gen0 $SETS"; fi
+    timeout $(( ${MAXW:-500} + 40 )) python3 -m evojax_morph.train $GEN0 --max-wall ${MAXW:-500} 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/gen0.txt
     echo "train exit ${PIPESTATUS[0]}" | tee -a $OUT/gen0.txt
     timeout 30 python3 -m evojax_morph.report runs/gen0 --no-render -o $OUT/report.html 2>&1 | grep -v -i "warp\|deprecat" | tee -a $OUT/gen0.txt
     cp runs/gen0/config.json runs/gen0/metrics.csv $OUT/ 2>/dev/null; cp runs/gen0/gen_000/*.csv $OUT/ 2>/dev/null
