@@ -81,18 +81,23 @@ SPEED = (
 )
 
 
-def read(c: Curves) -> dict[int, dict[int, float]]:
-    """{seed: {step: eval_return}} of ``c``; SystemExit naming the folder when it has none."""
+def rows(c: Curves) -> dict[int, list[dict]]:
+    """{seed: its CSV's rows} of ``c``, by seed; SystemExit naming the folder when it has none."""
     folder = os.path.join(HERE, c.folder)
     out = {}
     for name in sorted(os.listdir(folder)) if os.path.isdir(folder) else []:
         m = re.fullmatch(rf"{re.escape(c.side)}_ant_seed(\d+)\.csv", name)
         if m:
             with open(os.path.join(folder, name), newline="") as f:
-                out[int(m.group(1))] = {int(r["step"]): float(r["eval_return"]) for r in csv.DictReader(f)}
+                out[int(m.group(1))] = list(csv.DictReader(f))
     if not out:
         raise SystemExit(f"error: benchmarks/{c.folder}: no {c.side}_ant_seed*.csv")
-    return out
+    return dict(sorted(out.items()))
+
+
+def read(c: Curves) -> dict[int, dict[int, float]]:
+    """{seed: {step: eval_return}} of ``c``."""
+    return {seed: {int(r["step"]): float(r["eval_return"]) for r in rs} for seed, rs in rows(c).items()}
 
 
 def common(curves: dict[int, dict[int, float]]) -> tuple[list[int], np.ndarray]:
@@ -178,14 +183,9 @@ HEADLINE_S = 600
 
 
 def columns(c: Curves) -> dict[str, np.ndarray]:
-    """{column: (seeds, evaluations)} of ``c``'s CSVs (step, eval_return, fitness_return, wall_s)."""
-    folder = os.path.join(HERE, c.folder)
-    names = sorted((n for n in os.listdir(folder) if re.fullmatch(rf"{re.escape(c.side)}_ant_seed\d+\.csv", n)),
-                   key=lambda n: int(re.search(r"(\d+)\.csv$", n).group(1)))
-    per_seed = []
-    for name in names:
-        with open(os.path.join(folder, name), newline="") as f:
-            per_seed.append(list(csv.DictReader(f)))
+    """{column: (seeds, evaluations)} of ``c``'s CSVs (step, eval_return, fitness_return, wall_s),
+    to the evaluations every seed has."""
+    per_seed = list(rows(c).values())
     n = min(len(r) for r in per_seed)
     return {k: np.array([[float(r[i][k]) for i in range(n)] for r in per_seed]) for k in per_seed[0][0]}
 

@@ -1,5 +1,5 @@
 """``mujoco.mjx``, imported without the lines it prints when the optional ``warp`` package
-(NVIDIA Warp, for MJX's Warp backend, which this project does not use) is absent.
+(NVIDIA Warp, for MJX's Warp backend: the optional ``env.physics.impl warp``) is absent.
 
 ``mujoco.mjx.warp`` ``print()``s "Failed to import warp: ..." and "Failed to import
 mujoco_warp: ..." to stdout while it is imported, so no logging or warnings filter can

@@ -31,9 +31,9 @@ import numpy as np
 
 from evojax_morph.body._mjx import mjx
 
-# Static fields that differ between padded genomes but that no Warp step reads (see
-# padded._IGNORED_STATIC; dof_length weights the sleep test, which our models never enable).
-IGNORED_STATIC = ("body_sameframe", "geom_sameframe", "site_sameframe", "body_margin")
+# A static field of Warp's model that differs between padded genomes but that no Warp step reads
+# (it weights the sleep test, which our models never enable); the ones both implementations share
+# are padded.IGNORED_STATIC, zeroed there.
 IGNORED_IMPL_STATIC = ("dof_length",)
 
 
@@ -54,12 +54,13 @@ def _batchable() -> dict:
 
 def canonical(mx: mjx.Model) -> mjx.Model:
     """``mx`` (a Warp-impl model of one genome) with the fields Warp cannot batch made static
-    numpy, and the static fields no Warp step reads zeroed (so padded genomes share a structure)."""
+    numpy, and Warp's own static fields that no step reads zeroed (so padded genomes share a
+    structure; padded.put zeroes the rest)."""
     from mujoco.mjx._src.types import tree_path_to_attr_str
 
     batchable = _batchable()
     impl = mx._impl.replace(**{f: np.zeros_like(getattr(mx._impl, f)) for f in IGNORED_IMPL_STATIC})
-    mx = mx.replace(_impl=impl, **{f: np.zeros_like(getattr(mx, f)) for f in IGNORED_STATIC if hasattr(mx, f)})
+    mx = mx.replace(_impl=impl)
     # fields absent from the map (stat, dof_M0) are not read by Warp: they may stay leaves
     return jax.tree_util.tree_map_with_path(
         lambda p, x: x if batchable.get(tree_path_to_attr_str(p), True) else np.asarray(x), mx)

@@ -150,13 +150,14 @@ def compile_padded(genome: G.Genome, layout: Layout) -> mujoco.MjModel:
 # geom_rbound_hfield (height fields only; we have none), the *_sameframe flags (a MuJoCo C
 # shortcut) and body_margin (MuJoCo C's per-body broadphase bound; it differs where a slot is
 # unused, whose geom has mjcf.PAD_MARGIN). Zeroing them keeps the compiled structure identical.
-_IGNORED_STATIC = ("body_sameframe", "geom_sameframe", "site_sameframe", "body_margin")
+IGNORED_STATIC = ("body_sameframe", "geom_sameframe", "site_sameframe", "body_margin")
 
 
-def _canonical(mx: mjx.Model) -> mjx.Model:
-    impl = mx._impl.replace(geom_rbound_hfield=np.zeros_like(mx._impl.geom_rbound_hfield))
-    fields = {f: np.zeros_like(getattr(mx, f)) for f in _IGNORED_STATIC if hasattr(mx, f)}
-    return mx.replace(_impl=impl, **fields)
+def _canonical(mx: mjx.Model, impl: str = "jax") -> mjx.Model:
+    mx = mx.replace(**{f: np.zeros_like(getattr(mx, f)) for f in IGNORED_STATIC if hasattr(mx, f)})
+    if impl == "jax":
+        mx = mx.replace(_impl=mx._impl.replace(geom_rbound_hfield=np.zeros_like(mx._impl.geom_rbound_hfield)))
+    return mx
 
 
 def put(models: Sequence[mujoco.MjModel], impl: str = "jax") -> mjx.Model:
@@ -167,7 +168,7 @@ def put(models: Sequence[mujoco.MjModel], impl: str = "jax") -> mjx.Model:
     if impl == "warp":
         from evojax_morph.body import mjx_warp
 
-        mxs = [mjx_warp.put_model(m) for m in models]
+        mxs = [_canonical(mjx_warp.put_model(m), impl) for m in models]
     else:
         mxs = [_canonical(mjx.put_model(m)) for m in models]
     ref_def = jax.tree_util.tree_structure(mxs[0])

@@ -103,9 +103,11 @@ def paused_path(run_dir: str | os.PathLike, gen: int) -> str:
 
 
 def remove_paused(run_dir: str | os.PathLike, gen: int) -> None:
+    """The paused state, and a partial write of one a second Ctrl-C cut short (store/paused.py's tmp name)."""
     path = os.path.join(gen_dir(run_dir, gen), PAUSED)
-    if os.path.exists(path):
-        os.remove(path)
+    for p in (path, path + ".tmp.npz"):
+        if os.path.exists(p):
+            os.remove(p)
 
 
 def ind_name(ind: int) -> str:
