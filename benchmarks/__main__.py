@@ -2,6 +2,7 @@
 
     python -m benchmarks NAME [--size tiny|paper|large] [--max-wall S] [--out DIR] [-- SCRIPT OPTIONS]
     python -m benchmarks list [--markdown | --readme]
+    python -m benchmarks add NAME JSON --date YYYY-MM-DD [--size S] [--commit C]
 
 Run it from the repository root: the package comes installed or from ``PYTHONPATH``, as for
 the scripts. A name runs its script (learn: two) in a process of its own, ``python
@@ -15,7 +16,8 @@ Options after ``--`` go to the (first) script as they are and are recorded in th
 ``--max-wall S`` is the run's budget (default: 900 s tiny, 540 s otherwise, one GPU call). A
 script that can stop itself between chunks (end_to_end.py, parity.py ours) is given S less a
 margin; one still running at S is stopped, and its row says ``timeout``. Exit 0: done; 3:
-stopped by the budget; 1: a script failed; 2: bad input. ``list`` says, for every script of
+stopped by the budget; 1: a script failed; 2: bad input. ``add`` appends the row of a script's
+``--json`` that ran outside the suite (a GPU call's, kept in gpu_results/). ``list`` says, for every script of
 benchmarks/, which benchmark covers it (``--readme`` rewrites that table in benchmarks/README.md).
 
 The scripts stay runnable on their own; this module only runs them, as a user would, and
@@ -37,6 +39,7 @@ import signal
 import statistics
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from typing import Callable
@@ -297,7 +300,8 @@ def parser() -> Parser:
     names = "\n".join(f"  {n:<9} {b.line}" for n, b in BENCHMARKS.items())
     p = Parser(prog="python -m benchmarks", formatter_class=argparse.RawDescriptionHelpFormatter,
                usage="python -m benchmarks NAME [--size tiny|paper|large] [--max-wall S] [--out DIR] [-- OPTIONS]",
-               description=f"benchmarks:\n{names}\n  list      which benchmark covers each script of benchmarks/",
+               description=f"benchmarks:\n{names}\n  list      which benchmark covers each script of benchmarks/\n"
+                           "  add       a row from a script's --json written outside the suite (a GPU call's)",
                epilog="Each run appends a row to benchmarks/results/NAME.csv; benchmarks/README.md says more.")
     p.add_argument("name", metavar="NAME", help="a benchmark above")
     p.add_argument("--size", choices=SIZES, default="tiny", help="tiny (CPU, minutes; default), paper (one GPU), large")
@@ -389,6 +393,59 @@ def run_benchmark(a: argparse.Namespace, extra: list[str]) -> int:
     return 0 if status == "ok" else 3 if status in ("stopped", "timeout") else 1
 
 
+SCRIPT = {"physics": "physics.py", "train": "train_throughput.py", "e2e": "end_to_end.py", "fidelity": "fidelity.py"}
+
+
+def add_row(name: str, path: str, a: argparse.Namespace) -> int:
+    """One row from a JSON file that the benchmark's script wrote outside the suite (a GPU call's
+    --json, gpu_results/): the device and versions from its meta, the script's flags as the options
+    (less the paths of the machine it ran on), the figures as a run of the suite reads them."""
+    if name not in SCRIPT:
+        print(f"error: add takes {', '.join(SCRIPT)} (learn's curves are CSVs), got {name!r}", file=sys.stderr)
+        return 2
+    try:
+        with open(path, encoding="utf-8") as f:
+            d = json.load(f)
+        meta = d["meta"]
+    except (OSError, ValueError, KeyError) as e:
+        print(f"error: {path}: not a script's --json ({type(e).__name__}: {e})", file=sys.stderr)
+        return 2
+    with tempfile.TemporaryDirectory() as run:
+        shutil.copy(path, os.path.join(run, f"{name}.json"))
+        figures = BENCHMARKS[name].figures(run)
+    versions = dict(zip(*[iter(meta.get("versions", "").split())] * 2))  # physics.py's "jax 0.11.2  mujoco 3.17.0 ..."
+    argv, skip = [], False
+    for arg in meta.get("argv", []):
+        if not skip and arg not in ("--json", "--plot"):
+            argv.append(arg)
+        skip = arg in ("--json", "--plot")
+    stopped = name == "e2e" and figures.get("stopped")
+    note = f"; {a.note}" if a.note else ""
+    row = {"date": a.date, "commit": a.commit, "device": meta.get("device", "-"),
+           **{v: meta.get(v) or versions.get(v, "-") for v in rows.VERSIONS}, "size": a.size,
+           "options": f"{SCRIPT[name]} {shlex.join(argv)} (added from {os.path.relpath(path, ROOT)}{note})",
+           "status": "stopped" if stopped else "ok", "wall_s": None, **figures}
+    out = os.path.join(a.results, f"{name}.csv")
+    print(f"row {rows.append(out, row)} of {out}: {row['device']}, " + ", ".join(f"{k} {v}" for k, v in figures.items()))
+    return 0
+
+
+def add_main(argv: list[str]) -> int:
+    p = Parser(prog="python -m benchmarks add", description="a row from a script's --json written outside the suite")
+    p.add_argument("name", metavar="NAME", help=", ".join(SCRIPT))
+    p.add_argument("json", metavar="JSON", help="the file the script wrote (--json)")
+    p.add_argument("--date", required=True, help="the day it ran, YYYY-MM-DD")
+    p.add_argument("--size", default="-", help="the size whose flags it ran, where it did (default -)")
+    p.add_argument("--commit", default="-", help="the commit it ran (default -: unknown)")
+    p.add_argument("--note", help="what the flags do not say (an environment variable set, say)")
+    p.add_argument("--results", metavar="DIR", default=rows.RESULTS)
+    a = p.parse_args(argv)
+    if not re.fullmatch(r"\d{4}-\d\d-\d\d", a.date):
+        print(f"error: --date {a.date}: give YYYY-MM-DD", file=sys.stderr)
+        return 2
+    return add_row(a.name, a.json, a)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     ours, extra = (argv[:argv.index("--")], argv[argv.index("--") + 1:]) if "--" in argv else (argv, [])
@@ -398,6 +455,8 @@ def main(argv: list[str] | None = None) -> int:
         lp.add_argument("--readme", action="store_true", help="rewrite that table in benchmarks/README.md")
         la = lp.parse_args(ours[1:])
         return list_scripts(la.markdown, la.readme)
+    if ours[:1] == ["add"]:
+        return add_main(ours[1:])
     a = parser().parse_args(ours)
     if a.name not in BENCHMARKS:
         print(f"error: no benchmark {a.name!r}; the names: {', '.join(BENCHMARKS)}, list", file=sys.stderr)

@@ -11,8 +11,11 @@ A block is a comment naming the command, then a ``text`` fence holding its outpu
     ...
     ```
 
-Only commands that read files and compute nothing heavy are allowed (``parity.py compare``,
-which reads ``benchmarks/parity/<task>/*.csv``); ``tests/test_results_doc.py`` runs the check.
+Only commands that read files and compute nothing heavy are allowed: ``parity.py compare``,
+which reads ``benchmarks/parity/<task>/*.csv``, and ``rows NAME FIGURE ...``, the latest row of
+each configuration (device, size, options) of ``benchmarks/results/NAME.csv`` with its date,
+commit and device, then the figures named (``python -m benchmarks`` writes those rows, ``add``
+those of a GPU call's --json). ``tests/test_results_doc.py`` runs the check.
 """
 
 from __future__ import annotations
@@ -27,16 +30,47 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = os.path.join(HERE, "RESULTS.md")
+RESULTS_DIR = os.path.join(HERE, "results")  # rows.RESULTS, without importing it here
 BLOCK = re.compile(r"(<!-- results_doc: (?P<cmd>[^\n]*?) -->\n```text\n)(?P<out>.*?)(```\n)", re.S)
 
 
+def latest(path: str) -> list[dict]:
+    """The rows of a results CSV, the last of each configuration (device, size, options), by date."""
+    import rows  # a sibling, standard library only
+
+    last = {}
+    for r in sorted(rows.read(path), key=lambda r: r["date"]):  # stable: a day's rows stay in file order
+        last[(r["device"], r["size"], r["options"])] = r
+    return sorted(last.values(), key=lambda r: r["date"])
+
+
+def rows_table(name: str, figures: list[str]) -> str:
+    """A text table of ``latest`` rows of ``RESULTS_DIR/NAME.csv``: day, commit, device, size, status,
+    the ``figures`` (blank where a row has none), then the options."""
+    path = os.path.join(RESULTS_DIR, f"{name}.csv")
+    rs = latest(path)
+    if not rs:
+        raise SystemExit(f"error: rows {name}: no rows in {path}")
+    unknown = [f for f in figures if f not in rs[0]]
+    if unknown:
+        raise SystemExit(f"error: rows {name}: no column {', '.join(unknown)} in {path}")
+    head = ["day", "commit", "device", "size", "status", *figures, "options"]
+    body = [[r["date"][:10], r["commit"], r["device"].removeprefix("NVIDIA "), r["size"], r["status"],
+             *(r[f] for f in figures), r["options"]] for r in rs]
+    width = [max(len(str(x)) for x in col) for col in zip(head, *body)]
+    lines = ["  ".join(str(x).ljust(w) for x, w in zip(line, width)).rstrip() for line in [head, *body]]
+    return "\n".join(lines) + "\n"
+
+
 def output(cmd: str) -> str:
-    """What ``cmd`` (``parity.py compare ...``) prints, run in this process."""
+    """What ``cmd`` (``parity.py compare ...`` or ``rows NAME FIGURE ...``) prints, run in this process."""
+    argv = shlex.split(cmd)
+    if argv[:1] == ["rows"] and len(argv) >= 2:
+        return rows_table(argv[1], argv[2:])
+    if argv[:2] != ["parity.py", "compare"]:
+        raise SystemExit(f"error: {RESULTS}: results_doc runs only 'parity.py compare ...' and 'rows NAME ...', got {cmd!r}")
     import parity  # a sibling, on sys.path as this script's folder (tests/test_results_doc.py puts it there)
 
-    argv = shlex.split(cmd)
-    if argv[:2] != ["parity.py", "compare"]:
-        raise SystemExit(f"error: {RESULTS}: results_doc runs only 'parity.py compare ...', got {cmd!r}")
     buf = io.StringIO()
     # run where the command is written from (a --dir is relative to benchmarks/), whatever the caller's folder
     with contextlib.redirect_stdout(buf), contextlib.chdir(HERE):

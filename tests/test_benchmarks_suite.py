@@ -157,3 +157,20 @@ def test_the_figures_of_a_gpu_run(tmp_path, name, saved, want):
     got = getattr(suite, f"{name}_figures")(str(tmp_path))
     assert {k: got[k] for k in want} == want, got
 
+
+
+def test_add_makes_a_row_of_a_gpu_calls_json(tmp_path):
+    """``add``: a script's --json from a GPU call becomes a row: its meta's device and versions, its
+    flags less the other machine's paths, the figures as a run reads them; bad input is exit 2."""
+    saved = os.path.join(BENCHMARKS, "gpu_results", "2026-12-22-h100", "physics_fit.json")
+    p = bench("add", "physics", saved, "--date", "2026-12-22", "--size", "paper", "--results", str(tmp_path))
+    assert p.returncode == 0, p.stderr
+    (row,) = rows_module().read(str(tmp_path / "physics.csv"))
+    assert tuple(row)[:len(PROVENANCE)] == PROVENANCE, row
+    assert (row["date"], row["device"], row["jax"], row["size"]) == ("2026-12-22", "NVIDIA H100 80GB HBM3", "0.11.2", "paper")
+    assert row["options"].startswith("physics.py --plain-only --template fit --pop 256") and "/root/out" not in row["options"]
+    assert row["padded_over_plain"] == "0.128", row
+    for args in (["nope", saved, "--date", "2026-12-22"], ["physics", saved, "--date", "22 Dec"],
+                 ["physics", str(tmp_path / "none.json"), "--date", "2026-12-22"]):
+        p = bench("add", *args, "--results", str(tmp_path))
+        assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1, (args, p.stderr)

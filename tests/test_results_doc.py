@@ -5,6 +5,8 @@ hold cannot drift from the curves. ``python benchmarks/results_doc.py`` rewrites
 import os
 import sys
 
+import pytest
+
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
 import results_doc  # noqa: E402
 
@@ -41,3 +43,24 @@ def test_results_holds_the_current_tables_only():
     for name in dated:
         with open(os.path.join(log, name), encoding="utf-8") as f:
             assert not results_doc.BLOCK.search(f.read()), f"results-log/{name} holds a live results_doc block"
+
+
+def test_a_rows_block_is_the_latest_row_of_each_configuration(tmp_path, monkeypatch):
+    """``rows NAME FIGURE ...``: one line per (device, size, options), its latest by date, with the
+    day, commit and device; a figure the CSV lacks, or no CSV, is an error naming it."""
+    import rows
+
+    path = str(tmp_path / "physics.csv")
+    base = {"commit": "abc", "jax": "-", "mujoco": "-", "flax": "-", "options": "", "status": "ok", "wall_s": 1}
+    rows.append(path, {"date": "2026-12-20T10:00:00Z", "device": "NVIDIA H100 80GB HBM3", "size": "paper", **base, "x": 1})
+    rows.append(path, {"date": "2026-12-19T10:00:00Z", "device": "AMD EPYC (2 cores)", "size": "tiny", **base, "x": 2})
+    rows.append(path, {"date": "2026-12-21T10:00:00Z", "device": "NVIDIA H100 80GB HBM3", "size": "paper", **base, "x": 3})
+    monkeypatch.setattr(results_doc, "RESULTS_DIR", str(tmp_path))
+    head, *lines = results_doc.output("rows physics x").splitlines()
+    assert head.split() == ["day", "commit", "device", "size", "status", "x", "options"]
+    assert [line.split()[0] for line in lines] == ["2026-12-19", "2026-12-21"], lines
+    assert "AMD EPYC (2 cores)" in lines[0] and lines[1].split()[2:6] == ["H100", "80GB", "HBM3", "paper"], lines
+    assert lines[1].split()[-1] == "3", lines  # the 2026-12-20 row of that configuration is superseded
+    for cmd, says in [("rows physics nope", "no column nope"), ("rows train x", "no rows")]:
+        with pytest.raises(SystemExit, match=says):
+            results_doc.output(cmd)
