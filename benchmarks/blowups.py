@@ -33,13 +33,13 @@ import time
 import mujoco
 import numpy as np
 
-from evojax_morph.body import genome as G
+import evojax_morph as em
 from evojax_morph.body import padded
 from evojax_morph.body import template as T
 from evojax_morph.body.template import slot_masks
 from evojax_morph.sim.cpu import init_qpos, own_slots, slot_map
 from evojax_morph.tasks.base import controls
-from evojax_morph.tasks.config import EnvConfig
+from evojax_morph import EnvConfig
 
 from common import PRESETS, make_physics, mixed_genomes, parse_preset, physics_label
 
@@ -57,7 +57,7 @@ def configs(names: list[str]) -> list[tuple[str, EnvConfig]]:
     return out
 
 
-def rollout(m: mujoco.MjModel, slots, genome: G.Genome, spec: T.TemplateSpec, cfg: EnvConfig, seed: int,
+def rollout(m: mujoco.MjModel, slots, genome: em.Genome, spec: T.TemplateSpec, cfg: EnvConfig, seed: int,
             steps: int) -> dict | None:
     """None if the env stays sane for ``steps`` control steps, else what it was doing when it blew up."""
     hinge, ball = slot_masks(genome, spec)
@@ -120,7 +120,7 @@ def main(argv=None) -> int:
     except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
         ap.error(str(e))
     genomes = mixed_genomes(args.pop, 0)
-    spec = T.fit(genomes + [G.ant()], EnvConfig().capacity)
+    spec = T.fit(genomes + [em.ant()], EnvConfig().capacity)
     print(f"{args.pop} mixed bodies x {args.envs} envs, {args.steps} control steps of U(-1, 1), CPU MuJoCo float64; "
           f"template {spec}")
     rows = []

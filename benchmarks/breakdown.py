@@ -48,7 +48,7 @@ import evojax_morph  # noqa: F401  (XLA:CPU workarounds)
 import jax
 import jax.numpy as jnp
 
-from evojax_morph.td3.config import TD3Config
+from evojax_morph import TD3Config
 
 from common import PRESETS, LinearEnv, linear_bodies, measure_train, population, time_chunks, train_env, update_cost
 

@@ -42,9 +42,9 @@ from evojax_morph.evolve import config as evolve_config
 from evojax_morph.evolve import operators
 from evojax_morph.sim.cpu import CpuEnv, init_qpos
 from evojax_morph.sim.env import POPULATION, MorphEnv
-from evojax_morph.tasks.config import EnvConfig
+from evojax_morph import EnvConfig
 from evojax_morph.td3 import replay
-from evojax_morph.td3.config import TD3Config
+from evojax_morph import TD3Config
 from evojax_morph.td3.learner import Learner, Updates
 from evojax_morph.td3.networks import init_agent, make_networks
 from evojax_morph.td3.state import state_axes
@@ -401,7 +401,7 @@ def build(task: str, recipe: str, template: str, seeds: list[int], knobs: dict):
     """(env, trainer, bodies, keys, cfg) of one Ant per seed; ``knobs``: TD3Config fields and
     the env's episode_length, only to check the script at tiny sizes."""
     from evojax_morph.sim.env import make_env
-    from evojax_morph.td3.population import make_population_train
+    from evojax_morph import make_population_train
 
     env_cfg, cfg = configs(task, recipe, knobs)
     ant = G.ant()

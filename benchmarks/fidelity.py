@@ -58,8 +58,7 @@ from mujoco import mjx  # noqa: E402
 from evojax_morph.sim import cpu  # noqa: E402
 from evojax_morph.body import genome as G  # noqa: E402
 from evojax_morph.sim.cpu import CpuEnv  # noqa: E402
-from evojax_morph.tasks.config import EnvConfig  # noqa: E402
-from evojax_morph.sim.env import MorphEnv  # noqa: E402
+from evojax_morph import EnvConfig, MorphEnv  # noqa: E402
 
 from common import (GENOMES, PRESETS, device_line, make_physics, parse_preset, physics_label,  # noqa: E402
                     run_cpu, run_cpu_padded, versions)

@@ -20,13 +20,13 @@ import numpy as np
 
 from evojax_morph import config as C
 from evojax_morph.sim import cpu
-from evojax_morph.body import genome as G
+import evojax_morph as em
 from evojax_morph.tasks import walk
-from evojax_morph.tasks.config import EnvConfig
+from evojax_morph import EnvConfig
 from evojax_morph.evolve.evolver import Evolver
 
 
-def lasts(genome: G.Genome, cfg: EnvConfig) -> tuple[int, float]:
+def lasts(genome: em.Genome, cfg: EnvConfig) -> tuple[int, float]:
     """(control steps until the episode ended, or episode_length; the torso height then)."""
     twin = cpu.CpuEnv(genome, cfg)
     twin.reset(None)
@@ -47,7 +47,7 @@ def main(argv=None) -> int:
     population = Evolver(run.evolve, run.env.capacity).init(np.random.default_rng(args.seed)).population
     relative = walk.ant_v5_config(capacity=run.env.capacity)
     absolute = dataclasses.replace(relative, healthy_z_mode="absolute")
-    rows = [(str(i), g) for i, g in enumerate(population[: args.bodies])] + [("ant", G.ant())]
+    rows = [(str(i), g) for i, g in enumerate(population[: args.bodies])] + [("ant", em.ant())]
     print(f"{'body':>4} {'torso':>13} {'rest z':>7} {'absolute range':>15} {'steps':>5} {'z end':>6} "
           f"{'relative range':>15} {'steps':>5} {'z end':>6}")
     full = {"absolute": 0, "relative": 0}

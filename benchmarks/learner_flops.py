@@ -30,7 +30,7 @@ import argparse
 import jax
 import jax.numpy as jnp
 
-from evojax_morph.td3.config import TD3Config
+from evojax_morph import TD3Config
 
 from common import LinearEnv, linear_bodies, time_chunks, update_cost
 

@@ -29,21 +29,21 @@ import sys
 import mujoco
 import numpy as np
 
-from evojax_morph.body import genome as G
+import evojax_morph as em
 from evojax_morph.sim.cpu import CpuEnv
-from evojax_morph.tasks.config import EnvConfig
+from evojax_morph import EnvConfig
 
 from common import GENOMES, run_cpu, run_cpu_padded
 
 HORIZON_S = 0.5
 
 
-def hinge_qpos(g: G.Genome, cfg: EnvConfig) -> list[int]:
+def hinge_qpos(g: em.Genome, cfg: EnvConfig) -> list[int]:
     m = CpuEnv(g, cfg).model
     return [int(m.jnt_qposadr[j]) for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
 
 
-def gaps(g: G.Genome, cfg: EnvConfig, seeds: int, eps: float) -> np.ndarray:
+def gaps(g: em.Genome, cfg: EnvConfig, seeds: int, eps: float) -> np.ndarray:
     """(seeds, 2) torso gap in mm at HORIZON_S: [padding, perturbed] per action sequence."""
     t = round(HORIZON_S / cfg.dt)
     hinges = hinge_qpos(g, cfg)

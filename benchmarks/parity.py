@@ -261,7 +261,7 @@ def write_run_dir(run_dir: str, meta: dict, actor: dict, curve: dict[int, float]
     """A one-generation run directory of the Ant with ``actor`` (its config the side's: task,
     recipe, knobs; its curves.csv the seed's CSV), which ``render`` reads as it reads a run's."""
     from common import ant_template, configs
-    from evojax_morph.body import genome as G
+    import evojax_morph as em
     from evojax_morph.store import generation, run_config
     from evojax_morph.store.rundir import ROLE_ANT
 
@@ -272,7 +272,7 @@ def write_run_dir(run_dir: str, meta: dict, actor: dict, curve: dict[int, float]
     run_config.write_config(run_dir, {"env": env_cfg, "td3": cfg, "evolve": {}, "run": {"seed": 0}})
     steps = sorted(curve)
     generation.write_generation(run_dir, generation.GenerationRecord(
-        0, [G.ant()], [curve[steps[-1]]], [ROLE_ANT], np.array([[curve[t] for t in steps]]), steps,
+        0, [em.ant()], [curve[steps[-1]]], [ROLE_ANT], np.array([[curve[t] for t in steps]]), steps,
         [{"index": 0, "parents": [], "ops": []}], template=spec, actors=actor), env_cfg.physics)
 
 

@@ -50,11 +50,10 @@ import time
 import jax
 import jax.numpy as jnp
 
-from evojax_morph.body import genome as G
+import evojax_morph as em
 from evojax_morph.body import mjcf, mjx_warp, padded
 from evojax_morph.body import template as T
-from evojax_morph.tasks.config import EnvConfig
-from evojax_morph.sim.env import MorphEnv
+from evojax_morph import EnvConfig, MorphEnv
 
 from common import (PRESETS, compiled_cost, device_line, make_physics, mixed_genomes, parse_preset, physics_label,
                     versions)
@@ -68,13 +67,13 @@ def make_env(physics: mjcf.Physics, contact_forces: bool, template: str, pop: in
     cfg = EnvConfig(physics=physics, contact_forces=contact_forces)
     if template == "full":
         return MorphEnv(cfg)
-    spec = T.fit(mixed_genomes(pop, seed) + [G.ant()], cfg.capacity)
+    spec = T.fit(mixed_genomes(pop, seed) + [em.ant()], cfg.capacity)
     return MorphEnv(cfg, spec if template == "fit" else dataclasses.replace(spec, pattern=None))
 
 
 def ant_bodies(env: MorphEnv, pop: int):
     """The Ant compiled once and tiled along the population axis."""
-    one = env.bodies([G.ant()])
+    one = env.bodies([em.ant()])
     return jax.tree.map(lambda x: jnp.repeat(x, pop, axis=0), one)
 
 
@@ -241,7 +240,7 @@ def plain_vs_padded(env: MorphEnv, label: str, pop: int, envs: int, steps: int, 
     from mujoco import mjx
 
     mixed_mj = [padded.compile_padded(g, env.layout) for g in mixed_genomes(pop, seed)]
-    plain_mj = mjcf.compile_model(G.ant(), env.cfg.physics)
+    plain_mj = mjcf.compile_model(em.ant(), env.cfg.physics)
     sides = (("mixed-padded", padded.put(mixed_mj, impl), 0, mixed_mj[0]),
              ("plain-ant", mjx_warp.put_model(plain_mj) if impl == "warp" else mjx.put_model(plain_mj), None, plain_mj))
     rows = []

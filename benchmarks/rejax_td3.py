@@ -59,7 +59,7 @@ import time
 
 import jax
 
-from evojax_morph.td3.config import TD3Config
+from evojax_morph import TD3Config
 
 
 def _no_eval(algo, ts, rng):

@@ -76,7 +76,7 @@ def model_xml(model: str, cone: str | None, physics: str = "own", integrator: st
     if model == "gymnasium" and physics == "own" and cone in (None, "pyramidal") and integrator in (None, "RK4"):
         return None
     from evojax_morph.body import genome, mjcf
-    from evojax_morph.tasks.config import EnvConfig
+    from evojax_morph import EnvConfig
 
     options = EnvConfig().physics if physics == "batch" else mjcf.Physics()
     options = dataclasses.replace(options, cone=cone or options.cone, integrator=integrator or options.integrator)

@@ -30,8 +30,7 @@ import jax
 import numpy as np
 
 from evojax_morph.td3 import sharding as shard
-from evojax_morph.td3.config import TD3Config
-from evojax_morph.td3.population import make_population_train
+from evojax_morph import TD3Config, make_population_train
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -39,11 +38,10 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 def walk_setup(pop: int, tiny: bool):
     from evojax_morph.evolve import operators
     from evojax_morph.evolve import config as evolve_config
-    from evojax_morph.body import genome as G
-    from evojax_morph.tasks.config import EnvConfig
-    from evojax_morph.sim.env import MorphEnv
+    import evojax_morph as em
+    from evojax_morph import EnvConfig, MorphEnv
     if tiny:
-        cap = G.Capacity(max_legs=2, max_segments=2)
+        cap = em.Capacity(max_legs=2, max_segments=2)
         env = MorphEnv(EnvConfig(capacity=cap, episode_length=10))
         ecfg = evolve_config.EvolveConfig(population=4, breeds=1, init_legs=(1, 2), init_segments=(1, 2))
     else:

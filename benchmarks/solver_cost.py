@@ -39,8 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco.mjx._src import solver as mjx_solver
 
-from evojax_morph.tasks.config import EnvConfig
-from evojax_morph.sim.env import MorphEnv
+from evojax_morph import EnvConfig, MorphEnv
 
 from common import compiled_cost, device_line, mixed_genomes, versions
 

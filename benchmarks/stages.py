@@ -36,11 +36,11 @@ from mujoco import mjx
 from mujoco.mjx._src import collision_driver, constraint, forward, smooth, solver
 
 from evojax_morph import tasks
-from evojax_morph.body import genome as G
+import evojax_morph as em
 from evojax_morph.body import mjcf
 from evojax_morph.body import template as T
 from evojax_morph.sim.env import make_env
-from evojax_morph.tasks.config import EnvConfig
+from evojax_morph import EnvConfig
 
 from common import device_line, make_physics, mixed_genomes, parse_preset, physics_label, versions
 
@@ -126,9 +126,9 @@ def stage_rows(args) -> list[dict]:
     for label, knobs in args.physics:
         physics = make_physics(knobs)
         cfg = EnvConfig(physics=physics)
-        env = make_env(cfg, T.fit(mixed_genomes(args.pop, args.seed) + [G.ant()], cfg.capacity))
+        env = make_env(cfg, T.fit(mixed_genomes(args.pop, args.seed) + [em.ant()], cfg.capacity))
         mixed = env.bodies(mixed_genomes(args.pop, args.seed)).model
-        plain = mjx.put_model(mjcf.compile_model(G.ant(), physics))
+        plain = mjx.put_model(mjcf.compile_model(em.ant(), physics))
         euler = physics.integrator == "Euler"
         for kind, model, axis in (("mixed-padded", mixed, 0), ("plain-ant", plain, None)):
             t0 = time.perf_counter()
@@ -170,8 +170,8 @@ def print_stages(rows: list[dict]) -> None:
 
 def sweep_rows(args) -> list[dict]:
     cfg = tasks.get(args.task).default_config()
-    env = make_env(cfg, T.grow(None, [G.ant()], cfg.capacity, "fit"))
-    bodies = env.bodies([G.ant()] * args.sweep_pop)
+    env = make_env(cfg, T.grow(None, [em.ant()], cfg.capacity, "fit"))
+    bodies = env.bodies([em.ant()] * args.sweep_pop)
     rows = []
     for e in args.envs_sweep:
         keys = jax.random.split(jax.random.key(0), args.sweep_pop * e).reshape(args.sweep_pop, e)

@@ -19,7 +19,7 @@ import sys
 import numpy as np
 
 from evojax_morph import config as C
-from evojax_morph.body import genome as G
+import evojax_morph as em
 from evojax_morph.evolve.evolver import Evolver
 from evojax_morph.sim import cpu
 
@@ -41,7 +41,7 @@ def main(argv=None) -> int:
     print(f"{a.preset}: task {cfg.env.task}, fitness weights {cfg.env.fitness}, {cfg.env.episode_length}-step "
           "episodes; steps training/fitness")
     standing = []
-    for i, genome in enumerate(bodies + [G.ant()]):
+    for i, genome in enumerate(bodies + [em.ant()]):
         twin = cpu.CpuEnv(genome, cfg.env)
         zero = [episode(twin, lambda obs: np.zeros(twin.slots), s) for s in range(a.starts)]
         rng = np.random.default_rng(a.seed)

@@ -67,7 +67,7 @@ from evojax_morph.body import genome as G
 from evojax_morph.body import mjcf
 from evojax_morph.body import template as T
 from evojax_morph.body._mjx import mjx
-from evojax_morph.tasks.config import EnvConfig
+from evojax_morph import EnvConfig
 
 
 def _capacity(text: str) -> G.Capacity:

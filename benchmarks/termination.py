@@ -28,11 +28,11 @@ import dataclasses
 import numpy as np
 
 from evojax_morph import tasks
-from evojax_morph.body import genome as G
+import evojax_morph as em
 from evojax_morph.body import mjcf
 from evojax_morph.errors import ConfigError
 from evojax_morph.sim.cpu import CpuEnv
-from evojax_morph.tasks.config import EnvConfig
+from evojax_morph import EnvConfig
 
 
 def options(cfg: EnvConfig) -> dict[str, EnvConfig]:
@@ -74,7 +74,7 @@ def main(argv=None) -> int:
     for amplitude in a.amplitudes:
         base = None
         for name, c in options(cfg).items():
-            twin = CpuEnv(G.ant(), c)
+            twin = CpuEnv(em.ant(), c)
             runs = [episode(twin, amplitude, s) for s in range(a.episodes)]
             lengths = np.array([n for n, _ in runs])
             why = [w for _, w in runs]

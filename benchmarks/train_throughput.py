@@ -46,7 +46,7 @@ import sys
 
 import jax
 
-from evojax_morph.td3.config import TD3Config
+from evojax_morph import TD3Config
 
 from common import measure_train, parse_preset, physics_label, train_env
 

@@ -96,3 +96,78 @@ def test_the_pages_example_runs(tmp_path, monkeypatch, capsys):
     assert out[1] == "4 bodies; 197 observations, 12 actions", out[1]
     assert out[-1] == "['evolved', 'evolved', 'evolved', 'evolved', 'baseline:ant'] [0. 1. 2. 3. 4.] True", out[-1]
     assert [p.name for p in tmp_path.iterdir()] and list(tmp_path.glob("*/run/gen_000/fitness.csv"))
+
+
+# What benchmarks/ and notebooks/ still import from inside the package, file by file: a shrinking
+# list. A file that starts importing another module fails (use the public names, or add it here
+# and say why in the commit); one that stops fails until its entry goes, so the list stays true.
+INTERNAL = {
+    "benchmarks/blowups.py": "body.mjcf body.padded body.template sim.cpu tasks.base",
+    "benchmarks/common.py": "body.genome body.mjcf body.template evolve.config evolve.operators fields sim.cpu sim.env "
+                            "tasks td3.learner td3.networks td3.replay td3.state",
+    "benchmarks/end_to_end.py": "cli.train config errors fields loop.evolution loop.progress store.metrics store.rundir",
+    "benchmarks/eval_share.py": "td3.learner",
+    "benchmarks/fidelity.py": "body.genome evolve.config evolve.operators sim.cpu",
+    "benchmarks/healthy_range.py": "config evolve.evolver sim.cpu tasks.walk",
+    "benchmarks/padding.py": "sim.cpu",
+    "benchmarks/parity.py": "cli.command cli.xla_cache errors store.generation store.paused store.run_config store.rundir "
+                            "view.gl view.render",
+    "benchmarks/physics.py": "body.mjcf body.mjx_warp body.padded body.template",
+    "benchmarks/reference_td3.py": "body.genome body.mjcf sim.cpu",
+    "benchmarks/sb3_td3.py": "body.genome body.mjcf sim.brax_env",
+    "benchmarks/scaling_devices.py": "evolve.config evolve.operators td3.sharding",
+    "benchmarks/stages.py": "body.mjcf body.template sim.env tasks",
+    "benchmarks/standing_fitness.py": "config evolve.evolver sim.cpu",
+    "benchmarks/task_runs.py": "tasks",
+    "benchmarks/template_cost.py": "body._mjx body.genome body.mjcf body.padded body.template config evolve.evolver",
+    "benchmarks/termination.py": "body.mjcf errors sim.cpu tasks",
+    "notebooks/explore_batched_run.ipynb": "view.draw view.gl view.query view.render",
+}
+
+
+def _source(path: str) -> str:
+    if not path.endswith(".ipynb"):
+        with open(path, encoding="utf-8") as f:
+            return f.read()
+    with open(path, encoding="utf-8") as f:
+        cells = [c for c in json.load(f)["cells"] if c["cell_type"] == "code"]
+    lines = "\n".join("".join(c["source"]) for c in cells).splitlines()
+    return "\n".join(line for line in lines if not line.lstrip().startswith(("%", "!")))  # IPython's magics
+
+
+def internal_imports(source: str) -> set[str]:
+    """The package's modules (less ``evojax_morph.``) that ``source`` imports other than through
+    the public names: ``from evojax_morph.body import genome`` is ``body.genome``."""
+    import ast
+    import importlib.util
+
+    def module(name: str) -> bool:
+        try:
+            return importlib.util.find_spec(name) is not None
+        except ModuleNotFoundError:
+            return False
+
+    found = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom) and not node.level and (node.module or "").split(".")[0] == "evojax_morph":
+            for a in node.names:
+                if not (node.module == "evojax_morph" and a.name in evojax_morph.PUBLIC):
+                    found.add(f"{node.module}.{a.name}" if module(f"{node.module}.{a.name}") else node.module)
+        elif isinstance(node, ast.Import):
+            found |= {a.name for a in node.names if a.name.startswith("evojax_morph.")}
+    return {m.removeprefix("evojax_morph.") for m in found}
+
+
+def test_benchmarks_and_notebooks_import_the_public_api_or_what_is_listed():
+    files = [f"{d}/{n}" for d in ("benchmarks", "notebooks") for n in sorted(os.listdir(os.path.join(ROOT, d)))
+             if n.endswith((".py", ".ipynb"))]
+    got = {f: " ".join(sorted(m)) for f in files if (m := internal_imports(_source(os.path.join(ROOT, f))))}
+    new = {f: sorted(set(m.split()) - set(INTERNAL.get(f, "").split())) for f, m in got.items()}
+    assert not {f: m for f, m in new.items() if m}, "import these through `evojax_morph`'s public names (docs/api.md)"
+    assert got == INTERNAL, "a file imports less of the package's inside than INTERNAL says: shorten its entry"
+
+
+def test_an_inside_import_is_found():
+    src = ("import evojax_morph as em\nfrom evojax_morph import EnvConfig, fields\n"
+           "def f():\n    from evojax_morph.body import genome as G, mjcf\n    import evojax_morph.sim.cpu\n")
+    assert internal_imports(src) == {"fields", "body.genome", "body.mjcf", "sim.cpu"}
