@@ -246,7 +246,7 @@ COVERAGE = {
     "standing_fitness.py": ("-", "to be retired: a one-off check of what standing scores (docs/tasks.md)"),
     "termination.py": ("-", "to be retired: a one-off check of episode lengths under random actions"),
     "common.py": ("(all)", "the scripts' shared helpers"),
-    "results_doc.py": ("-", "writes RESULTS.md's blocks from the parity CSVs: stays (the seed of generated results)"),
+    "results_doc.py": ("-", "writes RESULTS.md's blocks from the parity CSVs and results/ rows, and speed.png: stays"),
     "readme_figures.py": ("-", "writes the README's figures from committed data: stays"),
 }
 SUITE = ("__main__.py", "rows.py")  # the entry point itself

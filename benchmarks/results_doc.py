@@ -3,6 +3,7 @@ that the figures they hold cannot drift from the CSVs in the repository:
 
     python benchmarks/results_doc.py            # rewrite every block from the committed CSVs
     python benchmarks/results_doc.py --check    # exit 1 naming the blocks that differ
+    python benchmarks/results_doc.py --plot     # and draw benchmarks/speed.png from the rows
 
 A block is a comment naming the command, then a ``text`` fence holding its output:
 
@@ -62,6 +63,55 @@ def rows_table(name: str, figures: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _number(x: str) -> float | None:
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return None
+
+
+def speed_points() -> dict[str, list[tuple[float, float, str]]]:
+    """(envs, steps/s, device) per series, from the rows: bare physics (padded mixed bodies and
+    the plain Ant, at P x E envs) and training agent-steps/s (at P x E)."""
+    series = {"physics: padded mixed": [], "physics: plain Ant": [], "train: agent-steps/s": []}
+    for name, columns in (("physics", (("padded_phys_s", "physics: padded mixed"), ("plain_phys_s", "physics: plain Ant"))),
+                          ("train", (("agent_steps_s", "train: agent-steps/s"),))):
+        for r in latest(os.path.join(RESULTS_DIR, f"{name}.csv")):
+            envs = _number(r.get("batch")) or ((_number(r.get("P")) or 0) * (_number(r.get("E")) or 0))
+            for column, label in columns:
+                y = _number(r.get(column))
+                if envs and y:
+                    series[label].append((envs, y, r["device"].removeprefix("NVIDIA ")))
+    return series
+
+
+def plot_speed(path: str = os.path.join(HERE, "speed.png")) -> None:
+    """Steps/s against envs, log axes: physics (padded and plain) and training side by side, one
+    marker per series and one colour per device."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    series = speed_points()
+    devices = sorted({d for points in series.values() for _, _, d in points})
+    colour = {d: f"C{i}" for i, d in enumerate(devices)}
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.0))
+    for ax, bench, ylabel in zip(axes, ("physics", "train"), ("physics steps/s", "agent-steps/s (training)")):
+        for (label, points), marker in zip(series.items(), "os^"):
+            for d in devices if label.startswith(bench) else ():
+                xy = [(x, y) for x, y, dev in points if dev == d]
+                if xy:
+                    ax.scatter(*zip(*xy), marker=marker, color=colour[d], label=f"{label.split(': ')[1]} ({d})", alpha=0.8)
+        ax.set(xscale="log", yscale="log", xlabel="envs (bodies x envs a body)", ylabel=ylabel,
+               title=f"{bench}.csv, the latest row of each configuration")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80, metadata={"Software": None})
+    plt.close(fig)
+    print(f"wrote {path}")
+
+
 def output(cmd: str) -> str:
     """What ``cmd`` (``parity.py compare ...`` or ``rows NAME FIGURE ...``) prints, run in this process."""
     argv = shlex.split(cmd)
@@ -92,6 +142,7 @@ def rewrite(text: str) -> str:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--check", action="store_true", help="exit 1 if a block differs from its command's output")
+    p.add_argument("--plot", action="store_true", help="also draw benchmarks/speed.png from the rows")
     a = p.parse_args(argv)
     with open(RESULTS, encoding="utf-8") as f:
         text = f.read()
@@ -102,6 +153,8 @@ def main(argv=None) -> int:
     rc, changed = check_or_rewrite(RESULTS, text, a.check, stale_names, rewrite, "results_doc.py")
     if not a.check:
         print(f"{RESULTS}: {n} blocks, {'rewritten' if changed else 'already current'}")
+    if a.plot:
+        plot_speed()
     return rc
 
 
