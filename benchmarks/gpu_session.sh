@@ -39,7 +39,7 @@ case "$1" in
     else
       set -- --run-dir runs/$name "$@"
     fi
-    python3 -m evojax_morph.train "$@" --max-wall ${MAX_WALL:-480} 2>&1 | quiet | tee $OUT/job.txt
+    python3 -m evojax_morph.train --max-wall ${MAX_WALL:-480} "$@" 2>&1 | quiet | tee $OUT/job.txt
     echo "train exit ${PIPESTATUS[0]}" | tee -a $OUT/job.txt
     cp runs/$name/metrics.csv $OUT/ 2>/dev/null
     MUJOCO_GL=egl timeout 60 python3 -m evojax_morph.report runs/$name 2>&1 | tail -2 && cp runs/$name/report.html $OUT/ 2>/dev/null

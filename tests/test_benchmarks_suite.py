@@ -174,3 +174,21 @@ def test_add_makes_a_row_of_a_gpu_calls_json(tmp_path):
                  ["physics", str(tmp_path / "none.json"), "--date", "2026-12-22"]):
         p = bench("add", *args, "--results", str(tmp_path))
         assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1, (args, p.stderr)
+
+
+def test_every_queue_line_is_a_benchmark_that_fits_a_call():
+    """benchmarks/queues/*.queue: each line a `python3 -m benchmarks NAME ...` that the entry point
+    accepts, with a --max-wall that gpu.sh can start in a call of 540 s (it skips one that cannot)."""
+    suite = suite_module()
+    folder = os.path.join(BENCHMARKS, "queues")
+    queues = sorted(n for n in os.listdir(folder) if n.endswith(".queue"))
+    assert queues, folder
+    for name in queues:
+        with open(os.path.join(folder, name), encoding="utf-8") as f:
+            lines = [line.split() for line in f.read().splitlines() if line.strip() and not line.startswith("#")]
+        assert lines, name
+        for words in lines:
+            assert words[:3] == ["python3", "-m", "benchmarks"], (name, words)
+            ours = words[3:words.index("--")] if "--" in words else words[3:]
+            a = suite.parser().parse_args(ours)
+            assert a.name in suite.BENCHMARKS and (a.max_wall or suite.WALL[a.size]) + 20 <= 540, (name, words)
