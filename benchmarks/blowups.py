@@ -89,9 +89,7 @@ def count(genomes, spec, cfg: EnvConfig, model: str, envs: int, steps: int) -> l
     out = []
     for b, g in enumerate(genomes):
         if model == "own":
-            from evojax_morph.body import mjcf
-
-            m = mjcf.compile_model(g, cfg.physics)
+            m = em.compile_model(g, cfg.physics)
             slots = own_slots(slot_map(g, m, spec), m, spec)
         else:
             m, slots = padded.compile_padded(g, layout), layout

@@ -37,7 +37,7 @@ from flax import struct
 
 from evojax_morph import fields
 from evojax_morph.body import genome as G
-from evojax_morph.body import mjcf
+import evojax_morph as em
 from evojax_morph.evolve import config as evolve_config
 from evojax_morph.evolve import operators
 from evojax_morph.sim.cpu import CpuEnv, init_qpos
@@ -70,7 +70,7 @@ def device_line() -> str:
 
 # -- physics presets ------------------------------------------------------------------------
 
-# Each preset is a set of mjcf.Physics overrides on top of EnvConfig's default physics.
+# Each preset is a set of evojax_morph.Physics overrides on top of EnvConfig's default physics.
 PRESETS: dict[str, dict] = {
     "default": {},  # EnvConfig's (at the time of writing: Euler, Newton 4/8, elliptic cones)
     "rk4": {"integrator": "RK4"},
@@ -79,11 +79,11 @@ PRESETS: dict[str, dict] = {
     "cg4": {"solver": "CG", "iterations": 4, "ls_iterations": 8},
 }
 
-KNOB_TYPES = {f.name: f.type for f in dataclasses.fields(mjcf.Physics)}
+KNOB_TYPES = {f.name: f.type for f in dataclasses.fields(em.Physics)}
 
 
 def parse_knob(key: str, text: str):
-    """The value of one ``mjcf.Physics`` field ``key`` written as ``text``."""
+    """The value of one ``evojax_morph.Physics`` field ``key`` written as ``text``."""
     if key not in KNOB_TYPES:
         raise argparse.ArgumentTypeError(f"unknown physics knob {key!r} (known: {', '.join(KNOB_TYPES)})")
     kind = str(KNOB_TYPES[key])
@@ -114,7 +114,7 @@ def parse_preset(spec: str) -> tuple[str, dict]:
     return name, knobs
 
 
-def make_physics(knobs: dict, self_collision: bool = False, cone: str | None = None) -> mjcf.Physics:
+def make_physics(knobs: dict, self_collision: bool = False, cone: str | None = None) -> em.Physics:
     """EnvConfig's default physics with a preset's knobs (and the command-line overrides)."""
     extra = dict(knobs)
     if self_collision:
@@ -124,7 +124,7 @@ def make_physics(knobs: dict, self_collision: bool = False, cone: str | None = N
     return dataclasses.replace(EnvConfig().physics, **extra)
 
 
-def physics_label(p: mjcf.Physics) -> str:
+def physics_label(p: em.Physics) -> str:
     s = f"{p.integrator} {p.solver} {p.iterations}/{p.ls_iterations}"
     if p.integrator == "Euler" and not p.eulerdamp:
         s += " nodamp"
@@ -298,7 +298,7 @@ def train_env(bodies: str, template: str | None, pops, physics: dict | None = No
     from evojax_morph.sim.env import make_env
 
     cfg = EnvConfig()
-    if physics:  # a preset's mjcf.Physics overrides (PRESETS)
+    if physics:  # a preset's evojax_morph.Physics overrides (PRESETS)
         cfg = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, **physics))
     template = template or ("fit" if bodies == "ant" else "full")
     return make_env(cfg, T.grow(None, population(max(pops), bodies), cfg.capacity, template))
@@ -372,7 +372,7 @@ def run_cpu(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, qpos_eps: dict | N
 
 def run_cpu_padded(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, lift: float = 0.0):
     """The padded template model of the genome in CPU MuJoCo. actions (T, slots) -> (T+1, 3), ok."""
-    m = mjcf.compile_model(g, cfg.physics, cfg.capacity)
+    m = em.compile_model(g, cfg.physics, cfg.capacity)
     d = mujoco.MjData(m)
     d.qpos[:] = init_qpos(m)
     d.qpos[2] += lift

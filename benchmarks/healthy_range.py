@@ -18,7 +18,6 @@ import sys
 
 import numpy as np
 
-from evojax_morph import config as C
 from evojax_morph.sim import cpu
 import evojax_morph as em
 from evojax_morph.tasks import walk
@@ -43,7 +42,7 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--bodies", type=int, default=10, help="the first N of the population")
     args = p.parse_args(argv)
-    run = C.preset(args.preset)
+    run = em.preset(args.preset)
     population = Evolver(run.evolve, run.env.capacity).init(np.random.default_rng(args.seed)).population
     relative = walk.ant_v5_config(capacity=run.env.capacity)
     absolute = dataclasses.replace(relative, healthy_z_mode="absolute")

@@ -33,7 +33,7 @@ Usage (CPU defaults are tiny):
     python benchmarks/physics.py --plain-only --impl jax warp # the same under MJX's Warp impl too
     python benchmarks/physics.py --physics default 'warp=impl=warp'  # env rows under Warp too
 
-A custom preset is ``NAME=k=v,k=v`` with ``mjcf.Physics`` fields as keys (e.g.
+A custom preset is ``NAME=k=v,k=v`` with ``evojax_morph.Physics`` fields as keys (e.g.
 ``integrator``, ``solver``, ``cone``, ``iterations``, ``ls_iterations``, ``timestep``, ``eulerdamp``),
 applied on top of ``EnvConfig``'s default physics.
 """
@@ -51,7 +51,7 @@ import jax
 import jax.numpy as jnp
 
 import evojax_morph as em
-from evojax_morph.body import mjcf, mjx_warp, padded
+from evojax_morph.body import mjx_warp, padded
 from evojax_morph.body import template as T
 from evojax_morph import EnvConfig, MorphEnv
 
@@ -61,7 +61,7 @@ from common import (PRESETS, compiled_cost, device_line, make_physics, mixed_gen
 # -- populations (the presets, the mixed genomes: common.py) ------------------------------
 
 
-def make_env(physics: mjcf.Physics, contact_forces: bool, template: str, pop: int, seed: int) -> MorphEnv:
+def make_env(physics: em.Physics, contact_forces: bool, template: str, pop: int, seed: int) -> MorphEnv:
     """The env of a configuration: the full capacity template, or (``template`` "fit") the one
     fitted to the mixed population of ``pop`` (``seed``) and the Ant."""
     cfg = EnvConfig(physics=physics, contact_forces=contact_forces)
@@ -240,7 +240,7 @@ def plain_vs_padded(env: MorphEnv, label: str, pop: int, envs: int, steps: int, 
     from mujoco import mjx
 
     mixed_mj = [padded.compile_padded(g, env.layout) for g in mixed_genomes(pop, seed)]
-    plain_mj = mjcf.compile_model(em.ant(), env.cfg.physics)
+    plain_mj = em.compile_model(em.ant(), env.cfg.physics)
     sides = (("mixed-padded", padded.put(mixed_mj, impl), 0, mixed_mj[0]),
              ("plain-ant", mjx_warp.put_model(plain_mj) if impl == "warp" else mjx.put_model(plain_mj), None, plain_mj))
     rows = []
@@ -292,7 +292,7 @@ def print_plain(rows: list[dict]) -> list[dict]:
 # -- main ---------------------------------------------------------------------------------
 
 
-def _configs(args) -> list[tuple[str, mjcf.Physics, bool]]:
+def _configs(args) -> list[tuple[str, em.Physics, bool]]:
     """(label, physics, contact_forces) for every configuration to run; a configuration
     identical to an earlier one (e.g. newton1 while it equals EnvConfig's default) is dropped."""
     out, seen = [], {}
@@ -305,7 +305,7 @@ def _configs(args) -> list[tuple[str, mjcf.Physics, bool]]:
     return out
 
 
-def _all_configs(args) -> list[tuple[str, mjcf.Physics, bool]]:
+def _all_configs(args) -> list[tuple[str, em.Physics, bool]]:
     cone = args.cone
     if args.sweep:
         out = [(name, make_physics(k, cone=cone), True) for name, k in PRESETS.items()]

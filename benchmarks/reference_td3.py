@@ -4,7 +4,7 @@ This is what the seed implementation does for one morphology (gym Ant-v3 subclas
 mujoco_py + Fujimoto's TD3), rebuilt on the ``mujoco`` bindings so it runs next to the
 MJX pipeline and can be timed against it:
 
-* ``MorphEnv`` steps the per-genome MJCF (``evojax_morph.body.mjcf.to_mjcf``) on CPU MuJoCo
+* ``MorphEnv`` steps the per-genome MJCF (``evojax_morph.to_mjcf``) on CPU MuJoCo
   with the seed's reward, termination, time limit, reset noise and observation.
 * ``TD3`` / ``ReplayBuffer`` mirror Fujimoto's reference implementation (TD3.py, utils.py,
   main.py): 256-256 ReLU networks, twin critics, target policy smoothing, delayed actor
@@ -38,7 +38,7 @@ import time
 import numpy as np
 
 from evojax_morph.body import genome as G
-from evojax_morph.body import mjcf
+import evojax_morph as em
 from evojax_morph.sim.cpu import init_qpos
 
 
@@ -64,7 +64,7 @@ class MorphEnv:
     def __init__(
         self,
         genome: G.Genome,
-        physics: mjcf.Physics = mjcf.Physics(),
+        physics: em.Physics = em.Physics(),
         *,
         frame_skip: int = 5,
         max_steps: int = 1000,
@@ -79,7 +79,7 @@ class MorphEnv:
         import mujoco
 
         self._mj = mujoco
-        self.model = mujoco.MjModel.from_xml_string(mjcf.to_mjcf(genome, physics))
+        self.model = mujoco.MjModel.from_xml_string(em.to_mjcf(genome, physics))
         self.data = mujoco.MjData(self.model)
         self.torso = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "torso")
         self.frame_skip = frame_skip

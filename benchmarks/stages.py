@@ -37,7 +37,6 @@ from mujoco.mjx._src import collision_driver, constraint, forward, smooth, solve
 
 from evojax_morph import tasks
 import evojax_morph as em
-from evojax_morph.body import mjcf
 from evojax_morph.body import template as T
 from evojax_morph.sim.env import make_env
 from evojax_morph import EnvConfig
@@ -128,7 +127,7 @@ def stage_rows(args) -> list[dict]:
         cfg = EnvConfig(physics=physics)
         env = make_env(cfg, T.fit(mixed_genomes(args.pop, args.seed) + [em.ant()], cfg.capacity))
         mixed = env.bodies(mixed_genomes(args.pop, args.seed)).model
-        plain = mjx.put_model(mjcf.compile_model(em.ant(), physics))
+        plain = mjx.put_model(em.compile_model(em.ant(), physics))
         euler = physics.integrator == "Euler"
         for kind, model, axis in (("mixed-padded", mixed, 0), ("plain-ant", plain, None)):
             t0 = time.perf_counter()

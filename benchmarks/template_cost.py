@@ -64,7 +64,7 @@ from evojax_morph.body import padded as batch
 from evojax_morph.evolve import evolver as evolve
 from evojax_morph import config as C
 from evojax_morph.body import genome as G
-from evojax_morph.body import mjcf
+import evojax_morph as em
 from evojax_morph.body import template as T
 from evojax_morph.body._mjx import mjx
 from evojax_morph import EnvConfig
@@ -118,7 +118,7 @@ _COSTS: dict = {}
 def spec_cost(spec: T.TemplateSpec, physics, repeats: int = 0) -> dict:
     """step_cost of a template (any genome it holds gives the same structure), once per spec."""
     if (spec, physics) not in _COSTS:
-        _COSTS[spec, physics] = step_cost(mjcf.compile_model(batch.probe(spec), physics, spec), repeats)
+        _COSTS[spec, physics] = step_cost(em.compile_model(batch.probe(spec), physics, spec), repeats)
     return _COSTS[spec, physics]
 
 
@@ -178,8 +178,8 @@ def cohort_rows(name: str, each: bool, lowered: bool, physics) -> list[dict]:
     cap = cfg.env.capacity
     fitted = T.fit(genomes, cap)
     print(f"{name}: {len(genomes)} bodies (seed {cfg.run.seed}, the Ant included); fitted template {fitted}")
-    cost = lambda g, spec: step_cost(mjcf.compile_model(g, physics, spec), lowered=lowered)  # noqa: E731
-    rows = [{"model": "plain Ant (own MJCF)", **step_cost(mjcf.compile_model(G.ant(), physics), lowered=lowered)},
+    cost = lambda g, spec: step_cost(em.compile_model(g, physics, spec), lowered=lowered)  # noqa: E731
+    rows = [{"model": "plain Ant (own MJCF)", **step_cost(em.compile_model(G.ant(), physics), lowered=lowered)},
             {"model": f"{name} before patterns", "template": str(dataclasses.replace(fitted, pattern=None)),
              **cost(genomes[0], dataclasses.replace(fitted, pattern=None))},
             {"model": f"{name} slot pattern", "template": str(fitted), **cost(genomes[0], fitted)}]
@@ -194,7 +194,7 @@ def cohort_rows(name: str, each: bool, lowered: bool, physics) -> list[dict]:
 def _sizes(spec: T.TemplateSpec, genome: G.Genome, physics) -> tuple[int, int]:
     """(nv, nefc) of a template in MJX (no program compiled)."""
     if (spec, physics) not in _SIZES:
-        m = mjcf.compile_model(genome, physics, spec)
+        m = em.compile_model(genome, physics, spec)
         _SIZES[spec, physics] = (int(m.nv), int(mjx.make_data(mjx.put_model(m))._impl.efc_J.shape[0]))
     return _SIZES[spec, physics]
 
@@ -245,7 +245,7 @@ def program_rows(name: str, ks: list[int], lowered: bool, physics) -> list[dict]
         parts = []
         for group in groups:
             spec = T.fit([genomes[i] for i in group], cap)
-            parts.append((len(group), spec, step_cost(mjcf.compile_model(genomes[group[0]], physics, spec),
+            parts.append((len(group), spec, step_cost(em.compile_model(genomes[group[0]], physics, spec),
                                                       lowered=lowered)))
         n = len(genomes)
         mean = {key: sum(w * c[key] for w, _, c in parts) / n for key in ("flops", "bytes", "hlo_instructions")}
@@ -313,15 +313,15 @@ def main(argv=None) -> int:
     physics = EnvConfig().physics
     if args.population:
         rows = populations(args.population, args.generations, physics, args.time)
-        rows.append({"model": "plain Ant (own MJCF)", **step_cost(mjcf.compile_model(G.ant(), physics), args.time)})
+        rows.append({"model": "plain Ant (own MJCF)", **step_cost(em.compile_model(G.ant(), physics), args.time)})
         return _table(rows, physics, args.json)
     rows = []
     for cap in args.capacity:
         # any genome that fits gives the same padded structure; the Ant fits every template >= 4x2
         probe = G.ant() if cap.max_legs >= 4 and cap.max_segments >= 2 else G.examples()[0]
         rows.append({"model": f"template {cap.max_legs}x{cap.max_segments}",
-                     **step_cost(mjcf.compile_model(probe, physics, cap), args.time)})
-    rows.append({"model": "plain Ant (own MJCF)", **step_cost(mjcf.compile_model(G.ant(), physics), args.time)})
+                     **step_cost(em.compile_model(probe, physics, cap), args.time)})
+    rows.append({"model": "plain Ant (own MJCF)", **step_cost(em.compile_model(G.ant(), physics), args.time)})
     return _table(rows, physics, args.json)
 
 

@@ -10,7 +10,7 @@ i.i.d. uniform in [-a, a] every control step, ``--episodes`` seeds, until the ep
 option: the batch's default (Euler, Newton 4 / line search 8, elliptic), the same with RK4
 (walk-ant-v4's and walk-ant-v5's own since this finding),
 Euler at half the timestep and twice the frame skip (the same 0.05 s control step), and the
-seed's own (``mjcf.Physics()``: RK4 with MuJoCo's 100/50 iterations). Columns: the mean
+seed's own (``evojax_morph.Physics()``: RK4 with MuJoCo's 100/50 iterations). Columns: the mean
 episode length, how many episodes reach the end, how many ended above the range (the torso
 thrown up) and below it, and the mean length over the default's.
 
@@ -29,7 +29,6 @@ import numpy as np
 
 from evojax_morph import tasks
 import evojax_morph as em
-from evojax_morph.body import mjcf
 from evojax_morph.errors import ConfigError
 from evojax_morph.sim.cpu import CpuEnv
 from evojax_morph import EnvConfig
@@ -43,7 +42,7 @@ def options(cfg: EnvConfig) -> dict[str, EnvConfig]:
         "batch default (Euler, 4/8)": dataclasses.replace(cfg, physics=batch),
         "RK4, 4/8": dataclasses.replace(cfg, physics=dataclasses.replace(batch, integrator="RK4")),
         "Euler, dt/2, 2 x frame_skip": dataclasses.replace(cfg, physics=half, frame_skip=2 * cfg.frame_skip),
-        "the seed's (RK4, 100/50)": dataclasses.replace(cfg, physics=mjcf.Physics()),
+        "the seed's (RK4, 100/50)": dataclasses.replace(cfg, physics=em.Physics()),
     }
 
 
