@@ -2,7 +2,7 @@
 
     python -m benchmarks NAME [--size tiny|paper|large] [--max-wall S] [--out DIR] [-- SCRIPT OPTIONS]
     python -m benchmarks list [--markdown | --readme]
-    python -m benchmarks add NAME JSON --date YYYY-MM-DD [--size S] [--commit C]
+    python -m benchmarks add NAME JSON --date YYYY-MM-DD [--size S] [--commit C] [--note TEXT]
 
 Run it from the repository root: the package comes installed or from ``PYTHONPATH``, as for
 the scripts. A name runs its script (learn: two) in a process of its own, ``python
