@@ -3,6 +3,7 @@
     python -m benchmarks NAME [--size tiny|paper|large] [--max-wall S] [--out DIR] [-- SCRIPT OPTIONS]
     python -m benchmarks list [--markdown | --readme]
     python -m benchmarks add NAME JSON --date YYYY-MM-DD [--size S] [--commit C] [--note TEXT]
+    python -m benchmarks add learn FOLDER --task TASK --device D --date YYYY-MM-DD [--commit C]
 
 Run it from the repository root: the package comes installed or from ``PYTHONPATH``, as for
 the scripts. A name runs its script (learn: two) in a process of its own, ``python
@@ -400,8 +401,10 @@ def add_row(name: str, path: str, a: argparse.Namespace) -> int:
     """One row from a JSON file that the benchmark's script wrote outside the suite (a GPU call's
     --json, gpu_results/): the device and versions from its meta, the script's flags as the options
     (less the paths of the machine it ran on), the figures as a run of the suite reads them."""
+    if name == "learn":
+        return add_learn(path, a)
     if name not in SCRIPT:
-        print(f"error: add takes {', '.join(SCRIPT)} (learn's curves are CSVs), got {name!r}", file=sys.stderr)
+        print(f"error: add takes {', '.join(SCRIPT)}, learn, got {name!r}", file=sys.stderr)
         return 2
     try:
         with open(path, encoding="utf-8") as f:
@@ -430,14 +433,37 @@ def add_row(name: str, path: str, a: argparse.Namespace) -> int:
     return 0
 
 
+def add_learn(folder: str, a: argparse.Namespace) -> int:
+    """One row from a folder of parity.py ours' per-seed CSVs of one side (a GPU call's, kept in
+    benchmarks/parity/): the figures as learn reads them; task, device and commit as given."""
+    paths = sorted(glob.glob(os.path.join(folder, "ours*_ant_seed*.csv")))
+    sides = {os.path.basename(p).split("_ant_")[0] for p in paths}
+    if len(sides) != 1 or not a.task:
+        print(f"error: add learn {folder}: give --task and a folder of one side's ours*_ant_seed*.csv "
+              f"(sides there: {', '.join(sorted(sides)) or 'none'})", file=sys.stderr)
+        return 2
+    with tempfile.TemporaryDirectory() as run:
+        os.symlink(os.path.abspath(folder), os.path.join(run, a.task))
+        figures = learn_figures(run)
+    note = f"; {a.note}" if a.note else ""
+    row = {"date": a.date, "commit": a.commit, "device": a.device, **{v: "-" for v in rows.VERSIONS}, "size": a.size,
+           "options": f"parity.py ours (added from {os.path.relpath(folder, ROOT)}{note})", "status": "ok",
+           "wall_s": None, **figures}
+    out = os.path.join(a.results, "learn.csv")
+    print(f"row {rows.append(out, row)} of {out}: {row['device']}, " + ", ".join(f"{k} {v}" for k, v in figures.items()))
+    return 0
+
+
 def add_main(argv: list[str]) -> int:
     p = Parser(prog="python -m benchmarks add", description="a row from a script's --json written outside the suite")
-    p.add_argument("name", metavar="NAME", help=", ".join(SCRIPT))
-    p.add_argument("json", metavar="JSON", help="the file the script wrote (--json)")
+    p.add_argument("name", metavar="NAME", help=", ".join([*SCRIPT, "learn"]))
+    p.add_argument("json", metavar="JSON", help="the file the script wrote (--json); learn: the folder of its CSVs")
     p.add_argument("--date", required=True, help="the day it ran, YYYY-MM-DD")
     p.add_argument("--size", default="-", help="the size whose flags it ran, where it did (default -)")
     p.add_argument("--commit", default="-", help="the commit it ran (default -: unknown)")
     p.add_argument("--note", help="what the flags do not say (an environment variable set, say)")
+    p.add_argument("--task", help="learn: the task the curves were trained under")
+    p.add_argument("--device", default="-", help="learn: the device they ran on (the CSVs do not say)")
     p.add_argument("--results", metavar="DIR", default=rows.RESULTS)
     a = p.parse_args(argv)
     if not re.fullmatch(r"\d{4}-\d\d-\d\d", a.date):

@@ -192,3 +192,19 @@ def test_every_queue_line_is_a_benchmark_that_fits_a_call():
             ours = words[3:words.index("--")] if "--" in words else words[3:]
             a = suite.parser().parse_args(ours)
             assert a.name in suite.BENCHMARKS and (a.max_wall or suite.WALL[a.size]) + 20 <= 540, (name, words)
+
+
+def test_add_learn_makes_a_row_of_a_folder_of_curves(tmp_path):
+    """``add learn``: a GPU call's per-seed CSVs of one side (benchmarks/parity/) become a row of
+    learn's figures; a folder of two sides, or no --task, is exit 2."""
+    folder = os.path.join(BENCHMARKS, "parity", "h100-2026-12-23", "walk-ant-v5")
+    p = bench("add", "learn", folder, "--task", "walk-ant-v5", "--date", "2026-12-23", "--device", "NVIDIA H100",
+              "--results", str(tmp_path))
+    assert p.returncode == 0, p.stderr
+    (row,) = rows_module().read(str(tmp_path / "learn.csv"))
+    want = {"device": "NVIDIA H100", "task": "walk-ant-v5", "side": "ours-fast", "seeds": "8", "env_steps": "975936",
+            "return_mean": "1958.6", "return_min": "1632.7", "return_max": "2683.2"}  # its README's row
+    assert {k: row[k] for k in want} == want, row
+    for args in ([os.path.join(BENCHMARKS, "parity", "walk"), "--task", "walk"], [folder]):
+        p = bench("add", "learn", *args, "--date", "2026-12-23", "--results", str(tmp_path))
+        assert p.returncode == 2 and "one side" in p.stderr, p.stderr
