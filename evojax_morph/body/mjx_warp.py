@@ -113,17 +113,24 @@ def with_contact_forces(mx: mjx.Model, on: bool) -> mjx.Model:
     return mx.replace(opt=mx.opt.replace(_impl=mx.opt._impl.replace(run_rne_postconstraint=bool(on))))
 
 
-def select(done: jax.Array, new: mjx.Data, old: mjx.Data) -> mjx.Data:
-    """``new`` where ``done`` (E,) else ``old``, field by field over E worlds; the contact pool,
-    shared by all worlds, stays ``old``'s (``mjx.Data.where`` for a batch)."""
+def map_worlds(f, pool: mjx.Data, *datas: mjx.Data) -> mjx.Data:
+    """``f`` over every field of ``datas`` that has the worlds' axis; the fields shared by all
+    worlds (the contact pool, sized for a call's worlds, and its counters) are ``pool``'s, and
+    so are the pool's static capacities (naconmax, naccdmax: the datas' may differ).
+    Concatenating, slicing or scattering batches of worlds must not touch the pool: its length
+    is the capacity of the call's worlds, not a world axis."""
     from mujoco.mjx._src.types import tree_path_to_attr_str
     from mujoco.mjx.warp import types as wt
 
     batched = wt._BATCH_DIM["Data"]  # pylint: disable=protected-access
+    paths, treedef = jax.tree_util.tree_flatten_with_path(pool)
+    columns = zip(*(jax.tree.leaves(d) for d in datas))  # same leaves, in order: only statics differ
+    leaves = [f(*xs) if batched.get(tree_path_to_attr_str(path), True) else p
+              for (path, p), xs in zip(paths, columns, strict=True)]
+    return jax.tree.unflatten(treedef, leaves)
 
-    def pick(path, n, o):
-        if not batched.get(tree_path_to_attr_str(path), True):
-            return o
-        return jnp.where(done.reshape((-1,) + (1,) * (o.ndim - 1)) > 0, n, o)
 
-    return jax.tree_util.tree_map_with_path(pick, new, old)
+def select(done: jax.Array, new: mjx.Data, old: mjx.Data) -> mjx.Data:
+    """``new`` where ``done`` (E,) else ``old``, field by field over E worlds; the contact pool,
+    shared by all worlds, stays ``old``'s (``mjx.Data.where`` for a batch)."""
+    return map_worlds(lambda n, o: jnp.where(done.reshape((-1,) + (1,) * (o.ndim - 1)) > 0, n, o), old, new, old)

@@ -254,6 +254,17 @@ class MorphEnv:
         return jax.vmap(self._reset_one_traced, in_axes=(self._body_axis(), 0, None))(
             self._per_env(body, keys.shape[0]), keys, data0)
 
+    def map_envs(self, f, envs: int, *states: State) -> State:
+        """``f`` over every leaf of ``states`` (each leaf's leading axis their envs), giving a
+        State of ``envs`` envs: to join, split or scatter batches of envs. Under Warp the
+        Data's fields shared by all worlds (the contact pool) are not per env: they are made
+        afresh for the result's worlds (their contents are a step's scratch)."""
+        if not self.warp:
+            return jax.tree.map(f, *states)
+        data = mjx_warp.map_worlds(f, self._warp_data(envs), *(s.pipeline_state for s in states))
+        rest = jax.tree.map(f, *(s.replace(pipeline_state=None) for s in states))
+        return rest.replace(pipeline_state=data)
+
     def _body_axis(self):
         return 0 if self.warp else None
 

@@ -34,6 +34,7 @@ from typing import Optional
 import jax
 import jax.numpy as jnp
 
+from evojax_morph.sim.env import any_in_population
 from evojax_morph.tasks.base import FITNESS
 from evojax_morph.td3 import nstep, obsnorm, replay
 from evojax_morph.td3.config import TD3Config
@@ -234,9 +235,9 @@ class Learner:
         params, norm, mask = state.agent.actor_params, self.frozen_norm(state.agent), body.action_mask
         es = env.reset(body, jax.random.split(key, n))
 
-        def cond(c):
+        def cond(c):  # one flag for the population (see finish_evals)
             t, _, _, alive = c
-            return (t < max_steps) & jnp.any(alive)
+            return any_in_population((t < max_steps) & jnp.any(alive))
 
         def step(c):
             t, es, ret, alive = c
@@ -291,7 +292,8 @@ class Learner:
             params=jax.tree.map(lambda all_, p: all_.at[slot].set(p), lanes.params, state.agent.actor_params),
             obs_norm=jax.tree.map(lambda all_, p: all_.at[slot].set(p), lanes.obs_norm,
                                   self.frozen_norm(state.agent)),
-            env_state=jax.tree.map(lambda all_, new: all_.at[rows].set(new), lanes.env_state, fresh),
+            env_state=map_envs(self.env, lambda all_, new: all_.at[rows].set(new), lanes.ret.shape[0],
+                               lanes.env_state, fresh),
             ret=lanes.ret.at[rows].set(0.0), fitness_ret=lanes.fitness_ret.at[rows].set(0.0),
             alive=lanes.alive.at[rows].set(True),
             ordinal=lanes.ordinal.at[slot].set(lanes.started), step=lanes.step.at[slot].set(state.env_steps),
@@ -309,11 +311,11 @@ class Learner:
         """One env step of the E training envs and the K * N lane envs together -> (training
         part, lane part). A lane env whose episode ended is auto-reset like the others; its
         steps no longer count (``alive``)."""
-        both = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), state.env_state, state.lanes.env_state)
+        e, lanes = self.cfg.num_envs, state.lanes.ret.shape[0]
+        both = map_envs(self.env, lambda a, b: jnp.concatenate([a, b]), e + lanes, state.env_state, state.lanes.env_state)
         actions = jnp.concatenate([action, self.lane_actions(state.lanes, body.action_mask)])
         nxt = self.env.step(body, both, actions)
-        e = self.cfg.num_envs
-        return jax.tree.map(lambda x: x[:e], nxt), jax.tree.map(lambda x: x[e:], nxt)
+        return map_envs(self.env, lambda x: x[:e], e, nxt), map_envs(self.env, lambda x: x[e:], lanes, nxt)
 
     def advance_lanes(self, state: TrainState, lane_nxt) -> TrainState:
         """The lanes after their env step ``lane_nxt``: both returns summed while alive (as in
@@ -339,7 +341,17 @@ class Learner:
             a = self.lane_actions(s.lanes, body.action_mask)
             return self.advance_lanes(s, self.env.step(body, s.lanes.env_state, a, auto_reset=False))
 
-        return jax.lax.while_loop(lambda s: jnp.any(s.lanes.ordinal >= 0), step, state)
+        # The flag is or-ed over the population: a per-body flag would make vmap select every
+        # carried leaf per body, the Warp impl's contact pool (no body axis) included. A body
+        # whose evaluations ended steps on with nothing alive: its numbers do not change.
+        return jax.lax.while_loop(lambda s: any_in_population(jnp.any(s.lanes.ordinal >= 0)), step, state)
+
+
+def map_envs(env, f, envs: int, *states):
+    """``env.map_envs`` where the env has one (MorphEnv: Warp's contact pool is no env axis),
+    else ``f`` over every leaf: joins, splits and scatters of env states of ``envs`` envs."""
+    m = getattr(env, "map_envs", None)
+    return m(f, envs, *states) if m is not None else jax.tree.map(f, *states)
 
 
 def _summarise(ms: dict) -> dict:
