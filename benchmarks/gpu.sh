@@ -10,6 +10,7 @@ if ls .whl/*.whl >/dev/null 2>&1; then
   python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target .site .whl/*.whl || exit 1
 else echo "no wheels in .whl/: the installed packages run"; fi
 export PYTHONPATH=$PWD/.site:$PWD PYTHONUNBUFFERED=1 XLA_FLAGS=--xla_gpu_triton_gemm_any=true JAX_COMPILATION_CACHE_DIR=$PWD/.jax_cache
+. benchmarks/warp_carry.sh  # warp-lang from parts carried over warm calls, once all are there
 mkdir -p "$OUT" runs/bench; log=runs/bench/queue.log; start=$SECONDS
 while read -r line || [ -n "$line" ]; do
   case "$line" in ''|'#'*) continue ;; "python -m benchmarks "*|"python3 -m benchmarks "*) ;;

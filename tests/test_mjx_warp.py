@@ -58,3 +58,36 @@ def test_warp_padded_batch_matches_jax():
     # the contact forces come out of Warp's step (run_rne_postconstraint), where there is contact
     assert np.abs(f_jax).max() > 1.0
     np.testing.assert_allclose(f_warp, f_jax, atol=0.05 * np.abs(f_jax).max())
+
+
+def _ants(impl: str, lanes: bool):
+    """(trainer, bodies, keys) of benchmarks/common.build: 2 Ants (seeds 0, 1) in their own
+    template under the parallel recipe at toy sizes, 8-step episodes, one chunk of 8 vector steps."""
+    import os
+    import sys
+
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
+    from common import build
+
+    knobs = {"td3.num_envs": 4, "td3.batch_size": 32, "td3.hidden": (16, 16), "td3.critic_hidden": (16, 16),
+             "td3.buffer_size": 400, "td3.warmup_steps": 16, "td3.eval_every": 32, "td3.eval_lanes": lanes,
+             "env.episode_length": 8, "env.physics.impl": impl}
+    _, trainer, bodies, keys, _ = build("walk-ant-v4", "parallel", "fit", [0, 1], knobs)
+    return trainer, bodies, keys
+
+
+def test_a_training_chunk_with_evaluation_lanes_runs_under_warp_and_starts_where_jax_does():
+    # the lanes join, split and scatter env states: Warp's contact pool (no env axis) must stay
+    # out of it, and their while_loop must not give it a body axis (both failed before)
+    trainer, bodies, keys = _ants("warp", lanes=True)
+    state = trainer.init(keys, bodies)
+    state, _ = trainer.step(state, bodies)
+    h = jax.device_get(trainer.finish(state, bodies).history)
+    assert list(h.count) == [2, 2]  # the t = 0 evaluation and the one after the chunk
+    warp0 = h.train_returns[:, 0]
+    assert np.all(np.isfinite(h.train_returns[:, :2])) and np.all(warp0 != 0)
+    trainer, bodies, keys = _ants("jax", lanes=False)
+    jax0 = jax.device_get(trainer.init(keys, bodies).history).train_returns[:, 0]
+    print("first evaluation: warp", warp0, "jax", jax0)
+    # measured on CPU: 5.8872 / 7.1388 (warp) against 5.8837 / 7.1422 (jax)
+    np.testing.assert_allclose(warp0, jax0, rtol=5e-3)
