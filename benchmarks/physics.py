@@ -235,17 +235,21 @@ def time_bare(model, model_axis, pop, envs, steps, frame_skip, repeats, warp_dat
 
 
 def plain_vs_padded(env: MorphEnv, label: str, pop: int, envs: int, steps: int, repeats: int, seed: int,
-                    impl: str = "jax") -> list[dict]:
+                    impl: str = "jax", only: str | None = None) -> list[dict]:
     """Bare physics steps/s of the mixed padded population and of the plain Ant (its own
-    MJCF, unpadded, one model), same total batch P*E and physics options, under MJX's ``impl``."""
+    MJCF, unpadded, one model), same total batch P*E and physics options, under MJX's ``impl``;
+    ``only`` "mixed" or "ant": that side alone."""
     from mujoco import mjx
 
     mixed_mj = [padded.compile_padded(g, env.layout) for g in mixed_genomes(pop, seed)]
     plain_mj = mjcf.compile_model(G.ant(), env.cfg.physics)
-    sides = (("mixed-padded", padded.put(mixed_mj, impl), 0, mixed_mj[0]),
-             ("plain-ant", mjx_warp.put_model(plain_mj) if impl == "warp" else mjx.put_model(plain_mj), None, plain_mj))
+    put = lambda: mjx_warp.put_model(plain_mj) if impl == "warp" else mjx.put_model(plain_mj)  # noqa: E731
+    sides = (("mixed-padded", lambda: padded.put(mixed_mj, impl), 0, mixed_mj[0]), ("plain-ant", put, None, plain_mj))
     rows = []
     for kind, model, axis, mj in sides:
+        if only is not None and not kind.startswith({"mixed": "mixed", "ant": "plain"}[only]):
+            continue
+        model = model()
         warp_data = mjx_warp.make_data(mj, pop * envs) if impl == "warp" else None
         r = time_bare(model, axis, pop, envs, steps, env.cfg.frame_skip, repeats, warp_data)
         rows.append({"config": label + ("/warp" if impl == "warp" else ""), "impl": impl, "population": kind,
@@ -269,8 +273,10 @@ def print_plain(rows: list[dict]) -> list[dict]:
               f"{r['bytes'] / per / 1e6:>8.3f} {r['hlo_instructions']:>6} {r['nonfinite_envs_at_end']:>6.0f}")
     ratios = []
     for m in (r for r in rows if r["population"] == "mixed-padded"):
-        a = next(r for r in rows if r["population"] == "plain-ant" and r["config"] == m["config"]
-                 and r["P"] == m["P"] and r["E"] == m["E"])
+        a = next((r for r in rows if r["population"] == "plain-ant" and r["config"] == m["config"]
+                  and r["P"] == m["P"] and r["E"] == m["E"]), None)
+        if a is None:  # --only mixed
+            continue
         ratios.append({"config": m["config"], "P": m["P"], "E": m["E"],
                        "ratio": m["physics_steps_per_s"] / a["physics_steps_per_s"]})
     print()
@@ -337,7 +343,9 @@ def main(argv=None) -> int:
     ap.add_argument("--no-contact-forces", action="store_true", help="EnvConfig(contact_forces=False)")
     ap.add_argument("--sweep", action="store_true",
                     help="every preset plus self-collision / no-contact-force variants, at the first --pop/--envs")
-    ap.add_argument("--only", choices=["mixed", "ant"], help="time only one population (no ratios)")
+    ap.add_argument("--only", choices=["mixed", "ant"],
+                    help="time only one population (no ratios); with --plain-only: the padded mixed batch or the "
+                         "plain Ant alone (the fitted template's JAX compile takes > 330 s on an H100)")
     ap.add_argument("--no-step-compile", action="store_true",
                     help="skip compiling vmap_step on its own (saves one compile per config; the scan is still timed)")
     ap.add_argument("--cone", choices=["pyramidal", "elliptic"],
@@ -390,7 +398,8 @@ def main(argv=None) -> int:
                 env = make_env(physics, cfrc, args.template, pop, args.seed)
                 print(f"  template {env.spec} (nv {env.layout.nv})", flush=True)
                 for impl in args.impl:
-                    for r in plain_vs_padded(env, label, pop, envs, args.steps, args.repeats, args.seed, impl):
+                    for r in plain_vs_padded(env, label, pop, envs, args.steps, args.repeats, args.seed, impl,
+                                             args.only):
                         r["frame_skip"] = env.cfg.frame_skip
                         plain_rows.append(r)
                         print(f"  bare {r['config']} {r['population']} P={pop} E={envs}: "
