@@ -137,7 +137,7 @@ case "$1" in
   fit)
     # The fitted template against the full one at 8192 envs, alone in a call (its compile takes
     # more than 200 s on an H100).
-    timeout 560 python3 benchmarks/physics.py --plain-only --template fit --pop 256 --envs 32 --steps 20 --json $OUT/physics_fit.json 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/fit.txt
+    timeout ${LIMIT:-560} python3 benchmarks/physics.py --plain-only --template fit --pop 256 --envs 32 --steps 20 --json $OUT/physics_fit.json 2>&1 | grep -v -i "warp\|deprecat" | tee $OUT/fit.txt
     ;;
   second)
     # The fast TD3 recipe on the paper's population and budget (the route to the 10-minute target),
