@@ -3,12 +3,20 @@
 # `bash benchmarks/gpu.sh QUEUE`, benchmarks/queues/). carry [".whl"] (benchmarks/README.md, "GPU prefix").
 #   bash benchmarks/gpu_session.sh gen0            generation 0 of $PRESET (default paper), resumed on a warm machine
 #   bash benchmarks/gpu_session.sh job NAME OPTS   one budgeted job of a long run, packed for the next call
-case "$1" in gen0|job) ;; *) echo "error: no case '$1': gen0 or job (a benchmark: bash benchmarks/gpu.sh benchmarks/queues/NAME.queue)" >&2; exit 2 ;; esac
-python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target .site .whl/*.whl && export PYTHONPATH=$PWD/.site:$PWD PYTHONUNBUFFERED=1 || exit 1
+# and, until they are benchmarks of their own, three measurements that span warm calls:
+#   warp (bare physics under MJX's Warp impl), chunkms (ms a training vector step, IMPL=jax|warp),
+#   evalshare (eval_share.py), fit (the fitted template's bare physics under JAX, LIMIT s).
+case "$1" in gen0|job|warp|chunkms|evalshare|fit) ;; *) echo "error: no case '$1': gen0, job, warp, chunkms, evalshare or fit (a benchmark: bash benchmarks/gpu.sh benchmarks/queues/NAME.queue)" >&2; exit 2 ;; esac
+# a later warm call may carry no .whl: the .site of an earlier call is kept on the machine
+if ls .whl/*.whl >/dev/null 2>&1; then
+  python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target .site .whl/*.whl || exit 1
+elif [ ! -d .site ]; then echo "error: no wheels in .whl/ and no .site from an earlier call" >&2; exit 1; fi
+export PYTHONPATH=$PWD/.site:$PWD PYTHONUNBUFFERED=1
+. benchmarks/warp_carry.sh  # warp-lang from parts carried over warm calls, once all are there
 export XLA_FLAGS=--xla_gpu_triton_gemm_any=true
 export JAX_COMPILATION_CACHE_DIR=/tmp/jaxcache JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=2  # kept while the machine stays warm: later calls skip repeated compiles
 OUT=${OUT:-/tmp/out}; mkdir -p $OUT
-quiet() { grep --line-buffered -v -i "warp\|deprecat"; }  # mujoco-mjx's harmless import lines
+quiet() { grep --line-buffered -v "^Module \|^Warp \|Failed to import warp\|Failed to import mujoco_warp\|eprecat"; }  # import and kernel-load lines, not rows named */warp
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv | tee $OUT/gpu.txt
 python3 -c "import jax, mujoco; print('jax', jax.__version__, jax.devices(), 'mujoco', mujoco.__version__)" 2>&1 | quiet | tee -a $OUT/gpu.txt
 case "$1" in
@@ -26,6 +34,37 @@ case "$1" in
     echo "train exit ${PIPESTATUS[0]}" | tee -a $OUT/gen0.txt
     timeout 30 python3 -m evojax_morph.report runs/gen0 --no-render -o $OUT/report.html 2>&1 | quiet | tee -a $OUT/gen0.txt
     cp runs/gen0/config.json runs/gen0/metrics.csv $OUT/ 2>/dev/null; cp runs/gen0/gen_000/*.csv $OUT/ 2>/dev/null
+    ;;
+  warp)
+    # MJX's Warp implementation, once warp_carry.sh has unpacked warp-lang (the third of
+    # three warm calls, benchmarks/README.md "Warp on the GPU"): bare physics at 8192 envs, the plain
+    # Ant and the mixed batch in its fitted template under Warp, then the plain Ant under JAX as the
+    # call's baseline (the fitted template's JAX compile takes > 330 s: 'fit' times it on its own).
+    python3 -c "import sys; from evojax_morph.body import mjx_warp; sys.exit(not mjx_warp.available())" || { echo "error: mujoco.mjx cannot import warp (benchmarks/warp_carry.sh)"; exit 1; }
+    W="^Module \|^Warp \|^   \|deprecat"  # not "warp": the rows are named default/warp
+    timeout ${LIMIT:-270} python3 benchmarks/physics.py --plain-only --impl warp --template fit --pop 256 --envs 32 --steps 20 --json $OUT/physics_warp.json 2>&1 | grep -v "$W" | tee $OUT/warp.txt
+    timeout 100 python3 benchmarks/physics.py --plain-only --only ant --pop 256 --envs 32 --steps 20 --json $OUT/physics_jax_ant.json 2>&1 | grep -v "$W" | tee -a $OUT/warp.txt
+    ;;
+  chunkms)
+    # ms per vector step of training under env.physics.impl $IMPL (jax | warp): 8 Ants x 256 envs,
+    # the parallel recipe on walk-ant-v4, 3 chunks of 100 vector steps; 100-step episodes so the
+    # evaluation lanes finish within 100 steps after the last chunk. The CSVs' wall_s differences are
+    # the chunks' times (the first holds the compile); ms per vector step = a later chunk's s * 10.
+    I=${IMPL:-jax}
+    timeout ${LIMIT:-240} python3 benchmarks/parity.py ours --task walk-ant-v4 --recipe parallel --seeds 0 1 2 3 4 5 6 7 --steps 76800 --episode-length 100 --out /tmp/chunkms/$I --fresh --save-every 0 --set td3.num_envs=256 --set env.physics.impl=$I 2>&1 | grep -v "^Module \|^Warp \|^   \|Failed to import warp" | tee $OUT/chunkms_$I.txt
+    mkdir -p $OUT/chunkms_$I && cp /tmp/chunkms/$I/*.csv $OUT/chunkms_$I/ 2>/dev/null
+    ;;
+  evalshare)
+    # The evaluations' share of the wall, sequential against in lanes, at paper-fast's
+    # scale (11 Ants x 32 envs, fast recipe) and the paper's recipe (10 Ants x 1 env), an
+    # evaluation every 5,000 env steps; rows print as they finish.
+    timeout ${LIMIT:-200} python3 benchmarks/eval_share.py --pops ${POPS:-11} --recipe fast --json $OUT/eval_share_fast.json 2>&1 | quiet | tee $OUT/eval_share.txt
+    [ -n "$FAITHFUL" ] && timeout ${LIMIT:-200} python3 benchmarks/eval_share.py --pops 10 --recipe faithful --json $OUT/eval_share_faithful.json 2>&1 | quiet | tee -a $OUT/eval_share.txt
+    ;;
+  fit)
+    # The fitted template against the full one at 8192 envs, alone in a call (its compile takes
+    # more than 200 s on an H100).
+    timeout ${LIMIT:-560} python3 benchmarks/physics.py --plain-only --template fit --pop 256 --envs 32 --steps 20 --json $OUT/physics_fit.json 2>&1 | quiet | tee $OUT/fit.txt
     ;;
   job)
     # One job of a long run, split by --max-wall: $2 = the run's name, the rest train's options
