@@ -352,6 +352,30 @@ def test_critics_regress_to_the_bellman_fixed_point_of_each_row(critic):
     np.testing.assert_allclose(got, [5.0, 2.0, 2.0], rtol=0.03)
 
 
+@pytest.mark.parametrize("critic", ["mse", "c51"])
+def test_critics_learn_the_true_value_at_the_ant_s_scale_through_n_step_time_limits(critic):
+    """Policy evaluation through the whole learner (3-step windows, replay, updates) where the
+    true Q is known: a healthy reward of 2 a step and nothing else (no actuator moves y, so no
+    episode terminates), 20-step episodes cut by the time limit, discount 0.99: Q = 2 / (1 - 0.99)
+    = 200 everywhere, a scale like the Ant's (walk-ant-v4 stands at ~1 a step). c51 over the
+    failed GPU run's support [-250, 750] converges to it as mse does, within 3% (seen: 199.6 and
+    200.0). Seen with the time limit taken as a termination: 23.7 (mse) and 22.3 (c51); with
+    discount^n also where the time limit cut a window short (m < n): 173 and 164."""
+    env = ToyEnv(episode_length=20, healthy_reward=2.0, forward_weight=0.0, ctrl_cost=0.0)
+    cfg = TD3Config(hidden=(32, 32), batch_size=128, buffer_size=4096, warmup_steps=64, num_envs=8,
+                    updates_per_env_step=0.5, policy_delay=1, tau=0.5, critic_lr=3e-3, actor_lr=1e-9,
+                    n_step=3, eval_every=3200, eval_episodes=1, history_length=4, critic=critic,
+                    v_min=-250.0, v_max=750.0)
+    pt = make_population_train(env, cfg, donate=False)
+    s, _ = pt.train(jax.random.split(jax.random.PRNGKey(0), 1), stack_bodies([make_body((1, 0, 1, 0))]), 1)
+    agent, data = jax.tree.map(lambda x: x[0], s.agent), jax.tree.map(lambda x: x[0, :1024], s.buffer.data)
+    assert np.all(np.asarray(data.terminated) == 0)
+    assert np.any(np.asarray(data.discount) > 0.99 ** 3 + 1e-6)  # windows cut short by the time limit
+    q = networks.make_networks(cfg, env.action_size).q1(agent.critic_params, data.obs.astype(jnp.float32),
+                                                         data.action.astype(jnp.float32))
+    assert float(jnp.mean(q)) == pytest.approx(200.0, rel=0.03)
+
+
 def test_c51_critic_learns_the_toy_env():
     """c51 critics over a support symmetric about 0 ([-100, 100]: an untrained critic's value
     is 0, as a scalar one's), 3-step returns: every body ends above its untrained policy and a

@@ -2,7 +2,9 @@
 
 A point mass in the plane pushed by A "actuators" (A = action_size, padded): actuator i
 applies force ``motor_i * gear_i`` (gear (A, 2)), where ``motor`` follows the masked
-action with a first-order lag. Reward = forward velocity vx − ctrl_cost·Σa²; the episode
+action with a first-order lag. Reward = healthy_reward + forward_weight·vx − ctrl_cost·Σa²
+(defaults 0 and 1; an Ant-like scale, values in the hundreds at discount 0.99, with
+healthy_reward 1 and forward_weight 5); the episode
 terminates when |y| > y_limit (or the state is non-finite) and is truncated at
 ``episode_length`` steps. Observation (O = 3 + A + pad_obs):
 ``[y, vx, vy, motor_1..A (0 for masked actuators), 0 × pad_obs]`` — padded entries are
@@ -74,6 +76,8 @@ class ToyEnv:
     ctrl_cost: float = 0.05
     reset_noise: float = 0.1
     motor_lag: float = 0.5
+    healthy_reward: float = 0.0   # per step while the episode runs, as the Ant's healthy reward
+    forward_weight: float = 1.0
 
     @property
     def observation_size(self) -> int:
@@ -114,7 +118,7 @@ class ToyEnv:
         vel = s.vel + self.dt * (force / body.mass - self.drag * s.vel)
         pos = s.pos + self.dt * vel
         t = s.t + 1
-        reward = vel[0] - self.ctrl_cost * jnp.sum(a * a)
+        reward = self.healthy_reward + self.forward_weight * vel[0] - self.ctrl_cost * jnp.sum(a * a)
         reward = jnp.where(body.nan_reward > 0, jnp.nan, reward)
         obs = self._obs(body, pos, vel, motor)
         bad_state = ~jnp.all(jnp.isfinite(obs))
