@@ -206,7 +206,11 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
         last = int(h.count[0]) - 1
         latest = (f"return at step {int(h.steps[0, last])} {np.round(h.returns[:, last], 1)}" if last >= 0
                   else "no evaluation ended yet")
-        print(f"chunk {i + 1}/{evals}: env steps {int(np.asarray(m['env_steps']).max())}, {latest} "
+        # the chunk's own learning, without the lanes' lag: Q1 of the sampled batches (a c51 critic's
+        # expected value) beside the return of the training episodes that ended in it
+        q1, ret = (np.round(np.asarray(m[k]), 0) for k in ("q1", "train_return"))
+        learning = f"Q1 {q1}, training return {ret}"
+        print(f"chunk {i + 1}/{evals}: env steps {int(np.asarray(m['env_steps']).max())}, {latest}; {learning} "
               f"({walls[-1]:.0f} s)", flush=True)
     if done >= evals:
         write_curves(out_dir, side, seeds, state, walls)
