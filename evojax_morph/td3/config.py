@@ -34,6 +34,7 @@ from evojax_morph.fields import check_fields, setting
 STORAGE_DTYPES = ("float32", "bfloat16")
 MATMUL_PRECISIONS = ("default", "high", "highest")
 CRITICS = ("mse", "c51")
+ACTOR_QS = ("q1", "min", "mean")
 ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "silu")
 
 
@@ -104,6 +105,16 @@ class TD3Config:
                                         "an Ant's ~500 at ~5 a step (walk-ant-v4) and its ~6 a step at 6000",
                                   gt=0)
     num_atoms: int = setting(101, "c51: atoms of the support (FastTD3: 101)", ge=2)
+    actor_q: str = setting("q1", "what the actor ascends: q1 = Q1 alone (Fujimoto's); min = min(Q1, Q2) "
+                                 "(FastTD3's, with clipped double-Q: the same pessimistic estimate the "
+                                 "critics' target takes); mean = (Q1 + Q2) / 2 (FastTD3 without clipped "
+                                 "double-Q). c51: of the expected values", choices=ACTOR_QS)
+    weight_decay: float = setting(0.0, "decoupled weight decay of the actor's and the critics' optimisers "
+                                       "(optax.adamw, every parameter, as torch's AdamW; FastTD3: 0.1); 0 = "
+                                       "plain Adam, Fujimoto's", ge=0)
+    actor_out_scale: Optional[float] = setting(None, "the actor's last layer drawn as N(0, this^2) with zero "
+                                                     "biases (FastTD3: 0.01, so the first actions are near 0); "
+                                                     "null = PyTorch's default init, Fujimoto's", gt=0)
     eval_every: int = setting(5_000, "env steps between evaluations (one evaluation chunk; Ctrl-C stops between "
                                      "chunks)", ge=1)
     eval_episodes: int = setting(10, "deterministic episodes per evaluation, run in parallel", ge=1)

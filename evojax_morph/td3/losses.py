@@ -8,7 +8,8 @@ Critic: clipped double-Q with target policy smoothing,
 ``terminated`` excludes time-limit truncation, so truncated transitions bootstrap. An n-step
 batch (``td3.n_step``) carries its own bootstrap factor per row (``batch.discount``: discount^m,
 m <= n the steps it sums), which replaces ``discount``.
-Actor: L = -mean(Q1(s, pi(s))).
+Actor: L = -mean(Q1(s, pi(s))); ``td3.actor_q`` min: -mean(min(Q1, Q2)(s, pi(s))) (FastTD3's),
+mean: -mean((Q1 + Q2)(s, pi(s)) / 2).
 
 Distributional critics (``td3.critic`` c51, FastTD3's): each critic gives logits over the
 ``num_atoms`` values of the support z in [v_min, v_max], Q = sum softmax(logits) * z. The target
@@ -17,8 +18,8 @@ z -> r + bootstrap * z (:func:`project`; bootstrap = discount^m (1 - terminated)
 value is lower taken for every sample (the clipped double-Q choice, made on the projected
 distributions as FastTD3 makes it); both critics minimise its cross-entropy, summed as the
 scalar critics' squared errors are. Truncation bootstraps here too (only ``terminated`` zeroes
-the bootstrap). The actor ascends Q1's expected value, as Fujimoto's (FastTD3's ascends the
-lower of both critics' values).
+the bootstrap). The actor ascends Q1's expected value, as Fujimoto's, unless ``td3.actor_q``
+says otherwise (FastTD3's ascends the lower of both critics' values: ``min``).
 """
 
 from __future__ import annotations
@@ -79,6 +80,15 @@ def c51_target(nets: Networks, next_logits, reward, bootstrap):
     return jnp.where((value[0] < value[1])[:, None], proj[0], proj[1])
 
 
+def actor_value(nets: Networks, actor_q: str, critic_params, obs, action):
+    """The value the actor ascends (``td3.actor_q``): (B, obs), (B, act) -> (B,). q1 runs Q1
+    alone (half the work); min and mean both critics."""
+    if actor_q == "q1":
+        return nets.q1(critic_params, obs, action)
+    q = nets.values(critic_params, obs, action)               # (2, B)
+    return jnp.minimum(q[0], q[1]) if actor_q == "min" else q.mean(axis=0)
+
+
 def make_losses(nets: Networks, cfg: TD3Config):
     """(critic_loss, actor_loss) of one body, closing over its networks and config (Brax's
     ``make_losses`` style):
@@ -86,7 +96,8 @@ def make_losses(nets: Networks, cfg: TD3Config):
     critic_loss(critic_params, target_actor_params, target_critic_params, batch, key, mask)
         -> (loss (), aux dict of scalars): the twin-critic TD loss;
     actor_loss(actor_params, critic_params, obs, mask) -> (loss (), aux):
-        the deterministic policy gradient loss -mean(Q1(s, pi(s))), obs (B, obs).
+        the deterministic policy gradient loss -mean(Q(s, pi(s))), Q per ``cfg.actor_q``
+        (:func:`actor_value`), obs (B, obs).
     """
 
     def critic_loss(critic_params, target_actor_params, target_critic_params, batch: Transition, key, mask):
@@ -107,7 +118,7 @@ def make_losses(nets: Networks, cfg: TD3Config):
 
     def actor_loss(actor_params, critic_params, obs, mask):
         a = nets.actor.apply(actor_params, obs, mask)
-        loss = -nets.q1(critic_params, obs, a).mean()
+        loss = -actor_value(nets, cfg.actor_q, critic_params, obs, a).mean()
         return loss, {"actor_loss": loss}
 
     return critic_loss, actor_loss

@@ -6,13 +6,14 @@ Shapes (B = any batch of observations; leading axes broadcast):
                 td3.critic c51: (2, B, atoms), logits over the support (``Networks.support``)
 
 Layers use PyTorch's default initialisation (uniform ±1/sqrt(fan_in) for weights and
-biases), as Fujimoto's reference implementation does.
+biases), as Fujimoto's reference implementation does; ``td3.actor_out_scale`` draws the actor's
+last layer as FastTD3 does (N(0, scale^2) weights, zero biases).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, NamedTuple, Sequence
+from typing import Any, Callable, NamedTuple, Optional, Sequence
 
 import flax.linen as nn
 import jax
@@ -33,8 +34,12 @@ def _uniform(bound: float):
     return init
 
 
-def _dense(features: int, fan_in: int, name: str) -> nn.Dense:
-    """nn.Dense with torch.nn.Linear's default init."""
+def _dense(features: int, fan_in: int, name: str, std: Optional[float] = None) -> nn.Dense:
+    """nn.Dense with torch.nn.Linear's default init, or with ``std`` weights N(0, std^2) and
+    zero biases (FastTD3's actor output layer)."""
+    if std is not None:
+        return nn.Dense(features, name=name, kernel_init=nn.initializers.normal(std),
+                        bias_init=nn.initializers.zeros)
     return nn.Dense(features, name=name,
                     kernel_init=nn.initializers.variance_scaling(1 / 3, "fan_in", "uniform"),
                     bias_init=_uniform(1 / math.sqrt(fan_in)))
@@ -45,6 +50,7 @@ class MLP(nn.Module):
     out: int
     activation: str = "relu"
     layer_norm: bool = False  # LayerNorm before each hidden activation (as FastTD3's and CrossQ's critics)
+    out_std: Optional[float] = None  # the output layer's init std; None: torch's default init
 
     @nn.compact
     def __call__(self, x):
@@ -52,7 +58,7 @@ class MLP(nn.Module):
         for i, h in enumerate(self.hidden):
             x = _dense(h, x.shape[-1], f"hidden_{i}")(x)
             x = act(nn.LayerNorm(name=f"norm_{i}")(x) if self.layer_norm else x)
-        return _dense(self.out, x.shape[-1], "out")(x)
+        return _dense(self.out, x.shape[-1], "out", self.out_std)(x)
 
 
 class Actor(nn.Module):
@@ -65,10 +71,11 @@ class Actor(nn.Module):
     hidden: Sequence[int]
     action_size: int
     activation: str = "relu"
+    out_std: Optional[float] = None  # td3.actor_out_scale
 
     @nn.compact
     def __call__(self, obs, mask):
-        a = jnp.tanh(MLP(self.hidden, self.action_size, self.activation, name="mlp")(obs))
+        a = jnp.tanh(MLP(self.hidden, self.action_size, self.activation, out_std=self.out_std, name="mlp")(obs))
         return a * mask
 
 
@@ -121,9 +128,15 @@ class Networks(NamedTuple):
         out = QNetwork(c.hidden, c.activation, c.layer_norm, c.atoms).apply({"params": p1}, obs, action)
         return out if self.support is None else self.value(out)
 
+    def values(self, critic_params, obs, action):
+        """Both critics' values (expected values under c51): (..., obs), (..., act) -> (2, ...)."""
+        out = self.critic.apply(critic_params, obs, action)
+        return out if self.support is None else self.value(out)
 
-def _adam(lr: float, max_grad_norm) -> optax.GradientTransformation:
-    opt = optax.adam(lr)  # eps 1e-8 as torch.optim.Adam
+
+def _adam(lr: float, max_grad_norm, weight_decay: float = 0.0) -> optax.GradientTransformation:
+    # eps 1e-8 as torch.optim.Adam; adamw decays every leaf, as torch.optim.AdamW (FastTD3's)
+    opt = optax.adamw(lr, weight_decay=weight_decay) if weight_decay > 0 else optax.adam(lr)
     if max_grad_norm is not None:
         opt = optax.chain(optax.clip_by_global_norm(max_grad_norm), opt)
     return opt
@@ -133,10 +146,10 @@ def make_networks(cfg: TD3Config, action_size: int) -> Networks:
     """Flax modules and optax optimisers for the config: what a learner builds once
     (``learner.Learner``) and everything of it closes over."""
     return Networks(
-        actor=Actor(tuple(cfg.hidden), action_size, cfg.activation),
+        actor=Actor(tuple(cfg.hidden), action_size, cfg.activation, cfg.actor_out_scale),
         critic=DoubleCritic(cfg.critic_widths, cfg.activation, cfg.critic_layer_norm, cfg.critic_outputs),
-        actor_opt=_adam(cfg.actor_lr, cfg.max_grad_norm),
-        critic_opt=_adam(cfg.critic_lr, cfg.max_grad_norm),
+        actor_opt=_adam(cfg.actor_lr, cfg.max_grad_norm, cfg.weight_decay),
+        critic_opt=_adam(cfg.critic_lr, cfg.max_grad_norm, cfg.weight_decay),
         support=(jnp.linspace(*cfg.support_range, cfg.num_atoms, dtype=jnp.float32) if cfg.critic == "c51"
                  else None),
     )

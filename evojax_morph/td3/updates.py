@@ -67,8 +67,9 @@ class Updates:
         return agent, m
 
     def actor(self, agent: AgentState, obs, mask, has_data):
-        """The delayed step: one Adam step on the actor (against the current Q1), then Polyak
-        updates of both targets. Skipped entirely if non-finite or no data. -> (agent, m)."""
+        """The delayed step: one Adam step on the actor (against the current Q1, or both critics:
+        td3.actor_q), then Polyak updates of both targets. Skipped entirely if non-finite or no
+        data. -> (agent, m)."""
         nets, cfg = self.nets, self.cfg
         (loss, _), grads = jax.value_and_grad(self.actor_loss, has_aux=True)(
             agent.actor_params, agent.critic_params, obs, mask)
