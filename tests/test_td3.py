@@ -8,6 +8,7 @@ import re
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 import pytest
 
 from evojax_morph.td3.fitness import MODES, Rule, no_better_than_t0, of_curves, select, t0_returns
@@ -97,6 +98,9 @@ def test_config_defaults_are_faithful():
     (dict(buffer_size=2, num_envs=4), "td3.buffer_size:"),
     (dict(expl_noise=float("nan")), "td3.expl_noise:"),
     (dict(batch_size=True), "td3.batch_size: must be an integer, got True"),
+    (dict(actor_q="max"), "td3.actor_q: must be 'q1', 'min' or 'mean', got 'max'"),
+    (dict(weight_decay=-0.1), "td3.weight_decay: must be >= 0"),
+    (dict(actor_out_scale=0.0), "td3.actor_out_scale: must be > 0"),
 ])
 def test_config_validation(kw, msg):
     with pytest.raises(ValueError, match=re.escape(msg)):
@@ -202,6 +206,103 @@ def test_actor_masks_padded_actions_and_their_gradients():
                                                           jax.random.PRNGKey(2), steps))
         assert np.all(act[:, 3] == 0.0) and np.all(np.abs(act) <= 1.0)
         assert np.all(act[:, :3] != 0.0)
+
+
+# ---- FastTD3's actor and optimiser options (td3.actor_q, weight_decay, actor_out_scale) --------
+
+def _actor_step(cfg, agent, obs):
+    """One delayed actor step of the learner's own code -> the new agent."""
+    agent = agent.replace(actor_opt_state=networks.make_networks(cfg, ACT).actor_opt.init(agent.actor_params))
+    new, m = jax.jit(lambda a: Updates(networks.make_networks(cfg, ACT), cfg).actor(a, obs, MASK, jnp.array(True)))(agent)
+    assert float(m["actor_updates"]) == 1.0
+    return new
+
+
+def test_default_actor_step_is_adam_on_q1():
+    """Off by default: the actor's step is Fujimoto's, a plain Adam step on -mean(Q1), rebuilt here
+    from optax.adam and Q1 alone; the options set to their defaults give the same bits."""
+    cfg = tiny_cfg()
+    nets = networks.make_networks(cfg, ACT)
+    agent = _init_agent(jax.random.PRNGKey(0), OBS, ACT, cfg)
+    obs = jax.random.normal(jax.random.PRNGKey(1), (32, OBS))
+    g = jax.grad(lambda p: -nets.q1(agent.critic_params, obs, nets.actor.apply(p, obs, MASK)).mean())(
+        agent.actor_params)
+    opt = optax.adam(cfg.actor_lr)
+    upd, _ = opt.update(g, opt.init(agent.actor_params), agent.actor_params)
+    new = _actor_step(cfg, agent, obs)
+    assert tree_close(new.actor_params, optax.apply_updates(agent.actor_params, upd), atol=1e-7)
+    assert jax.tree.structure(new.actor_opt_state) == jax.tree.structure(opt.init(agent.actor_params))
+    explicit = cfg.replace(actor_q="q1", weight_decay=0.0, actor_out_scale=None)
+    assert tree_equal(_actor_step(explicit, agent, obs), new)
+    assert tree_equal(_init_agent(jax.random.PRNGKey(0), OBS, ACT, explicit), agent)
+
+
+def _q2_below_q1(agent, by=100.0):
+    """The critics with Q2's output bias lowered by ``by``: Q2 < Q1 at every (s, a) here."""
+    def lower(path, x):
+        names = [getattr(k, "key", None) for k in path]
+        return x.at[1].add(-by) if names[-2:] == ["out", "bias"] else x
+    return jax.tree_util.tree_map_with_path(lower, agent.critic_params)
+
+
+def test_actor_q_min_ascends_the_lower_critic():
+    """actor_q min: where Q2 < Q1 the actor's gradient is Q2's (not Q1's); mean: the average."""
+    cfg = tiny_cfg()
+    nets = networks.make_networks(cfg, ACT)
+    agent = _init_agent(jax.random.PRNGKey(0), OBS, ACT, cfg)
+    critic = _q2_below_q1(agent)
+    obs = jax.random.normal(jax.random.PRNGKey(1), (32, OBS))
+    q = nets.critic.apply(critic, obs, nets.actor.apply(agent.actor_params, obs, MASK))
+    assert bool(jnp.all(q[1] < q[0]))
+
+    def grad(actor_q, loss=None):
+        _, actor_loss = losses.make_losses(nets, cfg.replace(actor_q=actor_q))
+        f = loss or (lambda p: actor_loss(p, critic, obs, MASK)[0])
+        return jax.grad(f)(agent.actor_params)
+
+    def of_critic(i):
+        return lambda p: -nets.critic.apply(critic, obs, nets.actor.apply(p, obs, MASK))[i].mean()
+    g1, g2 = grad("q1", of_critic(0)), grad("q1", of_critic(1))
+    assert tree_close(grad("q1"), g1, atol=1e-6)
+    assert tree_close(grad("min"), g2, atol=1e-6) and not tree_close(grad("min"), g1, atol=1e-3)
+    assert tree_close(grad("mean"), jax.tree.map(lambda a, b: (a + b) / 2, g1, g2), atol=1e-6)
+
+
+def test_weight_decay_shrinks_every_parameter():
+    """weight_decay w (AdamW, decoupled): the same step as w = 0 less lr * w * params, for the actor
+    and the critics; under a zero gradient the params shrink by exactly that."""
+    cfg, obs = tiny_cfg(), jax.random.normal(jax.random.PRNGKey(1), (32, OBS))
+    agent = _init_agent(jax.random.PRNGKey(0), OBS, ACT, cfg)
+    plain, decayed = _actor_step(cfg, agent, obs), _actor_step(cfg.replace(weight_decay=0.1), agent, obs)
+    expect = jax.tree.map(lambda p, o: p - cfg.actor_lr * 0.1 * o, plain.actor_params, agent.actor_params)
+    assert tree_close(decayed.actor_params, expect, atol=1e-6)
+    assert not tree_close(decayed.actor_params, plain.actor_params, atol=1e-6)
+    opt = networks.make_networks(cfg.replace(weight_decay=0.1), ACT).critic_opt
+    p = agent.critic_params
+    upd, _ = opt.update(jax.tree.map(jnp.zeros_like, p), opt.init(p), p)
+    shrunk = optax.apply_updates(p, upd)
+    assert tree_close(shrunk, jax.tree.map(lambda x: x * (1 - cfg.critic_lr * 0.1), p), atol=1e-7)
+    assert all(bool(jnp.all(jnp.abs(a) <= jnp.abs(b))) for a, b in zip(jax.tree.leaves(shrunk), jax.tree.leaves(p)))
+    assert not tree_equal(shrunk, p)
+
+
+def test_actor_out_scale_makes_the_first_actions_small():
+    """actor_out_scale 0.01 (FastTD3's): the last layer is N(0, 0.01^2) with zero biases, so the
+    untrained actor's actions are near 0, where the default init's are not; other layers are as ever."""
+    cfg = tiny_cfg()
+    small_cfg = cfg.replace(actor_out_scale=0.01)
+    obs = jax.random.normal(jax.random.PRNGKey(1), (256, OBS))
+    nets = networks.make_networks(cfg, ACT)
+    agent, small = (_init_agent(jax.random.PRNGKey(0), OBS, ACT, c) for c in (cfg, small_cfg))
+    out = small.actor_params["params"]["mlp"]["out"]
+    assert np.all(np.asarray(out["bias"]) == 0.0)
+    assert 0.007 < float(jnp.std(out["kernel"])) < 0.013
+    a0 = np.abs(np.asarray(nets.actor.apply(agent.actor_params, obs, MASK)))[:, :3]
+    a1 = np.abs(np.asarray(networks.make_networks(small_cfg, ACT).actor.apply(small.actor_params, obs, MASK)))[:, :3]
+    print(f"mean |a| default {a0.mean():.4f}, actor_out_scale 0.01 {a1.mean():.4f}; max {a1.max():.4f}")
+    assert a1.max() < 0.1 and a0.mean() > 5 * a1.mean()
+    assert tree_equal(small.actor_params["params"]["mlp"]["hidden_0"], agent.actor_params["params"]["mlp"]["hidden_0"])
+    assert tree_equal(small.critic_params, agent.critic_params)
 
 
 # ---- replay ---------------------------------------------------------------------------
