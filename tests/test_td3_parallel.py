@@ -1,7 +1,8 @@
 """The massively-parallel recipe's options of the learner (issue 39), each on CPU: observation
 normalisation (td3.obs_norm), n-step returns (td3.n_step), per-env exploration noise
 (td3.expl_noise_range), matmul precision (td3.matmul_precision), the distributional critic
-(td3.critic c51) and the recipe ``TD3Config.parallel()``."""
+(td3.critic c51), FastTD3's actor_q / weight_decay / actor_out_scale together, and the recipe
+``TD3Config.parallel()``."""
 
 from __future__ import annotations
 
@@ -453,3 +454,42 @@ def test_a_c51_agent_with_its_statistics_survives_saving_and_carrying(tmp_path):
         for x, y in zip(jax.tree.leaves(jax.tree.map(lambda x: x[k], want)),
                         jax.tree.leaves(jax.tree.map(lambda x: x[k], merged.agent))):
             np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+# ---- FastTD3's actor and optimiser options (td3.actor_q, weight_decay, actor_out_scale) ----
+
+FASTTD3 = dict(actor_q="min", weight_decay=0.1, actor_out_scale=0.01)
+
+
+def test_fasttd3_options_survive_a_saved_and_resumed_state(tmp_path):
+    """AdamW's optimiser state (a chain of its own, not Adam's) goes through parity.py's saved
+    state whole and resumes to the same next chunk."""
+    env = ToyEnv(episode_length=20)
+    pt = make_population_train(env, small_cfg(**FASTTD3), donate=False)
+    bodies = stack_bodies(BODIES)
+    s = pt.init(jax.random.split(jax.random.PRNGKey(0), 2), bodies)
+    for _ in range(2):
+        s, _ = pt.step(s, bodies)
+    assert float(jnp.abs(s.agent.actor_params["params"]["mlp"]["out"]["bias"]).max()) > 0  # trained
+    path = str(tmp_path / "state.npz")
+    parity.save_state(path, s, {})
+    back, _ = parity.load_state(path, pt.init(jax.random.split(jax.random.PRNGKey(5), 2), bodies))
+    (s1, m1), (s2, m2) = pt.step(s, bodies), pt.step(back, bodies)
+    for x, y in zip(jax.tree.leaves((s1.agent, m1)), jax.tree.leaves((s2.agent, m2))):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_fasttd3_options_learn_the_toy_env():
+    """All three on (FastTD3's actor on min(Q1, Q2), AdamW 0.1, actor init 0.01) with 3-step
+    returns: every body ends above its untrained policy and a random one."""
+    import test_td3 as T  # the scalar critics' learning test's bodies, sizes and random baseline
+    env = ToyEnv(episode_length=50)
+    cfg = T.tiny_cfg(n_step=3, **FASTTD3)
+    pt = make_population_train(env, cfg, donate=False)
+    b = stack_bodies(T.CLEAN)
+    s, log = pt.train(jax.random.split(jax.random.PRNGKey(42), 3), b, T.NUM_EVALS)
+    ev = np.stack([m["eval_return"] for m in log])
+    rand = T._random_policy_returns(env, cfg, b, jax.random.PRNGKey(7))
+    init = np.asarray(s.history.returns[:, 0])
+    print(f"random {rand}, initial {init}, evals {ev.T}")
+    assert np.all(ev.max(0) > np.maximum(rand, init) + 15), (ev, rand, init)
