@@ -266,6 +266,15 @@ def test_actor_q_min_ascends_the_lower_critic():
     assert tree_close(grad("q1"), g1, atol=1e-6)
     assert tree_close(grad("min"), g2, atol=1e-6) and not tree_close(grad("min"), g1, atol=1e-3)
     assert tree_close(grad("mean"), jax.tree.map(lambda a, b: (a + b) / 2, g1, g2), atol=1e-6)
+    # c51: of the two critics' expected values
+    c51 = cfg.replace(critic="c51", num_atoms=11, actor_q="min")
+    nets = networks.make_networks(c51, ACT)
+    agent = _init_agent(jax.random.PRNGKey(0), OBS, ACT, c51)
+    v = nets.value(nets.critic.apply(agent.critic_params, obs, nets.actor.apply(agent.actor_params, obs, MASK)))
+    assert not bool(jnp.all(v[0] <= v[1]))  # Q1 is not the lower everywhere: min is not q1 here
+    loss, _ = losses.make_losses(nets, c51)[1](agent.actor_params, agent.critic_params, obs, MASK)
+    np.testing.assert_allclose(float(loss), -float(jnp.minimum(v[0], v[1]).mean()), rtol=1e-6)
+    assert float(loss) > -float(v[0].mean())  # not Q1's loss
 
 
 def test_weight_decay_shrinks_every_parameter():
