@@ -17,7 +17,8 @@ no other script.
   (train_throughput.py, breakdown.py);
 * one genome in CPU MuJoCo, own or padded model: ``GENOMES``, ``run_cpu``, ``run_cpu_padded``
   (fidelity.py, padding.py);
-* our side of the learning parity: ``build``, ``parse_sets`` (parity.py, eval_share.py).
+* our side of the learning parity: ``build``, ``parse_sets`` (parity.py, eval_share.py), and a
+  preset's first cohort against as many Ants: ``first_cohort``, ``build_cohort`` (parity.py cohort).
 """
 
 from __future__ import annotations
@@ -419,9 +420,43 @@ def ant_template(env_cfg, template: str):
     return T.grow(None, [G.ant()], env_cfg.capacity, template)
 
 
-def configs(task: str, recipe: str, knobs: dict):
-    """(EnvConfig, TD3Config) of a run of :func:`build`: the task's env and the recipe's TD3
-    with ``knobs`` ({"td3.FIELD" or "env.FIELD" or a bare TD3 field: value}) over them."""
+def first_cohort(preset: str):
+    """(RunConfig, genomes) of ``train --preset PRESET``'s generation 0: the evolved population
+    of the preset's run.seed, then its baselines (the Ant), the rows evolution.run trains."""
+    from evojax_morph import config as C
+    from evojax_morph.evolve.evolver import Evolver
+
+    cfg = C.preset(preset)
+    state = Evolver(cfg.evolve, cfg.env.capacity).init(np.random.default_rng(cfg.run.seed))
+    return cfg, list(state.population) + ([G.ant()] if cfg.run.baseline == "ant" else [])
+
+
+def build_cohort(preset: str, side: str, recipe: str, knobs: dict):
+    """(env, trainer, bodies, keys, cfg) of ``preset``'s first cohort (``side`` "mixed": its
+    bodies in the template the preset fits to them) or as many Ants in the Ant's own fitted
+    template (``side`` "ants"), both under the preset's env and ``recipe``'s TD3 at the preset's
+    envs a body (``knobs`` over both, as :func:`configs`); one key per body, seeds 0, 1, ..."""
+    from evojax_morph.body import template as T
+    from evojax_morph.sim.env import make_env
+    from evojax_morph import make_population_train
+
+    run_cfg, genomes = first_cohort(preset)
+    if not {"num_envs", "td3.num_envs"} & set(knobs):  # the preset's envs a body (paper: 256), not the recipe's
+        knobs = {**knobs, "td3.num_envs": run_cfg.td3.num_envs}
+    env_cfg, cfg = configs(run_cfg.env.task, recipe, knobs, base_env=run_cfg.env)
+    if side == "mixed":
+        spec = T.grow(None, genomes, env_cfg.capacity, run_cfg.run.template)
+    else:
+        spec, genomes = ant_template(env_cfg, "fit"), [G.ant()] * len(genomes)
+    env = make_env(env_cfg, spec)
+    keys = jax.numpy.stack([jax.random.key(s) for s in range(len(genomes))])
+    return env, make_population_train(env, cfg), env.bodies(genomes), keys, cfg
+
+
+def configs(task: str, recipe: str, knobs: dict, base_env: EnvConfig | None = None):
+    """(EnvConfig, TD3Config) of a run of :func:`build`: the task's env (or ``base_env``, e.g.
+    a preset's) and the recipe's TD3 with ``knobs`` ({"td3.FIELD" or "env.FIELD" or a bare TD3
+    field: value}) over them."""
     from evojax_morph import tasks
 
     knobs = dict(knobs)
@@ -429,7 +464,8 @@ def configs(task: str, recipe: str, knobs: dict):
     if "episode_length" in knobs:
         env_fields["episode_length"] = knobs.pop("episode_length")
     # nested fields (env.physics.integrator) through the config's own reader, its errors included
-    env_cfg = fields.from_dict(EnvConfig, fields.nest(env_fields), tasks.get(task).default_config(), "env")
+    env_cfg = fields.from_dict(EnvConfig, fields.nest(env_fields), base_env or tasks.get(task).default_config(),
+                              "env")
     knobs = {k.removeprefix("td3."): v for k, v in knobs.items()}
     if isinstance(knobs.get("hidden"), list):
         knobs["hidden"] = tuple(knobs["hidden"])

@@ -4,6 +4,7 @@
     python benchmarks/parity.py ours --task walk --recipe fast --steps 200000     # FastTD3-style recipe
     python benchmarks/parity.py ours --task walk-ant-v4 --recipe parallel --seeds 0 1 2 3 4 5 6 7 \
         --steps 20000000 --max-wall 480 --save-every 0                           # 1024 envs a body (issue 39)
+    python benchmarks/parity.py cohort --preset paper --episode-length 100 --max-wall 480  # issue 41's ratio
     python benchmarks/parity.py compare --task walk                               # the table + verdicts
     python benchmarks/parity.py plot --out parity.png                             # every curve, both rewards
     python benchmarks/parity.py render --dir DIR --out docs/img --name ant-parallel  # a GIF of the best seed's actor
@@ -39,6 +40,16 @@ of the replay, env states, keys, the evaluation history and the wall clock) besi
 chunk that fits S seconds (a GPU call of 10 minutes, a CPU session). The curve of a resumed run
 is the one an uninterrupted run would have written (the state is saved whole, PRNG keys
 included), but for its wall clock.
+
+``cohort`` times what ``train --preset PRESET`` trains in generation 0 (its evolved bodies and
+the Ant, in the template fitted to them) against as many Ants in the Ant's own fitted template,
+both under the preset's env (its task and physics) and ``--recipe``'s TD3 (default parallel) at
+the preset's envs a body (``--envs``): per side ``--chunks`` calls of the trainer's step, a chunk
+of training vector steps with its evaluation lanes, the first holding the compile; the table
+gives ms per vector step and agent-steps/s of the median later chunk, and the ratio
+mixed / Ants (issue 41: >= 0.5 at the same bodies x envs). The Ants go first: the padded
+template's compile is the long one. ``--episode-length 100`` keeps the lanes' last evaluation
+within a chunk, as gpu_session.sh chunkms does.
 
 ``compare`` prints, at every evaluation step all sides have, the mean and range over seeds of
 each side, then per peer the verdict, by a rule fixed in advance (``LEARN_MARGIN``, ``EQUIV``)
@@ -216,6 +227,74 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
         write_curves(out_dir, side, seeds, state, walls)
         print(f"{side}: already at {done * cfg.eval_every} env steps", flush=True)
     return 0
+
+
+# ---------------------------------------------------------------------------------------
+# A preset's first cohort against as many Ants (issue 41): ms per training vector step
+
+
+COHORT_SIDES = ("ants", "mixed")  # the Ants first: their compile is short, the padded one is not
+
+
+def time_side(preset: str, side: str, recipe: str, knobs: dict, chunks: int, deadline: float | None) -> dict:
+    """One side of :func:`run_cohort`: ``trainer.init`` (t = 0) then up to ``chunks`` calls of
+    ``trainer.step`` (a chunk of training vector steps with its evaluation lanes), each timed to
+    the end of its device work. The first holds the compile; a later chunk starts only while it
+    would end by ``deadline`` (time.time()), judged by the last one. -> the side's row."""
+    import jax
+
+    from common import build_cohort
+
+    t0 = time.time()
+    env, trainer, bodies, keys, cfg = build_cohort(preset, side, recipe, knobs)
+    n, vsteps = int(keys.shape[0]), cfg.vector_steps_per_eval
+    print(f"{side}: {n} bodies in template {env.spec} (nv {env.layout.nv}, observation {env.observation_size}, "
+          f"action {env.action_size}), {cfg.num_envs} envs a body, chunks of {vsteps} vector steps", flush=True)
+    state = jax.block_until_ready(trainer.init(keys, bodies))
+    walls = []
+    for i in range(chunks):
+        if walls and i >= 2 and deadline is not None and time.time() + walls[-1] > deadline:
+            print(f"{side}: stopped by --max-wall after {i} chunks", flush=True)
+            break
+        t = time.perf_counter()
+        state, _ = trainer.step(state, bodies)
+        jax.block_until_ready(state)
+        walls.append(time.perf_counter() - t)
+        print(f"{side} chunk {i + 1}: {walls[-1]:.2f} s ({time.time() - t0:.0f} s since the build)", flush=True)
+    steady = float(np.median(walls[1:])) if len(walls) > 1 else float("nan")
+    return {"side": side, "bodies": n, "envs": cfg.num_envs, "spec": str(env.spec), "nv": int(env.layout.nv),
+            "vsteps": vsteps, "first_s": walls[0], "chunks_s": walls, "ms_vstep": 1e3 * steady / vsteps,
+            "agent_steps_s": n * cfg.num_envs * vsteps / steady}
+
+
+def cohort_table(rows: list[dict]) -> tuple[str, float]:
+    """(the table, agent-steps/s of the mixed row over the Ants'; nan without both)."""
+    lines = [f"{'side':6} {'bodies':>6} {'envs':>5} {'nv':>4} {'first chunk s':>13} {'steady chunks':>13} "
+             f"{'ms/vstep':>9} {'agent-steps/s':>14}  template"]
+    for r in rows:
+        lines.append(f"{r['side']:6} {r['bodies']:6d} {r['envs']:5d} {r['nv']:4d} {r['first_s']:13.1f} "
+                     f"{len(r['chunks_s']) - 1:13d} {r['ms_vstep']:9.1f} {r['agent_steps_s']:14.0f}  {r['spec']}")
+    by = {r["side"]: r["agent_steps_s"] for r in rows}
+    ratio = by["mixed"] / by["ants"] if {"mixed", "ants"} <= set(by) else float("nan")
+    lines.append(f"ratio mixed / ants agent-steps/s: {ratio:.3f} (issue 41: >= 0.5)")
+    return "\n".join(lines), ratio
+
+
+def run_cohort(preset: str, recipe: str, knobs: dict, chunks: int, max_wall: float | None,
+               json_path: str | None) -> int:
+    """Both sides of the cohort benchmark, the table and the ratio; 0 when both have a steady
+    chunk, 3 when --max-wall left one without."""
+    deadline = None if max_wall is None else time.time() + max_wall
+    rows = []
+    for side in COHORT_SIDES:
+        rows.append(time_side(preset, side, recipe, knobs, chunks, deadline))
+    table, ratio = cohort_table(rows)
+    print(table, flush=True)
+    if json_path:
+        with open(json_path, "w", encoding="utf-8") as f:
+            json.dump({"preset": preset, "recipe": recipe, "knobs": knobs, "rows": rows, "ratio": ratio}, f, indent=1)
+        print(f"wrote {json_path}")
+    return 0 if np.isfinite(ratio) else 3
 
 
 # ---------------------------------------------------------------------------------------
@@ -617,6 +696,18 @@ def main(argv=None) -> int:
     o.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                    help="override a td3.* or env.* field of the recipe (VALUE as JSON), e.g. "
                         "--set td3.updates_per_env_step=0.5 --set env.physics.integrator=RK4; repeatable")
+    h = sub.add_parser("cohort", help="ms per training vector step of a preset's first cohort against as many Ants")
+    h.add_argument("--preset", default="paper", help="the train preset whose generation 0 is timed (default paper)")
+    h.add_argument("--recipe", choices=("faithful", "fast", "parallel"), default="parallel")
+    h.add_argument("--envs", type=int, help="envs a body on both sides (default: the preset's td3.num_envs)")
+    h.add_argument("--chunks", type=int, default=3, help="chunks a side, the first the compile's (default 3)")
+    h.add_argument("--max-wall", type=float, metavar="S",
+                   help="no chunk past the second of a side that would end after S s")
+    h.add_argument("--json", metavar="PATH", help="write both rows and the ratio")
+    for name in CHECK_KNOBS:
+        h.add_argument(f"--{name.replace('_', '-')}", type=int, dest=name)
+    h.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="as ours' --set, on both sides (e.g. --set td3.num_envs=256)")
     c = sub.add_parser("compare", help="print every side and the verdicts")
     c.add_argument("--task", choices=TASKS, default="walk")
     c.add_argument("--dir", help="default benchmarks/parity/TASK")
@@ -657,6 +748,21 @@ def main(argv=None) -> int:
                             a.max_wall, a.fresh, knobs, a.save_every)
         except ConfigError as e:  # a --set of a field that is not one, or a value it refuses
             p.error(f"--set: {e}")
+    if a.cmd == "cohort":
+        from common import parse_sets
+
+        knobs = {k: getattr(a, k) for k in CHECK_KNOBS if getattr(a, k) is not None}
+        knobs.update(parse_sets(p, a.set))
+        if a.envs is not None:
+            knobs["td3.num_envs"] = a.envs
+        if a.chunks < 2:
+            p.error("--chunks: at least 2 (the first holds the compile)")
+        from evojax_morph.errors import ConfigError
+
+        try:
+            return run_cohort(a.preset, a.recipe, knobs, a.chunks, a.max_wall, a.json)
+        except ConfigError as e:  # an unknown preset, a --set of a field that is not one
+            p.error(str(e))
     if a.cmd == "render":
         from evojax_morph.cli import command
         from evojax_morph.store.rundir import RunDirError

@@ -1,0 +1,77 @@
+"""benchmarks/parity.py cohort (issue 41): a preset's first cohort against as many Ants, at the
+same bodies x envs under the same env, and the table's ratio. The timed run itself compiles both
+templates (minutes on CPU), so here the sides are built but not run, and the table is fed rows."""
+
+import json
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
+import common  # noqa: E402
+import parity  # noqa: E402
+
+
+def test_both_sides_train_the_paper_cohort_s_bodies_x_envs_under_one_env():
+    from evojax_morph import config as C
+    from evojax_morph.body import genome as G
+    from evojax_morph.evolve.evolver import Evolver
+    from evojax_morph.loop import evolution
+
+    cfg = C.preset("paper")
+    # the template train fits to generation 0, by the loop's own path
+    state = evolution._fitted(Evolver(cfg.evolve, cfg.env.capacity).init(np.random.default_rng(cfg.run.seed)),
+                              [G.ant()], cfg)
+    sides = {s: common.build_cohort("paper", s, "parallel", {}) for s in ("ants", "mixed")}
+    (ant_env, _, ant_bodies, ant_keys, ant_cfg), (mix_env, _, mix_bodies, mix_keys, mix_cfg) = sides.values()
+    assert mix_env.spec == state.template and ant_env.layout.nv == 14 and mix_env.layout.nv > 14
+    assert ant_keys.shape == mix_keys.shape == (len(state.population) + 1,)
+    assert ant_cfg == mix_cfg and mix_cfg.num_envs == cfg.td3.num_envs == 256  # the preset's envs, not 1024
+    assert ant_cfg == cfg.td3  # the paper preset's learner: TD3Config.parallel(num_envs=256)
+    assert ant_env.cfg == mix_env.cfg == cfg.env  # task, physics (RK4), fitness
+    assert common.build_cohort("paper", "ants", "parallel", {"td3.num_envs": 64})[4].num_envs == 64
+
+
+def _row(side, n, envs, ms, chunks=3):
+    s = ms * 100 / 1e3
+    return {"side": side, "bodies": n, "envs": envs, "spec": f"{side} spec", "nv": 14, "vsteps": 100,
+            "first_s": 60.0, "chunks_s": [60.0] + [s] * (chunks - 1), "ms_vstep": ms,
+            "agent_steps_s": n * envs * 100 / s if chunks > 1 else float("nan")}
+
+
+def test_the_table_has_both_rows_ants_first_and_their_quotient(monkeypatch, tmp_path, capsys):
+    calls = []
+
+    def fake(preset, side, recipe, knobs, chunks, deadline):
+        calls.append(side)
+        return _row(side, 11, 256, {"ants": 150.0, "mixed": 510.0}[side])
+
+    monkeypatch.setattr(parity, "time_side", fake)
+    path = str(tmp_path / "cohort.json")
+    assert parity.run_cohort("paper", "parallel", {}, 3, 480.0, path) == 0
+    assert calls == ["ants", "mixed"]
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    assert [l.split()[0] for l in lines if l.startswith(("ants ", "mixed "))] == ["ants", "mixed"]
+    with open(path) as f:
+        saved = json.load(f)
+    by = {r["side"]: r["agent_steps_s"] for r in saved["rows"]}
+    assert all(v > 0 for v in by.values())
+    assert abs(saved["ratio"] - by["mixed"] / by["ants"]) < 1e-12 and abs(saved["ratio"] - 150 / 510) < 1e-9
+    assert f"ratio mixed / ants agent-steps/s: {saved['ratio']:.3f}" in out
+
+
+def test_a_side_without_a_steady_chunk_has_no_ratio(monkeypatch):
+    monkeypatch.setattr(parity, "time_side", lambda p, side, *a: _row(side, 2, 4, 10.0, 1 if side == "mixed" else 3))
+    assert parity.run_cohort("smoke", "parallel", {}, 3, None, None) == 3
+
+
+def test_cohort_refuses_a_single_chunk_and_an_unknown_preset(capsys):
+    import pytest
+
+    for argv in (["cohort", "--chunks", "1"], ["cohort", "--preset", "nope"]):
+        with pytest.raises(SystemExit) as e:
+            parity.main(argv)
+        assert e.value.code == 2
+    assert "--preset" in capsys.readouterr().err
