@@ -5,8 +5,9 @@
 #   bash benchmarks/gpu_session.sh job NAME OPTS   one budgeted job of a long run, packed for the next call
 # and, until they are benchmarks of their own, three measurements that span warm calls:
 #   warp (bare physics under MJX's Warp impl), chunkms (ms a training vector step, IMPL=jax|warp),
-#   evalshare (eval_share.py), fit (the fitted template's bare physics under JAX, LIMIT s).
-case "$1" in gen0|job|warp|chunkms|evalshare|fit) ;; *) echo "error: no case '$1': gen0, job, warp, chunkms, evalshare or fit (a benchmark: bash benchmarks/gpu.sh benchmarks/queues/NAME.queue)" >&2; exit 2 ;; esac
+#   evalshare (eval_share.py), fit (the fitted template's bare physics under JAX, LIMIT s),
+#   cohortms (issue 41's ratio: the paper preset's first cohort against as many Ants, parity.py cohort).
+case "$1" in gen0|job|warp|chunkms|evalshare|fit|cohortms) ;; *) echo "error: no case '$1': gen0, job, warp, chunkms, evalshare, fit or cohortms (a benchmark: bash benchmarks/gpu.sh benchmarks/queues/NAME.queue)" >&2; exit 2 ;; esac
 # a later warm call may carry no .whl: the .site of an earlier call is kept on the machine
 if ls .whl/*.whl >/dev/null 2>&1; then
   python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target .site .whl/*.whl || exit 1
@@ -53,6 +54,16 @@ case "$1" in
     I=${IMPL:-jax}
     timeout ${LIMIT:-240} python3 benchmarks/parity.py ours --task walk-ant-v4 --recipe parallel --seeds 0 1 2 3 4 5 6 7 --steps 76800 --episode-length 100 --out /tmp/chunkms/$I --fresh --save-every 0 --set td3.num_envs=256 --set env.physics.impl=$I 2>&1 | grep -v "^Module \|^Warp \|^   \|Failed to import warp" | tee $OUT/chunkms_$I.txt
     mkdir -p $OUT/chunkms_$I && cp /tmp/chunkms/$I/*.csv $OUT/chunkms_$I/ 2>/dev/null
+    ;;
+  cohortms)
+    # Issue 41's first done-when in one call: ms per training vector step (training and evaluation
+    # lanes) of $PRESET's (default paper) generation 0, its 10 bodies + the Ant in their fitted
+    # template, against 11 Ants in the Ant's own, both TD3Config.parallel at $ENVS (256) envs a body
+    # under the preset's walk-ant-v4 RK4; chunks of 100 vector steps, 100-step episodes (as chunkms).
+    # The Ants go first; the padded compile took 272 s on an H100, so a side's third chunk runs only
+    # if it ends within MAXW. Cut short, a warm call again reuses the compiles (/tmp/jaxcache).
+    timeout ${LIMIT:-560} python3 benchmarks/parity.py cohort --preset ${PRESET:-paper} --envs ${ENVS:-256} --episode-length 100 --chunks ${CHUNKS:-3} --max-wall ${MAXW:-500} --json $OUT/cohortms.json 2>&1 | quiet | tee $OUT/cohortms.txt
+    echo "cohort exit ${PIPESTATUS[0]}" | tee -a $OUT/cohortms.txt
     ;;
   evalshare)
     # The evaluations' share of the wall, sequential against in lanes, at paper-fast's

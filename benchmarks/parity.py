@@ -262,6 +262,8 @@ def time_side(preset: str, side: str, recipe: str, knobs: dict, chunks: int, dea
         walls.append(time.perf_counter() - t)
         print(f"{side} chunk {i + 1}: {walls[-1]:.2f} s ({time.time() - t0:.0f} s since the build)", flush=True)
     steady = float(np.median(walls[1:])) if len(walls) > 1 else float("nan")
+    print(f"{side}: {1e3 * steady / vsteps:.1f} ms a vector step, {n * cfg.num_envs * vsteps / steady:.0f} "
+          f"agent-steps/s (the median of chunks 2..{len(walls)})", flush=True)  # a call cut short keeps it
     return {"side": side, "bodies": n, "envs": cfg.num_envs, "spec": str(env.spec), "nv": int(env.layout.nv),
             "vsteps": vsteps, "first_s": walls[0], "chunks_s": walls, "ms_vstep": 1e3 * steady / vsteps,
             "agent_steps_s": n * cfg.num_envs * vsteps / steady}
