@@ -6,7 +6,7 @@
 # and, until they are benchmarks of their own, three measurements that span warm calls:
 #   warp (bare physics under MJX's Warp impl), chunkms (ms a training vector step, IMPL=jax|warp),
 #   evalshare (eval_share.py), fit (the fitted template's bare physics under JAX, LIMIT s),
-#   cohortms (issue 41's ratio: the paper preset's first cohort against as many Ants, parity.py cohort).
+#   cohortms (the mixed population's ratio: the paper preset's first cohort against as many Ants, parity.py cohort).
 case "$1" in gen0|job|warp|chunkms|evalshare|fit|cohortms) ;; *) echo "error: no case '$1': gen0, job, warp, chunkms, evalshare, fit or cohortms (a benchmark: bash benchmarks/gpu.sh benchmarks/queues/NAME.queue)" >&2; exit 2 ;; esac
 # a later warm call may carry no .whl: the .site of an earlier call is kept on the machine
 if ls .whl/*.whl >/dev/null 2>&1; then
