@@ -423,11 +423,8 @@ def ant_template(env_cfg, template: str):
 def first_cohort(preset: str):
     """(RunConfig, genomes) of ``train --preset PRESET``'s generation 0: the evolved population
     of the preset's run.seed, then its baselines (the Ant), the rows evolution.run trains."""
-    from evojax_morph import config as C
-    from evojax_morph.evolve.evolver import Evolver
-
-    cfg = C.preset(preset)
-    state = Evolver(cfg.evolve, cfg.env.capacity).init(np.random.default_rng(cfg.run.seed))
+    cfg = em.preset(preset)
+    state = em.Evolver(cfg.evolve, cfg.env.capacity).init(np.random.default_rng(cfg.run.seed))
     return cfg, list(state.population) + ([G.ant()] if cfg.run.baseline == "ant" else [])
 
 

@@ -49,6 +49,7 @@ PUBLIC = {
                               "the population trainer: TD3 jitted and vmapped over the bodies"),
     "EvolveConfig": ("evojax_morph.evolve.config", "EvolveConfig", "every setting of the evolution"),
     "init_population": ("evojax_morph.evolve.operators", "init_population", "a first population of random Genomes"),
+    "Evolver": ("evojax_morph.evolve.evolver", "Evolver", "the evolution: init (generation 0), ask (bred genomes), tell (fitness)"),
     "RunConfig": ("evojax_morph.config", "RunConfig", "a whole run's settings: run, env, td3, evolve"),
     "preset": ("evojax_morph.config", "preset", "a preset's RunConfig by name (smoke, paper, ...)"),
     "resolve": ("evojax_morph.config", "resolve", "a preset, a config file and overrides as one RunConfig"),
