@@ -75,3 +75,20 @@ def test_a_warm_cache_is_said_to_load_not_to_compile(tmp_path):
     (cold_had, cold), (warm_had, warm) = [tuple(p.stdout.strip().split(" | ")) for p in said]
     assert cold_had == "False" and cold.startswith("compiling ") and "loaded" not in cold, said[0]
     assert warm_had == "True" and "loaded from the XLA cache" in warm and "compiling" not in warm, said[1]
+
+
+def test_an_entry_left_without_its_atime_is_repaired_so_later_writes_succeed(tmp_path):
+    """A process killed between JAX writing an entry and its -atime file leaves an orphan;
+    under a size cap JAX 0.10's every later write then fails. enable() repairs it first."""
+    from jax._src.lru_cache import LRUCache
+
+    (tmp_path / "old-cache").write_bytes(b"x" * 10)
+    (tmp_path / "kept-cache").write_bytes(b"y")
+    (tmp_path / "kept-atime").write_bytes((5).to_bytes(8, "little"))
+    assert xla_cache.repair(str(tmp_path)) == 1
+    assert (tmp_path / "old-atime").read_bytes() == bytes(8)
+    assert (tmp_path / "kept-atime").read_bytes() == (5).to_bytes(8, "little")
+    assert xla_cache.repair(str(tmp_path)) == 0
+    LRUCache(str(tmp_path), max_size=1 << 20).put("new", b"z")
+    assert (tmp_path / "new-cache").read_bytes() == b"z"
+    assert xla_cache.repair(str(tmp_path / "absent")) == 0

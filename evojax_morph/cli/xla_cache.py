@@ -39,6 +39,26 @@ def chosen_dir(environ: Mapping[str, str] = os.environ) -> Optional[str]:
     return environ.get("JAX_COMPILATION_CACHE_DIR") or default_dir(environ)
 
 
+def repair(path: str) -> int:
+    """Give every entry of the cache folder ``path`` that lacks its ``-atime`` file one (time 0:
+    the least recently used). JAX's size-capped cache writes an entry and then its atime as two
+    files, so a process killed between them (Ctrl-C, a timeout) leaves an orphan, after which
+    every later write fails with FileNotFoundError until one is added (jax-ml/jax#39880, fixed
+    after jax 0.10.2 by treating a missing atime as 0, as here). -> how many were repaired."""
+    try:
+        names = set(os.listdir(path))
+    except OSError:
+        return 0
+    orphans = [n[: -len("-cache")] for n in names if n.endswith("-cache") and n[: -len("-cache")] + "-atime" not in names]
+    for key in orphans:
+        try:
+            with open(os.path.join(path, key + "-atime"), "xb") as f:
+                f.write((0).to_bytes(8, "little"))
+        except OSError:  # another process wrote it (or the entry) meanwhile
+            pass
+    return len(orphans)
+
+
 def enable(environ=os.environ) -> Optional[str]:
     """Point JAX's persistent cache at :func:`chosen_dir` (the variables, and JAX's config if
     JAX is imported already: a caller in the same process). Must run before the first
@@ -48,6 +68,7 @@ def enable(environ=os.environ) -> Optional[str]:
         return None
     environ.setdefault("JAX_COMPILATION_CACHE_DIR", path)
     environ.setdefault("JAX_COMPILATION_CACHE_MAX_SIZE", str(MAX_BYTES))
+    repair(environ["JAX_COMPILATION_CACHE_DIR"])
     jax = sys.modules.get("jax")
     if jax is not None and jax.config.jax_compilation_cache_dir is None:
         jax.config.update("jax_compilation_cache_dir", path)
