@@ -182,6 +182,9 @@ def _paper(**run) -> RunConfig:
 PRESETS = {
     "smoke": _smoke,
     "paper": _paper,
+    # the paper's other arm: its children get a micro mutation only (it reports 1100 here, 2100
+    # with macro as well); everything else as `paper`
+    "paper-micro": lambda: dataclasses.replace(_paper(), evolve=EvolveConfig(p_macro=0.0)),
     "paper-static": lambda: _paper(budget="static", steps_per_generation=500_000),
     # the paper's learner and budget: Fujimoto's TD3 (one update of 256 per env step), 50k x
     # (generation + 1) env steps per body, as the seed project trained every body
@@ -205,6 +208,7 @@ PRESETS = {
 PRESET_HELP = {  # one line each in --help
     "smoke": "a few CPU minutes: 2 generations of 4 bodies + the Ant, tiny TD3",
     "paper": "10 bodies x 9 gens; Ant-v4 reward; parallel TD3",
+    "paper-micro": "as paper, micro mutation only (evolve.p_macro 0)",
     "paper-static": "as paper, with the published code's static 500k steps per body",
     "paper-faithful": "as paper, with the paper's TD3 and 50k x gen",
     "paper-fast": "as paper, same env steps, fast TD3: 32 envs/body, 1/16 the updates",

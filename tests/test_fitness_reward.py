@@ -124,7 +124,7 @@ def test_the_paper_presets_train_shaped_and_rank_under_the_papers_reward():
                                                      "healthy_reward")) == (
         walk_cfg.forward_weight, walk_cfg.ctrl_cost_weight, walk_cfg.contact_cost_weight, walk_cfg.healthy_reward)
     assert walk_cfg.task == "walk" and not walk_cfg.fitness_differs  # walk's fitness is its reward
-    for name in ("paper", "paper-static", "paper-fast", "paper-seeded"):
+    for name in ("paper", "paper-micro", "paper-static", "paper-fast", "paper-seeded"):
         env = C.preset(name).env
         assert env.task == "walk-ant-v4" and env.fitness == PAPER_FITNESS and env.fitness_differs, name
         assert (env.healthy_reward, env.ctrl_cost_weight, env.healthy_z_mode) == (1.0, 0.5, "relative"), name

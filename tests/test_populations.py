@@ -129,6 +129,18 @@ def test_config_refuses_bad_seeding_and_selection(changes, message):
         cfg_with(**changes)
 
 
+def test_the_micro_only_preset_is_the_paper_without_macro_mutation():
+    """The paper's other arm (micro mutation only): `paper` with evolve.p_macro 0 and nothing
+    else changed, and its children then carry no macro operator."""
+    micro, paper = C.preset("paper-micro"), C.preset("paper")
+    assert (micro.evolve.p_macro, micro.evolve.p_micro, paper.evolve.p_macro) == (0.0, 1.0, 1.0)
+    assert dataclasses.replace(micro, evolve=dataclasses.replace(micro.evolve, p_macro=1.0)) == paper
+    evolver = E.Evolver(micro.evolve, micro.env.capacity)
+    state = evolver.tell(evolver.init(rng(0)), [float(i) for i in range(10)])
+    ops = [op for entry in evolver.ask(state)[0].lineage for op in entry["ops"]]
+    assert "micro" in ops and not [op for op in ops if "macro" in op], ops
+
+
 def test_the_seeded_preset_and_the_command_line_forms():
     seeded, paper = C.preset("paper-seeded"), C.preset("paper")
     assert seeded.evolve.seed_genomes == ("ant",) and seeded.evolve.seed_unmutated == 1

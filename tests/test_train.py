@@ -228,11 +228,11 @@ def test_help_is_short_and_help_all_documents_every_field(capsys, monkeypatch):
 
     monkeypatch.setenv("COLUMNS", "80")  # the help wraps to the terminal: a narrow one
     assert cli.main(["--help"]) == 0
-    assert len(capsys.readouterr().out.splitlines()) <= 68
+    assert len(capsys.readouterr().out.splitlines()) <= 69  # a line per preset (paper-micro: the 69th)
     monkeypatch.setenv("COLUMNS", "100")
     assert cli.main(["--help"]) == 0
     short = capsys.readouterr().out
-    assert len(short.splitlines()) <= 54
+    assert len(short.splitlines()) <= 55
     for opt in ("--preset", "--config", "--resume", "--run-dir", "--devices", "--baseline", "--help-all",
                 "--max-wall", "--run.survivors {keep,retrain,continue}", "--run.inherit {none,parent}",
                 "--run.fitness {max,max-trained,mean-last}",
