@@ -14,6 +14,15 @@ one differs from what the data gives now). The blocks:
 * ``first-hour``: what the first hour takes on 2 CPU cores (``benchmarks/first_hour.csv``);
 * ``headline``: the prose sentence of what the learner reaches in about 10 minutes (HEADLINE's CSVs).
 
+The paper's experiment, from its run directories (not yet a block of README.md: its runs are
+to come; see :func:`experiment_main`)::
+
+    python benchmarks/readme_figures.py experiment RUN_DIR [RUN_DIR ...] --label L [--label L ...]
+        [--device D ...] [--out DIR]
+
+writes ``DIR/experiment.md`` (a block ``experiment``: a table row per run, the plot, the renders
+that exist) and ``DIR/experiment.png``, and prints the ``render`` commands for the best bodies.
+
 New learning curves (``benchmarks/parity/<device-date>/<task>/<side>_ant_seedS.csv``, one CSV
 per seed, ``step,eval_return,wall_s``): add a line to RUNS and run the first command above.
 """
@@ -257,7 +266,235 @@ def plot(path: str = PLOT) -> None:
     plt.close(fig)
 
 
+# ---------------------------------------------------------------------------------------
+# The paper's experiment: its arms' run directories as a table, a plot and render commands
+
+PAPER_RATIO = 0.70  # the paper's best evolved body over the Ant: about 2100 against 3000
+NOT_RECORDED = "not recorded by the run"
+
+
+@dataclasses.dataclass(frozen=True)
+class Generation:
+    """One complete generation of a run under the run's own fitness: the fittest evolved body
+    (``best``, its index ``individual``), the evolved bodies' mean and the Ant's."""
+
+    generation: int
+    individual: int
+    best: float
+    mean: float
+    ant: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Arm:
+    """One run of the experiment: its label, directory, config.json (a dict), its complete
+    generations in order, the sum of metrics.csv's wall_s over them (None: not recorded) and
+    the GPU it ran on as given on the command line (None: not given)."""
+
+    label: str
+    run_dir: str
+    config: dict
+    generations: tuple[Generation, ...]
+    wall_s: float | None
+    device: str | None
+
+    @property
+    def top(self) -> Generation:
+        """The generation holding the best evolved body of the run (ties: the earlier)."""
+        return max(self.generations, key=lambda g: (np.nan_to_num(g.best, nan=-np.inf), -g.generation))
+
+    @property
+    def kind(self) -> str:
+        """seeded, micro (macro mutation off) or macro: which arm of the experiment it is."""
+        ev = self.config["evolve"]
+        return "seeded" if ev.get("seed_genomes") else "micro" if ev["p_macro"] == 0 else "macro"
+
+
+def read_arm(run_dir: str, label: str, device: str | None = None) -> Arm:
+    """The :class:`Arm` of ``run_dir``, read through the public API (generations,
+    load_generation) and the store's summary of a generation; SystemExit with one line when it
+    is not a run directory or holds no complete generation."""
+    import evojax_morph as em
+    from evojax_morph.store.rundir import RunDirError
+    from evojax_morph.store.summary import summarize
+
+    try:
+        done = em.generations(run_dir)
+        with open(os.path.join(run_dir, "config.json"), encoding="utf-8") as f:
+            config = json.load(f)
+        gens = []
+        for g in done:
+            r = em.load_generation(run_dir, g)
+            s = summarize(r.fitness, r.roles)
+            gens.append(Generation(g, s.best_index, s.best, s.mean, s.ant))
+    except RunDirError as e:  # its message names the path
+        raise SystemExit(f"error: {' '.join(str(e).split())}") from None
+    except (OSError, ValueError) as e:
+        raise SystemExit(f"error: {run_dir}: {' '.join(str(e).split())}") from None
+    if not gens:
+        raise SystemExit(f"error: {run_dir}: no complete generation (no gen_GGG/fitness.csv): nothing to report yet")
+    return Arm(label, run_dir, config, tuple(gens), wall_of(run_dir, done), device)
+
+
+def wall_of(run_dir: str, done: list[int]) -> float | None:
+    """The sum of metrics.csv's wall_s (each generation's training, compilation included) over
+    the complete generations ``done``; None where the file lacks one of them."""
+    try:
+        with open(os.path.join(run_dir, "metrics.csv"), newline="", encoding="utf-8") as f:
+            wall = {int(r["generation"]): float(r["wall_s"]) for r in csv.DictReader(f)}
+    except (OSError, KeyError, ValueError):
+        return None
+    return sum(wall[g] for g in done) if all(g in wall and np.isfinite(wall[g]) for g in done) else None
+
+
+def ratio(best: float, ant: float) -> float | None:
+    """best / Ant where both are finite and the Ant's > 0 (else a ratio of returns means nothing)."""
+    return best / ant if np.isfinite(best) and np.isfinite(ant) and ant > 0 else None
+
+
+def ratio_text(best: float, ant: float) -> str:
+    r = ratio(best, ant)
+    return f"{r:.2f}x" if r is not None else "n/a (Ant <= 0)"
+
+
+def wall_text(a: Arm) -> str:
+    return NOT_RECORDED if a.wall_s is None else f"{a.wall_s / 60:.1f} min"
+
+
+def beats_gen0(a: Arm) -> str:
+    """Whether the run's best body beats generation 0's best by fitness, with best/Ant of both
+    generations beside (under the linear budget a later generation trains longer; the Ant,
+    trained in the same batch, shows how much that alone gives)."""
+    first, top = a.generations[0], a.top
+    if len(a.generations) == 1:
+        return "n/a: only generation 0 is done"
+    if top.generation == first.generation:
+        return f"no: its best body is in generation 0 ({num(first.best)})"
+    return (f"yes: {num(top.best)} in gen {top.generation} against {num(first.best)} in gen 0 (best/Ant "
+            f"{ratio_text(first.best, first.ant)} and {ratio_text(top.best, top.ant)})")
+
+
+def experiment_rows(arms: list[Arm]) -> list[str]:
+    out = ["| run | generations | best evolved (gen, body) | the Ant, same gen | evolved/Ant | against the paper's "
+           "0.70x | beats its gen 0? | wall (metrics.csv) | GPU |", "|---|---|---|---|---|---|---|---|---|"]
+    for a in arms:
+        t = a.top
+        r = ratio(t.best, t.ant)
+        against = f"{r / PAPER_RATIO:.2f} of it" if r is not None else "n/a"
+        out.append(f"| {a.label} | {len(a.generations)} of {a.config['run']['generations']} | **{num(t.best)}** "
+                   f"(gen {t.generation}, ind {t.individual}) | {num(t.ant)} | **{ratio_text(t.best, t.ant)}** | "
+                   f"{against} | {beats_gen0(a)} | {wall_text(a)} | {a.device or NOT_RECORDED} |")
+    return out
+
+
+def macro_line(arms: list[Arm]) -> str:
+    """Whether macro mutation helps: the macro arms' best/Ant against the micro arms', and on
+    how many seeds (run.seed) each rests."""
+    by = {k: [a for a in arms if a.kind == k] for k in ("micro", "macro")}
+    if not by["micro"] or not by["macro"]:
+        return "Macro mutation: not compared (needs a micro-only run and a micro + macro run).\n"
+    mean = {k: [ratio(a.top.best, a.top.ant) for a in v] for k, v in by.items()}
+    if any(r is None for v in mean.values() for r in v):
+        return "Macro mutation: not compared (a run's Ant fitness is <= 0).\n"
+    m = {k: float(np.mean(v)) for k, v in mean.items()}
+    seeds = {k: len({a.config["run"]["seed"] for a in v}) for k, v in by.items()}
+    verdict = "helps" if m["macro"] > m["micro"] else "does not help"
+    return (f"Macro mutation {verdict} here: best/Ant {m['macro']:.2f} with micro + macro against {m['micro']:.2f} "
+            f"with micro only (the paper: 2100 against 1100), on {seeds_text(seeds['macro'])} of micro + macro "
+            f"and {seeds_text(seeds['micro'])} of micro only (distinct run.seed).\n")
+
+
+def slug(label: str) -> str:
+    return re.sub(r"[^\w-]+", "-", label).strip("-").lower() or "run"
+
+
+def render_command(a: Arm, out: str) -> tuple[str, str]:
+    """(the render command of the arm's best body, the stem of the still and GIF it writes)."""
+    t, d = a.top, os.path.join(out, slug(a.label))
+    stem = os.path.join(d, f"gen_{t.generation:03d}_ind_{t.individual:02d}")
+    return (f"python -m evojax_morph render {a.run_dir} --generation {t.generation} --individual {t.individual} "
+            f"--out {d}"), stem
+
+
+def experiment_block(arms: list[Arm], out: str) -> str:
+    """The Results block: the table, the macro line, the plot and each best body's still and GIF
+    (those rendered already; the others: the command that makes them)."""
+    lines = experiment_rows(arms) + ["", macro_line(arms).rstrip(), "",
+                                     f"![best and mean evolved fitness per generation beside the Ant's]"
+                                     f"({_rel(os.path.join(out, 'experiment.png'))})", ""]
+    for a in arms:
+        cmd, stem = render_command(a, out)
+        if os.path.exists(stem + ".png") and os.path.exists(stem + ".gif"):
+            still, gif = _rel(stem + ".png"), _rel(stem + ".gif")
+            lines += [f"![{a.label}: the best body]({still}) ![{a.label}: its policy]({gif})", ""]
+        else:
+            lines += [f"{a.label}: not rendered yet (`{cmd}`)", ""]
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def _rel(path: str) -> str:
+    """A path as the README links it: from the repository root where it lies under it."""
+    path = os.path.abspath(path)
+    return os.path.relpath(path, ROOT) if path.startswith(ROOT + os.sep) else path
+
+
+def experiment_plot(arms: list[Arm], path: str) -> None:
+    """A panel per run: the best and mean evolved fitness and the Ant's, per generation."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(arms), figsize=(4.2 * len(arms), 3.4), squeeze=False, sharey=True)
+    for ax, a in zip(axes[0], arms):
+        x = [g.generation for g in a.generations]
+        ax.plot(x, [g.best for g in a.generations], "o-", color="C0", label="best evolved")
+        ax.plot(x, [g.mean if np.isfinite(g.mean) else np.nan for g in a.generations], "s--", color="C0",
+                alpha=0.6, label="mean evolved")
+        ax.plot(x, [g.ant for g in a.generations], "^-", color="C3", label="the Ant")
+        ax.set_title(a.label, fontsize=9)
+        ax.set_xlabel("generation")
+        ax.set_xticks(x)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("fitness (the run's rule)")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80, metadata={"Software": None})
+    plt.close(fig)
+
+
+def experiment_main(argv: list[str]) -> int:
+    """``experiment RUN_DIR ... --label L ...``: DIR/experiment.md and DIR/experiment.png of the
+    runs, and the render commands of their best bodies. Bad input: one line, exit 2."""
+    p = argparse.ArgumentParser(prog="python benchmarks/readme_figures.py experiment",
+                                description="The paper's experiment's Results block from its run directories.")
+    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
+    p.add_argument("--label", action="append", required=True, help="one per RUN_DIR, in order (e.g. paper-micro)")
+    p.add_argument("--device", action="append", help="the GPU each run ran on, one per RUN_DIR (a run records none)")
+    p.add_argument("--out", default=os.path.join(HERE, "experiment"), help="where the block and plot go")
+    a = p.parse_args(argv)
+    if len(a.label) != len(a.run_dirs) or (a.device and len(a.device) != len(a.run_dirs)):
+        p.error(f"{len(a.run_dirs)} RUN_DIRs need as many --label (got {len(a.label)}) and --device, if given")
+    try:
+        arms = [read_arm(d, lab, dev) for d, lab, dev in zip(a.run_dirs, a.label, a.device or [None] * len(a.label))]
+    except SystemExit as e:
+        print(e, file=sys.stderr)
+        return 2
+    os.makedirs(a.out, exist_ok=True)
+    experiment_plot(arms, os.path.join(a.out, "experiment.png"))
+    md = os.path.join(a.out, "experiment.md")
+    with open(md, "w", encoding="utf-8") as f:
+        f.write(f"<!-- readme_figures: experiment -->\n{experiment_block(arms, a.out)}<!-- /readme_figures -->\n")
+    print(f"wrote {md} and {os.path.join(a.out, 'experiment.png')}; the best bodies' still and GIF:")
+    for arm in arms:
+        print("  " + render_command(arm, a.out)[0])
+    return 0
+
+
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["experiment"]:
+        return experiment_main(argv[1:])
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--check", action="store_true", help="exit 1 if a block differs from its data (writes nothing)")
     a = p.parse_args(argv)

@@ -84,3 +84,83 @@ def test_the_readme_and_docs_speak_of_the_project_not_its_tracker():
         with open(path, encoding="utf-8") as f:
             found += [f"{os.path.relpath(path, ROOT)}: {m}" for m in re.findall(r"\bissues? \d+", f.read(), re.I)]
     assert not found, found
+
+
+# ---------------------------------------------------------------------------------------
+# The paper's experiment: its Results block from run directories (readme_figures.py experiment)
+
+
+def _best_of(run_dir, gen):
+    """(fitness, index) of the fittest evolved body and the Ant's fitness, read back on their own."""
+    import evojax_morph as em
+
+    r = em.load_generation(run_dir, gen)
+    b = r.best(role="evolved")
+    return float(r.fitness[b]), b, float(r.fitness[r.roles.index("baseline:ant")])
+
+
+def test_the_experiment_block_from_two_real_runs(smoke_run, tmp_path, capsys):
+    """Two real smoke runs (2 generations; generation 0 only): a row each whose best body,
+    Ant, ratio and wall are what load_generation and metrics.csv give, the plot, and the render
+    command of each best body; a run with no complete generation, or no run at all, is one
+    line and exit 2."""
+    import csv
+
+    import evojax_morph as em
+
+    full, first = smoke_run.run_dir, smoke_run.gen0
+    out = str(tmp_path / "out")
+    rc = readme_figures.main(["experiment", full, first, "--label", "two gens", "--label", "gen 0", "--out", out])
+    printed = capsys.readouterr().out
+    assert rc == 0
+    md = open(os.path.join(out, "experiment.md"), encoding="utf-8").read()
+    assert md.startswith("<!-- readme_figures: experiment -->\n") and md.endswith("<!-- /readme_figures -->\n")
+    assert os.path.getsize(os.path.join(out, "experiment.png")) > 1000
+    rows = [line for line in md.splitlines() if line.startswith("| two gens") or line.startswith("| gen 0")]
+    assert len(rows) == 2, md
+    for row, run_dir in zip(rows, (full, first)):
+        gens = em.generations(run_dir)
+        g = max(gens, key=lambda k: (_best_of(run_dir, k)[0], -k))
+        best, b, ant = _best_of(run_dir, g)
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        assert cells[1] == f"{len(gens)} of 2", cells
+        assert cells[2] == f"**{readme_figures.num(best)}** (gen {g}, ind {b})", cells
+        assert cells[3] == readme_figures.num(ant), cells
+        ratio = f"{best / ant:.2f}x" if ant > 0 else "n/a (Ant <= 0)"
+        assert cells[4] == f"**{ratio}**", cells
+        with open(os.path.join(run_dir, "metrics.csv"), newline="") as f:
+            wall = sum(float(r["wall_s"]) for r in csv.DictReader(f) if int(r["generation"]) in gens)
+        assert cells[7] == f"{wall / 60:.1f} min" and cells[8] == "not recorded by the run", cells
+        assert (f"python -m evojax_morph render {run_dir} --generation {g} --individual {b} --out " in printed
+                and f"`python -m evojax_morph render {run_dir} --generation {g} --individual {b}" in md)
+    assert [c.strip() for c in rows[1].strip("|").split("|")][6] == "n/a: only generation 0 is done"
+    assert "Macro mutation: not compared" in md  # both runs are the smoke preset's: micro + macro
+
+    broken = smoke_run.copy("gen0", tmp_path / "broken")
+    os.remove(os.path.join(broken, "gen_000", "fitness.csv"))  # an interrupted write: nothing complete
+    for bad, says in ((broken, "no complete generation"), (str(tmp_path), "")):
+        assert readme_figures.main(["experiment", bad, "--label", "x", "--out", out]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and err.startswith(f"error: {bad}: ") and says in err, err
+
+
+def _arm(kind, best, ant, seed=0):
+    evolve = {"p_macro": 0.0 if kind == "micro" else 1.0, "seed_genomes": ["ant"] if kind == "seeded" else []}
+    G = readme_figures.Generation
+    gens = (G(0, 0, best / 2, best / 4, ant), G(1, 3, best, best / 2, ant))
+    return readme_figures.Arm(kind, "/runs/" + kind, {"run": {"generations": 9, "seed": seed}, "evolve": evolve},
+                              gens, None, "H100")
+
+
+def test_the_macro_line_compares_the_two_arms_and_counts_their_seeds():
+    micro, macro = _arm("micro", 1100, 3000), _arm("macro", 2100, 3000)
+    line = readme_figures.macro_line([micro, macro, _arm("seeded", 5000, 3000)])
+    assert line.startswith("Macro mutation helps here: best/Ant 0.70 with micro + macro against 0.37 with micro only")
+    assert "on 1 seed of micro + macro and 1 seed of micro only" in line, line
+    worse = readme_figures.macro_line([_arm("micro", 2500, 3000), macro, _arm("macro", 2100, 3000, seed=1)])
+    assert worse.startswith("Macro mutation does not help here") and "2 seeds of micro + macro" in worse, worse
+    assert "not compared" in readme_figures.macro_line([macro])
+    assert "not compared" in readme_figures.macro_line([micro, _arm("macro", 2100, 0)])
+    row = readme_figures.experiment_rows([macro])[-1]
+    assert "| **0.70x** | 1.00 of it | yes: 2,100 in gen 1 against 1,050 in gen 0" in row and row.endswith(
+        "| not recorded by the run | H100 |"), row
