@@ -387,6 +387,19 @@ def experiment_rows(arms: list[Arm]) -> list[str]:
     return out
 
 
+def fitness_line(arms: list[Arm]) -> str:
+    """What each run ranks by, read from its config.json: its evolved bodies and its Ant train in
+    the same batch and are ranked by the same rule, so the ratio compares like with like."""
+    def one(a: Arm) -> str:
+        weights = {k: v for k, v in (a.config["env"].get("fitness") or {}).items() if v is not None}
+        scored = ", ".join(f"{k} {v:g}" for k, v in weights.items()) if weights else "its training reward"
+        return (f"{a.label}: task `{a.config['env']['task']}`, `run.fitness {a.config['run']['fitness']}` "
+                f"of episodes scored by {scored}")
+
+    return ("The same fitness for both: each run's evolved bodies and its Ant train in one batch and are ranked "
+            f"by one rule ({'; '.join(one(a) for a in arms)}).\n")
+
+
 def macro_line(arms: list[Arm]) -> str:
     """Whether macro mutation helps: the macro arms' best/Ant against the micro arms', and on
     how many seeds (run.seed) each rests."""
@@ -419,7 +432,7 @@ def render_command(a: Arm, out: str) -> tuple[str, str]:
 def experiment_block(arms: list[Arm], out: str) -> str:
     """The Results block: the table, the macro line, the plot and each best body's still and GIF
     (those rendered already; the others: the command that makes them)."""
-    lines = experiment_rows(arms) + ["", macro_line(arms).rstrip(), "",
+    lines = experiment_rows(arms) + ["", fitness_line(arms).rstrip(), "", macro_line(arms).rstrip(), "",
                                      f"![best and mean evolved fitness per generation beside the Ant's]"
                                      f"({_rel(os.path.join(out, 'experiment.png'))})", ""]
     for a in arms:

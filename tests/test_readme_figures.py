@@ -135,6 +135,7 @@ def test_the_experiment_block_from_two_real_runs(smoke_run, tmp_path, capsys):
                 and f"`python -m evojax_morph render {run_dir} --generation {g} --individual {b}" in md)
     assert [c.strip() for c in rows[1].strip("|").split("|")][6] == "n/a: only generation 0 is done"
     assert "Macro mutation: not compared" in md  # both runs are the smoke preset's: micro + macro
+    assert "two gens: task `walk`, `run.fitness max` of episodes scored by its training reward;" in md, md
 
     broken = smoke_run.copy("gen0", tmp_path / "broken")
     os.remove(os.path.join(broken, "gen_000", "fitness.csv"))  # an interrupted write: nothing complete
@@ -146,10 +147,11 @@ def test_the_experiment_block_from_two_real_runs(smoke_run, tmp_path, capsys):
 
 def _arm(kind, best, ant, seed=0):
     evolve = {"p_macro": 0.0 if kind == "micro" else 1.0, "seed_genomes": ["ant"] if kind == "seeded" else []}
+    env = {"task": "walk-ant-v4", "fitness": {"forward_weight": 1.0, "healthy_reward": 0.0, "ctrl_cost_weight": None}}
     G = readme_figures.Generation
     gens = (G(0, 0, best / 2, best / 4, ant), G(1, 3, best, best / 2, ant))
-    return readme_figures.Arm(kind, "/runs/" + kind, {"run": {"generations": 9, "seed": seed}, "evolve": evolve},
-                              gens, None, "H100")
+    config = {"run": {"generations": 9, "seed": seed, "fitness": "max"}, "evolve": evolve, "env": env}
+    return readme_figures.Arm(kind, "/runs/" + kind, config, gens, None, "H100")
 
 
 def test_the_macro_line_compares_the_two_arms_and_counts_their_seeds():
@@ -161,6 +163,25 @@ def test_the_macro_line_compares_the_two_arms_and_counts_their_seeds():
     assert worse.startswith("Macro mutation does not help here") and "2 seeds of micro + macro" in worse, worse
     assert "not compared" in readme_figures.macro_line([macro])
     assert "not compared" in readme_figures.macro_line([micro, _arm("macro", 2100, 0)])
+    assert readme_figures.fitness_line([macro]) == (
+        "The same fitness for both: each run's evolved bodies and its Ant train in one batch and are ranked by one "
+        "rule (macro: task `walk-ant-v4`, `run.fitness max` of episodes scored by forward_weight 1, "
+        "healthy_reward 0).\n")
     row = readme_figures.experiment_rows([macro])[-1]
     assert "| **0.70x** | 1.00 of it | yes: 2,100 in gen 1 against 1,050 in gen 0" in row and row.endswith(
         "| not recorded by the run | H100 |"), row
+
+
+def test_a_rendered_best_body_is_linked_and_one_not_yet_rendered_is_its_command(tmp_path):
+    """The render command's --out and the still and GIF the block links are the same files
+    (render writes OUT/gen_GGG_ind_II.png and .gif)."""
+    micro, macro = _arm("micro", 1100, 3000), _arm("macro", 2100, 3000)
+    out = str(tmp_path)
+    for ext in ("png", "gif"):
+        (tmp_path / "micro").mkdir(exist_ok=True)
+        (tmp_path / "micro" / f"gen_001_ind_03.{ext}").write_bytes(b"")
+    block = readme_figures.experiment_block([micro, macro], out)
+    stem = f"{out}/micro/gen_001_ind_03"
+    assert f"![micro: the best body]({stem}.png) ![micro: its policy]({stem}.gif)" in block, block
+    assert (f"macro: not rendered yet (`python -m evojax_morph render /runs/macro --generation 1 --individual 3 "
+            f"--out {out}/macro`)") in block, block
