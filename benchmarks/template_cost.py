@@ -210,28 +210,10 @@ def proxy(nv: int, nefc: int) -> float:
 
 
 def partition(genomes: list[G.Genome], k: int, capacity: G.Capacity, physics) -> list[list[int]]:
-    """The cohort in ``k`` groups, one program each: greedy merging of the pair of groups whose
-    fitted template adds the least to the sum over bodies of ``proxy`` (a group's bodies all
-    pay its template's step). Indices into ``genomes``."""
-    groups = [[i] for i in range(len(genomes))]
-
-    def cost(group):
-        spec = T.fit([genomes[i] for i in group], capacity)
-        return len(group) * proxy(*_sizes(spec, genomes[group[0]], physics))
-
-    costs = [cost(g) for g in groups]
-    while len(groups) > k:
-        best = None
-        for a in range(len(groups)):
-            for b in range(a + 1, len(groups)):
-                merged = cost(groups[a] + groups[b])
-                delta = merged - costs[a] - costs[b]
-                if best is None or delta < best[0]:
-                    best = (delta, a, b, merged)
-        _, a, b, merged = best
-        groups[a], costs[a] = groups[a] + groups[b], merged
-        del groups[b], costs[b]
-    return groups
+    """The cohort in ``k`` groups, one program each (``template.partition``: greedy merging),
+    priced by ``proxy`` of each group's fitted template's measured sizes. Indices into ``genomes``."""
+    return T.partition(genomes, k, capacity,
+                       cost=lambda spec, members: len(members) * proxy(*_sizes(spec, members[0], physics)))
 
 
 def program_rows(name: str, ks: list[int], lowered: bool, physics) -> list[dict]:

@@ -310,3 +310,54 @@ def action_mask(genome: G.Genome, capacity: G.Capacity) -> np.ndarray:
     """(slots,) float32: 1.0 where the slot holds a real segment."""
     hinge, ball = slot_masks(genome, capacity)
     return hinge + ball
+
+
+# ---------------------------------------------------------------------------------------
+# A cohort in a few programs (``run.programs``)
+
+_DOFS = {"h": 1, "b": 3, "x": 4, "-": 0}
+
+
+def step_proxy(spec: TemplateSpec) -> float:
+    """A step's cost from the template's sizes alone (no MuJoCo): Newton's nv x nv Hessian
+    over the constraint rows plus a per-row term (``benchmarks/template_cost.py``'s ``proxy``),
+    with nv the free joint's 6 plus the slots' dofs and the rows 4 per geom (a floor contact's
+    pyramid) plus a held joint's limit row per slot of both kinds."""
+    pattern = spec.pattern or ("".join(_char(spec.joints) for _ in range(spec.segments)),) * spec.legs
+    slots = "".join(pattern)
+    nv = 6 + sum(_DOFS[c] for c in slots)
+    geoms = sum(c != "-" for c in slots) + len(spec.shapes)
+    nefc = 4 * geoms + slots.count("x")
+    return nefc * (13.4 * nv * nv + 4600.0)
+
+
+def partition(genomes: Sequence[G.Genome], k: int, capacity: G.Capacity, cost=None) -> list[list[int]]:
+    """The cohort in at most ``k`` groups of similar bodies, one program (template) each:
+    greedy merging of the pair of groups whose fitted template adds the least to the summed
+    cost (``cost(spec, members)``: what a group of ``members`` genomes pays in its fitted
+    template ``spec``; default ``len(members) * step_proxy(spec)``: each body pays its
+    template's step). Deterministic: the same genomes give the same groups (ties go to the
+    first pair). Indices into ``genomes``, each group in increasing order, groups by their
+    first index."""
+    cost = cost or (lambda spec, members: len(members) * step_proxy(spec))
+    if k < 1:
+        raise ValueError(f"partition: k must be >= 1, got {k}")
+
+    def priced(group):
+        members = [genomes[i] for i in group]
+        return cost(fit(members, capacity), members)
+
+    groups = [[i] for i in range(len(genomes))]
+    costs = [priced(g) for g in groups]
+    while len(groups) > k:
+        best = None
+        for a in range(len(groups)):
+            for b in range(a + 1, len(groups)):
+                merged = priced(groups[a] + groups[b])
+                delta = merged - costs[a] - costs[b]
+                if best is None or delta < best[0]:
+                    best = (delta, a, b, merged)
+        _, a, b, merged = best
+        groups[a], costs[a] = sorted(groups[a] + groups[b]), merged
+        del groups[b], costs[b]
+    return groups
