@@ -63,6 +63,11 @@ class Run:
                                   "leave it: one more compile in generation 1); first = every generation pads to "
                                   "generation 0's batch size (the padding's results dropped): one compile per "
                                   "template, more compute per generation once survivors are kept", choices=BATCH_MODES)
+    programs: int = setting(1, "the generation's trained bodies in K groups of similar bodies, each trained in its "
+                               "own fitted template and programs, one group after another; more programs compile "
+                               "more but step less padding (XLA FLOPs: benchmarks/template_cost.py --programs). "
+                               "K > 1: no pause state (a stopped generation trains again from its start), and "
+                               "not with run.survivors continue or run.inherit parent", ge=1)
     pause_state: bool = setting(True, "a generation stopped between its evaluation chunks (--max-wall, Ctrl-C) saves "
                                       "its whole training state, the replay included, to gen_GGG/paused.npz, and "
                                       "--resume continues it from there; false = a resumed run trains that "
@@ -117,6 +122,9 @@ class RunConfig:
             raise ConfigError("run.fitness", f"max-trained counts only evaluations after the warm-up, but generation "
                                              f"0 trains {run.steps(0)} env steps per body and td3.warmup_steps is "
                                              f"{td3.warmup_steps}: no evaluation would count")
+        if run.programs > 1 and (run.survivors == "continue" or run.inherit == "parent"):
+            raise ConfigError("run.programs", f"{run.programs} needs run.survivors keep or retrain and run.inherit "
+                                              "none (a carried agent has one template's shapes)")
         if run.fitness == "mean-last" and run.fitness_last > td3.history_length:
             raise ConfigError("run.fitness_last", f"must be <= td3.history_length ({td3.history_length}), the "
                                                   f"evaluations kept per body, got {run.fitness_last}")

@@ -153,12 +153,15 @@ class _Session:
     stop: StopRequest
     compiled: set  # (template, batch size) pairs this process has compiled the programs for
     run_dir: str = ""  # where a generation's evaluations so far are written ("": not by this process)
+    programs: dict = dataclasses.field(default_factory=dict)  # run.programs > 1: {template: (env, trainer)}
 
 
 def _train(session: _Session, trainer, env, cohort, generation: int, carried):
     """One generation's training with its progress: evaluation chunks reported, a stop
     requested raising Interrupted between them. Returns train_cohort's results."""
     cfg, report, stop, compiled = session.cfg, session.report, session.stop, session.compiled
+    if cfg.run.programs > 1:
+        return _train_programs(session, cohort, generation)
     steps = cfg.run.steps(generation)
     n_evals = max(1, -(-steps // cfg.td3.eval_every))
     report.start_generation(generation, n_evals, len(cohort.trained))
@@ -186,6 +189,80 @@ def _train(session: _Session, trainer, env, cohort, generation: int, carried):
 
     key = jax.random.fold_in(jax.random.key(cfg.run.seed), generation)
     return train_cohort(trainer, env, cohort, steps, key, progress, carried, pause=_pause(session, cohort, generation))
+
+
+def _train_programs(session: _Session, cohort, generation: int):
+    """``run.programs`` K > 1: the cohort's trained rows in K groups of similar bodies
+    (``template.partition``), each trained as its own cohort in its own fitted template (the
+    same rule, ``template.grow`` from nothing), env, trainer and programs, one after another,
+    with the key of the generation folded with the group's index. Each group's actors are
+    moved into the generation's template (``cohort.layout.spec``, which covers every group's)
+    and the rows put back in ``cohort.trained`` order: (Rows, None: no TrainState, so nothing
+    is carried). No pause state: a stop between chunks trains the generation again."""
+    cfg, report, stop = session.cfg, session.report, session.stop
+    steps = cfg.run.steps(generation)
+    n_evals = max(1, -(-steps // cfg.td3.eval_every))
+    genomes = [cohort.genomes[i] for i in cohort.trained]
+    groups = template.partition(genomes, cfg.run.programs, cfg.env.capacity) if genomes else []
+    total = n_evals * len(groups)
+    report.start_generation(generation, max(total, 1), len(cohort.trained))
+    if not genomes:
+        return None, None
+    so_far = np.array([cohort.kept[i].fitness if i in cohort.kept else -np.inf for i in range(len(cohort.genomes))])
+    evolved = cohort.roles.count(rundir.ROLE_EVOLVED)
+    key = jax.random.fold_in(jax.random.key(cfg.run.seed), generation)
+    parts, before = [], 0  # before: env steps of the groups trained, summed over their bodies
+    for g, members in enumerate(groups):
+        rows = [cohort.trained[j] for j in members]
+        env, trainer, sub = _program(session, [cohort.genomes[i] for i in rows], [cohort.roles[i] for i in rows], g)
+
+        def progress(evals, env_steps, fitness, ended=None, rows=rows, done=g * n_evals, before=before):
+            so_far[rows] = fitness  # the report's steps per body: the mean over every trained body
+            report.eval_done(done + evals, (before + len(rows) * env_steps) // len(genomes), so_far, evolved)
+            if stop.boundary(generation, done + evals, total) and done + evals < total:
+                raise Interrupted
+
+        trained, _ = train_cohort(trainer, env, sub, steps, jax.random.fold_in(key, g), progress)
+        moved = remap.remap(cfg.env, env.layout.spec, cohort.layout.spec)
+        got = sub.rows(trained)
+        before += len(rows) * int(np.nanmax(got.steps, initial=0))
+        parts.append((members, got if moved is None else dataclasses.replace(got, actors=moved.actor(got.actors))))
+    return _merged(parts, len(genomes)), None
+
+
+def _program(session: _Session, genomes, roles, g: int):
+    """(env, trainer, Cohort) of one group of ``run.programs``: its fitted template's env and
+    trainer, built once per template in a session."""
+    cfg, report = session.cfg, session.report
+    spec = template.grow(None, genomes, cfg.env.capacity, cfg.run.template)
+    if spec not in session.programs:
+        env = make_env(cfg.env, spec)
+        session.programs[spec] = env, population.make_trainer(env, cfg.td3, cfg.run.devices,
+                                                              fitness_rule=C.fitness_rule(cfg))
+        report.print(f"program {g}: {len(genomes)} bodies in template {spec} (nv {env.layout.nv}, observation "
+                     f"{env.observation_size}, action {env.action_size})")
+    env, trainer = session.programs[spec]
+    sub = Cohort(genomes, roles, {}, env.layout, sharding.num_devices(trainer))
+    if (spec, len(sub.order)) not in session.compiled:
+        report.compiling(f"program {g} of {cfg.run.programs}: {len(genomes)} bodies in {spec}")
+        session.compiled.add((spec, len(sub.order)))
+    return env, trainer, sub
+
+
+def _merged(parts, n: int) -> Rows:
+    """One Rows of ``n`` rows from groups' [(indices into the n, their Rows)], curves padded
+    with NaN to the longest; actors in one template's shapes."""
+    width = max(r.curves.shape[1] for _, r in parts)
+    curves, steps, train = (np.full((n, width), np.nan) for _ in range(3))
+    fitness = np.full(n, -np.inf)
+    actors = {k: np.zeros((n, *v.shape[1:]), np.float32) for k, v in parts[0][1].actors.items()}
+    for members, r in parts:
+        fitness[members] = r.fitness
+        k = r.curves.shape[1]
+        curves[members, :k], steps[members, :k], train[members, :k] = r.curves, r.steps, r.trained_curves
+        for name, leaf in r.actors.items():
+            actors[name][members] = leaf
+    return Rows(fitness, curves, steps, actors, train)
 
 
 @dataclasses.dataclass(frozen=True)
