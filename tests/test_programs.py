@@ -16,7 +16,7 @@ from evojax_morph.store import generation
 
 def _cfg(**run_fields):
     cfg = C.preset("smoke")
-    return dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, generations=1, **run_fields))
+    return dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, **{"generations": 1, **run_fields}))
 
 
 def _bodies():
@@ -106,3 +106,24 @@ def test_two_programs_train_each_group_in_its_template_and_merge_in_row_order(tm
 def test_one_program_trains_the_cohort_at_once(tmp_path, monkeypatch):
     seen, record = _run(tmp_path, monkeypatch, "k1", 1)
     assert len(seen) == 1 and seen[0]["spec"] == record.template and len(seen[0]["genomes"]) == 5
+
+
+def test_kept_survivors_cross_generations_with_two_programs(tmp_path, monkeypatch):
+    """run.survivors keep: a kept body is not trained again; its row (fitness, actor in the
+    generation's template) comes through; only the trained rows are split into groups."""
+    from evojax_morph.evolve import evolver
+    from evojax_morph.loop import evolution
+
+    real = evolver.Evolver.init
+    monkeypatch.setattr(evolver.Evolver, "init", lambda self, rng: dataclasses.replace(
+        real(self, rng), population=tuple(_bodies())))
+    seen = []
+    _fake(monkeypatch, seen)
+    run_dir = str(tmp_path / "keep")
+    assert evolution.run(_cfg(programs=2, generations=2, survivors="keep"), run_dir) == 0
+    second = generation.load_generation(run_dir, 1)
+    kept = [i for i, e in enumerate(second.lineage) if e["ops"] == ["survivor"]]
+    assert kept and len(seen) > 2
+    trained_later = sum(len(s["genomes"]) for s in seen[2:])
+    assert trained_later == len(second.genomes) - len(kept)
+    assert np.isfinite(second.fitness[kept]).all()
