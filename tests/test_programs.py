@@ -127,3 +127,33 @@ def test_kept_survivors_cross_generations_with_two_programs(tmp_path, monkeypatc
     trained_later = sum(len(s["genomes"]) for s in seen[2:])
     assert trained_later == len(second.genomes) - len(kept)
     assert np.isfinite(second.fitness[kept]).all()
+
+
+def test_two_programs_train_a_generation_end_to_end_reproducibly(tmp_path, monkeypatch, capsys):
+    """Real training (tiny: minutes of XLA compiling on a CPU, then the persistent cache):
+    4 bodies and the Ant in two programs of different templates, every body a finite fitness,
+    the same seed the same fitness and actors."""
+    import re
+
+    from evojax_morph.evolve import evolver
+    from evojax_morph.loop import evolution
+
+    real = evolver.Evolver.init
+    monkeypatch.setattr(evolver.Evolver, "init", lambda self, rng: dataclasses.replace(
+        real(self, rng), population=tuple(_bodies())))
+    cfg = _cfg(programs=2, steps_per_generation=200)
+    cfg = dataclasses.replace(cfg, td3=dataclasses.replace(cfg.td3, warmup_steps=100, eval_every=100, hidden=(16, 16),
+                                                           num_envs=1, eval_episodes=1, batch_size=16))
+    records = []
+    for name in ("a", "b"):
+        assert evolution.run(cfg, str(tmp_path / name)) == 0
+        records.append(generation.load_generation(str(tmp_path / name), 0))
+        actors = [generation.load_actor_arrays(str(tmp_path / name), 0, i) for i in range(5)]
+        records[-1] = (records[-1], actors)
+    templates = re.findall(r"program \d: \d bodies in template (.*) \(nv", capsys.readouterr().out)
+    assert len(templates) == 4 and templates[0] != templates[1] and templates[:2] == templates[2:]
+    (a, actors_a), (b, actors_b) = records
+    assert np.isfinite(a.fitness).all() and len(a.fitness) == 5
+    assert list(a.fitness) == list(b.fitness)
+    for x, y in zip(actors_a, actors_b):
+        assert x.keys() == y.keys() and all(np.array_equal(x[k], y[k]) for k in x)

@@ -14,7 +14,10 @@ trained again, so generations after the first train a smaller batch, unless ``--
 first`` pads it to generation 0's size). Each generation trains
 in a padded template fitted to its bodies (``evojax_morph.body.template``; ``--run.template
 full``: the capacity's), which only grows: a growth builds a new env and learner, one more
-compile, and moves the survivors' rows into the new layout (``survivors.grow``). The command line is
+compile, and moves the survivors' rows into the new layout (``survivors.grow``). With
+``--run.programs K`` > 1 the trained rows train in K groups of similar bodies instead, one
+after another, each in its own fitted template (``_train_programs``); their actors are moved
+into the generation's template, so the rows written are the same kind. The command line is
 ``cli/train.py``; ``python -m evojax_morph.train`` runs it.
 """
 
