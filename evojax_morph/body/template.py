@@ -347,17 +347,27 @@ def partition(genomes: Sequence[G.Genome], k: int, capacity: G.Capacity, cost=No
         members = [genomes[i] for i in group]
         return cost(fit(members, capacity), members)
 
-    groups = [[i] for i in range(len(genomes))]
-    costs = [priced(g) for g in groups]
+    # groups by id, each with its rank (its place in the list of groups: a merge takes the
+    # first one's) and cost; the pairs' merges priced once each, so a cohort of n bodies costs
+    # O(n^2) fits rather than O(n^3)
+    groups = {i: [i] for i in range(len(genomes))}
+    rank = {i: i for i in groups}
+    costs = {i: priced(g) for i, g in groups.items()}
+
+    def pair(a, b):
+        merged = sorted(groups[a] + groups[b])
+        c = priced(merged)
+        return c - costs[a] - costs[b], c
+
+    merges = {(a, b): pair(a, b) for a in groups for b in groups if a < b}
+    new = len(genomes)
     while len(groups) > k:
-        best = None
-        for a in range(len(groups)):
-            for b in range(a + 1, len(groups)):
-                merged = priced(groups[a] + groups[b])
-                delta = merged - costs[a] - costs[b]
-                if best is None or delta < best[0]:
-                    best = (delta, a, b, merged)
-        _, a, b, merged = best
-        groups[a], costs[a] = sorted(groups[a] + groups[b]), merged
-        del groups[b], costs[b]
-    return groups
+        a, b = min(merges, key=lambda p: (merges[p][0], *sorted((rank[p[0]], rank[p[1]]))))
+        merged_cost = merges[a, b][1]
+        groups[new], costs[new], rank[new] = sorted(groups[a] + groups[b]), merged_cost, min(rank[a], rank[b])
+        for gone in (a, b):
+            del groups[gone], costs[gone], rank[gone]
+        merges = {p: v for p, v in merges.items() if a not in p and b not in p}
+        merges |= {(other, new): pair(other, new) for other in groups if other != new}
+        new += 1
+    return [groups[i] for i in sorted(groups, key=rank.get)]
