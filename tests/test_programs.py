@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 
 import numpy as np
 import pytest
@@ -129,6 +130,9 @@ def test_kept_survivors_cross_generations_with_two_programs(tmp_path, monkeypatc
     assert np.isfinite(second.fitness[kept]).all()
 
 
+@pytest.mark.skipif(not os.environ.get("EVOJAX_PROGRAMS_WALK"),
+                    reason="compiles two templates' MJX TD3: ~6 min cold on 2 CPU cores (60 s with the XLA "
+                           "cache); set EVOJAX_PROGRAMS_WALK=1 to run")
 def test_two_programs_train_a_generation_end_to_end_reproducibly(tmp_path, monkeypatch, capsys):
     """Real training (tiny: minutes of XLA compiling on a CPU, then the persistent cache):
     4 bodies and the Ant in two programs of different templates, every body a finite fitness,
