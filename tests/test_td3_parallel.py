@@ -377,6 +377,22 @@ def test_critics_learn_the_true_value_at_the_ant_s_scale_through_n_step_time_lim
     assert float(jnp.mean(q)) == pytest.approx(200.0, rel=0.03)
 
 
+def _learns_the_toy_env(env, cfg):
+    """Train test_td3's clean bodies on ``env``: each body's best evaluation ends 15 above both
+    its untrained policy and a random one. -> the chunks' metrics."""
+    import test_td3 as T
+
+    pt = make_population_train(env, cfg, donate=False)
+    b = stack_bodies(T.CLEAN)
+    s, log = pt.train(jax.random.split(jax.random.PRNGKey(42), 3), b, T.NUM_EVALS)
+    ev = np.stack([m["eval_return"] for m in log])
+    rand = T._random_policy_returns(env, cfg, b, jax.random.PRNGKey(7))
+    init = np.asarray(s.history.returns[:, 0])
+    print(f"random {rand}, initial {init}, evals {ev.T}")
+    assert np.all(ev.max(0) > np.maximum(rand, init) + 15), (ev, rand, init)
+    return log
+
+
 def test_c51_critic_learns_the_toy_env():
     """c51 critics over a support symmetric about 0 ([-100, 100]: an untrained critic's value
     is 0, as a scalar one's), 3-step returns: every body ends above its untrained policy and a
@@ -390,14 +406,7 @@ def test_c51_critic_learns_the_toy_env():
     assert agent.critic_params["params"]["ensemble"]["mlp"]["out"]["kernel"].shape == (2, 64, 101)
     assert networks.param_count(T.OBS, T.ACT, cfg) == sum(
         x.size for x in jax.tree.leaves((agent.actor_params, agent.critic_params)))
-    pt = make_population_train(env, cfg, donate=False)
-    b = stack_bodies(T.CLEAN)
-    s, log = pt.train(jax.random.split(jax.random.PRNGKey(42), 3), b, T.NUM_EVALS)
-    ev = np.stack([m["eval_return"] for m in log])
-    rand = T._random_policy_returns(env, cfg, b, jax.random.PRNGKey(7))
-    init = np.asarray(s.history.returns[:, 0])
-    print(f"random {rand}, initial {init}, evals {ev.T}")
-    assert np.all(ev.max(0) > np.maximum(rand, init) + 15), (ev, rand, init)
+    log = _learns_the_toy_env(env, cfg)
     assert np.all(np.isfinite(np.stack([m["critic_loss"] for m in log[1:]])))
 
 
@@ -485,11 +494,4 @@ def test_fasttd3_options_learn_the_toy_env():
     import test_td3 as T  # the scalar critics' learning test's bodies, sizes and random baseline
     env = ToyEnv(episode_length=50)
     cfg = T.tiny_cfg(n_step=3, **FASTTD3)
-    pt = make_population_train(env, cfg, donate=False)
-    b = stack_bodies(T.CLEAN)
-    s, log = pt.train(jax.random.split(jax.random.PRNGKey(42), 3), b, T.NUM_EVALS)
-    ev = np.stack([m["eval_return"] for m in log])
-    rand = T._random_policy_returns(env, cfg, b, jax.random.PRNGKey(7))
-    init = np.asarray(s.history.returns[:, 0])
-    print(f"random {rand}, initial {init}, evals {ev.T}")
-    assert np.all(ev.max(0) > np.maximum(rand, init) + 15), (ev, rand, init)
+    _learns_the_toy_env(env, cfg)
