@@ -315,8 +315,6 @@ def read_arm(run_dir: str, label: str, device: str | None = None) -> Arm:
     load_generation) and the store's summary of a generation; SystemExit with one line when it
     is not a run directory or holds no complete generation."""
     import evojax_morph as em
-    from evojax_morph.store.rundir import RunDirError
-    from evojax_morph.store.summary import summarize
 
     try:
         done = em.generations(run_dir)
@@ -325,9 +323,9 @@ def read_arm(run_dir: str, label: str, device: str | None = None) -> Arm:
         gens = []
         for g in done:
             r = em.load_generation(run_dir, g)
-            s = summarize(r.fitness, r.roles)
+            s = em.summarize(r.fitness, r.roles)
             gens.append(Generation(g, s.best_index, s.best, s.mean, s.ant))
-    except RunDirError as e:  # its message names the path
+    except em.RunDirError as e:  # its message names the path
         raise SystemExit(f"error: {' '.join(str(e).split())}") from None
     except (OSError, ValueError) as e:
         raise SystemExit(f"error: {run_dir}: {' '.join(str(e).split())}") from None

@@ -57,6 +57,9 @@ PUBLIC = {
     "generations": ("evojax_morph.store.rundir", "generations", "the complete generations of a run directory"),
     "load_generation": ("evojax_morph.store.generation", "load_generation",
                         "one generation of a run read back (a GenerationRecord)"),
+    "summarize": ("evojax_morph.store.summary", "summarize",
+                  "one generation's best evolved body, the evolved mean and the Ant's fitness"),
+    "RunDirError": ("evojax_morph.store.rundir", "RunDirError", "a folder that is not a run directory, or a damaged file of one"),
 }
 
 __all__ = list(PUBLIC)

@@ -130,9 +130,9 @@ class RunConfig:
                                                   f"evaluations kept per body, got {run.fitness_last}")
 
 
-def fitness_rule(cfg: "RunConfig") -> F.Rule:
+def fitness_rule(cfg: "RunConfig") -> F.FitnessRule:
     """The selection rule of ``cfg`` (``run.fitness``, with the learner's warm-up)."""
-    return F.Rule(cfg.run.fitness, cfg.run.fitness_last, cfg.td3.warmup_steps)
+    return F.FitnessRule(cfg.run.fitness, cfg.run.fitness_last, cfg.td3.warmup_steps)
 
 
 def _smoke() -> RunConfig:

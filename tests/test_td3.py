@@ -11,7 +11,7 @@ import numpy as np
 import optax
 import pytest
 
-from evojax_morph.td3.fitness import MODES, Rule, no_better_than_t0, of_curves, select, t0_returns
+from evojax_morph.td3.fitness import MODES, FitnessRule, no_better_than_t0, of_curves, select, t0_returns
 from evojax_morph.td3.config import TD3Config
 from evojax_morph.td3.replay import bytes_per_transition, check_memory
 from evojax_morph.td3.learner import fitness
@@ -380,7 +380,7 @@ def test_memory_check_refuses_before_allocation():
 def test_fitness_rules_and_history_ring():
     """run.fitness over an evaluation ring (the device's) and over chronological curves (the
     host's): the same numbers, the step of the evaluation that gave each, ties to the earliest."""
-    rule = lambda mode, last=5: Rule(mode, last, warmup_steps=100)  # noqa: E731
+    rule = lambda mode, last=5: FitnessRule(mode, last, warmup_steps=100)  # noqa: E731
     h = state.init_history(3)
     for mode in MODES:
         assert float(fitness(h, rule(mode, 2))) == -np.inf
@@ -417,7 +417,7 @@ def test_fitness_rules_and_history_ring():
     np.testing.assert_array_equal(no_better_than_t0(of_curves(curves, at, rule("max"))[0], t0_returns(curves, at)),
                                   [True, True, False])
     with pytest.raises(ValueError, match="mode must be one of max, max-trained, mean-last"):
-        Rule("last")
+        FitnessRule("last")
 
 
 # ---- delayed updates ----------------------------------------------------------------------
@@ -533,11 +533,11 @@ def test_population_learns_on_toy_env(pop):
     curves = np.asarray(s.history.returns)[:, :NUM_EVALS + 1]
     steps = np.asarray(s.history.steps)[:, :NUM_EVALS + 1].astype(float)
     for mode in MODES:
-        rule = Rule(mode, 2, cfg.warmup_steps)
+        rule = FitnessRule(mode, 2, cfg.warmup_steps)
         np.testing.assert_allclose(np.asarray(learner.fitness(s.history, rule)), of_curves(curves, steps, rule)[0],
                                    rtol=1e-6)
     trained = steps > cfg.warmup_steps
-    np.testing.assert_allclose(np.asarray(learner.fitness(s.history, Rule("max-trained", 5, cfg.warmup_steps))),
+    np.testing.assert_allclose(np.asarray(learner.fitness(s.history, FitnessRule("max-trained", 5, cfg.warmup_steps))),
                                np.where(trained, curves, -np.inf).max(1), rtol=1e-6)
     # evaluation is deterministic (fixed eval key)
     np.testing.assert_allclose(np.asarray(pt.evaluate(s, bodies)), ev[-1], rtol=1e-5)

@@ -39,7 +39,7 @@ MODES = ("max", "max-trained", "mean-last")
 
 
 @dataclasses.dataclass(frozen=True)
-class Rule:
+class FitnessRule:
     """``run.fitness`` (mode), ``run.fitness_last`` (last) and the learner's
     ``td3.warmup_steps``, which ``max-trained`` needs."""
 
@@ -54,7 +54,7 @@ class Rule:
             raise ValueError(f"fitness rule: last must be >= 1, got {self.last}")
 
 
-def select(xp, returns, steps, count, rule: Rule, best=None):
+def select(xp, returns, steps, count, rule: FitnessRule, best=None):
     """(fitness, step) of histories under ``rule``, on any leading axes.
 
     returns, steps: (..., H) a ring of the last H evaluations (the one at count - 1 is the
@@ -90,7 +90,7 @@ def select(xp, returns, steps, count, rule: Rule, best=None):
     return f, step
 
 
-def of_curves(curves, steps, rule: Rule):
+def of_curves(curves, steps, rule: FitnessRule):
     """(fitness, step) per row of chronological curves as a run writes them: (n, k) float
     returns and env steps, NaN where a row has fewer evaluations. step is NaN where none."""
     curves, steps = np.atleast_2d(np.asarray(curves, np.float64)), np.atleast_2d(np.asarray(steps, np.float64))

@@ -38,7 +38,7 @@ from evojax_morph.sim.env import any_in_population
 from evojax_morph.tasks.base import FITNESS
 from evojax_morph.td3 import nstep, obsnorm, replay
 from evojax_morph.td3.config import TD3Config
-from evojax_morph.td3.fitness import Rule as FitnessRule
+from evojax_morph.td3.fitness import FitnessRule
 from evojax_morph.td3.fitness import select
 from evojax_morph.td3.networks import init_agent, make_networks
 from evojax_morph.td3.replay import Transition
@@ -71,7 +71,7 @@ def episode_length(env) -> int:
 
 
 def fitness(history: EvalHistory, rule: Optional[FitnessRule] = None):
-    """Fitness from an eval history under ``rule`` (``td3.fitness.Rule``, the evolution's
+    """Fitness from an eval history under ``rule`` (``td3.fitness.FitnessRule``, the evolution's
     ``run.fitness``; default: the maximum over the history, t = 0 included); works on any
     leading axes (e.g. (pop,)). -inf before any evaluation counts or if the chosen
     evaluations were non-finite."""

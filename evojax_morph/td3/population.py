@@ -18,7 +18,7 @@ import jax.numpy as jnp
 from evojax_morph.sim.env import POPULATION
 from evojax_morph.td3 import replay, sharding
 from evojax_morph.td3.config import TD3Config
-from evojax_morph.td3.fitness import Rule as FitnessRule
+from evojax_morph.td3.fitness import FitnessRule
 from evojax_morph.td3.learner import Learner, fitness
 from evojax_morph.td3.state import TrainState, state_axes
 
@@ -137,7 +137,7 @@ def make_population_train(env, cfg: TD3Config, *, mesh=None, donate: Optional[bo
     to ``step`` so buffers are updated in place. ``init`` runs :func:`check_memory` first
     (on one device's share) unless ``memory_check=False``. ``fitness_rule``: how the
     per-chunk ``metrics["fitness"]`` and ``fitness(state)`` read the evaluations
-    (``evojax_morph.td3.fitness.Rule``; default: the maximum, t = 0 included).
+    (``evojax_morph.td3.fitness.FitnessRule``; default: the maximum, t = 0 included).
     """
     rule = fitness_rule or FitnessRule(warmup_steps=cfg.warmup_steps)
     if rule.warmup_steps != cfg.warmup_steps:
