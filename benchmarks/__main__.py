@@ -248,7 +248,8 @@ COVERAGE = {
     "termination.py": ("-", "to be retired: a one-off check of episode lengths under random actions"),
     "common.py": ("(all)", "the scripts' shared helpers"),
     "results_doc.py": ("-", "writes RESULTS.md's blocks from the parity CSVs and results/ rows, and speed.png: stays"),
-    "readme_figures.py": ("-", "writes the README's figures from committed data: stays"),
+    "readme_figures.py": ("-", "writes the README's figures from committed data; `experiment RUN_DIR... --label L...` "
+                               "the Results block of the paper's experiment runs: stays"),
 }
 SUITE = ("__main__.py", "rows.py")  # the entry point itself
 README = os.path.join(HERE, "README.md")
