@@ -165,8 +165,7 @@ def _train(session: _Session, trainer, env, cohort, generation: int, carried):
     cfg, report, stop, compiled = session.cfg, session.report, session.stop, session.compiled
     if cfg.run.programs > 1:
         return _train_programs(session, cohort, generation)
-    steps = cfg.run.steps(generation)
-    n_evals = max(1, -(-steps // cfg.td3.eval_every))
+    steps, n_evals = _budget(cfg, generation)
     report.start_generation(generation, n_evals, len(cohort.trained))
     if not cohort.trained:
         return None, None
@@ -178,8 +177,7 @@ def _train(session: _Session, trainer, env, cohort, generation: int, carried):
         report.compiling(first if not compiled else f"the template grew to {program[0]}" if grew
                          else f"{len(cohort.trained)} bodies: kept survivors are not trained again")
         compiled.add(program)
-    so_far = np.array([cohort.kept[i].fitness if i in cohort.kept else -np.inf for i in range(len(cohort.genomes))])
-    evolved = cohort.roles.count(rundir.ROLE_EVOLVED)
+    so_far, evolved = _so_far(cohort)
 
     def progress(evals, env_steps, fitness, ended=None):
         if ended is not None and session.run_dir:  # gen_GGG/so_far.csv: what a stop leaves of the generation
@@ -190,8 +188,25 @@ def _train(session: _Session, trainer, env, cohort, generation: int, carried):
         if stop.boundary(generation, evals, n_evals) and evals < n_evals:  # after the last chunk it is written
             raise Interrupted
 
-    key = jax.random.fold_in(jax.random.key(cfg.run.seed), generation)
-    return train_cohort(trainer, env, cohort, steps, key, progress, carried, pause=_pause(session, cohort, generation))
+    return train_cohort(trainer, env, cohort, steps, _key(cfg, generation), progress, carried,
+                        pause=_pause(session, cohort, generation))
+
+
+def _budget(cfg, generation: int) -> tuple[int, int]:
+    """(env steps a body, evaluation chunks) of ``generation``."""
+    steps = cfg.run.steps(generation)
+    return steps, max(1, -(-steps // cfg.td3.eval_every))
+
+
+def _so_far(cohort):
+    """(each row's fitness so far: a kept row's, -inf for one that trains; how many evolve)."""
+    so_far = np.array([cohort.kept[i].fitness if i in cohort.kept else -np.inf for i in range(len(cohort.genomes))])
+    return so_far, cohort.roles.count(rundir.ROLE_EVOLVED)
+
+
+def _key(cfg, generation: int):
+    """The PRNG key of ``generation``'s training."""
+    return jax.random.fold_in(jax.random.key(cfg.run.seed), generation)
 
 
 def _train_programs(session: _Session, cohort, generation: int):
@@ -203,17 +218,15 @@ def _train_programs(session: _Session, cohort, generation: int):
     and the rows put back in ``cohort.trained`` order: (Rows, None: no TrainState, so nothing
     is carried). No pause state: a stop between chunks trains the generation again."""
     cfg, report, stop = session.cfg, session.report, session.stop
-    steps = cfg.run.steps(generation)
-    n_evals = max(1, -(-steps // cfg.td3.eval_every))
+    steps, n_evals = _budget(cfg, generation)
     genomes = [cohort.genomes[i] for i in cohort.trained]
     groups = template.partition(genomes, cfg.run.programs, cfg.env.capacity) if genomes else []
     total = n_evals * len(groups)
     report.start_generation(generation, max(total, 1), len(cohort.trained))
     if not genomes:
         return None, None
-    so_far = np.array([cohort.kept[i].fitness if i in cohort.kept else -np.inf for i in range(len(cohort.genomes))])
-    evolved = cohort.roles.count(rundir.ROLE_EVOLVED)
-    key = jax.random.fold_in(jax.random.key(cfg.run.seed), generation)
+    so_far, evolved = _so_far(cohort)
+    key = _key(cfg, generation)
     parts, before = [], 0  # before: env steps of the groups trained, summed over their bodies
     for g, members in enumerate(groups):
         rows = [cohort.trained[j] for j in members]
