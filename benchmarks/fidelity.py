@@ -1,40 +1,30 @@
 """Fidelity of the padded MJX batch against each genome alone in CPU MuJoCo.
 
-For a fixed set of genomes (tests/test_env.py's mixed population: the Ant, a capsule body
-with ball joints, a sphere with unrestricted hinges, a ball-only body; the five- and
-six-legged examples with mixed joints, ``genome.examples_many_legs()``; as a diagnostic,
-the Ant with every joint range removed; with ``--random N``, N random genomes of 5-6 legs)
-and every physics preset (``common.PRESETS``, physics.py's ``--physics``), three trajectories are run from the
-noise-free initial pose with the same random slot actions (numpy ``default_rng(seed)``,
-uniform in [-1, 1], one row per control step, the same sequence for every genome, masked by
-``bodies.action_mask``; ``--sequences K`` runs seeds ``--seed`` .. ``--seed`` + K - 1, all in
-one MJX batch):
+Per physics preset (``common.PRESETS`` or NAME=k=v,...) and genome (``common.GENOMES``: test_env.py's
+four, the five- and six-legged examples, the Ant without joint ranges as a diagnostic; --random N adds
+N random genomes of 5-6 legs), every genome runs from the noise-free initial pose under the same
+random slot actions (``default_rng(seed)``, uniform [-1, 1] a control step, masked by its slots;
+--sequences K runs seeds --seed .. --seed+K-1, all in one MJX batch) in:
 
-* mjx-pad: the genome inside the padded batch (``env.bodies``), started from
-  ``mjx.forward(model, make_data(model).replace(qpos=env.init_qpos(model)))`` and stepped
-  with ``env._step_one`` vmapped over bodies (one jitted scan of all control steps);
-* C:       ``CpuEnv(genome, cfg)`` (the per-genome MJCF in CPU MuJoCo), ``reset()``;
-* C-pad:   the padded MJCF (``mjcf.compile_model(g, physics, capacity)``) in CPU MuJoCo,
-  actuators mapped by name ``legI_segJ`` -> ``legI_segJ_hinge`` / ``legI_segJ_ball``;
-* mjx-own (``--mjx-own``): the genome's own MJCF in MJX, unpadded (one compile per genome).
+* mjx-pad: inside the padded batch (``env.bodies``), ``env._step_one`` vmapped, one jitted scan;
+* C:       its own MJCF in CPU MuJoCo (``CpuEnv``);
+* C-pad:   the padded template's MJCF in CPU MuJoCo, motors mapped by name;
+* mjx-own (--mjx-own): its own MJCF in MJX, unpadded (one compile per genome);
+* C-nudged (--padding [EPS]): C with one hinge moved EPS rad (1e-4) at t = 0, the worst hinge: how
+  far the task itself amplifies a tiny change. CPU MuJoCo only, float64, no MJX: where C-pad vs C
+  (padding) is large only on sequences where C-nudged vs C is large too, the contact or limit event
+  is the cause, not the padding.
 
-Printed per preset and genome: torso-position divergence (mm) at 0.5 s, 1 s and 2 s (with
-several sequences: median and max over them) and the first time it exceeds 1 mm, for
-mjx-pad vs C (end to end), C-pad vs C (padding alone), mjx-pad vs C-pad (MJX vs MuJoCo C on
-the same model) and, with ``--mjx-own``, mjx-own vs C (MJX vs C without padding) and mjx-pad
-vs mjx-own (padding on the MJX side); whether any run went non-finite (or MuJoCo C hit a
-bad-acceleration reset); and the time MuJoCo C first has an active joint-limit row (``lim``).
-``--lift H`` starts every torso H metres higher, so no body touches the floor for a while
-(it falls 1.23 m in 0.5 s): the same comparisons without contacts.
+Printed: the torso gap in mm at 0.5, 1, 2 s (several sequences: median (max)), the first time it
+passes 1 mm, runs gone non-finite (MuJoCo C: or reset for a bad acceleration), and the first time C
+has an active joint limit (lim). --lift H starts every torso H m higher (it falls 1.23 m in 0.5 s):
+the comparisons without contacts. --x64: MJX in float64.
 
-Usage:
-    python benchmarks/fidelity.py                          # every preset, float32 MJX
-    python benchmarks/fidelity.py --physics default newton8
-    python benchmarks/fidelity.py --x64                    # MJX in float64
-    python benchmarks/fidelity.py --seconds 4 --json fid.json
-    python benchmarks/fidelity.py --cone pyramidal         # every preset with pyramidal friction cones
-    python benchmarks/fidelity.py --physics default --genomes five-legs six-legs --random 10 --random-seed 1 \
-        --sequences 8 --seconds 1 --mjx-own              # the 5-6 legged bodies of RESULTS.md
+    python benchmarks/fidelity.py --physics default newton8          # CPU
+    python benchmarks/fidelity.py --physics default --genomes five-legs six-legs --random 10 --random-seed 1 \\
+        --sequences 8 --seconds 1 --mjx-own                           # the 5-6 legged bodies of RESULTS.md
+    python benchmarks/fidelity.py --padding --sequences 16 --seconds 0.5 --physics default 'conv=iterations=100'
+    python3 benchmarks/fidelity.py --json fidelity.json               # GPU: every preset and genome
 """
 
 from __future__ import annotations
@@ -48,68 +38,59 @@ import time
 
 import jax
 
-if "--x64" in sys.argv:  # must happen before any array is made
+if "--x64" in sys.argv:  # before any array is made
     jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
+import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from mujoco import mjx  # noqa: E402
 
 from evojax_morph.sim import cpu  # noqa: E402
 from evojax_morph.body import genome as G  # noqa: E402
-from evojax_morph.sim.cpu import CpuEnv  # noqa: E402
 from evojax_morph import EnvConfig, MorphEnv  # noqa: E402
 
 from common import (GENOMES, PRESETS, device_line, make_physics, parse_preset, physics_label,  # noqa: E402
                     run_cpu, run_cpu_padded, versions)
 
-S = G.Segment
 CHECK_TIMES = (0.5, 1.0, 2.0)
 GAP_MM = 1.0
 
 
 def random_many_legs(n: int, seed: int) -> list[G.Genome]:
-    """n random genomes of 5 or 6 legs drawn the way the initial population is
-    (``operators.random_genome``), from ``default_rng(seed)``."""
-    from evojax_morph.evolve import operators
-    from evojax_morph.evolve import config as evolve_config
+    """n random genomes of 5 or 6 legs, drawn as the initial population is, from default_rng(seed)."""
+    from evojax_morph.evolve import config as evolve_config, operators
 
     rng, cfg = np.random.default_rng(seed), evolve_config.EvolveConfig(init_legs=(5, 6))
     return [operators.random_genome(rng, cfg) for _ in range(n)]
 
 
-# -- the three simulators ----------------------------------------------------------------
+def _dtype():
+    return jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
 
 
-def run_mjx(env: MorphEnv, bodies, actions: np.ndarray, lift: float = 0.0):
-    """actions (T, P, slots) -> torso positions (T+1, P, 3) and finite flags (T, P); the
-    torso starts ``lift`` metres above the init pose."""
-
-    def init(body):
-        m = body.model
-        return mjx.forward(m, mjx.make_data(m).replace(qpos=env.init_qpos(m).at[2].add(lift)))
-
+def run_mjx(env: MorphEnv, bodies, actions: np.ndarray, lift: float):
+    """actions (T, P, slots) -> torso positions (T+1, P, 3), finite (T, P), wall s."""
     def rollout(bodies, actions):
-        data = jax.vmap(init)(bodies)
+        def init(body):
+            return mjx.forward(body.model, mjx.make_data(body.model).replace(qpos=env.init_qpos(body.model).at[2].add(lift)))
 
         def body(d, a):
             d, _, _, _, nonfinite, _ = jax.vmap(env._step_one)(bodies, d, a)
             return d, (d.qpos[:, :3], nonfinite)
 
+        data = jax.vmap(init)(bodies)
         _, (pos, nonfinite) = jax.lax.scan(body, data, actions)
-        return jnp.concatenate([data.qpos[None, :, :3], pos]), nonfinite
+        return jnp.concatenate([data.qpos[None, :, :3], pos]), nonfinite == 0
 
-    dtype = jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
     t0 = time.perf_counter()
-    pos, nonfinite = jax.jit(rollout)(bodies, jnp.asarray(actions, dtype))
-    pos = np.asarray(pos)
-    return pos, np.asarray(nonfinite) == 0, time.perf_counter() - t0
+    pos, finite = jax.jit(rollout)(bodies, jnp.asarray(actions, _dtype()))
+    return np.asarray(pos), np.asarray(finite), time.perf_counter() - t0
 
 
-def run_mjx_own(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, lift: float = 0.0):
-    """The genome's own (unpadded) MJCF in MJX, one model for every sequence.
-    actions (T, K, slots) -> torso positions (T+1, K, 3), finite flags (T, K), wall s."""
-    w = CpuEnv(g, cfg)  # the per-genome model and its slot -> actuator map
+def run_mjx_own(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, lift: float):
+    """The genome's own MJCF in MJX, one model for every sequence: actions (T, K, slots) -> as run_mjx."""
+    w = cpu.CpuEnv(g, cfg)  # the own model and its slot -> motor map
     m = mjx.put_model(w.model)
     slot_of_act = np.zeros(w.model.nu, np.int32)
     for slot, (_, _, aid, _) in w._slot.items():
@@ -118,169 +99,178 @@ def run_mjx_own(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, lift: float = 
     q0[2] += lift
 
     def rollout(actions):  # (T, slots)
-        data = mjx.forward(m, mjx.make_data(m).replace(qpos=jnp.asarray(q0)))
-
         def body(d, a):
             d = d.replace(ctrl=jnp.clip(a[slot_of_act], -1.0, 1.0))
             d = jax.lax.fori_loop(0, cfg.frame_skip, lambda _, d: mjx.step(m, d), d)
             return d, (d.qpos[:3], jnp.all(jnp.isfinite(d.qpos)))
 
+        data = mjx.forward(m, mjx.make_data(m).replace(qpos=jnp.asarray(q0)))
         _, (pos, finite) = jax.lax.scan(body, data, actions)
         return jnp.concatenate([data.qpos[None, :3], pos]), finite
 
-    dtype = jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
     t0 = time.perf_counter()
-    pos, finite = jax.jit(jax.vmap(rollout, in_axes=1, out_axes=1))(jnp.asarray(actions, dtype))
+    pos, finite = jax.jit(jax.vmap(rollout, in_axes=1, out_axes=1))(jnp.asarray(actions, _dtype()))
     return np.asarray(pos), np.asarray(finite), time.perf_counter() - t0
 
 
-# -- report -------------------------------------------------------------------------------
+def run_nudged(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, lift: dict, eps: float):
+    """C with each hinge in turn moved ``eps`` rad -> torso positions (hinges, T+1, 3), all ok."""
+    m = cpu.CpuEnv(g, cfg).model
+    hinges = [int(m.jnt_qposadr[j]) for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+    runs = [run_cpu(g, cfg, actions, {**lift, i: eps}) for i in hinges]
+    return np.array([r[0] for r in runs]), all(r[1] for r in runs)
 
 
-def _gap_mm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return 1000.0 * np.linalg.norm(a - b, axis=-1)
-
-
-def _fmt_mm(x: float) -> str:
-    if not math.isfinite(x):
-        return "nan"
-    if x < 0.01:
-        return f"{x:.1e}"
-    return f"{x:.3f}" if x < 10 else f"{x:.1f}"
+# -- one genome on one sequence --------------------------------------------------------------
 
 
 def summarize(gap: np.ndarray, dt: float) -> dict:
+    """gap (T+1,) mm -> at the check times, when it first passes 1 mm (nan counts), its max."""
     at = {f"{t:g}s": float(gap[round(t / dt)]) for t in CHECK_TIMES if round(t / dt) < len(gap)}
-    over = np.nonzero(~(gap <= GAP_MM))[0]  # nan counts as over
+    over = np.nonzero(~(gap <= GAP_MM))[0]
     return {"mm": at, "first_over_1mm_s": float(over[0] * dt) if len(over) else None, "max_mm": float(np.nanmax(gap))}
+
+
+def compare(g, cfg, a, args, mjx_side=None, own=None) -> tuple[dict, dict, float | None]:
+    """One genome on one sequence ``a`` (T, slots): ({comparison: summary}, {run: ok}, first limit s).
+    ``mjx_side``/``own``: its (positions (T+1, 3), finite (T,)) in the batch / own model in MJX."""
+    lift = {2: args.lift} if args.lift else {}
+    c_pos, c_ok, t_lim = run_cpu(g, cfg, a, lift or None)
+    p_pos, p_ok = run_cpu_padded(g, cfg, a, args.lift)
+    pos, oks = {"C": c_pos, "C-pad": p_pos}, {"C": c_ok, "C-pad": p_ok}
+    for name, side in (("mjx-pad", mjx_side), ("mjx-own", own)):
+        if side is not None:
+            pos[name], oks[name] = side[0], bool(np.all(side[1]))
+    pairs = [("mjx-pad", "C"), ("C-pad", "C"), ("mjx-pad", "C-pad"), ("mjx-own", "C"), ("mjx-pad", "mjx-own")]
+    comps = {f"{x} vs {y}": summarize(1e3 * np.linalg.norm(pos[x] - pos[y], axis=-1), cfg.dt)
+             for x, y in pairs if x in pos and y in pos}
+    if args.padding is not None:
+        nudged, oks["C-nudged"] = run_nudged(g, cfg, a, lift, args.padding)
+        comps["C-nudged vs C"] = summarize(np.max(1e3 * np.linalg.norm(nudged - c_pos, axis=-1), axis=0), cfg.dt)
+    return comps, oks, t_lim
+
+
+# -- report ------------------------------------------------------------------------------------
+
+
+def _mm(x: float) -> str:
+    if not math.isfinite(x):
+        return "nan"
+    return f"{x:.1e}" if x < 0.01 else f"{x:.3f}" if x < 10 else f"{x:.1f}"
 
 
 def _cell(values: list[float]) -> str:
     """One sequence: its value; several: median (max)."""
-    if len(values) == 1:
-        return _fmt_mm(values[0])
-    v = np.asarray(values)
-    return f"{_fmt_mm(float(np.median(v)))} ({_fmt_mm(float(np.max(v)))})"
+    return _mm(values[0]) if len(values) == 1 else f"{_mm(float(np.median(values)))} ({_mm(float(np.max(values)))})"
+
+
+def print_genome(name: str, rows: list[dict], times, col: int) -> None:
+    """A genome's lines: one per comparison, cells over its sequences."""
+    bad = sorted({n for r in rows for n in r["nonfinite"]})
+    t_lim = min((r["first_limit_s"] for r in rows if r["first_limit_s"] is not None), default=None)
+    for c, comp in enumerate(rows[0]["comparisons"]):
+        per = [r["comparisons"][comp] for r in rows]
+        cells = [_cell([s["mm"].get(f"{t:g}s", float("nan")) for s in per]) for t in times]
+        firsts = [s["first_over_1mm_s"] for s in per if s["first_over_1mm_s"] is not None]
+        over, lim = f"{min(firsts):.2f}s" if firsts else "-", "-" if t_lim is None else f"{t_lim:.2f}"
+        print(f"{name if c == 0 else '':<13} {comp:<18} " + " ".join(f"{x:>{col}}" for x in cells)
+              + f" {over:>8} {_mm(max(s['max_mm'] for s in per)):>8}  "
+              + f"{(','.join(bad) or 'no') if c == 0 else '':<22} {lim if c == 0 else '':>5}")
+    if "C-nudged vs C" in rows[0]["comparisons"]:
+        t = f"{times[0]:g}s"
+        pad = [r["comparisons"]["C-pad vs C"]["mm"][t] > GAP_MM for r in rows]
+        both = sum(p and r["comparisons"]["C-nudged vs C"]["mm"][t] > GAP_MM for p, r in zip(pad, rows))
+        print(f"{'':<13} padding > 1 mm at {t} on {sum(pad)} of {len(rows)} sequences, {both} of them nudged > 1 mm too")
+
+
+def preset_rows(pname, physics, names, genomes, seeds, args) -> list[dict]:
+    """Every genome on every sequence under one preset, printed as it goes."""
+    cfg = EnvConfig(physics=physics, reset_noise=0.0)
+    steps, n, K = int(round(args.seconds / cfg.dt)), len(genomes), len(seeds)
+    env = MorphEnv(cfg)
+    bodies = env.bodies(genomes * K)  # batch index k * n + i: genome i, sequence k
+    # sequence k is the same for every genome (masked by its slots), whatever --genomes lists
+    seq = [np.random.default_rng(s).uniform(-1, 1, (steps, env.action_size)) for s in seeds]
+    actions = np.stack([seq[k] for k in range(K) for _ in range(n)], axis=1) * np.asarray(bodies.action_mask)
+    print(f"\n== {pname}: {physics_label(physics)}, timestep {physics.timestep}, frame_skip {cfg.frame_skip}, "
+          f"{steps} control steps ==")
+    batch, own = None, {}
+    if args.padding is None:
+        batch = run_mjx(env, bodies, actions, args.lift)
+        print(f"(MJX compile + run {batch[2]:.0f} s)")
+    if args.mjx_own:
+        own = {i: run_mjx_own(g, cfg, actions[:, i::n], args.lift) for i, g in enumerate(genomes)}
+        print(f"(MJX own models: compile + run {sum(o[2] for o in own.values()):.0f} s)")
+    times = [t for t in CHECK_TIMES if t <= args.seconds + 1e-9]
+    col = 9 if K == 1 else 17
+    hdr = (f"{'genome':<13} {'comparison':<18} " + " ".join(f"{f'{t:g}s mm':>{col}}" for t in times)
+           + f" {'>1mm at':>8} {'max mm':>8}  {'nonfinite':<22} {'lim':>5}")
+    print(f"{hdr}\n{'-' * len(hdr)}")
+    rows = []
+    for i, (gname, g) in enumerate(zip(names, genomes)):
+        mine = []
+        for k in range(K):
+            b = k * n + i
+            side = None if batch is None else (batch[0][:, b], batch[1][:, b])
+            o = (own[i][0][:, k], own[i][1][:, k]) if i in own else None
+            comps, oks, t_lim = compare(g, cfg, actions[:, b], args, side, o)
+            mine.append({"preset": pname, "physics": dataclasses.asdict(physics), "genome": gname, "seed": seeds[k],
+                         "lift": args.lift, "x64": bool(jax.config.jax_enable_x64),
+                         "nonfinite": sorted(r for r, ok in oks.items() if not ok), "first_limit_s": t_lim,
+                         "comparisons": comps})
+        print_genome(gname, mine, times, col)
+        rows += mine
+    return rows
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter,
+                                 epilog=__doc__.split("\n\n", 1)[1])
     ap.add_argument("--physics", nargs="+", default=list(PRESETS), metavar="PRESET",
                     help=f"presets ({', '.join(PRESETS)}) or NAME=k=v,k=v (default: all presets)")
     ap.add_argument("--genomes", nargs="+", default=list(GENOMES), choices=list(GENOMES))
     ap.add_argument("--seconds", type=float, default=max(CHECK_TIMES), help="simulated time (default 2)")
-    ap.add_argument("--seed", type=int, default=0, help="numpy seed of the slot actions (default 0)")
-    ap.add_argument("--sequences", type=int, default=1,
-                    help="action sequences per genome, seeds SEED..SEED+K-1, all in one MJX batch (default 1); "
-                         "with K > 1 each cell is 'median (max)' over them")
-    ap.add_argument("--lift", type=float, default=0.0,
-                    help="start every torso this many metres higher: no floor contact while it falls "
-                         "(1.23 m in 0.5 s), so contacts are out of the comparison")
-    ap.add_argument("--mjx-own", action="store_true",
-                    help="also run each genome's own (unpadded) MJCF in MJX (one compile per genome)")
-    ap.add_argument("--random", type=int, default=0, metavar="N",
-                    help="add N random genomes of 5-6 legs (operators.random_genome, default_rng(--random-seed))")
+    ap.add_argument("--seed", type=int, default=0, help="numpy seed of the first action sequence (default 0)")
+    ap.add_argument("--sequences", type=int, default=1, help="action sequences a genome (default 1)")
+    ap.add_argument("--lift", type=float, default=0.0, help="start every torso this many m higher: no contacts")
+    ap.add_argument("--mjx-own", action="store_true", help="also each genome's own MJCF in MJX")
+    ap.add_argument("--padding", type=float, nargs="?", const=1e-4, metavar="EPS",
+                    help="CPU MuJoCo only: padding's gap beside a hinge nudged EPS rad (default 1e-4)")
+    ap.add_argument("--random", type=int, default=0, metavar="N", help="add N random genomes of 5-6 legs")
     ap.add_argument("--random-seed", type=int, default=0)
     ap.add_argument("--x64", action="store_true", help="run MJX in float64 (jax_enable_x64)")
-    ap.add_argument("--cone", choices=["pyramidal", "elliptic"],
-                    help="override the friction cone of every preset (default: EnvConfig's)")
-    ap.add_argument("--json", metavar="OUT", help="write the results as JSON")
+    ap.add_argument("--json", metavar="OUT", help="write the rows and the run's metadata as JSON")
     args = ap.parse_args(argv)
-    if args.sequences < 1:
-        ap.error("--sequences: must be >= 1")
+    if args.sequences < 1 or args.seconds <= 0:
+        ap.error("--sequences must be >= 1 and --seconds > 0")
+    if args.padding is not None and args.mjx_own:
+        ap.error("--padding runs CPU MuJoCo only: not with --mjx-own")
     try:
-        presets = [parse_preset(p) for p in args.physics]
-        for _, knobs in presets:
-            make_physics(knobs, cone=args.cone)
+        presets = [(name, make_physics(knobs)) for name, knobs in map(parse_preset, args.physics)]
     except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
         ap.error(str(e))
-
     print(device_line())
     print(versions())
     seeds = list(range(args.seed, args.seed + args.sequences))
-    print(f"MJX dtype: {'float64' if jax.config.jax_enable_x64 else 'float32'}; actions: default_rng(seed) for seed in "
-          f"{seeds[0]}..{seeds[-1]}, uniform [-1, 1] (control steps x slots), the same for every genome, masked; "
-          f"start: noise-free init pose"
-          + (f", torso lifted {args.lift:g} m" if args.lift else ""))
-    names = list(args.genomes)
-    genomes = [GENOMES[n]() for n in names]
-    if args.random:
-        for j, g in enumerate(random_many_legs(args.random, args.random_seed)):
-            names.append(f"rand{args.random_seed}-{j}")
-            genomes.append(g)
-    times = [t for t in CHECK_TIMES if t <= args.seconds + 1e-9]
-    n, K = len(genomes), len(seeds)
+    print(f"MJX dtype: {_dtype().__name__}; actions: default_rng(seed), seeds {seeds[0]}..{seeds[-1]}, uniform "
+          f"[-1, 1], the same for every genome, masked; noise-free start" + (f", lifted {args.lift:g} m" if args.lift else ""))
+    names, genomes = list(args.genomes), [GENOMES[n]() for n in args.genomes]
+    for j, g in enumerate(random_many_legs(args.random, args.random_seed)):
+        names.append(f"rand{args.random_seed}-{j}")
+        genomes.append(g)
     results, done = [], {}
-    for pname, knobs in presets:
-        physics = make_physics(knobs, cone=args.cone)
-        cfg = EnvConfig(physics=physics, reset_noise=0.0)
-        steps = int(round(args.seconds / cfg.dt))
-        print()
-        print(f"== {pname}: {physics_label(physics)}, timestep {physics.timestep}, frame_skip {cfg.frame_skip}, "
-              f"{steps} control steps ==")
+    for pname, physics in presets:
         if physics in done:
-            print(f"same physics as {done[physics]}: see above")
+            print(f"\n== {pname}: the same physics as {done[physics]}, see above")
             continue
         done[physics] = pname
-        env = MorphEnv(cfg)
-        bodies = env.bodies(genomes * K)  # batch index k * n + i: genome i, sequence k
-        mask = np.asarray(bodies.action_mask)
-        # Sequence k is the same for every genome (masked by its slots), whatever --genomes lists.
-        seq = [np.random.default_rng(s).uniform(-1, 1, (steps, env.action_size)) for s in seeds]
-        actions = np.stack([seq[k] for k in range(K) for _ in range(n)], axis=1) * mask
-        mjx_pos, mjx_ok, wall = run_mjx(env, bodies, actions, args.lift)
-        print(f"(MJX compile + run {wall:.0f} s)")
-        own = {}
-        if args.mjx_own:
-            for i, g in enumerate(genomes):
-                own[i] = run_mjx_own(g, cfg, actions[:, i::n], args.lift)
-            print(f"(MJX own models: compile + run {sum(o[2] for o in own.values()):.0f} s)")
-        col = 9 if K == 1 else 17
-        hdr = (f"{'genome':<13} {'comparison':<18} " + " ".join(f"{f'{t:g}s mm':>{col}}" for t in times)
-               + f" {'>1mm at':>8} {'max mm':>8}  {'nonfinite':<22} {'lim':>5}")
-        print(hdr)
-        print("-" * len(hdr))
-        for i, (gname, g) in enumerate(zip(names, genomes)):
-            per_seq, bad, lims = [], set(), []
-            for k in range(K):
-                b, a = k * n + i, actions[:, k * n + i]
-                c_pos, c_ok, t_lim = run_cpu(g, cfg, a, {2: args.lift} if args.lift else None)
-                p_pos, p_ok = run_cpu_padded(g, cfg, a, args.lift)
-                oks = [("mjx-pad", bool(np.all(mjx_ok[:, b]))), ("C", c_ok), ("C-pad", p_ok)]
-                rows = {
-                    "mjx-pad vs C": summarize(_gap_mm(mjx_pos[:, b], c_pos), cfg.dt),
-                    "C-pad vs C": summarize(_gap_mm(p_pos, c_pos), cfg.dt),
-                    "mjx-pad vs C-pad": summarize(_gap_mm(mjx_pos[:, b], p_pos), cfg.dt),
-                }
-                if i in own:
-                    o_pos, o_ok = own[i][0][:, k], own[i][1][:, k]
-                    oks.append(("mjx-own", bool(np.all(o_ok))))
-                    rows["mjx-own vs C"] = summarize(_gap_mm(o_pos, c_pos), cfg.dt)
-                    rows["mjx-pad vs mjx-own"] = summarize(_gap_mm(mjx_pos[:, b], o_pos), cfg.dt)
-                bad |= {name for name, ok in oks if not ok}
-                lims.append(t_lim)
-                per_seq.append(rows)
-                results.append({"preset": pname, "physics": dataclasses.asdict(physics), "genome": gname,
-                                "seed": seeds[k], "lift": args.lift, "x64": bool(jax.config.jax_enable_x64),
-                                "nonfinite": sorted(name for name, ok in oks if not ok), "first_limit_s": t_lim,
-                                "comparisons": rows})
-            nonfinite = ",".join(sorted(bad)) if bad else "no"
-            t_lim = min((t for t in lims if t is not None), default=None)
-            for c, comp in enumerate(per_seq[0]):
-                cells = [_cell([r[comp]["mm"].get(f"{t:g}s", float("nan")) for r in per_seq]) for t in times]
-                firsts = [r[comp]["first_over_1mm_s"] for r in per_seq if r[comp]["first_over_1mm_s"] is not None]
-                over = f"{min(firsts):.2f}s" if firsts else "-"
-                lim = ("-" if t_lim is None else f"{t_lim:.2f}") if c == 0 else ""
-                print(f"{gname if c == 0 else '':<13} {comp:<18} " + " ".join(f"{x:>{col}}" for x in cells)
-                      + f" {over:>8} {_fmt_mm(max(r[comp]['max_mm'] for r in per_seq)):>8}  "
-                      + f"{nonfinite if c == 0 else '':<22} {lim:>5}")
-    print()
-    print("mm = torso-position distance" + ("; cells: median (max) over the sequences" if K > 1 else "")
-          + "; '>1mm at' = first time it exceeds 1 mm on any sequence ('-': never within the run);")
-    print("nonfinite lists runs that went non-finite (MuJoCo C: or hit a bad-qacc reset); lim = first time MuJoCo C")
-    print("(per-genome model) has an active joint-limit constraint ('-': never)")
+        results += preset_rows(pname, physics, names, genomes, seeds, args)
+    print("\nmm: torso-position distance" + ("; cells: median (max) over the sequences" if len(seeds) > 1 else "")
+          + "; '>1mm at': first time past 1 mm on any sequence; nonfinite: runs gone non-finite (C: or a bad-qacc"
+          " reset); lim: first time C has an active joint limit ('-': never)")
     if args.json:
-        meta = {"device": jax.devices()[0].device_kind, "versions": versions(), "argv": sys.argv[1:] if argv is None else list(argv)}
+        meta = {"device": jax.devices()[0].device_kind, "versions": versions(),
+                "argv": sys.argv[1:] if argv is None else list(argv)}
         with open(args.json, "w") as f:
             json.dump({"meta": meta, "rows": results}, f, indent=1)
         print(f"wrote {args.json}")
