@@ -225,24 +225,21 @@ BENCHMARKS = {
 # ("-": none yet) and what becomes of it. `python -m benchmarks list` prints it; the table in
 # benchmarks/README.md is its --markdown (tests/test_benchmarks_suite.py holds both).
 COVERAGE = {
-    "physics.py": ("physics", "the benchmark's script"),
-    "template_cost.py": ("-", "stays a script for now: XLA's cost of one step on any backend (later a physics option)"),
-    "stages.py": ("-", "stays a script for now: MJX's step cut into stages (later a physics option)"),
-    "blowups.py": ("-", "stays a script for now: which bodies of the bare-physics table blow up, in CPU MuJoCo"),
-    "solver_cost.py": ("-", "stays a script for now: the Newton solver's FLOPs fit, 25 min on CPU"),
+    "physics.py": ("physics", "the benchmark's script; --stages: MJX's step cut into stages, --cost: XLA's cost of one "
+                              "step on any backend (template_cost.py, stages.py, blowups.py, solver_cost.py retired: "
+                              "results-log/2026-12-25.md)"),
     "train_throughput.py": ("train", "the benchmark's script"),
     "rejax_td3.py": ("train", "the rejax side (train_throughput.py --rejax); also runs alone"),
     "reference_td3.py": ("train, e2e", "the paper's loop side (--reference-steps); made learn's reference curves"),
     "breakdown.py": ("-", "stays a script for now: one training step's time split, against rejax (later a train option)"),
     "learner_flops.py": ("-", "stays a script for now: the learner alone, FLOPs of an update (later a train option)"),
-    "scaling_devices.py": ("-", "stays a script for now: several GPUs, weak scaling"),
+    "scaling_devices.py": ("-", "stays a script: several GPUs, weak scaling (not yet run on more than one)"),
     "parity.py": ("learn", "the benchmark's script: ours, then compare against the anchors; also plot, render"),
     "sb3_td3.py": ("learn", "makes the SB3 anchor curves (CPU, hours a seed); stays a script"),
     "eval_share.py": ("-", "to be retired: what evaluations cost, sequential against in lanes (answered in the log)"),
     "end_to_end.py": ("e2e", "the benchmark's script"),
     "task_runs.py": ("-", "stays a script for now: a smoke run and a report per task, a check more than a measure"),
-    "fidelity.py": ("fidelity", "the benchmark's script"),
-    "padding.py": ("-", "stays a script for now: padding's gap in CPU MuJoCo alone (later a fidelity option)"),
+    "fidelity.py": ("fidelity", "the benchmark's script; --padding: padding's gap in CPU MuJoCo alone (was padding.py)"),
     "healthy_range.py": ("-", "to be retired: a one-off check of walk-ant-v5's healthy range (docs/tasks.md)"),
     "standing_fitness.py": ("-", "to be retired: a one-off check of what standing scores (docs/tasks.md)"),
     "termination.py": ("-", "to be retired: a one-off check of episode lengths under random actions"),

@@ -65,7 +65,7 @@ class Run:
                                   "template, more compute per generation once survivors are kept", choices=BATCH_MODES)
     programs: int = setting(1, "the generation's trained bodies in K groups of similar bodies, each trained in its "
                                "own fitted template and programs, one group after another; more programs compile "
-                               "more but step less padding (XLA FLOPs: benchmarks/template_cost.py --programs). "
+                               "more but step less padding (XLA FLOPs: benchmarks/physics.py --cost --programs). "
                                "K > 1: no pause state (a stopped generation trains again from its start), and "
                                "not with run.survivors continue or run.inherit parent", ge=1)
     pause_state: bool = setting(True, "a generation stopped between its evaluation chunks (--max-wall, Ctrl-C) saves "

@@ -242,7 +242,7 @@ def test_the_benchmarks_rule_names_what_breaks_it(tmp_path):
     for name in os.listdir(BENCHMARKS):
         if name.endswith(".py"):
             shutil.copy(os.path.join(BENCHMARKS, name), tmp_path / name)
-    with open(tmp_path / "padding.py", "a", encoding="utf-8") as f:
+    with open(tmp_path / "fidelity.py", "a", encoding="utf-8") as f:
         f.write("\n\ndef _broken():\n    import sys\n    sys.path.insert(0, '..')\n"
                 "    from physics import ant_bodies  # noqa: F401\n    from common import _hidden  # noqa: F401\n"
                 "    import parity as p\n    return p.snap\n")
@@ -251,8 +251,8 @@ def test_the_benchmarks_rule_names_what_breaks_it(tmp_path):
     with open(tmp_path / "__main__.py", "a", encoding="utf-8") as f:
         f.write("\n\ndef _inline():\n    from benchmarks import physics  # noqa: F401\n")
     problems = "\n".join(benchmark_problems(str(tmp_path)))
-    for want in ("padding.py", "touches sys.path"), ("padding.py", "physics.ant_bodies of the script physics.py"), \
-            ("padding.py", "common._hidden"), ("padding.py", "parity.snap"), ("common.py", "defines _cache"), \
+    for want in ("fidelity.py", "touches sys.path"), ("fidelity.py", "physics.ant_bodies of the script physics.py"), \
+            ("fidelity.py", "common._hidden"), ("fidelity.py", "parity.snap"), ("common.py", "defines _cache"), \
             ("common.py", "imports fidelity.run_mjx"), ("__main__.py", "imports benchmarks.physics"):
         assert any(want[0] in line and want[1] in line for line in problems.splitlines()), (want, problems)
     assert "parity.main" not in problems and "reference_td3" not in problems

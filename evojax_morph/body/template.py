@@ -320,7 +320,7 @@ _DOFS = {"h": 1, "b": 3, "x": 4, "-": 0}
 
 def step_proxy(spec: TemplateSpec) -> float:
     """A step's cost from the template's sizes alone (no MuJoCo): Newton's nv x nv Hessian
-    over the constraint rows plus a per-row term (``benchmarks/template_cost.py``'s ``proxy``),
+    over the constraint rows plus a per-row term (fitted to ``benchmarks/template_cost.py``'s sizes and FLOPs, 2026-12-24),
     with nv the free joint's 6 plus the slots' dofs and the rows 4 per geom (a floor contact's
     pyramid) plus a held joint's limit row per slot of both kinds."""
     pattern = spec.pattern or ("".join(_char(spec.joints) for _ in range(spec.segments)),) * spec.legs
