@@ -113,7 +113,7 @@ INTERNAL = {
     "benchmarks/physics.py": "body.mjx_warp body.padded body.template",
     "benchmarks/reference_td3.py": "body.genome sim.cpu",
     "benchmarks/sb3_td3.py": "body.genome body.mjcf sim.brax_env",
-    "benchmarks/scaling_devices.py": "evolve.config evolve.operators td3.sharding",
+    "benchmarks/scaling_devices.py": "td3.sharding",
     "benchmarks/standing_fitness.py": "config evolve.evolver sim.cpu",
     "benchmarks/task_runs.py": "tasks",
     "benchmarks/termination.py": "errors sim.cpu tasks",
