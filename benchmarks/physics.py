@@ -409,8 +409,8 @@ def parse(argv):
     if args.cohort:
         try:
             args.cohort = first_cohort(args.cohort)
-        except Exception as e:  # the package's ConfigError names the presets
-            ap.error(f"--cohort: {e}")
+        except ValueError as e:  # the package's ConfigError, naming the presets
+            ap.error(f"--cohort: {str(e).removeprefix('--preset: ')}")
     if min(args.programs, default=1) < 1 or min(args.pop + args.envs) < 1:
         ap.error("--pop, --envs and --programs: counts must be >= 1")
     return args
