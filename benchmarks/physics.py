@@ -244,8 +244,11 @@ def stage_row(model, axis, pop, envs, args, frame_skip) -> dict:
         return 1e3 * timed(lambda _: f(model, d), None, args.repeats)[0]
 
     for name, stage in _stages():
+        t0 = time.perf_counter()
         row["stages_ms"][name] = ms(stage)
         d = jax.jit(over_batch(stage, axis, envs))(model, d)
+        # a line a stage: a GPU call that runs out while compiling (stages.py's did) says how far it got
+        print(f"    {name}: {row['stages_ms'][name]:.3f} ms ({time.perf_counter() - t0:.0f} s)", flush=True)
     row["sum_of_stages_ms"] = sum(row["stages_ms"].values())
     row["step_ms"] = ms(mjx.step)
     return row
