@@ -244,6 +244,7 @@ COVERAGE = {
     "standing_fitness.py": ("-", "to be retired: a one-off check of what standing scores (docs/tasks.md)"),
     "termination.py": ("-", "to be retired: a one-off check of episode lengths under random actions"),
     "common.py": ("(all)", "the scripts' shared helpers"),
+    "carry.py": ("-", "makes a GPU call's carry fit: slim wheels, and Warp's parts over two calls (warp_carry.sh)"),
     "results_doc.py": ("-", "writes RESULTS.md's blocks from the parity CSVs and results/ rows, and speed.png: stays"),
     "readme_figures.py": ("-", "writes the README's figures from committed data; `experiment RUN_DIR... --label L...` "
                                "the Results block of the paper's experiment runs: stays"),

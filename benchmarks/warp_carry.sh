@@ -5,16 +5,18 @@
 #  * moves this call's .warp/slim.* (and .warp/SHA256.slim) into $WARP_PARTS (default /tmp/warp-parts,
 #    kept while the machine stays warm): a later call that carries paths under .warp/ replaces that
 #    folder, so parts left there are lost;
-#  * once parts slim.00 .. slim.NN ($WARP_PART_COUNT, default 6) are all there and their concatenation
-#    has SHA256.slim's checksum (where a call carried it), unpacks them once into $PWD/.warpsite;
+#  * once parts slim.00 .. slim.NN are all there (as many as SHA256.slim's "parts N" line says, else
+#    $WARP_PART_COUNT, default 6) and their concatenation has SHA256.slim's checksum (where a call
+#    carried it), unpacks them once into $PWD/.warpsite. benchmarks/carry.py makes the parts;
 #  * with .warpsite/warp in place, adds it to PYTHONPATH (when sourced), and the Warp kernel cache
 #    goes to /tmp/warp-cache (kept while warm), then prints the PYTHONPATH to use.
 # Without parts it only says how many are there. Exit status 1 only for parts that fail the checksum.
 warp_carry() {
-  local parts=${WARP_PARTS:-/tmp/warp-parts} site=${WARP_SITE:-$PWD/.warpsite} count=${WARP_PART_COUNT:-6}
+  local parts=${WARP_PARTS:-/tmp/warp-parts} site=${WARP_SITE:-$PWD/.warpsite} count
   local f i missing="" want got
   mkdir -p "$parts" || return 1
   for f in .warp/slim.* .warp/SHA256.slim; do [ -f "$f" ] && mv -f "$f" "$parts/"; done
+  count=$(awk '$1 == "parts" {print $2}' "$parts/SHA256.slim" 2>/dev/null); count=${count:-${WARP_PART_COUNT:-6}}
   if [ ! -d "$site/warp" ]; then
     for (( i = 0; i < count; i++ )); do
       f=$(printf 'slim.%02d' "$i"); [ -f "$parts/$f" ] || missing="$missing $f"

@@ -80,3 +80,57 @@ def test_parts_that_fail_the_checksum_are_not_unpacked(tmp_path):
     files = {f"slim.{i:02d}": p for i, p in enumerate(parts)}
     rc, out = _call(tree, store, {**files, "SHA256.slim": line.encode()})
     assert rc == 1 and "sha256" in out and not (tree / ".warpsite").exists()
+
+
+def test_two_parts_named_by_the_checksum_file_assemble_in_two_calls(tmp_path):
+    """benchmarks/carry.py's layout: SHA256.slim says "parts 2" and comes with slim.00 in the first
+    call, so the second call's slim.01 completes the set (the default count is 6)."""
+    tree, store = tmp_path / "tree", tmp_path / "store"
+    parts, line = _fake_parts()
+    whole = b"".join(parts)
+    two = [whole[:100], whole[100:]]
+    rc, out = _call(tree, store, {"slim.00": two[0], "SHA256.slim": (line + "parts 2\n").encode()})
+    assert rc == 0 and "1 of 2" in out and "missing: slim.01" in out and not (tree / ".warpsite").exists()
+    rc, out = _call(tree, store, {"slim.01": two[1]})
+    assert rc == 0, out
+    assert (tree / ".warpsite" / "warp" / "__init__.py").read_bytes().startswith(b"VERSION = 'fake'")
+
+
+def _carry():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("carry", SCRIPT.parent / "carry.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_carry_cuts_two_calls_with_equal_slack_and_more_calls_in_turn():
+    cut = _carry().cut
+    data = bytes(range(256)) * 4  # 1024 bytes
+    a, b = cut(data, 700, 600)  # two calls: 700 - len(a) == 600 - len(b)
+    assert a + b == data and 700 - len(a) == 600 - len(b)
+    assert cut(data, 2000, 10) == [data]
+    many = cut(data, 300, 300)
+    assert b"".join(many) == data and [len(p) for p in many] == [300, 300, 300, 124]
+    with pytest.raises(SystemExit):
+        cut(data, 0, 300)
+
+
+def test_carry_slims_a_wheel_and_its_record(tmp_path):
+    """The dropped folders leave the zip and its RECORD; everything else is kept byte for byte."""
+    import zipfile
+
+    path = tmp_path / "mujoco-0-py3-none-any.whl"
+    record = "mujoco/__init__.py,sha256=x,1\nmujoco/experimental/studio/a.so,sha256=y,2\nmujoco-0.dist-info/RECORD,,\n"
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("mujoco/__init__.py", "X = 1\n")
+        z.writestr("mujoco/experimental/studio/a.so", b"\0" * 5000)
+        z.writestr("mujoco-0.dist-info/RECORD", record)
+    carry = _carry()
+    assert carry.slim_wheel(str(path)) > 0
+    with zipfile.ZipFile(path) as z:
+        assert z.namelist() == ["mujoco/__init__.py", "mujoco-0.dist-info/RECORD"]
+        assert z.read("mujoco/__init__.py") == b"X = 1\n"
+        assert "experimental" not in z.read("mujoco-0.dist-info/RECORD").decode()
+    assert carry.slim_wheel(str(path)) == 0  # a slim wheel stays as it is
