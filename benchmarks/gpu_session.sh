@@ -43,7 +43,7 @@ case "$1" in
     # call's baseline (the fitted template's JAX compile takes > 330 s: 'fit' times it on its own).
     python3 -c "import sys; from evojax_morph.body import mjx_warp; sys.exit(not mjx_warp.available())" || { echo "error: mujoco.mjx cannot import warp (benchmarks/warp_carry.sh)"; exit 1; }
     W="^Module \|^Warp \|^   \|deprecat"  # not "warp": the rows are named default/warp
-    timeout ${LIMIT:-270} python3 benchmarks/physics.py --plain-only --impl warp --template fit --pop 256 --envs 32 --steps 20 --json $OUT/physics_warp.json 2>&1 | grep -v "$W" | tee $OUT/warp.txt
+    timeout ${LIMIT:-270} python3 benchmarks/physics.py --plain-only --impl warp --template fit --pop 256 --envs 32 --steps 20 --physics default rk4 --json $OUT/physics_warp.json 2>&1 | grep -v "$W" | tee $OUT/warp.txt
     timeout 100 python3 benchmarks/physics.py --plain-only --only ant --pop 256 --envs 32 --steps 20 --json $OUT/physics_jax_ant.json 2>&1 | grep -v "$W" | tee -a $OUT/warp.txt
     ;;
   chunkms)
@@ -59,10 +59,11 @@ case "$1" in
     # Issue 41's first done-when in one call: ms per training vector step (training and evaluation
     # lanes) of $PRESET's (default paper) generation 0, its 10 bodies + the Ant in their fitted
     # template, against 11 Ants in the Ant's own, both TD3Config.parallel at $ENVS (256) envs a body
-    # under the preset's walk-ant-v4 RK4; chunks of 100 vector steps, 100-step episodes (as chunkms).
+    # under the preset's walk-ant-v4 RK4 ($IMPL: env.physics.impl, e.g. warp); chunks of 100 vector
+    # steps, 100-step episodes (as chunkms). ENVS=384 gives the issue's >= 4,096 envs in all.
     # The Ants go first; the padded compile took 272 s on an H100, so a side's third chunk runs only
     # if it ends within MAXW. Cut short, a warm call again reuses the compiles (/tmp/jaxcache).
-    timeout ${LIMIT:-560} python3 benchmarks/parity.py cohort --preset ${PRESET:-paper} --envs ${ENVS:-256} --episode-length 100 --chunks ${CHUNKS:-3} --max-wall ${MAXW:-500} --json $OUT/cohortms.json 2>&1 | quiet | tee $OUT/cohortms.txt
+    timeout ${LIMIT:-560} python3 benchmarks/parity.py cohort --preset ${PRESET:-paper} --envs ${ENVS:-256} --episode-length 100 --chunks ${CHUNKS:-3} --max-wall ${MAXW:-500} ${IMPL:+--set env.physics.impl=$IMPL} --json $OUT/cohortms.json 2>&1 | quiet | tee $OUT/cohortms.txt
     echo "cohort exit ${PIPESTATUS[0]}" | tee -a $OUT/cohortms.txt
     ;;
   evalshare)
