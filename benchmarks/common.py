@@ -27,6 +27,7 @@ import argparse
 import dataclasses
 import importlib.metadata
 import json
+import sys
 import time
 from dataclasses import dataclass
 
@@ -62,6 +63,13 @@ def versions() -> str:
 
     return (f"jax {jax.__version__}  jaxlib {v('jaxlib')}  mujoco {mujoco.__version__}  "
             f"mujoco-mjx {v('mujoco-mjx')}  numpy {np.__version__}")
+
+
+def run_meta(argv: list[str] | None) -> dict:
+    """A script's --json "meta": where and how it ran (``python -m benchmarks add`` reads it)."""
+    d = jax.devices()[0]
+    return {"device": d.device_kind, "platform": d.platform, "versions": versions(),
+            "argv": sys.argv[1:] if argv is None else list(argv)}
 
 
 def device_line() -> str:

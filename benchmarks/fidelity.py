@@ -50,7 +50,7 @@ from evojax_morph.sim import cpu  # noqa: E402
 from evojax_morph.body import genome as G  # noqa: E402
 from evojax_morph import EnvConfig, MorphEnv  # noqa: E402
 
-from common import (GENOMES, PRESETS, device_line, make_physics, parse_preset, physics_label,  # noqa: E402
+from common import (GENOMES, PRESETS, run_meta, device_line, make_physics, parse_preset, physics_label,  # noqa: E402
                     run_cpu, run_cpu_padded, versions)
 
 CHECK_TIMES = (0.5, 1.0, 2.0)
@@ -269,10 +269,8 @@ def main(argv=None) -> int:
           + "; '>1mm at': first time past 1 mm on any sequence; nonfinite: runs gone non-finite (C: or a bad-qacc"
           " reset); lim: first time C has an active joint limit ('-': never)")
     if args.json:
-        meta = {"device": jax.devices()[0].device_kind, "versions": versions(),
-                "argv": sys.argv[1:] if argv is None else list(argv)}
         with open(args.json, "w") as f:
-            json.dump({"meta": meta, "rows": results}, f, indent=1)
+            json.dump({"meta": run_meta(argv), "rows": results}, f, indent=1)
         print(f"wrote {args.json}")
     return 0
 

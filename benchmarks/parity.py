@@ -293,8 +293,11 @@ def run_cohort(preset: str, recipe: str, knobs: dict, chunks: int, max_wall: flo
     table, ratio = cohort_table(rows)
     print(table, flush=True)
     if json_path:
+        from common import run_meta
+
         with open(json_path, "w", encoding="utf-8") as f:
-            json.dump({"preset": preset, "recipe": recipe, "knobs": knobs, "rows": rows, "ratio": ratio}, f, indent=1)
+            json.dump({"meta": run_meta(None), "preset": preset, "recipe": recipe, "knobs": knobs, "rows": rows,
+                       "ratio": ratio}, f, indent=1)
         print(f"wrote {json_path}")
     return 0 if np.isfinite(ratio) else 3
 

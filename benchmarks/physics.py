@@ -53,7 +53,7 @@ from evojax_morph.body import mjx_warp, padded
 from evojax_morph.body import template as T
 from evojax_morph import EnvConfig, MorphEnv
 
-from common import (PRESETS, compiled_cost, device_line, first_cohort, make_physics, mixed_genomes, parse_preset,
+from common import (PRESETS, run_meta, compiled_cost, device_line, first_cohort, make_physics, mixed_genomes, parse_preset,
                     physics_label, versions)
 
 
@@ -465,10 +465,8 @@ def main(argv=None) -> int:
     if out["cost_rows"]:
         print_cost(out["cost_rows"])
     if args.json:
-        meta = {"device": jax.devices()[0].device_kind, "platform": jax.devices()[0].platform, "versions": versions(),
-                "argv": sys.argv[1:] if argv is None else list(argv)}
         with open(args.json, "w") as f:
-            json.dump({"meta": meta, **out}, f, indent=1)
+            json.dump({"meta": run_meta(argv), **out}, f, indent=1)
         print(f"wrote {args.json}")
     return 0
 
