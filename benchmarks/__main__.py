@@ -189,7 +189,7 @@ BENCHMARKS = {
          "large": ["physics.py --plain-ant --pop 256 --envs 4 32 --steps 20 --json {run}/physics.json"]},
         physics_figures),
     "train": Benchmark(
-        "training agent-steps/s against P, against rejax and the paper's loop (train_throughput.py, rejax_td3.py)",
+        "training agent-steps/s against P, against rejax and the paper's loop (train_throughput.py, peers.py)",
         {"tiny": ["train_throughput.py --pop 2 --envs 1 --steps 5 --reference-steps 0 --json {run}/train.json"],
          "paper": ["train_throughput.py --pop 1 10 64 256 --envs 1 --steps 200 --buffer 50000 --reference-steps 1000 "
                    "--rejax --rejax-steps 2000 --json {run}/train.json --plot {run}/scaling.png"],
@@ -230,22 +230,16 @@ COVERAGE = {
     "stages.py": ("-", "stays a script for now: MJX's step cut into stages (later a physics option)"),
     "blowups.py": ("-", "stays a script for now: which bodies of the bare-physics table blow up, in CPU MuJoCo"),
     "solver_cost.py": ("-", "stays a script for now: the Newton solver's FLOPs fit, 25 min on CPU"),
-    "train_throughput.py": ("train", "the benchmark's script"),
-    "rejax_td3.py": ("train", "the rejax side (train_throughput.py --rejax); also runs alone"),
-    "reference_td3.py": ("train, e2e", "the paper's loop side (--reference-steps); made learn's reference curves"),
-    "breakdown.py": ("-", "stays a script for now: one training step's time split, against rejax (later a train option)"),
-    "learner_flops.py": ("-", "stays a script for now: the learner alone, FLOPs of an update (later a train option)"),
+    "train_throughput.py": ("train", "the benchmark's script; --breakdown: the env and the learner alone, --flops: "
+                                     "an update's XLA cost and the TFLOP/s achieved"),
+    "peers.py": ("train, e2e, learn", "the peers' sides: rejax (train --rejax), the paper's loop (--reference-steps), "
+                                      "and the reference and SB3 anchor curves of learn (CPU, hours a seed)"),
     "scaling_devices.py": ("-", "stays a script for now: several GPUs, weak scaling"),
     "parity.py": ("learn", "the benchmark's script: ours, then compare against the anchors; also plot, render"),
-    "sb3_td3.py": ("learn", "makes the SB3 anchor curves (CPU, hours a seed); stays a script"),
-    "eval_share.py": ("-", "to be retired: what evaluations cost, sequential against in lanes (answered in the log)"),
+    "eval_share.py": ("-", "stays until its GPU run (issue 41): what evaluations cost, sequential against in lanes"),
     "end_to_end.py": ("e2e", "the benchmark's script"),
-    "task_runs.py": ("-", "stays a script for now: a smoke run and a report per task, a check more than a measure"),
     "fidelity.py": ("fidelity", "the benchmark's script"),
     "padding.py": ("-", "stays a script for now: padding's gap in CPU MuJoCo alone (later a fidelity option)"),
-    "healthy_range.py": ("-", "to be retired: a one-off check of walk-ant-v5's healthy range (docs/tasks.md)"),
-    "standing_fitness.py": ("-", "to be retired: a one-off check of what standing scores (docs/tasks.md)"),
-    "termination.py": ("-", "to be retired: a one-off check of episode lengths under random actions"),
     "common.py": ("(all)", "the scripts' shared helpers"),
     "results_doc.py": ("-", "writes RESULTS.md's blocks from the parity CSVs and results/ rows, and speed.png: stays"),
     "readme_figures.py": ("-", "writes the README's figures from committed data; `experiment RUN_DIR... --label L...` "

@@ -1,78 +1,175 @@
-"""Training throughput: agent-steps/s of population TD3 on the MJX walking env, updates included.
+"""Training throughput: agent-steps/s of population TD3 on the MJX walking env, against the peers.
 
-    python benchmarks/train_throughput.py                      # CPU, tiny sizes
-    python benchmarks/train_throughput.py --pop 1 10 64 256 --envs 1 16 --steps 200 --fast
-    python benchmarks/train_throughput.py --bodies ant --pop 1 8 --rejax     # the Ant in its own template vs rejax
+    python benchmarks/train_throughput.py --pop 1 2 --steps 5 --reference-steps 0     # CPU, tiny
+    python benchmarks/train_throughput.py --pop 1 10 64 256 --steps 200 --rejax --json train.json --plot scaling.png
+    python benchmarks/train_throughput.py --bodies ant --pop 1 8 --breakdown --flops  # where a step's time goes
 
-For every P bodies x E envs per body (faithful recipe: one update of batch 256 per env
-step, 256-256 nets) it times a jitted, vmapped ``train_chunk`` of ``--steps`` vector steps
-after a compile run, and prints agent-steps/s (= P * E * steps / wall), the time of one
-sequential step (env step of the whole population + its updates) and the ratio against
-``benchmarks/reference_td3.py`` (one body, CPU MuJoCo + PyTorch TD3) measured in the same
-run. Compile time is reported separately. ``--fast`` adds the FastTD3-style recipe rows.
-``--bodies ant`` times the Ant P times in its own fitted template (4 x 2 hinges, nv 14: the
-Ant's own model, the physics Brax's Ant and rejax step too); ``--bodies mixed`` (default) the
-seed's initial bodies in the 6 x 4 capacity template; ``--template`` overrides either.
+For every P bodies x E envs (faithful recipe: one update of batch 256 per env step, 256-256 nets;
+``--fast`` adds the fast recipe's rows at its own envs) it times a jitted, vmapped ``train_chunk`` of
+``--steps`` vector steps after a compile call (``common.measure_train``): agent-steps/s = P E steps /
+wall, the time of one sequential step (the population's env step and its updates), compile s, device
+memory per body. The sides, each a row at the same P and E, in one table and one ``--json``:
 
-``--rejax`` also times the peer ``benchmarks/rejax_td3.py`` (rejax TD3 on Brax's Ant, MJX,
-same learner settings; needs ``pip install -e .[peer]``) for every P at the first E, and
-adds its rows and an "x rejax" column: ours / rejax agent-steps/s at the same P and E.
-``--rejax-steps`` sets the env steps per agent of each timed rejax call (default: the same
-as one of our chunks, ``--steps`` x E).
+* ``--reference-steps N``: the paper's loop (peers.py: one body, CPU MuJoCo, PyTorch TD3), its
+  steps/s over N steps; the "x reference" column is ours over it;
+* ``--rejax``: rejax's TD3 on Brax's Ant (peers.py, ``pip install -e .[peer]``) at the first E,
+  ``--rejax-steps`` env steps an agent a timed call (default ``--steps`` x E); "x rejax" is ours over it;
+* ``--breakdown``: the parts of our step, each alone: ``env`` (the env step of the same bodies under
+  ``lax.scan``, zero actions: physics, observation, reward) and ``learner`` (``train_chunk`` on
+  ``common.LinearEnv`` at the env's observation and action sizes: sampling, updates, Adam, Polyak);
+  with ``--rejax`` also ``brax-env``, Brax's Ant stepped alone. The parts need not add up (separate
+  programs), but they say which one to work on;
+* ``--flops``: XLA's cost of one update of one agent (``common.update_cost``, any backend, so a change
+  shows on CPU) and a "TFLOP/s" column, agent-updates/s x that cost: what the learner achieves.
 
-Memory: "MiB/body" is device memory per body of one configuration. On a GPU
-(``memory_stats``) it is the process's ``peak_bytes_in_use`` after the configuration minus
-``bytes_in_use`` before it, if the peak rose during it (a peak cannot be reset, so an
-earlier, larger configuration would hide it). Otherwise, and on CPU (no ``memory_stats``),
-it is the compiled chunk's ``memory_analysis()``: arguments + outputs + temporaries -
-aliased (donated) bytes; without donation (CPU) the state is counted in and out, so about
-twice the replay. The JSON's ``mem_source`` says which ("peak" or "compiled"). "replay
-MiB/b" is ``--buffer`` x ``td3.replay.bytes_per_transition``, the figure ``check_memory``
-uses. The JSON also keeps the compiled figure as ``mib_body_compiled``.
-
-``--json PATH`` writes the rows; ``--plot PATH.png`` plots agent-steps/s and the per-body
-cost (ms per sequential step / P) against P, one line per recipe and E (log axes);
-``--from-json PATH`` re-plots the rows of an earlier ``--json`` without measuring (e.g. a
-GPU run's rows, plotted where matplotlib is installed). If a configuration fails (out of
-device memory at the largest P, say), the rows measured before it are still printed, saved
-and plotted, and the error is raised after.
+``--bodies ant`` times the Ant in its own fitted template (nv 14: the model Brax's Ant and rejax
+step), ``mixed`` (default) the seed's initial bodies in the 6 x 4 template; ``--template`` overrides.
+MiB/body is the GPU's peak memory over the configuration, or else the compiled chunk's
+``memory_analysis()`` (the JSON's ``mem_source``; without donation, on CPU, about twice the replay);
+replay MiB/b is ``--buffer`` x ``bytes_per_transition``. ``--plot`` draws agent-steps/s and ms per
+sequential step / P against P; ``--from-json`` re-plots an earlier ``--json``. A configuration that
+fails (out of memory at the largest P) keeps the rows before it, printed and saved, then raises.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import sys
+import time
 
 import jax
+import jax.numpy as jnp
 
 from evojax_morph import TD3Config
 
-from common import measure_train, parse_preset, physics_label, train_env
+from common import (LinearEnv, linear_bodies, measure_train, parse_preset, physics_label, population, time_chunks,
+                    train_env, update_cost)
+
+COLUMNS = (  # header, key, width, format; a row without the key prints "-"
+    ("side", "recipe", 9, ""), ("P", "pop", 5, "d"), ("E", "envs", 4, "d"), ("batch", "batch", 6, "d"),
+    ("upd/vs", "updates/vstep", 6, "d"), ("compile s", "compile_s", 10, ".1f"), ("seq step ms", "seq_step_ms", 12, ".2f"),
+    ("agent-steps/s", "agent_steps_s", 14, ".0f"), ("agent-upd/s", "agent_updates_s", 12, ".0f"),
+    ("x reference", "x_reference", 12, ".1f"), ("x rejax", "x_rejax", 8, ".2f"), ("MiB/body", "mib_body", 9, ".1f"),
+    ("replay MiB/b", "replay_mib_body", 12, ".1f"), ("TFLOP/s", "tflops", 8, ".3f"))
+
+
+def time_scan(step, state, steps: int) -> tuple[float, float]:
+    """(compile s, ms a step) of ``lax.scan(step)`` over ``steps`` steps: the faster of two calls after one."""
+    run = jax.jit(lambda s: jax.lax.scan(lambda c, _: (step(c), None), s, None, length=steps)[0])
+    t = time.perf_counter()
+    # committed as jit's outputs are, or the first timed call would be another cache entry (a compile)
+    state = jax.block_until_ready(run(jax.device_put(state, jax.devices()[0])))
+    compile_s, walls = time.perf_counter() - t, []
+    for _ in range(2):
+        t = time.perf_counter()
+        state = jax.block_until_ready(run(state))
+        walls.append(time.perf_counter() - t)
+    return compile_s, 1e3 * min(walls) / steps
+
+
+def part(name: str, pop: int, envs: int, compile_s: float, ms: float) -> dict:
+    return {"recipe": name, "pop": pop, "envs": envs, "compile_s": compile_s, "seq_step_ms": ms,
+            "agent_steps_s": pop * envs * 1e3 / ms}
+
+
+def breakdown(env, cfg: TD3Config, pop: int, kind: str, steps: int, brax: bool) -> list[dict]:
+    """The parts of our step alone, in rows of the table: the env, the learner, Brax's Ant's env."""
+    E, bodies = cfg.num_envs, env.bodies(population(pop, kind))
+    state = env.vmap_reset(bodies, jax.random.split(jax.random.key(0), pop * E).reshape(pop, E))
+    zeros = jnp.zeros((pop, E, env.action_size))
+    rows = [part("env", pop, E, *time_scan(lambda s: env.vmap_step(bodies, s, zeros), state, steps))]
+    lin = LinearEnv(observation_size=env.observation_size, action_size=env.action_size)
+    _, _, _, compile_s, walls = time_chunks(lin, cfg, linear_bodies(pop, env.action_size), steps, 2)
+    rows.append({**part("learner", pop, E, compile_s, 1e3 * min(walls) / steps), "batch": cfg.batch_size,
+                 "updates/vstep": cfg.updates_per_vector_step,
+                 "agent_updates_s": pop * cfg.updates_per_vector_step * steps / min(walls)})
+    if brax:
+        from brax import envs
+
+        ant = envs.get_environment("ant", backend="mjx")
+        s = jax.vmap(ant.reset)(jax.random.split(jax.random.PRNGKey(0), pop))
+        zeros = jnp.zeros((pop, ant.action_size))
+        rows.append(part("brax-env", pop, 1, *time_scan(lambda s: jax.vmap(ant.step)(s, zeros), s, steps)))
+    return rows
+
+
+def measure(a, env, peers) -> tuple[list[dict], Exception | None, dict]:
+    """Every row, side by side as they are measured, so a run cut short keeps whole sets."""
+    rows, costs = [], {}
+
+    def add(row):
+        rows.append(row)
+        print(row, flush=True)
+
+    def ours(recipe, cfg, P):
+        add({"recipe": recipe, **measure_train(env, cfg, P, a.steps, a.bodies)})
+        for r in breakdown(env, cfg, P, a.bodies, a.steps, a.rejax) if a.breakdown else []:
+            add(r)
+
+    recipes = [("faithful", TD3Config(warmup_steps=0, num_envs=E, buffer_size=a.buffer)) for E in a.envs]
+    recipes += [("fast", TD3Config.fast(warmup_steps=0, buffer_size=a.buffer))] if a.fast else []
+    try:
+        for recipe, cfg in recipes:
+            if a.flops:  # per recipe: the cost of an update does not depend on P or E
+                costs[recipe] = update_cost(cfg, env.observation_size, env.action_size)
+                print(f"{recipe}: one update of one agent (XLA's cost analysis): {costs[recipe]['flops'] / 1e6:.1f} "
+                      f"MFLOP, {costs[recipe]['bytes'] / 1e6:.1f} MB, {costs[recipe]['hlo_instructions']} HLO "
+                      "instructions", flush=True)
+            for P in a.pop:
+                ours(recipe, cfg, P)
+                if a.rejax and recipe == "faithful" and cfg.num_envs == a.envs[0]:
+                    add({"recipe": "rejax", **peers.rejax_measure(P, a.rejax_steps or a.steps * cfg.num_envs,
+                                                                  cfg.num_envs, a.buffer)})
+        failed = None
+    except Exception as e:  # noqa: BLE001 - e.g. out of memory at the largest P: keep the rows measured
+        failed = e
+        print(f"stopped: {type(e).__name__}: {' '.join(str(e).split())[:400]}", flush=True)
+    for r in rows:
+        cost = costs.get("fast" if r["recipe"] == "fast" else "faithful")
+        if cost and "agent_updates_s" in r and r["recipe"] in ("faithful", "fast", "learner"):
+            r["tflops"] = r["agent_updates_s"] * cost["flops"] / 1e12
+    return rows, failed, costs
+
+
+def ratios(rows: list[dict], ref: float | None) -> None:
+    """Ours over the reference loop (every recipe) and over rejax (the faithful rows at rejax's P and E)."""
+    peer = {(r["pop"], r["envs"]): r for r in rows if r["recipe"] == "rejax"}
+    for r in rows:
+        if r["recipe"] in ("faithful", "fast") and ref:
+            r["x_reference"] = r["agent_steps_s"] / ref
+        if r["recipe"] == "faithful" and (r["pop"], r["envs"]) in peer:
+            r["x_rejax"] = r["agent_steps_s"] / peer[r["pop"], r["envs"]]["agent_steps_s"]
+
+
+def table(rows: list[dict]) -> None:
+    cols = [c for c in COLUMNS if any(c[1] in r for r in rows)]
+    print("\n" + " ".join(f"{h:<{w}}" if not f else f"{h:>{w}}" for h, _, w, f in cols))
+    for r in rows:
+        print(" ".join(f"{r[k]:{w}{f}}" if k in r and f else f"{r.get(k, '-'):{'<' if not f else '>'}{w}}"
+                       for _, k, w, f in cols))
 
 
 def plot(rows: list[dict], path: str, ref: float | None, title: str) -> None:
-    """agent-steps/s and ms per sequential step / P against P, one line per (recipe, E)."""
+    """agent-steps/s and ms per sequential step / P against P, one line per (side, E), log axes."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import matplotlib.ticker
 
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
-    for recipe, envs in sorted({(r["recipe"], r["envs"]) for r in rows}):
-        rs = sorted((r for r in rows if (r["recipe"], r["envs"]) == (recipe, envs)), key=lambda r: r["pop"])
-        pops = [r["pop"] for r in rs]
-        left.plot(pops, [r["agent_steps_s"] for r in rs], "o-", label=f"{recipe} E={envs}")
-        right.plot(pops, [r["seq_step_ms"] / r["pop"] for r in rs], "o-", label=f"{recipe} E={envs}")
-    if ref:  # one body of the reference pipeline: ref steps/s, 1000 / ref ms per step
-        left.axhline(ref, color="gray", ls="--", label="reference (1 body)")
-        right.axhline(1e3 / ref, color="gray", ls="--", label="reference (1 body)")
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for side, E in sorted({(r["recipe"], r["envs"]) for r in rows}):
+        rs = sorted((r for r in rows if (r["recipe"], r["envs"]) == (side, E)), key=lambda r: r["pop"])
+        axes[0].plot([r["pop"] for r in rs], [r["agent_steps_s"] for r in rs], "o-", label=f"{side} E={E}")
+        axes[1].plot([r["pop"] for r in rs], [r["seq_step_ms"] / r["pop"] for r in rs], "o-", label=f"{side} E={E}")
     pops = sorted({r["pop"] for r in rows})
-    for ax, ylabel in ((left, "agent-steps/s"), (right, "ms per sequential step / P")):
+    for ax, ylabel, y in ((axes[0], "agent-steps/s", ref), (axes[1], "ms per sequential step / P", ref and 1e3 / ref)):
+        if y:
+            ax.axhline(y, color="gray", ls="--", label="reference (1 body)")
         ax.set(xscale="log", yscale="log", xlabel="P (bodies)", ylabel=ylabel)
-        ax.set_xticks(pops, [str(p) for p in pops])  # the measured P, not powers of ten
-        ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+        ax.set_xticks(pops, [str(p) for p in pops], minor=False)  # the measured P, not powers of ten
+        ax.minorticks_off()
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle(title, fontsize=10)
@@ -81,124 +178,75 @@ def plot(rows: list[dict], path: str, ref: float | None, title: str) -> None:
     plt.close(fig)
 
 
-def main() -> None:
+def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--pop", type=int, nargs="+", default=[1, 4])
     p.add_argument("--envs", type=int, nargs="+", default=[1])
     p.add_argument("--steps", type=int, default=20, help="vector steps per timed chunk")
-    p.add_argument("--bodies", choices=("mixed", "ant"), default="mixed",
-                   help="a mixed population (the seed's initial bodies) or the Ant P times")
-    p.add_argument("--physics", default="default", metavar="PRESET",
-                   help="a preset of common.PRESETS (default, newton1, ...) or NAME=k=v,k=v: mjcf.Physics overrides")
-    p.add_argument("--template", choices=("fit", "full"), default=None,
-                   help="the template fitted to the bodies or the 6x4 capacity one (default: fit for the Ant, "
-                        "full for mixed bodies)")
-    p.add_argument("--buffer", type=int, default=100_000, help="replay size per body (memory only)")
+    p.add_argument("--bodies", choices=("mixed", "ant"), default="mixed", help="the seed's initial bodies or the Ant")
+    p.add_argument("--physics", default="default", metavar="PRESET", help="common.PRESETS' name or NAME=k=v,k=v")
+    p.add_argument("--template", choices=("fit", "full"), help="default: fit for the Ant, full for mixed bodies")
+    p.add_argument("--buffer", type=int, default=100_000, help="replay size per body")
     p.add_argument("--fast", action="store_true", help="also the fast recipe (TD3Config.fast)")
-    p.add_argument("--reference-steps", type=int, default=500, help="0 skips the reference loop")
+    p.add_argument("--reference-steps", type=int, default=500, help="0 skips the paper's loop")
     p.add_argument("--reference-device", default="cuda" if jax.default_backend() == "gpu" else "cpu")
-    p.add_argument("--rejax", action="store_true", help="also time the rejax peer (rejax_td3.py) at the first E")
-    p.add_argument("--rejax-steps", type=int, default=None,
-                   help="env steps per agent of a timed rejax call (default: --steps x E)")
-    p.add_argument("--json", metavar="PATH", help="write the rows (and run metadata) as JSON")
+    p.add_argument("--rejax", action="store_true", help="also the rejax peer, at the first E")
+    p.add_argument("--rejax-steps", type=int, help="env steps per agent of a timed rejax call (default --steps x E)")
+    p.add_argument("--breakdown", action="store_true", help="also the env and the learner alone")
+    p.add_argument("--flops", action="store_true", help="XLA's cost of an update, and the TFLOP/s achieved")
+    p.add_argument("--json", metavar="PATH", help="write the rows and the run's metadata")
     p.add_argument("--plot", metavar="PATH.png", help="plot throughput and per-body cost against P")
     p.add_argument("--from-json", metavar="PATH", help="only plot (--plot) the rows of an earlier --json")
-    args = p.parse_args()
-    if args.from_json:
-        with open(args.from_json) as f:
-            saved = json.load(f)
-        plot(saved["rows"], args.plot or "scaling.png", saved["meta"]["reference_steps_s"], saved["meta"]["title"])
-        return
+    return p
 
+
+def main(argv=None) -> int:
+    a = parser().parse_args(argv)
+    if a.from_json:
+        with open(a.from_json) as f:
+            saved = json.load(f)
+        plot(saved["rows"], a.plot or "scaling.png", saved["meta"]["reference_steps_s"], saved["meta"]["title"])
+        return 0
     import mujoco
 
-    if args.rejax:
-        import rejax_td3  # imported up front so a missing optional extra fails before any compile
+    import peers  # the peers' sides; their own packages are imported where they run
 
-    print(f"device: {jax.devices()[0].device_kind} | jax {jax.__version__} | mujoco {mujoco.__version__}")
-    env = train_env(args.bodies, args.template, args.pop, parse_preset(args.physics)[1])
-    print(f"bodies: {args.bodies}, template {env.spec} (nv {env.layout.nv}, observation {env.observation_size}, "
+    for flag, package, extra in (("reference_steps", "torch", "bench"), ("rejax", "rejax", "peer")):
+        if getattr(a, flag) and importlib.util.find_spec(package) is None:  # skipped before anything compiles
+            print(f"skipped: --{flag.replace('_', '-')} needs {package} (pip install -e .[{extra}])")
+            setattr(a, flag, 0)
+
+    device = jax.devices()[0].device_kind
+    print(f"device: {device} | jax {jax.__version__} | mujoco {mujoco.__version__}")
+    env = train_env(a.bodies, a.template, a.pop, parse_preset(a.physics)[1])
+    title = (f"{device}, jax {jax.__version__}: {a.bodies} bodies in {env.spec}, {physics_label(env.cfg.physics)}, "
+             f"{a.steps} vector steps per chunk, replay {a.buffer:,}")
+    print(f"bodies: {a.bodies}, template {env.spec} (nv {env.layout.nv}, observation {env.observation_size}, "
           f"action {env.action_size}), physics {physics_label(env.cfg.physics)}")
-    rows = []
-    peer = {}  # P -> rejax row, at E = args.envs[0]
-    failed = None
-    try:
-        for E in args.envs:
-            cfg = TD3Config(warmup_steps=0, num_envs=E, buffer_size=args.buffer)
-            for P in args.pop:
-                rows.append(("faithful", measure_train(env, cfg, P, args.steps, args.bodies)))
-                print(rows[-1], flush=True)
-                if args.rejax and E == args.envs[0]:
-                    # right after ours, so a run cut short by a timeout still has whole pairs
-                    peer[P] = rejax_td3.measure(P, args.rejax_steps or args.steps * E, E, args.buffer)
-                    rows.append(("rejax", {**peer[P], "pop": P}))
-                    print(rows[-1], flush=True)
-        if args.fast:
-            cfg = TD3Config.fast(warmup_steps=0, buffer_size=args.buffer)
-            for P in args.pop:
-                rows.append(("fast", measure_train(env, cfg, P, args.steps, args.bodies)))
-                print(rows[-1], flush=True)
-    except Exception as e:  # noqa: BLE001 - e.g. out of memory at the largest P: keep the rows measured
-        failed = e
-        print(f"stopped: {type(e).__name__}: {' '.join(str(e).split())[:400]}", flush=True)
-
-    ref = None
-    if args.reference_steps:
-        import reference_td3
-
-        ref = reference_td3.measure_steps_per_s(args.reference_steps, args.reference_device)
-
-    print()
-    print(f"{'recipe':9} {'P':>5} {'E':>4} {'batch':>6} {'upd/vs':>6} {'compile s':>10} {'seq step ms':>12} "
-          f"{'agent-steps/s':>14} {'agent-upd/s':>12} {'x reference':>12} {'x rejax':>8} {'MiB/body':>9} "
-          f"{'replay MiB/b':>12}")
-    for recipe, r in rows:
-        ratio = f"{r['agent_steps_s'] / ref:12.1f}" if ref else f"{'-':>12}"
-        print(f"{recipe:9} {r['pop']:5d} {r['envs']:4d} {r['batch']:6d} {r['updates/vstep']:6d} {r['compile_s']:10.1f} "
-              f"{r['seq_step_ms']:12.2f} {r['agent_steps_s']:14.0f} {r['agent_updates_s']:12.0f} {ratio} "
-              f"{_rejax_ratio(recipe, r, peer)} {_cell(r, 'mib_body', 9)} {_cell(r, 'replay_mib_body', 12)}")
+    rows, failed, costs = measure(a, env, peers)
+    ref = peers.reference_steps_per_s(a.reference_steps, a.reference_device) if a.reference_steps else None
+    ratios(rows, ref)
+    table(rows)
     if ref:
-        print(f"reference loop (reference_td3.py, torch on {args.reference_device}): {ref:.1f} steps/s")
-    if peer:
-        steps = next(iter(peer.values()))["steps_per_call"]
-        print(f"rejax: rejax_td3.py, Brax Ant on MJX, {steps} env steps per agent per timed call; "
-              f"x rejax = ours / rejax agent-steps/s at the same P and E")
-    sources = sorted({r["mem_source"] for _, r in rows if "mem_source" in r})
-    print(f"MiB/body: device memory per body ({' / '.join(sources)}: see the module docstring); "
-          f"replay MiB/b: --buffer {args.buffer:,} x bytes_per_transition (td3/replay.py)")
-
-    title = (f"{jax.devices()[0].device_kind}, jax {jax.__version__}: {args.bodies} bodies in {env.spec}, "
-             f"{physics_label(env.cfg.physics)}, "
-             f"{args.steps} vector steps per chunk, "
-             f"replay {args.buffer:,}")
-    if args.json:
-        meta = {"device": jax.devices()[0].device_kind, "jax": jax.__version__, "mujoco": mujoco.__version__,
-                "argv": sys.argv[1:], "reference_steps_s": ref, "reference_device": args.reference_device,
-                "title": title}
-        with open(args.json, "w") as f:
-            json.dump({"meta": meta, "rows": [{"recipe": recipe, **r} for recipe, r in rows]}, f, indent=1)
-        print(f"wrote {args.json}")
-    if args.plot:
+        print(f"reference: the paper's loop (peers.py, torch on {a.reference_device}): {ref:.1f} steps/s")
+    print("MiB/body: device memory per body (peak, else compiled: the docstring); replay MiB/b: --buffer x "
+          "bytes_per_transition")
+    if a.json:
+        meta = {"device": device, "jax": jax.__version__, "mujoco": mujoco.__version__, "argv": sys.argv[1:],
+                "reference_steps_s": ref, "reference_device": a.reference_device, "title": title, "update_cost": costs}
+        with open(a.json, "w") as f:
+            json.dump({"meta": meta, "rows": rows}, f, indent=1)
+        print(f"wrote {a.json}")
+    if a.plot:
         try:
-            plot([{"recipe": recipe, **r} for recipe, r in rows], args.plot, ref, title)
-            print(f"wrote {args.plot}")
+            plot(rows, a.plot, ref, title)
+            print(f"wrote {a.plot}")
         except ImportError as e:  # a bare GPU image: the JSON has the rows, re-plot with --from-json
             print(f"plot skipped: {e}")
     if failed is not None:
         raise failed
-
-
-def _cell(r: dict, key: str, width: int) -> str:
-    return f"{r[key]:{width}.1f}" if key in r else f"{'-':>{width}}"
-
-
-def _rejax_ratio(recipe: str, r: dict, peer: dict) -> str:
-    """Our agent-steps/s over rejax's at the same P and E (faithful rows only), as a cell."""
-    other = peer.get(r["pop"])
-    if recipe != "faithful" or other is None or other["envs"] != r["envs"]:
-        return f"{'-':>8}"
-    return f"{r['agent_steps_s'] / other['agent_steps_s']:8.2f}"
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

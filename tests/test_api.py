@@ -105,22 +105,16 @@ INTERNAL = {
     "benchmarks/blowups.py": "body.padded body.template sim.cpu tasks.base",
     "benchmarks/common.py": "body.genome body.template evolve.config evolve.operators fields sim.cpu sim.env "
                             "tasks td3.learner td3.networks td3.replay td3.state",
-    "benchmarks/end_to_end.py": "cli.train config errors fields loop.evolution loop.progress store.metrics store.rundir",
-    "benchmarks/eval_share.py": "td3.learner",
+    "benchmarks/end_to_end.py": "cli.train loop.progress",
     "benchmarks/fidelity.py": "body.genome evolve.config evolve.operators sim.cpu",
-    "benchmarks/healthy_range.py": "evolve.evolver sim.cpu tasks.walk",
     "benchmarks/padding.py": "sim.cpu",
     "benchmarks/parity.py": "cli.command cli.xla_cache errors store.generation store.paused store.run_config store.rundir "
                             "view.gl view.render",
     "benchmarks/physics.py": "body.mjx_warp body.padded body.template",
-    "benchmarks/reference_td3.py": "body.genome sim.cpu",
-    "benchmarks/sb3_td3.py": "body.genome body.mjcf sim.brax_env",
+    "benchmarks/peers.py": "body.mjcf sim.brax_env sim.cpu",
     "benchmarks/scaling_devices.py": "evolve.config evolve.operators td3.sharding",
     "benchmarks/stages.py": "body.template sim.env tasks",
-    "benchmarks/standing_fitness.py": "config evolve.evolver sim.cpu",
-    "benchmarks/task_runs.py": "tasks",
     "benchmarks/template_cost.py": "body._mjx body.genome body.padded body.template config evolve.evolver",
-    "benchmarks/termination.py": "errors sim.cpu tasks",
     "notebooks/explore_batched_run.ipynb": "view.draw view.gl view.query view.render",
 }
 

@@ -146,8 +146,8 @@ ENTRY = "__main__"  # python -m benchmarks: runs scripts by path, in their own p
 # The few names of a script that another script may use: each is a whole program that the
 # other runs in its own process, not a helper (a helper goes into common.py).
 ENTRY_POINTS = {
-    "reference_td3": {"measure_steps_per_s"},  # the paper's loop, timed by end_to_end.py and train_throughput.py
-    "rejax_td3": {"measure"},  # the rejax peer, timed by train_throughput.py and breakdown.py
+    # the paper's loop, timed by end_to_end.py and train_throughput.py; rejax, by train_throughput.py
+    "peers": {"reference_steps_per_s", "rejax_measure"},
     "parity": {"main"},  # results_doc.py runs `parity.py compare ...` and keeps its output
 }
 
@@ -255,7 +255,7 @@ def test_the_benchmarks_rule_names_what_breaks_it(tmp_path):
             ("padding.py", "common._hidden"), ("padding.py", "parity.snap"), ("common.py", "defines _cache"), \
             ("common.py", "imports fidelity.run_mjx"), ("__main__.py", "imports benchmarks.physics"):
         assert any(want[0] in line and want[1] in line for line in problems.splitlines()), (want, problems)
-    assert "parity.main" not in problems and "reference_td3" not in problems
+    assert "parity.main" not in problems and "peers" not in problems
 
 
 def test_a_benchmark_starts_from_the_repository_root():

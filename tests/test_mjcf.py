@@ -510,12 +510,12 @@ def test_ant_trajectory_matches_gymnasium(gym_ant, our_ant):
 @pytest.mark.parametrize("model,cone,physics", [("gymnasium", "elliptic", "own"), ("gymnasium", None, "batch"),
                                                  ("gymnasium", "pyramidal", "batch"), ("ours", None, "batch")])
 def test_peer_models_change_only_the_options_asked(gym_ant, model, cone, physics):
-    """benchmarks/sb3_td3.py's --model/--cone/--physics: the solver options asked, the body unchanged."""
+    """benchmarks/peers.py sb3's --model/--cone/--physics: the solver options asked, the body unchanged."""
     sys.path.insert(0, os.path.join(REPO, "benchmarks"))
-    import sb3_td3
+    import peers
     from evojax_morph.tasks.config import EnvConfig
 
-    path = sb3_td3.model_xml(model, cone, physics)
+    path = peers.model_xml(model, cone, physics)
     m = mujoco.MjModel.from_xml_path(path)
     os.unlink(path)
     want = EnvConfig().physics if physics == "batch" else mjcf.Physics()
