@@ -236,7 +236,7 @@ COVERAGE = {
                                       "and the reference and SB3 anchor curves of learn (CPU, hours a seed)"),
     "scaling_devices.py": ("-", "stays a script for now: several GPUs, weak scaling"),
     "parity.py": ("learn", "the benchmark's script: ours, then compare against the anchors; also plot, render"),
-    "eval_share.py": ("-", "stays until its GPU run (issue 41): what evaluations cost, sequential against in lanes"),
+    "eval_share.py": ("-", "stays until its one GPU run: what evaluations cost, sequential against in lanes"),
     "end_to_end.py": ("e2e", "the benchmark's script"),
     "fidelity.py": ("fidelity", "the benchmark's script"),
     "padding.py": ("-", "stays a script for now: padding's gap in CPU MuJoCo alone (later a fidelity option)"),
