@@ -7,14 +7,13 @@ package comes installed (``pip install -e .``) or from ``PYTHONPATH`` (``gpu_ses
 no other script.
 
 * versions and the device: ``versions``, ``device_line``;
-* physics presets (physics.py's ``--physics``, also fidelity.py's, train_throughput.py's and
-  breakdown.py's): ``PRESETS``, ``parse_preset``, ``make_physics``, ``physics_label``;
+* physics presets (physics.py's ``--physics``, also fidelity.py's and train_throughput.py's):
+  ``PRESETS``, ``parse_preset``, ``make_physics``, ``physics_label``;
 * XLA's cost of a compiled program: ``compiled_cost``;
 * populations: ``mixed_genomes`` (one generator), ``population`` (seeds 0, 1, ... or the Ant);
 * the learner alone on a linear env: ``LinearEnv``, ``linear_bodies``, ``time_chunks``,
-  ``update_cost`` (learner_flops.py, breakdown.py, train_throughput.py);
-* a training chunk's throughput and memory: ``train_env``, ``measure_train``
-  (train_throughput.py, breakdown.py);
+  ``update_cost`` (train_throughput.py --breakdown, --flops);
+* a training chunk's throughput and memory: ``train_env``, ``measure_train`` (train_throughput.py);
 * one genome in CPU MuJoCo, own or padded model: ``GENOMES``, ``run_cpu``, ``run_cpu_padded``
   (fidelity.py, padding.py);
 * our side of the learning parity: ``build``, ``parse_sets`` (parity.py, eval_share.py), and a

@@ -170,8 +170,8 @@ def summarize(name: str, cfg: em.RunConfig, log: list, metrics: list, stopped: b
     }
 
 
-def _s(x: float | None, width: int) -> str:
-    return f"{'-':>{width}}" if x is None else f"{x:>{width},.1f}"
+def _s(x: float | None, width: int, digits: int = 1) -> str:
+    return f"{'-':>{width}}" if x is None else f"{x:>{width},.{digits}f}"
 
 
 def report(r: dict) -> None:
@@ -196,7 +196,7 @@ def report(r: dict) -> None:
         h = [x and x / 3600 for x in (r["full_reference_s"], r["full_ours_s_extrapolated"])]
         x = f"x {h[0] / h[1]:.2f}" if h[0] and h[1] else "x -"
         print(f"full experiment ({r['preset_generations']} generations, {r['full_env_steps_all']:,} env steps): "
-              f"ours {_s(h[1], 0)} h extrapolated, reference {_s(h[0], 0)} h, ratio {x}")
+              f"ours {_s(h[1], 0, 2)} h extrapolated, reference {_s(h[0], 0, 2)} h, ratio {x}")
 
 
 def main(argv=None) -> int:

@@ -3,17 +3,12 @@
     python benchmarks/peers.py reference --steps 200000 --seed 0 --out benchmarks/parity/walk/reference_ant_seed0.csv
     python benchmarks/peers.py sb3 --weights v5 --steps 200000 --seed 0 --out benchmarks/parity/walk-ant-v5/sb3_ant_seed0.csv
 
-* ``reference``: the seed paper's pipeline for one body (its gym Ant-v3 subclass and Fujimoto's
-  TD3.py, utils.py, main.py), rebuilt on the ``mujoco`` bindings and PyTorch (``pip install -e
-  .[bench]``). train_throughput.py and end_to_end.py time it (``reference_steps_per_s``);
-* ``sb3``: Stable-Baselines3's TD3 on Gymnasium's Ant-v5 at Fujimoto's settings (``.[bench]``);
-* rejax's TD3 on Brax's Ant (MJX), many agents in one program (``.[peer]``): timed by
-  ``train_throughput.py --rejax`` (``rejax_measure``), no curves.
-
-Here a peer makes a learning curve: ``step,eval_return,wall_s`` rows (parity.py reads them), the mean
-return of ``--eval-episodes`` deterministic episodes on an env of its own, reseeded alike (seed + 100)
-at t = 0 and every ``--eval-every`` env steps. benchmarks/README.md ("The peers") says what each one's
-options mean and what differs from ours.
+``reference``: the seed paper's loop for one body (its gym Ant-v3 subclass, Fujimoto's TD3 in PyTorch;
+``pip install -e .[bench]``), timed by train_throughput.py and end_to_end.py too; ``sb3``:
+Stable-Baselines3's TD3 on Gymnasium's Ant-v5 (``.[bench]``); rejax's TD3 on Brax's Ant, timed only
+(``train_throughput.py --rejax``, ``.[peer]``). A curve: ``step,eval_return,wall_s`` rows, the mean
+return of ``--eval-episodes`` deterministic episodes on an env of its own reseeded alike (seed + 100),
+at t = 0 and every ``--eval-every`` env steps. benchmarks/README.md ("peers.py") says more.
 """
 
 from __future__ import annotations

@@ -4,37 +4,25 @@
     python benchmarks/train_throughput.py --pop 1 10 64 256 --steps 200 --rejax --json train.json --plot scaling.png
     python benchmarks/train_throughput.py --bodies ant --pop 1 8 --breakdown --flops  # where a step's time goes
 
-For every P bodies x E envs (faithful recipe: one update of batch 256 per env step, 256-256 nets;
-``--fast`` adds the fast recipe's rows at its own envs) it times a jitted, vmapped ``train_chunk`` of
-``--steps`` vector steps after a compile call (``common.measure_train``): agent-steps/s = P E steps /
-wall, the time of one sequential step (the population's env step and its updates), compile s, device
-memory per body. The sides, each a row at the same P and E, in one table and one ``--json``:
-
-* ``--reference-steps N``: the paper's loop (peers.py: one body, CPU MuJoCo, PyTorch TD3), its
-  steps/s over N steps; the "x reference" column is ours over it;
-* ``--rejax``: rejax's TD3 on Brax's Ant (peers.py, ``pip install -e .[peer]``) at the first E,
-  ``--rejax-steps`` env steps an agent a timed call (default ``--steps`` x E); "x rejax" is ours over it;
-* ``--breakdown``: the parts of our step, each alone: ``env`` (the env step of the same bodies under
-  ``lax.scan``, zero actions: physics, observation, reward) and ``learner`` (``train_chunk`` on
-  ``common.LinearEnv`` at the env's observation and action sizes: sampling, updates, Adam, Polyak);
-  with ``--rejax`` also ``brax-env``, Brax's Ant stepped alone. The parts need not add up (separate
-  programs), but they say which one to work on;
-* ``--flops``: XLA's cost of one update of one agent (``common.update_cost``, any backend, so a change
-  shows on CPU) and a "TFLOP/s" column, agent-updates/s x that cost: what the learner achieves.
-
-``--bodies ant`` times the Ant in its own fitted template (nv 14: the model Brax's Ant and rejax
-step), ``mixed`` (default) the seed's initial bodies in the 6 x 4 template; ``--template`` overrides.
-MiB/body is the GPU's peak memory over the configuration, or else the compiled chunk's
-``memory_analysis()`` (the JSON's ``mem_source``; without donation, on CPU, about twice the replay);
-replay MiB/b is ``--buffer`` x ``bytes_per_transition``. ``--plot`` draws agent-steps/s and ms per
-sequential step / P against P; ``--from-json`` re-plots an earlier ``--json``. A configuration that
-fails (out of memory at the largest P) keeps the rows before it, printed and saved, then raises.
+For every P bodies x E envs (the faithful recipe; ``--fast`` adds the fast one's rows at its own
+envs) it times a jitted, vmapped ``train_chunk`` of ``--steps`` vector steps after a compile call
+(``common.measure_train``): agent-steps/s = P E steps / wall, one sequential step's ms (the
+population's env step and its updates), compile s, device memory per body (the GPU's peak over the
+configuration, else the compiled chunk's ``memory_analysis()``: ``mem_source``). The sides are rows
+of one table and one ``--json`` at the same P and E: ``--reference-steps N`` and ``--rejax``, the peers
+(peers.py; "x reference", "x rejax": ours over them); ``--breakdown``, our step's parts alone (``env``:
+the env step under ``lax.scan`` with zero actions; ``learner``: ``train_chunk`` on ``common.LinearEnv``
+at the env's sizes; with ``--rejax`` ``brax-env``); ``--flops``, XLA's cost of one update of one agent
+and the TFLOP/s achieved. ``--bodies ant``: the Ant in its own fitted template (nv 14, the model Brax's
+Ant and rejax step). A configuration that fails (out of memory at the largest P) keeps the rows
+before it, printed and saved, then raises. benchmarks/README.md says more.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import itertools
 import json
 import sys
 import time
@@ -74,25 +62,24 @@ def part(name: str, pop: int, envs: int, compile_s: float, ms: float) -> dict:
             "agent_steps_s": pop * envs * 1e3 / ms}
 
 
-def breakdown(env, cfg: TD3Config, pop: int, kind: str, steps: int, brax: bool) -> list[dict]:
-    """The parts of our step alone, in rows of the table: the env, the learner, Brax's Ant's env."""
+def breakdown(env, cfg: TD3Config, pop: int, kind: str, steps: int, brax: bool):
+    """The parts of our step alone, rows of the table as each is measured: the env, the learner, Brax's Ant's env."""
     E, bodies = cfg.num_envs, env.bodies(population(pop, kind))
     state = env.vmap_reset(bodies, jax.random.split(jax.random.key(0), pop * E).reshape(pop, E))
     zeros = jnp.zeros((pop, E, env.action_size))
-    rows = [part("env", pop, E, *time_scan(lambda s: env.vmap_step(bodies, s, zeros), state, steps))]
+    yield part("env", pop, E, *time_scan(lambda s: env.vmap_step(bodies, s, zeros), state, steps))
     lin = LinearEnv(observation_size=env.observation_size, action_size=env.action_size)
     _, _, _, compile_s, walls = time_chunks(lin, cfg, linear_bodies(pop, env.action_size), steps, 2)
-    rows.append({**part("learner", pop, E, compile_s, 1e3 * min(walls) / steps), "batch": cfg.batch_size,
-                 "updates/vstep": cfg.updates_per_vector_step,
-                 "agent_updates_s": pop * cfg.updates_per_vector_step * steps / min(walls)})
+    yield {**part("learner", pop, E, compile_s, 1e3 * min(walls) / steps), "batch": cfg.batch_size,
+           "updates/vstep": cfg.updates_per_vector_step,
+           "agent_updates_s": pop * cfg.updates_per_vector_step * steps / min(walls)}
     if brax:
         from brax import envs
 
         ant = envs.get_environment("ant", backend="mjx")
         s = jax.vmap(ant.reset)(jax.random.split(jax.random.PRNGKey(0), pop))
         zeros = jnp.zeros((pop, ant.action_size))
-        rows.append(part("brax-env", pop, 1, *time_scan(lambda s: jax.vmap(ant.step)(s, zeros), s, steps)))
-    return rows
+        yield part("brax-env", pop, 1, *time_scan(lambda s: jax.vmap(ant.step)(s, zeros), s, steps))
 
 
 def measure(a, env, peers) -> tuple[list[dict], Exception | None, dict]:
@@ -104,8 +91,10 @@ def measure(a, env, peers) -> tuple[list[dict], Exception | None, dict]:
         print(row, flush=True)
 
     def ours(recipe, cfg, P):
-        add({"recipe": recipe, **measure_train(env, cfg, P, a.steps, a.bodies)})
-        for r in breakdown(env, cfg, P, a.bodies, a.steps, a.rejax) if a.breakdown else []:
+        first = {"recipe": recipe, **measure_train(env, cfg, P, a.steps, a.bodies)}
+        for r in itertools.chain([first], breakdown(env, cfg, P, a.bodies, a.steps, a.rejax) if a.breakdown else []):
+            if recipe in costs and r["recipe"] in (recipe, "learner"):  # the learner's FLOP/s achieved
+                r["tflops"] = r["agent_updates_s"] * costs[recipe]["flops"] / 1e12
             add(r)
 
     recipes = [("faithful", TD3Config(warmup_steps=0, num_envs=E, buffer_size=a.buffer)) for E in a.envs]
@@ -126,10 +115,6 @@ def measure(a, env, peers) -> tuple[list[dict], Exception | None, dict]:
     except Exception as e:  # noqa: BLE001 - e.g. out of memory at the largest P: keep the rows measured
         failed = e
         print(f"stopped: {type(e).__name__}: {' '.join(str(e).split())[:400]}", flush=True)
-    for r in rows:
-        cost = costs.get("fast" if r["recipe"] == "fast" else "faithful")
-        if cost and "agent_updates_s" in r and r["recipe"] in ("faithful", "fast", "learner"):
-            r["tflops"] = r["agent_updates_s"] * cost["flops"] / 1e12
     return rows, failed, costs
 
 
