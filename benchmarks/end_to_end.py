@@ -107,66 +107,70 @@ def run_preset(name: str, overrides: dict, run_dir: str, max_wall: float | None)
     return cfg, log, metrics, stopped
 
 
-def summarize(name: str, cfg: em.RunConfig, log: list, metrics: list, stopped: bool, ref: float | None) -> dict:
-    """Everything the tables print for one preset: per generation its chunks (the stamps), the
-    compile estimate, and the full schedule extrapolated (the module docstring)."""
-    td3 = cfg.td3
-    chunk = td3.vector_steps_per_eval * td3.num_envs  # env steps per body in one chunk
+def generation_rows(cfg: em.RunConfig, log: list, metrics: list) -> list[dict]:
+    """Per generation run: its bodies, chunks, steps and wall (metrics.csv's; a stopped generation's
+    to its last evaluation), its first chunk (init, the t = 0 evaluation, gen 0's compile) and the rest."""
+    chunk = cfg.td3.vector_steps_per_eval * cfg.td3.num_envs  # env steps per body in one chunk
     done = {m["generation"]: m for m in metrics}
-    gens = []
-    for g in log:
-        t, m = g["t"], done.get(g["gen"])
-        gens.append({
-            "gen": g["gen"], "bodies": g["bodies"], "chunks": len(t) - 1, "n_evals": g["n_evals"],
-            "complete": m is not None,
-            "steps": m["env_steps"] if m else min((len(t) - 1) * chunk, cfg.run.steps(g["gen"])),
-            "wall_s": m["wall_s"] if m else t[-1] - t[0],  # a stopped generation: up to its last evaluation
-            "first_chunk_s": t[1] - t[0] if len(t) > 1 else None,  # + init, t = 0 eval (+ compile in gen 0)
-            "chunk_s": [b - a for a, b in zip(t[1:], t[2:])],  # chunks 2, 3, ...
-        })
-    warm, learn = [], []  # durations of chunks 2.. by phase
+    return [{"gen": g["gen"], "bodies": g["bodies"], "chunks": len(t) - 1, "n_evals": g["n_evals"],
+             "complete": m is not None,
+             "steps": m["env_steps"] if m else min((len(t) - 1) * chunk, cfg.run.steps(g["gen"])),
+             "wall_s": m["wall_s"] if m else t[-1] - t[0], "first_chunk_s": t[1] - t[0] if len(t) > 1 else None,
+             "chunk_s": [b - a for a, b in zip(t[1:], t[2:])]}
+            for g in log for t, m in [(g["t"], done.get(g["gen"]))]]
+
+
+def extrapolate(cfg: em.RunConfig, gens: list[dict], compile_s: float | None, full: em.RunConfig) -> float | None:
+    """Our wall for ``full``'s schedule: the compile, every chunk at the median warm-up or learning
+    chunk measured, and the mean overhead a completed generation had beyond its chunks (None: no
+    learning chunk was measured)."""
+    td3, chunk = cfg.td3, cfg.td3.vector_steps_per_eval * cfg.td3.num_envs
+    warm, learn = [], []  # chunks 2.. by phase
     for g in gens:
         for i, d in enumerate(g["chunk_s"], start=2):
             (warm if i * chunk <= td3.warmup_steps else learn).append(d)
+    if not learn:
+        return None
+    t_learn = statistics.median(learn)
+    t_warm = statistics.median(warm) if warm else t_learn
+
+    def chunks_s(steps: int) -> float:
+        n = -(-steps // td3.eval_every)
+        w = min(n, td3.warmup_steps // chunk)
+        return w * t_warm + (n - w) * t_learn
+
+    c = compile_s or 0.0
+    over = [g["wall_s"] - chunks_s(g["steps"]) - (c if g["gen"] == 0 else 0.0) for g in gens if g["complete"]]
+    overhead = statistics.mean(over) if over else 0.0
+    return c + sum(chunks_s(full.run.steps(g)) + overhead for g in range(full.run.generations))
+
+
+def summarize(name: str, cfg: em.RunConfig, log: list, metrics: list, stopped: bool, ref: float | None) -> dict:
+    """Everything the tables and the JSON give of one preset (the module docstring)."""
+    gens = generation_rows(cfg, log, metrics)
     compile_s = None
     if len(gens) > 1 and gens[1]["first_chunk_s"] is not None:
         compile_s = gens[0]["first_chunk_s"] - gens[1]["first_chunk_s"]
     elif gens and gens[0]["chunk_s"]:
         compile_s = gens[0]["first_chunk_s"] - gens[0]["chunk_s"][0]
-    steps_all = sum(g["steps"] * g["bodies"] for g in gens)
-    wall = sum(g["wall_s"] for g in gens)
-    later = [g["wall_s"] for g in gens if g["complete"] and g["gen"] > 0]
-
-    # The full schedule: the preset with the same overrides, at the preset's generation count
-    # (so a recipe given as --td3.* overrides is extrapolated too).
+    # the full schedule: the preset with the same overrides (a recipe given as --td3.* too), its generations
     preset = em.preset(name)
     base = leaves(preset)
-    diff = {k: v for k, v in leaves(cfg).items() if base.get(k) != v}
     full = dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, generations=preset.run.generations))
+    steps_all = sum(g["steps"] * g["bodies"] for g in gens)
     full_steps_all = sum(full.run.steps(g) * n_bodies(full, g) for g in range(full.run.generations))
-    ours_full = None
-    if learn:
-        t_learn = statistics.median(learn)
-        t_warm = statistics.median(warm) if warm else t_learn
-
-        def chunks_s(steps: int) -> float:  # a generation's chunks at the median chunk times
-            n = -(-steps // td3.eval_every)
-            w = min(n, td3.warmup_steps // chunk)
-            return w * t_warm + (n - w) * t_learn
-
-        c = compile_s or 0.0
-        over = [g["wall_s"] - chunks_s(g["steps"]) - (c if g["gen"] == 0 else 0.0) for g in gens if g["complete"]]
-        overhead = statistics.mean(over) if over else 0.0
-        ours_full = c + sum(chunks_s(full.run.steps(g)) + overhead for g in range(full.run.generations))
-    partial = stopped or sum(g["complete"] for g in gens) < full.run.generations
+    later = [g["wall_s"] for g in gens if g["complete"] and g["gen"] > 0]
     return {
-        "preset": name, "generations": gens, "stopped": stopped, "partial": partial, "differs": diff,
+        "preset": name, "generations": gens, "stopped": stopped, "differs": {k: v for k, v in leaves(cfg).items()
+                                                                              if base.get(k) != v},
+        "partial": stopped or sum(g["complete"] for g in gens) < full.run.generations,
         "preset_generations": full.run.generations, "compile_s_est": compile_s,
         "gen0_s": gens[0]["wall_s"] if gens else None, "later_mean_s": statistics.mean(later) if later else None,
-        "total_s": wall, "steps_per_body": sum(g["steps"] for g in gens), "env_steps_all": steps_all,
-        "reference_s": steps_all / ref if ref else None,
-        "full_steps_per_body": sum(full.run.steps(g) for g in range(full.run.generations)), "full_env_steps_all": full_steps_all,
-        "full_reference_s": full_steps_all / ref if ref else None, "full_ours_s_extrapolated": ours_full,
+        "total_s": sum(g["wall_s"] for g in gens), "steps_per_body": sum(g["steps"] for g in gens),
+        "env_steps_all": steps_all, "reference_s": steps_all / ref if ref else None,
+        "full_steps_per_body": sum(full.run.steps(g) for g in range(full.run.generations)),
+        "full_env_steps_all": full_steps_all, "full_reference_s": full_steps_all / ref if ref else None,
+        "full_ours_s_extrapolated": extrapolate(cfg, gens, compile_s, full),
     }
 
 
