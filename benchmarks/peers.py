@@ -304,10 +304,12 @@ def mjx_ant(task: str):
 
 
 def sb3(a):
-    """(train n more steps, mean evaluation return) of SB3's TD3 at Fujimoto's settings (as ``TD3Config()``)."""
+    """(train to ``--steps``, calling record(step) at each evaluation; the mean evaluation return) of
+    SB3's TD3 at Fujimoto's settings (as ``TD3Config()``)."""
     import gymnasium as gym
     import torch
     from stable_baselines3 import TD3 as SB3TD3
+    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.noise import NormalActionNoise
 
     torch.set_num_threads(1)  # one core a seed, as the reference
@@ -322,22 +324,34 @@ def sb3(a):
                    batch_size=256, tau=0.005, gamma=0.99, train_freq=1, gradient_steps=1, policy_delay=2,
                    action_noise=NormalActionNoise(np.zeros(n), 0.1 * np.ones(n)), target_policy_noise=0.2,
                    target_noise_clip=0.5, policy_kwargs=dict(net_arch=[256, 256]), seed=a.seed, device="cpu")
-    return (lambda k: model.learn(k, reset_num_timesteps=False),
-            lambda: mean_return(lambda e: eval_env.reset(seed=a.seed + 100 + e)[0], lambda x: eval_env.step(x)[:4],
-                                lambda obs: model.predict(obs, deterministic=True)[0], a.eval_episodes))
+
+    def train(record):
+        class Every(BaseCallback):  # after a step's transition, before its update, as SB3 calls it
+            def _on_step(self) -> bool:
+                if self.num_timesteps % a.eval_every == 0:
+                    record(self.num_timesteps)
+                return True
+
+        model.learn(total_timesteps=a.steps, callback=Every())
+
+    return train, lambda: mean_return(lambda e: eval_env.reset(seed=a.seed + 100 + e)[0], lambda x: eval_env.step(x)[:4],
+                                      lambda obs: model.predict(obs, deterministic=True)[0], a.eval_episodes)
 
 
 def reference(a):
-    """(train n more steps, mean evaluation return) of the reference loop on the Ant."""
+    """(train to ``--steps``, calling record(step) at each evaluation; the mean evaluation return) of the
+    reference loop on the Ant."""
     loop, eval_env = Reference(em.ant(), a.seed, a.device, a.start_steps), SeedAnt(em.ant())
 
     def evaluate():
         eval_env.rng = np.random.default_rng(a.seed + 100)
         return mean_return(lambda e: eval_env.reset(), eval_env.step, loop.agent.act, a.eval_episodes)
 
-    def train(n):
-        for _ in range(n):
+    def train(record):
+        while loop.t < a.steps:
             loop.step()
+            if loop.t % a.eval_every == 0:
+                record(loop.t)
 
     return train, evaluate
 
@@ -353,12 +367,11 @@ def mean_return(reset, step, act, episodes: int) -> float:
 
 
 def curve(train, evaluate, a) -> None:
-    """Evaluate at 0 and after every ``--eval-every`` steps trained, to ``--steps``; the CSV
+    """Evaluate at t = 0, then ``train(record)`` evaluates at every ``--eval-every`` steps; the CSV is
     rewritten whole after each evaluation, so a killed run keeps its rows."""
     rows, t0 = [], time.perf_counter()
-    for step in range(0, a.steps + 1, a.eval_every):
-        if step:
-            train(a.eval_every)
+
+    def record(step: int) -> None:
         rows.append((step, evaluate(), time.perf_counter() - t0))
         print(f"step {step}: eval return {rows[-1][1]:.1f} ({rows[-1][2]:.0f} s)", flush=True)
         if a.out:
@@ -367,6 +380,9 @@ def curve(train, evaluate, a) -> None:
                 csv.writer(f).writerows([("step", "eval_return", "wall_s"),
                                          *((s, f"{r:.6g}", f"{t:.3f}") for s, r, t in rows)])
             os.replace(a.out + ".tmp", a.out)
+
+    record(0)
+    train(record)
 
 
 def main(argv=None) -> int:

@@ -72,14 +72,19 @@ def test_absent_peers_are_skipped_before_anything_compiles(monkeypatch, capsys, 
     assert seen["reference_steps"] == 0 and not seen["rejax"]
 
 
-def test_a_peers_curve_is_evaluated_at_zero_and_every_interval(tmp_path):
-    trained, out = [], tmp_path / "c" / "side_ant_seed0.csv"
-    a = argparse.Namespace(steps=25, eval_every=10, out=str(out))
-    peers.curve(trained.append, lambda: 1.5 * len(trained), a)
+def test_a_peers_curve_is_evaluated_at_zero_and_where_its_training_asks(tmp_path):
+    out, seen = tmp_path / "c" / "side_ant_seed0.csv", []
+
+    def train(record):  # a peer's loop: an evaluation every 10 of its 25 steps
+        for step in (10, 20):
+            seen.append(out.exists())  # the rows so far are on disk before the next chunk trains
+            record(step)
+
+    peers.curve(train, lambda: 1.5 * len(seen), argparse.Namespace(out=str(out)))
     with open(out, newline="") as f:
         rows = list(csv.DictReader(f))
-    assert trained == [10, 10] and [(int(r["step"]), float(r["eval_return"])) for r in rows] == [(0, 0), (10, 1.5),
-                                                                                                   (20, 3.0)]
+    assert seen == [True, True] and [(int(r["step"]), float(r["eval_return"])) for r in rows] == [(0, 0), (10, 1.5),
+                                                                                                    (20, 3.0)]
 
 
 def test_the_seed_ant_steps_on_cpu_mujoco():
