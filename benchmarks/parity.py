@@ -18,12 +18,12 @@ default). The sides:
   (``TD3Config()``, ``TD3Config.fast()`` or ``TD3Config.parallel()``), every seed at once (one Ant per seed in one batch), **in the Ant's own
   fitted template** (``--template fit``, the default: 4 x 2 hinges, nv 14, the Ant's own model;
   ``full``: the 6 x 4 capacity template);
-* ``reference``: ``benchmarks/reference_td3.py`` (the seed's loop: CPU MuJoCo on the Ant's own
+* ``reference``: ``benchmarks/peers.py reference`` (the seed's loop: CPU MuJoCo on the Ant's own
   MJCF, PyTorch TD3), one process per seed;
-* ``sb3``: ``benchmarks/sb3_td3.py`` (Stable-Baselines3's TD3 on Gymnasium's ``Ant-v5``,
+* ``sb3``: ``benchmarks/peers.py sb3`` (Stable-Baselines3's TD3 on Gymnasium's ``Ant-v5``,
   Fujimoto settings; under ``walk`` with the seed's weights, under ``walk-ant-v5`` with
   Ant-v5's defaults);
-* ``sb3-elliptic``: the same peer with elliptic friction cones (``sb3_td3.py --cone elliptic``;
+* ``sb3-elliptic``: the same peer with elliptic friction cones (``peers.py sb3 --cone elliptic``;
   with pyramidal cones our Ant MJCF is Gymnasium's model); ``sb3-batch-physics``: with all of
   our batch's solver options (``--physics batch``: Euler, Newton 4/8, elliptic; still MuJoCo C in
   float64), which together tell a gap of the physics from a gap of the learner;
@@ -80,7 +80,7 @@ import numpy as np
 
 HERE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "parity")
 TASKS = ("walk", "walk-ant-v5", "walk-ant-v4")
-PEERS = ("reference", "sb3")  # outside the project's TD3 (reference_td3.py is a separate PyTorch loop)
+PEERS = ("reference", "sb3")  # outside the project's TD3 (peers.py reference is a separate PyTorch loop)
 LAST = 3
 # The verdict's rule, fixed before the curves are read (issue 31). A side has LEARNED when its
 # seed-mean over the window beats its own t = 0 seed-mean by LEARN_MARGIN (reward per episode:

@@ -26,7 +26,7 @@ from evojax_morph.tasks import base
 # Gymnasium's ant.xml steps RK4 (its <option>), so the tasks named after its Ant do too, with the
 # batch's solver options. Under the batch's Euler the Ant's torso is thrown above the healthy
 # range when its legs move (U(-0.5, 0.5) actions: 317-step episodes against 806 under RK4,
-# benchmarks/termination.py), which makes standing still a trap no TD3 here left (issue 31).
+# benchmarks/termination.py until b7adbdb), which makes standing still a trap no TD3 here left (issue 31).
 GYMNASIUM_PHYSICS = dataclasses.replace(EnvConfig().physics, integrator="RK4")
 
 
