@@ -34,7 +34,8 @@ LEARN_MARGIN = 25.0
 paper's fitness (forward reward summed over the episode, i.e. metres walked x 20 at dt 0.05, less
 0.05 x the summed squared controls): 25 is walking 1.25 m further over an episode. Fixed before
 the GPU runs from what scores without walking (``python benchmarks/standing_fitness.py --starts
-10``, a one-off script until b7adbdb, the ``paper`` preset's first 10 bodies and the Ant in CPU MuJoCo, 2026-12-25): zero actions
+10``, a one-off script until b7adbdb, the ``paper`` preset's first 10 bodies and the Ant in CPU
+MuJoCo, 2026-12-25): zero actions
 from 10 starts each, 110 episodes, all lasting the 1000 steps, score -8.1 to 8.8 (a spread of
 16.8); one episode of uniform random actions per body ends within 27-587 steps (one body's lasts
 the 1000) and scores -68.2 to 39.9. So 25 is 1.5 x the standing spread and 3 x the largest
