@@ -11,9 +11,6 @@ no other script.
   ``PRESETS``, ``parse_preset``, ``make_physics``, ``physics_label``;
 * XLA's cost of a compiled program: ``compiled_cost``;
 * populations: ``mixed_genomes`` (one generator), ``population`` (seeds 0, 1, ... or the Ant);
-* the learner alone on a linear env: ``LinearEnv``, ``linear_bodies``, ``time_chunks``,
-  ``update_cost`` (train_throughput.py --breakdown, --flops);
-* a training chunk's throughput and memory: ``train_env``, ``measure_train`` (train_throughput.py);
 * one genome in CPU MuJoCo, own or padded model: ``GENOMES``, ``run_cpu``, ``run_cpu_padded``
   (fidelity.py, padding.py);
 * our side of the learning parity: ``build``, ``parse_sets`` (parity.py, eval_share.py), and a
@@ -27,28 +24,15 @@ import dataclasses
 import importlib.metadata
 import json
 import sys
-import time
-from dataclasses import dataclass
 
 import jax
-import jax.numpy as jnp
 import mujoco
 import numpy as np
-from flax import struct
 
-from evojax_morph import fields
-from evojax_morph.body import genome as G
 import evojax_morph as em
-from evojax_morph.evolve import config as evolve_config
-from evojax_morph.evolve import operators
+from evojax_morph import EnvConfig, TD3Config, fields
+from evojax_morph.body import genome as G
 from evojax_morph.sim.cpu import CpuEnv, init_qpos
-from evojax_morph.sim.env import POPULATION, MorphEnv
-from evojax_morph import EnvConfig
-from evojax_morph.td3 import replay
-from evojax_morph import TD3Config
-from evojax_morph.td3.learner import Learner, Updates
-from evojax_morph.td3.networks import init_agent, make_networks
-from evojax_morph.td3.state import state_axes
 
 # -- versions and the device --------------------------------------------------------------
 
@@ -161,7 +145,7 @@ def mixed_genomes(pop: int, seed: int) -> list[G.Genome]:
     rng = np.random.default_rng(seed)
     out: list[G.Genome] = []
     while len(out) < pop:
-        out += operators.init_population(rng, evolve_config.EvolveConfig())
+        out += em.init_population(rng, em.EvolveConfig())
     return out[:pop]
 
 
@@ -172,162 +156,9 @@ def population(n: int, bodies: str = "mixed") -> list[G.Genome]:
         return [G.ant()] * n
     out, seed = [], 0
     while len(out) < n:
-        out += operators.init_population(np.random.default_rng(seed), evolve_config.EvolveConfig())
+        out += em.init_population(np.random.default_rng(seed), em.EvolveConfig())
         seed += 1
     return out[:n]
-
-
-# -- the learner alone: a linear env ----------------------------------------------------------
-
-
-@struct.dataclass
-class LinearBody:
-    action_mask: jax.Array
-    gain: jax.Array
-
-
-@struct.dataclass
-class LinearState:
-    obs: jax.Array
-    reward: jax.Array
-    done: jax.Array
-    info: dict
-    metrics: dict
-    t: jax.Array
-
-
-@dataclass(frozen=True)
-class LinearEnv:
-    """obs' = 0.9 obs + gain * pad(action); reward = obs'[0]; truncation every 1000."""
-
-    observation_size: int = 100
-    action_size: int = 18
-    episode_length: int = 1000  # the truncation period, read by evaluations and eval lanes
-
-    def reset(self, body, keys):
-        e = keys.shape[0]
-        obs = jax.vmap(lambda k: 0.1 * jax.random.normal(k, (self.observation_size,)))(keys)
-        z = jnp.zeros((e,))
-        return LinearState(obs, z, z, {"truncation": z, "final_obs": obs}, {}, jnp.zeros((e,), int))
-
-    def step(self, body, s, action):
-        a = jnp.zeros_like(s.obs).at[:, : self.action_size].set(action * body.action_mask)
-        obs = 0.9 * s.obs + body.gain * a
-        t = s.t + 1
-        done = (t >= self.episode_length).astype(jnp.float32)
-        return LinearState(jnp.where(done[:, None] > 0, 0.0, obs), obs[:, 0], done,
-                           {"truncation": done, "final_obs": obs}, {}, jnp.where(done > 0, 0, t))
-
-
-def linear_bodies(pop: int, action_size: int) -> LinearBody:
-    """``pop`` bodies of ``LinearEnv``: every slot moves, gains 0.5 to 1.5."""
-    return LinearBody(jnp.ones((pop, action_size)), jnp.linspace(0.5, 1.5, pop)[:, None])
-
-
-def time_chunks(env, cfg: TD3Config, bodies, steps: int, repeats: int, axes=None):
-    """Init a population (one row per body of ``bodies``) and time ``train_chunk`` of
-    ``steps`` vector steps, vmapped and jitted (the state donated off CPU), as the trainer
-    runs it. ``axes``: the state's vmap axes (default ``state_axes()``; 0 for plain vmap).
-    Returns (chunk, state, metrics of the last call, compile_s: init and the first call,
-    walls: the next ``repeats`` calls)."""
-    axes = state_axes() if axes is None else axes
-    learner = Learner(env, cfg)
-    init_fn = jax.jit(jax.vmap(lambda k, b: learner.init(k, b), out_axes=axes, axis_name=POPULATION))
-    chunk = jax.jit(
-        jax.vmap(lambda s, b: learner.train_chunk(s, b, steps), in_axes=(axes, 0), out_axes=(axes, 0),
-                 axis_name=POPULATION),
-        donate_argnums=(0,) if jax.default_backend() != "cpu" else (),
-    )
-    t = time.perf_counter()
-    state = init_fn(jax.random.split(jax.random.key(0), jax.tree.leaves(bodies)[0].shape[0]), bodies)
-    state, m = chunk(state, bodies)
-    jax.block_until_ready(state)
-    compile_s, walls = time.perf_counter() - t, []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        state, m = chunk(state, bodies)
-        jax.block_until_ready(state)
-        walls.append(time.perf_counter() - t)
-    return chunk, state, m, compile_s, walls
-
-
-def update_cost(cfg: TD3Config, obs_size: int, action_size: int) -> dict:
-    """XLA's cost of one TD3 update of one agent, averaged over a policy_delay cycle:
-    FLOPs, bytes accessed, and the optimised HLO's instruction count (of the update with the
-    delayed actor/target step). Visible on any backend, so a change shows without a GPU."""
-    nets = make_networks(cfg, action_size)
-    agent = init_agent(jax.random.PRNGKey(0), nets, obs_size)
-    updates = Updates(nets, cfg)
-    buf = replay.init_buffer(cfg.buffer_size, obs_size, action_size, cfg.storage_dtype)
-    buf = buf.replace(count=jnp.asarray(cfg.buffer_size, jnp.int32))
-    mask, key = jnp.ones((action_size,)), jax.random.PRNGKey(1)
-
-    def cost(actor_due: bool) -> dict:
-        fn = jax.jit(lambda a, b, k: updates.update(a, b, k, mask, None, actor_due=actor_due))
-        compiled = fn.lower(agent, buf, key).compile()
-        ca = compiled.cost_analysis()
-        ca = ca[0] if isinstance(ca, (list, tuple)) else ca  # older jax: one per device
-        hlo = sum(1 for line in compiled.as_text().splitlines() if " = " in line)
-        return {"flops": float(ca["flops"]), "bytes": float(ca.get("bytes accessed", float("nan"))), "hlo": hlo}
-
-    d = cfg.policy_delay
-    plain, delayed = cost(False), cost(True)
-    mean = {k: ((d - 1) * plain[k] + delayed[k]) / d for k in ("flops", "bytes")}
-    return {**mean, "hlo_instructions": delayed["hlo"]}
-
-
-# -- a training chunk: throughput and memory ----------------------------------------------------
-
-
-def memory_stats() -> dict | None:
-    try:
-        return jax.devices()[0].memory_stats()
-    except Exception:  # noqa: BLE001 - backends without it (CPU) return None or raise
-        return None
-
-
-def memory_per_body(chunk, state, bodies, pop: int, before: dict | None) -> dict:
-    """MiB of device memory per body, and how it was measured (train_throughput.py's docstring)."""
-    m = chunk.lower(state, bodies).compile().memory_analysis()  # cached from the timed calls: no compile
-    compiled = m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes - m.alias_size_in_bytes
-    after, peak = memory_stats(), "peak_bytes_in_use"
-    if before and after and after.get(peak, 0) > before.get(peak, 0):
-        used, source = after[peak] - before["bytes_in_use"], "peak"
-    else:
-        used, source = compiled, "compiled"
-    return {"mib_body": used / pop / 2**20, "mem_source": source, "mib_body_compiled": compiled / pop / 2**20}
-
-
-def train_env(bodies: str, template: str | None, pops, physics: dict | None = None) -> MorphEnv:
-    """The env the bodies are timed in: ``template`` fit (the template fitted to the largest
-    population's bodies: the Ant's own 4 x 2 hinges, nv 14, for ``--bodies ant``) or full (the
-    6 x 4 capacity template); default fit for the Ant, full for mixed bodies."""
-    from evojax_morph.body import template as T
-    from evojax_morph.sim.env import make_env
-
-    cfg = EnvConfig()
-    if physics:  # a preset's evojax_morph.Physics overrides (PRESETS)
-        cfg = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, **physics))
-    template = template or ("fit" if bodies == "ant" else "full")
-    return make_env(cfg, T.grow(None, population(max(pops), bodies), cfg.capacity, template))
-
-
-def measure_train(env, cfg: TD3Config, pop: int, steps: int, kind: str = "mixed") -> dict:
-    """One row of train_throughput.py: ``train_chunk`` of ``steps`` vector steps over ``pop``
-    bodies (``population(pop, kind)``), timed after a compile call (the faster of two)."""
-    before = memory_stats()
-    bodies = env.bodies(population(pop, kind))
-    chunk, state, _, compile_s, walls = time_chunks(env, cfg, bodies, steps, 2)
-    wall = min(walls)
-    return {
-        "pop": pop, "envs": cfg.num_envs, "batch": cfg.batch_size, "updates/vstep": cfg.updates_per_vector_step,
-        "compile_s": compile_s, "seq_step_ms": 1e3 * wall / steps,
-        "agent_steps_s": pop * cfg.num_envs * steps / wall,
-        "agent_updates_s": pop * cfg.updates_per_vector_step * steps / wall,
-        **memory_per_body(chunk, state, bodies, pop, before),
-        "replay_mib_body": cfg.buffer_size * replay.bytes_per_transition(env.observation_size, env.action_size, cfg)
-        / 2**20,
-    }
 
 
 # -- one genome in CPU MuJoCo ---------------------------------------------------------------

@@ -6,12 +6,12 @@
 
 For every P bodies x E envs (the faithful recipe; ``--fast`` adds the fast one's rows at its own
 envs) it times a jitted, vmapped ``train_chunk`` of ``--steps`` vector steps after a compile call
-(``common.measure_train``): agent-steps/s = P E steps / wall, one sequential step's ms (the
+(:func:`measure_train`): agent-steps/s = P E steps / wall, one sequential step's ms (the
 population's env step and its updates), compile s, device memory per body (the GPU's peak over the
 configuration, else the compiled chunk's ``memory_analysis()``: ``mem_source``). The sides are rows
 of one table and one ``--json`` at the same P and E: ``--reference-steps N`` and ``--rejax``, the peers
 (peers.py; "x reference", "x rejax": ours over them); ``--breakdown``, our step's parts alone (``env``:
-the env step under ``lax.scan`` with zero actions; ``learner``: ``train_chunk`` on ``common.LinearEnv``
+the env step under ``lax.scan`` with zero actions; ``learner``: ``train_chunk`` on :class:`LinearEnv`
 at the env's sizes; with ``--rejax`` ``brax-env``); ``--flops``, XLA's cost of one update of one agent
 and the TFLOP/s achieved. ``--bodies ant``: the Ant in its own fitted template (nv 14, the model Brax's
 Ant and rejax step). A configuration that fails (out of memory at the largest P) keeps the rows
@@ -21,19 +21,167 @@ before it, printed and saved, then raises. benchmarks/README.md says more.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib.util
 import itertools
 import json
 import sys
 import time
+from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
+from flax import struct
 
-from evojax_morph import TD3Config
+from evojax_morph import EnvConfig, MorphEnv, TD3Config
+from evojax_morph.body import template as T
+from evojax_morph.sim.env import POPULATION, make_env
+from evojax_morph.td3 import replay
+from evojax_morph.td3.learner import Learner, Updates
+from evojax_morph.td3.networks import init_agent, make_networks
+from evojax_morph.td3.state import state_axes
 
-from common import (LinearEnv, linear_bodies, measure_train, parse_preset, physics_label, population, time_chunks,
-                    train_env, update_cost)
+from common import compiled_cost, parse_preset, physics_label, population
+
+# -- the learner alone: a linear env (--breakdown's learner row) ---------------------------------
+
+
+@struct.dataclass
+class LinearBody:
+    action_mask: jax.Array
+    gain: jax.Array
+
+
+@struct.dataclass
+class LinearState:
+    obs: jax.Array
+    reward: jax.Array
+    done: jax.Array
+    info: dict
+    metrics: dict
+    t: jax.Array
+
+
+@dataclass(frozen=True)
+class LinearEnv:
+    """obs' = 0.9 obs + gain * pad(action); reward = obs'[0]; truncation every 1000."""
+
+    observation_size: int = 100
+    action_size: int = 18
+    episode_length: int = 1000  # the truncation period, read by evaluations and eval lanes
+
+    def reset(self, body, keys):
+        e = keys.shape[0]
+        obs = jax.vmap(lambda k: 0.1 * jax.random.normal(k, (self.observation_size,)))(keys)
+        z = jnp.zeros((e,))
+        return LinearState(obs, z, z, {"truncation": z, "final_obs": obs}, {}, jnp.zeros((e,), int))
+
+    def step(self, body, s, action):
+        a = jnp.zeros_like(s.obs).at[:, : self.action_size].set(action * body.action_mask)
+        obs = 0.9 * s.obs + body.gain * a
+        t = s.t + 1
+        done = (t >= self.episode_length).astype(jnp.float32)
+        return LinearState(jnp.where(done[:, None] > 0, 0.0, obs), obs[:, 0], done,
+                           {"truncation": done, "final_obs": obs}, {}, jnp.where(done > 0, 0, t))
+
+
+def linear_bodies(pop: int, action_size: int) -> LinearBody:
+    """``pop`` bodies of ``LinearEnv``: every slot moves, gains 0.5 to 1.5."""
+    return LinearBody(jnp.ones((pop, action_size)), jnp.linspace(0.5, 1.5, pop)[:, None])
+
+
+def time_chunks(env, cfg: TD3Config, bodies, steps: int):
+    """Init a population (one row per body of ``bodies``) and time ``train_chunk`` of ``steps``
+    vector steps, vmapped and jitted (the state donated off CPU), as the trainer runs it.
+    -> (chunk, state, compile s: init and the first call, wall s: the faster of the next two)."""
+    learner, axes = Learner(env, cfg), state_axes()
+    init_fn = jax.jit(jax.vmap(learner.init, out_axes=axes, axis_name=POPULATION))
+    chunk = jax.jit(
+        jax.vmap(lambda s, b: learner.train_chunk(s, b, steps), in_axes=(axes, 0), out_axes=(axes, 0),
+                 axis_name=POPULATION),
+        donate_argnums=(0,) if jax.default_backend() != "cpu" else (),
+    )
+    t = time.perf_counter()
+    state = init_fn(jax.random.split(jax.random.key(0), jax.tree.leaves(bodies)[0].shape[0]), bodies)
+    state = jax.block_until_ready(chunk(state, bodies)[0])
+    compile_s, walls = time.perf_counter() - t, []
+    for _ in range(2):
+        t = time.perf_counter()
+        state = jax.block_until_ready(chunk(state, bodies)[0])
+        walls.append(time.perf_counter() - t)
+    return chunk, state, compile_s, min(walls)
+
+
+def update_cost(cfg: TD3Config, obs_size: int, action_size: int) -> dict:
+    """XLA's cost of one TD3 update of one agent, averaged over a policy_delay cycle:
+    FLOPs, bytes accessed, and the optimised HLO's instruction count (of the update with the
+    delayed actor/target step). Visible on any backend, so a change shows without a GPU."""
+    nets = make_networks(cfg, action_size)
+    agent = init_agent(jax.random.PRNGKey(0), nets, obs_size)
+    updates = Updates(nets, cfg)
+    buf = replay.init_buffer(cfg.buffer_size, obs_size, action_size, cfg.storage_dtype)
+    buf = buf.replace(count=jnp.asarray(cfg.buffer_size, jnp.int32))
+    mask, key = jnp.ones((action_size,)), jax.random.PRNGKey(1)
+
+    def cost(actor_due: bool) -> dict:
+        fn = jax.jit(lambda a, b, k: updates.update(a, b, k, mask, None, actor_due=actor_due))
+        return compiled_cost(fn.lower(agent, buf, key).compile())
+
+    d = cfg.policy_delay
+    plain, delayed = cost(False), cost(True)
+    mean = {k: ((d - 1) * plain[k] + delayed[k]) / d for k in ("flops", "bytes")}
+    return {**mean, "hlo_instructions": delayed["hlo_instructions"]}
+
+
+# -- a training chunk: throughput and memory (every row of ours) -------------------------------
+
+
+def memory_stats() -> dict | None:
+    try:
+        return jax.devices()[0].memory_stats()
+    except Exception:  # noqa: BLE001 - backends without it (CPU) return None or raise
+        return None
+
+
+def memory_per_body(chunk, state, bodies, pop: int, before: dict | None) -> dict:
+    """MiB of device memory per body, and how it was measured (the module's docstring)."""
+    m = chunk.lower(state, bodies).compile().memory_analysis()  # cached from the timed calls: no compile
+    compiled = m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes - m.alias_size_in_bytes
+    after, peak = memory_stats(), "peak_bytes_in_use"
+    if before and after and after.get(peak, 0) > before.get(peak, 0):
+        used, source = after[peak] - before["bytes_in_use"], "peak"
+    else:
+        used, source = compiled, "compiled"
+    return {"mib_body": used / pop / 2**20, "mem_source": source, "mib_body_compiled": compiled / pop / 2**20}
+
+
+def train_env(bodies: str, template: str | None, pops, physics: dict | None = None) -> MorphEnv:
+    """The env the bodies are timed in: ``template`` fit (the template fitted to the largest
+    population's bodies: the Ant's own 4 x 2 hinges, nv 14, for ``--bodies ant``) or full (the
+    6 x 4 capacity template); default fit for the Ant, full for mixed bodies."""
+    cfg = EnvConfig()
+    if physics:  # a preset's evojax_morph.Physics overrides (PRESETS)
+        cfg = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, **physics))
+    template = template or ("fit" if bodies == "ant" else "full")
+    return make_env(cfg, T.grow(None, population(max(pops), bodies), cfg.capacity, template))
+
+
+def measure_train(env, cfg: TD3Config, pop: int, steps: int, kind: str = "mixed") -> dict:
+    """One row of ours: ``train_chunk`` of ``steps`` vector steps over ``pop``
+    bodies (``population(pop, kind)``), timed after a compile call (the faster of two)."""
+    before = memory_stats()
+    bodies = env.bodies(population(pop, kind))
+    chunk, state, compile_s, wall = time_chunks(env, cfg, bodies, steps)
+    return {
+        "pop": pop, "envs": cfg.num_envs, "batch": cfg.batch_size, "updates/vstep": cfg.updates_per_vector_step,
+        "compile_s": compile_s, "seq_step_ms": 1e3 * wall / steps,
+        "agent_steps_s": pop * cfg.num_envs * steps / wall,
+        "agent_updates_s": pop * cfg.updates_per_vector_step * steps / wall,
+        **memory_per_body(chunk, state, bodies, pop, before),
+        "replay_mib_body": cfg.buffer_size * replay.bytes_per_transition(env.observation_size, env.action_size, cfg)
+        / 2**20,
+    }
+
 
 COLUMNS = (  # header, key, width, format; a row without the key prints "-"
     ("side", "recipe", 9, ""), ("P", "pop", 5, "d"), ("E", "envs", 4, "d"), ("batch", "batch", 6, "d"),
@@ -69,10 +217,9 @@ def breakdown(env, cfg: TD3Config, pop: int, kind: str, steps: int, brax: bool):
     zeros = jnp.zeros((pop, E, env.action_size))
     yield part("env", pop, E, *time_scan(lambda s: env.vmap_step(bodies, s, zeros), state, steps))
     lin = LinearEnv(observation_size=env.observation_size, action_size=env.action_size)
-    _, _, _, compile_s, walls = time_chunks(lin, cfg, linear_bodies(pop, env.action_size), steps, 2)
-    yield {**part("learner", pop, E, compile_s, 1e3 * min(walls) / steps), "batch": cfg.batch_size,
-           "updates/vstep": cfg.updates_per_vector_step,
-           "agent_updates_s": pop * cfg.updates_per_vector_step * steps / min(walls)}
+    _, _, compile_s, wall = time_chunks(lin, cfg, linear_bodies(pop, env.action_size), steps)
+    yield {**part("learner", pop, E, compile_s, 1e3 * wall / steps), "batch": cfg.batch_size,
+           "updates/vstep": cfg.updates_per_vector_step, "agent_updates_s": pop * cfg.updates_per_vector_step * steps / wall}
     if brax:
         from brax import envs
 

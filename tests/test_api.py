@@ -102,8 +102,7 @@ def test_the_pages_example_runs(tmp_path, monkeypatch, capsys):
 # list. A file that starts importing another module fails (use the public names, or add it here
 # and say why in the commit); one that stops fails until its entry goes, so the list stays true.
 INTERNAL = {
-    "benchmarks/common.py": "body.genome body.template evolve.config evolve.operators fields sim.cpu sim.env "
-                            "tasks td3.learner td3.networks td3.replay td3.state",
+    "benchmarks/common.py": "body.genome body.template fields sim.cpu sim.env tasks",
     "benchmarks/end_to_end.py": "cli.train loop.progress",
     "benchmarks/fidelity.py": "body.genome evolve.config evolve.operators sim.cpu",
     "benchmarks/parity.py": "cli.command cli.xla_cache errors store.generation store.paused store.run_config store.rundir "
@@ -111,6 +110,7 @@ INTERNAL = {
     "benchmarks/physics.py": "body.mjx_warp body.padded body.template",
     "benchmarks/peers.py": "body.mjcf sim.brax_env sim.cpu",
     "benchmarks/scaling_devices.py": "td3.sharding",
+    "benchmarks/train_throughput.py": "body.template sim.env td3.learner td3.networks td3.replay td3.state",
     "notebooks/explore_batched_run.ipynb": "view.draw view.gl view.query view.render",
 }
 

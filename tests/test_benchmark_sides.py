@@ -17,16 +17,15 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
 
-import common  # noqa: E402
 import peers  # noqa: E402
 import train_throughput as tt  # noqa: E402
 
 
-class LinearMorphEnv(common.LinearEnv):
-    """common.LinearEnv with the batched env's interface that train_throughput.py times."""
+class LinearMorphEnv(tt.LinearEnv):
+    """tt.LinearEnv with the batched env's interface that train_throughput.py times."""
 
     def bodies(self, genomes):
-        return common.linear_bodies(len(genomes), self.action_size)
+        return tt.linear_bodies(len(genomes), self.action_size)
 
     def vmap_reset(self, bodies, keys):
         import jax
