@@ -10,59 +10,31 @@
     python benchmarks/parity.py render --dir DIR --out docs/img --name ant-parallel  # a GIF of the best seed's actor
 
 Curves live in ``benchmarks/parity/<task>/<side>_ant_seedS.csv`` (``step,eval_return,wall_s``,
-one row per evaluation, t = 0 included; ours also ``fitness_return``, the return of the same
-episodes under ``env.fitness``, e.g. ``--set env.fitness.healthy_reward=0``: the same number by
-default). The sides:
+one row per evaluation, t = 0 included; ours also ``fitness_return``, the same episodes' return
+under ``env.fitness``). Ours is ``ours``, ``ours-fast`` or ``ours-parallel`` (``TD3Config()``,
+``.fast()``, ``.parallel()``): every seed's Ant in one batch, in the Ant's own fitted template
+(``--template fit``: 4 x 2 hinges, nv 14) or the 6 x 4 capacity one (``full``). The peers'
+curves (``reference``, ``sb3``, ``sb3-*``) come from peers.py; benchmarks/README.md says which is
+which.
 
-* ``ours`` / ``ours-fast`` / ``ours-parallel``: this script, the project's population TD3
-  (``TD3Config()``, ``TD3Config.fast()`` or ``TD3Config.parallel()``), every seed at once (one Ant per seed in one batch), **in the Ant's own
-  fitted template** (``--template fit``, the default: 4 x 2 hinges, nv 14, the Ant's own model;
-  ``full``: the 6 x 4 capacity template);
-* ``reference``: ``benchmarks/peers.py reference`` (the seed's loop: CPU MuJoCo on the Ant's own
-  MJCF, PyTorch TD3), one process per seed;
-* ``sb3``: ``benchmarks/peers.py sb3`` (Stable-Baselines3's TD3 on Gymnasium's ``Ant-v5``,
-  Fujimoto settings; under ``walk`` with the seed's weights, under ``walk-ant-v5`` with
-  Ant-v5's defaults);
-* ``sb3-elliptic``: the same peer with elliptic friction cones (``peers.py sb3 --cone elliptic``;
-  with pyramidal cones our Ant MJCF is Gymnasium's model); ``sb3-batch-physics``: with all of
-  our batch's solver options (``--physics batch``: Euler, Newton 4/8, elliptic; still MuJoCo C in
-  float64), which together tell a gap of the physics from a gap of the learner;
-  ``sb3-our-mjcf``: on the project's MJCF of the Ant itself (``--model ours``);
-  ``sb3-our-mjcf-batch``: on the project's MJCF with our batch's solver options (``--model ours
-  --physics batch``), the model, the 81-wide observation and the options of ``ours``: a gap
-  left against it is the learner's or float32's; ``sb3-mjx``: on the project's own env of the
-  Ant (``--physics mjx``: MJX in float32, what ``ours`` trains on): a gap left is the learner's.
+``ours`` saves its whole TrainState beside the CSVs (``<side>_state.npz``, git-ignored, PRNG keys
+included) every ``--save-every`` evaluations, so a later call with a larger ``--steps`` continues
+the same curve; ``--max-wall S`` stops after the last chunk that fits S seconds (exit 3).
 
-``ours`` is resumable: it saves its whole training state (agents, optimisers, the filled part
-of the replay, env states, keys, the evaluation history and the wall clock) beside the CSVs
-(``<side>_state.npz``, git-ignored) after every evaluation, so a later call with a larger
-``--steps`` continues the same curve, and ``--max-wall S`` stops after the last evaluation
-chunk that fits S seconds (a GPU call of 10 minutes, a CPU session). The curve of a resumed run
-is the one an uninterrupted run would have written (the state is saved whole, PRNG keys
-included), but for its wall clock.
+``cohort`` times generation 0 of ``train --preset P`` (its evolved bodies and the Ant, in the
+template fitted to them) against as many Ants in their own template, both under the preset's env,
+``--recipe``'s TD3 and the preset's envs a body: per side ``--chunks`` calls of the trainer's
+step, the first holding the compile; it prints ms per vector step and agent-steps/s of the median
+later chunk and the ratio mixed / Ants (issue 41: >= 0.5). ``--episode-length 100`` keeps the
+lanes' last evaluation within a chunk.
 
-``cohort`` times what ``train --preset PRESET`` trains in generation 0 (its evolved bodies and
-the Ant, in the template fitted to them) against as many Ants in the Ant's own fitted template,
-both under the preset's env (its task and physics) and ``--recipe``'s TD3 (default parallel) at
-the preset's envs a body (``--envs``): per side ``--chunks`` calls of the trainer's step, a chunk
-of training vector steps with its evaluation lanes, the first holding the compile; the table
-gives ms per vector step and agent-steps/s of the median later chunk, and the ratio
-mixed / Ants (issue 41: >= 0.5 at the same bodies x envs). The Ants go first: the padded
-template's compile is the long one. ``--episode-length 100`` keeps the lanes' last evaluation
-within a chunk, as gpu_session.sh chunkms does.
-
-``compare`` prints, at every evaluation step all sides have, the mean and range over seeds of
-each side, then per peer the verdict, by a rule fixed in advance (``LEARN_MARGIN``, ``EQUIV``)
-over ONE window for every side (the last three evaluations that all of them have): a side whose
-seed-mean there beats its own t = 0 by less than ``LEARN_MARGIN[task]`` has **not learned** (a
-curve held flat at its t = 0 fails); two sides that learned are at **parity** when their
-seed-means differ by at most ``EQUIV`` times the peer's gain over its own t = 0 (symmetric),
-else ours is **below** or **above**. ``--window LO HI`` (repeatable) adds, per peer, both sides' per-seed means over the
-evaluations in [LO, HI] and an exact permutation test over seeds (:func:`window_test`): whether
-a few seeds a side can tell the two apart at all. ``--rows`` picks the table's rows,
-``--no-table`` drops it, ``--above X`` says when each seed first scores above X, ``--column
-fitness_return`` compares the fitness returns (a peer's ``paper_return``, the anchors' name for
-the paper's return of its episodes; sides without either are left out) with `walk`'s margin. The blocks of
+``compare`` prints each side's seed-mean and range at every evaluation step, then per peer the
+verdict by a rule fixed in advance over ONE window for every side (the last LAST evaluations all
+have): a side whose seed-mean there beats its own untrained score by less than
+``LEARN_MARGIN[task]`` has **not learned**; two that learned are at **parity** when their
+seed-means differ by at most ``EQUIV`` times the peer's gain, else ours is **below** or
+**above**. ``--window LO HI`` adds an exact permutation test over seeds (:func:`window_test`),
+``--column fitness_return`` compares the fitness returns (by walk's margin). The blocks of
 ``benchmarks/RESULTS.md`` that quote it are written by ``benchmarks/results_doc.py``.
 """
 
@@ -680,6 +652,13 @@ def size(text: str) -> tuple[int, int]:
     return w, h
 
 
+def knob_options(sub, set_help: str) -> None:
+    """The options that only check the script at tiny sizes (default: the recipe's), and --set."""
+    for name in CHECK_KNOBS:
+        sub.add_argument(f"--{name.replace('_', '-')}", type=int, dest=name)
+    sub.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help=set_help)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -696,11 +675,8 @@ def main(argv=None) -> int:
     o.add_argument("--fresh", action="store_true", help="ignore a saved state and start over")
     o.add_argument("--save-every", type=int, default=1, metavar="K",
                    help="save the state every K evaluations and at the end (0: never)")
-    for name in CHECK_KNOBS:  # to check the script at tiny sizes; default: the recipe's
-        o.add_argument(f"--{name.replace('_', '-')}", type=int, dest=name)
-    o.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                   help="override a td3.* or env.* field of the recipe (VALUE as JSON), e.g. "
-                        "--set td3.updates_per_env_step=0.5 --set env.physics.integrator=RK4; repeatable")
+    knob_options(o, "override a td3.* or env.* field of the recipe (VALUE as JSON), e.g. "
+                    "--set td3.updates_per_env_step=0.5 --set env.physics.integrator=RK4; repeatable")
     h = sub.add_parser("cohort", help="ms per training vector step of a preset's first cohort against as many Ants")
     h.add_argument("--preset", default="paper", help="the train preset whose generation 0 is timed (default paper)")
     h.add_argument("--recipe", choices=("faithful", "fast", "parallel"), default="parallel")
@@ -709,10 +685,7 @@ def main(argv=None) -> int:
     h.add_argument("--max-wall", type=float, metavar="S",
                    help="no chunk past the second of a side that would end after S s")
     h.add_argument("--json", metavar="PATH", help="write both rows and the ratio")
-    for name in CHECK_KNOBS:
-        h.add_argument(f"--{name.replace('_', '-')}", type=int, dest=name)
-    h.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                   help="as ours' --set, on both sides (e.g. --set td3.num_envs=256)")
+    knob_options(h, "as ours' --set, on both sides (e.g. --set td3.num_envs=256)")
     c = sub.add_parser("compare", help="print every side and the verdicts")
     c.add_argument("--task", choices=TASKS, default="walk")
     c.add_argument("--dir", help="default benchmarks/parity/TASK")
@@ -741,33 +714,21 @@ def main(argv=None) -> int:
     r.add_argument("--replay-seed", type=int, default=0, help="the replay's reset-noise seed (default 0)")
     r.add_argument("--allow-mismatch", action="store_true", help="exit 0 when the open-loop check fails")
     a = p.parse_args(argv)
-    if a.cmd == "ours":
+    if a.cmd in ("ours", "cohort"):
         from common import parse_sets
-
-        knobs = {k: getattr(a, k) for k in CHECK_KNOBS if getattr(a, k) is not None}
-        knobs.update(parse_sets(p, a.set))
         from evojax_morph.errors import ConfigError
 
+        knobs = {k: getattr(a, k) for k in CHECK_KNOBS if getattr(a, k) is not None} | parse_sets(p, a.set)
         try:
-            return run_ours(a.task, a.recipe, a.template, a.steps, a.seeds, task_dir(a.out, a.task),
-                            a.max_wall, a.fresh, knobs, a.save_every)
-        except ConfigError as e:  # a --set of a field that is not one, or a value it refuses
-            p.error(f"--set: {e}")
-    if a.cmd == "cohort":
-        from common import parse_sets
-
-        knobs = {k: getattr(a, k) for k in CHECK_KNOBS if getattr(a, k) is not None}
-        knobs.update(parse_sets(p, a.set))
-        if a.envs is not None:
-            knobs["td3.num_envs"] = a.envs
-        if a.chunks < 2:
-            p.error("--chunks: at least 2 (the first holds the compile)")
-        from evojax_morph.errors import ConfigError
-
-        try:
+            if a.cmd == "ours":
+                return run_ours(a.task, a.recipe, a.template, a.steps, a.seeds, task_dir(a.out, a.task),
+                                a.max_wall, a.fresh, knobs, a.save_every)
+            if a.chunks < 2:
+                p.error("--chunks: at least 2 (the first holds the compile)")
+            knobs |= {} if a.envs is None else {"td3.num_envs": a.envs}
             return run_cohort(a.preset, a.recipe, knobs, a.chunks, a.max_wall, a.json)
-        except ConfigError as e:  # an unknown preset, a --set of a field that is not one
-            p.error(str(e))
+        except ConfigError as e:  # an unknown preset, a --set of a field that is not one or a value it refuses
+            p.error(f"--set: {e}" if a.cmd == "ours" else str(e))
     if a.cmd == "render":
         from evojax_morph.cli import command
         from evojax_morph.store.rundir import RunDirError
