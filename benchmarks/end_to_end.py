@@ -38,6 +38,8 @@ import evojax_morph as em
 from evojax_morph.cli import train as cli
 from evojax_morph.loop import progress
 
+from common import run_meta
+
 
 class OutOfTime(Exception):
     """--max-wall reached. Raised between chunks, where the run directory is consistent."""
@@ -244,9 +246,8 @@ def main(argv=None) -> int:
 
         ref = peers.reference_steps_per_s(args.reference_steps, args.reference_device)
         print(f"reference loop: {ref:.1f} steps/s (torch on {args.reference_device})", flush=True)
-    meta = {"device": jax.devices()[0].device_kind, "jax": jax.__version__, "mujoco": mujoco.__version__,
-            "argv": sys.argv[1:] if argv is None else list(argv), "overrides": overrides,
-            "reference_steps_per_s": ref, "reference_device": args.reference_device}
+    meta = {**run_meta(argv), "overrides": overrides, "reference_steps_per_s": ref,
+            "reference_device": args.reference_device}
     budgets = args.max_wall * len(args.preset) if args.max_wall and len(args.max_wall) == 1 else args.max_wall
     rows = []
     with tempfile.TemporaryDirectory(prefix="end_to_end-") as tmp:

@@ -41,7 +41,7 @@ from evojax_morph.td3.learner import Learner, Updates
 from evojax_morph.td3.networks import init_agent, make_networks
 from evojax_morph.td3.state import state_axes
 
-from common import compiled_cost, parse_preset, physics_label, population
+from common import compiled_cost, parse_preset, physics_label, population, run_meta
 
 # -- the learner alone: a linear env (--breakdown's learner row) ---------------------------------
 
@@ -364,8 +364,8 @@ def main(argv=None) -> int:
     print("MiB/body: device memory per body (peak, else compiled: the docstring); replay MiB/b: --buffer x "
           "bytes_per_transition")
     if a.json:
-        meta = {"device": device, "jax": jax.__version__, "mujoco": mujoco.__version__, "argv": sys.argv[1:],
-                "reference_steps_s": ref, "reference_device": a.reference_device, "title": title, "update_cost": costs}
+        meta = {**run_meta(argv), "reference_steps_s": ref, "reference_device": a.reference_device, "title": title,
+                "update_cost": costs}
         with open(a.json, "w") as f:
             json.dump({"meta": meta, "rows": rows}, f, indent=1)
         print(f"wrote {a.json}")
