@@ -415,15 +415,10 @@ def add_row(name: str, path: str, a: argparse.Namespace) -> int:
         if not skip and arg not in ("--json", "--plot"):
             argv.append(arg)
         skip = arg in ("--json", "--plot")
+    versions = {v: meta.get(v) or versions.get(v) for v in rows.VERSIONS}
     stopped = name == "e2e" and figures.get("stopped")
-    note = f"; {a.note}" if a.note else ""
-    row = {"date": a.date, "commit": a.commit, "device": meta.get("device", "-"),
-           **{v: meta.get(v) or versions.get(v, "-") for v in rows.VERSIONS}, "size": a.size,
-           "options": f"{SCRIPT[name]} {shlex.join(argv)} (added from {os.path.relpath(path, ROOT)}{note})",
-           "status": "stopped" if stopped else "ok", "wall_s": None, **figures}
-    out = os.path.join(a.results, f"{name}.csv")
-    print(f"row {rows.append(out, row)} of {out}: {row['device']}, " + ", ".join(f"{k} {v}" for k, v in figures.items()))
-    return 0
+    return append_added(a, name, path, f"{SCRIPT[name]} {shlex.join(argv)}", meta.get("device", "-"), versions,
+                        "stopped" if stopped else "ok", figures)
 
 
 def add_learn(folder: str, a: argparse.Namespace) -> int:
@@ -438,12 +433,18 @@ def add_learn(folder: str, a: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory() as run:
         os.symlink(os.path.abspath(folder), os.path.join(run, a.task))
         figures = learn_figures(run)
+    return append_added(a, "learn", folder, "parity.py ours", a.device, {}, "ok", figures)
+
+
+def append_added(a, name: str, source: str, command: str, device: str, versions: dict, status: str,
+                 figures: dict) -> int:
+    """Append ``add``'s row to NAME.csv: the options say the command and the file it came from."""
     note = f"; {a.note}" if a.note else ""
-    row = {"date": a.date, "commit": a.commit, "device": a.device, **{v: "-" for v in rows.VERSIONS}, "size": a.size,
-           "options": f"parity.py ours (added from {os.path.relpath(folder, ROOT)}{note})", "status": "ok",
-           "wall_s": None, **figures}
-    out = os.path.join(a.results, "learn.csv")
-    print(f"row {rows.append(out, row)} of {out}: {row['device']}, " + ", ".join(f"{k} {v}" for k, v in figures.items()))
+    row = {"date": a.date, "commit": a.commit, "device": device, **{v: versions.get(v) or "-" for v in rows.VERSIONS},
+           "size": a.size, "options": f"{command} (added from {os.path.relpath(source, ROOT)}{note})",
+           "status": status, "wall_s": None, **figures}
+    out = os.path.join(a.results, f"{name}.csv")
+    print(f"row {rows.append(out, row)} of {out}: {device}, " + ", ".join(f"{k} {v}" for k, v in figures.items()))
     return 0
 
 
