@@ -228,7 +228,7 @@ def main(argv=None) -> int:
     try:
         for name in args.preset:
             em.resolve(name, None, overrides)  # a bad preset or value fails before anything runs
-    except ValueError as e:  # errors.ConfigError
+    except ValueError as e:  # em.ConfigError
         print(f"error: {e}", file=sys.stderr)
         return 2
     if args.max_wall and len(args.max_wall) not in (1, len(args.preset)):

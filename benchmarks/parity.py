@@ -716,7 +716,7 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     if a.cmd in ("ours", "cohort"):
         from common import parse_sets
-        from evojax_morph.errors import ConfigError
+        from evojax_morph import ConfigError
 
         knobs = {k: getattr(a, k) for k in CHECK_KNOBS if getattr(a, k) is not None} | parse_sets(p, a.set)
         try:
@@ -730,8 +730,8 @@ def main(argv=None) -> int:
         except ConfigError as e:  # an unknown preset, a --set of a field that is not one or a value it refuses
             p.error(f"--set: {e}" if a.cmd == "ours" else str(e))
     if a.cmd == "render":
+        from evojax_morph import RunDirError
         from evojax_morph.cli import command
-        from evojax_morph.store.rundir import RunDirError
         from evojax_morph.view.render import RenderError, Video
 
         try:

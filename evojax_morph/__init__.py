@@ -53,6 +53,7 @@ PUBLIC = {
     "RunConfig": ("evojax_morph.config", "RunConfig", "a whole run's settings: run, env, td3, evolve"),
     "preset": ("evojax_morph.config", "preset", "a preset's RunConfig by name (smoke, paper, ...)"),
     "resolve": ("evojax_morph.config", "resolve", "a preset, a config file and overrides as one RunConfig"),
+    "ConfigError": ("evojax_morph.errors", "ConfigError", "a bad config value: its field's dotted path and what is wrong"),
     "run": ("evojax_morph.loop.evolution", "run", "train: evolve and train a RunConfig into a run directory"),
     "generations": ("evojax_morph.store.rundir", "generations", "the complete generations of a run directory"),
     "load_generation": ("evojax_morph.store.generation", "load_generation",

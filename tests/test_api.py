@@ -105,7 +105,7 @@ INTERNAL = {
     "benchmarks/common.py": "body.genome body.template fields sim.cpu sim.env tasks",
     "benchmarks/end_to_end.py": "cli.train loop.progress",
     "benchmarks/fidelity.py": "body.genome evolve.config evolve.operators sim.cpu",
-    "benchmarks/parity.py": "cli.command cli.xla_cache errors store.generation store.paused store.run_config store.rundir "
+    "benchmarks/parity.py": "cli.command cli.xla_cache store.generation store.paused store.run_config store.rundir "
                             "view.gl view.render",
     "benchmarks/physics.py": "body.mjx_warp body.padded body.template",
     "benchmarks/peers.py": "body.mjcf sim.brax_env sim.cpu",
