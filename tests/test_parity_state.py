@@ -7,6 +7,7 @@ import sys
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from flax import struct
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
@@ -215,3 +216,11 @@ def test_both_returns_are_written_compared_by_column_and_an_older_state_still_lo
     back, _ = parity.load_state(old, _Trained(jax.tree.map(jnp.zeros_like, h), buffer))
     np.testing.assert_array_equal(back.history.train_returns, h.returns)
     np.testing.assert_array_equal(back.history.returns, h.returns)
+
+
+def test_a_set_of_no_td3_field_is_one_line_and_exit_2(capsys):
+    """``ours --set td3.NOPE=1``: the config's one-line error (exit 2), not the recipe's TypeError."""
+    with pytest.raises(SystemExit) as e:
+        parity.main(["ours", "--set", "td3.nope=1", "--set", "td3.tau=0.01"])
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert e.value.code == 2 and "--set: td3.nope: unknown field (allowed: warmup_steps," in err, err
