@@ -12,7 +12,7 @@ no other script.
 * XLA's cost of a compiled program: ``compiled_cost``;
 * populations: ``mixed_genomes`` (one generator), ``population`` (seeds 0, 1, ... or the Ant);
 * one genome in CPU MuJoCo, own or padded model: ``GENOMES``, ``run_cpu``, ``run_cpu_padded``
-  (fidelity.py, padding.py);
+  (fidelity.py);
 * our side of the learning parity: ``build``, ``parse_sets`` (parity.py, eval_share.py), and a
   preset's first cohort against as many Ants: ``first_cohort``, ``build_cohort`` (parity.py cohort).
 """
