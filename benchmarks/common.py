@@ -304,9 +304,10 @@ def configs(task: str, recipe: str, knobs: dict, base_env: EnvConfig | None = No
     knobs = {k.removeprefix("td3."): v for k, v in knobs.items()}
     if isinstance(knobs.get("hidden"), list):
         knobs["hidden"] = tuple(knobs["hidden"])
-    unknown = sorted(set(knobs) - {f.name for f in dataclasses.fields(TD3Config)})
+    allowed = [f.name for f in dataclasses.fields(TD3Config)]
+    unknown = sorted(set(knobs) - set(allowed))
     if unknown:  # the recipes take **overrides: a TypeError, not the config's one-line error, otherwise
-        raise em.ConfigError(f"td3.{unknown[0]}", f"unknown field (allowed: {', '.join(TD3Config.__dataclass_fields__)})")
+        raise em.ConfigError(f"td3.{unknown[0]}", f"unknown field (allowed: {', '.join(allowed)})")
     cfg = {"fast": TD3Config.fast, "parallel": TD3Config.parallel}.get(recipe, TD3Config)(**knobs)
     return env_cfg, cfg
 

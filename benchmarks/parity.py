@@ -130,14 +130,40 @@ def write_curves(out_dir: str, side: str, seeds: list[int], state, walls: list[f
         os.replace(path + ".tmp", path)
 
 
+def resume(path: str, fresh_state, meta: dict, eval_every: int):
+    """(state, walls: the wall clock at t = 0 and after each evaluation chunk done) of the state
+    saved at ``path``; SystemExit when it was trained with other settings than ``meta``'s."""
+    state, saved = load_state(path, fresh_state)
+    mismatch = {k: (saved.get(k), v) for k, v in meta.items() if saved.get(k) != v}
+    if mismatch:
+        raise SystemExit(f"error: {path} was trained with other settings {mismatch} (saved, now); --fresh starts over")
+    done = len(saved["walls"]) - 1
+    print(f"resumed {path}: {done} evaluations done ({done * eval_every} env steps), {saved['walls'][-1]:.0f} s of "
+          "training so far", flush=True)
+    return state, saved["walls"]
+
+
+def progress(state, m: dict) -> str:
+    """A chunk's line: its env steps, the latest evaluation that ended (with eval_lanes, of the
+    policy at the chunk's start), and the chunk's own learning without the lanes' lag: Q1 of the
+    sampled batches (a c51 critic's expected value) beside the return of the training episodes
+    that ended in it (``m``: the chunk's metrics, one per seed)."""
+    import jax
+
+    h = jax.device_get(state.history)
+    last = int(h.count[0]) - 1
+    latest = (f"return at step {int(h.steps[0, last])} {np.round(h.returns[:, last], 1)}" if last >= 0
+              else "no evaluation ended yet")
+    q1, ret = (np.round(np.asarray(m[k]), 0) for k in ("q1", "train_return"))
+    return f"env steps {int(np.asarray(m['env_steps']).max())}, {latest}; Q1 {q1}, training return {ret}"
+
+
 def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int], out_dir: str,
              max_wall: float | None = None, fresh: bool = False, knobs: dict | None = None,
              save_every: int = 1) -> int:
     """Train (or continue) our side to ``steps`` env steps per seed; 0 when it got there, 3 when
     ``max_wall`` stopped it first (run it again to continue). The state is saved every
     ``save_every`` evaluations and at the end (0: never, e.g. a GPU call whose disk is gone after)."""
-    import jax
-
     from common import build  # JAX and the package: not imported by compare and plot
 
     t_start = time.time()
@@ -152,16 +178,10 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
         raise SystemExit(f"error: --steps {steps} needs {evals} evaluations, more than td3.history_length "
                          f"{cfg.history_length}")
     state = trainer.init(keys, bodies)  # evaluates at t = 0
-    walls, done = [time.time() - t_start], 0
+    walls = [time.time() - t_start]
     if os.path.exists(path) and not fresh:
-        state, saved = load_state(path, state)
-        mismatch = {k: (saved.get(k), v) for k, v in meta.items() if saved.get(k) != v}
-        if mismatch:
-            raise SystemExit(f"error: {path} was trained with other settings {mismatch} (saved, now); "
-                             "--fresh starts over")
-        walls, done = saved["walls"], len(saved["walls"]) - 1
-        print(f"resumed {path}: {done} evaluations done ({done * cfg.eval_every} env steps), "
-              f"{walls[-1]:.0f} s of training so far", flush=True)
+        state, walls = resume(path, state, meta, cfg.eval_every)
+    done = len(walls) - 1
     print(f"{side} on {task}: {len(seeds)} Ants in template {env.spec} (nv {env.layout.nv}, observation "
           f"{env.observation_size}, action {env.action_size}), {evals} evaluations of {cfg.eval_every} steps",
           flush=True)
@@ -184,17 +204,7 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
         if save_every and ((i + 1 - done) % save_every == 0 or i + 1 == evals):
             save_state(path, state, {**meta, "walls": walls})
         chunk_s.append(time.time() - t)
-        # the latest evaluation that ended: with eval_lanes, of the policy at the chunk's start
-        h = jax.device_get(state.history)
-        last = int(h.count[0]) - 1
-        latest = (f"return at step {int(h.steps[0, last])} {np.round(h.returns[:, last], 1)}" if last >= 0
-                  else "no evaluation ended yet")
-        # the chunk's own learning, without the lanes' lag: Q1 of the sampled batches (a c51 critic's
-        # expected value) beside the return of the training episodes that ended in it
-        q1, ret = (np.round(np.asarray(m[k]), 0) for k in ("q1", "train_return"))
-        learning = f"Q1 {q1}, training return {ret}"
-        print(f"chunk {i + 1}/{evals}: env steps {int(np.asarray(m['env_steps']).max())}, {latest}; {learning} "
-              f"({walls[-1]:.0f} s)", flush=True)
+        print(f"chunk {i + 1}/{evals}: {progress(state, m)} ({walls[-1]:.0f} s)", flush=True)
     if done >= evals:
         write_curves(out_dir, side, seeds, state, walls)
         print(f"{side}: already at {done * cfg.eval_every} env steps", flush=True)
@@ -659,7 +669,8 @@ def knob_options(sub, set_help: str) -> None:
     sub.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help=set_help)
 
 
-def main(argv=None) -> int:
+def parser() -> argparse.ArgumentParser:
+    """The five commands and their options (the module docstring says what each does)."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
     o = sub.add_parser("ours", help="train (or continue) our side, one Ant per seed at once")
@@ -713,6 +724,11 @@ def main(argv=None) -> int:
     r.add_argument("--episodes", type=int, default=10, help="episodes replayed for the returns (default 10)")
     r.add_argument("--replay-seed", type=int, default=0, help="the replay's reset-noise seed (default 0)")
     r.add_argument("--allow-mismatch", action="store_true", help="exit 0 when the open-loop check fails")
+    return p
+
+
+def main(argv=None) -> int:
+    p = parser()
     a = p.parse_args(argv)
     if a.cmd in ("ours", "cohort"):
         from common import parse_sets

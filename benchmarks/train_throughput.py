@@ -219,7 +219,8 @@ def breakdown(env, cfg: TD3Config, pop: int, kind: str, steps: int, brax: bool):
     lin = LinearEnv(observation_size=env.observation_size, action_size=env.action_size)
     _, _, compile_s, wall = time_chunks(lin, cfg, linear_bodies(pop, env.action_size), steps)
     yield {**part("learner", pop, E, compile_s, 1e3 * wall / steps), "batch": cfg.batch_size,
-           "updates/vstep": cfg.updates_per_vector_step, "agent_updates_s": pop * cfg.updates_per_vector_step * steps / wall}
+           "updates/vstep": cfg.updates_per_vector_step,
+           "agent_updates_s": pop * cfg.updates_per_vector_step * steps / wall}
     if brax:
         from brax import envs
 
