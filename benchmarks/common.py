@@ -239,13 +239,10 @@ def run_cpu_padded(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, lift: float
 def build(task: str, recipe: str, template: str, seeds: list[int], knobs: dict):
     """(env, trainer, bodies, keys, cfg) of one Ant per seed; ``knobs``: TD3Config fields and
     the env's episode_length, only to check the script at tiny sizes."""
-    from evojax_morph.sim.env import make_env
-    from evojax_morph import make_population_train
-
     env_cfg, cfg = configs(task, recipe, knobs)
     ant = G.ant()
-    env = make_env(env_cfg, ant_template(env_cfg, template))
-    trainer = make_population_train(env, cfg)
+    env = em.MorphEnv(env_cfg, ant_template(env_cfg, template))
+    trainer = em.make_population_train(env, cfg)
     bodies = env.bodies([ant] * len(seeds))
     keys = jax.numpy.stack([jax.random.key(s) for s in seeds])
     return env, trainer, bodies, keys, cfg
@@ -272,8 +269,6 @@ def build_cohort(preset: str, side: str, recipe: str, knobs: dict):
     template (``side`` "ants"), both under the preset's env and ``recipe``'s TD3 at the preset's
     envs a body (``knobs`` over both, as :func:`configs`); one key per body, seeds 0, 1, ..."""
     from evojax_morph.body import template as T
-    from evojax_morph.sim.env import make_env
-    from evojax_morph import make_population_train
 
     run_cfg, genomes = first_cohort(preset)
     if not {"num_envs", "td3.num_envs"} & set(knobs):  # the preset's envs a body (paper: 256), not the recipe's
@@ -283,9 +278,9 @@ def build_cohort(preset: str, side: str, recipe: str, knobs: dict):
         spec = T.grow(None, genomes, env_cfg.capacity, run_cfg.run.template)
     else:
         spec, genomes = ant_template(env_cfg, "fit"), [G.ant()] * len(genomes)
-    env = make_env(env_cfg, spec)
+    env = em.MorphEnv(env_cfg, spec)
     keys = jax.numpy.stack([jax.random.key(s) for s in range(len(genomes))])
-    return env, make_population_train(env, cfg), env.bodies(genomes), keys, cfg
+    return env, em.make_population_train(env, cfg), env.bodies(genomes), keys, cfg
 
 
 def configs(task: str, recipe: str, knobs: dict, base_env: EnvConfig | None = None):

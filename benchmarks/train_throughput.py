@@ -35,7 +35,7 @@ from flax import struct
 
 from evojax_morph import EnvConfig, MorphEnv, TD3Config
 from evojax_morph.body import template as T
-from evojax_morph.sim.env import POPULATION, make_env
+from evojax_morph.sim.env import POPULATION
 from evojax_morph.td3 import replay
 from evojax_morph.td3.learner import Learner, Updates
 from evojax_morph.td3.networks import init_agent, make_networks
@@ -163,7 +163,7 @@ def train_env(bodies: str, template: str | None, pops, physics: dict | None = No
     if physics:  # a preset's evojax_morph.Physics overrides (PRESETS)
         cfg = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, **physics))
     template = template or ("fit" if bodies == "ant" else "full")
-    return make_env(cfg, T.grow(None, population(max(pops), bodies), cfg.capacity, template))
+    return MorphEnv(cfg, T.grow(None, population(max(pops), bodies), cfg.capacity, template))
 
 
 def measure_train(env, cfg: TD3Config, pop: int, steps: int, kind: str = "mixed") -> dict:
