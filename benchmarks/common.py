@@ -321,21 +321,3 @@ def parse_sets(parser, items: list[str]) -> dict:
         except json.JSONDecodeError:
             out[name] = text
     return out
-
-
-# -- files of generated blocks (RESULTS.md, the README) ---------------------------------
-
-
-def check_or_rewrite(path: str, text: str, check: bool, stale_names: list[str], rewrite, script: str):
-    """A file of generated blocks (RESULTS.md by results_doc.py, the README by readme_figures.py): with
-    ``check``, name each stale block and -> (1 if any else 0, False); else write
-    ``rewrite(text)`` where it differs -> (0, whether it did)."""
-    if check:
-        for name in stale_names:
-            print(f"{path}: {name} differs from its data (python benchmarks/{script} rewrites it)")
-        return (1 if stale_names else 0), False
-    new = rewrite(text)
-    if new != text:
-        with open(path, "w", encoding="utf-8") as f:
-            f.write(new)
-    return 0, new != text

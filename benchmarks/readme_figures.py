@@ -512,7 +512,7 @@ def main(argv=None) -> int:
     with open(README, encoding="utf-8") as f:
         text = f.read()
     names = [m["name"] for m in BLOCK.finditer(text)]
-    from common import check_or_rewrite  # imports JAX: only when run
+    from rows import check_or_rewrite  # a sibling, standard library only
 
     stale_names = [f"the block '{name}'" for name in stale(text)] if a.check else []
     rc, changed = check_or_rewrite(README, text, a.check, stale_names, rewrite, "readme_figures.py")

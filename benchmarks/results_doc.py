@@ -146,7 +146,7 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     with open(RESULTS, encoding="utf-8") as f:
         text = f.read()
-    from common import check_or_rewrite  # imports JAX: only when run
+    from rows import check_or_rewrite  # a sibling, standard library only
 
     n = len(BLOCK.findall(text))
     stale_names = [f"the block of '{cmd}'" for cmd, _ in stale(text)] if a.check else []

@@ -12,7 +12,8 @@ never leaves half a file or loses a row.
 
 Standard library only: ``python -m benchmarks`` writes its rows with it before and without
 importing JAX, and a script may import it (``from rows import append``) as it imports
-``common``.
+``common``; ``check_or_rewrite`` is the check and rewrite of a file of generated blocks, so
+that results_doc.py and readme_figures.py run without JAX too.
 """
 
 from __future__ import annotations
@@ -116,3 +117,21 @@ def append(path: str, row: dict) -> int:
         return len(rows)
     finally:
         os.close(lock)  # releases the lock
+
+
+# -- a file of generated blocks ---------------------------------------------------------------
+
+
+def check_or_rewrite(path: str, text: str, check: bool, stale_names: list[str], rewrite, script: str):
+    """A file of generated blocks (RESULTS.md by results_doc.py, the README by readme_figures.py): with
+    ``check``, name each stale block and -> (1 if any else 0, False); else write
+    ``rewrite(text)`` where it differs -> (0, whether it did)."""
+    if check:
+        for name in stale_names:
+            print(f"{path}: {name} differs from its data (python benchmarks/{script} rewrites it)")
+        return (1 if stale_names else 0), False
+    new = rewrite(text)
+    if new != text:
+        with open(path, "w", encoding="utf-8") as f:
+            f.write(new)
+    return 0, new != text
