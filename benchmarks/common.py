@@ -10,7 +10,7 @@ no other script.
 * physics presets (physics.py's ``--physics``, also fidelity.py's and train_throughput.py's):
   ``PRESETS``, ``parse_preset``, ``make_physics``, ``physics_label``;
 * XLA's cost of a compiled program: ``compiled_cost``;
-* populations: ``mixed_genomes`` (one generator), ``population`` (seeds 0, 1, ... or the Ant);
+* a mixed population: ``mixed_genomes`` (one generator; physics.py);
 * one genome in CPU MuJoCo, own or padded model: ``GENOMES``, ``run_cpu``, ``run_cpu_padded``
   (fidelity.py);
 * our side of the learning parity: ``build``, ``parse_sets`` (parity.py, eval_share.py), and a
@@ -137,7 +137,7 @@ def compiled_cost(compiled) -> dict:
             "hlo_instructions": n_instr}
 
 
-# -- populations ----------------------------------------------------------------------------
+# -- a mixed population ---------------------------------------------------------------------
 
 
 def mixed_genomes(pop: int, seed: int) -> list[G.Genome]:
@@ -147,18 +147,6 @@ def mixed_genomes(pop: int, seed: int) -> list[G.Genome]:
     while len(out) < pop:
         out += em.init_population(rng, em.EvolveConfig())
     return out[:pop]
-
-
-def population(n: int, bodies: str = "mixed") -> list[G.Genome]:
-    """``n`` bodies: the Ant ``n`` times, or a mixed population (the seed's initial
-    distribution, seeds 0, 1, ... in turn)."""
-    if bodies == "ant":
-        return [G.ant()] * n
-    out, seed = [], 0
-    while len(out) < n:
-        out += em.init_population(np.random.default_rng(seed), em.EvolveConfig())
-        seed += 1
-    return out[:n]
 
 
 # -- one genome in CPU MuJoCo ---------------------------------------------------------------

@@ -31,8 +31,10 @@ from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
+import evojax_morph as em
 from evojax_morph import EnvConfig, MorphEnv, TD3Config
 from evojax_morph.body import template as T
 from evojax_morph.sim.env import POPULATION
@@ -41,7 +43,7 @@ from evojax_morph.td3.learner import Learner, Updates
 from evojax_morph.td3.networks import init_agent, make_networks
 from evojax_morph.td3.state import state_axes
 
-from common import compiled_cost, parse_preset, physics_label, population, run_meta
+from common import compiled_cost, parse_preset, physics_label, run_meta
 
 # -- the learner alone: a linear env (--breakdown's learner row) ---------------------------------
 
@@ -153,6 +155,18 @@ def memory_per_body(chunk, state, bodies, pop: int, before: dict | None) -> dict
     else:
         used, source = compiled, "compiled"
     return {"mib_body": used / pop / 2**20, "mem_source": source, "mib_body_compiled": compiled / pop / 2**20}
+
+
+def population(n: int, bodies: str = "mixed") -> list[em.Genome]:
+    """``n`` bodies: the Ant ``n`` times, or a mixed population (the seed's initial
+    distribution, seeds 0, 1, ... in turn)."""
+    if bodies == "ant":
+        return [em.ant()] * n
+    out, seed = [], 0
+    while len(out) < n:
+        out += em.init_population(np.random.default_rng(seed), em.EvolveConfig())
+        seed += 1
+    return out[:n]
 
 
 def train_env(bodies: str, template: str | None, pops, physics: dict | None = None) -> MorphEnv:
