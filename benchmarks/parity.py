@@ -53,7 +53,7 @@ import numpy as np
 HERE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "parity")
 TASKS = ("walk", "walk-ant-v5", "walk-ant-v4")
 PEERS = ("reference", "sb3")  # outside the project's TD3 (peers.py reference is a separate PyTorch loop)
-LAST = 3
+LAST = 3  # evaluations in the verdict's window
 # The verdict's rule, fixed before the curves are read (issue 31). A side has LEARNED when its
 # seed-mean over the window beats its own t = 0 seed-mean by LEARN_MARGIN (reward per episode:
 # under `walk` about a third of the per-episode spread of the trained seeds, under the healthy-
@@ -61,6 +61,7 @@ LAST = 3
 # when their seed-means over the window differ by at most EQUIV x the peer's gain over its t = 0.
 WARMUP = 25_000  # env steps of random actions before TD3's first update, on every side
 LEARN_MARGIN = {"walk": 25.0, "walk-ant-v5": 250.0, "walk-ant-v4": 250.0}
+EQUIV = 0.2
 # compare --column: the return a curve is read from. The fitness return is on the paper's
 # reward's scale (no healthy term: about 0 untrained), so it takes walk's margin.
 COLUMNS = ("eval_return", "fitness_return")
@@ -68,12 +69,7 @@ ALIASES = {"fitness_return": ("fitness_return", "paper_return")}  # the SB3 anch
 # TrainState leaves a state saved before issue 40 lacks, and the saved leaf that holds their value
 # (the fitness returns were the training returns then)
 SAVED_AS = {".history.train_returns": ".history.returns", ".lanes.fitness_ret": ".lanes.ret"}
-EQUIV = 0.2
 CHECK_KNOBS = ("warmup_steps", "eval_every", "eval_episodes", "episode_length", "buffer_size")
-
-
-def side_name(recipe: str) -> str:
-    return "ours" if recipe == "faithful" else f"ours-{recipe}"
 
 
 def task_dir(out: str | None, task: str) -> str:
@@ -169,7 +165,7 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
     t_start = time.time()
     knobs = knobs or {}
     env, trainer, bodies, keys, cfg = build(task, recipe, template, seeds, knobs)
-    side = side_name(recipe)
+    side = "ours" if recipe == "faithful" else f"ours-{recipe}"  # the CSVs' and the state's names
     path = os.path.join(out_dir, f"{side}_state.npz")
     meta = {"task": task, "recipe": recipe, "template": template, "seeds": seeds, "knobs": knobs,
             "spec": str(env.spec), "nv": int(env.layout.nv)}
