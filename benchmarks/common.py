@@ -115,13 +115,15 @@ def parse_preset(spec: str) -> tuple[str, dict]:
     return name, knobs
 
 
-def make_physics(knobs: dict, self_collision: bool = False, cone: str | None = None) -> em.Physics:
+def make_physics(knobs: dict, self_collision: bool = False, cone: str | None = None,
+                 impl: str | None = None) -> em.Physics:
     """EnvConfig's default physics with a preset's knobs (and the command-line overrides)."""
     extra = dict(knobs)
     if self_collision:
         extra["self_collision"] = True
-    if cone is not None:
-        extra["cone"] = cone
+    for key, value in (("cone", cone), ("impl", impl)):
+        if value is not None:
+            extra[key] = value
     return dataclasses.replace(EnvConfig().physics, **extra)
 
 
@@ -340,6 +342,32 @@ GENOMES = {
     "five-legs": lambda: G.examples_many_legs()[0],
     "six-legs": lambda: G.examples_many_legs()[1],
     "ant-nolimits": lambda: without_limits(G.ant()),  # diagnostic: are the Ant's joint limits the cause?
+}
+
+
+def at_limits(legs: int, segments: int, ball: bool = False, seed: int = 0) -> G.Genome:
+    """A random initial body (``operators.random_genome``, ``default_rng(seed)``) with exactly
+    ``legs`` legs of ``segments`` segments, each segment at the initial draw's longest length
+    (``segment_length_max``); ``ball``: every joint a ball joint (its drawn cone kept, none for a
+    hinge's unrestricted range)."""
+    cfg = evolve_config.EvolveConfig(init_legs=(legs, legs), init_segments=(segments, segments))
+    g = operators.random_genome(np.random.default_rng(seed), cfg)
+
+    def seg(s: G.Segment) -> G.Segment:
+        s = dataclasses.replace(s, length=cfg.segment_length_max)
+        if ball and s.joint == "hinge":
+            cone = None if s.range is None else (0.0, max(cfg.ball_cone_min, min(abs(s.range[0]), 180.0)))
+            s = dataclasses.replace(s, joint="ball", axis=None, range=cone)
+        return s
+
+    return G.Genome(g.body, tuple(G.Leg(l.attach, tuple(seg(s) for s in l.segments)) for l in g.legs))
+
+
+# Bodies at the initial draw's limits (issue 41's fidelity list): not in fidelity.py's default set
+LIMIT_GENOMES = {
+    "limit-5x4": lambda: at_limits(5, 4),
+    "limit-5x4-ball": lambda: at_limits(5, 4, ball=True),
+    "limit-1x4": lambda: at_limits(1, 4),  # a single long leg (2 m)
 }
 
 

@@ -35,6 +35,11 @@ Usage:
     python benchmarks/fidelity.py --cone pyramidal         # every preset with pyramidal friction cones
     python benchmarks/fidelity.py --physics default --genomes five-legs six-legs --random 10 --random-seed 1 \
         --sequences 8 --seconds 1 --mjx-own              # the 5-6 legged bodies of RESULTS.md
+    python benchmarks/fidelity.py --physics rk4 --impl warp --genomes limit-5x4 limit-5x4-ball limit-1x4 \
+        --population paper --sequences 3 --seconds 0.5   # issue 41's list under MJX's Warp impl
+
+``--impl warp`` runs mjx-pad through the env's own reset and step (``run_mjx_env``).
+``--population PRESET`` adds the bodies ``train --preset PRESET`` trains in generation 0.
 """
 
 from __future__ import annotations
@@ -60,9 +65,8 @@ from evojax_morph.body import genome as G  # noqa: E402
 from evojax_morph.sim.cpu import CpuEnv  # noqa: E402
 from evojax_morph import EnvConfig, MorphEnv  # noqa: E402
 
-from common import (GENOMES, PRESETS, device_line, make_physics, parse_preset, physics_label,  # noqa: E402
-                    run_cpu, run_cpu_padded, versions)
-
+from common import (GENOMES, LIMIT_GENOMES, POPULATION, PRESETS, device_line, first_cohort, make_physics,  # noqa: E402
+                    parse_preset, physics_label, run_cpu, run_cpu_padded, versions)
 S = G.Segment
 CHECK_TIMES = (0.5, 1.0, 2.0)
 GAP_MM = 1.0
@@ -84,6 +88,8 @@ def random_many_legs(n: int, seed: int) -> list[G.Genome]:
 def run_mjx(env: MorphEnv, bodies, actions: np.ndarray, lift: float = 0.0):
     """actions (T, P, slots) -> torso positions (T+1, P, 3) and finite flags (T, P); the
     torso starts ``lift`` metres above the init pose."""
+    if env.warp:
+        return run_mjx_env(env, bodies, actions)
 
     def init(body):
         m = body.model
@@ -98,6 +104,31 @@ def run_mjx(env: MorphEnv, bodies, actions: np.ndarray, lift: float = 0.0):
 
         _, (pos, nonfinite) = jax.lax.scan(body, data, actions)
         return jnp.concatenate([data.qpos[None, :, :3], pos]), nonfinite
+
+    dtype = jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
+    t0 = time.perf_counter()
+    pos, nonfinite = jax.jit(rollout)(bodies, jnp.asarray(actions, dtype))
+    pos = np.asarray(pos)
+    return pos, np.asarray(nonfinite) == 0, time.perf_counter() - t0
+
+
+def run_mjx_env(env: MorphEnv, bodies, actions: np.ndarray):
+    """run_mjx through the env's own reset and step (one env a body, no auto-reset): the way a
+    run steps under either impl, and the only one under Warp, whose Data and per-world models
+    the env builds (``body/mjx_warp.py``). The start is the noise-free init pose when
+    ``cfg.reset_noise`` is 0, as run_mjx's."""
+
+    def rollout(bodies, actions):
+        keys = jax.vmap(lambda k: k[None])(jax.random.split(jax.random.key(0), actions.shape[1]))
+        state = env.vmap_reset(bodies, keys)
+        step = jax.vmap(lambda b, s, a: env.step(b, s, a, auto_reset=False), axis_name=POPULATION)
+
+        def body(s, a):
+            s = step(bodies, s, a[:, None])
+            return s, (s.pipeline_state.qpos[:, 0, :3], s.metrics["nonfinite"][:, 0])
+
+        _, (pos, nonfinite) = jax.lax.scan(body, state, actions)
+        return jnp.concatenate([state.pipeline_state.qpos[None, :, 0, :3], pos]), nonfinite
 
     dtype = jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
     t0 = time.perf_counter()
@@ -167,7 +198,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--physics", nargs="+", default=list(PRESETS), metavar="PRESET",
                     help=f"presets ({', '.join(PRESETS)}) or NAME=k=v,k=v (default: all presets)")
-    ap.add_argument("--genomes", nargs="+", default=list(GENOMES), choices=list(GENOMES))
+    ap.add_argument("--genomes", nargs="*", default=list(GENOMES), choices=list(GENOMES) + list(LIMIT_GENOMES),
+                    help=f"default: {' '.join(GENOMES)}; at the initial draw's limits: {' '.join(LIMIT_GENOMES)}")
+    ap.add_argument("--population", metavar="PRESET",
+                    help="add the generation-0 bodies of train --preset PRESET (its evolved ones, then the Ant)")
+    ap.add_argument("--impl", choices=["jax", "warp"],
+                    help="override every preset's MJX implementation (default: EnvConfig's); warp steps "
+                         "through the env's reset and step")
     ap.add_argument("--seconds", type=float, default=max(CHECK_TIMES), help="simulated time (default 2)")
     ap.add_argument("--seed", type=int, default=0, help="numpy seed of the slot actions (default 0)")
     ap.add_argument("--sequences", type=int, default=1,
@@ -188,10 +225,13 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.sequences < 1:
         ap.error("--sequences: must be >= 1")
+    if args.impl == "warp" and (args.lift or args.mjx_own):
+        ap.error("--impl warp: --lift and --mjx-own are JAX-impl only")
     try:
         presets = [parse_preset(p) for p in args.physics]
         for _, knobs in presets:
-            make_physics(knobs, cone=args.cone)
+            make_physics(knobs, cone=args.cone, impl=args.impl)
+        population = first_cohort(args.population)[1] if args.population else []
     except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
         ap.error(str(e))
 
@@ -203,7 +243,9 @@ def main(argv=None) -> int:
           f"start: noise-free init pose"
           + (f", torso lifted {args.lift:g} m" if args.lift else ""))
     names = list(args.genomes)
-    genomes = [GENOMES[n]() for n in names]
+    genomes = [{**GENOMES, **LIMIT_GENOMES}[n]() for n in names]
+    names += ["gen0-ant" if g == G.ant() else f"gen0-{j}" for j, g in enumerate(population)]
+    genomes += population
     if args.random:
         for j, g in enumerate(random_many_legs(args.random, args.random_seed)):
             names.append(f"rand{args.random_seed}-{j}")
@@ -212,7 +254,7 @@ def main(argv=None) -> int:
     n, K = len(genomes), len(seeds)
     results, done = [], {}
     for pname, knobs in presets:
-        physics = make_physics(knobs, cone=args.cone)
+        physics = make_physics(knobs, cone=args.cone, impl=args.impl)
         cfg = EnvConfig(physics=physics, reset_noise=0.0)
         steps = int(round(args.seconds / cfg.dt))
         print()
