@@ -67,6 +67,7 @@ from evojax_morph import EnvConfig, MorphEnv  # noqa: E402
 
 from common import (GENOMES, LIMIT_GENOMES, POPULATION, PRESETS, device_line, first_cohort, make_physics,  # noqa: E402
                     parse_preset, physics_label, run_cpu, run_cpu_padded, versions)
+
 S = G.Segment
 CHECK_TIMES = (0.5, 1.0, 2.0)
 GAP_MM = 1.0
