@@ -91,3 +91,31 @@ def test_a_training_chunk_with_evaluation_lanes_runs_under_warp_and_starts_where
     print("first evaluation: warp", warp0, "jax", jax0)
     # measured on CPU: 5.8872 / 7.1388 (warp) against 5.8837 / 7.1422 (jax)
     np.testing.assert_allclose(warp0, jax0, rtol=5e-3)
+
+
+def test_a_nonfinite_env_stays_isolated_under_warp():
+    # Warp's worlds share one contact pool and one kernel launch: a NaN in one world's state
+    # must end that env's episode and leave every other world's step exactly as without it
+    # (test_env's test_nonfinite_body_is_isolated, under the Warp impl)
+    cap = G.Capacity(max_legs=4, max_segments=3)
+    cfg = EnvConfig(episode_length=6, capacity=cap)
+    env = MorphEnv(dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, impl="warp")))
+    pop = len(G.examples())
+    bodies = env.bodies(G.examples())
+    keys = jax.random.split(jax.random.key(0), pop * ENVS).reshape(pop, ENVS)
+    state = jax.jit(env.vmap_reset)(bodies, keys)
+    step = jax.jit(env.vmap_step)
+    a = jax.random.uniform(jax.random.key(4), (pop, ENVS, env.action_size), minval=-1, maxval=1)
+    a = a * bodies.action_mask[:, None, :]
+    clean = step(bodies, state, a)
+    d = state.pipeline_state
+    poisoned = state.replace(pipeline_state=d.replace(qvel=d.qvel.at[2, 0, 0].set(np.nan)))
+    out = step(bodies, poisoned, a)
+    assert out.metrics["nonfinite"][2, 0] == 1 and out.done[2, 0] == 1
+    assert clean.metrics["nonfinite"].max() == 0
+    assert np.all(np.isfinite(out.obs)) and np.all(np.isfinite(out.reward))
+    assert np.all(np.isfinite(out.pipeline_state.qpos))
+    others = np.array([i for i in range(pop) if i != 2])
+    np.testing.assert_array_equal(out.pipeline_state.qpos[others], clean.pipeline_state.qpos[others])
+    np.testing.assert_array_equal(out.reward[others], clean.reward[others])
+    np.testing.assert_array_equal(out.pipeline_state.qpos[2, 1], clean.pipeline_state.qpos[2, 1])
