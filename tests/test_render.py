@@ -250,6 +250,9 @@ def test_open_loop_fails_on_a_wrong_model_and_passes_on_the_right_one(run):
         assert right.agree and right.steps == 10 and right.seconds == pytest.approx(0.5), right
         assert right.torso_mm < 1 and right.obs_gap < 1e-3 and right.mismatch() == "", right
         assert right.line().endswith("same body and physics: yes")
+        # a run trained under MJX's Warp impl replays through the JAX impl (float64), warp-lang or not
+        warp_cfg = dataclasses.replace(ENV, physics=dataclasses.replace(ENV.physics, impl="warp"))
+        assert fidelity.open_loop(CpuEnv(genome, warp_cfg, spec), policy, spec) == right
         short = fidelity.open_loop(CpuEnv(genome, dataclasses.replace(ENV, episode_length=4), spec), policy, spec)
         assert short.agree and short.steps == 4 and short.seconds == pytest.approx(0.2), short  # ended early
         for name, change in wrong.items():

@@ -9,7 +9,8 @@ the CPU) applied to the body in the batch's simulator and in CPU MuJoCo, over th
 :data:`SECONDS` of simulated time. A wrong model, wrong physics options or a wrong
 observation layout moves the torso or the observation far more than the padding does.
 
-The batch's side runs in float64 (``jax.enable_x64`` around this one program): the same
+The batch's side runs in float64 (``jax.enable_x64`` around this one program) under MJX's JAX
+impl, for a run trained under Warp too (``env.physics.impl``; Warp is float32 only): the same
 template, body construction and step as training's, without float32's rounding. In float32
 a correct body failed: the smoke run's one-legged body (tests/test_render.py, EDGE_GENOME)
 reaches a joint limit at 0.34 s and its foot's floor contact comes and goes at the edge of
@@ -26,6 +27,7 @@ persistent compilation cache, so a later check of the same run loads it in secon
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass
 
@@ -140,7 +142,10 @@ def _batch_trajectory(genome, env_cfg, spec, actions: np.ndarray, info) -> tuple
     import jax.numpy as jnp
 
     # float64: the check compares models and physics, not float32's rounding (module docstring);
-    # the env is built inside too, so that its constants are traced in the program's precision
+    # the env is built inside too, so that its constants are traced in the program's precision.
+    # MJX's JAX impl whatever the run stepped with: Warp's kernels are float32 only, and a run
+    # trained under Warp then replays where warp-lang is absent (fidelity.py --impl compares them)
+    env_cfg = dataclasses.replace(env_cfg, physics=dataclasses.replace(env_cfg.physics, impl="jax"))
     with jax.enable_x64(True):
         env, run = _batch_program(env_cfg, spec)
         body = jax.tree.map(lambda x: x[0], env.bodies([genome]))
