@@ -24,12 +24,15 @@ warnings of too small capacities (contacts, constraint rows) stay.
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
 
 from evojax_morph.body._mjx import mjx
+from evojax_morph.errors import ConfigError
 
 # A static field of Warp's model that differs between padded genomes but that no Warp step reads
 # (it weights the sleep test, which our models never enable); the ones both implementations share
@@ -44,6 +47,38 @@ def available() -> bool:
     except ImportError:
         return False
     return bool(getattr(mjxw, "WARP_INSTALLED", False))
+
+
+# what env.physics.impl may be; "auto" is resolved when a run starts and never recorded
+IMPLS = ("auto", "jax", "warp")
+INSTALL = "pip install 'evojax-morph[warp]'"
+
+
+def resolve(impl: str) -> str:
+    """The MJX implementation ``impl`` ("auto", "jax" or "warp") stands for here: "auto" is
+    warp where mujoco.mjx can use warp-lang and JAX's default backend is a GPU (on a CPU the
+    JAX impl trains as fast and is what the tests pin), else jax. A run records the result in
+    its config.json, so a resume or a replay uses the impl that trained it, wherever it runs.
+    "warp" where warp-lang is absent: a one-line ConfigError naming the install."""
+    if impl not in IMPLS:
+        raise ConfigError("env.physics.impl", f"must be one of {', '.join(IMPLS)}, got {impl!r}")
+    if impl == "auto":
+        return "warp" if _backend() == "gpu" and available() else "jax"
+    if impl == "warp" and not available():
+        raise ConfigError("env.physics.impl", f"warp needs warp-lang (NVIDIA Warp), which mujoco.mjx cannot "
+                                              f"import here ({INSTALL}, or env.physics.impl jax)")
+    return impl
+
+
+def _backend() -> str:
+    """JAX's default backend ("cpu", "gpu", "tpu"): one place, so a test can stand in for a GPU."""
+    return jax.default_backend()
+
+
+def resolved(physics):
+    """``physics`` (a ``mjcf.Physics``) with its impl :func:`resolve` d."""
+    impl = resolve(physics.impl)
+    return physics if impl == physics.impl else dataclasses.replace(physics, impl=impl)
 
 
 def _batchable() -> dict:

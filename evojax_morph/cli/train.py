@@ -181,6 +181,7 @@ def main(argv=None) -> int:
         # the last check of the input (it needs JAX, not mujoco): before any note, and before
         # the run directory is named or made
         evolution.check_devices(cfg.run.devices)
+        cfg = evolution.resolved_impl(cfg)  # env.physics.impl: auto made concrete, warp checked
         gl_off_if_unusable()
         print(f"run directory: {run_dir}", flush=True)
         rc = evolution.run(cfg, run_dir, resume=resume, stop=ctrl_c)

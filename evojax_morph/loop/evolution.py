@@ -37,7 +37,7 @@ import numpy as np
 from evojax_morph import config as C
 from evojax_morph import errors, fields
 from evojax_morph.body import genome as G
-from evojax_morph.body import template
+from evojax_morph.body import mjx_warp, template
 from evojax_morph.evolve.diversity import diversity
 from evojax_morph.evolve.evolver import Evolver
 from evojax_morph.loop import progress, survivors
@@ -62,6 +62,7 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop
     is refused (rundir.RunDirError)."""
     stop = stop or StopRequest()
     check_devices(cfg.run.devices)  # before anything is written: a bad count is a ConfigError
+    cfg = resolved_impl(cfg)  # what config.json records, and so what a resume and a replay step with
     # Every process of a multi-host run runs this same loop (same seed, same genomes, the same
     # gathered fitness); process 0 alone writes the run directory and reports.
     writer = jax.process_index() == 0
@@ -118,6 +119,15 @@ def run(cfg: C.RunConfig, run_dir: str, resume: bool = False, console=None, stop
                         checkpoint.save(run_dir, state)
                         rundir.remove_survivors_before(run_dir, state.generation)
     return 0
+
+
+def resolved_impl(cfg: C.RunConfig) -> C.RunConfig:
+    """``cfg`` with env.physics.impl "auto" made the impl it picks here (``mjx_warp.resolve``);
+    a ConfigError for "warp" where warp-lang is absent (a resumed Warp run included)."""
+    physics = mjx_warp.resolved(cfg.env.physics)
+    if physics is cfg.env.physics:
+        return cfg
+    return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, physics=physics))
 
 
 def check_devices(devices: int) -> None:

@@ -28,6 +28,7 @@ compile).
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import jax
@@ -82,6 +83,8 @@ class MorphEnv:
     template of ``cfg.capacity``, which bounds it)."""
 
     def __init__(self, cfg: EnvConfig = EnvConfig(), spec: TemplateSpec | None = None):
+        # env.physics.impl "auto" made concrete (mjx_warp.resolve), so self.cfg says what steps
+        cfg = dataclasses.replace(cfg, physics=mjx_warp.resolved(cfg.physics))
         self.cfg = cfg
         self.task = tasks.get(cfg.task)
         self.spec = as_spec(cfg.capacity if spec is None else spec)
@@ -99,8 +102,6 @@ class MorphEnv:
         self.warp = cfg.physics.impl == "warp"
         self.sim = MJX_WARP if self.warp else MJX
         if self.warp:
-            if not mjx_warp.available():
-                raise ValueError("env.physics.impl warp needs warp-lang (NVIDIA Warp), which mujoco.mjx cannot import")
             self._warp_model = padded.compile_padded(padded.probe(self.spec), self.layout)
             self._warp_caps = mjx_warp.capacities(self._warp_model)
 
