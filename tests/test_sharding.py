@@ -165,6 +165,20 @@ def test_walk_env_sharded_over_2_devices_matches_unsharded():
     assert all(np.isfinite(r["fitness_sharded"]))
 
 
+def test_walk_env_sharded_over_2_devices_matches_unsharded_under_warp():
+    # MJX's Warp impl: its contact pool has no population axis, so sharding the bodies must
+    # not shard it (measured on CPU: fitness equal to 4e-6, 150 s on 2 cores)
+    from evojax_morph.body import mjx_warp
+
+    if not mjx_warp.available():
+        pytest.skip("mujoco.mjx cannot use warp-lang here (pip install -e '.[warp]')")
+    r = _worker("walk-warp", devices=2)
+    np.testing.assert_allclose(r["fitness_sharded"], r["fitness_plain"], rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(r["returns_sharded"], r["returns_plain"], rtol=1e-4, atol=1e-4)
+    assert r["bad_pop_leaves"] == [] and r["bodies_devices"] == 2
+    assert all(np.isfinite(r["fitness_sharded"]))
+
+
 # ---- the workers ----------------------------------------------------------------------------
 
 def _sharding_report(state, bodies, ndev: int) -> dict:
@@ -284,7 +298,9 @@ def _worker_toy_multihost() -> dict:
             "returns": np.asarray(sharding.gather(s.history.returns))[:, :NUM_EVALS + 1].tolist()}
 
 
-def _worker_walk() -> dict:
+def _worker_walk(impl: str = "jax") -> dict:
+    import dataclasses
+
     import jax
 
     from evojax_morph.evolve import operators
@@ -298,7 +314,8 @@ def _worker_walk() -> dict:
 
     assert len(jax.devices()) == 2, jax.devices()
     cap = G.Capacity(max_legs=2, max_segments=2)
-    env = MorphEnv(EnvConfig(capacity=cap, episode_length=10))
+    env_cfg = EnvConfig(capacity=cap, episode_length=10)
+    env = MorphEnv(dataclasses.replace(env_cfg, physics=dataclasses.replace(env_cfg.physics, impl=impl)))
     ecfg = evolve_config.EvolveConfig(population=4, breeds=1, init_legs=(1, 2), init_segments=(1, 2))
     genomes = operators.init_population(np.random.default_rng(0), ecfg)
     bodies = env.bodies(genomes)
@@ -321,5 +338,5 @@ def _worker_walk() -> dict:
 
 if __name__ == "__main__":
     result = {"toy": _worker_toy, "toy_multihost": _worker_toy_multihost,
-              "walk": _worker_walk}[sys.argv[1]]()
+              "walk": _worker_walk, "walk-warp": lambda: _worker_walk("warp")}[sys.argv[1]]()
     print("RESULT " + json.dumps(result))
