@@ -119,3 +119,42 @@ def test_a_nonfinite_env_stays_isolated_under_warp():
     np.testing.assert_array_equal(out.pipeline_state.qpos[others], clean.pipeline_state.qpos[others])
     np.testing.assert_array_equal(out.reward[others], clean.reward[others])
     np.testing.assert_array_equal(out.pipeline_state.qpos[2, 1], clean.pipeline_state.qpos[2, 1])
+
+
+def test_a_generation_stopped_under_warp_continues_where_it_stopped(tmp_path):
+    # paused.npz holds the env states, Warp's contact pool (no env or body axis) among them:
+    # it must load back into a fresh state's shapes and continue bit-equal (test_paused, under Warp)
+    from evojax_morph import config as C
+    from evojax_morph.body import template as T
+    from evojax_morph.loop import evolution
+    from evojax_morph.loop.cohort import Cohort
+    from evojax_morph.sim.env import make_env
+    from evojax_morph.stop import Interrupted
+    from evojax_morph.td3 import population
+
+    cfg = C.preset("smoke")
+    genomes = [G.ant(), G.ant()]
+    env_cfg = dataclasses.replace(cfg.env, physics=dataclasses.replace(cfg.env.physics, impl="warp"))
+    env = make_env(env_cfg, T.grow(None, genomes, cfg.env.capacity, "fit"))
+    trainer = population.make_trainer(env, cfg.td3, 1)
+    cohort = Cohort(genomes, ["evolved", "evolved"], {}, env.layout)
+    steps, key = 3 * cfg.td3.eval_every, jax.random.key(3)
+
+    def train(progress=None, pause=None):
+        return evolution.train_cohort(trainer, env, cohort, steps, key, progress, pause=pause)[0]
+
+    def stop_after_1(evals, *a, **k):
+        if evals == 1:
+            raise Interrupted
+
+    whole = train()
+    pause = evolution.Pause(str(tmp_path / "paused.npz"), "digest", lambda line: None)
+    with pytest.raises(Interrupted):
+        train(stop_after_1, pause)
+    assert (tmp_path / "paused.npz").is_file()
+    seen = []
+    resumed = train(lambda evals, *a, **k: seen.append(evals), pause)
+    assert seen == [2, 3]  # continued after the saved chunk, not trained again from the start
+    np.testing.assert_array_equal(resumed.fitness, whole.fitness)
+    np.testing.assert_array_equal(resumed.curves, whole.curves)
+    assert whole.curves.shape[1] >= 3 and np.isfinite(whole.curves).all()
