@@ -25,6 +25,12 @@ the comparisons without contacts. --x64: MJX in float64.
         --sequences 8 --seconds 1 --mjx-own                           # the 5-6 legged bodies of RESULTS.md
     python benchmarks/fidelity.py --padding --sequences 16 --seconds 0.5 --physics default 'conv=iterations=100'
     python3 benchmarks/fidelity.py --json fidelity.json               # GPU: every preset and genome
+    python benchmarks/fidelity.py --physics rk4 --impl warp --genomes limit-5x4 limit-5x4-ball limit-1x4 \\
+        --population paper --sequences 3 --seconds 0.5   # the genome's limits and paper's generation 0, Warp
+
+``--impl warp`` runs mjx-pad through the env's own reset and step (``run_mjx_env``), the only way
+under Warp, whose Data and per-world models the env builds. ``--population PRESET`` adds the bodies
+``train --preset PRESET`` trains in generation 0.
 """
 
 from __future__ import annotations
@@ -50,8 +56,8 @@ from evojax_morph.sim import cpu  # noqa: E402
 from evojax_morph.body import genome as G  # noqa: E402
 from evojax_morph import EnvConfig, MorphEnv  # noqa: E402
 
-from common import (GENOMES, PRESETS, run_meta, device_line, make_physics, parse_preset, physics_label,  # noqa: E402
-                    run_cpu, run_cpu_padded, versions)
+from common import (GENOMES, LIMIT_GENOMES, PRESETS, device_line, first_cohort, make_physics,  # noqa: E402
+                    parse_preset, physics_label, run_cpu, run_cpu_padded, run_meta, versions)
 
 CHECK_TIMES = (0.5, 1.0, 2.0)
 GAP_MM = 1.0
@@ -71,6 +77,9 @@ def _dtype():
 
 def run_mjx(env: MorphEnv, bodies, actions: np.ndarray, lift: float):
     """actions (T, P, slots) -> torso positions (T+1, P, 3), finite (T, P), wall s."""
+    if env.warp:
+        return run_mjx_env(env, bodies, actions)
+
     def rollout(bodies, actions):
         def init(body):
             return mjx.forward(body.model, mjx.make_data(body.model).replace(qpos=env.init_qpos(body.model).at[2].add(lift)))
@@ -82,6 +91,25 @@ def run_mjx(env: MorphEnv, bodies, actions: np.ndarray, lift: float):
         data = jax.vmap(init)(bodies)
         _, (pos, nonfinite) = jax.lax.scan(body, data, actions)
         return jnp.concatenate([data.qpos[None, :, :3], pos]), nonfinite == 0
+
+    t0 = time.perf_counter()
+    pos, finite = jax.jit(rollout)(bodies, jnp.asarray(actions, _dtype()))
+    return np.asarray(pos), np.asarray(finite), time.perf_counter() - t0
+
+
+def run_mjx_env(env: MorphEnv, bodies, actions: np.ndarray):
+    """run_mjx through the env's own reset and step (one env a body, no auto-reset), as a run steps
+    under either impl; the start is the noise-free init pose when ``cfg.reset_noise`` is 0."""
+    def rollout(bodies, actions):
+        keys = jax.vmap(lambda k: k[None])(jax.random.split(jax.random.key(0), actions.shape[1]))
+        state = env.vmap_reset(bodies, keys)
+
+        def body(s, a):
+            s = env.vmap_step(bodies, s, a[:, None], auto_reset=False)
+            return s, (s.pipeline_state.qpos[:, 0, :3], s.metrics["nonfinite"][:, 0])
+
+        _, (pos, nonfinite) = jax.lax.scan(body, state, actions)
+        return jnp.concatenate([state.pipeline_state.qpos[None, :, 0, :3], pos]), nonfinite == 0
 
     t0 = time.perf_counter()
     pos, finite = jax.jit(rollout)(bodies, jnp.asarray(actions, _dtype()))
@@ -228,7 +256,12 @@ def main(argv=None) -> int:
                                  epilog=__doc__.split("\n\n", 1)[1])
     ap.add_argument("--physics", nargs="+", default=list(PRESETS), metavar="PRESET",
                     help=f"presets ({', '.join(PRESETS)}) or NAME=k=v,k=v (default: all presets)")
-    ap.add_argument("--genomes", nargs="+", default=list(GENOMES), choices=list(GENOMES))
+    ap.add_argument("--genomes", nargs="*", default=list(GENOMES), choices=list(GENOMES) + list(LIMIT_GENOMES),
+                    help=f"default: {' '.join(GENOMES)}; at the initial draw's limits: {' '.join(LIMIT_GENOMES)}")
+    ap.add_argument("--population", metavar="PRESET",
+                    help="add the generation-0 bodies of train --preset PRESET (its evolved ones, then the Ant)")
+    ap.add_argument("--impl", choices=["jax", "warp"],
+                    help="every preset's MJX implementation (default: EnvConfig's); warp steps through the env")
     ap.add_argument("--seconds", type=float, default=max(CHECK_TIMES), help="simulated time (default 2)")
     ap.add_argument("--seed", type=int, default=0, help="numpy seed of the first action sequence (default 0)")
     ap.add_argument("--sequences", type=int, default=1, help="action sequences a genome (default 1)")
@@ -245,8 +278,11 @@ def main(argv=None) -> int:
         ap.error("--sequences must be >= 1 and --seconds > 0")
     if args.padding is not None and args.mjx_own:
         ap.error("--padding runs CPU MuJoCo only: not with --mjx-own")
+    if args.impl == "warp" and (args.lift or args.mjx_own):
+        ap.error("--impl warp: --lift and --mjx-own are the JAX impl's only")
     try:
-        presets = [(name, make_physics(knobs)) for name, knobs in map(parse_preset, args.physics)]
+        presets = [(name, make_physics(knobs, impl=args.impl)) for name, knobs in map(parse_preset, args.physics)]
+        population = first_cohort(args.population)[1] if args.population else []
     except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
         ap.error(str(e))
     print(device_line())
@@ -254,7 +290,9 @@ def main(argv=None) -> int:
     seeds = list(range(args.seed, args.seed + args.sequences))
     print(f"MJX dtype: {_dtype().__name__}; actions: default_rng(seed), seeds {seeds[0]}..{seeds[-1]}, uniform "
           f"[-1, 1], the same for every genome, masked; noise-free start" + (f", lifted {args.lift:g} m" if args.lift else ""))
-    names, genomes = list(args.genomes), [GENOMES[n]() for n in args.genomes]
+    names, genomes = list(args.genomes), [{**GENOMES, **LIMIT_GENOMES}[n]() for n in args.genomes]
+    names += ["gen0-ant" if g == G.ant() else f"gen0-{j}" for j, g in enumerate(population)]
+    genomes += population
     for j, g in enumerate(random_many_legs(args.random, args.random_seed)):
         names.append(f"rand{args.random_seed}-{j}")
         genomes.append(g)

@@ -28,6 +28,7 @@ compile).
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import jax
@@ -82,6 +83,8 @@ class MorphEnv:
     template of ``cfg.capacity``, which bounds it)."""
 
     def __init__(self, cfg: EnvConfig = EnvConfig(), spec: TemplateSpec | None = None):
+        # env.physics.impl "auto" made concrete (mjx_warp.resolve), so self.cfg says what steps
+        cfg = dataclasses.replace(cfg, physics=mjx_warp.resolved(cfg.physics))
         self.cfg = cfg
         self.task = tasks.get(cfg.task)
         self.spec = as_spec(cfg.capacity if spec is None else spec)
@@ -99,8 +102,6 @@ class MorphEnv:
         self.warp = cfg.physics.impl == "warp"
         self.sim = MJX_WARP if self.warp else MJX
         if self.warp:
-            if not mjx_warp.available():
-                raise ValueError("env.physics.impl warp needs warp-lang (NVIDIA Warp), which mujoco.mjx cannot import")
             self._warp_model = padded.compile_padded(padded.probe(self.spec), self.layout)
             self._warp_caps = mjx_warp.capacities(self._warp_model)
 
@@ -288,9 +289,10 @@ class MorphEnv:
         """bodies with a (pop,) axis, keys (pop, E) -> State with (pop, E, ...) fields."""
         return jax.vmap(self.reset, axis_name=POPULATION)(bodies, keys)
 
-    def vmap_step(self, bodies: padded.Bodies, state: State, action: jax.Array) -> State:
-        """action (pop, E, act) -> State with (pop, E, ...) fields."""
-        return jax.vmap(self.step, axis_name=POPULATION)(bodies, state, action)
+    def vmap_step(self, bodies: padded.Bodies, state: State, action: jax.Array, auto_reset: bool = True) -> State:
+        """action (pop, E, act) -> State with (pop, E, ...) fields (``auto_reset``: as :meth:`step`'s)."""
+        step = lambda b, s, a: self.step(b, s, a, auto_reset=auto_reset)  # noqa: E731
+        return jax.vmap(step, axis_name=POPULATION)(bodies, state, action)
 
 
 POPULATION = "bodies"  # the name of the vmap axis over bodies (vmap_step, td3's population programs)
