@@ -176,8 +176,8 @@ def at_limits(legs: int, segments: int, ball: bool = False, seed: int = 0) -> G.
     ``legs`` legs of ``segments`` segments, each segment at the initial draw's longest length
     (``segment_length_max``); ``ball``: every joint a ball joint (its drawn cone kept, none for a
     hinge's unrestricted range)."""
-    cfg = evolve_config.EvolveConfig(init_legs=(legs, legs), init_segments=(segments, segments))
-    g = operators.random_genome(np.random.default_rng(seed), cfg)
+    cfg = em.EvolveConfig(init_legs=(legs, legs), init_segments=(segments, segments))
+    g = em.init_population(np.random.default_rng(seed), cfg)[0]  # its first draw: random_genome's
 
     def seg(s: G.Segment) -> G.Segment:
         s = dataclasses.replace(s, length=cfg.segment_length_max)
