@@ -154,8 +154,13 @@ def _paper_env() -> EnvConfig:
     shaping (``walk-ant-v4``: healthy reward 1, ctrl cost 0.5, the healthy range fitted to each
     body, no contact forces, RK4), ranked under the paper's reward (``env.fitness``: the ``walk``
     task's weights, no healthy reward), so a body that only stands scores about 0, as in the
-    paper. Under the paper's reward itself no TD3 tried here learnt to walk (docs/td3.md)."""
-    return tasks.get("walk-ant-v4").default_config(fitness=PAPER_FITNESS)
+    paper. Under the paper's reward itself no TD3 tried here learnt to walk (docs/td3.md).
+    Physics ``impl`` auto: MJX's Warp implementation on a GPU where warp-lang is installed, else
+    JAX (the run's config.json records which). Under RK4 both follow CPU MuJoCo within 1 mm at
+    0.5 s for generation 0 and the genome's limits (docs/padding.md); on an H100 Warp stepped the
+    paper cohort 3.1x faster than JAX (benchmarks/RESULTS.md)."""
+    cfg = tasks.get("walk-ant-v4").default_config(fitness=PAPER_FITNESS)
+    return dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, impl="auto"))
 
 
 # The paper* presets' learner: TD3Config.parallel() (FastTD3's recipe, docs/td3.md) sized for one
@@ -325,9 +330,19 @@ def task_env(task: str, preset_env: EnvConfig) -> EnvConfig:
     another task is ranked by its own reward unless env.fitness is given."""
     base = tasks.get(task).default_config()  # ConfigError (env.task) for an unknown task
     own = tasks.get(preset_env.task).default_config()
-    changed = {f.name: getattr(preset_env, f.name) for f in dataclasses.fields(EnvConfig)
+    changed = {f.name: _carried(getattr(base, f.name), getattr(own, f.name), getattr(preset_env, f.name))
+               for f in dataclasses.fields(EnvConfig)
                if f.name not in ("task", "fitness") and getattr(preset_env, f.name) != getattr(own, f.name)}
     return dataclasses.replace(base, **changed)
+
+
+def _carried(base, own, preset):
+    """The preset's value of one env field over the new task's: a section (physics) field by
+    field, so that the paper presets' impl travels without their task's integrator."""
+    if not (dataclasses.is_dataclass(preset) and type(base) is type(own) is type(preset)):
+        return preset
+    return dataclasses.replace(base, **{f.name: getattr(preset, f.name) for f in dataclasses.fields(preset)
+                                        if getattr(preset, f.name) != getattr(own, f.name)})
 
 
 def _agrees(given, have) -> bool:

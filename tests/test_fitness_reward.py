@@ -129,7 +129,10 @@ def test_the_paper_presets_train_shaped_and_rank_under_the_papers_reward():
         assert env.task == "walk-ant-v4" and env.fitness == PAPER_FITNESS and env.fitness_differs, name
         assert (env.healthy_reward, env.ctrl_cost_weight, env.healthy_z_mode) == (1.0, 0.5, "relative"), name
     exact = C.resolve("paper", None, {"env.task": "walk"}).env
-    assert exact == walk.default_config() and not exact.fitness_differs
+    # walk's own physics (its integrator), with the preset's impl carried over: only that differs
+    assert exact.physics.impl == "auto" and exact.physics.integrator == walk.default_config().physics.integrator
+    assert dataclasses.replace(exact, physics=walk.default_config().physics) == walk.default_config()
+    assert not exact.fitness_differs
     assert C.resolve("paper", None, {"env.fitness.healthy_reward": 0.5}).env.fitness_config().healthy_reward == 0.5
 
 

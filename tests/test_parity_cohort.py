@@ -29,7 +29,8 @@ def test_both_sides_train_the_paper_cohort_s_bodies_x_envs_under_one_env():
     assert ant_keys.shape == mix_keys.shape == (len(state.population) + 1,)
     assert ant_cfg == mix_cfg and mix_cfg.num_envs == cfg.td3.num_envs == 256  # the preset's envs, not 1024
     assert ant_cfg == cfg.td3  # the paper preset's learner: TD3Config.parallel(num_envs=256)
-    assert ant_env.cfg == mix_env.cfg == cfg.env  # task, physics (RK4), fitness
+    # task, physics (RK4; impl auto made concrete, as a run records it), fitness
+    assert ant_env.cfg == mix_env.cfg == evolution.resolved_impl(cfg).env
     assert common.build_cohort("paper", "ants", "parallel", {"td3.num_envs": 64})[4].num_envs == 64
 
 

@@ -23,13 +23,14 @@ def _machine(monkeypatch, backend: str, warp: bool):
                                                  ("gpu", True, "warp")])
 def test_auto_is_warp_only_on_a_gpu_where_warp_imports(monkeypatch, backend, warp, auto):
     _machine(monkeypatch, backend, warp)
-    assert mjx_warp.resolve("auto") == auto
-    assert mjx_warp.resolve("jax") == "jax"
+    assert mjx_warp.resolve("auto", "RK4") == auto
+    assert mjx_warp.resolve("auto", "Euler") == "jax"  # Warp is not faithful under Euler at 4/8
+    assert mjx_warp.resolve("jax", "RK4") == "jax"
     if warp:
-        assert mjx_warp.resolve("warp") == "warp"
+        assert mjx_warp.resolve("warp", "Euler") == "warp"  # asked for by name: as asked
     else:
         with pytest.raises(ConfigError) as e:
-            mjx_warp.resolve("warp")
+            mjx_warp.resolve("warp", "RK4")
         assert str(e.value).startswith("env.physics.impl: warp needs warp-lang") and "\n" not in str(e.value)
         assert "pip install 'evojax-morph[warp]'" in str(e.value)
 
@@ -61,12 +62,13 @@ def test_a_run_records_the_impl_auto_chose_and_a_resume_keeps_it(tmp_path, monke
     seen = _stepped_with(monkeypatch)
     cpu, gpu = str(tmp_path / "cpu"), str(tmp_path / "gpu")
     _machine(monkeypatch, "cpu", True)
-    assert cli.main(["--run-dir", cpu, "--run.generations", "1", "--env.physics.impl", "auto"]) == 0
+    rk4 = ["--env.physics.impl", "auto", "--env.physics.integrator", "RK4"]  # auto picks warp under RK4 only
+    assert cli.main(["--run-dir", cpu, "--run.generations", "1", *rk4]) == 0
     assert _impl(cpu) == "jax" and seen == ["jax"]
     _machine(monkeypatch, "gpu", True)  # where auto would now pick warp: the resume keeps jax
     assert cli.main(["--resume", cpu, "--run.generations", "2"]) == 0
     assert _impl(cpu) == "jax" and seen == ["jax", "jax"]
-    assert cli.main(["--run-dir", gpu, "--run.generations", "1", "--env.physics.impl", "auto"]) == 0
+    assert cli.main(["--run-dir", gpu, "--run.generations", "1", *rk4]) == 0
     assert _impl(gpu) == "warp" and seen[2:] == ["warp"]
     capsys.readouterr()
     _machine(monkeypatch, "gpu", False)  # the Warp run resumed where warp-lang is absent: one line

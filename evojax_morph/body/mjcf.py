@@ -81,8 +81,9 @@ class Physics:
                                           "the floor")
     eulerdamp: bool = setting(True, "implicit joint damping in the Euler integrator (MuJoCo's eulerdamp flag)")
     impl: str = setting("jax", "MJX implementation the batch steps with (warp: MJX's Warp implementation, needs "
-                               "warp-lang: pip install 'evojax-morph[warp]'; auto: warp on a GPU where it imports, "
-                               "else jax, the choice recorded in the run's config.json; not written into the MJCF)",
+                               "warp-lang: pip install 'evojax-morph[warp]'; auto: warp on a GPU where it imports and "
+                               "the integrator is RK4, under which Warp matches MuJoCo C, else jax; the choice is "
+                               "recorded in the run's config.json; not written into the MJCF)",
                         choices=("auto", "jax", "warp"))
     start_height: float = setting(0.75, "torso start height in metres (raised when a body would start in the "
                                         "floor)")

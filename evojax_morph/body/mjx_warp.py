@@ -54,16 +54,23 @@ IMPLS = ("auto", "jax", "warp")
 INSTALL = "pip install 'evojax-morph[warp]'"
 
 
-def resolve(impl: str) -> str:
-    """The MJX implementation ``impl`` ("auto", "jax" or "warp") stands for here: "auto" is
-    warp where mujoco.mjx can use warp-lang and JAX's default backend is a GPU (on a CPU the
-    JAX impl trains as fast and is what the tests pin), else jax. A run records the result in
-    its config.json, so a resume or a replay uses the impl that trained it, wherever it runs.
-    "warp" where warp-lang is absent: a one-line ConfigError naming the install."""
+# Where Warp follows CPU MuJoCo within 1 mm at 0.5 s at the batch's Newton 4/8 (docs/padding.md):
+# under RK4. Under Euler 4/8 its torso gaps reach 17.5 mm (medians; 127 mm at worst), so "auto"
+# keeps JAX there.
+WARP_FAITHFUL = ("RK4",)
+
+
+def resolve(impl: str, integrator: str) -> str:
+    """The MJX implementation ``impl`` ("auto", "jax" or "warp") stands for here, for physics
+    stepped by ``integrator``: "auto" is warp where mujoco.mjx can use warp-lang, JAX's default
+    backend is a GPU (on a CPU the JAX impl trains as fast and is what the tests pin) and the
+    integrator is one under which Warp is faithful (WARP_FAITHFUL), else jax. A run records the
+    result in its config.json, so a resume or a replay uses the impl that trained it, wherever it
+    runs. "warp" where warp-lang is absent: a one-line ConfigError naming the install."""
     if impl not in IMPLS:
         raise ConfigError("env.physics.impl", f"must be one of {', '.join(IMPLS)}, got {impl!r}")
     if impl == "auto":
-        return "warp" if _backend() == "gpu" and available() else "jax"
+        return "warp" if integrator in WARP_FAITHFUL and _backend() == "gpu" and available() else "jax"
     if impl == "warp" and not available():
         raise ConfigError("env.physics.impl", f"warp needs warp-lang (NVIDIA Warp), which mujoco.mjx cannot "
                                               f"import here ({INSTALL}, or env.physics.impl jax)")
@@ -77,7 +84,7 @@ def _backend() -> str:
 
 def resolved(physics):
     """``physics`` (a ``mjcf.Physics``) with its impl :func:`resolve` d."""
-    impl = resolve(physics.impl)
+    impl = resolve(physics.impl, physics.integrator)
     return physics if impl == physics.impl else dataclasses.replace(physics, impl=impl)
 
 
