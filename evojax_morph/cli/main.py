@@ -20,6 +20,7 @@ COMMANDS = {  # name: (module whose main() it runs, or module:function, what it 
     "train": ("evojax_morph.cli.train", "evolve bodies, every body of a generation training at once (--help)"),
     "render": ("evojax_morph.cli.render", "render a run's trained body and check its CPU replay"),
     "report": ("evojax_morph.cli.report", "write a run directory as one HTML page"),
+    "experiment": ("evojax_morph.cli.experiment", "the paper's experiment from its run directories: table and plot"),
     "mjcf": ("evojax_morph.cli.mjcf", "compile a genome file to MuJoCo MJCF"),
     "pack": ("evojax_morph.cli.archive:main_pack", "write a run directory as one archive (--part-mib N: in parts)"),
     "unpack": ("evojax_morph.cli.archive:main_unpack", "restore a run directory from an archive of pack"),
@@ -28,7 +29,8 @@ COMMANDS = {  # name: (module whose main() it runs, or module:function, what it 
 
 def usage() -> str:
     lines = ["usage: python -m evojax_morph {" + ",".join(COMMANDS) + "} [ARGS ...]", "", "commands:"]
-    lines += [f"  {name:<8} {text}" for name, (_, text) in COMMANDS.items()]
+    width = max(map(len, COMMANDS))
+    lines += [f"  {name:<{width}} {text}" for name, (_, text) in COMMANDS.items()]
     lines += ["", "python -m evojax_morph COMMAND --help: the command's options"]
     return "\n".join(lines) + "\n"
 
