@@ -24,10 +24,14 @@ def main(argv: list[str] | None = None) -> int:
                             f"(got {len(a.device or [])})")
     from evojax_morph.view import experiment  # matplotlib and numpy: after the arguments are checked
 
-    try:
-        arms = [experiment.read_arm(d, lab, dev) for d, lab, dev in zip(a.run_dirs, a.label, a.device or [None] * n)]
-    except rundir.RunDirError as e:  # its message names the path
-        return command.fail(e)
+    arms = []
+    for d, label, device in zip(a.run_dirs, a.label, a.device or [None] * n):
+        try:
+            arms.append(experiment.read_arm(d, label, device))
+        except rundir.RunDirError as e:  # its message names the path
+            return command.fail(e)
+        except ValueError as e:  # a damaged generation record (load_generation's checks)
+            return command.fail(f"{d}: {e}")
     try:
         md, png = experiment.write(arms, a.out)
     except OSError as e:
