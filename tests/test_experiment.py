@@ -63,6 +63,12 @@ def test_the_experiment_block_from_two_real_runs(smoke_run, tmp_path, capsys):
         assert main(["experiment", full, bad, "--label", "x", "--label", "y", "--out", out]) == 2
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and err.startswith(f"error: {bad}: ") and says in err, err
+    damaged = smoke_run.copy("gen0", tmp_path / "damaged")
+    with open(os.path.join(damaged, "gen_000", "fitness.csv"), "w") as f:
+        f.write("individual,fitness\n0,not a number\n")
+    assert main(["experiment", damaged, "--label", "x", "--out", out]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith(f"error: {damaged}") and "fitness.csv" in err, err
 
 
 def test_labels_not_one_per_run_dir_is_one_line_before_any_run_is_read(tmp_path, capsys):
