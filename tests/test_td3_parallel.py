@@ -410,6 +410,67 @@ def test_c51_critic_learns_the_toy_env():
     assert np.all(np.isfinite(np.stack([m["critic_loss"] for m in log[1:]])))
 
 
+def _learned_action_penalty(**kw) -> float:
+    """Both critics alone (no actor step) for 1000 updates of batch 256 on a fixed replay: obs
+    N(0, 1), uniform actions, reward 1 - 0.5 |a|^2 (the Ant's ctrl cost over 4 actuators),
+    independent next obs, bootstrap 0.97, targets Polyak 0.1. -> mean Q1(s, 0) - Q1(s, a random
+    corner) over the obs: 2 is the truth (the corner's ctrl cost), later rewards not depending on a."""
+    from evojax_morph.td3.updates import Updates
+    obs_n, act_n, n, b = 8, 4, 4096, 256
+    cfg = TD3Config(hidden=(64, 64), batch_size=b, buffer_size=b, policy_noise=0.0, tau=0.1, **kw)
+    nets = networks.make_networks(cfg, act_n)
+    up, mask = Updates(nets, cfg), jnp.ones(act_n)
+    k = jax.random.split(jax.random.PRNGKey(1), 4)
+    obs, nxt = jax.random.normal(k[0], (n, obs_n)), jax.random.normal(k[1], (n, obs_n))
+    act = jax.random.uniform(k[2], (n, act_n), minval=-1, maxval=1)
+    rew = 1.0 - 0.5 * jnp.sum(act ** 2, -1)
+
+    def step(a, i):
+        j = jax.random.randint(jax.random.PRNGKey(i), (b,), 0, n)
+        batch = replay.Transition(obs=obs[j], action=act[j], reward=rew[j], next_obs=nxt[j],
+                                  terminated=jnp.zeros(b), discount=jnp.full((b,), 0.97))
+        a, _ = up.critic(a, batch, jax.random.PRNGKey(0), mask, jnp.array(True))
+        return a.replace(target_critic_params=networks.polyak(a.target_critic_params, a.critic_params, cfg.tau)), None
+    agent = networks.init_agent(jax.random.PRNGKey(0), nets, obs_n)
+    agent = jax.jit(lambda a: jax.lax.scan(step, a, jnp.arange(1000))[0])(agent)
+    corner = jnp.sign(jax.random.normal(k[3], act.shape))
+    q = lambda a: nets.q1(agent.critic_params, obs, a)  # noqa: E731
+    return float(jnp.mean(q(jnp.zeros_like(act)) - q(corner)))
+
+
+def test_c51_critic_learns_an_action_s_reward_as_the_scalar_one_does():
+    """The c51 collapse of the parallel recipe on the Ant (2026-12-25): under FastTD3's init
+    (PyTorch's default, td3.c51_peak null) each untrained distribution is near uniform over
+    [-750, 750] and the bootstrapped targets stay that wide, so the value learns the ctrl cost's
+    action slope hardly at all (seen: -0.15 / -0.05 / 0.15 of 2 over three seeds; scalar critics
+    0.96 / 0.82 / 1.14) while the actor follows the init's random slope into saturated actions.
+    The default (c51_peak 1, a narrow start about 0) learns it as the scalar critic does (seen:
+    1.09 / 0.97 / 1.09)."""
+    mse = _learned_action_penalty(critic="mse")
+    c51 = _learned_action_penalty(critic="c51", v_min=-750.0, v_max=750.0)
+    print(f"learned penalty of a corner (truth 2): mse {mse:.2f}, c51 {c51:.2f}")
+    assert mse > 0.5 and c51 > 0.5 and c51 > 0.5 * mse, (mse, c51)
+
+
+def test_c51_peak_starts_every_critic_narrow_about_0_and_flat():
+    """td3.c51_peak 1: zero output weights, logits -|z| / dz: the value is ~0 on any support
+    (its middle 250 here), the same for every input, and the mass sits within a few atoms of 0;
+    null gives PyTorch's init back (a value that varies with the input)."""
+    obs = jax.random.normal(jax.random.PRNGKey(1), (16, 5))
+    act = jax.random.uniform(jax.random.PRNGKey(2), (16, 3), minval=-1, maxval=1)
+    for peak in (1.0, None):
+        cfg = small_cfg(critic="c51", v_min=-250.0, v_max=750.0, num_atoms=101, c51_peak=peak)
+        nets = networks.make_networks(cfg, 3)
+        agent = networks.init_agent(jax.random.PRNGKey(0), nets, 5)
+        v = np.asarray(nets.values(agent.critic_params, obs, act))
+        p = np.asarray(jax.nn.softmax(nets.critic.apply(agent.critic_params, obs, act), axis=-1))
+        if peak is None:
+            assert np.std(v) > 0.1, v
+            continue
+        np.testing.assert_allclose(v, 0.0, atol=1e-3)
+        assert p[..., 22:29].sum(-1).min() > 0.95  # atoms -30 .. 30 (atom 25 is 0)
+
+
 def test_c51_support_follows_the_return_scale_and_is_checked():
     """Unset, the support is ±reward_bound / (1 - discount): the parallel recipe's covers an
     Ant's values (~500 at ~5 a step, walk-ant-v4) symmetric about 0; either end can be set alone."""

@@ -105,6 +105,12 @@ class TD3Config:
                                         "an Ant's ~500 at ~5 a step (walk-ant-v4) and its ~6 a step at 6000",
                                   gt=0)
     num_atoms: int = setting(101, "c51: atoms of the support (FastTD3: 101)", ge=2)
+    c51_peak: Optional[float] = setting(1.0, "c51: the critics' output layer drawn with zero weights and biases "
+                                             "-|z| / (this x atom spacing), so each untrained critic is a narrow "
+                                             "distribution about the value 0, flat in the action; null = PyTorch's "
+                                             "default init (FastTD3's: near uniform over the whole support, whose "
+                                             "value learns an action's reward slowly: the Ant's actor saturated)",
+                                        gt=0)
     actor_q: str = setting("q1", "what the actor ascends: q1 = Q1 alone (Fujimoto's); min = min(Q1, Q2) "
                                  "(FastTD3's, with clipped double-Q: the same pessimistic estimate the "
                                  "critics' target takes); mean = (Q1 + Q2) / 2 (FastTD3 without clipped "

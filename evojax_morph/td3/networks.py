@@ -18,6 +18,7 @@ from typing import Any, Callable, NamedTuple, Optional, Sequence
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 from flax import struct
 
@@ -34,9 +35,13 @@ def _uniform(bound: float):
     return init
 
 
-def _dense(features: int, fan_in: int, name: str, std: Optional[float] = None) -> nn.Dense:
+def _dense(features: int, fan_in: int, name: str, std: Optional[float] = None,
+           bias: Optional[Callable] = None) -> nn.Dense:
     """nn.Dense with torch.nn.Linear's default init, or with ``std`` weights N(0, std^2) and
-    zero biases (FastTD3's actor output layer)."""
+    zero biases (FastTD3's actor output layer), or zero weights and the biases ``bias`` gives
+    (td3.c51_peak's output layer)."""
+    if bias is not None:
+        return nn.Dense(features, name=name, kernel_init=nn.initializers.zeros, bias_init=bias)
     if std is not None:
         return nn.Dense(features, name=name, kernel_init=nn.initializers.normal(std),
                         bias_init=nn.initializers.zeros)
@@ -51,6 +56,7 @@ class MLP(nn.Module):
     activation: str = "relu"
     layer_norm: bool = False  # LayerNorm before each hidden activation (as FastTD3's and CrossQ's critics)
     out_std: Optional[float] = None  # the output layer's init std; None: torch's default init
+    out_bias: Optional[Callable] = None  # the output layer's bias init over zero weights (c51_peak)
 
     @nn.compact
     def __call__(self, x):
@@ -58,7 +64,7 @@ class MLP(nn.Module):
         for i, h in enumerate(self.hidden):
             x = _dense(h, x.shape[-1], f"hidden_{i}")(x)
             x = act(nn.LayerNorm(name=f"norm_{i}")(x) if self.layer_norm else x)
-        return _dense(self.out, x.shape[-1], "out", self.out_std)(x)
+        return _dense(self.out, x.shape[-1], "out", self.out_std, self.out_bias)(x)
 
 
 class Actor(nn.Module):
@@ -86,11 +92,12 @@ class QNetwork(nn.Module):
     activation: str = "relu"
     layer_norm: bool = False
     atoms: int = 1
+    out_bias: Optional[Callable] = None  # td3.c51_peak: the logits' initial biases (weights zero)
 
     @nn.compact
     def __call__(self, obs, action):
         x = jnp.concatenate([obs, action], axis=-1)
-        out = MLP(self.hidden, self.atoms, self.activation, self.layer_norm, name="mlp")(x)
+        out = MLP(self.hidden, self.atoms, self.activation, self.layer_norm, out_bias=self.out_bias, name="mlp")(x)
         return out[..., 0] if self.atoms == 1 else out
 
 
@@ -102,12 +109,14 @@ class DoubleCritic(nn.Module):
     activation: str = "relu"
     layer_norm: bool = False
     atoms: int = 1
+    out_bias: Optional[Callable] = None
 
     @nn.compact
     def __call__(self, obs, action):
         ensemble = nn.vmap(QNetwork, variable_axes={"params": 0}, split_rngs={"params": True},
                            in_axes=None, out_axes=0, axis_size=2)
-        return ensemble(self.hidden, self.activation, self.layer_norm, self.atoms, name="ensemble")(obs, action)
+        return ensemble(self.hidden, self.activation, self.layer_norm, self.atoms, self.out_bias,
+                        name="ensemble")(obs, action)
 
 
 class Networks(NamedTuple):
@@ -125,7 +134,7 @@ class Networks(NamedTuple):
         """Q1's value alone (half the work of ``critic.apply``): (..., obs), (..., act) -> (...,)."""
         p1 = jax.tree.map(lambda p: p[0], critic_params["params"]["ensemble"])
         c = self.critic
-        out = QNetwork(c.hidden, c.activation, c.layer_norm, c.atoms).apply({"params": p1}, obs, action)
+        out = QNetwork(c.hidden, c.activation, c.layer_norm, c.atoms, c.out_bias).apply({"params": p1}, obs, action)
         return out if self.support is None else self.value(out)
 
     def values(self, critic_params, obs, action):
@@ -142,16 +151,31 @@ def _adam(lr: float, max_grad_norm, weight_decay: float = 0.0) -> optax.Gradient
     return opt
 
 
+def peaked_logits(support, width: float) -> Callable:
+    """td3.c51_peak's bias init: logits -|z| / (width dz) over the support (K,), so the untrained
+    distribution is a two-sided exponential about the value 0, ``width`` atoms wide (and value
+    about 0 whatever the support's middle). -> an initializer of shape (K,)."""
+    dz = float(support[1] - support[0])
+    logits = -np.abs(support) / (width * dz)  # host numbers: the initializer holds no traced array
+
+    def init(key, shape, dtype=jnp.float32):
+        return jnp.broadcast_to(jnp.asarray(logits, dtype), shape)
+    return init
+
+
 def make_networks(cfg: TD3Config, action_size: int) -> Networks:
     """Flax modules and optax optimisers for the config: what a learner builds once
     (``learner.Learner``) and everything of it closes over."""
+    support = (jnp.linspace(*cfg.support_range, cfg.num_atoms, dtype=jnp.float32) if cfg.critic == "c51"
+               else None)
+    peak = (None if support is None or cfg.c51_peak is None
+            else peaked_logits(np.linspace(*cfg.support_range, cfg.num_atoms), cfg.c51_peak))
     return Networks(
         actor=Actor(tuple(cfg.hidden), action_size, cfg.activation, cfg.actor_out_scale),
-        critic=DoubleCritic(cfg.critic_widths, cfg.activation, cfg.critic_layer_norm, cfg.critic_outputs),
+        critic=DoubleCritic(cfg.critic_widths, cfg.activation, cfg.critic_layer_norm, cfg.critic_outputs, peak),
         actor_opt=_adam(cfg.actor_lr, cfg.max_grad_norm, cfg.weight_decay),
         critic_opt=_adam(cfg.critic_lr, cfg.max_grad_norm, cfg.weight_decay),
-        support=(jnp.linspace(*cfg.support_range, cfg.num_atoms, dtype=jnp.float32) if cfg.critic == "c51"
-                 else None),
+        support=support,
     )
 
 
