@@ -398,7 +398,8 @@ def test_c51_critic_learns_the_toy_env():
     is 0, as a scalar one's), 3-step returns: every body ends above its untrained policy and a
     random one, by the scalar critics' margin. (Seen: 34 / 38 / 73 at the best evaluation, the
     scalar critics 30 / 37 / 43 with 3-step returns; over [-20, 80] every value started at the
-    support's middle, 30, and the first body reached only 12.)"""
+    support's middle, 30, and the first body reached only 12: all under FastTD3's init, before
+    td3.c51_peak; with its default 1: 34 / 37 / 52.)"""
     import test_td3 as T  # the scalar critics' learning test's bodies, sizes and random baseline
     env = ToyEnv(episode_length=50)
     cfg = T.tiny_cfg(critic="c51", v_min=-100.0, v_max=100.0, num_atoms=101, n_step=3)
