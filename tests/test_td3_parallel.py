@@ -443,7 +443,7 @@ def test_c51_critic_learns_an_action_s_reward_as_the_scalar_one_does():
     """The c51 collapse of the parallel recipe on the Ant (2026-12-25): under FastTD3's init
     (PyTorch's default, td3.c51_peak null) each untrained distribution is near uniform over
     [-750, 750] and the bootstrapped targets stay that wide, so the value learns the ctrl cost's
-    action slope hardly at all (seen: -0.15 / -0.05 / 0.15 of 2 over three seeds; scalar critics
+    action slope hardly at all (seen: -0.15 / -0.05 / 0.15 of 2, this seed and two more; scalar critics
     0.96 / 0.82 / 1.14) while the actor follows the init's random slope into saturated actions.
     The default (c51_peak 1, a narrow start about 0) learns it as the scalar critic does (seen:
     1.09 / 0.97 / 1.09)."""
