@@ -267,7 +267,8 @@ def test_actor_q_min_ascends_the_lower_critic():
     assert tree_close(grad("min"), g2, atol=1e-6) and not tree_close(grad("min"), g1, atol=1e-3)
     assert tree_close(grad("mean"), jax.tree.map(lambda a, b: (a + b) / 2, g1, g2), atol=1e-6)
     # c51: of the two critics' expected values
-    c51 = cfg.replace(critic="c51", num_atoms=11, actor_q="min")
+    # FastTD3's init: random twins (td3.c51_peak, the default, starts them equal)
+    c51 = cfg.replace(critic="c51", num_atoms=11, actor_q="min", c51_peak=None)
     nets = networks.make_networks(c51, ACT)
     agent = _init_agent(jax.random.PRNGKey(0), OBS, ACT, c51)
     v = nets.value(nets.critic.apply(agent.critic_params, obs, nets.actor.apply(agent.actor_params, obs, MASK)))
