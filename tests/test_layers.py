@@ -264,3 +264,22 @@ def test_a_benchmark_starts_from_the_repository_root():
     out = subprocess.run([sys.executable, os.path.join("benchmarks", "eval_share.py"), "--help"], cwd=ROOT,
                          capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": ROOT})
     assert out.returncode == 0 and "--pops" in out.stdout, out.stdout + out.stderr
+
+
+def test_no_tracked_text_file_holds_a_merge_conflict():
+    # a merge once committed its markers into a results log: nothing read them until a reader did
+    listed = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True)
+    if listed.returncode:
+        pytest.skip("not a git checkout")
+    markers = ("<<<<<<< ", "=======\n", ">>>>>>> ")
+    found = []
+    for path in listed.stdout.decode().split("\0"):
+        if not path.endswith((".py", ".md", ".sh", ".toml", ".txt", ".queue", ".cfg", ".ipynb")):
+            continue
+        try:
+            with open(os.path.join(ROOT, path), encoding="utf-8") as f:
+                lines = f.readlines()
+        except (OSError, UnicodeDecodeError):
+            continue
+        found += [f"{path}:{i + 1}" for i, line in enumerate(lines) if line.startswith(markers)]
+    assert not found, f"merge conflict markers in {found}"
