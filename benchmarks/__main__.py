@@ -80,11 +80,12 @@ def physics_figures(run: str) -> dict:
     d = _json(run, "physics.json")
     out = {}
     plain = {r["population"]: r for r in d["plain_rows"][-2:]}
-    if plain:
-        pad, ant = plain["mixed-padded"], plain["plain-ant"]
-        out.update(P=pad["P"], E=pad["E"], batch=pad["P"] * pad["E"], padded_phys_s=_r(pad["physics_steps_per_s"], 0),
-                   plain_phys_s=_r(ant["physics_steps_per_s"], 0),
-                   padded_over_plain=_r(d["plain_ratios"][-1]["ratio"], 3))
+    if plain:  # both sides, or one alone (--only: a call's baseline)
+        r = next(iter(plain.values()))
+        out.update(P=r["P"], E=r["E"], batch=r["P"] * r["E"])
+        for side, key in (("mixed-padded", "padded_phys_s"), ("plain-ant", "plain_phys_s")):
+            out[key] = _r(plain[side]["physics_steps_per_s"], 0) if side in plain else None
+        out["padded_over_plain"] = _r(d["plain_ratios"][-1]["ratio"], 3) if d["plain_ratios"] else None
     env = {r["population"]: r for r in d["rows"][-2:]}
     if env:
         m = env.get("mixed") or next(iter(env.values()))

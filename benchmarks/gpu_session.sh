@@ -3,11 +3,10 @@
 # `bash benchmarks/gpu.sh QUEUE`, benchmarks/queues/). carry [".whl"] (benchmarks/README.md, "GPU prefix").
 #   bash benchmarks/gpu_session.sh gen0            generation 0 of $PRESET (default paper), resumed on a warm machine
 #   bash benchmarks/gpu_session.sh job NAME OPTS   one budgeted job of a long run, packed for the next call
-# and, until they are benchmarks of their own, three measurements that span warm calls:
-#   warp (bare physics under MJX's Warp impl), chunkms (ms a training vector step, IMPL=jax|warp),
-#   evalshare (eval_share.py), fit (the fitted template's bare physics under JAX, LIMIT s),
-#   cohortms (the mixed population's ratio: the paper preset's first cohort against as many Ants, parity.py cohort).
-case "$1" in gen0|job|warp|chunkms|evalshare|fit|cohortms) ;; *) echo "error: no case '$1': gen0, job, warp, chunkms, evalshare, fit or cohortms (a benchmark: bash benchmarks/gpu.sh benchmarks/queues/NAME.queue)" >&2; exit 2 ;; esac
+# and, until they are benchmarks of their own, two measurements that no benchmark runs yet:
+#   cohortms (the paper preset's first cohort against as many Ants, parity.py cohort), evalshare (eval_share.py).
+# (bare physics under Warp and a training chunk's ms: queues/physics-warp.queue, queues/chunk.queue)
+case "$1" in gen0|job|evalshare|cohortms) ;; *) echo "error: no case '$1': gen0, job, evalshare or cohortms (a benchmark: bash benchmarks/gpu.sh benchmarks/queues/NAME.queue)" >&2; exit 2 ;; esac
 # a later warm call may carry no .whl: the .site of an earlier call is kept on the machine
 if ls .whl/*.whl >/dev/null 2>&1; then
   python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target .site .whl/*.whl || exit 1
@@ -36,31 +35,12 @@ case "$1" in
     timeout 30 python3 -m evojax_morph.report runs/gen0 --no-render -o $OUT/report.html 2>&1 | quiet | tee -a $OUT/gen0.txt
     cp runs/gen0/config.json runs/gen0/metrics.csv $OUT/ 2>/dev/null; cp runs/gen0/gen_000/*.csv $OUT/ 2>/dev/null
     ;;
-  warp)
-    # MJX's Warp implementation, once warp_carry.sh has unpacked warp-lang (the third of
-    # three warm calls, benchmarks/README.md "Warp on the GPU"): bare physics at 8192 envs, the plain
-    # Ant and the mixed batch in its fitted template under Warp, then the plain Ant under JAX as the
-    # call's baseline (the fitted template's JAX compile takes > 330 s: 'fit' times it on its own).
-    python3 -c "import sys; from evojax_morph.body import mjx_warp; sys.exit(not mjx_warp.available())" || { echo "error: mujoco.mjx cannot import warp (benchmarks/warp_carry.sh)"; exit 1; }
-    W="^Module \|^Warp \|^   \|deprecat"  # not "warp": the rows are named default/warp
-    timeout ${LIMIT:-270} python3 benchmarks/physics.py --plain-only --impl warp --template fit --pop 256 --envs 32 --steps 20 --physics default rk4 --json $OUT/physics_warp.json 2>&1 | grep -v "$W" | tee $OUT/warp.txt
-    timeout 100 python3 benchmarks/physics.py --plain-only --only ant --pop 256 --envs 32 --steps 20 --json $OUT/physics_jax_ant.json 2>&1 | grep -v "$W" | tee -a $OUT/warp.txt
-    ;;
-  chunkms)
-    # ms per vector step of training under env.physics.impl $IMPL (jax | warp): 8 Ants x 256 envs,
-    # the parallel recipe on walk-ant-v4, 3 chunks of 100 vector steps; 100-step episodes so the
-    # evaluation lanes finish within 100 steps after the last chunk. The CSVs' wall_s differences are
-    # the chunks' times (the first holds the compile); ms per vector step = a later chunk's s * 10.
-    I=${IMPL:-jax}
-    timeout ${LIMIT:-240} python3 benchmarks/parity.py ours --task walk-ant-v4 --recipe parallel --seeds 0 1 2 3 4 5 6 7 --steps 76800 --episode-length 100 --out /tmp/chunkms/$I --fresh --save-every 0 --set td3.num_envs=256 --set env.physics.impl=$I 2>&1 | grep -v "^Module \|^Warp \|^   \|Failed to import warp" | tee $OUT/chunkms_$I.txt
-    mkdir -p $OUT/chunkms_$I && cp /tmp/chunkms/$I/*.csv $OUT/chunkms_$I/ 2>/dev/null
-    ;;
   cohortms)
     # Issue 41's first done-when in one call: ms per training vector step (training and evaluation
     # lanes) of $PRESET's (default paper) generation 0, its 10 bodies + the Ant in their fitted
     # template, against 11 Ants in the Ant's own, both TD3Config.parallel at $ENVS (256) envs a body
     # under the preset's walk-ant-v4 RK4 ($IMPL: env.physics.impl, e.g. warp); chunks of 100 vector
-    # steps, 100-step episodes (as chunkms). ENVS=384 gives the issue's >= 4,096 envs in all.
+    # steps, 100-step episodes (as queues/chunk.queue). ENVS=384 gives the issue's >= 4,096 envs in all.
     # The Ants go first; the padded compile took 272 s on an H100, so a side's third chunk runs only
     # if it ends within MAXW. Cut short, a warm call again reuses the compiles (/tmp/jaxcache).
     timeout ${LIMIT:-560} python3 benchmarks/parity.py cohort --preset ${PRESET:-paper} --envs ${ENVS:-256} --episode-length 100 --chunks ${CHUNKS:-3} --max-wall ${MAXW:-500} ${IMPL:+--set env.physics.impl=$IMPL} --json $OUT/cohortms.json 2>&1 | quiet | tee $OUT/cohortms.txt
@@ -72,11 +52,6 @@ case "$1" in
     # evaluation every 5,000 env steps; rows print as they finish.
     timeout ${LIMIT:-200} python3 benchmarks/eval_share.py --pops ${POPS:-11} --recipe fast --json $OUT/eval_share_fast.json 2>&1 | quiet | tee $OUT/eval_share.txt
     [ -n "$FAITHFUL" ] && timeout ${LIMIT:-200} python3 benchmarks/eval_share.py --pops 10 --recipe faithful --json $OUT/eval_share_faithful.json 2>&1 | quiet | tee -a $OUT/eval_share.txt
-    ;;
-  fit)
-    # The fitted template against the full one at 8192 envs, alone in a call (its compile takes
-    # more than 200 s on an H100).
-    timeout ${LIMIT:-560} python3 benchmarks/physics.py --plain-only --template fit --pop 256 --envs 32 --steps 20 --json $OUT/physics_fit.json 2>&1 | quiet | tee $OUT/fit.txt
     ;;
   job)
     # One job of a long run, split by --max-wall: $2 = the run's name, the rest train's options
