@@ -6,11 +6,11 @@ package comes installed (``pip install -e .``) or from ``PYTHONPATH`` (``gpu_ses
 ``tests/test_layers.py`` holds the rule. Every name here is public, and this module imports
 no other script.
 
-* versions and the device: ``versions``, ``device_line``;
+* versions, the device and a --json: ``versions``, ``device_line``, ``write_json``; ``timed``;
 * physics presets (physics.py's ``--physics``, also fidelity.py's and train_throughput.py's):
-  ``PRESETS``, ``parse_preset``, ``make_physics``, ``physics_label``;
+  ``PRESETS``, ``parse_preset``, ``make_physics``, ``unique_physics``, ``physics_label``;
 * XLA's cost of a compiled program: ``compiled_cost``;
-* a mixed population: ``mixed_genomes`` (one generator; physics.py);
+* a mixed population: ``mixed_genomes`` (one generator; physics.py), ``seeded_genomes``;
 * one genome in CPU MuJoCo, own or padded model: ``GENOMES``, ``run_cpu``, ``run_cpu_padded``
   (fidelity.py);
 * our side of the learning parity: ``build``, ``parse_sets`` (parity.py, eval_share.py), and a
@@ -23,7 +23,9 @@ import argparse
 import dataclasses
 import importlib.metadata
 import json
+import statistics
 import sys
+import time
 
 import jax
 import mujoco
@@ -56,8 +58,32 @@ def run_meta(argv: list[str] | None) -> dict:
 
 
 def device_line() -> str:
+    """Two lines: the device, then ``versions()``; what a script prints first."""
     d = jax.devices()[0]
-    return f"device: {d.device_kind} ({d.platform}, {jax.device_count()} device(s), using 1)"
+    return f"device: {d.device_kind} ({d.platform}, {jax.device_count()} device(s), using 1)\n{versions()}"
+
+
+def write_json(path: str, argv: list[str] | None, data: dict, **meta) -> None:
+    """A script's --json: ``{"meta": run_meta(argv) and ``meta``, **data}``; says where it wrote."""
+    with open(path, "w", encoding="utf-8") as f:
+        json.dump({"meta": {**run_meta(argv), **meta}, **data}, f, indent=1)
+    print(f"wrote {path}")
+
+
+# -- timing ---------------------------------------------------------------------------------
+
+
+def timed(run, carry, repeats: int):
+    """``run(carry) -> carry`` once untimed (compiles, warms), then ``repeats`` times, each to the
+    end of its device work: (median wall s, walls, last carry, first call s)."""
+    t0 = time.perf_counter()
+    carry = jax.block_until_ready(run(carry))
+    first, walls = time.perf_counter() - t0, []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        carry = jax.block_until_ready(run(carry))
+        walls.append(time.perf_counter() - t0)
+    return statistics.median(walls), walls, carry, first
 
 
 # -- physics presets ------------------------------------------------------------------------
@@ -118,6 +144,21 @@ def make_physics(knobs: dict, self_collision: bool = False, cone: str | None = N
     return dataclasses.replace(EnvConfig().physics, **extra)
 
 
+def unique_physics(specs: list[str], impl: str | None = None) -> list[tuple[str, em.Physics]]:
+    """[(name, Physics)] of the presets ``specs`` (``parse_preset``'s), each physics once: a preset
+    identical to an earlier one is said and left out. ArgumentTypeError or ValueError: a bad one."""
+    out, seen = [], {}
+    for spec in specs:
+        name, knobs = parse_preset(spec)
+        physics = make_physics(knobs, impl=impl)
+        if physics in seen:
+            print(f"note: {name} is the same physics as {seen[physics]}; not run twice")
+            continue
+        seen[physics] = name
+        out.append((name, physics))
+    return out
+
+
 def physics_label(p: em.Physics) -> str:
     s = f"{p.integrator} {p.solver} {p.iterations}/{p.ls_iterations}"
     if p.integrator == "Euler" and not p.eulerdamp:
@@ -149,6 +190,16 @@ def mixed_genomes(pop: int, seed: int) -> list[G.Genome]:
     while len(out) < pop:
         out += em.init_population(rng, em.EvolveConfig())
     return out[:pop]
+
+
+def seeded_genomes(n: int, cfg: em.EvolveConfig | None = None) -> list[G.Genome]:
+    """``n`` initial genomes: init_population of default_rng(0), then of default_rng(1), ... in turn
+    (train_throughput.py's and scaling_devices.py's bodies; ``mixed_genomes`` draws from one generator)."""
+    out, seed = [], 0
+    while len(out) < n:
+        out += em.init_population(np.random.default_rng(seed), cfg or em.EvolveConfig())
+        seed += 1
+    return out[:n]
 
 
 # -- one genome in CPU MuJoCo ---------------------------------------------------------------

@@ -23,7 +23,6 @@ import csv
 import dataclasses
 import gc
 import importlib.util
-import json
 import math
 import os
 import statistics
@@ -38,7 +37,7 @@ import evojax_morph as em
 from evojax_morph.cli import train as cli
 from evojax_morph.loop import progress
 
-from common import run_meta
+from common import device_line, write_json
 
 
 class OutOfTime(Exception):
@@ -236,18 +235,14 @@ def main(argv=None) -> int:
     if args.reference_steps and importlib.util.find_spec("torch") is None:
         print("skipped: --reference-steps needs torch (pip install -e .[bench])")
         args.reference_steps = 0
-    import mujoco
-
-    print(f"device: {jax.devices()[0].device_kind} | jax {jax.__version__} | mujoco {mujoco.__version__} | "
-          f"persistent compilation cache: {os.environ.get('JAX_COMPILATION_CACHE_DIR') or 'off'}", flush=True)
+    print(f"{device_line()}\npersistent compilation cache: {os.environ.get('JAX_COMPILATION_CACHE_DIR') or 'off'}",
+          flush=True)
     ref = None
     if args.reference_steps:
         import peers  # the paper's loop, measured in this process
 
         ref = peers.reference_steps_per_s(args.reference_steps, args.reference_device)
         print(f"reference loop: {ref:.1f} steps/s (torch on {args.reference_device})", flush=True)
-    meta = {**run_meta(argv), "overrides": overrides, "reference_steps_per_s": ref,
-            "reference_device": args.reference_device}
     budgets = args.max_wall * len(args.preset) if args.max_wall and len(args.max_wall) == 1 else args.max_wall
     rows = []
     with tempfile.TemporaryDirectory(prefix="end_to_end-") as tmp:
@@ -257,10 +252,8 @@ def main(argv=None) -> int:
             rows.append(summarize(name, *run_preset(name, overrides, run_dir, budget), ref))
             report(rows[-1])  # now, so a killed call keeps what finished
             if args.json:
-                with open(args.json, "w") as f:
-                    json.dump({"meta": meta, "rows": rows}, f, indent=1)
-    if args.json:
-        print(f"wrote {args.json}")
+                write_json(args.json, argv, {"rows": rows}, overrides=overrides, reference_steps_per_s=ref,
+                           reference_device=args.reference_device)
     return 0
 
 

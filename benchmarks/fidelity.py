@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import sys
 import time
@@ -53,21 +52,21 @@ import numpy as np  # noqa: E402
 from mujoco import mjx  # noqa: E402
 
 from evojax_morph.sim import cpu  # noqa: E402
-from evojax_morph.body import genome as G  # noqa: E402
+import evojax_morph as em  # noqa: E402
 from evojax_morph import EnvConfig, MorphEnv  # noqa: E402
 
-from common import (GENOMES, LIMIT_GENOMES, PRESETS, device_line, first_cohort, make_physics,  # noqa: E402
-                    parse_preset, physics_label, run_cpu, run_cpu_padded, run_meta, versions)
+from common import (GENOMES, LIMIT_GENOMES, PRESETS, device_line, first_cohort, physics_label,  # noqa: E402
+                    run_cpu, run_cpu_padded, unique_physics, write_json)
 
 CHECK_TIMES = (0.5, 1.0, 2.0)
 GAP_MM = 1.0
 
 
-def random_many_legs(n: int, seed: int) -> list[G.Genome]:
+def random_many_legs(n: int, seed: int) -> list[em.Genome]:
     """n random genomes of 5 or 6 legs, drawn as the initial population is, from default_rng(seed)."""
-    from evojax_morph.evolve import config as evolve_config, operators
+    from evojax_morph.evolve import operators
 
-    rng, cfg = np.random.default_rng(seed), evolve_config.EvolveConfig(init_legs=(5, 6))
+    rng, cfg = np.random.default_rng(seed), em.EvolveConfig(init_legs=(5, 6))
     return [operators.random_genome(rng, cfg) for _ in range(n)]
 
 
@@ -116,7 +115,7 @@ def run_mjx_env(env: MorphEnv, bodies, actions: np.ndarray):
     return np.asarray(pos), np.asarray(finite), time.perf_counter() - t0
 
 
-def run_mjx_own(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, lift: float):
+def run_mjx_own(g: em.Genome, cfg: EnvConfig, actions: np.ndarray, lift: float):
     """The genome's own MJCF in MJX, one model for every sequence: actions (T, K, slots) -> as run_mjx."""
     w = cpu.CpuEnv(g, cfg)  # the own model and its slot -> motor map
     m = mjx.put_model(w.model)
@@ -141,7 +140,7 @@ def run_mjx_own(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, lift: float):
     return np.asarray(pos), np.asarray(finite), time.perf_counter() - t0
 
 
-def run_nudged(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, lift: dict, eps: float):
+def run_nudged(g: em.Genome, cfg: EnvConfig, actions: np.ndarray, lift: dict, eps: float):
     """C with each hinge in turn moved ``eps`` rad -> torso positions (hinges, T+1, 3), all ok."""
     m = cpu.CpuEnv(g, cfg).model
     hinges = [int(m.jnt_qposadr[j]) for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
@@ -281,35 +280,28 @@ def main(argv=None) -> int:
     if args.impl == "warp" and (args.lift or args.mjx_own):
         ap.error("--impl warp: --lift and --mjx-own are the JAX impl's only")
     try:
-        presets = [(name, make_physics(knobs, impl=args.impl)) for name, knobs in map(parse_preset, args.physics)]
+        presets = unique_physics(args.physics, args.impl)
         population = first_cohort(args.population)[1] if args.population else []
     except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
         ap.error(str(e))
     print(device_line())
-    print(versions())
     seeds = list(range(args.seed, args.seed + args.sequences))
     print(f"MJX dtype: {_dtype().__name__}; actions: default_rng(seed), seeds {seeds[0]}..{seeds[-1]}, uniform "
           f"[-1, 1], the same for every genome, masked; noise-free start" + (f", lifted {args.lift:g} m" if args.lift else ""))
     names, genomes = list(args.genomes), [{**GENOMES, **LIMIT_GENOMES}[n]() for n in args.genomes]
-    names += ["gen0-ant" if g == G.ant() else f"gen0-{j}" for j, g in enumerate(population)]
+    names += ["gen0-ant" if g == em.ant() else f"gen0-{j}" for j, g in enumerate(population)]
     genomes += population
     for j, g in enumerate(random_many_legs(args.random, args.random_seed)):
         names.append(f"rand{args.random_seed}-{j}")
         genomes.append(g)
-    results, done = [], {}
+    results = []
     for pname, physics in presets:
-        if physics in done:
-            print(f"\n== {pname}: the same physics as {done[physics]}, see above")
-            continue
-        done[physics] = pname
         results += preset_rows(pname, physics, names, genomes, seeds, args)
     print("\nmm: torso-position distance" + ("; cells: median (max) over the sequences" if len(seeds) > 1 else "")
           + "; '>1mm at': first time past 1 mm on any sequence; nonfinite: runs gone non-finite (C: or a bad-qacc"
           " reset); lim: first time C has an active joint limit ('-': never)")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"meta": run_meta(argv), "rows": results}, f, indent=1)
-        print(f"wrote {args.json}")
+        write_json(args.json, argv, {"rows": results})
     return 0
 
 

@@ -271,12 +271,9 @@ def run_cohort(preset: str, recipe: str, knobs: dict, chunks: int, max_wall: flo
     table, ratio = cohort_table(rows)
     print(table, flush=True)
     if json_path:
-        from common import run_meta
+        from common import write_json
 
-        with open(json_path, "w", encoding="utf-8") as f:
-            json.dump({"meta": run_meta(None), "preset": preset, "recipe": recipe, "knobs": knobs, "rows": rows,
-                       "ratio": ratio}, f, indent=1)
-        print(f"wrote {json_path}")
+        write_json(json_path, None, {"preset": preset, "recipe": recipe, "knobs": knobs, "rows": rows, "ratio": ratio})
     return 0 if np.isfinite(ratio) else 3
 
 

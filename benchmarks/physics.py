@@ -39,8 +39,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
-import statistics
 import sys
 import time
 
@@ -53,8 +51,8 @@ from evojax_morph.body import mjx_warp, padded
 from evojax_morph.body import template as T
 from evojax_morph import EnvConfig, MorphEnv
 
-from common import (PRESETS, run_meta, compiled_cost, device_line, first_cohort, make_physics, mixed_genomes, parse_preset,
-                    physics_label, versions)
+from common import (PRESETS, compiled_cost, device_line, first_cohort, mixed_genomes, physics_label, timed,
+                    unique_physics, write_json)
 
 
 def fitted(genomes, capacity, template: str) -> T.TemplateSpec:
@@ -79,19 +77,6 @@ def _compile(fn, *args):
     t0 = time.perf_counter()
     compiled = jax.jit(fn).lower(*args).compile()
     return compiled, time.perf_counter() - t0
-
-
-def timed(run, carry, repeats: int):
-    """``run(carry) -> carry`` once untimed (compiles, warms), then ``repeats`` times:
-    (median wall s, walls, last carry, first call s)."""
-    t0 = time.perf_counter()
-    carry = jax.block_until_ready(run(carry))
-    first, walls = time.perf_counter() - t0, []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        carry = jax.block_until_ready(run(carry))
-        walls.append(time.perf_counter() - t0)
-    return statistics.median(walls), walls, carry, first
 
 
 def uniform(key, shape):
@@ -362,19 +347,6 @@ def print_plain(rows, out) -> None:
                   f"{w['physics_steps_per_s'] / j['physics_steps_per_s']:.3f}")
 
 
-def configs(specs: list[str]) -> list[tuple[str, em.Physics]]:
-    out, seen = [], {}
-    for spec in specs:
-        name, knobs = parse_preset(spec)
-        physics = make_physics(knobs)
-        if physics in seen:
-            print(f"note: {name} is the same physics as {seen[physics]}; not run twice")
-            continue
-        seen[physics] = name
-        out.append((name, physics))
-    return out
-
-
 def parse(argv):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter,
                                  epilog=__doc__.split("\n\n", 1)[1])
@@ -400,7 +372,7 @@ def parse(argv):
     ap.add_argument("--json", metavar="OUT", help="write the rows and the run's metadata as JSON")
     args = ap.parse_args(argv)
     try:
-        args.configs = configs(args.physics)
+        args.configs = unique_physics(args.physics)
     except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
         ap.error(str(e))
     if args.impl != ["jax"] and not args.plain_only:
@@ -425,7 +397,6 @@ def main(argv=None) -> int:
         print("error: --impl warp needs warp-lang (NVIDIA Warp), which mujoco.mjx cannot import here", file=sys.stderr)
         return 2
     print(device_line())
-    print(versions())
     out = {k: [] for k in ("rows", "ratios", "plain_rows", "plain_ratios", "stage_rows", "cost_rows")}
     sizes = [(p, e) for p in args.pop for e in args.envs]
     for label, physics in args.configs:
@@ -465,9 +436,7 @@ def main(argv=None) -> int:
     if out["cost_rows"]:
         print_cost(out["cost_rows"])
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"meta": run_meta(argv), **out}, f, indent=1)
-        print(f"wrote {args.json}")
+        write_json(args.json, argv, out)
     return 0
 
 

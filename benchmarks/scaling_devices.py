@@ -27,6 +27,8 @@ import evojax_morph as em
 from evojax_morph.td3 import sharding as shard
 from evojax_morph import EnvConfig, MorphEnv, TD3Config, make_population_train
 
+from common import seeded_genomes
+
 def setup(args) -> tuple[MorphEnv, TD3Config]:
     if args.tiny:
         env = MorphEnv(EnvConfig(capacity=em.Capacity(max_legs=2, max_segments=2), episode_length=10))
@@ -38,14 +40,10 @@ def setup(args) -> tuple[MorphEnv, TD3Config]:
                                                       buffer_size=args.buffer, **kw)
 
 
-def population(n: int, capacity, tiny: bool) -> list[em.Genome]:
+def population(n: int, tiny: bool) -> list[em.Genome]:
     """n initial genomes (seeds 0, 1, ...), of 1-2 legs of 1-2 segments where ``tiny``."""
-    ecfg = em.EvolveConfig(population=4, breeds=1, init_legs=(1, 2), init_segments=(1, 2)) if tiny else em.EvolveConfig()
-    out, seed = [], 0
-    while len(out) < n:
-        out += em.Evolver(ecfg, capacity).init(np.random.default_rng(seed)).population
-        seed += 1
-    return out[:n]
+    return seeded_genomes(n, em.EvolveConfig(population=4, breeds=1, init_legs=(1, 2), init_segments=(1, 2))
+                          if tiny else None)
 
 
 def measure(trainer, bodies, evals: int) -> dict:
@@ -84,7 +82,7 @@ def main(argv=None) -> int:
         print(f"error: --devices {counts}: give counts from 1 to the {visible} visible", file=sys.stderr)
         return 2
     env, cfg = setup(args)
-    genomes = population(args.per_device * max(counts), env.cfg.capacity, args.tiny)
+    genomes = population(args.per_device * max(counts), args.tiny)
     dev = jax.devices()[0]
     print(f"{visible} x {dev.platform} ({dev.device_kind}), {args.per_device} bodies a device, E={cfg.num_envs}, "
           f"batch {cfg.batch_size}, {cfg.eval_every} env steps + 1 eval a step, {args.evals} timed steps", flush=True)

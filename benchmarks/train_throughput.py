@@ -21,7 +21,6 @@ before it, printed and saved, then raises. benchmarks/README.md says more.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import importlib.util
 import itertools
 import json
@@ -31,7 +30,6 @@ from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from flax import struct
 
 import evojax_morph as em
@@ -43,7 +41,8 @@ from evojax_morph.td3.learner import Learner, Updates
 from evojax_morph.td3.networks import init_agent, make_networks
 from evojax_morph.td3.state import state_axes
 
-from common import compiled_cost, parse_preset, physics_label, run_meta
+from common import (compiled_cost, device_line, make_physics, parse_preset, physics_label, seeded_genomes, timed,
+                    write_json)
 
 # -- the learner alone: a linear env (--breakdown's learner row) ---------------------------------
 
@@ -105,13 +104,9 @@ def time_chunks(env, cfg: TD3Config, bodies, steps: int):
     )
     t = time.perf_counter()
     state = init_fn(jax.random.split(jax.random.key(0), jax.tree.leaves(bodies)[0].shape[0]), bodies)
-    state = jax.block_until_ready(chunk(state, bodies)[0])
-    compile_s, walls = time.perf_counter() - t, []
-    for _ in range(2):
-        t = time.perf_counter()
-        state = jax.block_until_ready(chunk(state, bodies)[0])
-        walls.append(time.perf_counter() - t)
-    return chunk, state, compile_s, min(walls)
+    init_s = time.perf_counter() - t
+    _, walls, state, first_s = timed(lambda s: chunk(s, bodies)[0], state, 2)
+    return chunk, state, init_s + first_s, min(walls)
 
 
 def update_cost(cfg: TD3Config, obs_size: int, action_size: int) -> dict:
@@ -160,22 +155,14 @@ def memory_per_body(chunk, state, bodies, pop: int, before: dict | None) -> dict
 def population(n: int, bodies: str = "mixed") -> list[em.Genome]:
     """``n`` bodies: the Ant ``n`` times, or a mixed population (the seed's initial
     distribution, seeds 0, 1, ... in turn)."""
-    if bodies == "ant":
-        return [em.ant()] * n
-    out, seed = [], 0
-    while len(out) < n:
-        out += em.init_population(np.random.default_rng(seed), em.EvolveConfig())
-        seed += 1
-    return out[:n]
+    return [em.ant()] * n if bodies == "ant" else seeded_genomes(n)
 
 
 def train_env(bodies: str, template: str | None, pops, physics: dict | None = None) -> MorphEnv:
     """The env the bodies are timed in: ``template`` fit (the template fitted to the largest
     population's bodies: the Ant's own 4 x 2 hinges, nv 14, for ``--bodies ant``) or full (the
     6 x 4 capacity template); default fit for the Ant, full for mixed bodies."""
-    cfg = EnvConfig()
-    if physics:  # a preset's evojax_morph.Physics overrides (PRESETS)
-        cfg = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, **physics))
+    cfg = EnvConfig(physics=make_physics(physics or {}))  # a preset's evojax_morph.Physics overrides (PRESETS)
     template = template or ("fit" if bodies == "ant" else "full")
     return MorphEnv(cfg, T.grow(None, population(max(pops), bodies), cfg.capacity, template))
 
@@ -208,14 +195,8 @@ COLUMNS = (  # header, key, width, format; a row without the key prints "-"
 def time_scan(step, state, steps: int) -> tuple[float, float]:
     """(compile s, ms a step) of ``lax.scan(step)`` over ``steps`` steps: the faster of two calls after one."""
     run = jax.jit(lambda s: jax.lax.scan(lambda c, _: (step(c), None), s, None, length=steps)[0])
-    t = time.perf_counter()
     # committed as jit's outputs are, or the first timed call would be another cache entry (a compile)
-    state = jax.block_until_ready(run(jax.device_put(state, jax.devices()[0])))
-    compile_s, walls = time.perf_counter() - t, []
-    for _ in range(2):
-        t = time.perf_counter()
-        state = jax.block_until_ready(run(state))
-        walls.append(time.perf_counter() - t)
+    _, walls, _, compile_s = timed(run, jax.device_put(state, jax.devices()[0]), 2)
     return compile_s, 1e3 * min(walls) / steps
 
 
@@ -354,8 +335,6 @@ def main(argv=None) -> int:
             saved = json.load(f)
         plot(saved["rows"], a.plot or "scaling.png", saved["meta"]["reference_steps_s"], saved["meta"]["title"])
         return 0
-    import mujoco
-
     import peers  # the peers' sides; their own packages are imported where they run
 
     for flag, package, extra in (("reference_steps", "torch", "bench"), ("rejax", "rejax", "peer")):
@@ -364,7 +343,7 @@ def main(argv=None) -> int:
             setattr(a, flag, 0)
 
     device = jax.devices()[0].device_kind
-    print(f"device: {device} | jax {jax.__version__} | mujoco {mujoco.__version__}")
+    print(device_line())
     env = train_env(a.bodies, a.template, a.pop, parse_preset(a.physics)[1])
     title = (f"{device}, jax {jax.__version__}: {a.bodies} bodies in {env.spec}, {physics_label(env.cfg.physics)}, "
              f"{a.steps} vector steps per chunk, replay {a.buffer:,}")
@@ -379,11 +358,8 @@ def main(argv=None) -> int:
     print("MiB/body: device memory per body (peak, else compiled: the docstring); replay MiB/b: --buffer x "
           "bytes_per_transition")
     if a.json:
-        meta = {**run_meta(argv), "reference_steps_s": ref, "reference_device": a.reference_device, "title": title,
-                "update_cost": costs}
-        with open(a.json, "w") as f:
-            json.dump({"meta": meta, "rows": rows}, f, indent=1)
-        print(f"wrote {a.json}")
+        write_json(a.json, argv, {"rows": rows}, reference_steps_s=ref, reference_device=a.reference_device,
+                   title=title, update_cost=costs)
     if a.plot:
         try:
             plot(rows, a.plot, ref, title)
