@@ -17,26 +17,10 @@ generation of ``--chunks`` chunks, where lanes pay the tail once. Timing starts 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 
-from common import build, parse_sets
-
-
-def timed(fn, state, bodies, repeats: int, chained: bool):
-    """(last output, median s a call) of ``fn(state, bodies)`` after a call to compile. ``chained``:
-    ``fn`` returns (state, ...) and donates its input (on a GPU): each call takes the last one's state."""
-    import jax
-    import numpy as np
-
-    out, times = jax.block_until_ready(fn(state, bodies)), []
-    for _ in range(repeats):
-        state = out[0] if chained else state
-        t = time.perf_counter()
-        out = jax.block_until_ready(fn(state, bodies))
-        times.append(time.perf_counter() - t)
-    return out, float(np.median(times))
+from common import build, device_line, parse_sets, timed, write_json
 
 
 def measure(pop: int, a) -> dict:
@@ -52,9 +36,11 @@ def measure(pop: int, a) -> dict:
         state = trainer.init(keys, bodies)
         while int(np.asarray(state.env_steps).min()) <= a.warmup:  # the timed chunks make updates
             state, _ = trainer.step_fn(state, bodies)
-        (state, _), row["lanes_s" if lanes else "train_s"] = timed(trainer.step_fn, state, bodies, a.repeats, True)
+        # a chunk donates its input state (on a GPU): each call takes the last one's
+        row["lanes_s" if lanes else "train_s"], _, (state, _), _ = timed(lambda c: trainer.step_fn(c[0], bodies),
+                                                                         (state, None), a.repeats)
         if not lanes:
-            _, row["eval_s"] = timed(trainer.evaluate_fn, state, bodies, a.repeats, False)
+            row["eval_s"] = timed(lambda _: trainer.evaluate_fn(state, bodies), None, a.repeats)[0]
             continue
         state = jax.block_until_ready(trainer.finish_fn(state, bodies))  # compiled, then timed a chunk later
         state, _ = jax.block_until_ready(trainer.step_fn(state, bodies))
@@ -93,19 +79,15 @@ def main(argv=None) -> int:
     p.add_argument("--json", help="write the rows here too, after each")
     a = p.parse_args(argv)
     a.knobs = parse_sets(p, a.set)
-    import jax
-
-    print(f"jax {jax.__version__} on {jax.devices()[0].device_kind}; {a.recipe} recipe, {a.task}, an evaluation "
-          f"every {a.eval_every} env steps; 'gen': a generation of {a.chunks} chunks", flush=True)
+    print(f"{device_line()}\n{a.recipe} recipe, {a.task}, an evaluation every {a.eval_every} env steps; 'gen': a "
+          f"generation of {a.chunks} chunks", flush=True)
     print(" ".join(f"{h:>{int(f.split('.')[0].rstrip('d%f'))}}" for h, _, f in COLUMNS), flush=True)
     rows = []
     for pop in a.pops:
         rows.append(measure(pop, a))
         print(" ".join(f"{rows[-1][k]:{f}}" for _, k, f in COLUMNS), flush=True)
-        if a.json:
-            with open(a.json, "w") as f:
-                json.dump({"device": jax.devices()[0].device_kind, "jax": jax.__version__, "args": vars(a),
-                           "rows": rows}, f, indent=1)
+        if a.json:  # after each row: a call cut short keeps the rows before
+            write_json(a.json, argv, {"args": vars(a), "rows": rows})
     return 0
 
 

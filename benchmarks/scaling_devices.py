@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 import time
 
@@ -27,7 +26,7 @@ import evojax_morph as em
 from evojax_morph.td3 import sharding as shard
 from evojax_morph import EnvConfig, MorphEnv, TD3Config, make_population_train
 
-from common import seeded_genomes
+from common import seeded_genomes, write_json
 
 def setup(args) -> tuple[MorphEnv, TD3Config]:
     if args.tiny:
@@ -105,9 +104,8 @@ def main(argv=None) -> int:
         print(f"{r['devices']:>8} {r['mode']:>8} {r['pop']:>5} {r['compile_s']:>10.1f} {r['step_s']:>9.3f} "
               f"{r['agent_steps_s']:>14,.0f} {sp:>9} {ef:>10}")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"device": str(dev), "platform": dev.platform, "visible": visible, "per_device": args.per_device,
-                       "cfg": dataclasses.asdict(cfg), "rows": rows}, f, indent=1, default=str)
+        write_json(args.json, argv, {"visible": visible, "per_device": args.per_device, "cfg": dataclasses.asdict(cfg),
+                                     "rows": rows})
     return 0
 
 
