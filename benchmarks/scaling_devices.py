@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 import time
 
@@ -26,6 +25,8 @@ import numpy as np
 import evojax_morph as em
 from evojax_morph.td3 import sharding as shard
 from evojax_morph import EnvConfig, MorphEnv, TD3Config, make_population_train
+
+from common import seeded_genomes, write_json
 
 def setup(args) -> tuple[MorphEnv, TD3Config]:
     if args.tiny:
@@ -38,14 +39,10 @@ def setup(args) -> tuple[MorphEnv, TD3Config]:
                                                       buffer_size=args.buffer, **kw)
 
 
-def population(n: int, capacity, tiny: bool) -> list[em.Genome]:
+def population(n: int, tiny: bool) -> list[em.Genome]:
     """n initial genomes (seeds 0, 1, ...), of 1-2 legs of 1-2 segments where ``tiny``."""
-    ecfg = em.EvolveConfig(population=4, breeds=1, init_legs=(1, 2), init_segments=(1, 2)) if tiny else em.EvolveConfig()
-    out, seed = [], 0
-    while len(out) < n:
-        out += em.Evolver(ecfg, capacity).init(np.random.default_rng(seed)).population
-        seed += 1
-    return out[:n]
+    return seeded_genomes(n, em.EvolveConfig(population=4, breeds=1, init_legs=(1, 2), init_segments=(1, 2))
+                          if tiny else None)
 
 
 def measure(trainer, bodies, evals: int) -> dict:
@@ -84,7 +81,7 @@ def main(argv=None) -> int:
         print(f"error: --devices {counts}: give counts from 1 to the {visible} visible", file=sys.stderr)
         return 2
     env, cfg = setup(args)
-    genomes = population(args.per_device * max(counts), env.cfg.capacity, args.tiny)
+    genomes = population(args.per_device * max(counts), args.tiny)
     dev = jax.devices()[0]
     print(f"{visible} x {dev.platform} ({dev.device_kind}), {args.per_device} bodies a device, E={cfg.num_envs}, "
           f"batch {cfg.batch_size}, {cfg.eval_every} env steps + 1 eval a step, {args.evals} timed steps", flush=True)
@@ -107,9 +104,8 @@ def main(argv=None) -> int:
         print(f"{r['devices']:>8} {r['mode']:>8} {r['pop']:>5} {r['compile_s']:>10.1f} {r['step_s']:>9.3f} "
               f"{r['agent_steps_s']:>14,.0f} {sp:>9} {ef:>10}")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"device": str(dev), "platform": dev.platform, "visible": visible, "per_device": args.per_device,
-                       "cfg": dataclasses.asdict(cfg), "rows": rows}, f, indent=1, default=str)
+        write_json(args.json, argv, {"visible": visible, "per_device": args.per_device, "cfg": dataclasses.asdict(cfg),
+                                     "rows": rows})
     return 0
 
 
