@@ -20,11 +20,16 @@ can be. Three things differ from the JAX implementation when many bodies are sta
 The batch runs the solver at few iterations on purpose, so :func:`put_model` silences Warp's
 "solver (and line-search) iterations limit reached" prints (one per call); its
 warnings of too small capacities (contacts, constraint rows) stay.
+
+While Warp programs run, Python's cyclic garbage collector is off and runs only between them
+(:class:`PausedGc`): a collection inside Warp's FFI callback can unregister the CUDA stream
+that callback is about to capture on ("Warp error: unknown stream").
 """
 
 from __future__ import annotations
 
 import dataclasses
+import gc
 
 import jax
 import jax.numpy as jnp
@@ -176,3 +181,49 @@ def select(done: jax.Array, new: mjx.Data, old: mjx.Data) -> mjx.Data:
     """``new`` where ``done`` (E,) else ``old``, field by field over E worlds; the contact pool,
     shared by all worlds, stays ``old``'s (``mjx.Data.where`` for a batch)."""
     return map_worlds(lambda n, o: jnp.where(done.reshape((-1,) + (1,) * (o.ndim - 1)) > 0, n, o), old, new, old)
+
+
+# Off: PausedGc changes nothing (a diagnostic switch for benchmarks/gpu_session.sh warpresume).
+PAUSE_GC = True
+
+
+class PausedGc:
+    """Python's cyclic garbage collector off while Warp programs run (``on``: the env steps under
+    impl "warp"), run by hand only where none is in flight: :meth:`between` programs, after
+    waiting for one's outputs, and on entry and exit.
+
+    Why (warp-lang 1.18, read on CPU, unconfirmed on a GPU): ``wp.func`` and ``wp.func_native``
+    keep their own frame in a local (``inspect.currentframe()``), a reference cycle. mujoco_warp
+    builds such functions inside Warp's FFI callback on a kernel's first use, so that frame keeps
+    its callers' frames, the callback's own included, alive past the callback until a collection.
+    On CUDA the callback's frame holds the ``wp.Stream`` it wrapped XLA's stream in, and Warp's
+    registry of streams (native/warp.cu ``g_streams``) is keyed by the raw stream, without a
+    count: when that old wrapper is collected, ``Stream.__del__`` erases the entry that a later
+    callback registered for the same XLA stream, and a collection that lands between that
+    registration and the later callback's ``capture_begin`` fails it with "unknown stream"."""
+
+    def __init__(self, on: bool):
+        self.on = bool(on) and PAUSE_GC
+        self.was = gc.isenabled()
+
+    def __enter__(self) -> "PausedGc":
+        self.was = gc.isenabled()
+        if self.on:
+            gc.collect()  # what earlier programs left, while none is in flight
+            gc.disable()
+        return self
+
+    def between(self, outputs) -> None:
+        """Wait for ``outputs`` (a program's, the last one dispatched), then collect what the
+        programs so far left: the young generation holds all of it, as nothing was collected
+        since the last call."""
+        if self.on:
+            jax.block_until_ready(outputs)
+            gc.collect(0)
+
+    def __exit__(self, kind, *exc) -> None:
+        if self.on:
+            if self.was:
+                gc.enable()
+            if kind is None:  # an error may leave a program in flight: collect only after a clean end
+                gc.collect()

@@ -344,8 +344,34 @@ def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=N
     after each evaluation chunk, ``ended`` every evaluation that has ended ((n, k) each, fitness
     and training returns, NaN past a row's). Returns (cohort.Rows of the trained rows, in
     ``cohort.trained`` order; the TrainState). ``pause``: a stop raised by ``progress`` first
-    saves the state there, and a matching state saved there is continued from."""
-    bodies = sharding.place_bodies(trainer, cohort.bodies(env.obs_mask, env.healthy_range))
+    saves the state there, and a matching state saved there is continued from. Under impl "warp"
+    Python's garbage collector runs only between the programs (``mjx_warp.PausedGc``)."""
+    with mjx_warp.PausedGc(getattr(env, "warp", False)) as gc_pause:
+        bodies = sharding.place_bodies(trainer, cohort.bodies(env.obs_mask, env.healthy_range))
+        state = _started(trainer, cohort, key, bodies, carried)
+        n = len(cohort.trained)
+        state, done = _continue_paused(pause, state)
+        for e in range(done, max(1, -(-steps // trainer.cfg.eval_every))):
+            state, m = trainer.step(state, bodies)
+            if progress is not None:
+                try:
+                    progress(e + 1, int(np.asarray(m["env_steps"]).max()), np.asarray(m["fitness"])[:n],
+                             ended=_ended(state, n))
+                except Interrupted:
+                    _keep_paused(pause, state, e + 1)
+                    raise
+            gc_pause.between(m)
+        state = trainer.finish(state, bodies)  # eval_lanes: the last evaluations end here
+        h = sharding.unpad(sharding.gather(state.history), n)
+        count = int(np.asarray(h.count).max())
+        actors = acting_arrays(state.agent, n)
+        out = Rows(np.asarray(trainer.fitness(state), np.float64)[:n], np.asarray(h.returns)[:, :count],
+                   np.asarray(h.steps)[:, :count], actors, np.asarray(h.train_returns)[:, :count])
+    return out, state
+
+
+def _started(trainer, cohort, key, bodies, carried):
+    """The cohort's fresh TrainState, with ``carried``'s rows (train_cohort) merged in."""
     state = trainer.init(cohort.keys(key), bodies)
     if callable(carried):
         carried = carried(state)
@@ -354,24 +380,7 @@ def train_cohort(trainer, env, cohort, steps: int, key, progress=None, carried=N
         if not trainer.cfg.eval_lanes:  # init evaluated the fresh agents at t = 0: evaluate the carried ones
             train, fit = trainer.evaluate_both(state, bodies)
             state = state_rows.redo_first_eval(state, list(carried), fit, train)
-    n = len(cohort.trained)
-    state, done = _continue_paused(pause, state)
-    for e in range(done, max(1, -(-steps // trainer.cfg.eval_every))):
-        state, m = trainer.step(state, bodies)
-        if progress is not None:
-            try:
-                progress(e + 1, int(np.asarray(m["env_steps"]).max()), np.asarray(m["fitness"])[:n],
-                         ended=_ended(state, n))
-            except Interrupted:
-                _keep_paused(pause, state, e + 1)
-                raise
-    state = trainer.finish(state, bodies)  # eval_lanes: the last evaluations end here
-    h = sharding.unpad(sharding.gather(state.history), n)
-    count = int(np.asarray(h.count).max())
-    actors = acting_arrays(state.agent, n)
-    out = Rows(np.asarray(trainer.fitness(state), np.float64)[:n], np.asarray(h.returns)[:, :count],
-               np.asarray(h.steps)[:, :count], actors, np.asarray(h.train_returns)[:, :count])
-    return out, state
+    return state
 
 
 def _ended(state, n: int):
