@@ -82,10 +82,12 @@ case "$1" in
     # The failure end to end: $PRESET's (default paper) generation 0 under Warp at $SETS' small sizes,
     # cut by --max-wall $MAXW (200: past its first chunk, which ended at 136 s in the failing run's
     # first call; a budget that ends before it saves nothing), then copies of it resumed for $RMAXW s
-    # each ($VARIANTS, default "A C", about 6 min in all, not yet timed; "A B C" about 8): A as on 2026-12-25 (the persistent cache warm, mjx_warp.PAUSE_GC off), B the same
-    # without the cache (JAX_ENABLE_COMPILATION_CACHE=false), C the cache warm and PausedGc on (the
-    # default). "unknown stream" in A and B but not C: the collector, not the cache. One A is one
-    # draw: the collections' timing differs run to run.
+    # each (90: past a resumed job's first chunk), $VARIANTS (default "A C", about 7 min in all, not
+    # yet timed; "A B C" about 9, two calls' worth of LIMIT: run B alone then): A as on 2026-12-25
+    # (the persistent cache warm, mjx_warp.PAUSE_GC off), B the same without the cache
+    # (JAX_ENABLE_COMPILATION_CACHE=false), C the cache warm and PausedGc on (the default).
+    # "unknown stream" in A (and B) but not C: the collector, not the cache. One A is one draw: the
+    # collections' timing differs run to run.
     SETS=${SETS:---td3.num_envs 32 --td3.updates_per_env_step 0.03125 --td3.eval_every 3200 --td3.buffer_size 40000 --td3.batch_size 1024 --td3.warmup_steps 320 --run.steps_per_generation 320000}
     rm -rf runs/wr runs/wr_?
     timeout $(( ${MAXW:-200} + 90 )) python3 -m evojax_morph.train --preset ${PRESET:-paper} --run.generations 1 --run-dir runs/wr --env.physics.impl warp $SETS --max-wall ${MAXW:-200} 2>&1 | quiet | tee $OUT/warpresume_fresh.txt
@@ -94,7 +96,7 @@ case "$1" in
     for name in ${VARIANTS:-A C}; do
       case $name in A) gc=0 cache= ;; B) gc=0 cache=false ;; C) gc=1 cache= ;; *) echo "error: VARIANTS are A, B, C" >&2; exit 2 ;; esac
       cp -r runs/wr runs/wr_$name
-      JAX_ENABLE_COMPILATION_CACHE=${cache:-true} timeout $(( ${RMAXW:-45} + 150 )) python3 -c "import sys; from evojax_morph.body import mjx_warp; mjx_warp.PAUSE_GC = sys.argv.pop(1) == '1'; from evojax_morph.cli import command, train; command.end(train.main())" $gc --resume runs/wr_$name --max-wall ${RMAXW:-45} 2>&1 | quiet | tee $OUT/warpresume_$name.txt
+      JAX_ENABLE_COMPILATION_CACHE=${cache:-true} timeout $(( ${RMAXW:-90} + 150 )) python3 -c "import sys; from evojax_morph.body import mjx_warp; mjx_warp.PAUSE_GC = sys.argv.pop(1) == '1'; from evojax_morph.cli import command, train; command.end(train.main())" $gc --resume runs/wr_$name --max-wall ${RMAXW:-90} 2>&1 | quiet | tee $OUT/warpresume_$name.txt
       echo "resume $name (PAUSE_GC $gc, cache ${cache:-on}) exit ${PIPESTATUS[0]}" | tee -a $OUT/warpresume_$name.txt
     done
     grep -h "exit\|unknown stream" $OUT/warpresume_*.txt
