@@ -7,11 +7,12 @@ failed so on 2026-12-25: benchmarks/gpu_results/2026-12-25-h100/gen0_warp/gen0-c
 Two Ants under env.physics.impl warp, the env's reset and two steps jitted, Python's collector off. After
 the first step it counts what the callbacks left alive: their frames (Warp 1.18's ``wp.func`` keeps its
 callers' frames in a reference cycle; mujoco_warp defines functions inside the callback on a kernel's first
-use) and, on CUDA, the wp.Stream wrappers of XLA's stream among them. Then the second step, whose new
-buffers make Warp capture its graphs again (a registration of XLA's stream, then ``capture_begin``):
+use) and, on CUDA, the wp.Stream wrappers of XLA's stream among them. Then Warp's captured graphs are
+dropped and the second step runs, each call capturing again (a registration of XLA's stream, then
+``capture_begin``):
 
-* ``--mode inside``: a collection runs inside each capturing callback, between the registration and the
-  capture (what an automatic collection can do at any time). If a wrapper was left, freeing it
+* ``--mode inside``: a collection runs inside each capturing callback, between the registration and
+  the capture (what an automatic collection can do at any time). If a wrapper was left, freeing it
   unregisters the stream: on a GPU the step fails with "unknown stream" (the failure, reproduced).
 * ``--mode between``: one collection before the second step, where no callback runs (what
   ``mjx_warp.PausedGc`` does between programs): the step runs.
@@ -94,6 +95,9 @@ def main(argv=None) -> int:
     frames, streams = _left_alive(ffi, wp)
     print(f"after the first step ({time.time() - t0:.0f} s): {frames} callback frames left alive, "
           f"{streams} of them holding a wp.Stream of XLA's", flush=True)
+    # the second step's buffers may land where the first's did (XLA reuses its temporaries): drop the
+    # captured graphs so that every call captures again, a registration and a capture_begin each
+    ffi.clear_jax_callable_graph_cache()
     if args.mode == "inside":
         _patch_collect_inside(ffi)
     else:
