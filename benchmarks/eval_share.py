@@ -2,6 +2,8 @@
 
     python benchmarks/eval_share.py --pops 11 --recipe fast            # paper-fast's scale: 11 bodies x 32 envs
     python benchmarks/eval_share.py --pops 10 --recipe faithful        # the paper's recipe: 1 env per body
+    python benchmarks/eval_share.py --pops 11 --recipe parallel --task walk-ant-v4 --eval-every 25600 \
+        --warmup 2560 --set td3.num_envs=256 --set env.physics.impl=warp   # the paper preset's learner and schedule
 
 P Ants (one a seed) in the Ant's own template, an evaluation (10 deterministic episodes of up to 1,000
 steps) every ``--eval-every`` env steps. Timed in one process, after a call of each to compile:
@@ -68,7 +70,7 @@ COLUMNS = (("P", "pop", "4d"), ("E", "envs", "3d"), ("train s", "train_s", "8.3f
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--pops", type=int, nargs="+", default=[11], help="population sizes (Ants), one row each")
-    p.add_argument("--recipe", choices=("fast", "faithful"), default="fast")
+    p.add_argument("--recipe", choices=("fast", "faithful", "parallel"), default="fast")
     p.add_argument("--task", default="walk", help="the reward (walk: episodes always last 1,000 steps)")
     p.add_argument("--eval-every", type=int, default=5000, help="env steps per body between evaluations")
     p.add_argument("--warmup", type=int, default=5000, help="td3.warmup_steps for the measurement")

@@ -82,10 +82,13 @@ case "$1" in
     grep -h "exit\|unknown stream" $OUT/warpresume_*.txt
     ;;
   evalshare)
-    # The evaluations' share of the wall, sequential against in lanes, at paper-fast's
-    # scale (11 Ants x 32 envs, fast recipe) and the paper's recipe (10 Ants x 1 env), an
-    # evaluation every 5,000 env steps; rows print as they finish.
-    timeout ${LIMIT:-200} python3 benchmarks/eval_share.py --pops ${POPS:-11} --recipe fast --json $OUT/eval_share_fast.json 2>&1 | quiet | tee $OUT/eval_share.txt
+    # The evaluations' share of the wall, sequential against in lanes, at the paper preset's
+    # learner and schedule (11 Ants x 256 envs, the parallel recipe, an evaluation every 25,600
+    # env steps, walk-ant-v4, env.physics.impl $IMPL: default auto, so Warp where it is there);
+    # FAST=1 adds paper-fast's (11 x 32, the fast recipe, every 5,000) and FAITHFUL=1 the paper's
+    # recipe (10 Ants x 1 env). Rows print as they finish.
+    timeout ${LIMIT:-300} python3 benchmarks/eval_share.py --pops ${POPS:-11} --recipe parallel --task walk-ant-v4 --eval-every 25600 --warmup 2560 --set td3.num_envs=256 --set env.physics.impl=${IMPL:-auto} --json $OUT/eval_share_parallel.json 2>&1 | quiet | tee $OUT/eval_share.txt
+    [ -n "$FAST" ] && timeout ${LIMIT:-200} python3 benchmarks/eval_share.py --pops ${POPS:-11} --recipe fast --json $OUT/eval_share_fast.json 2>&1 | quiet | tee -a $OUT/eval_share.txt
     [ -n "$FAITHFUL" ] && timeout ${LIMIT:-200} python3 benchmarks/eval_share.py --pops 10 --recipe faithful --json $OUT/eval_share_faithful.json 2>&1 | quiet | tee -a $OUT/eval_share.txt
     ;;
   job)
