@@ -52,6 +52,7 @@ def test_a_stopped_generation_continues_where_it_stopped(setup, tmp_path):
 
     key = jax.random.key(3)
     whole = _train(setup, key)
+    programs = [f._cache_size() for f in (setup[0].init_fn, setup[0].step_fn, setup[0].evaluate_fn)]
     said = []
     pause = evolution.Pause(str(tmp_path / "paused.npz"), "digest", said.append)
     with pytest.raises(Interrupted):
@@ -62,6 +63,9 @@ def test_a_stopped_generation_continues_where_it_stopped(setup, tmp_path):
     assert seen == [2, 3]  # the chunks after the saved one, numbered as in one process
     assert "continuing the generation after its chunk 1" in said[-1]
     _same(resumed, whole)
+    # the continued state is placed as jit's outputs are: its chunks reuse the programs compiled
+    # already (a committed copy of it would be another cache entry, in memory and on disk)
+    assert [f._cache_size() for f in (setup[0].init_fn, setup[0].step_fn, setup[0].evaluate_fn)] == programs
     assert whole.curves.shape[1] >= 3 and np.isfinite(whole.curves).all()
 
 

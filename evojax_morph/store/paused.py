@@ -83,8 +83,9 @@ def load(path: str, fresh, renamed: dict | None = None):
             else:
                 name = name if name in z or name not in renamed else renamed[name]
                 out.append(saved_as(z[name], x).reshape(x.shape))
-    # placed as jit's outputs are: an argument placed otherwise is another cache entry, so the
-    # first chunk after a resume would compile twice
-    placement = jax.tree.map(lambda x: x.sharding, fresh)
-    state = jax.device_put(jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(fresh), out), placement)
-    return state, meta
+    # placed as jit's outputs are: an argument placed otherwise is another cache entry (in
+    # memory and on disk), so the first chunk after a resume would compile again. Over a mesh
+    # they are committed to their shardings; on one device they are not, and a committed copy
+    # (device_put to the same device) is such another entry.
+    placed = [jax.device_put(y, x.sharding) if x.committed else y for y, x in zip(out, leaves)]
+    return jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(fresh), placed), meta
