@@ -37,6 +37,14 @@ def tiny_cfg(**kw) -> TD3Config:
     return TD3Config(**base)
 
 
+@functools.lru_cache(maxsize=None)
+def toy_train(episode_length: int, cfg: TD3Config):
+    """(ToyEnv(episode_length), its PopulationTrain, donate off): one per config, so the tests
+    (and test_td3_parallel's) of one config and population share its compiled programs."""
+    env = ToyEnv(episode_length=episode_length)
+    return env, make_population_train(env, cfg, donate=False)
+
+
 def tree_equal(a, b) -> bool:
     return all(bool(jnp.array_equal(x, y)) for x, y in
                zip(jax.tree.leaves(a), jax.tree.leaves(b)))
@@ -474,9 +482,8 @@ NUM_EVALS = 4
 
 @pytest.fixture(scope="module")
 def pop():
-    env = ToyEnv(episode_length=50)
     cfg = tiny_cfg()
-    pt = make_population_train(env, cfg, donate=False)
+    env, pt = toy_train(50, cfg)
     keys = jax.random.split(jax.random.PRNGKey(42), 3)
     out = {}
     for name, bodies in (("clean", CLEAN), ("poisoned", POISONED)):
@@ -642,13 +649,13 @@ def test_evaluation_lanes_give_the_sequential_evaluations(eval_every):
     toy's terminations end some of them early, out of order. The training envs' own steps are
     the sequential run's until the first update: the lanes are extra envs, not shared ones.
     (Past that the two programs round differently, by 1e-6, and training is chaotic.)"""
-    env = ToyEnv(episode_length=50)
     bodies = stack_bodies(CLEAN)
     keys = jax.random.split(jax.random.PRNGKey(3), 3)
     chunks = 1200 // eval_every
-    cfg = tiny_cfg(eval_every=eval_every, warmup_steps=160)
-    seq, _ = make_population_train(env, cfg, donate=False).train(keys, bodies, chunks)
-    pt = make_population_train(env, cfg.replace(eval_lanes=True), donate=False)
+    cfg = tiny_cfg(eval_every=eval_every)  # at 400: the sequential run is the pop fixture's programs
+    env, sequential = toy_train(50, cfg)
+    seq, _ = sequential.train(keys, bodies, chunks)
+    pt = toy_train(50, cfg.replace(eval_lanes=True))[1]
     assert learner.Learner(env, pt.cfg).lane_slots() == (1 if eval_every == 400 else 3)
     s, expected, steps = pt.init(keys, bodies), [], []
     for _ in range(chunks):  # what each evaluation should score: the actor the chunk starts from

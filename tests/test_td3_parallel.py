@@ -377,12 +377,12 @@ def test_critics_learn_the_true_value_at_the_ant_s_scale_through_n_step_time_lim
     assert float(jnp.mean(q)) == pytest.approx(200.0, rel=0.03)
 
 
-def _learns_the_toy_env(env, cfg):
-    """Train test_td3's clean bodies on ``env``: each body's best evaluation ends 15 above both
-    its untrained policy and a random one. -> the chunks' metrics."""
+def _learns_the_toy_env(cfg):
+    """Train test_td3's clean bodies on its toy env of 50-step episodes: each body's best
+    evaluation ends 15 above both its untrained policy and a random one. -> the chunks' metrics."""
     import test_td3 as T
 
-    pt = make_population_train(env, cfg, donate=False)
+    env, pt = T.toy_train(50, cfg)
     b = stack_bodies(T.CLEAN)
     s, log = pt.train(jax.random.split(jax.random.PRNGKey(42), 3), b, T.NUM_EVALS)
     ev = np.stack([m["eval_return"] for m in log])
@@ -401,13 +401,12 @@ def test_c51_critic_learns_the_toy_env():
     support's middle, 30, and the first body reached only 12: all under FastTD3's init, before
     td3.c51_peak; with its default 1: 34 / 37 / 52.)"""
     import test_td3 as T  # the scalar critics' learning test's bodies, sizes and random baseline
-    env = ToyEnv(episode_length=50)
     cfg = T.tiny_cfg(critic="c51", v_min=-100.0, v_max=100.0, num_atoms=101, n_step=3)
     agent = T._init_agent(jax.random.PRNGKey(0), T.OBS, T.ACT, cfg)
     assert agent.critic_params["params"]["ensemble"]["mlp"]["out"]["kernel"].shape == (2, 64, 101)
     assert networks.param_count(T.OBS, T.ACT, cfg) == sum(
         x.size for x in jax.tree.leaves((agent.actor_params, agent.critic_params)))
-    log = _learns_the_toy_env(env, cfg)
+    log = _learns_the_toy_env(cfg)
     assert np.all(np.isfinite(np.stack([m["critic_loss"] for m in log[1:]])))
 
 
@@ -534,17 +533,18 @@ FASTTD3 = dict(actor_q="min", weight_decay=0.1, actor_out_scale=0.01)
 
 def test_fasttd3_options_survive_a_saved_and_resumed_state(tmp_path):
     """AdamW's optimiser state (a chain of its own, not Adam's) goes through parity.py's saved
-    state whole and resumes to the same next chunk."""
-    env = ToyEnv(episode_length=20)
-    pt = make_population_train(env, small_cfg(**FASTTD3), donate=False)
-    bodies = stack_bodies(BODIES)
-    s = pt.init(jax.random.split(jax.random.PRNGKey(0), 2), bodies)
-    for _ in range(2):
+    state whole and resumes to the same next chunk. The learning test's config and bodies, so
+    the two tests share their compiled programs."""
+    import test_td3 as T
+    _, pt = T.toy_train(50, T.tiny_cfg(n_step=3, **FASTTD3))
+    bodies = stack_bodies(T.CLEAN)
+    s = pt.init(jax.random.split(jax.random.PRNGKey(0), 3), bodies)
+    for _ in range(2):  # the first chunk is the warm-up's, the second updates
         s, _ = pt.step(s, bodies)
     assert float(jnp.abs(s.agent.actor_params["params"]["mlp"]["out"]["bias"]).max()) > 0  # trained
     path = str(tmp_path / "state.npz")
     parity.save_state(path, s, {})
-    back, _ = parity.load_state(path, pt.init(jax.random.split(jax.random.PRNGKey(5), 2), bodies))
+    back, _ = parity.load_state(path, pt.init(jax.random.split(jax.random.PRNGKey(5), 3), bodies))
     (s1, m1), (s2, m2) = pt.step(s, bodies), pt.step(back, bodies)
     for x, y in zip(jax.tree.leaves((s1.agent, m1)), jax.tree.leaves((s2.agent, m2))):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
@@ -554,6 +554,4 @@ def test_fasttd3_options_learn_the_toy_env():
     """All three on (FastTD3's actor on min(Q1, Q2), AdamW 0.1, actor init 0.01) with 3-step
     returns: every body ends above its untrained policy and a random one."""
     import test_td3 as T  # the scalar critics' learning test's bodies, sizes and random baseline
-    env = ToyEnv(episode_length=50)
-    cfg = T.tiny_cfg(n_step=3, **FASTTD3)
-    _learns_the_toy_env(env, cfg)
+    _learns_the_toy_env(T.tiny_cfg(n_step=3, **FASTTD3))
