@@ -200,9 +200,10 @@ def _batch_vs_cpu(cfg, genomes, actions, spec=None):
     env = MorphEnv(cfg, spec)
     bodies = env.bodies(genomes)
 
-    def start(body):
-        d = mjx.make_data(body.model).replace(qpos=env.init_qpos(body.model))
-        return mjx.rne_postconstraint(body.model, mjx.forward(body.model, d))
+    def start(body):  # qpos alone: each physics step recomputes all it reads from qpos and qvel
+        # (MJX's forward first; the solver's warm start is set by a step, never by a forward), so
+        # a reset's forward would change no trajectory, only compile (~30 s a template, cold)
+        return mjx.make_data(body.model).replace(qpos=env.init_qpos(body.model))
 
     data = jax.jit(jax.vmap(start))(bodies)
     step = jax.jit(jax.vmap(env._step_one))
