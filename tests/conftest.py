@@ -174,11 +174,13 @@ def smoke_run(tmp_path_factory) -> SmokeRun:
 # what needs no smoke run (test_env ~200 s, test_brax_env ~150, test_sharding ~120), so that by
 # the time it reaches the files that wait for the smoke run (test_survivors, whose
 # continue-mode run reuses its programs, ~140; test_notebook, which explores a copy of it,
-# ~50) the run is there and neither worker idles on its lock. The other files, short ones
-# mostly (test_td3, test_tasks and test_template compile a few small programs), fill in
-# last, keeping the two workers' ends close.
+# ~50) the run is there and neither worker idles on its lock. Then the toy learner's files
+# (test_td3 ~270, test_td3_parallel ~230: dozens of small programs, each a few seconds to
+# compile), before the files the order does not name, short ones mostly (test_tasks and
+# test_template compile a few small programs), which fill in last, keeping the two workers'
+# ends close.
 ORDER = ("test_train.py", "test_env.py", "test_brax_env.py", "test_sharding.py", "test_survivors.py",
-         "test_notebook.py", "test_td3.py", "test_tasks.py", "test_template.py")
+         "test_notebook.py", "test_td3.py", "test_td3_parallel.py", "test_tasks.py", "test_template.py")
 
 
 def pytest_collection_modifyitems(items):
