@@ -204,7 +204,6 @@ class PausedGc:
 
     def __init__(self, on: bool):
         self.on = bool(on) and PAUSE_GC
-        self.was = gc.isenabled()
 
     def __enter__(self) -> "PausedGc":
         self.was = gc.isenabled()

@@ -166,10 +166,9 @@ def peaked_logits(support, width: float) -> Callable:
 def make_networks(cfg: TD3Config, action_size: int) -> Networks:
     """Flax modules and optax optimisers for the config: what a learner builds once
     (``learner.Learner``) and everything of it closes over."""
-    support = (jnp.linspace(*cfg.support_range, cfg.num_atoms, dtype=jnp.float32) if cfg.critic == "c51"
-               else None)
-    peak = (None if support is None or cfg.c51_peak is None
-            else peaked_logits(np.linspace(*cfg.support_range, cfg.num_atoms), cfg.c51_peak))
+    atoms = np.linspace(*cfg.support_range, cfg.num_atoms) if cfg.critic == "c51" else None
+    support = None if atoms is None else jnp.asarray(atoms, jnp.float32)
+    peak = None if atoms is None or cfg.c51_peak is None else peaked_logits(atoms, cfg.c51_peak)
     return Networks(
         actor=Actor(tuple(cfg.hidden), action_size, cfg.activation, cfg.actor_out_scale),
         critic=DoubleCritic(cfg.critic_widths, cfg.activation, cfg.critic_layer_norm, cfg.critic_outputs, peak),
