@@ -162,6 +162,8 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
     ``save_every`` evaluations and at the end (0: never, e.g. a GPU call whose disk is gone after)."""
     from common import build  # JAX and the package: not imported by compare and plot
 
+    from evojax_morph.body import mjx_warp
+
     t_start = time.time()
     knobs = knobs or {}
     env, trainer, bodies, keys, cfg = build(task, recipe, template, seeds, knobs)
@@ -182,28 +184,31 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
           f"{env.observation_size}, action {env.action_size}), {evals} evaluations of {cfg.eval_every} steps",
           flush=True)
     offset = walls[-1] - (time.time() - t_start)  # a resumed run's clock continues the saved one
-    chunk_s = []
-    for i in range(done, evals):
-        # the first chunk's time holds the compile: judge by the later ones once there are some
-        if max_wall is not None and chunk_s and time.time() - t_start + max(chunk_s[1:] or chunk_s) > max_wall:
-            if save_every and (i - done) % save_every:
+    # as train_cohort: under Warp, Python collects only between the programs (a resumed Warp run)
+    with mjx_warp.PausedGc(getattr(env, "warp", False)) as gc_pause:
+        chunk_s = []
+        for i in range(done, evals):
+            # the first chunk's time holds the compile: judge by the later ones once there are some
+            if max_wall is not None and chunk_s and time.time() - t_start + max(chunk_s[1:] or chunk_s) > max_wall:
+                if save_every and (i - done) % save_every:
+                    save_state(path, state, {**meta, "walls": walls})
+                print(f"stopped by --max-wall {max_wall:g}: {i}/{evals} evaluations; run again to continue", flush=True)
+                return 3
+            t = time.time()
+            state, m = trainer.step(state, bodies)
+            if i + 1 == evals:  # eval_lanes: the evaluation after the last chunk (a no-op otherwise)
+                state = trainer.finish(state, bodies)
+            walls.append(time.time() - t_start + offset)
+            write_curves(out_dir, side, seeds, state, walls)
+            save_actors(os.path.join(out_dir, f"{side}_actors.npz"), state, {**meta, "env_steps": int(state.env_steps)})
+            if save_every and ((i + 1 - done) % save_every == 0 or i + 1 == evals):
                 save_state(path, state, {**meta, "walls": walls})
-            print(f"stopped by --max-wall {max_wall:g}: {i}/{evals} evaluations; run again to continue", flush=True)
-            return 3
-        t = time.time()
-        state, m = trainer.step(state, bodies)
-        if i + 1 == evals:  # eval_lanes: the evaluation after the last chunk (a no-op otherwise)
-            state = trainer.finish(state, bodies)
-        walls.append(time.time() - t_start + offset)
-        write_curves(out_dir, side, seeds, state, walls)
-        save_actors(os.path.join(out_dir, f"{side}_actors.npz"), state, {**meta, "env_steps": int(state.env_steps)})
-        if save_every and ((i + 1 - done) % save_every == 0 or i + 1 == evals):
-            save_state(path, state, {**meta, "walls": walls})
-        chunk_s.append(time.time() - t)
-        print(f"chunk {i + 1}/{evals}: {progress(state, m)} ({walls[-1]:.0f} s)", flush=True)
-    if done >= evals:
-        write_curves(out_dir, side, seeds, state, walls)
-        print(f"{side}: already at {done * cfg.eval_every} env steps", flush=True)
+            chunk_s.append(time.time() - t)
+            print(f"chunk {i + 1}/{evals}: {progress(state, m)} ({walls[-1]:.0f} s)", flush=True)
+            gc_pause.between(m)
+        if done >= evals:
+            write_curves(out_dir, side, seeds, state, walls)
+            print(f"{side}: already at {done * cfg.eval_every} env steps", flush=True)
     return 0
 
 
