@@ -236,8 +236,6 @@ COVERAGE = {
     "scaling_devices.py": ("-", "stays a script: several GPUs, weak scaling (not yet run on more than one)"),
     "parity.py": ("learn", "the benchmark's script: ours, then compare against the anchors; also plot, render"),
     "eval_share.py": ("-", "stays until its one GPU run: what evaluations cost, sequential against in lanes"),
-    "warp_streams.py": ("-", "a diagnosis, until its GPU run (gpu_session.sh warpstreams): whether Warp's FFI callbacks "
-                             "leave their wp.Stream to a collection that fails a later capture (\"unknown stream\")"),
     "end_to_end.py": ("e2e", "the benchmark's script"),
     "fidelity.py": ("fidelity", "the benchmark's script; --padding: padding's gap in CPU MuJoCo alone (was padding.py)"),
     "common.py": ("(all)", "the scripts' shared helpers"),

@@ -4,11 +4,9 @@
 #   bash benchmarks/gpu_session.sh gen0            generation 0 of $PRESET (default paper), resumed on a warm machine
 #   bash benchmarks/gpu_session.sh job NAME OPTS   one budgeted job of a long run, packed for the next call
 # and, until they are benchmarks of their own, two measurements that no benchmark runs yet:
-#   cohortms (the paper preset's first cohort against as many Ants, parity.py cohort), evalshare (eval_share.py),
-# and two diagnoses of "Warp error: unknown stream" (a resumed Warp generation, 2026-12-25; mjx_warp.PausedGc):
-#   warpstreams (warp_streams.py, both modes, ~2 min), warpresume (a small paper generation cut, then resumed 3 ways).
+#   cohortms (the paper preset's first cohort against as many Ants, parity.py cohort) and evalshare (eval_share.py).
 # (bare physics under Warp and a training chunk's ms: queues/physics-warp.queue, queues/chunk.queue)
-case "$1" in gen0|job|evalshare|cohortms|warpstreams|warpresume) ;; *) echo "error: no case '$1': gen0, job, evalshare, cohortms, warpstreams or warpresume (a benchmark: bash benchmarks/gpu.sh benchmarks/queues/NAME.queue)" >&2; exit 2 ;; esac
+case "$1" in gen0|job|evalshare|cohortms) ;; *) echo "error: no case '$1': gen0, job, evalshare or cohortms (a benchmark: bash benchmarks/gpu.sh benchmarks/queues/NAME.queue)" >&2; exit 2 ;; esac
 # a later warm call may carry no .whl: the .site of an earlier call is kept on the machine
 if ls .whl/*.whl >/dev/null 2>&1; then
   python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target .site .whl/*.whl || exit 1
@@ -47,39 +45,6 @@ case "$1" in
     # if it ends within MAXW. Cut short, a warm call again reuses the compiles (/tmp/jaxcache).
     timeout ${LIMIT:-560} python3 benchmarks/parity.py cohort --preset ${PRESET:-paper} --envs ${ENVS:-256} --episode-length 100 --chunks ${CHUNKS:-3} --max-wall ${MAXW:-500} ${IMPL:+--set env.physics.impl=$IMPL} --json $OUT/cohortms.json 2>&1 | quiet | tee $OUT/cohortms.txt
     echo "cohort exit ${PIPESTATUS[0]}" | tee -a $OUT/cohortms.txt
-    ;;
-  warpstreams)
-    # Whether Warp's FFI callbacks leave their wp.Stream behind and a collection inside a later
-    # capture then fails it with "unknown stream" (--mode inside: expected FAILED where a stream is
-    # left), against one collection between the programs (--mode between: expected to run). No
-    # persistent cache, so a failure is not the cache's. Needs Warp (warp_carry.sh).
-    for mode in inside between; do
-      JAX_ENABLE_COMPILATION_CACHE=false timeout ${LIMIT:-150} python3 benchmarks/warp_streams.py --mode $mode 2>&1 | quiet | grep -v "^   " | tee -a $OUT/warpstreams.txt
-      echo "warp_streams $mode exit ${PIPESTATUS[0]}" | tee -a $OUT/warpstreams.txt
-    done
-    ;;
-  warpresume)
-    # The failure end to end: $PRESET's (default paper) generation 0 under Warp at $SETS' small sizes,
-    # cut by --max-wall $MAXW (200: past its first chunk, which ended at 136 s in the failing run's
-    # first call; a budget that ends before it saves nothing), then copies of it resumed for $RMAXW s
-    # each (90: past a resumed job's first chunk), $VARIANTS (default "A C", about 7 min in all, not
-    # yet timed; "A B C" about 9, two calls' worth of LIMIT: run B alone then): A as on 2026-12-25
-    # (the persistent cache warm, mjx_warp.PAUSE_GC off), B the same without the cache
-    # (JAX_ENABLE_COMPILATION_CACHE=false), C the cache warm and PausedGc on (the default).
-    # "unknown stream" in A (and B) but not C: the collector, not the cache. One A is one draw: the
-    # collections' timing differs run to run.
-    SETS=${SETS:---td3.num_envs 32 --td3.updates_per_env_step 0.03125 --td3.eval_every 3200 --td3.buffer_size 40000 --td3.batch_size 1024 --td3.warmup_steps 320 --run.steps_per_generation 320000}
-    rm -rf runs/wr runs/wr_?
-    timeout $(( ${MAXW:-200} + 90 )) python3 -m evojax_morph.train --preset ${PRESET:-paper} --run.generations 1 --run-dir runs/wr --env.physics.impl warp $SETS --max-wall ${MAXW:-200} 2>&1 | quiet | tee $OUT/warpresume_fresh.txt
-    echo "fresh exit ${PIPESTATUS[0]}" | tee -a $OUT/warpresume_fresh.txt
-    [ -f runs/wr/gen_000/paused.npz ] || { echo "error: no paused.npz: raise MAXW or SETS' steps" | tee -a $OUT/warpresume_fresh.txt; exit 1; }
-    for name in ${VARIANTS:-A C}; do
-      case $name in A) gc=0 cache= ;; B) gc=0 cache=false ;; C) gc=1 cache= ;; *) echo "error: VARIANTS are A, B, C" >&2; exit 2 ;; esac
-      cp -r runs/wr runs/wr_$name
-      JAX_ENABLE_COMPILATION_CACHE=${cache:-true} timeout $(( ${RMAXW:-90} + 150 )) python3 -c "import sys; from evojax_morph.body import mjx_warp; mjx_warp.PAUSE_GC = sys.argv.pop(1) == '1'; from evojax_morph.cli import command, train; command.end(train.main())" $gc --resume runs/wr_$name --max-wall ${RMAXW:-90} 2>&1 | quiet | tee $OUT/warpresume_$name.txt
-      echo "resume $name (PAUSE_GC $gc, cache ${cache:-on}) exit ${PIPESTATUS[0]}" | tee -a $OUT/warpresume_$name.txt
-    done
-    grep -h "exit\|unknown stream" $OUT/warpresume_*.txt
     ;;
   evalshare)
     # The evaluations' share of the wall, sequential against in lanes, at the paper preset's

@@ -1,7 +1,7 @@
 """Under impl "warp" Python's cyclic garbage collector runs only between programs
 (``mjx_warp.PausedGc``): what a Warp FFI callback leaves in a reference cycle (its frame, which
 on CUDA holds the wp.Stream wrapping XLA's stream) is freed where no callback is in flight.
-CPU only: the "unknown stream" failure itself needs a GPU (benchmarks/gpu_session.sh warpresume)."""
+CPU only: the "unknown stream" failure itself needs a GPU (benchmarks/gpu_results/2026-12-25-h200/warpstreams.txt)."""
 
 import collections
 import gc
@@ -65,11 +65,6 @@ def test_without_warp_the_collector_is_left_alone(gc_on, monkeypatch):
         assert gc.isenabled()
         pause.between(np.zeros(1))
     assert calls == [] and gc.isenabled()
-    monkeypatch.setattr(mjx_warp, "PAUSE_GC", False)  # the diagnostic switch: as without warp
-    with mjx_warp.PausedGc(True) as pause:
-        assert gc.isenabled()
-        pause.between(np.zeros(1))
-    assert calls == []
 
 
 def test_an_error_restores_the_collector_without_collecting(gc_on, monkeypatch):

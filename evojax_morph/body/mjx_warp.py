@@ -183,16 +183,13 @@ def select(done: jax.Array, new: mjx.Data, old: mjx.Data) -> mjx.Data:
     return map_worlds(lambda n, o: jnp.where(done.reshape((-1,) + (1,) * (o.ndim - 1)) > 0, n, o), old, new, old)
 
 
-# Off: PausedGc changes nothing (a diagnostic switch for benchmarks/gpu_session.sh warpresume).
-PAUSE_GC = True
-
-
 class PausedGc:
     """Python's cyclic garbage collector off while Warp programs run (``on``: the env steps under
     impl "warp"), run by hand only where none is in flight: :meth:`between` programs, after
     waiting for one's outputs, and on entry and exit.
 
-    Why (warp-lang 1.18, read on CPU, unconfirmed on a GPU): ``wp.func`` and ``wp.func_native``
+    Why (warp-lang 1.18, read on CPU; on an H200 a collection inside a capture failed it so, one
+    between the programs did not: benchmarks/gpu_results/2026-12-25-h200/warpstreams.txt): ``wp.func`` and ``wp.func_native``
     keep their own frame in a local (``inspect.currentframe()``), a reference cycle. mujoco_warp
     builds such functions inside Warp's FFI callback on a kernel's first use, so that frame keeps
     its callers' frames, the callback's own included, alive past the callback until a collection.
@@ -203,7 +200,7 @@ class PausedGc:
     registration and the later callback's ``capture_begin`` fails it with "unknown stream"."""
 
     def __init__(self, on: bool):
-        self.on = bool(on) and PAUSE_GC
+        self.on = bool(on)
 
     def __enter__(self) -> "PausedGc":
         self.was = gc.isenabled()
