@@ -582,6 +582,18 @@ def test_critic_options_build_what_they_say_and_learn_on_toy_env(pop):
     assert np.mean(ev.max(0)) > np.mean(rand) + 15, (ev, rand)
 
 
+def test_bfloat16_compute_learns_the_toy_env(pop):
+    """td3.compute_dtype bfloat16 (mixed precision): the population learns as with float32."""
+    env, base, _, keys, _ = pop
+    cfg = base.replace(compute_dtype="bfloat16")
+    pt = make_population_train(env, cfg, donate=False)
+    b = stack_bodies(CLEAN)
+    s, log = pt.train(keys, b, NUM_EVALS)
+    ev = np.stack([m["eval_return"] for m in log])
+    rand = _random_policy_returns(env, cfg, b, jax.random.PRNGKey(7))
+    assert np.all(ev.max(0) > np.maximum(rand, np.asarray(s.history.returns[:, 0])) + 15), (ev, rand)
+
+
 def test_nan_rewards_do_not_poison_other_bodies(pop):
     env, cfg, pt, keys, out = pop
     _, clean, _, _ = out["clean"]

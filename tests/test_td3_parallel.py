@@ -261,6 +261,43 @@ def test_matmul_precision_reaches_every_dot_of_the_training_program():
     assert not any("HIGHEST" in line for line in texts["default"])
 
 
+# ---- td3.compute_dtype ---------------------------------------------------------------------
+
+def test_bfloat16_compute_runs_every_network_dot_in_bfloat16_and_keeps_float32_parameters():
+    env = ToyEnv(episode_length=20)
+    bodies = stack_bodies(BODIES)
+    keys = jax.random.split(jax.random.PRNGKey(0), 2)
+    dots = {}
+    for dtype in ("float32", "bfloat16"):
+        pt = make_population_train(env, small_cfg(compute_dtype=dtype), donate=False)
+        state = jax.eval_shape(pt.init_fn, keys, bodies)
+        text = pt.step_fn.lower(state, bodies).as_text()
+        dots[dtype] = [line for line in text.splitlines() if "dot_general" in line]
+        params = (state.agent.actor_params, state.agent.critic_params, state.agent.critic_opt_state)
+        floats = {x.dtype for x in jax.tree.leaves(params) if jnp.issubdtype(x.dtype, jnp.floating)}
+        assert floats == {jnp.dtype("float32")}, dtype
+    assert dots["float32"] and not any("bf16" in line for line in dots["float32"])
+    # the networks' dots hold the hidden width or the batch (both 32); the toy env's own are 4 x 4
+    nets = [line for line in dots["bfloat16"] if "x32x" in line]
+    assert len(nets) >= 20 and all("bf16" in line for line in nets)
+
+
+def test_bfloat16_networks_give_the_float32_values_to_bfloat16_precision():
+    """The same parameters through both dtypes: actions and Q values agree to bfloat16's ~3 digits,
+    and come out float32 (the losses and TD targets are float32)."""
+    cfg32, cfg16 = small_cfg(), small_cfg(compute_dtype="bfloat16")
+    n32, n16 = networks.make_networks(cfg32, 3), networks.make_networks(cfg16, 3)
+    agent = networks.init_agent(jax.random.PRNGKey(1), n32, 5)
+    obs = jax.random.normal(jax.random.PRNGKey(2), (64, 5))
+    mask = jnp.ones(3)
+    a32, a16 = (n.actor.apply(agent.actor_params, obs, mask) for n in (n32, n16))
+    q32, q16 = (n.values(agent.critic_params, obs, a32) for n in (n32, n16))
+    assert a16.dtype == q16.dtype == jnp.float32
+    np.testing.assert_allclose(a16, a32, atol=0.03)
+    np.testing.assert_allclose(q16, q32, atol=0.03 * float(jnp.abs(q32).max()))
+    assert not np.array_equal(np.asarray(q16), np.asarray(q32))  # it did compute in bfloat16
+
+
 # ---- the recipe ------------------------------------------------------------------------------
 
 def test_the_parallel_recipe_fits_eight_ants_on_an_80_gb_card():

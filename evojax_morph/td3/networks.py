@@ -36,16 +36,16 @@ def _uniform(bound: float):
 
 
 def _dense(features: int, fan_in: int, name: str, std: Optional[float] = None,
-           bias: Optional[Callable] = None) -> nn.Dense:
+           bias: Optional[Callable] = None, dtype: Any = jnp.float32) -> nn.Dense:
     """nn.Dense with torch.nn.Linear's default init, or with ``std`` weights N(0, std^2) and
     zero biases (FastTD3's actor output layer), or zero weights and the biases ``bias`` gives
-    (td3.c51_peak's output layer)."""
+    (td3.c51_peak's output layer); computing in ``dtype``, its parameters float32."""
     if bias is not None:
-        return nn.Dense(features, name=name, kernel_init=nn.initializers.zeros, bias_init=bias)
+        return nn.Dense(features, name=name, dtype=dtype, kernel_init=nn.initializers.zeros, bias_init=bias)
     if std is not None:
-        return nn.Dense(features, name=name, kernel_init=nn.initializers.normal(std),
+        return nn.Dense(features, name=name, dtype=dtype, kernel_init=nn.initializers.normal(std),
                         bias_init=nn.initializers.zeros)
-    return nn.Dense(features, name=name,
+    return nn.Dense(features, name=name, dtype=dtype,
                     kernel_init=nn.initializers.variance_scaling(1 / 3, "fan_in", "uniform"),
                     bias_init=_uniform(1 / math.sqrt(fan_in)))
 
@@ -57,14 +57,16 @@ class MLP(nn.Module):
     layer_norm: bool = False  # LayerNorm before each hidden activation (as FastTD3's and CrossQ's critics)
     out_std: Optional[float] = None  # the output layer's init std; None: torch's default init
     out_bias: Optional[Callable] = None  # the output layer's bias init over zero weights (c51_peak)
+    dtype: Any = jnp.float32  # td3.compute_dtype; the output is float32 whatever it is
 
     @nn.compact
     def __call__(self, x):
         act = _ACTIVATIONS[self.activation]
         for i, h in enumerate(self.hidden):
-            x = _dense(h, x.shape[-1], f"hidden_{i}")(x)
-            x = act(nn.LayerNorm(name=f"norm_{i}")(x) if self.layer_norm else x)
-        return _dense(self.out, x.shape[-1], "out", self.out_std, self.out_bias)(x)
+            x = _dense(h, x.shape[-1], f"hidden_{i}", dtype=self.dtype)(x)
+            x = act(nn.LayerNorm(name=f"norm_{i}", dtype=self.dtype)(x) if self.layer_norm else x)
+        # losses, TD targets and the tanh's gradient in float32 (mixed precision's usual split)
+        return _dense(self.out, x.shape[-1], "out", self.out_std, self.out_bias, self.dtype)(x).astype(jnp.float32)
 
 
 class Actor(nn.Module):
@@ -78,10 +80,12 @@ class Actor(nn.Module):
     action_size: int
     activation: str = "relu"
     out_std: Optional[float] = None  # td3.actor_out_scale
+    dtype: Any = jnp.float32  # td3.compute_dtype
 
     @nn.compact
     def __call__(self, obs, mask):
-        a = jnp.tanh(MLP(self.hidden, self.action_size, self.activation, out_std=self.out_std, name="mlp")(obs))
+        mlp = MLP(self.hidden, self.action_size, self.activation, out_std=self.out_std, dtype=self.dtype, name="mlp")
+        a = jnp.tanh(mlp(obs))
         return a * mask
 
 
@@ -93,11 +97,13 @@ class QNetwork(nn.Module):
     layer_norm: bool = False
     atoms: int = 1
     out_bias: Optional[Callable] = None  # td3.c51_peak: the logits' initial biases (weights zero)
+    dtype: Any = jnp.float32  # td3.compute_dtype
 
     @nn.compact
     def __call__(self, obs, action):
         x = jnp.concatenate([obs, action], axis=-1)
-        out = MLP(self.hidden, self.atoms, self.activation, self.layer_norm, out_bias=self.out_bias, name="mlp")(x)
+        out = MLP(self.hidden, self.atoms, self.activation, self.layer_norm, out_bias=self.out_bias, dtype=self.dtype,
+                  name="mlp")(x)
         return out[..., 0] if self.atoms == 1 else out
 
 
@@ -110,12 +116,13 @@ class DoubleCritic(nn.Module):
     layer_norm: bool = False
     atoms: int = 1
     out_bias: Optional[Callable] = None
+    dtype: Any = jnp.float32  # td3.compute_dtype
 
     @nn.compact
     def __call__(self, obs, action):
         ensemble = nn.vmap(QNetwork, variable_axes={"params": 0}, split_rngs={"params": True},
                            in_axes=None, out_axes=0, axis_size=2)
-        return ensemble(self.hidden, self.activation, self.layer_norm, self.atoms, self.out_bias,
+        return ensemble(self.hidden, self.activation, self.layer_norm, self.atoms, self.out_bias, self.dtype,
                         name="ensemble")(obs, action)
 
 
@@ -134,7 +141,8 @@ class Networks(NamedTuple):
         """Q1's value alone (half the work of ``critic.apply``): (..., obs), (..., act) -> (...,)."""
         p1 = jax.tree.map(lambda p: p[0], critic_params["params"]["ensemble"])
         c = self.critic
-        out = QNetwork(c.hidden, c.activation, c.layer_norm, c.atoms, c.out_bias).apply({"params": p1}, obs, action)
+        out = QNetwork(c.hidden, c.activation, c.layer_norm, c.atoms, c.out_bias, c.dtype).apply({"params": p1}, obs,
+                                                                                               action)
         return out if self.support is None else self.value(out)
 
     def values(self, critic_params, obs, action):
@@ -169,9 +177,10 @@ def make_networks(cfg: TD3Config, action_size: int) -> Networks:
     atoms = np.linspace(*cfg.support_range, cfg.num_atoms) if cfg.critic == "c51" else None
     support = None if atoms is None else jnp.asarray(atoms, jnp.float32)
     peak = None if atoms is None or cfg.c51_peak is None else peaked_logits(atoms, cfg.c51_peak)
+    dtype = jnp.dtype(cfg.compute_dtype)
     return Networks(
-        actor=Actor(tuple(cfg.hidden), action_size, cfg.activation, cfg.actor_out_scale),
-        critic=DoubleCritic(cfg.critic_widths, cfg.activation, cfg.critic_layer_norm, cfg.critic_outputs, peak),
+        actor=Actor(tuple(cfg.hidden), action_size, cfg.activation, cfg.actor_out_scale, dtype),
+        critic=DoubleCritic(cfg.critic_widths, cfg.activation, cfg.critic_layer_norm, cfg.critic_outputs, peak, dtype),
         actor_opt=_adam(cfg.actor_lr, cfg.max_grad_norm, cfg.weight_decay),
         critic_opt=_adam(cfg.critic_lr, cfg.max_grad_norm, cfg.weight_decay),
         support=support,
