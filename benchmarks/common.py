@@ -316,10 +316,16 @@ def build(task: str, recipe: str, template: str, seeds: list[int], knobs: dict):
 
 
 def ant_template(env_cfg, template: str):
-    """The padded template the Ant trains in: ``fit`` its own, ``full`` the capacity's."""
+    """The padded template the Ant trains in: ``fit`` its own, ``full`` the capacity's, or a
+    preset's name (``paper``): the template that preset fits to its generation 0, in which its
+    Ant trains among the evolved bodies (the Ant alone there, to tell what the template does to
+    its learning from what sharing the population does)."""
     from evojax_morph.body import template as T
 
-    return T.grow(None, [G.ant()], env_cfg.capacity, template)
+    if template in ("fit", "full"):
+        return T.grow(None, [G.ant()], env_cfg.capacity, template)
+    run_cfg, genomes = first_cohort(template)
+    return T.grow(None, genomes, env_cfg.capacity, run_cfg.run.template)
 
 
 def first_cohort(preset: str):

@@ -13,7 +13,8 @@ Curves live in ``benchmarks/parity/<task>/<side>_ant_seedS.csv`` (``step,eval_re
 one row per evaluation, t = 0 included; ours also ``fitness_return``, the same episodes' return
 under ``env.fitness``). Ours is ``ours``, ``ours-fast`` or ``ours-parallel`` (``TD3Config()``,
 ``.fast()``, ``.parallel()``): every seed's Ant in one batch, in the Ant's own fitted template
-(``--template fit``: 4 x 2 hinges, nv 14) or the 6 x 4 capacity one (``full``). The peers'
+(``--template fit``: 4 x 2 hinges, nv 14), the 6 x 4 capacity one (``full``) or the one the
+``paper`` preset fits to its generation 0 (``paper``: 5 x 4, nv 70, the Ant's there). The peers'
 curves (``reference``, ``sb3``, ``sb3-*``) come from peers.py; benchmarks/README.md says which is
 which.
 
@@ -675,8 +676,9 @@ def parser() -> argparse.ArgumentParser:
     o.add_argument("--task", choices=TASKS, default="walk")
     o.add_argument("--recipe", choices=("faithful", "fast", "parallel"), default="faithful",
                    help="TD3Config(), TD3Config.fast() or TD3Config.parallel() (FastTD3's massively parallel recipe)")
-    o.add_argument("--template", choices=("fit", "full"), default="fit",
-                   help="fit: the Ant's own 4x2 template (default); full: the 6x4 capacity template")
+    o.add_argument("--template", choices=("fit", "full", "paper"), default="fit",
+                   help="fit: the Ant's own 4x2 template (default); full: the 6x4 capacity template; paper: "
+                        "the template the paper preset fits to its generation 0 (5x4, nv 70)")
     o.add_argument("--steps", type=int, default=200_000)
     o.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     o.add_argument("--out", help="directory of the CSVs and the state (default benchmarks/parity/TASK)")

@@ -76,3 +76,14 @@ def test_cohort_refuses_a_single_chunk_and_an_unknown_preset(capsys):
             parity.main(argv)
         assert e.value.code == 2
     assert "--preset" in capsys.readouterr().err
+
+
+def test_the_ant_alone_in_the_paper_cohort_s_template():
+    # parity.py ours --template paper: the Ants alone in the template the population shares, so a
+    # curve there tells what the template does to the Ant's learning from what the population does
+    mix_env = common.build_cohort("paper", "mixed", "parallel", {})[0]
+    env, _, bodies, keys, _ = common.build("walk-ant-v4", "parallel", "paper", [0, 1], {"td3.num_envs": 4})
+    assert env.spec == mix_env.spec and (env.layout.nv, env.observation_size, env.action_size) == (70, 191, 20)
+    assert keys.shape == (2,) and np.asarray(bodies.action_mask).sum(1).tolist() == [8, 8]
+    assert np.asarray(bodies.obs_mask).sum(1).tolist() == [27, 27]  # the Ant's own 27 entries, the rest 0
+    assert parity.parser().parse_args(["ours", "--template", "paper"]).template == "paper"
