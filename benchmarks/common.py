@@ -315,6 +315,46 @@ def build(task: str, recipe: str, template: str, seeds: list[int], knobs: dict):
     return env, trainer, bodies, keys, cfg
 
 
+def body_fan_in(state, bodies):
+    """``state`` (a fresh population TrainState) with every body's first actor and critic layers
+    drawn as in its own template: PyTorch's U(+-1/sqrt(fan_in)) has fan_in the template's width
+    (the Ant in the paper cohort's 5x4: 191 observations, 211 with the actions, against its own
+    27 and 35), so a padded body's real inputs start with weights sqrt(191/27) = 2.7 times
+    smaller. Scaling by sqrt(width / the body's real inputs) gives its own template's
+    distribution; the weights of padded inputs see only zeros, so their scale never matters."""
+    import jax.numpy as jnp
+
+    obs, act = bodies.obs_mask.sum(-1), bodies.action_mask.sum(-1)  # (pop,) the body's real inputs
+    width_o, width_a = bodies.obs_mask.shape[-1], bodies.action_mask.shape[-1]
+    s_actor, s_critic = jnp.sqrt(width_o / obs), jnp.sqrt((width_o + width_a) / (obs + act))
+
+    def first(params, path, s):  # path: the first layer's dict; s (pop,) over its leading axis
+        layer = dict(_at(params, path))
+        layer = {k: v * s.reshape((-1,) + (1,) * (v.ndim - 1)) for k, v in layer.items()}
+        return _set(params, path, layer)
+
+    a_path, c_path = ("params", "mlp", "hidden_0"), ("params", "ensemble", "mlp", "hidden_0")
+    ag = state.agent
+    ag = ag.replace(actor_params=first(ag.actor_params, a_path, s_actor),
+                    target_actor_params=first(ag.target_actor_params, a_path, s_actor),
+                    critic_params=first(ag.critic_params, c_path, s_critic),
+                    target_critic_params=first(ag.target_critic_params, c_path, s_critic))
+    return state.replace(agent=ag)
+
+
+def _at(tree, path):
+    for k in path:
+        tree = tree[k]
+    return tree
+
+
+def _set(tree, path, value):
+    """A copy of the nested dict ``tree`` with ``value`` at ``path``."""
+    if not path:
+        return value
+    return {**tree, path[0]: _set(tree[path[0]], path[1:], value)}
+
+
 def ant_template(env_cfg, template: str):
     """The padded template the Ant trains in: ``fit`` its own, ``full`` the capacity's, or a
     preset's name (``paper``): the template that preset fits to its generation 0, in which its

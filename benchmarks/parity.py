@@ -157,11 +157,12 @@ def progress(state, m: dict) -> str:
 
 def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int], out_dir: str,
              max_wall: float | None = None, fresh: bool = False, knobs: dict | None = None,
-             save_every: int = 1) -> int:
+             save_every: int = 1, fan_in: str = "template") -> int:
     """Train (or continue) our side to ``steps`` env steps per seed; 0 when it got there, 3 when
     ``max_wall`` stopped it first (run it again to continue). The state is saved every
-    ``save_every`` evaluations and at the end (0: never, e.g. a GPU call whose disk is gone after)."""
-    from common import build  # JAX and the package: not imported by compare and plot
+    ``save_every`` evaluations and at the end (0: never, e.g. a GPU call whose disk is gone after).
+    ``fan_in`` "body": the first layers drawn by the Ant's own inputs (``common.body_fan_in``)."""
+    from common import body_fan_in, build  # JAX and the package: not imported by compare and plot
 
     from evojax_morph.body import mjx_warp
 
@@ -171,12 +172,14 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
     side = "ours" if recipe == "faithful" else f"ours-{recipe}"  # the CSVs' and the state's names
     path = os.path.join(out_dir, f"{side}_state.npz")
     meta = {"task": task, "recipe": recipe, "template": template, "seeds": seeds, "knobs": knobs,
-            "spec": str(env.spec), "nv": int(env.layout.nv)}
+            "spec": str(env.spec), "nv": int(env.layout.nv)} | ({"fan_in": fan_in} if fan_in != "template" else {})
     evals = -(-steps // cfg.eval_every)
     if evals > cfg.history_length:
         raise SystemExit(f"error: --steps {steps} needs {evals} evaluations, more than td3.history_length "
                          f"{cfg.history_length}")
-    state = trainer.init(keys, bodies)  # evaluates at t = 0
+    state = trainer.init(keys, bodies)  # evaluates at t = 0 (with lanes: in the first chunk, of this state)
+    if fan_in == "body":
+        state = body_fan_in(state, bodies)
     walls = [time.time() - t_start]
     if os.path.exists(path) and not fresh:
         state, walls = resume(path, state, meta, cfg.eval_every)
@@ -679,6 +682,9 @@ def parser() -> argparse.ArgumentParser:
     o.add_argument("--template", choices=("fit", "full", "paper"), default="fit",
                    help="fit: the Ant's own 4x2 template (default); full: the 6x4 capacity template; paper: "
                         "the template the paper preset fits to its generation 0 (5x4, nv 70)")
+    o.add_argument("--fan-in", choices=("template", "body"), default="template",
+                   help="the first layers' init bound 1/sqrt(fan_in) by the template's width (the package's) or "
+                        "by the Ant's own inputs (as in its own template; a padded template's test)")
     o.add_argument("--steps", type=int, default=200_000)
     o.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     o.add_argument("--out", help="directory of the CSVs and the state (default benchmarks/parity/TASK)")
@@ -738,7 +744,7 @@ def main(argv=None) -> int:
         try:
             if a.cmd == "ours":
                 return run_ours(a.task, a.recipe, a.template, a.steps, a.seeds, task_dir(a.out, a.task),
-                                a.max_wall, a.fresh, knobs, a.save_every)
+                                a.max_wall, a.fresh, knobs, a.save_every, a.fan_in)
             if a.chunks < 2:
                 p.error("--chunks: at least 2 (the first holds the compile)")
             knobs |= {} if a.envs is None else {"td3.num_envs": a.envs}

@@ -87,3 +87,41 @@ def test_the_ant_alone_in_the_paper_cohort_s_template():
     assert keys.shape == (2,) and np.asarray(bodies.action_mask).sum(1).tolist() == [8, 8]
     assert np.asarray(bodies.obs_mask).sum(1).tolist() == [27, 27]  # the Ant's own 27 entries, the rest 0
     assert parity.parser().parse_args(["ours", "--template", "paper"]).template == "paper"
+
+
+def test_body_fan_in_draws_a_padded_body_s_first_layers_as_its_own_template_does():
+    # PyTorch's init bound 1/sqrt(fan_in) by the template's width: the Ant's 27 observations inside
+    # the paper cohort's 191 start with weights sqrt(191/27) times smaller than in its own template
+    import jax
+    import jax.numpy as jnp
+    from flax import struct
+
+    from evojax_morph import TD3Config
+    from evojax_morph.td3.networks import init_agent, make_networks
+
+    @struct.dataclass
+    class Fake:  # what body_fan_in reads of a TrainState and of the Bodies
+        agent: object = None
+        obs_mask: object = None
+        action_mask: object = None
+
+    nets = make_networks(TD3Config.parallel(num_envs=8), 20)
+    agent = jax.vmap(lambda k: init_agent(k, nets, 191))(jax.random.split(jax.random.key(0), 2))
+    obs_mask = jnp.zeros((2, 191)).at[0, :27].set(1.0).at[1].set(1.0)  # the Ant's 27; a body using every entry
+    act_mask = jnp.zeros((2, 20)).at[0, :8].set(1.0).at[1].set(1.0)
+    out = common.body_fan_in(Fake(agent=agent), Fake(obs_mask=obs_mask, action_mask=act_mask)).agent
+    first = lambda p, *k: p["params"][k[0]]["mlp"]["hidden_0"] if k else p["params"]["mlp"]["hidden_0"]  # noqa: E731
+    for params, was, widths in ((out.actor_params, agent.actor_params, (27, 191)),
+                                (out.critic_params, agent.critic_params, (35, 211))):
+        keys = () if params is out.actor_params else ("ensemble",)
+        w, b = first(params, *keys)["kernel"], first(params, *keys)["bias"]
+        w0, b0 = first(was, *keys)["kernel"], first(was, *keys)["bias"]
+        # the Ant's bound is its own template's 1/sqrt(27) (1/sqrt(35) for the critic), not 1/sqrt(191)
+        assert abs(float(jnp.abs(w[0]).max()) * np.sqrt(widths[0]) - 1) < 0.01
+        assert abs(float(jnp.abs(b[0]).max()) * np.sqrt(widths[0]) - 1) < 0.02
+        assert jnp.array_equal(w[1], w0[1]) and jnp.array_equal(b[1], b0[1])  # every input real: as drawn
+    assert jnp.array_equal(out.actor_params["params"]["mlp"]["hidden_1"]["kernel"],
+                           agent.actor_params["params"]["mlp"]["hidden_1"]["kernel"])
+    assert jax.tree.all(jax.tree.map(jnp.array_equal, out.target_critic_params, out.critic_params))
+    assert jax.tree.all(jax.tree.map(jnp.array_equal, out.target_actor_params, out.actor_params))
+    assert parity.parser().parse_args(["ours", "--fan-in", "body"]).fan_in == "body"
