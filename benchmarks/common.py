@@ -434,3 +434,73 @@ def parse_sets(parser, items: list[str]) -> dict:
         except json.JSONDecodeError:
             out[name] = text
     return out
+
+
+# -- a saved Ant actor replayed in CPU MuJoCo, in its own template and in a padded one ----------
+
+
+class PaddedAnt:
+    """The Ant's padded model of template ``spec`` in CPU MuJoCo (float64), through CpuEnv's
+    step (the batch's reward, health and observation code) but with the batch's model, as
+    MorphEnv builds it, in place of the Ant's own MJCF. ``reset(seed)`` draws the reset noise
+    for the Ant's own 15 qpos and 14 qvel entries alone (the batch's masked noise), so every
+    template starts an episode of one seed from the same state."""
+
+    def __init__(self, cfg: EnvConfig, spec):
+        from evojax_morph.body import padded
+
+        self.layout = padded.layout(spec, cfg.physics)
+        self.env = CpuEnv(G.ant(), cfg, spec)
+        self.env.model = padded.compile_padded(G.ant(), self.layout)
+        self.env.data = mujoco.MjData(self.env.model)
+        self.env.index = self.layout
+        self.used = np.array([i * spec.max_segments + j for i in range(4) for j in range(2)])  # the Ant's slots
+        labels = self.env.task.observation_labels(cfg, spec)
+        own = self.env.task.observation_labels(cfg, ant_template(cfg, "fit"))
+        self.own_obs = np.array([labels.index(label) for label in own])  # its 27 entries in this layout
+
+    def reset(self, seed: int) -> np.ndarray:
+        """(27,) the Ant's own observation entries at the start of episode ``seed``."""
+        e, lay, n = self.env, self.layout, self.env.cfg.reset_noise
+        rng = np.random.default_rng(seed)
+        mujoco.mj_resetData(e.model, e.data)
+        q = init_qpos(e.model)
+        qi = np.concatenate([np.arange(7), lay.hinge_qpos[self.used]])
+        vi = np.concatenate([np.arange(6), lay.hinge_dof[self.used]])
+        q[qi] += rng.uniform(-n, n, len(qi))
+        q[3:7] /= np.linalg.norm(q[3:7])
+        e.data.qpos[:], e.data.qvel[:] = q, 0.0
+        e.data.qvel[vi] = n * rng.standard_normal(len(vi))
+        e._forward()
+        e.steps = 0
+        return e.obs()[self.own_obs]
+
+    def episode(self, act, seed: int, noise: float = 0.0) -> tuple[float, float, int]:
+        """(return, fitness return, length) of one episode of ``act`` ((27,) -> (8,)) plus
+        Gaussian noise of std ``noise`` (clipped to [-1, 1], as exploration's)."""
+        obs, ret, fit, rng = self.reset(seed), 0.0, 0.0, np.random.default_rng(seed + 1)
+        for t in range(self.env.cfg.episode_length):
+            a = np.zeros(self.env.slots)
+            a[self.used] = np.clip(act(obs) + noise * rng.standard_normal(8), -1.0, 1.0)
+            full, r, terminated, truncated = self.env.step(a)
+            obs, ret, fit = full[self.own_obs], ret + r, fit + self.env.fitness
+            if terminated or truncated:
+                break
+        return ret, fit, t + 1
+
+
+def numpy_actor(actor: dict):
+    """(27,) -> (8,): a run directory's actor ({``params/mlp/hidden_K/kernel``, ..., ``obs_stats/
+    mean``, ``/std``}: (1, ...) arrays, parity.saved_actor's) in numpy: ReLU layers, tanh out."""
+    get = lambda name: np.asarray(actor[f"params/mlp/{name}"][0], np.float64)  # noqa: E731
+    hidden = sorted({k.split("/")[2] for k in actor if k.startswith("params/mlp/hidden_")}, key=lambda s: int(s[7:]))
+    layers = [(get(f"{h}/kernel"), get(f"{h}/bias")) for h in hidden]
+    out = (get("out/kernel"), get("out/bias"))
+    mean, std = (np.asarray(actor.get(f"obs_stats/{k}", [d])[0], np.float64) for k, d in (("mean", 0.0), ("std", 1.0)))
+
+    def act(obs):
+        x = (obs - mean) / std
+        for w, b in layers:
+            x = np.maximum(x @ w + b, 0.0)
+        return np.tanh(x @ out[0] + out[1])
+    return act

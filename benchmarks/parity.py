@@ -8,6 +8,7 @@
     python benchmarks/parity.py compare --task walk                               # the table + verdicts
     python benchmarks/parity.py plot --out parity.png                             # every curve, both rewards
     python benchmarks/parity.py render --dir DIR --out docs/img --name ant-parallel  # a GIF of the best seed's actor
+    python benchmarks/parity.py replay --dir DIR --template paper   # the actors on the Ant padded into a template
 
 Curves live in ``benchmarks/parity/<task>/<side>_ant_seedS.csv`` (``step,eval_return,wall_s``,
 one row per evaluation, t = 0 included; ours also ``fitness_return``, the same episodes' return
@@ -348,6 +349,34 @@ def write_run_dir(run_dir: str, meta: dict, actor: dict, curve: dict[int, float]
         [{"index": 0, "parents": [], "ops": []}], template=spec, actors=actor), env_cfg.physics)
 
 
+def run_replay(directory: str, template: str, seeds: list[int] | None, episodes: int, noise: float) -> int:
+    """The saved actors of ``directory`` (trained in the Ant's own template) replayed in CPU MuJoCo
+    (float64) on the Ant's own model and on its model padded into ``template``, the same episodes
+    (reset noise) each: what the padded physics alone does to a policy. Prints per seed the mean
+    return, fitness return and length of both."""
+    from common import PaddedAnt, ant_template, configs, numpy_actor
+
+    paths = sorted(glob.glob(os.path.join(directory, "*_actors.npz")))
+    if len(paths) != 1:
+        raise ValueError(f"{directory}: expected one *_actors.npz, found {len(paths)}")
+    with np.load(paths[0]) as z:
+        meta = json.loads(str(z["__meta__"]))
+    if meta["template"] != "fit":
+        raise ValueError(f"{paths[0]}: trained in template {meta['template']!r}; replay reads actors of the Ant's own")
+    env_cfg, _ = configs(meta["task"], meta["recipe"], meta["knobs"])
+    sides = PaddedAnt(env_cfg, ant_template(env_cfg, "fit")), PaddedAnt(env_cfg, ant_template(env_cfg, template))
+    print(f"{paths[0]}: {episodes} episodes a seed, noise {noise:g}; own {sides[0].layout.spec} against "
+          f"{sides[1].layout.spec} (nv {sides[0].layout.nv}, {sides[1].layout.nv})")
+    for seed in seeds or meta["seeds"]:
+        act = numpy_actor(saved_actor(paths[0], seed)[1])
+        cells = []
+        for side in sides:
+            ret, fit, length = np.mean([side.episode(act, 1000 + i, noise) for i in range(episodes)], axis=0)
+            cells.append(f"return {ret:7.1f} fitness {fit:7.1f} length {length:5.0f}")
+        print(f"seed {seed}: own {cells[0]} | padded {cells[1]}", flush=True)
+    return 0
+
+
 def render_side(directory: str, seed: int | None, out: str, name: str | None, video, allow_mismatch=False) -> int:
     """Render one seed's saved actor (``*_actors.npz`` in ``directory``; default seed: the best
     by the CSVs' last evaluation) by ``view.render.render_individual``: the deterministic policy
@@ -672,7 +701,7 @@ def knob_options(sub, set_help: str) -> None:
 
 
 def parser() -> argparse.ArgumentParser:
-    """The five commands and their options (the module docstring says what each does)."""
+    """The six commands and their options (the module docstring says what each does)."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
     o = sub.add_parser("ours", help="train (or continue) our side, one Ant per seed at once")
@@ -730,6 +759,12 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--episodes", type=int, default=10, help="episodes replayed for the returns (default 10)")
     r.add_argument("--replay-seed", type=int, default=0, help="the replay's reset-noise seed (default 0)")
     r.add_argument("--allow-mismatch", action="store_true", help="exit 0 when the open-loop check fails")
+    y = sub.add_parser("replay", help="saved actors in CPU MuJoCo on the Ant's own model and padded into a template")
+    y.add_argument("--dir", required=True, help="the directory of the *_actors.npz (trained in the Ant's own template)")
+    y.add_argument("--template", choices=("full", "paper"), default="paper", help="the padded template (default paper)")
+    y.add_argument("--seeds", type=int, nargs="+", help="default: every seed of the file")
+    y.add_argument("--episodes", type=int, default=10, help="episodes a seed and template (default 10)")
+    y.add_argument("--noise", type=float, default=0.0, help="std of Gaussian noise on the actions (default 0)")
     return p
 
 
@@ -751,6 +786,13 @@ def main(argv=None) -> int:
             return run_cohort(a.preset, a.recipe, knobs, a.chunks, a.max_wall, a.json)
         except ConfigError as e:  # an unknown preset, a --set of a field that is not one or a value it refuses
             p.error(f"--set: {e}" if a.cmd == "ours" else str(e))
+    if a.cmd == "replay":
+        from evojax_morph.cli import command
+
+        try:
+            return run_replay(a.dir, a.template, a.seeds, a.episodes, a.noise)
+        except ValueError as e:  # no actors file, or one trained in a padded template: one line, exit 2
+            return command.fail(e)
     if a.cmd == "render":
         from evojax_morph import RunDirError
         from evojax_morph.cli import command

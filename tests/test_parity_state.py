@@ -224,3 +224,47 @@ def test_a_set_of_no_td3_field_is_one_line_and_exit_2(capsys):
         parity.main(["ours", "--set", "td3.nope=1", "--set", "td3.tau=0.01"])
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert e.value.code == 2 and "--set: td3.nope: unknown field (allowed: warmup_steps," in err, err
+
+
+def _saved_actors(tmp_path, template="fit"):
+    """A save_actors file of two random Ant actors (16-16) with statistics, 10-step episodes."""
+    from common import ant_template, configs
+    from evojax_morph.td3 import obsnorm
+    from evojax_morph.td3.networks import make_networks
+
+    knobs = {"td3.hidden": [16, 16], "episode_length": 10}
+    env_cfg, cfg = configs("walk-ant-v4", "parallel", knobs)
+    spec = ant_template(env_cfg, "fit")
+    nets = make_networks(cfg, spec.slots)
+    params = jax.vmap(lambda k: nets.actor.init(k, jnp.zeros((1, 27)), jnp.ones((8,))))(jax.random.split(jax.random.key(1), 2))
+    stats = jax.vmap(lambda _: obsnorm.init(27))(jnp.arange(2))
+    meta = {"task": "walk-ant-v4", "recipe": "parallel", "template": template, "seeds": [0, 1], "knobs": knobs,
+            "spec": str(spec), "nv": 14}
+    parity.save_actors(str(tmp_path / "ours-parallel_actors.npz"), _AgentState(_Agent(params, stats)), meta)
+    return env_cfg
+
+
+def test_replay_runs_saved_actors_on_the_ant_s_own_and_its_padded_model(tmp_path, capsys):
+    # the padded template's physics alone, CPU MuJoCo: over 10 steps (0.5 s, the padding's
+    # sub-millimetre range) one episode's returns agree; its own template through the same path is exact
+    from common import PaddedAnt, ant_template, numpy_actor
+
+    env_cfg = _saved_actors(tmp_path)
+    act = numpy_actor(parity.saved_actor(str(tmp_path / "ours-parallel_actors.npz"), 1)[1])
+    own, again = (PaddedAnt(env_cfg, ant_template(env_cfg, "fit")) for _ in range(2))
+    pad = PaddedAnt(env_cfg, ant_template(env_cfg, "paper"))
+    assert pad.layout.nv == 70 and own.layout.nv == 14 and pad.own_obs.shape == (27,)
+    assert np.array_equal(own.reset(4), pad.reset(4))  # one start state in both layouts
+    r_own, r_again, r_pad = own.episode(act, 4), again.episode(act, 4), pad.episode(act, 4)
+    assert r_own == r_again and r_own[2] == r_pad[2] == 10
+    assert abs(r_own[0] - r_pad[0]) < 0.01 * abs(r_own[0]) and abs(r_own[1] - r_pad[1]) < 0.05
+    assert parity.main(["replay", "--dir", str(tmp_path), "--episodes", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "nv 14, 70" in out and out.count("seed ") == 2
+
+
+def test_replay_refuses_actors_of_a_padded_template_in_one_line(tmp_path, capsys):
+    _saved_actors(tmp_path, template="paper")
+    assert parity.main(["replay", "--dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "trained in template 'paper'" in err and "\n" not in err
