@@ -8,12 +8,14 @@
     python benchmarks/parity.py compare --task walk                               # the table + verdicts
     python benchmarks/parity.py plot --out parity.png                             # every curve, both rewards
     python benchmarks/parity.py render --dir DIR --out docs/img --name ant-parallel  # a GIF of the best seed's actor
+    python benchmarks/parity.py replay --dir DIR --template paper   # the actors on the Ant padded into a template
 
 Curves live in ``benchmarks/parity/<task>/<side>_ant_seedS.csv`` (``step,eval_return,wall_s``,
 one row per evaluation, t = 0 included; ours also ``fitness_return``, the same episodes' return
 under ``env.fitness``). Ours is ``ours``, ``ours-fast`` or ``ours-parallel`` (``TD3Config()``,
 ``.fast()``, ``.parallel()``): every seed's Ant in one batch, in the Ant's own fitted template
-(``--template fit``: 4 x 2 hinges, nv 14) or the 6 x 4 capacity one (``full``). The peers'
+(``--template fit``: 4 x 2 hinges, nv 14), the 6 x 4 capacity one (``full``) or the one the
+``paper`` preset fits to its generation 0 (``paper``: 5 x 4, nv 70, the Ant's there). The peers'
 curves (``reference``, ``sb3``, ``sb3-*``) come from peers.py; benchmarks/README.md says which is
 which.
 
@@ -156,11 +158,12 @@ def progress(state, m: dict) -> str:
 
 def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int], out_dir: str,
              max_wall: float | None = None, fresh: bool = False, knobs: dict | None = None,
-             save_every: int = 1) -> int:
+             save_every: int = 1, fan_in: str = "template") -> int:
     """Train (or continue) our side to ``steps`` env steps per seed; 0 when it got there, 3 when
     ``max_wall`` stopped it first (run it again to continue). The state is saved every
-    ``save_every`` evaluations and at the end (0: never, e.g. a GPU call whose disk is gone after)."""
-    from common import build  # JAX and the package: not imported by compare and plot
+    ``save_every`` evaluations and at the end (0: never, e.g. a GPU call whose disk is gone after).
+    ``fan_in`` "body": the first layers drawn by the Ant's own inputs (``common.body_fan_in``)."""
+    from common import body_fan_in, build  # JAX and the package: not imported by compare and plot
 
     from evojax_morph.body import mjx_warp
 
@@ -170,12 +173,14 @@ def run_ours(task: str, recipe: str, template: str, steps: int, seeds: list[int]
     side = "ours" if recipe == "faithful" else f"ours-{recipe}"  # the CSVs' and the state's names
     path = os.path.join(out_dir, f"{side}_state.npz")
     meta = {"task": task, "recipe": recipe, "template": template, "seeds": seeds, "knobs": knobs,
-            "spec": str(env.spec), "nv": int(env.layout.nv)}
+            "spec": str(env.spec), "nv": int(env.layout.nv)} | ({"fan_in": fan_in} if fan_in != "template" else {})
     evals = -(-steps // cfg.eval_every)
     if evals > cfg.history_length:
         raise SystemExit(f"error: --steps {steps} needs {evals} evaluations, more than td3.history_length "
                          f"{cfg.history_length}")
-    state = trainer.init(keys, bodies)  # evaluates at t = 0
+    state = trainer.init(keys, bodies)  # evaluates at t = 0 (with lanes: in the first chunk, of this state)
+    if fan_in == "body":
+        state = body_fan_in(state, bodies)
     walls = [time.time() - t_start]
     if os.path.exists(path) and not fresh:
         state, walls = resume(path, state, meta, cfg.eval_every)
@@ -342,6 +347,34 @@ def write_run_dir(run_dir: str, meta: dict, actor: dict, curve: dict[int, float]
     generation.write_generation(run_dir, generation.GenerationRecord(
         0, [em.ant()], [curve[steps[-1]]], [ROLE_ANT], np.array([[curve[t] for t in steps]]), steps,
         [{"index": 0, "parents": [], "ops": []}], template=spec, actors=actor), env_cfg.physics)
+
+
+def run_replay(directory: str, template: str, seeds: list[int] | None, episodes: int, noise: float) -> int:
+    """The saved actors of ``directory`` (trained in the Ant's own template) replayed in CPU MuJoCo
+    (float64) on the Ant's own model and on its model padded into ``template``, the same episodes
+    (reset noise) each: what the padded physics alone does to a policy. Prints per seed the mean
+    return, fitness return and length of both."""
+    from common import PaddedAnt, ant_template, configs, numpy_actor
+
+    paths = sorted(glob.glob(os.path.join(directory, "*_actors.npz")))
+    if len(paths) != 1:
+        raise ValueError(f"{directory}: expected one *_actors.npz, found {len(paths)}")
+    with np.load(paths[0]) as z:
+        meta = json.loads(str(z["__meta__"]))
+    if meta["template"] != "fit":
+        raise ValueError(f"{paths[0]}: trained in template {meta['template']!r}; replay reads actors of the Ant's own")
+    env_cfg, _ = configs(meta["task"], meta["recipe"], meta["knobs"])
+    sides = PaddedAnt(env_cfg, ant_template(env_cfg, "fit")), PaddedAnt(env_cfg, ant_template(env_cfg, template))
+    print(f"{paths[0]}: {episodes} episodes a seed, noise {noise:g}; own {sides[0].layout.spec} against "
+          f"{sides[1].layout.spec} (nv {sides[0].layout.nv}, {sides[1].layout.nv})")
+    for seed in seeds or meta["seeds"]:
+        act = numpy_actor(saved_actor(paths[0], seed)[1])
+        cells = []
+        for side in sides:
+            ret, fit, length = np.mean([side.episode(act, 1000 + i, noise) for i in range(episodes)], axis=0)
+            cells.append(f"return {ret:7.1f} fitness {fit:7.1f} length {length:5.0f}")
+        print(f"seed {seed}: own {cells[0]} | padded {cells[1]}", flush=True)
+    return 0
 
 
 def render_side(directory: str, seed: int | None, out: str, name: str | None, video, allow_mismatch=False) -> int:
@@ -668,15 +701,19 @@ def knob_options(sub, set_help: str) -> None:
 
 
 def parser() -> argparse.ArgumentParser:
-    """The five commands and their options (the module docstring says what each does)."""
+    """The six commands and their options (the module docstring says what each does)."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
     o = sub.add_parser("ours", help="train (or continue) our side, one Ant per seed at once")
     o.add_argument("--task", choices=TASKS, default="walk")
     o.add_argument("--recipe", choices=("faithful", "fast", "parallel"), default="faithful",
                    help="TD3Config(), TD3Config.fast() or TD3Config.parallel() (FastTD3's massively parallel recipe)")
-    o.add_argument("--template", choices=("fit", "full"), default="fit",
-                   help="fit: the Ant's own 4x2 template (default); full: the 6x4 capacity template")
+    o.add_argument("--template", choices=("fit", "full", "paper"), default="fit",
+                   help="fit: the Ant's own 4x2 template (default); full: the 6x4 capacity template; paper: "
+                        "the template the paper preset fits to its generation 0 (5x4, nv 70)")
+    o.add_argument("--fan-in", choices=("template", "body"), default="template",
+                   help="the first layers' init bound 1/sqrt(fan_in) by the template's width (the package's) or "
+                        "by the Ant's own inputs (as in its own template; a padded template's test)")
     o.add_argument("--steps", type=int, default=200_000)
     o.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     o.add_argument("--out", help="directory of the CSVs and the state (default benchmarks/parity/TASK)")
@@ -722,6 +759,12 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--episodes", type=int, default=10, help="episodes replayed for the returns (default 10)")
     r.add_argument("--replay-seed", type=int, default=0, help="the replay's reset-noise seed (default 0)")
     r.add_argument("--allow-mismatch", action="store_true", help="exit 0 when the open-loop check fails")
+    y = sub.add_parser("replay", help="saved actors in CPU MuJoCo on the Ant's own model and padded into a template")
+    y.add_argument("--dir", required=True, help="the directory of the *_actors.npz (trained in the Ant's own template)")
+    y.add_argument("--template", choices=("full", "paper"), default="paper", help="the padded template (default paper)")
+    y.add_argument("--seeds", type=int, nargs="+", help="default: every seed of the file")
+    y.add_argument("--episodes", type=int, default=10, help="episodes a seed and template (default 10)")
+    y.add_argument("--noise", type=float, default=0.0, help="std of Gaussian noise on the actions (default 0)")
     return p
 
 
@@ -736,13 +779,20 @@ def main(argv=None) -> int:
         try:
             if a.cmd == "ours":
                 return run_ours(a.task, a.recipe, a.template, a.steps, a.seeds, task_dir(a.out, a.task),
-                                a.max_wall, a.fresh, knobs, a.save_every)
+                                a.max_wall, a.fresh, knobs, a.save_every, a.fan_in)
             if a.chunks < 2:
                 p.error("--chunks: at least 2 (the first holds the compile)")
             knobs |= {} if a.envs is None else {"td3.num_envs": a.envs}
             return run_cohort(a.preset, a.recipe, knobs, a.chunks, a.max_wall, a.json)
         except ConfigError as e:  # an unknown preset, a --set of a field that is not one or a value it refuses
             p.error(f"--set: {e}" if a.cmd == "ours" else str(e))
+    if a.cmd == "replay":
+        from evojax_morph.cli import command
+
+        try:
+            return run_replay(a.dir, a.template, a.seeds, a.episodes, a.noise)
+        except ValueError as e:  # no actors file, or one trained in a padded template: one line, exit 2
+            return command.fail(e)
     if a.cmd == "render":
         from evojax_morph import RunDirError
         from evojax_morph.cli import command
