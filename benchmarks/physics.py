@@ -11,7 +11,10 @@ over --repeats. physics steps/s = P*E*frame_skip*K / wall. Both populations run 
 --plain-ant (--plain-only: these rows alone): bare physics (frame_skip mjx.step calls a control step,
 random controls, no observation, reward or reset) of the mixed bodies in the template against the Ant's
 own MJCF (nv 14, unpadded, one model for the batch, as Brax and MuJoCo Playground step it), at the same
-batch and physics, under MJX's --impl (jax, warp); with XLA's cost of one control step.
+batch and physics, under MJX's --impl (jax, warp); with XLA's cost of one control step. --programs K ..:
+also the mixed bodies in K programs, as ``run.programs`` splits and trains them (``template.partition``),
+each group in its own fitted template, one group after another: steps/s = all groups' env steps / their
+summed walls, against the plain Ant of the same run (with --only too).
 
 --stages: the bare-physics sides after K control steps of random actions (the legs on the floor), MJX's
 step cut into its stages (kinematics .. solve, integrate), each its own program on the state the stages
@@ -27,6 +30,7 @@ compiled FLOPs). XLA counts a loop body once, so the solver's FLOPs are floors: 
 
     python benchmarks/physics.py                                          # CPU: P=4, E=2 (~3 min)
     python3 benchmarks/physics.py --plain-only --template fit --pop 256 --envs 32 --steps 20 --json F
+    python3 benchmarks/physics.py --plain-only --only ant --pop 256 --envs 32 --programs 1 2 4 8 --impl warp
     python3 benchmarks/physics.py --stages --template fit --pop 256 --envs 32 --repeats 20
     python benchmarks/physics.py --cost --cohort paper --programs 1 2 4 11 --lowered
     python benchmarks/physics.py --physics default rk4 'pyr=cone=pyramidal' 'sc=self_collision=true'
@@ -133,10 +137,10 @@ def over_batch(fn, model_axis, envs: int, warp: bool = False):
     return lambda m, *xs: jax.vmap(per_body, in_axes=(model_axis,) + (0,) * len(xs))(m, *xs)
 
 
-def bare_sides(env: MorphEnv, pop: int, envs: int, seed: int, impl: str, only: str | None):
+def bare_sides(env: MorphEnv, genomes, envs: int, impl: str, only: str | None):
     """[(population, make model, model axis, one MjModel, one world's Warp data or None)]: the
-    mixed bodies padded (one model each), the plain Ant (one model for all)."""
-    mixed = [padded.compile_padded(g, env.layout) for g in mixed_genomes(pop, seed)]
+    P ``genomes`` padded (one model each), the plain Ant (one model for all)."""
+    pop, mixed = len(genomes), [padded.compile_padded(g, env.layout) for g in genomes]
     ant = em.compile_model(em.ant(), env.cfg.physics)
     put = mjx_warp.put_model if impl == "warp" else mjx.put_model
     sides = [("mixed-padded", lambda: padded.put(mixed, impl), 0, mixed[0]), ("plain-ant", lambda: put(ant), None, ant)]
@@ -185,14 +189,33 @@ def bare_row(model, axis, pop, envs, steps, frame_skip, repeats, warp_data) -> d
             "physics_steps_per_s": pop * envs * frame_skip * steps / wall, "nonfinite_envs_at_end": float(bad), **cost}
 
 
-def plain_rows(env, label, pop, envs, args, impl) -> list[dict]:
-    rows = []
-    for kind, make, axis, mj, warp_data in bare_sides(env, pop, envs, args.seed, impl, args.only):
+def plain_rows(env, label, genomes, envs, args, impl, only) -> list[dict]:
+    rows, pop = [], len(genomes)
+    for kind, make, axis, mj, warp_data in bare_sides(env, genomes, envs, impl, only):
         r = bare_row(make(), axis, pop, envs, args.steps, env.cfg.frame_skip, args.repeats, warp_data)
         rows.append({"config": label + ("/warp" if impl == "warp" else ""), "impl": impl, "population": kind, "P": pop,
                      "E": envs, "nv": int(mj.nv), "template": str(env.spec), "frame_skip": env.cfg.frame_skip, **r})
         print(f"  bare {rows[-1]['config']} {kind} P={pop} E={envs}: {r['physics_steps_per_s']:.0f} phys/s "
               f"(compile {r['compile_s']:.1f} s, first run {r['first_run_s']:.1f} s)", flush=True)
+    return rows
+
+
+def program_rows(env, label, pop, envs, args, impl) -> list[dict]:
+    """Per K of --programs: the P mixed bodies in K groups as ``run.programs`` splits them
+    (``template.partition``), each group plain_rows' mixed side in its own fitted template, one
+    after another; steps/s: all groups' env steps over their summed walls (compile s summed)."""
+    genomes, cap, rows = mixed_genomes(pop, args.seed), env.cfg.capacity, []
+    for k in args.programs:
+        groups = T.partition(genomes, k, cap)
+        print(f"  {len(groups)} programs of {', '.join(str(len(g)) for g in groups)} bodies", flush=True)
+        parts = [plain_rows(MorphEnv(env.cfg, T.fit(gs, cap)), label, gs, envs, args, impl, "mixed")[0]
+                 for gs in ([genomes[i] for i in g] for g in groups)]
+        total = {key: sum(r[key] for r in parts) for key in
+                 ("compile_s", "first_run_s", "wall_s", "nonfinite_envs_at_end", "flops", "bytes", "hlo_instructions")}
+        rows.append({**parts[0], "population": "mixed-programs", "programs": len(groups), "P": pop, "groups": groups,
+                     "nv": max(r["nv"] for r in parts), "group_nv": [r["nv"] for r in parts],
+                     "template": "; ".join(r["template"] for r in parts), "walls_s": [r["wall_s"] for r in parts],
+                     **total, "physics_steps_per_s": pop * envs * env.cfg.frame_skip * args.steps / total["wall_s"]})
     return rows
 
 
@@ -310,8 +333,8 @@ def ratios(rows, num: str, den: str, name: str, same=("config", "P", "E")) -> li
     for a in (r for r in rows if r["population"] == num):
         b = next((r for r in rows if r["population"] == den and all(r[k] == a[k] for k in same)), None)
         if b is not None:
-            out.append({"config": a["config"], "P": a["P"], "E": a["E"],
-                        name: a["physics_steps_per_s"] / b["physics_steps_per_s"]})
+            out.append({k: a[k] for k in ("config", "P", "E", "programs") if k in a} |
+                       {name: a["physics_steps_per_s"] / b["physics_steps_per_s"]})
     return out
 
 
@@ -347,6 +370,17 @@ def print_plain(rows, out) -> None:
                   f"{w['physics_steps_per_s'] / j['physics_steps_per_s']:.3f}")
 
 
+def print_programs(rows, out) -> None:
+    print(f"\nbare physics, the mixed bodies in K programs one after another (compile, wall: summed over the groups)"
+          f"\n{'config':<22} {'K':>3} {'P':>5} {'E':>4} {'compile':>8} {'wall':>7} {'phys/s':>11} {'nonfin':>6}  nv a group")
+    for r in rows:
+        print(f"{r['config']:<22} {r['programs']:>3} {r['P']:>5} {r['E']:>4} {r['compile_s']:>8.1f} {r['wall_s']:>7.3f} "
+              f"{r['physics_steps_per_s']:>11.0f} {r['nonfinite_envs_at_end']:>6.0f}  {' '.join(map(str, r['group_nv']))}")
+    for q in out:
+        print(f"K programs / plain-Ant steps/s  {q['config']:<22} P={q['P']:<5} E={q['E']:<4} K={q['programs']:<3} "
+              f"{q['ratio']:.3f}")
+
+
 def parse(argv):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter,
                                  epilog=__doc__.split("\n\n", 1)[1])
@@ -367,7 +401,8 @@ def parse(argv):
     ap.add_argument("--stages", action="store_true", help="only the stage profile of the bare-physics sides")
     ap.add_argument("--cost", action="store_true", help="only the sizes and XLA cost of one step, no timing")
     ap.add_argument("--cohort", metavar="PRESET", help="--cost: the preset's first cohort instead of the mixed bodies")
-    ap.add_argument("--programs", type=int, nargs="+", default=[], metavar="K", help="--cost: also in K programs")
+    ap.add_argument("--programs", type=int, nargs="+", default=[], metavar="K",
+                    help="--cost, --plain-ant, --plain-only: also the mixed bodies in K programs")
     ap.add_argument("--lowered", action="store_true", help="--cost: of the HLO before XLA's passes (no compile)")
     ap.add_argument("--json", metavar="OUT", help="write the rows and the run's metadata as JSON")
     args = ap.parse_args(argv)
@@ -379,8 +414,10 @@ def parse(argv):
         ap.error("--impl times the bare-physics rows (add --plain-only); env rows under Warp: --physics 'w=impl=warp'")
     if args.stages and (args.impl != ["jax"] or any(p.impl != "jax" or p.integrator != "Euler" for _, p in args.configs)):
         ap.error("--stages: MJX's JAX stages of an Euler step (no warp, no RK4)")
-    if (args.cohort or args.programs or args.lowered) and not args.cost:
-        ap.error("--cohort, --programs and --lowered go with --cost")
+    if (args.cohort or args.lowered) and not args.cost:
+        ap.error("--cohort and --lowered go with --cost")
+    if args.programs and (args.stages or not (args.cost or args.plain_ant or args.plain_only)):
+        ap.error("--programs goes with --cost, --plain-ant or --plain-only")
     if args.cohort:
         try:
             args.cohort = first_cohort(args.cohort)
@@ -397,7 +434,7 @@ def main(argv=None) -> int:
         print("error: --impl warp needs warp-lang (NVIDIA Warp), which mujoco.mjx cannot import here", file=sys.stderr)
         return 2
     print(device_line())
-    out = {k: [] for k in ("rows", "ratios", "plain_rows", "plain_ratios", "stage_rows", "cost_rows")}
+    out = {k: [] for k in ("rows", "ratios", "plain_rows", "plain_ratios", "program_rows", "stage_rows", "cost_rows")}
     sizes = [(p, e) for p in args.pop for e in args.envs]
     for label, physics in args.configs:
         print(f"{label}: {physics_label(physics)}", flush=True)
@@ -410,14 +447,15 @@ def main(argv=None) -> int:
             env = make_env(physics, args.template, pop, args.seed)
             print(f"  template {env.spec} (nv {env.layout.nv}), P={pop} E={envs}", flush=True)
             if args.stages:
-                for kind, make, axis, _, _ in bare_sides(env, pop, envs, args.seed, "jax", None):
+                for kind, make, axis, _, _ in bare_sides(env, mixed_genomes(pop, args.seed), envs, "jax", None):
                     row = stage_row(make(), axis, pop, envs, args, env.cfg.frame_skip)
                     out["stage_rows"].append({"config": label, "population": kind, "P": pop, "E": envs,
                                               "template": str(env.spec), **row})
                 continue
             if args.plain_ant or args.plain_only:
                 for impl in args.impl:
-                    out["plain_rows"] += plain_rows(env, label, pop, envs, args, impl)
+                    out["plain_rows"] += plain_rows(env, label, mixed_genomes(pop, args.seed), envs, args, impl, args.only)
+                    out["program_rows"] += program_rows(env, label, pop, envs, args, impl)
             if not args.plain_only:
                 kinds = [args.only] if args.only else ["mixed", "ant"]
                 pops = {k: env.bodies(mixed_genomes(pop, args.seed)) if k == "mixed" else ant_bodies(env, pop)
@@ -427,10 +465,13 @@ def main(argv=None) -> int:
                     print(f"  {r['population']}: {r['physics_steps_per_s']:.0f} phys/s", flush=True)
     out["ratios"] = ratios(out["rows"], "mixed", "ant", "throughput_ratio")
     out["plain_ratios"] = ratios(out["plain_rows"], "mixed-padded", "plain-ant", "ratio")
+    out["program_ratios"] = ratios(out["program_rows"] + out["plain_rows"], "mixed-programs", "plain-ant", "ratio")
     if out["rows"]:
         print_env(out["rows"], out["ratios"])
     if out["plain_rows"]:
         print_plain(out["plain_rows"], out["plain_ratios"])
+    if out["program_rows"]:
+        print_programs(out["program_rows"], out["program_ratios"])
     if out["stage_rows"]:
         print_stages(out["stage_rows"])
     if out["cost_rows"]:
