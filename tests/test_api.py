@@ -102,11 +102,11 @@ def test_the_pages_example_runs(tmp_path, monkeypatch, capsys):
 # list. A file that starts importing another module fails (use the public names, or add it here
 # and say why in the commit); one that stops fails until its entry goes, so the list stays true.
 INTERNAL = {
-    "benchmarks/common.py": "body.genome body.template fields sim.cpu tasks",
+    "benchmarks/common.py": "body.genome body.padded body.template fields sim.cpu tasks",
     "benchmarks/end_to_end.py": "cli.train loop.progress",
     "benchmarks/fidelity.py": "evolve.operators sim.cpu",
-    "benchmarks/parity.py": "cli.command cli.xla_cache store.generation store.paused store.run_config store.rundir "
-                            "view.gl view.render",
+    "benchmarks/parity.py": "body.mjx_warp cli.command cli.xla_cache store.generation store.paused store.run_config "
+                            "store.rundir view.gl view.render",
     "benchmarks/physics.py": "body.mjx_warp body.padded body.template",
     "benchmarks/peers.py": "body.mjcf sim.brax_env sim.cpu",
     "benchmarks/scaling_devices.py": "td3.sharding",
