@@ -329,9 +329,9 @@ def body_fan_in(state, bodies):
     s_actor, s_critic = jnp.sqrt(width_o / obs), jnp.sqrt((width_o + width_a) / (obs + act))
 
     def first(params, path, s):  # path: the first layer's dict; s (pop,) over its leading axis
-        layer = dict(_at(params, path))
-        layer = {k: v * s.reshape((-1,) + (1,) * (v.ndim - 1)) for k, v in layer.items()}
-        return _set(params, path, layer)
+        if not path:
+            return {k: v * s.reshape((-1,) + (1,) * (v.ndim - 1)) for k, v in params.items()}
+        return {**params, path[0]: first(params[path[0]], path[1:], s)}  # a copy along the path
 
     a_path, c_path = ("params", "mlp", "hidden_0"), ("params", "ensemble", "mlp", "hidden_0")
     ag = state.agent
@@ -340,19 +340,6 @@ def body_fan_in(state, bodies):
                     critic_params=first(ag.critic_params, c_path, s_critic),
                     target_critic_params=first(ag.target_critic_params, c_path, s_critic))
     return state.replace(agent=ag)
-
-
-def _at(tree, path):
-    for k in path:
-        tree = tree[k]
-    return tree
-
-
-def _set(tree, path, value):
-    """A copy of the nested dict ``tree`` with ``value`` at ``path``."""
-    if not path:
-        return value
-    return {**tree, path[0]: _set(tree[path[0]], path[1:], value)}
 
 
 def ant_template(env_cfg, template: str):
