@@ -248,15 +248,16 @@ def test_noise_range_is_checked():
 
 # ---- td3.matmul_precision ----------------------------------------------------------------
 
+def training_dots(cfg: TD3Config):
+    """(the TrainState's shapes, the dot_general lines of the lowered training step) on the toy env."""
+    env, bodies = ToyEnv(episode_length=20), stack_bodies(BODIES)
+    pt = make_population_train(env, cfg, donate=False)
+    state = jax.eval_shape(pt.init_fn, jax.random.split(jax.random.PRNGKey(0), 2), bodies)
+    return state, [line for line in pt.step_fn.lower(state, bodies).as_text().splitlines() if "dot_general" in line]
+
+
 def test_matmul_precision_reaches_every_dot_of_the_training_program():
-    env = ToyEnv(episode_length=20)
-    bodies = stack_bodies(BODIES)
-    keys = jax.random.split(jax.random.PRNGKey(0), 2)
-    texts = {}
-    for p in ("default", "highest"):
-        pt = make_population_train(env, small_cfg(matmul_precision=p), donate=False)
-        state = jax.eval_shape(pt.init_fn, keys, bodies)
-        texts[p] = [line for line in pt.step_fn.lower(state, bodies).as_text().splitlines() if "dot_general" in line]
+    texts = {p: training_dots(small_cfg(matmul_precision=p))[1] for p in ("default", "highest")}
     assert texts["highest"] and all("HIGHEST" in line for line in texts["highest"])
     assert not any("HIGHEST" in line for line in texts["default"])
 
@@ -264,15 +265,9 @@ def test_matmul_precision_reaches_every_dot_of_the_training_program():
 # ---- td3.compute_dtype ---------------------------------------------------------------------
 
 def test_bfloat16_compute_runs_every_network_dot_in_bfloat16_and_keeps_float32_parameters():
-    env = ToyEnv(episode_length=20)
-    bodies = stack_bodies(BODIES)
-    keys = jax.random.split(jax.random.PRNGKey(0), 2)
     dots = {}
     for dtype in ("float32", "bfloat16"):
-        pt = make_population_train(env, small_cfg(compute_dtype=dtype), donate=False)
-        state = jax.eval_shape(pt.init_fn, keys, bodies)
-        text = pt.step_fn.lower(state, bodies).as_text()
-        dots[dtype] = [line for line in text.splitlines() if "dot_general" in line]
+        state, dots[dtype] = training_dots(small_cfg(compute_dtype=dtype))
         params = (state.agent.actor_params, state.agent.critic_params, state.agent.critic_opt_state)
         floats = {x.dtype for x in jax.tree.leaves(params) if jnp.issubdtype(x.dtype, jnp.floating)}
         assert floats == {jnp.dtype("float32")}, dtype
