@@ -92,8 +92,9 @@ class TD3Config:
                                                "(jax.default_matmul_precision): default = TF32 on an H100, "
                                                "highest = full float32", choices=MATMUL_PRECISIONS)
     compute_dtype: str = setting("float32", "dtype the networks compute in (parameters, optimiser states, losses and "
-                                            "targets stay float32): bfloat16 = mixed precision, as FastTD3's amp, half "
-                                            "the activations' memory traffic", choices=STORAGE_DTYPES)
+                                            "targets stay float32): bfloat16 = mixed precision, as FastTD3's amp "
+                                            "(less memory traffic per update; not yet timed on a GPU)",
+                                 choices=STORAGE_DTYPES)
     critic: str = setting("mse", "the twin critics: mse = Fujimoto's scalar Q regressed on the TD target; c51 = "
                                  "distributional (FastTD3): td3.num_atoms probabilities over [v_min, v_max], "
                                  "cross-entropy against the projected target distribution of the target critic "
