@@ -188,16 +188,16 @@ class PausedGc:
     impl "warp"), run by hand only where none is in flight: :meth:`between` programs, after
     waiting for one's outputs, and on entry and exit.
 
-    Why (warp-lang 1.18, read on CPU; on an H200 a collection inside a capture failed it so and
-    one between the programs did not, benchmarks/gpu_results/2026-12-25-h200/warpstreams.txt):
-    ``wp.func`` and ``wp.func_native`` keep their own frame in a local (``inspect.currentframe()``),
-    a reference cycle. mujoco_warp builds such functions inside Warp's FFI callback on a kernel's
-    first use, so that frame keeps its callers' frames, the callback's own included, alive past the callback until a collection.
-    On CUDA the callback's frame holds the ``wp.Stream`` it wrapped XLA's stream in, and Warp's
-    registry of streams (native/warp.cu ``g_streams``) is keyed by the raw stream, without a
-    count: when that old wrapper is collected, ``Stream.__del__`` erases the entry that a later
-    callback registered for the same XLA stream, and a collection that lands between that
-    registration and the later callback's ``capture_begin`` fails it with "unknown stream"."""
+    Why (warp-lang 1.18, read on CPU; on an H200 a collection inside a capture failed it so and one
+    between the programs did not, benchmarks/gpu_results/2026-12-25-h200/warpstreams.txt): ``wp.func``
+    and ``wp.func_native`` keep their own frame in a local (``inspect.currentframe()``), a reference
+    cycle. mujoco_warp builds such functions inside Warp's FFI callback on a kernel's first use, so that
+    frame keeps its callers' frames, the callback's own included, alive past the callback until a
+    collection. On CUDA the callback's frame holds the ``wp.Stream`` it wrapped XLA's stream in, and
+    Warp's registry of streams (native/warp.cu ``g_streams``) is keyed by the raw stream, without a
+    count: when that old wrapper is collected, ``Stream.__del__`` erases the entry that a later callback
+    registered for the same XLA stream, and a collection that lands between that registration and the
+    later callback's ``capture_begin`` fails it with "unknown stream"."""
 
     def __init__(self, on: bool):
         self.on = bool(on)
