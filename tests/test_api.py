@@ -105,8 +105,7 @@ INTERNAL = {
     "benchmarks/common.py": "body.genome body.padded body.template fields sim.cpu tasks",
     "benchmarks/end_to_end.py": "cli.train loop.progress",
     "benchmarks/fidelity.py": "evolve.operators sim.cpu",
-    "benchmarks/parity.py": "body.mjx_warp cli.command cli.xla_cache store.generation store.paused store.run_config "
-                            "store.rundir view.gl view.render",
+    "benchmarks/parity.py": "body.mjx_warp store.generation store.paused store.run_config store.rundir",
     "benchmarks/physics.py": "body.mjx_warp body.padded body.template",
     "benchmarks/peers.py": "body.mjcf sim.brax_env sim.cpu",
     "benchmarks/scaling_devices.py": "td3.sharding",

@@ -50,7 +50,7 @@ def test_the_table_has_both_rows_ants_first_and_their_quotient(monkeypatch, tmp_
 
     monkeypatch.setattr(parity, "time_side", fake)
     path = str(tmp_path / "cohort.json")
-    assert parity.run_cohort("paper", "parallel", {}, 3, 480.0, path) == 0
+    assert parity.main(["cohort", "--max-wall", "480", "--json", path]) == 0
     assert calls == ["ants", "mixed"]
     out = capsys.readouterr().out
     lines = out.splitlines()
@@ -65,7 +65,7 @@ def test_the_table_has_both_rows_ants_first_and_their_quotient(monkeypatch, tmp_
 
 def test_a_side_without_a_steady_chunk_has_no_ratio(monkeypatch):
     monkeypatch.setattr(parity, "time_side", lambda p, side, *a: _row(side, 2, 4, 10.0, 1 if side == "mixed" else 3))
-    assert parity.run_cohort("smoke", "parallel", {}, 3, None, None) == 3
+    assert parity.main(["cohort", "--preset", "smoke"]) == 3
 
 
 def test_cohort_refuses_a_single_chunk_and_an_unknown_preset(capsys):

@@ -1,5 +1,6 @@
-"""benchmarks/parity.py's saved training state reads back leaf for leaf, whatever the dtype:
-the fast recipe stores its replay in bfloat16, which .npz keeps as raw 2-byte void."""
+"""benchmarks/parity.py: its saved training state (store.paused) reads back leaf for leaf, whatever
+the dtype (the fast recipe stores its replay in bfloat16, which .npz keeps as raw 2-byte void); its
+curves and run directory; compare's verdicts and table."""
 
 import os
 import sys
@@ -12,6 +13,8 @@ from flax import struct
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
 import parity  # noqa: E402
+
+from evojax_morph.store import paused  # noqa: E402
 
 
 @struct.dataclass
@@ -39,9 +42,9 @@ def _state(seed: int, filled: int) -> _State:
 def test_a_bfloat16_replay_and_keys_round_trip(tmp_path):
     saved = _state(0, filled=5)
     path = str(tmp_path / "state.npz")
-    parity.save_state(path, saved, {"evals": 3})
+    paused.save(path, saved, {"evals": 3})
     fresh = _state(1, filled=0)  # same shapes and dtypes, other values
-    back, meta = parity.load_state(path, fresh)
+    back, meta = paused.load(path, fresh)
     assert meta == {"evals": 3}
     assert back.buffer.data["obs"].dtype == jnp.bfloat16
     np.testing.assert_array_equal(np.asarray(back.buffer.data["obs"][:, :5], np.float32),
@@ -94,22 +97,6 @@ def test_the_verdict_fails_a_curve_held_at_its_untrained_score():
     assert parity.verdict(near, short, "walk", window)[0] == "too short"
 
 
-def test_the_window_test_enumerates_every_split_of_the_seeds():
-    """Three seeds a side make 20 splits: sides apart in every seed give the smallest p, 2/20
-    (the observed split and its mirror); equal sides give p = 1; the window keeps only its
-    evaluations (the late 100s of ``ours`` seed 0 are outside [0, 10000])."""
-    grid = [0, 5000, 10000]
-    low = {s: {t: float(s) for t in grid} for s in range(3)}  # per-seed means 0, 1, 2
-    high = {s: {t: 10.0 + s for t in grid} for s in range(3)}
-    w = parity.window_test(low, high, 0, 10000)
-    assert w["splits"] == 20 and w["p"] == 0.1 and w["diff"] == -10.0
-    assert parity.window_test(low, low, 0, 10000)["p"] == 1.0
-    late = {s: dict(c) for s, c in low.items()}
-    late[0][15000] = 100.0
-    np.testing.assert_array_equal(parity.window_test(late, high, 0, 10000)["ours"], [0.0, 1.0, 2.0])
-    assert parity.window_test(late, high, 20000, 30000)["splits"] == 0  # nothing in that window
-
-
 def test_a_partial_side_keeps_its_place_in_the_table():
     """A peer whose seeds stop at different steps shows the seeds it has, marked k/n, and a
     dash past its last evaluation, instead of cutting the table at the shortest curve."""
@@ -127,22 +114,32 @@ class _Agent:
 
 
 @struct.dataclass
-class _AgentState:
-    agent: _Agent
+class _History:
+    returns: jax.Array
+    steps: jax.Array
+    count: jax.Array
+    train_returns: jax.Array
 
 
-def test_saved_actors_render_as_a_run_directory_s_with_their_statistics(tmp_path):
-    """``save_actors``' file (leaves (seeds, ...), jax keystr names) read back for one seed into
-    a run directory (``render``'s input): its actor rebuilds in the network render builds, and
-    its observation statistics are the ones it was trained with; the best seed is the CSVs'."""
+@struct.dataclass
+class _Trained:
+    history: _History
+    agent: _Agent = None
+
+
+def test_the_actors_make_a_run_directory_that_the_package_renders(tmp_path):
+    """``write_run``: the seeds' actors (with their observation statistics) and evaluations as a
+    run directory: each row's actor rebuilds in the network ``render`` builds, its statistics are
+    the ones it trained with, its latest evaluation is the training return (what a replay sums),
+    a row whose evaluations ended earlier (eval_lanes) has NaN past them, and the fittest row
+    (render's default) is the seed with the best last training return."""
     from common import ant_template, configs
     from evojax_morph.store import generation
     from evojax_morph.td3 import obsnorm
     from evojax_morph.td3.networks import make_networks
     from evojax_morph.view.replay import SavedActor
 
-    knobs = {"td3.hidden": [16, 16]}
-    env_cfg, cfg = configs("walk-ant-v4", "parallel", knobs)
+    env_cfg, cfg = configs("walk-ant-v4", "parallel", {"td3.hidden": [16, 16]})
     spec = ant_template(env_cfg, "fit")
     saved = SavedActor(cfg, env_cfg, spec)
     nets = make_networks(cfg, spec.slots)
@@ -152,53 +149,29 @@ def test_saved_actors_render_as_a_run_directory_s_with_their_statistics(tmp_path
     stats = jax.vmap(lambda _: obsnorm.init(saved.obs_size))(jnp.arange(2))
     stats = stats.replace(mean=jnp.asarray(rng.normal(size=(2, saved.obs_size)), jnp.float32),
                           std=jnp.asarray(rng.uniform(0.5, 2, (2, saved.obs_size)), jnp.float32))
-    meta = {"task": "walk-ant-v4", "recipe": "parallel", "template": "fit", "seeds": [3, 5], "knobs": knobs,
-            "spec": str(spec), "nv": 14}
-    path = str(tmp_path / "ours-parallel_actors.npz")
-    parity.save_actors(path, _AgentState(_Agent(params, stats)), {**meta, "env_steps": 200})
-
-    back, actor = parity.saved_actor(path, 5)
-    assert back["env_steps"] == 200 and set(generation.OBS_STATS) <= set(actor)
+    h = _History(returns=jnp.asarray([[1.0, 2.0, 0.0], [3.0, 4.0, 5.0]]), steps=jnp.asarray([[0, 100, 0], [0, 100, 200]]),
+                 count=jnp.asarray([2, 3]), train_returns=jnp.asarray([[9.0, 8.0, 0.0], [7.0, 6.0, 5.0]]))
     d = str(tmp_path / "run")
-    parity.write_run_dir(d, back, actor, {0: 1.0, 100: 2.0})
-    p = generation.load_actor(d, 0, 0, saved.template())
+    parity.write_run(d, env_cfg, cfg, spec, _Trained(h, _Agent(params, stats)))
+
+    p = generation.load_actor(d, 0, 1, saved.template())
     jax.tree.map(lambda a, b: np.testing.assert_array_equal(a, np.asarray(b)[1]), p, params)
-    mean, std = generation.load_obs_stats(d, 0, 0)
+    mean, std = generation.load_obs_stats(d, 0, 1)
     np.testing.assert_array_equal(mean, np.asarray(stats.mean)[1])
     np.testing.assert_array_equal(std, np.asarray(stats.std)[1])
-    assert generation.load_generation(d, 0).latest_eval(0) == (100.0, 2.0)
-
-    for seed, last in ((3, 5.0), (5, 7.0), (6, 6.0)):
-        (tmp_path / f"ours-parallel_ant_seed{seed}.csv").write_text(f"step,eval_return,wall_s\n0,9,0\n100,{last},1\n")
-    assert parity.best_seed(str(tmp_path), "ours-parallel") == 5
-
-
-@struct.dataclass
-class _History:
-    returns: jax.Array
-    steps: jax.Array
-    count: jax.Array
+    g = generation.load_generation(d, 0)
+    assert g.latest_eval(0) == (100.0, 8.0) and g.latest_eval(1) == (200.0, 5.0)
+    np.testing.assert_array_equal(g.curves[0], [1.0, 2.0, np.nan])
+    assert g.best() == 0 and g.roles == ["baseline:ant"] * 2 and g.template == spec
 
 
-@struct.dataclass
-class _ScoredHistory(_History):
-    train_returns: jax.Array
-
-
-@struct.dataclass
-class _Trained:
-    history: _History
-    buffer: _Buffer = None
-
-
-def test_both_returns_are_written_compared_by_column_and_an_older_state_still_loads(tmp_path, capsys):
+def test_both_returns_are_written_and_compared_by_column(tmp_path, capsys):
     """Issue 40: ours' CSVs hold the training return (eval_return) and the fitness return;
     compare --column fitness_return reads them, a peer's paper_return (the SB3 anchors'), and
-    leaves out a side with neither; a state saved before the history held training returns
-    loads with its returns as both."""
-    h = _ScoredHistory(returns=jnp.asarray([[0.4, 30.0]]), steps=jnp.asarray([[0, 5000]]), count=jnp.asarray([2]),
-                       train_returns=jnp.asarray([[990.0, 700.0]]))
-    parity.write_curves(str(tmp_path), "ours", [0], _Trained(h), [1.0, 2.0])
+    leaves out a side with neither."""
+    h = _History(returns=np.asarray([[0.4, 30.0]]), steps=np.asarray([[0, 5000]]), count=np.asarray([2]),
+                 train_returns=np.asarray([[990.0, 700.0]]))
+    parity.write_curves(str(tmp_path), "ours", [0], h, [1.0, 2.0])
     lines = (tmp_path / "ours_ant_seed0.csv").read_text().splitlines()
     assert lines == ["step,eval_return,fitness_return,wall_s", "0,990.0000,0.4000,1.000", "5000,700.0000,30.0000,2.000"]
     (tmp_path / "sb3_ant_seed0.csv").write_text("step,eval_return,paper_return,wall_s\n0,1000,0.5,1\n5000,600,-20,2\n")
@@ -210,12 +183,6 @@ def test_both_returns_are_written_compared_by_column_and_an_older_state_still_lo
     assert parity.compare(str(tmp_path), "walk-ant-v4", column="fitness_return") == 0
     out = capsys.readouterr().out
     assert "left out, without the column: reference" in out and "more than 25 over" in out
-    old = str(tmp_path / "old.npz")
-    buffer = _Buffer({"reward": jnp.zeros((1, 4))}, jnp.asarray([2], jnp.int32))
-    parity.save_state(old, _Trained(_History(h.returns, h.steps, h.count), buffer), {})
-    back, _ = parity.load_state(old, _Trained(jax.tree.map(jnp.zeros_like, h), buffer))
-    np.testing.assert_array_equal(back.history.train_returns, h.returns)
-    np.testing.assert_array_equal(back.history.returns, h.returns)
 
 
 def test_a_set_of_no_td3_field_is_one_line_and_exit_2(capsys):
@@ -226,45 +193,16 @@ def test_a_set_of_no_td3_field_is_one_line_and_exit_2(capsys):
     assert e.value.code == 2 and "--set: td3.nope: unknown field (allowed: warmup_steps," in err, err
 
 
-def _saved_actors(tmp_path, template="fit"):
-    """A save_actors file of two random Ant actors (16-16) with statistics, 10-step episodes."""
-    from common import ant_template, configs
-    from evojax_morph.td3 import obsnorm
-    from evojax_morph.td3.networks import make_networks
-
-    knobs = {"td3.hidden": [16, 16], "episode_length": 10}
-    env_cfg, cfg = configs("walk-ant-v4", "parallel", knobs)
-    spec = ant_template(env_cfg, "fit")
-    nets = make_networks(cfg, spec.slots)
-    params = jax.vmap(lambda k: nets.actor.init(k, jnp.zeros((1, 27)), jnp.ones((8,))))(jax.random.split(jax.random.key(1), 2))
-    stats = jax.vmap(lambda _: obsnorm.init(27))(jnp.arange(2))
-    meta = {"task": "walk-ant-v4", "recipe": "parallel", "template": template, "seeds": [0, 1], "knobs": knobs,
-            "spec": str(spec), "nv": 14}
-    parity.save_actors(str(tmp_path / "ours-parallel_actors.npz"), _AgentState(_Agent(params, stats)), meta)
-    return env_cfg
-
-
-def test_replay_runs_saved_actors_on_the_ant_s_own_and_its_padded_model(tmp_path, capsys):
-    # the padded template's physics alone, CPU MuJoCo: over 10 steps (0.5 s, the padding's
-    # sub-millimetre range) one episode's returns agree; its own template through the same path is exact
-    from common import PaddedAnt, ant_template, numpy_actor
-
-    env_cfg = _saved_actors(tmp_path)
-    act = numpy_actor(parity.saved_actor(str(tmp_path / "ours-parallel_actors.npz"), 1)[1])
-    own, again = (PaddedAnt(env_cfg, ant_template(env_cfg, "fit")) for _ in range(2))
-    pad = PaddedAnt(env_cfg, ant_template(env_cfg, "paper"))
-    assert pad.layout.nv == 70 and own.layout.nv == 14 and pad.own_obs.shape == (27,)
-    assert np.array_equal(own.reset(4), pad.reset(4))  # one start state in both layouts
-    r_own, r_again, r_pad = own.episode(act, 4), again.episode(act, 4), pad.episode(act, 4)
-    assert r_own == r_again and r_own[2] == r_pad[2] == 10
-    assert abs(r_own[0] - r_pad[0]) < 0.01 * abs(r_own[0]) and abs(r_own[1] - r_pad[1]) < 0.05
-    assert parity.main(["replay", "--dir", str(tmp_path), "--episodes", "1"]) == 0
-    out = capsys.readouterr().out
-    assert "nv 14, 70" in out and out.count("seed ") == 2
-
-
-def test_replay_refuses_actors_of_a_padded_template_in_one_line(tmp_path, capsys):
-    _saved_actors(tmp_path, template="paper")
-    assert parity.main(["replay", "--dir", str(tmp_path)]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "trained in template 'paper'" in err and "\n" not in err
+def test_every_queue_line_s_learn_options_are_ours():
+    """The GPU queues are the contract: each ``python3 -m benchmarks learn ... -- OPTS`` line's OPTS
+    parse as ``parity.py ours`` options (a retired flag fails here)."""
+    folder = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks", "queues")
+    seen = 0
+    for name in sorted(os.listdir(folder)):
+        with open(os.path.join(folder, name), encoding="utf-8") as f:
+            for words in (line.split() for line in f if line.startswith("python3 -m benchmarks learn ")):
+                if "--" in words:
+                    a = parity.parser().parse_args(["ours", *words[words.index("--") + 1:]])
+                    assert a.cmd == "ours" and a.steps > 0, (name, words)
+                    seen += 1
+    assert seen >= 5

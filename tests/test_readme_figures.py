@@ -53,7 +53,7 @@ def test_the_first_screen_holds_what_it_is_the_two_commands_and_the_results():
     assert "<!-- readme_figures: learning -->" in text and "<!-- /readme_figures -->" in text
     table = [x for x in first if x.startswith("| `walk")]
     assert len(table) == len(readme_figures.RUNS), first  # the whole learning table, not its start
-    # the learned Ant, a GIF small enough for git (benchmarks/parity.py render), with its caption
+    # the learned Ant, a GIF small enough for git (python -m evojax_morph render), with its caption
     gif = re.search(r"^!\[[^]]*\]\((docs/img/[\w.-]+\.gif)\) *\n\*The learned Ant: `walk-ant-v4`, seed \d+ .*return "
                     r"[\d,]+.*\*$", text, re.M)
     assert gif, first

@@ -14,6 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from evojax_morph.store import paused
 from evojax_morph.td3 import learner, networks, nstep, obsnorm, replay
 from evojax_morph.td3.config import TD3Config
 from evojax_morph.td3.learner import Learner
@@ -22,7 +23,6 @@ from evojax_morph.td3.remap import Remap
 from toy_env import ToyEnv, make_body, stack_bodies
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
-import parity  # noqa: E402
 
 BODIES = [make_body(), make_body(mask=(1, 1, 0, 0), mass=2.0)]
 
@@ -124,8 +124,8 @@ def test_obs_norm_batches_go_through_the_current_statistics(trained):
 def test_the_options_survive_a_saved_and_resumed_state(trained, tmp_path):
     env, cfg, pt, bodies, keys, s0, s, expected = trained
     path = str(tmp_path / "state.npz")
-    parity.save_state(path, s, {})
-    back, _ = parity.load_state(path, pt.init(jax.random.split(jax.random.PRNGKey(5), 2), bodies))
+    paused.save(path, s, {})
+    back, _ = paused.load(path, pt.init(jax.random.split(jax.random.PRNGKey(5), 2), bodies))
     for part in ("agent", "nstep", "expl_std", "buffer"):
         a, b = jax.tree.leaves(getattr(s, part)), jax.tree.leaves(getattr(back, part))
         assert len(a) == len(b) > 0
@@ -539,8 +539,8 @@ def test_a_c51_agent_with_its_statistics_survives_saving_and_carrying(tmp_path):
     assert s.agent.critic_params["params"]["ensemble"]["mlp"]["out"]["kernel"].shape[-1] == 21
     assert int(s.agent.obs_stats.count.lo[0]) == int(s.env_steps) > 0
     path = str(tmp_path / "state.npz")
-    parity.save_state(path, s, {})
-    back, _ = parity.load_state(path, fresh)
+    paused.save(path, s, {})
+    back, _ = paused.load(path, fresh)
     a, b = jax.tree.leaves(s), jax.tree.leaves(back)
     assert len(a) == len(b)
     for x, y in zip(a, b):
@@ -575,8 +575,8 @@ def test_fasttd3_options_survive_a_saved_and_resumed_state(tmp_path):
         s, _ = pt.step(s, bodies)
     assert float(jnp.abs(s.agent.actor_params["params"]["mlp"]["out"]["bias"]).max()) > 0  # trained
     path = str(tmp_path / "state.npz")
-    parity.save_state(path, s, {})
-    back, _ = parity.load_state(path, pt.init(jax.random.split(jax.random.PRNGKey(5), 3), bodies))
+    paused.save(path, s, {})
+    back, _ = paused.load(path, pt.init(jax.random.split(jax.random.PRNGKey(5), 3), bodies))
     (s1, m1), (s2, m2) = pt.step(s, bodies), pt.step(back, bodies)
     for x, y in zip(jax.tree.leaves((s1.agent, m1)), jax.tree.leaves((s2.agent, m2))):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
