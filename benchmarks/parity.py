@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import csv
 import glob
-import json
 import os
 import sys
 import time
@@ -62,7 +61,7 @@ def write_curves(out_dir: str, side: str, seeds: list[int], h, walls: list[float
             w = csv.writer(f)
             w.writerow(["step", "eval_return", "fitness_return", "wall_s"])
             for j in range(int(h.count[k])):  # the history's returns are the fitness ones (env.fitness)
-                w.writerow([int(h.steps[k, j]), f"{float(h.train_returns[k, j]):.4f}", f"{float(h.returns[k, j]):.4f}",
+                w.writerow([int(h.steps[k, j]), f"{h.train_returns[k, j]:.4f}", f"{h.returns[k, j]:.4f}",
                             f"{walls[j]:.3f}"])
         os.replace(path + ".tmp", path)
 
@@ -102,10 +101,11 @@ def resume(path: str, fresh_state, meta: dict, eval_every: int):
     state, saved = paused.load(path, fresh_state)
     mismatch = {k: (saved.get(k), v) for k, v in meta.items() if saved.get(k) != v}
     if mismatch:
-        raise SystemExit(f"error: {path} was trained with other settings {mismatch} (saved, now); --fresh starts over")
+        raise SystemExit(f"error: {path} was trained with other settings {mismatch} (saved, now); "
+                         "--fresh starts over")
     done = len(saved["walls"]) - 1
-    print(f"resumed {path}: {done} evaluations done ({done * eval_every} env steps), {saved['walls'][-1]:.0f} s of "
-          "training so far", flush=True)
+    print(f"resumed {path}: {done} evaluations done ({done * eval_every} env steps), "
+          f"{saved['walls'][-1]:.0f} s of training so far", flush=True)
     return state, saved["walls"]
 
 
@@ -138,7 +138,8 @@ def run_ours(a, knobs: dict) -> int:
     side = "ours" if a.recipe == "faithful" else f"ours-{a.recipe}"  # the CSVs' and the state's names
     path = os.path.join(out_dir, f"{side}_state.npz")
     meta = {"task": a.task, "recipe": a.recipe, "template": a.template, "seeds": a.seeds, "knobs": knobs,
-            "spec": str(env.spec), "nv": int(env.layout.nv)} | ({"fan_in": a.fan_in} if a.fan_in != "template" else {})
+            "spec": str(env.spec), "nv": int(env.layout.nv)}
+    meta |= {"fan_in": a.fan_in} if a.fan_in != "template" else {}
     evals = -(-a.steps // cfg.eval_every)
     if evals > cfg.history_length:
         raise SystemExit(f"error: --steps {a.steps} needs {evals} evaluations, more than td3.history_length "
@@ -166,10 +167,12 @@ def run_ours(a, knobs: dict) -> int:
         chunk_s = []
         for i in range(done, evals):
             # the first chunk's time holds the compile: judge by the later ones once there are some
-            if a.max_wall is not None and chunk_s and time.time() - t_start + max(chunk_s[1:] or chunk_s) > a.max_wall:
+            late = max(chunk_s[1:] or chunk_s, default=0.0)
+            if a.max_wall is not None and chunk_s and time.time() - t_start + late > a.max_wall:
                 if a.save_every and (i - done) % a.save_every:
                     paused.save(path, state, {**meta, "walls": walls})
-                print(f"stopped by --max-wall {a.max_wall:g}: {i}/{evals} evaluations; run again to continue", flush=True)
+                print(f"stopped by --max-wall {a.max_wall:g}: {i}/{evals} evaluations; run again to continue",
+                      flush=True)
                 return 3
             t = time.time()
             state, m = trainer.step(state, bodies)
@@ -208,8 +211,9 @@ def time_side(preset: str, side: str, recipe: str, knobs: dict, chunks: int, dea
     t0 = time.time()
     env, trainer, bodies, keys, cfg = build_cohort(preset, side, recipe, knobs)
     n, vsteps = int(keys.shape[0]), cfg.vector_steps_per_eval
-    print(f"{side}: {n} bodies in template {env.spec} (nv {env.layout.nv}, observation {env.observation_size}, "
-          f"action {env.action_size}), {cfg.num_envs} envs a body, chunks of {vsteps} vector steps", flush=True)
+    print(f"{side}: {n} bodies in template {env.spec} (nv {env.layout.nv}, observation "
+          f"{env.observation_size}, action {env.action_size}), {cfg.num_envs} envs a body, "
+          f"chunks of {vsteps} vector steps", flush=True)
     state = jax.block_until_ready(trainer.init(keys, bodies))
     walls = []
     for i in range(chunks):
@@ -219,13 +223,14 @@ def time_side(preset: str, side: str, recipe: str, knobs: dict, chunks: int, dea
         t = time.perf_counter()
         state = jax.block_until_ready(trainer.step(state, bodies)[0])
         walls.append(time.perf_counter() - t)
-        print(f"{side} chunk {i + 1}: {walls[-1]:.2f} s ({time.time() - t0:.0f} s since the build)", flush=True)
+        print(f"{side} chunk {i + 1}: {walls[-1]:.2f} s ({time.time() - t0:.0f} s since the build)",
+              flush=True)
     steady = float(np.median(walls[1:])) if len(walls) > 1 else float("nan")  # a call cut short keeps it
     row = {"side": side, "bodies": n, "envs": cfg.num_envs, "spec": str(env.spec), "nv": int(env.layout.nv),
            "vsteps": vsteps, "first_s": walls[0], "chunks_s": walls, "ms_vstep": 1e3 * steady / vsteps,
            "agent_steps_s": n * cfg.num_envs * vsteps / steady}
-    print(f"{side}: {row['ms_vstep']:.1f} ms a vector step, {row['agent_steps_s']:.0f} agent-steps/s (the median "
-          f"of chunks 2..{len(walls)})", flush=True)
+    print(f"{side}: {row['ms_vstep']:.1f} ms a vector step, {row['agent_steps_s']:.0f} agent-steps/s "
+          f"(the median of chunks 2..{len(walls)})", flush=True)
     return row
 
 
@@ -244,7 +249,8 @@ def run_cohort(a, knobs: dict) -> int:
     if a.json:
         from common import write_json
 
-        write_json(a.json, None, {"preset": a.preset, "recipe": a.recipe, "knobs": knobs, "rows": rows, "ratio": ratio})
+        write_json(a.json, None, {"preset": a.preset, "recipe": a.recipe, "knobs": knobs, "rows": rows,
+                                  "ratio": ratio})
     return 0 if np.isfinite(ratio) else 3
 # ---------------------------------------------------------------------------------------
 # Comparing the sides' curves
@@ -265,7 +271,8 @@ def read(side: str, directory: str, column: str = "eval_return") -> dict[int, di
 
 
 def sides_in(directory: str) -> list[str]:
-    names = {os.path.basename(p).split("_ant_seed")[0] for p in glob.glob(os.path.join(directory, "*_ant_seed*.csv"))}
+    found = glob.glob(os.path.join(directory, "*_ant_seed*.csv"))
+    names = {os.path.basename(p).split("_ant_seed")[0] for p in found}
     order = ["ours", "ours-fast", *PEERS]
     return sorted(names, key=lambda n: (order.index(n) if n in order else len(order), n))
 
@@ -363,7 +370,8 @@ def extent(side: dict[int, dict[int, float]]) -> str:
     return f"seeds {sorted(side)} to {to} steps"
 
 
-def compare(directory: str, task: str = "walk", table: bool = True, rows=None, column: str = "eval_return") -> int:
+def compare(directory: str, task: str = "walk", table: bool = True, rows=None,
+            column: str = "eval_return") -> int:
     """Print the sides' extents, the table (every common step, or ``rows``) and the verdicts, every
     curve read from ``column`` (``fitness_return``: judged by walk's margin)."""
     names = sides_in(directory)
@@ -416,25 +424,25 @@ def parser() -> argparse.ArgumentParser:
     o = sub.add_parser("ours", help="train (or continue) our side, one Ant per seed at once")
     o.add_argument("--task", choices=TASKS, default="walk")
     o.add_argument("--recipe", choices=RECIPES, default="faithful",
-                   help="TD3Config(), TD3Config.fast() or TD3Config.parallel() (FastTD3's massively parallel recipe)")
+                   help="TD3Config(), .fast() or .parallel() (FastTD3's massively parallel recipe)")
     o.add_argument("--template", choices=("fit", "full", "paper"), default="fit",
                    help="fit: the Ant's own 4x2 template (default); full: the 6x4 capacity template; paper: "
                         "the template the paper preset fits to its generation 0 (5x4, nv 70)")
     o.add_argument("--fan-in", choices=("template", "body"), default="template",
-                   help="the first layers' init bound 1/sqrt(fan_in) by the template's width (the package's) or "
-                        "by the Ant's own inputs (as in its own template; a padded template's test)")
+                   help="the first layers' init bound 1/sqrt(fan_in) by the template's width (the "
+                        "package's) or by the Ant's own inputs (as in its own template)")
     o.add_argument("--steps", type=int, default=200_000)
     o.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     o.add_argument("--out", help="directory of the CSVs, the run directory and the state (default "
                                  "benchmarks/parity/TASK)")
-    o.add_argument("--max-wall", type=float, metavar="S", help="stop after the last chunk that ends within S s")
+    o.add_argument("--max-wall", type=float, metavar="S", help="stop after the last chunk that ends in S s")
     o.add_argument("--fresh", action="store_true", help="ignore a saved state and start over")
     o.add_argument("--save-every", type=int, default=1, metavar="K",
                    help="save the state every K evaluations and at the end (0: never)")
     knob_options(o, "override a td3.* or env.* field of the recipe (VALUE as JSON), e.g. "
                     "--set td3.updates_per_env_step=0.5 --set env.physics.integrator=RK4; repeatable")
-    h = sub.add_parser("cohort", help="ms per training vector step of a preset's first cohort against as many Ants")
-    h.add_argument("--preset", default="paper", help="the train preset whose generation 0 is timed (default paper)")
+    h = sub.add_parser("cohort", help="ms a training vector step of a preset's first cohort and as many Ants")
+    h.add_argument("--preset", default="paper", help="the train preset whose generation 0 is timed")
     h.add_argument("--recipe", choices=RECIPES, default="parallel")
     h.add_argument("--envs", type=int, help="envs a body on both sides (default: the preset's td3.num_envs)")
     h.add_argument("--chunks", type=int, default=3, help="chunks a side, the first the compile's (default 3)")
