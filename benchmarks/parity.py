@@ -78,12 +78,14 @@ def write_run(run_dir: str, env_cfg, cfg, spec, state) -> None:
     from evojax_morph.store.rundir import ROLE_ANT
 
     h, agent = jax.device_get((state.history, state.agent))
+    count = np.asarray(h.count)
+    n, k = len(count), int(count.max())
+    if k == 0:  # eval_lanes: the t = 0 evaluations end in a later chunk; until then nothing to replay
+        return
     actors = {"/".join(str(p.key) for p in path): np.asarray(x)
               for path, x in jax.tree_util.tree_leaves_with_path(agent.actor_params)}  # params/mlp/...
     if agent.obs_stats is not None:
         actors |= {generation.OBS_MEAN: agent.obs_stats.mean, generation.OBS_STD: agent.obs_stats.std}
-    count = np.asarray(h.count)
-    n, k = len(count), int(count.max())
     train, returns, steps = (np.where(np.arange(k) < count[:, None], np.asarray(x, np.float64)[:, :k], np.nan)
                              for x in (h.train_returns, h.returns, h.steps))
     run_config.write_config(run_dir, {"env": env_cfg, "td3": cfg, "evolve": {}, "run": {"seed": 0}})

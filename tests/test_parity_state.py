@@ -131,8 +131,9 @@ def test_the_actors_make_a_run_directory_that_the_package_renders(tmp_path):
     """``write_run``: the seeds' actors (with their observation statistics) and evaluations as a
     run directory: each row's actor rebuilds in the network ``render`` builds, its statistics are
     the ones it trained with, its latest evaluation is the training return (what a replay sums),
-    a row whose evaluations ended earlier (eval_lanes) has NaN past them, and the fittest row
-    (render's default) is the seed with the best last training return."""
+    a row whose evaluations ended earlier (eval_lanes) has NaN past them, the fittest row (render's
+    default) is the seed with the best last training return, and before any evaluation ended
+    (eval_lanes' first chunk) nothing is written."""
     from common import ant_template, configs
     from evojax_morph.store import generation
     from evojax_morph.td3 import obsnorm
@@ -163,6 +164,9 @@ def test_the_actors_make_a_run_directory_that_the_package_renders(tmp_path):
     assert g.latest_eval(0) == (100.0, 8.0) and g.latest_eval(1) == (200.0, 5.0)
     np.testing.assert_array_equal(g.curves[0], [1.0, 2.0, np.nan])
     assert g.best() == 0 and g.roles == ["baseline:ant"] * 2 and g.template == spec
+    none_yet = _History(h.returns, h.steps, jnp.zeros(2, int), h.train_returns)  # eval_lanes, first chunk
+    parity.write_run(str(tmp_path / "none"), env_cfg, cfg, spec, _Trained(none_yet, _Agent(params, stats)))
+    assert not (tmp_path / "none").exists()
 
 
 def test_both_returns_are_written_and_compared_by_column(tmp_path, capsys):
