@@ -103,14 +103,13 @@ def test_the_pages_example_runs(tmp_path, monkeypatch, capsys):
 # and say why in the commit); one that stops fails until its entry goes, so the list stays true.
 INTERNAL = {
     "benchmarks/common.py": "body.genome body.padded body.template fields sim.cpu tasks",
-    "benchmarks/end_to_end.py": "cli.train loop.progress",
     "benchmarks/fidelity.py": "evolve.operators sim.cpu",
     "benchmarks/parity.py": "body.mjx_warp cli.command cli.xla_cache store.generation store.paused store.run_config "
                             "store.rundir view.gl view.render",
     "benchmarks/physics.py": "body.mjx_warp body.padded body.template",
-    "benchmarks/peers.py": "body.mjcf sim.brax_env sim.cpu",
+    "benchmarks/peers.py": "sim.cpu",
     "benchmarks/scaling_devices.py": "td3.sharding",
-    "benchmarks/train_throughput.py": "body.template sim.env td3.learner td3.networks td3.replay td3.state",
+    "benchmarks/train_throughput.py": "td3.learner td3.networks td3.replay",
     "notebooks/explore_batched_run.ipynb": "view.draw view.gl view.query view.render",
 }
 

@@ -507,31 +507,6 @@ def test_ant_trajectory_matches_gymnasium(gym_ant, our_ant):
     np.testing.assert_allclose(do.qvel, dg.qvel[v_perm], atol=1e-6)
 
 
-@pytest.mark.parametrize("model,cone,physics", [("gymnasium", "elliptic", "own"), ("gymnasium", None, "batch"),
-                                                 ("gymnasium", "pyramidal", "batch"), ("ours", None, "batch")])
-def test_peer_models_change_only_the_options_asked(gym_ant, model, cone, physics):
-    """benchmarks/peers.py sb3's --model/--cone/--physics: the solver options asked, the body unchanged."""
-    sys.path.insert(0, os.path.join(REPO, "benchmarks"))
-    import peers
-    from evojax_morph.tasks.config import EnvConfig
-
-    path = peers.model_xml(model, cone, physics)
-    m = mujoco.MjModel.from_xml_path(path)
-    os.unlink(path)
-    want = EnvConfig().physics if physics == "batch" else mjcf.Physics()
-    want_cone = cone or want.cone
-    assert m.opt.cone == (mujoco.mjtCone.mjCONE_ELLIPTIC if want_cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL)
-    assert m.opt.integrator == getattr(mujoco.mjtIntegrator, f"mjINT_{want.integrator.upper()}")
-    assert (m.opt.iterations, m.opt.ls_iterations, m.opt.timestep) == (want.iterations, want.ls_iterations, want.timestep)
-    assert not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_EULERDAMP
-    if model == "gymnasium":
-        np.testing.assert_array_equal(m.body_mass, gym_ant.body_mass)
-        np.testing.assert_array_equal(m.geom_size, gym_ant.geom_size)
-        np.testing.assert_array_equal(m.actuator_gear, gym_ant.actuator_gear)
-    else:
-        assert (m.nu, m.nv) == (8, 14)
-
-
 # ---------------------------------------------------------------------------------------
 # Command line
 
