@@ -59,9 +59,9 @@ def memory_per_body(compiled, pop: int, before: dict | None) -> dict:
 
 
 def measure_train(env, cfg: em.TD3Config, pop: int, steps: int, kind: str = "mixed") -> dict:
-    """One row of ours: the trainer's chunk of ``steps`` vector steps over ``pop`` Ants or bodies of the
-    seed's first distribution (``kind``), timed after a compile call (the faster of two; the state
-    donated off CPU, each call taking the last one's). Compile s: init and the first call."""
+    """One row of ours: the trainer's chunk of ``steps`` vector steps over ``pop`` Ants or mixed bodies
+    (``kind``; the seed's initial distribution, seeds 0, 1, ...), timed after a compile call (the faster
+    of two; the state donated off CPU, each call taking the last one's). Compile s: init, first call."""
     before = jax.devices()[0].memory_stats()
     cfg = dataclasses.replace(cfg, eval_every=steps * cfg.num_envs)  # one chunk: ``steps`` vector steps
     trainer = em.make_population_train(env, cfg, memory_check=False)
