@@ -233,7 +233,6 @@ COVERAGE = {
                                      "an update's XLA cost and the TFLOP/s achieved"),
     "peers.py": ("train, e2e, learn", "the peers' sides: rejax (train --rejax), the paper's loop (--reference-steps), "
                                       "and the reference and SB3 anchor curves of learn (CPU, hours a seed)"),
-    "scaling_devices.py": ("-", "stays a script: several GPUs, weak scaling (not yet run on more than one)"),
     "parity.py": ("learn", "the benchmark's script: ours, then compare against the anchors; also plot, render"),
     "eval_share.py": ("-", "stays until its one GPU run: what evaluations cost, sequential against in lanes"),
     "end_to_end.py": ("e2e", "the benchmark's script"),

@@ -194,7 +194,7 @@ def mixed_genomes(pop: int, seed: int) -> list[G.Genome]:
 
 def seeded_genomes(n: int, cfg: em.EvolveConfig | None = None) -> list[G.Genome]:
     """``n`` initial genomes: init_population of default_rng(0), then of default_rng(1), ... in turn
-    (train_throughput.py's and scaling_devices.py's bodies; ``mixed_genomes`` draws from one generator)."""
+    (train_throughput.py's bodies; ``mixed_genomes`` draws from one generator)."""
     out, seed = [], 0
     while len(out) < n:
         out += em.init_population(np.random.default_rng(seed), cfg or em.EvolveConfig())

@@ -109,7 +109,6 @@ INTERNAL = {
                             "store.rundir view.gl view.render",
     "benchmarks/physics.py": "body.mjx_warp body.padded body.template",
     "benchmarks/peers.py": "body.mjcf sim.brax_env sim.cpu",
-    "benchmarks/scaling_devices.py": "td3.sharding",
     "benchmarks/train_throughput.py": "body.template sim.env td3.learner td3.networks td3.replay td3.state",
     "notebooks/explore_batched_run.ipynb": "view.draw view.gl view.query view.render",
 }
