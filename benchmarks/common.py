@@ -2,7 +2,7 @@
 
 A script imports its helpers from here (``from common import ...``: the script's own folder is
 on ``sys.path`` when it runs as ``python benchmarks/X.py``), never another script's names; the
-package comes installed (``pip install -e .``) or from ``PYTHONPATH`` (``gpu_session.sh``).
+package comes installed (``pip install -e .``) or from ``PYTHONPATH`` (``gpu_env.sh``).
 ``tests/test_layers.py`` holds the rule. Every name here is public, and this module imports
 no other script.
 

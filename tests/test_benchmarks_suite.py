@@ -176,9 +176,26 @@ def test_add_makes_a_row_of_a_gpu_calls_json(tmp_path):
         assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1, (args, p.stderr)
 
 
-def test_every_queue_line_is_a_benchmark_that_fits_a_call():
-    """benchmarks/queues/*.queue: each line a `python3 -m benchmarks NAME ...` that the entry point
-    accepts, with a --max-wall that gpu.sh can start in a call of 540 s (it skips one that cannot)."""
+HELP = {}
+
+
+def undefined(script: str, options: list[str]) -> list[str]:
+    """The flags of ``options`` (``--x=1`` as ``--x``) that ``python benchmarks/SCRIPT [COMMAND] --help``
+    does not list (COMMAND: the options' first word where it is not a flag, parity.py's ``cohort``)."""
+    command = options[:1] if options and not options[0].startswith("-") else []
+    if (script, *command) not in HELP:
+        p = subprocess.run([sys.executable, os.path.join(BENCHMARKS, script), *command, "--help"], cwd=ROOT,
+                           env={**os.environ, "PYTHONPATH": ROOT}, capture_output=True, text=True, timeout=120)
+        assert p.returncode == 0, p.stderr
+        HELP[(script, *command)] = set(re.findall(r"--[\w-]+", p.stdout))
+    return [f for f in (w.split("=")[0] for w in options if w.startswith("--")) if f not in HELP[(script, *command)]]
+
+
+def test_every_queue_line_runs_as_written():
+    """benchmarks/queues/*.queue, the contract across sessions: each line a `python3 -m benchmarks NAME ...`
+    that the entry point accepts, with a --max-wall that gpu.sh can start in a call of 540 s (it skips one
+    that cannot), or a `python3 benchmarks/X.py ...` of a script there; and every flag of a script's options
+    is one that script defines, so that retiring a flag breaks its queue line here rather than on a GPU."""
     suite = suite_module()
     folder = os.path.join(BENCHMARKS, "queues")
     queues = sorted(n for n in os.listdir(folder) if n.endswith(".queue"))
@@ -188,10 +205,16 @@ def test_every_queue_line_is_a_benchmark_that_fits_a_call():
             lines = [line.split() for line in f.read().splitlines() if line.strip() and not line.startswith("#")]
         assert lines, name
         for words in lines:
-            assert words[:3] == ["python3", "-m", "benchmarks"], (name, words)
-            ours = words[3:words.index("--")] if "--" in words else words[3:]
+            if words[:3] != ["python3", "-m", "benchmarks"]:
+                assert words[0] == "python3" and re.fullmatch(r"benchmarks/\w+\.py", words[1]), (name, words)
+                assert not undefined(words[1].split("/")[1], words[2:]), (name, words)
+                continue
+            ours, extra = (words[3:words.index("--")], words[words.index("--") + 1:]) if "--" in words else (words[3:], [])
             a = suite.parser().parse_args(ours)
             assert a.name in suite.BENCHMARKS and (a.max_wall or suite.WALL[a.size]) + 20 <= 540, (name, words)
+            first = suite.BENCHMARKS[a.name].sizes[a.size][0].split()  # the script the options go to
+            command = [w for w in first[1:2] if not w.startswith("-")]  # parity.py's ours
+            assert not undefined(first[0], command + extra), (name, words)
 
 
 def test_add_learn_makes_a_row_of_a_folder_of_curves(tmp_path):
