@@ -239,9 +239,8 @@ COVERAGE = {
     "fidelity.py": ("fidelity", "the benchmark's script; --padding: padding's gap in CPU MuJoCo alone (was padding.py)"),
     "common.py": ("(all)", "the scripts' shared helpers"),
     "carry.py": ("-", "makes a GPU call's carry fit: slim wheels, and Warp's parts over two calls (warp_carry.sh)"),
-    "results_doc.py": ("-", "writes RESULTS.md's blocks from the parity CSVs and results/ rows, and speed.png: stays"),
-    "readme_figures.py": ("-", "writes the README's figures from committed data; `experiment RUN_DIR... --label L...` "
-                               "the Results block of the paper's experiment runs: stays"),
+    "results_doc.py": ("-", "writes RESULTS.md's and README.md's blocks and plots from the committed data (was "
+                            "also readme_figures.py)"),
 }
 SUITE = ("__main__.py", "rows.py")  # the entry point itself
 README = os.path.join(HERE, "README.md")

@@ -1,46 +1,61 @@
-"""The blocks of ``benchmarks/RESULTS.md`` that a script prints, written by that script, so
-that the figures they hold cannot drift from the CSVs in the repository:
+"""The generated blocks of ``benchmarks/RESULTS.md`` and ``README.md`` and their plots, written from the
+data committed beside this script, so that no figure is typed by hand or drifts from its data:
 
-    python benchmarks/results_doc.py            # rewrite every block from the committed CSVs
-    python benchmarks/results_doc.py --check    # exit 1 naming the blocks that differ
-    python benchmarks/results_doc.py --plot     # and draw benchmarks/speed.png from the rows
+    python benchmarks/results_doc.py            # rewrite both files' blocks, speed.png and learning.png
+    python benchmarks/results_doc.py --check    # exit 1 naming each block that differs (writes nothing)
 
-A block is a comment naming the command, then a ``text`` fence holding its output:
-
-    <!-- results_doc: parity.py compare --task walk --no-table -->
-    ```text
-    ...
-    ```
-
-Only commands that read files and compute nothing heavy are allowed: ``parity.py compare``,
-which reads ``benchmarks/parity/<task>/*.csv``, and ``rows NAME FIGURE ...``, the latest row of
-each configuration (device, size, options) of ``benchmarks/results/NAME.csv`` with its date,
-commit and device, then the figures named (``python -m benchmarks`` writes those rows, ``add``
-those of a GPU call's --json). ``tests/test_results_doc.py`` runs the check.
+RESULTS.md's block is ``<!-- results_doc: COMMAND -->`` and a ``text`` fence of the command's output:
+``parity.py compare ...`` (on ``parity/<task>/*.csv``) or ``rows NAME FIGURE ...`` (the latest row of each
+configuration, device, size and options, of ``results/NAME.csv``: its day, commit and device, then the
+figures named). README.md's is ``<!-- readme_figures: NAME -->`` ... ``<!-- /readme_figures -->``, NAME
+one of BLOCKS: ``learning``, the runs of ``curves.csv`` (our TD3 on the Ant, per-seed CSVs: a new run is
+a line there) beside the outside TD3s of the same task, and learning.png; ``speed``, ``paper-fast``'s
+generation 0 per GPU call (SPEED); ``first-hour`` (``first_hour.csv``); ``headline``, the prose sentence of
+what the learner reaches in about 10 minutes. The paper's experiment's block is the package's
+(``python -m evojax_morph experiment``). tests/test_results_doc.py and test_readme_figures.py check them.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import csv
+import dataclasses
 import io
+import json
 import os
 import re
 import shlex
 import sys
 
+import numpy as np
+
 HERE = os.path.dirname(os.path.abspath(__file__))
-RESULTS = os.path.join(HERE, "RESULTS.md")
-RESULTS_DIR = os.path.join(HERE, "results")  # rows.RESULTS, without importing it here
-BLOCK = re.compile(r"(<!-- results_doc: (?P<cmd>[^\n]*?) -->\n```text\n)(?P<out>.*?)(```\n)", re.S)
+RESULTS, README = os.path.join(HERE, "RESULTS.md"), os.path.join(os.path.dirname(HERE), "README.md")
+RESULTS_DIR = os.path.join(HERE, "results")  # python -m benchmarks's rows
+PLOT, SPEED_PLOT = os.path.join(HERE, "learning.png"), os.path.join(HERE, "speed.png")
+FIRST_HOUR = os.path.join(HERE, "first_hour.csv")
+# a block: its marker (group 1), the name it is made from, its body, its end (group 4)
+BLOCK = re.compile(r"(<!-- results_doc: (?P<name>[^\n]*?) -->\n```text\n)(?P<body>.*?)(```\n)", re.S)
+README_BLOCK = re.compile(r"(<!-- readme_figures: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /readme_figures -->)",
+                          re.S)
+
+
+def read_csv(path: str) -> list[dict]:
+    """The rows of a CSV (no file: none), each a dict of strings."""
+    if not os.path.exists(path):
+        return []
+    with open(path, newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+# -- RESULTS.md: the rows of benchmarks/results/ and parity.py compare ------------------------------
 
 
 def latest(path: str) -> list[dict]:
     """The rows of a results CSV, the last of each configuration (device, size, options), by date."""
-    import rows  # a sibling, standard library only
-
     last = {}
-    for r in sorted(rows.read(path), key=lambda r: r["date"]):  # stable: a day's rows stay in file order
+    for r in sorted(read_csv(path), key=lambda r: r["date"]):  # stable: a day's rows stay in file order
         last[(r["device"], r["size"], r["options"])] = r
     return sorted(last.values(), key=lambda r: r["date"])
 
@@ -52,8 +67,7 @@ def rows_table(name: str, figures: list[str]) -> str:
     rs = latest(path)
     if not rs:
         raise SystemExit(f"error: rows {name}: no rows in {path}")
-    unknown = [f for f in figures if f not in rs[0]]
-    if unknown:
+    if unknown := [f for f in figures if f not in rs[0]]:
         raise SystemExit(f"error: rows {name}: no column {', '.join(unknown)} in {path}")
     head = ["day", "commit", "device", "size", "status", *figures, "options"]
     body = [[r["date"][:10], r["commit"], r["device"].removeprefix("NVIDIA "), r["size"], r["status"],
@@ -63,7 +77,7 @@ def rows_table(name: str, figures: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _number(x: str) -> float | None:
+def number(x: str | None) -> float | None:
     try:
         return float(x)
     except (TypeError, ValueError):
@@ -73,43 +87,15 @@ def _number(x: str) -> float | None:
 def speed_points() -> dict[str, list[tuple[float, float, str]]]:
     """(envs, steps/s, device) per series, from the rows: bare physics (padded mixed bodies and
     the plain Ant, at P x E envs) and training agent-steps/s (at P x E)."""
-    series = {"physics: padded mixed": [], "physics: plain Ant": [], "train: agent-steps/s": []}
-    for name, columns in (("physics", (("padded_phys_s", "physics: padded mixed"), ("plain_phys_s", "physics: plain Ant"))),
-                          ("train", (("agent_steps_s", "train: agent-steps/s"),))):
+    series = {"physics: padded mixed": ("physics", "padded_phys_s"),
+              "physics: plain Ant": ("physics", "plain_phys_s"), "train: agent-steps/s": ("train", "agent_steps_s")}
+    out = {label: [] for label in series}
+    for label, (name, column) in series.items():
         for r in latest(os.path.join(RESULTS_DIR, f"{name}.csv")):
-            envs = _number(r.get("batch")) or ((_number(r.get("P")) or 0) * (_number(r.get("E")) or 0))
-            for column, label in columns:
-                y = _number(r.get(column))
-                if envs and y:
-                    series[label].append((envs, y, r["device"].removeprefix("NVIDIA ")))
-    return series
-
-
-def plot_speed(path: str = os.path.join(HERE, "speed.png")) -> None:
-    """Steps/s against envs, log axes: physics (padded and plain) and training side by side, one
-    marker per series and one colour per device."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    series = speed_points()
-    devices = sorted({d for points in series.values() for _, _, d in points})
-    colour = {d: f"C{i}" for i, d in enumerate(devices)}
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.0))
-    for ax, bench, ylabel in zip(axes, ("physics", "train"), ("physics steps/s", "agent-steps/s (training)")):
-        for (label, points), marker in zip(series.items(), "os^"):
-            for d in devices if label.startswith(bench) else ():
-                xy = [(x, y) for x, y, dev in points if dev == d]
-                if xy:
-                    ax.scatter(*zip(*xy), marker=marker, color=colour[d], label=f"{label.split(': ')[1]} ({d})", alpha=0.8)
-        ax.set(xscale="log", yscale="log", xlabel="envs (bodies x envs a body)", ylabel=ylabel,
-               title=f"{bench}.csv, the latest row of each configuration")
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=80, metadata={"Software": None})
-    plt.close(fig)
-    print(f"wrote {path}")
+            envs = number(r.get("batch")) or (number(r.get("P")) or 0) * (number(r.get("E")) or 0)
+            if envs and (y := number(r.get(column))):
+                out[label].append((envs, y, r["device"].removeprefix("NVIDIA ")))
+    return out
 
 
 def output(cmd: str) -> str:
@@ -118,7 +104,8 @@ def output(cmd: str) -> str:
     if argv[:1] == ["rows"] and len(argv) >= 2:
         return rows_table(argv[1], argv[2:])
     if argv[:2] != ["parity.py", "compare"]:
-        raise SystemExit(f"error: {RESULTS}: results_doc runs only 'parity.py compare ...' and 'rows NAME ...', got {cmd!r}")
+        raise SystemExit(f"error: {RESULTS}: results_doc runs only 'parity.py compare ...' and 'rows NAME ...', "
+                         f"got {cmd!r}")
     import parity  # a sibling, on sys.path as this script's folder (tests/test_results_doc.py puts it there)
 
     buf = io.StringIO()
@@ -130,31 +117,240 @@ def output(cmd: str) -> str:
     return buf.getvalue()
 
 
-def stale(text: str) -> list[tuple[str, str]]:
-    """(command, its current output) of every block whose text differs from it."""
-    return [(m["cmd"], out) for m in BLOCK.finditer(text) if (out := output(m["cmd"])) != m["out"]]
+# -- README.md: the learning curves, paper-fast's speed, the first hour --------------------------------
 
 
-def rewrite(text: str) -> str:
-    return BLOCK.sub(lambda m: m.group(1) + output(m["cmd"]) + m.group(4), text)
+@dataclasses.dataclass(frozen=True)
+class Curves:
+    """The learning curves of one learner on one task: ``benchmarks/<folder>/<side>_ant_seedS.csv``."""
+
+    task: str  # the reward (``--env.task``); one panel of the plot
+    folder: str  # under benchmarks/
+    side: str
+    label: str
+
+
+# Our TD3 on the Ant (role "run": the table's rows, the plot's solid lines) and outside TD3s on the same
+# tasks ("anchor": dashed; provenance: benchmarks/anchors/README.md)
+CURVES = [(r.pop("role"), Curves(**r)) for r in read_csv(os.path.join(HERE, "curves.csv"))]
+RUNS = tuple(c for role, c in CURVES if role == "run")
+ANCHORS = tuple(c for role, c in CURVES if role == "anchor")
+TASK_NAMES = {"walk": "`walk` (the paper's reward)", "walk-ant-v5": "`walk-ant-v5` (Ant-v5's weights)",
+              "walk-ant-v4": "`walk-ant-v4` (Ant-v4's weights)"}
+# paper-fast's generation 0, one line per GPU call (end_to_end.py --json)
+SPEED = (
+    ("gpu_results/2026-12-24-h200/e2e_fast.json", "the evaluations ride along training (`td3.eval_lanes`)"),
+    ("gpu_results/2026-12-22-h100/e2e_fast.json", "the evaluations run after training, in sequence"),
+)
+# The run the README's prose quotes: training time is the number of chunks done times a chunk's
+# median wall (the first chunk and a resumed call's first hold compilation; the lanes' evaluations
+# ride inside the chunks), and HEADLINE_S the budget it is read at.
+HEADLINE = RUNS[-1]
+HEADLINE_S = 600
+
+
+def seed_rows(c: Curves) -> list[list[dict]]:
+    """Per seed, by seed, the rows of ``c``'s CSV; SystemExit naming the folder when it has none."""
+    folder = os.path.join(HERE, c.folder)
+    names = sorted(os.listdir(folder)) if os.path.isdir(folder) else []
+    pattern = rf"{re.escape(c.side)}_ant_seed(\d+)\.csv"
+    seeds = sorted((int(m[1]), n) for n in names if (m := re.fullmatch(pattern, n)))
+    if not seeds:
+        raise SystemExit(f"error: benchmarks/{c.folder}: no {c.side}_ant_seed*.csv")
+    return [read_csv(os.path.join(folder, n)) for _, n in seeds]
+
+
+def curves(c: Curves) -> tuple[list[int], np.ndarray]:
+    """(the steps every seed has, returns (seeds, steps)) of ``c``."""
+    per_seed = [{int(r["step"]): float(r["eval_return"]) for r in rs} for rs in seed_rows(c)]
+    steps = sorted(set.intersection(*(set(x) for x in per_seed)))
+    return steps, np.array([[x[t] for t in steps] for x in per_seed])
+
+
+def columns(c: Curves) -> dict[str, np.ndarray]:
+    """{column: (seeds, evaluations)} of ``c``'s CSVs (step, eval_return, fitness_return, wall_s),
+    to the evaluations every seed has."""
+    per_seed = seed_rows(c)
+    n = min(len(r) for r in per_seed)
+    return {k: np.array([[float(r[i][k]) for i in range(n)] for r in per_seed]) for k in per_seed[0][0]}
+
+
+def num(x: float) -> str:
+    """A return as the tables give it: 1 decimal below 100, whole with thousands above."""
+    return f"{x:,.0f}" if abs(x) >= 100 else f"{x:.1f}"
+
+
+def steps_text(n: int) -> str:
+    return f"{n / 1e6:g}M" if n >= 1e6 and n % 10_000 == 0 else f"{n:,}"
+
+
+def seeds_text(n: int) -> str:
+    return f"{n} seed{'s' if n != 1 else ''}"
+
+
+def at_step(c: Curves, end: int) -> tuple[int, float, int] | None:
+    """(step, seed-mean, seeds) of an anchor at its last step not past ``end`` (1 % slack: the fast
+    recipe's steps are multiples of 32 envs): where it ends before, its end; None where it starts
+    after (a published figure at 1M beside a run to 200k says nothing of that run)."""
+    steps, v = curves(c)
+    ok = [i for i, t in enumerate(steps) if t <= end * 1.01]
+    if not ok or steps[ok[-1]] == 0:
+        return None
+    return steps[ok[-1]], float(v[:, ok[-1]].mean()), v.shape[0]
+
+
+def table(head: list[str], lines: list[str]) -> str:
+    """A markdown table: the header ``head``, then ``lines`` (each already ``| ... |``)."""
+    return "\n".join([f"| {' | '.join(head)} |", "|" + "---|" * len(head), *lines]) + "\n"
+
+
+def learning_block() -> str:
+    lines = []
+    for run in RUNS:
+        steps, v = curves(run)
+        end, peers = v[:, -1], []
+        for a in ANCHORS:
+            if a.task == run.task and (at := at_step(a, steps[-1])) is not None:
+                where = "" if abs(at[0] - steps[-1]) <= steps[-1] * 0.01 else f" at {steps_text(at[0])}"
+                peers.append(f"{a.label} {num(at[1])}{where} ({at[2]})")
+        lines.append(f"| {TASK_NAMES[run.task]} | {run.label}, {seeds_text(v.shape[0])} | "
+                     f"{steps_text(steps[-1])} | **{num(end.mean())}** ({num(end.min())} to {num(end.max())}) | "
+                     f"{num(v[:, 0].mean())} | {'; '.join(peers)} |")
+    return table(["task", "run", "env steps", "ours at the end: seed-mean (range)", "untrained (t = 0)",
+                  "outside TD3s on the task (seeds)"], lines)
+
+
+def speed_block() -> str:
+    lines = []
+    for path, how in SPEED:
+        with open(os.path.join(HERE, path), encoding="utf-8") as f:
+            data = json.load(f)
+        row = data["rows"][0]
+        g = row["generations"][0]
+        device, day = data["meta"]["device"].replace("NVIDIA ", "").split()[0], path.split("/")[1][:10]
+        done = "all its chunks" if g["complete"] else f"stopped after {g['chunks']} of its chunks"
+        lines.append(f"| {g['bodies']} bodies, {how} | {device}, {day} | {g['wall_s']:.0f} s ({done}) | "
+                     f"**{g['bodies'] * g['steps'] / g['wall_s']:,.0f}** | "
+                     f"**{row['full_ours_s_extrapolated'] / 3600:.1f} h** |")
+    return table(["`paper-fast`, generation 0", "GPU, date", "its wall", "agent-steps/s over it, compile included",
+                  "the preset's 9 generations, extrapolated"], lines)
+
+
+def first_hour_block() -> str:
+    return table(["on 2 CPU cores", "wall", "machine, date"],
+                 [f"| {r['what']} | {float(r['seconds']):.0f} s | {r['machine']}, {r['date']} |"
+                  for r in read_csv(FIRST_HOUR)])
+
+
+def headline_block() -> str:
+    c = columns(HEADLINE)
+    steps, wall = c["step"][0], c["wall_s"][0]
+    trained = np.arange(len(steps)) * float(np.median(np.diff(wall)))  # the policy of evaluation i: i chunks
+    i = int(np.flatnonzero(trained <= HEADLINE_S)[-1])
+
+    def at(k: str, j: int) -> str:
+        v = c[k][:, j]
+        return f"{num(v.mean())} ({num(v.min())} to {num(v.max())})"
+
+    fit = c["fitness_return"]
+    return (f"Under Ant-v4's weights ours walks now: the parallel recipe took {c['step'].shape[0]} Ants to "
+            f"**{at('eval_return', i)}** in {trained[i]:.0f} s of an H100 after compilation ({steps[i]:,.0f} env "
+            f"steps each), and to {at('eval_return', -1)} by {trained[-1]:.0f} s. Under the paper's return the "
+            f"same episodes score {num(fit[:, i].mean())} and {num(fit[:, -1].mean())} (the paper's Ant: about "
+            "3,000).\n")
+
+
+BLOCKS = {"headline": headline_block, "learning": learning_block, "speed": speed_block,
+          "first-hour": first_hour_block}
+
+
+def readme_body(name: str) -> str:
+    if name not in BLOCKS:
+        raise SystemExit(f"error: {README}: no block named {name!r} (there are {', '.join(BLOCKS)})")
+    return BLOCKS[name]()
+
+
+# -- both files: check, rewrite, plot ---------------------------------------------------------------
+
+DOCS = {RESULTS: (BLOCK, output), README: (README_BLOCK, readme_body)}  # a file: its blocks, what makes one
+
+
+def stale(text: str, doc: str = RESULTS) -> list[str]:
+    """The names of ``doc``'s blocks in ``text`` whose body differs from what their data gives now."""
+    block, make = DOCS[doc]
+    return [m["name"] for m in block.finditer(text) if make(m["name"]) != m["body"]]
+
+
+def rewrite(text: str, doc: str = RESULTS) -> str:
+    block, make = DOCS[doc]
+    return block.sub(lambda m: m.group(1) + make(m["name"]) + m.group(4), text)
+
+
+def plot() -> None:
+    """learning.png: a panel per task, each run's seed-mean (solid) and range (band), each anchor's
+    (dashed); speed.png: steps/s against envs, log axes, physics (padded and plain) and training side
+    by side, one marker per series and one colour per device."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = list(dict.fromkeys(r.task for r in RUNS))
+    fig, axes = plt.subplots(1, len(tasks), figsize=(5.2 * len(tasks), 3.8), squeeze=False)
+    for ax, task in zip(axes[0], tasks):
+        for i, c in enumerate(x for x in RUNS + ANCHORS if x.task == task):
+            steps, v = curves(c)
+            label, ours = f"{c.label} ({seeds_text(v.shape[0])})", c in RUNS
+            if len(steps) == 1:  # a published figure: one point per seed
+                ax.plot([steps[0]] * v.shape[0], v[:, 0], "o", color=f"C{i}", label=label)
+                continue
+            ax.plot(steps, v.mean(0), label=label, color=f"C{i}", ls="-" if ours else "--", lw=1.6 if ours else 1.2)
+            if v.shape[0] > 1:
+                ax.fill_between(steps, v.min(0), v.max(0), color=f"C{i}", alpha=0.15)
+        ax.set(title=f"the Ant, task {task}", xlabel="env steps", ylabel="evaluation return (10 episodes)")
+        ax.grid(alpha=0.3)
+    save(fig, PLOT)
+    series = speed_points()
+    devices = sorted({d for points in series.values() for _, _, d in points})
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.0))
+    for ax, bench, ylabel in zip(axes, ("physics", "train"), ("physics steps/s", "agent-steps/s (training)")):
+        for (label, points), marker in zip(series.items(), "os^"):
+            for d in devices if label.startswith(bench) else ():
+                if xy := [(x, y) for x, y, dev in points if dev == d]:
+                    ax.scatter(*zip(*xy), marker=marker, color=f"C{devices.index(d)}", alpha=0.8,
+                               label=f"{label.split(': ')[1]} ({d})")
+        ax.set(xscale="log", yscale="log", xlabel="envs (bodies x envs a body)", ylabel=ylabel,
+               title=f"{bench}.csv, the latest row of each configuration")
+    save(fig, SPEED_PLOT)
+
+
+def save(fig, path: str) -> None:
+    import matplotlib.pyplot as plt
+
+    for ax in fig.axes:
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80, metadata={"Software": None})
+    plt.close(fig)
+    print(f"wrote {path}")
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--check", action="store_true", help="exit 1 if a block differs from its command's output")
-    p.add_argument("--plot", action="store_true", help="also draw benchmarks/speed.png from the rows")
-    a = p.parse_args(argv)
-    with open(RESULTS, encoding="utf-8") as f:
-        text = f.read()
-    from rows import check_or_rewrite  # a sibling, standard library only
-
-    n = len(BLOCK.findall(text))
-    stale_names = [f"the block of '{cmd}'" for cmd, _ in stale(text)] if a.check else []
-    rc, changed = check_or_rewrite(RESULTS, text, a.check, stale_names, rewrite, "results_doc.py")
-    if not a.check:
-        print(f"{RESULTS}: {n} blocks, {'rewritten' if changed else 'already current'}")
-    if a.plot:
-        plot_speed()
+    p.add_argument("--check", action="store_true", help="exit 1 if a block differs from its data (writes nothing)")
+    check, rc = p.parse_args(argv).check, 0
+    for doc in DOCS:
+        with open(doc, encoding="utf-8") as f:
+            text = f.read()
+        for name in stale(text, doc) if check else []:
+            print(f"{doc}: the block '{name}' differs from its data (python benchmarks/results_doc.py rewrites it)")
+            rc = 1
+        if not check and (new := rewrite(text, doc)) != text:
+            with open(doc, "w", encoding="utf-8") as f:
+                f.write(new)
+            print(f"rewrote {doc}")
+    if not check:
+        plot()
     return rc
 
 

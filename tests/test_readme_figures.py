@@ -1,4 +1,4 @@
-"""The README's figures are generated (``benchmarks/readme_figures.py``) from the data committed
+"""The README's figures are generated (``benchmarks/results_doc.py``) from the data committed
 beside it, so that they agree everywhere; this fails when one differs from its data, and keeps
 the README's first screen, its task list and its words (the project's, not its tracker's) as a
 newcomer needs them."""
@@ -10,36 +10,36 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
 
-import readme_figures  # noqa: E402
+import results_doc as figures  # noqa: E402
 
 
 def _readme() -> str:
-    with open(readme_figures.README, encoding="utf-8") as f:
+    with open(figures.README, encoding="utf-8") as f:
         return f.read()
 
 
 def test_every_block_is_what_its_data_gives():
     text = _readme()
-    names = [m["name"] for m in readme_figures.BLOCK.finditer(text)]
-    assert sorted(names) == sorted(readme_figures.BLOCKS), names  # each block once
-    stale = readme_figures.stale(text)
-    assert not stale, f"README.md blocks differ from their data (python benchmarks/readme_figures.py): {stale}"
-    assert os.path.isfile(readme_figures.PLOT)  # the plot the learning block links to
+    names = [m["name"] for m in figures.README_BLOCK.finditer(text)]
+    assert sorted(names) == sorted(figures.BLOCKS), names  # each block once
+    stale = figures.stale(text, figures.README)
+    assert not stale, f"README.md blocks differ from their data (python benchmarks/results_doc.py): {stale}"
+    assert os.path.isfile(figures.PLOT)  # the plot the learning block links to
 
 
 def test_a_block_that_drifted_is_named_and_rewritten():
     text = _readme()
-    m = next(m for m in readme_figures.BLOCK.finditer(text) if m["name"] == "speed")
+    m = next(m for m in figures.README_BLOCK.finditer(text) if m["name"] == "speed")
     drifted = text.replace(m["body"], m["body"].replace("|", "| 1 |", 1))
-    assert readme_figures.stale(drifted) == ["speed"]
-    assert readme_figures.rewrite(drifted) == text
+    assert figures.stale(drifted, figures.README) == ["speed"]
+    assert figures.rewrite(drifted, figures.README) == text
 
 
 def test_a_new_run_is_a_row_of_the_table(monkeypatch):
     """What the lead does when new curves land: a line in RUNS, and the table has its row."""
-    run = readme_figures.Curves("walk", "parity/walk", "ours-fast", "ours, fast recipe, CPU")
-    monkeypatch.setattr(readme_figures, "RUNS", readme_figures.RUNS + (run,))
-    rows = readme_figures.learning_block().splitlines()
+    run = figures.Curves("walk", "parity/walk", "ours-fast", "ours, fast recipe, CPU")
+    monkeypatch.setattr(figures, "RUNS", figures.RUNS + (run,))
+    rows = figures.learning_block().splitlines()
     assert rows[-1].startswith("| `walk` (the paper's reward) | ours, fast recipe, CPU, 3 seeds | 200,960 | **"), rows
 
 
@@ -52,7 +52,7 @@ def test_the_first_screen_holds_what_it_is_the_two_commands_and_the_results():
     assert "The first prints the run directory" in text  # what the commands print
     assert "<!-- readme_figures: learning -->" in text and "<!-- /readme_figures -->" in text
     table = [x for x in first if x.startswith("| `walk")]
-    assert len(table) == len(readme_figures.RUNS), first  # the whole learning table, not its start
+    assert len(table) == len(figures.RUNS), first  # the whole learning table, not its start
     # the learned Ant, a GIF small enough for git (benchmarks/parity.py render), with its caption
     gif = re.search(r"^!\[[^]]*\]\((docs/img/[\w.-]+\.gif)\) *\n\*The learned Ant: `walk-ant-v4`, seed \d+ .*return "
                     r"[\d,]+.*\*$", text, re.M)
@@ -63,7 +63,7 @@ def test_the_first_screen_holds_what_it_is_the_two_commands_and_the_results():
 def test_no_measured_figure_is_written_outside_a_block():
     """Speeds, hours and measured seconds only in the generated blocks (settings such as the
     5 s grace period are not measurements)."""
-    text = readme_figures.BLOCK.sub("", _readme())
+    text = figures.README_BLOCK.sub("", _readme())
     text = re.sub(r"```.*?```", "", text, flags=re.S)
     found = re.findall(r"\d[\d,.]*k?\s*(?:agent-steps/s|steps/s|hours?\b|h\b)|\d+ s measured|\d+(?:\.\d+)?x\b", text)
     assert not found, found
@@ -77,7 +77,7 @@ def test_the_task_list_names_every_task():
 
 
 def test_the_readme_and_docs_speak_of_the_project_not_its_tracker():
-    paths = [readme_figures.README] + [os.path.join(ROOT, "docs", f) for f in sorted(os.listdir(os.path.join(ROOT, "docs")))
+    paths = [figures.README] + [os.path.join(ROOT, "docs", f) for f in sorted(os.listdir(os.path.join(ROOT, "docs")))
                                        if f.endswith(".md")] + [os.path.join(ROOT, "benchmarks", "README.md")]
     found = []
     for path in paths:

@@ -2,6 +2,7 @@
 compare ... -->``) are that script's output on the CSVs in the repository: the figures they
 hold cannot drift from the curves. ``python benchmarks/results_doc.py`` rewrites them."""
 
+import csv
 import os
 import sys
 
@@ -11,18 +12,28 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
 import results_doc  # noqa: E402
 
 
+def append(path: str, row: dict) -> None:
+    """A row of a results CSV as ``python -m benchmarks`` writes it: the file's columns, then the row's new ones."""
+    old = results_doc.read_csv(path)
+    columns = list(dict.fromkeys([*(old[0] if old else {}), *row]))
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.DictWriter(f, columns, restval="")
+        w.writeheader()
+        w.writerows([*old, {k: "" if v is None else v for k, v in row.items()}])
+
+
 def test_results_blocks_are_the_scripts_output():
     with open(results_doc.RESULTS, encoding="utf-8") as f:
         text = f.read()
     assert len(results_doc.BLOCK.findall(text)) >= 6  # the walk and walk-ant-v5 parity blocks
-    stale = [cmd for cmd, _ in results_doc.stale(text)]
+    stale = results_doc.stale(text)
     assert not stale, f"benchmarks/RESULTS.md blocks differ from their output (python benchmarks/results_doc.py): {stale}"
 
 
 def test_a_block_that_drifted_is_found_and_rewritten():
     block = ("<!-- results_doc: parity.py compare --task walk --no-table -->\n```text\n"
              "ours vs reference: parity (steps 90000-100000: ours seed-mean -104.5)\n```\n")
-    assert [cmd for cmd, _ in results_doc.stale(block)] == ["parity.py compare --task walk --no-table"]
+    assert results_doc.stale(block) == ["parity.py compare --task walk --no-table"]
     fixed = results_doc.rewrite(block)
     # one window for every side: the last evaluations all of them have (SB3 seed 0 ends at 190k)
     assert results_doc.stale(fixed) == [] and "steps 180000-190000" in fixed and "90000-100000" not in fixed
@@ -48,13 +59,11 @@ def test_results_holds_the_current_tables_only():
 def test_a_rows_block_is_the_latest_row_of_each_configuration(tmp_path, monkeypatch):
     """``rows NAME FIGURE ...``: one line per (device, size, options), its latest by date, with the
     day, commit and device; a figure the CSV lacks, or no CSV, is an error naming it."""
-    import rows
-
     path = str(tmp_path / "physics.csv")
     base = {"commit": "abc", "jax": "-", "mujoco": "-", "flax": "-", "options": "", "status": "ok", "wall_s": 1}
-    rows.append(path, {"date": "2026-12-20T10:00:00Z", "device": "NVIDIA H100 80GB HBM3", "size": "paper", **base, "x": 1})
-    rows.append(path, {"date": "2026-12-19T10:00:00Z", "device": "AMD EPYC (2 cores)", "size": "tiny", **base, "x": 2})
-    rows.append(path, {"date": "2026-12-21T10:00:00Z", "device": "NVIDIA H100 80GB HBM3", "size": "paper", **base, "x": 3})
+    append(path, {"date": "2026-12-20T10:00:00Z", "device": "NVIDIA H100 80GB HBM3", "size": "paper", **base, "x": 1})
+    append(path, {"date": "2026-12-19T10:00:00Z", "device": "AMD EPYC (2 cores)", "size": "tiny", **base, "x": 2})
+    append(path, {"date": "2026-12-21T10:00:00Z", "device": "NVIDIA H100 80GB HBM3", "size": "paper", **base, "x": 3})
     monkeypatch.setattr(results_doc, "RESULTS_DIR", str(tmp_path))
     head, *lines = results_doc.output("rows physics x").splitlines()
     assert head.split() == ["day", "commit", "device", "size", "status", "x", "options"]
@@ -69,13 +78,11 @@ def test_a_rows_block_is_the_latest_row_of_each_configuration(tmp_path, monkeypa
 def test_the_speed_plot_reads_envs_and_steps_from_the_rows(tmp_path, monkeypatch):
     """speed.png's points: physics at its batch, padded and plain; train at P x E; a row without the
     figure (a run stopped early) gives none."""
-    import rows
-
     base = {"date": "2026-12-25T00:00:00Z", "commit": "-", "device": "NVIDIA H100", "size": "paper", "status": "ok"}
-    rows.append(str(tmp_path / "physics.csv"), {**base, "options": "a", "batch": 8192, "padded_phys_s": 1e5,
+    append(str(tmp_path / "physics.csv"), {**base, "options": "a", "batch": 8192, "padded_phys_s": 1e5,
                                                 "plain_phys_s": 1e6})
-    rows.append(str(tmp_path / "train.csv"), {**base, "options": "a", "P": 11, "E": 32, "agent_steps_s": 17861})
-    rows.append(str(tmp_path / "train.csv"), {**base, "options": "b", "P": 10, "E": 1, "agent_steps_s": None})
+    append(str(tmp_path / "train.csv"), {**base, "options": "a", "P": 11, "E": 32, "agent_steps_s": 17861})
+    append(str(tmp_path / "train.csv"), {**base, "options": "b", "P": 10, "E": 1, "agent_steps_s": None})
     monkeypatch.setattr(results_doc, "RESULTS_DIR", str(tmp_path))
     assert results_doc.speed_points() == {"physics: padded mixed": [(8192.0, 1e5, "H100")],
                                           "physics: plain Ant": [(8192.0, 1e6, "H100")],
