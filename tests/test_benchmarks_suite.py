@@ -1,5 +1,5 @@
 """The named benchmarks, ``python -m benchmarks``: their help, their bad input, the list of
-scripts they cover, and their results as data (one CSV row per run, benchmarks/rows.py).
+their commands, and their results as data (one CSV row per run).
 
 The runs are tiny (``--size tiny``: a CPU check) and share the train command's persistent
 XLA cache, as the entry point's scripts do; two benchmarks run, the fastest on CPU."""
@@ -42,17 +42,27 @@ def test_bad_input_is_one_line_and_exit_2(args, says):
     assert len(p.stderr.strip().splitlines()) == 1 and says in p.stderr, p.stderr
 
 
-def test_list_covers_every_script_and_the_readme_shows_it():
+def test_list_prints_every_commands_and_the_readme_shows_them():
     p = bench("list")
     assert p.returncode == 0, p.stderr
-    listed = {line.split()[0] for line in p.stdout.splitlines()}
-    scripts = {n for n in os.listdir(BENCHMARKS) if n.endswith(".py")} - {"__main__.py", "rows.py"}
-    assert listed == scripts, (scripts - listed, listed - scripts)
-    table = bench("list", "--markdown").stdout.strip()
+    sizes = {}  # benchmark: the sizes of its command lines
+    for line in p.stdout.splitlines():
+        if not line.startswith(" "):
+            name = line.split(":")[0]
+        else:
+            sizes.setdefault(name, set()).add(line.split()[0])
+    assert sizes == {name: {"tiny", "paper", "large"} for name in NAMES}, p.stdout
+    with open(os.path.join(BENCHMARKS, "README.md"), encoding="utf-8") as f:
+        assert p.stdout in f.read(), "benchmarks/README.md's list is stale: python -m benchmarks list --readme"
+
+
+def test_every_script_is_run_by_a_benchmark_or_said_in_the_readme():
+    """A new script of benchmarks/ is either a benchmark's (``list`` names it) or the README says what it is."""
+    listed = bench("list").stdout
     with open(os.path.join(BENCHMARKS, "README.md"), encoding="utf-8") as f:
         readme = f.read()
-    assert table in readme, "benchmarks/README.md's list is stale: python -m benchmarks list --readme"
-    assert len(table.splitlines()) == len(scripts) + 2
+    scripts = {n for n in os.listdir(BENCHMARKS) if n.endswith(".py")} - {"__main__.py"}
+    assert [n for n in sorted(scripts) if f"benchmarks/{n}" not in listed and f"`{n}`" not in readme] == []
 
 
 def suite_module():
@@ -65,27 +75,8 @@ def suite_module():
     return suite
 
 
-def test_a_new_script_must_be_listed(tmp_path, monkeypatch):
-    suite = suite_module()
-    monkeypatch.setattr(suite, "HERE", str(tmp_path))
-    for name in (*suite.COVERAGE, "__main__.py", "rows.py"):
-        (tmp_path / name).write_text("")
-    assert suite.list_scripts(False, False) == 0
-    (tmp_path / "new_question.py").write_text("")
-    assert suite.list_scripts(False, False) == 1
-
-
-def rows_module():
-    sys.path.insert(0, BENCHMARKS)
-    try:
-        import rows
-    finally:
-        sys.path.remove(BENCHMARKS)
-    return rows
-
-
 def test_append_adds_rows_and_columns_and_never_leaves_half_a_file(tmp_path, monkeypatch):
-    rows = rows_module()
+    rows = suite_module()
     path = str(tmp_path / "results" / "x.csv")
     assert rows.append(path, {"date": "d1", "a": 1}) == 1
     assert rows.append(path, {"date": "d2", "a": 2, "b": None, "c": 3.5}) == 2
@@ -104,8 +95,7 @@ def test_append_adds_rows_and_columns_and_never_leaves_half_a_file(tmp_path, mon
 
 
 def test_provenance_names_the_machine_and_versions():
-    rows = rows_module()
-    p = rows.provenance("tiny", "")
+    p = suite_module().provenance("tiny", "")
     assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", p["date"]), p
     assert re.fullmatch(r"[0-9a-f]{12}(\+dirty)?", p["commit"]), p  # the tests run in a git checkout
     assert p["device"] and p["device"] != "-" and re.fullmatch(r"\d[\w.]*", p["jax"]), p
@@ -127,14 +117,14 @@ def test_tiny_runs_append_a_row_each(tmp_path):
     for name in FAST:
         p = bench(name, "--size", "tiny", "--out", str(tmp_path / name), "--results", str(results), timeout=900)
         assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
-        (row,) = rows_module().read(str(results / f"{name}.csv"))
+        (row,) = suite_module().read(str(results / f"{name}.csv"))
         assert tuple(row)[:len(PROVENANCE)] == PROVENANCE, row
         assert row["size"] == "tiny" and row["status"] == "ok" and row["options"] == "", row
         for figure in FIGURES[name]:
             assert row[figure] not in ("", None), (figure, row)
     p = bench(FAST[0], "--max-wall", "3", "--out", str(tmp_path / "again"), "--results", str(results))
     assert p.returncode == 3, p.stdout[-2000:] + p.stderr[-2000:]
-    first, second = rows_module().read(str(results / f"{FAST[0]}.csv"))
+    first, second = suite_module().read(str(results / f"{FAST[0]}.csv"))
     assert second["status"] == "timeout" and second["options"] == "--max-wall 3", second
     assert float(second["wall_s"]) < 30 and second["date"] >= first["date"], (first, second)
     assert all(second[f] == "" for f in FIGURES[FAST[0]]), second
@@ -165,7 +155,7 @@ def test_add_makes_a_row_of_a_gpu_calls_json(tmp_path):
     saved = os.path.join(BENCHMARKS, "gpu_results", "2026-12-22-h100", "physics_fit.json")
     p = bench("add", "physics", saved, "--date", "2026-12-22", "--size", "paper", "--results", str(tmp_path))
     assert p.returncode == 0, p.stderr
-    (row,) = rows_module().read(str(tmp_path / "physics.csv"))
+    (row,) = suite_module().read(str(tmp_path / "physics.csv"))
     assert tuple(row)[:len(PROVENANCE)] == PROVENANCE, row
     assert (row["date"], row["device"], row["jax"], row["size"]) == ("2026-12-22", "NVIDIA H100 80GB HBM3", "0.11.2", "paper")
     assert row["options"].startswith("physics.py --plain-only --template fit --pop 256") and "/root/out" not in row["options"]
@@ -212,7 +202,7 @@ def test_every_queue_line_runs_as_written():
             ours, extra = (words[3:words.index("--")], words[words.index("--") + 1:]) if "--" in words else (words[3:], [])
             a = suite.parser().parse_args(ours)
             assert a.name in suite.BENCHMARKS and (a.max_wall or suite.WALL[a.size]) + 20 <= 540, (name, words)
-            first = suite.BENCHMARKS[a.name].sizes[a.size][0].split()  # the script the options go to
+            first = suite.BENCHMARKS[a.name][1][a.size][0].split()  # the script the options go to
             command = [w for w in first[1:2] if not w.startswith("-")]  # parity.py's ours
             assert not undefined(first[0], command + extra), (name, words)
 
@@ -224,7 +214,7 @@ def test_add_learn_makes_a_row_of_a_folder_of_curves(tmp_path):
     p = bench("add", "learn", folder, "--task", "walk-ant-v5", "--date", "2026-12-23", "--device", "NVIDIA H100",
               "--results", str(tmp_path))
     assert p.returncode == 0, p.stderr
-    (row,) = rows_module().read(str(tmp_path / "learn.csv"))
+    (row,) = suite_module().read(str(tmp_path / "learn.csv"))
     want = {"device": "NVIDIA H100", "task": "walk-ant-v5", "side": "ours-fast", "seeds": "8", "env_steps": "975936",
             "return_mean": "1958.6", "return_min": "1632.7", "return_max": "2683.2"}  # its README's row
     assert {k: row[k] for k in want} == want, row

@@ -4,7 +4,7 @@ for the package as it is, and an upward import added to a copy of it breaks them
 message naming that import. import-linter comes with the ``test`` extra (CI installs it).
 And the tree stays one a reader can follow: a few modules at the top, none of them long. The
 scripts of benchmarks/ are held too: they import the package as installed (no sys.path edits)
-and share helpers only through benchmarks/common.py (and rows.py, the results writer); the
+and share helpers only through benchmarks/common.py; the
 entry point, ``python -m benchmarks``, runs the scripts in their own processes and imports none."""
 
 from __future__ import annotations
@@ -141,8 +141,7 @@ def test_only_store_writes_the_run_directory():
 
 BENCHMARKS = os.path.join(ROOT, "benchmarks")
 SHARED = "common"  # the one module of benchmarks/ that the others import helpers from
-ROWS = "rows"  # the results writer (standard library only): the scripts and the entry point may use it
-ENTRY = "__main__"  # python -m benchmarks: runs scripts by path, in their own process; imports only rows
+ENTRY = "__main__"  # python -m benchmarks: runs scripts by path, in their own process; imports none
 # The few names of a script that another script may use: each is a whole program that the
 # other runs in its own process, not a helper (a helper goes into common.py).
 ENTRY_POINTS = {
@@ -174,9 +173,9 @@ def benchmark_problems(folder: str) -> list[str]:
         def use(node, module, attr):
             if module == name:
                 return
-            if name in (SHARED, ROWS):
+            if name == SHARED:
                 bad(node, f"{name}.py imports {module}.{attr}: it imports no other script")
-            elif module in (SHARED, ROWS):
+            elif module == SHARED:
                 if attr == "*" or attr.startswith("_"):
                     bad(node, f"uses {module}.{attr}: only common.py's public names")
             elif attr not in ENTRY_POINTS.get(module, ()):
@@ -190,8 +189,8 @@ def benchmark_problems(folder: str) -> list[str]:
                 bad(node, "a relative import")
             elif isinstance(node, ast.ImportFrom) and node.module == "sys" and any(a.name == "path" for a in node.names):
                 bad(node, "touches sys.path")
-            elif isinstance(node, (ast.Import, ast.ImportFrom)) and _package_siblings(node) - {ROWS}:
-                for sibling in sorted(_package_siblings(node) - {ROWS}):
+            elif isinstance(node, (ast.Import, ast.ImportFrom)) and _package_siblings(node):
+                for sibling in sorted(_package_siblings(node)):
                     bad(node, f"imports benchmarks.{sibling}: the entry point runs a script in its own process")
             elif isinstance(node, ast.ImportFrom) and node.module.split(".")[0] in scripts:
                 for a in node.names:
@@ -200,12 +199,12 @@ def benchmark_problems(folder: str) -> list[str]:
                 for a in node.names:
                     if a.name.split(".")[0] in scripts:
                         aliases[a.asname or a.name] = a.name
-                        if name in (SHARED, ROWS):
+                        if name == SHARED:
                             bad(node, f"{name}.py imports {a.name}: it imports no other script")
         for node in ast.walk(tree):
             if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in aliases:
                 use(node, aliases[node.value.id], node.attr)
-        if name in (SHARED, ROWS):
+        if name == SHARED:
             for node in tree.body:
                 targets = ([node] if isinstance(node, (ast.FunctionDef, ast.ClassDef)) else
                            node.targets if isinstance(node, ast.Assign) else
