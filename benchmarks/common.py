@@ -1,20 +1,10 @@
-"""What the benchmark scripts share: the one module of ``benchmarks/`` that the others import.
-
-A script imports its helpers from here (``from common import ...``: the script's own folder is
-on ``sys.path`` when it runs as ``python benchmarks/X.py``), never another script's names; the
-package comes installed (``pip install -e .``) or from ``PYTHONPATH`` (``gpu_env.sh``).
-``tests/test_layers.py`` holds the rule. Every name here is public, and this module imports
-no other script.
-
-* versions, the device and a --json: ``versions``, ``device_line``, ``write_json``; ``timed``;
-* physics presets (physics.py's ``--physics``, also fidelity.py's and train_throughput.py's):
-  ``PRESETS``, ``parse_preset``, ``make_physics``, ``unique_physics``, ``physics_label``;
-* XLA's cost of a compiled program: ``compiled_cost``;
-* a mixed population: ``mixed_genomes`` (one generator; physics.py), ``seeded_genomes``;
-* one genome in CPU MuJoCo, own or padded model: ``GENOMES``, ``run_cpu``, ``run_cpu_padded``
-  (fidelity.py);
-* our side of the learning parity: ``build``, ``parse_sets`` (parity.py, eval_share.py), and a
-  preset's first cohort against as many Ants: ``first_cohort``, ``build_cohort`` (parity.py cohort).
+"""What the benchmark scripts share: the one module of ``benchmarks/`` that the others import
+(``from common import ...``: a script's own folder is on ``sys.path`` when it runs as ``python
+benchmarks/X.py``), never another script's names; the package comes installed or from ``PYTHONPATH``.
+Every name here is public, and it imports no script (``tests/test_layers.py`` holds both). Sections:
+the device line and a --json; the timing loop; physics presets; XLA's cost of a program; a mixed
+population; one genome in CPU MuJoCo, own or padded model (fidelity.py); our side of the learning
+parity (parity.py, eval_share.py) and a preset's first cohort against as many Ants (parity.py cohort).
 """
 
 from __future__ import annotations
@@ -22,6 +12,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib.metadata
+import itertools
 import json
 import statistics
 import sys
@@ -36,25 +27,13 @@ from evojax_morph import EnvConfig, TD3Config, fields
 from evojax_morph.body import genome as G
 from evojax_morph.sim.cpu import CpuEnv, init_qpos
 
-# -- versions and the device --------------------------------------------------------------
+# -- the device, a --json, timing ---------------------------------------------------------
 
 
 def versions() -> str:
-    def v(pkg):
-        try:
-            return importlib.metadata.version(pkg)
-        except importlib.metadata.PackageNotFoundError:
-            return "?"
-
-    return (f"jax {jax.__version__}  jaxlib {v('jaxlib')}  mujoco {mujoco.__version__}  "
-            f"mujoco-mjx {v('mujoco-mjx')}  numpy {np.__version__}")
-
-
-def run_meta(argv: list[str] | None) -> dict:
-    """A script's --json "meta": where and how it ran (``python -m benchmarks add`` reads it)."""
-    d = jax.devices()[0]
-    return {"device": d.device_kind, "platform": d.platform, "versions": versions(),
-            "argv": sys.argv[1:] if argv is None else list(argv)}
+    v = {p: importlib.metadata.version(p) for p in ("jaxlib", "mujoco-mjx")}  # installed with jax and mujoco
+    return (f"jax {jax.__version__}  jaxlib {v['jaxlib']}  mujoco {mujoco.__version__}  "
+            f"mujoco-mjx {v['mujoco-mjx']}  numpy {np.__version__}")
 
 
 def device_line() -> str:
@@ -64,13 +43,15 @@ def device_line() -> str:
 
 
 def write_json(path: str, argv: list[str] | None, data: dict, **meta) -> None:
-    """A script's --json: ``{"meta": run_meta(argv) and ``meta``, **data}``; says where it wrote."""
+    """A script's --json: ``{"meta": {device, platform, versions, argv (default sys.argv[1:]), **meta},
+    **data}`` (``python -m benchmarks add`` reads the meta); says where it wrote."""
+    d = jax.devices()[0]
+    meta = {"device": d.device_kind, "platform": d.platform, "versions": versions(),
+            "argv": sys.argv[1:] if argv is None else list(argv), **meta}
     with open(path, "w", encoding="utf-8") as f:
-        json.dump({"meta": {**run_meta(argv), **meta}, **data}, f, indent=1)
+        json.dump({"meta": meta, **data}, f, indent=1)
     print(f"wrote {path}")
 
-
-# -- timing ---------------------------------------------------------------------------------
 
 
 def timed(run, carry, repeats: int):
@@ -86,6 +67,14 @@ def timed(run, carry, repeats: int):
     return statistics.median(walls), walls, carry, first
 
 
+def json_or_text(text: str):
+    """A command line's VALUE: JSON where it parses (numbers, booleans, lists), else the string."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
 # -- physics presets ------------------------------------------------------------------------
 
 # Each preset is a set of evojax_morph.Physics overrides on top of EnvConfig's default physics.
@@ -97,30 +86,12 @@ PRESETS: dict[str, dict] = {
     "cg4": {"solver": "CG", "iterations": 4, "ls_iterations": 8},
 }
 
-KNOB_TYPES = {f.name: f.type for f in dataclasses.fields(em.Physics)}
-
-
-def parse_knob(key: str, text: str):
-    """The value of one ``evojax_morph.Physics`` field ``key`` written as ``text``."""
-    if key not in KNOB_TYPES:
-        raise argparse.ArgumentTypeError(f"unknown physics knob {key!r} (known: {', '.join(KNOB_TYPES)})")
-    kind = str(KNOB_TYPES[key])
-    if "bool" in kind:
-        if text.lower() not in ("1", "0", "true", "false", "yes", "no"):
-            raise argparse.ArgumentTypeError(f"{key}: expected a boolean, got {text!r}")
-        return text.lower() in ("1", "true", "yes")
-    if "int" in kind:
-        return int(text)
-    if "float" in kind:
-        return float(text)
-    return text
-
-
 def parse_preset(spec: str) -> tuple[str, dict]:
-    """``NAME`` (a known preset) or ``NAME=k=v,k=v`` (a custom one)."""
+    """``NAME`` (a known preset) or ``NAME=k=v,k=v`` (a custom one: evojax_morph.Physics fields, each
+    value JSON or else a string; ``make_physics`` checks them as the config does)."""
     if "=" not in spec:
         if spec not in PRESETS:
-            raise argparse.ArgumentTypeError(f"unknown preset {spec!r} (known: {', '.join(PRESETS)}; or NAME=k=v,...)")
+            raise argparse.ArgumentTypeError(f"no preset {spec!r} (known: {', '.join(PRESETS)}, or NAME=k=v)")
         return spec, dict(PRESETS[spec])
     name, body = spec.split("=", 1)
     knobs = {}
@@ -128,20 +99,17 @@ def parse_preset(spec: str) -> tuple[str, dict]:
         if "=" not in item:
             raise argparse.ArgumentTypeError(f"preset {name!r}: expected k=v, got {item!r}")
         k, v = item.split("=", 1)
-        knobs[k.strip()] = parse_knob(k.strip(), v.strip())
+        knobs[k.strip()] = json_or_text(v.strip())
     return name, knobs
 
 
 def make_physics(knobs: dict, self_collision: bool = False, cone: str | None = None,
                  impl: str | None = None) -> em.Physics:
-    """EnvConfig's default physics with a preset's knobs (and the command-line overrides)."""
-    extra = dict(knobs)
-    if self_collision:
-        extra["self_collision"] = True
-    for key, value in (("cone", cone), ("impl", impl)):
-        if value is not None:
-            extra[key] = value
-    return dataclasses.replace(EnvConfig().physics, **extra)
+    """EnvConfig's default physics with a preset's knobs (and the command-line overrides), read by
+    the config's own reader: ConfigError (a ValueError, one line) for an unknown knob or a bad value."""
+    extra = {**knobs, **({"self_collision": True} if self_collision else {})}
+    extra |= {k: v for k, v in (("cone", cone), ("impl", impl)) if v is not None}
+    return fields.from_dict(em.Physics, extra, EnvConfig().physics, "physics")
 
 
 def unique_physics(specs: list[str], impl: str | None = None) -> list[tuple[str, em.Physics]]:
@@ -175,9 +143,9 @@ def compiled_cost(compiled) -> dict:
     ca = compiled.cost_analysis()
     ca = ca[0] if isinstance(ca, (list, tuple)) else (ca or {})
     hlo = compiled.as_text() or ""
-    n_instr = sum(1 for line in hlo.splitlines() if " = " in line and not line.lstrip().startswith(("//", "HloModule")))
-    return {"flops": float(ca.get("flops", float("nan"))), "bytes": float(ca.get("bytes accessed", float("nan"))),
-            "hlo_instructions": n_instr}
+    n = sum(1 for x in hlo.splitlines() if " = " in x and not x.lstrip().startswith(("//", "HloModule")))
+    return {"flops": float(ca.get("flops", "nan")), "bytes": float(ca.get("bytes accessed", "nan")),
+            "hlo_instructions": n}
 
 
 # -- a mixed population ---------------------------------------------------------------------
@@ -185,29 +153,30 @@ def compiled_cost(compiled) -> dict:
 
 def mixed_genomes(pop: int, seed: int) -> list[G.Genome]:
     """init_population on one generator, called again until there are ``pop`` genomes."""
-    rng = np.random.default_rng(seed)
-    out: list[G.Genome] = []
-    while len(out) < pop:
-        out += em.init_population(rng, em.EvolveConfig())
-    return out[:pop]
+    return drawn(itertools.repeat(np.random.default_rng(seed)), pop)
 
 
 def seeded_genomes(n: int, cfg: em.EvolveConfig | None = None) -> list[G.Genome]:
     """``n`` initial genomes: init_population of default_rng(0), then of default_rng(1), ... in turn
     (train_throughput.py's bodies; ``mixed_genomes`` draws from one generator)."""
-    out, seed = [], 0
-    while len(out) < n:
-        out += em.init_population(np.random.default_rng(seed), cfg or em.EvolveConfig())
-        seed += 1
-    return out[:n]
+    return drawn(map(np.random.default_rng, itertools.count()), n, cfg)
+
+
+def drawn(rngs, n: int, cfg: em.EvolveConfig | None = None) -> list[G.Genome]:
+    """The first ``n`` genomes of init_population on each generator of ``rngs`` in turn."""
+    out: list[G.Genome] = []
+    for rng in rngs:
+        if len(out) >= n:
+            return out[:n]
+        out += em.init_population(rng, cfg or em.EvolveConfig())
 
 
 # -- one genome in CPU MuJoCo ---------------------------------------------------------------
 
 
 def without_limits(g: G.Genome) -> G.Genome:
-    legs = tuple(G.Leg(l.attach, tuple(dataclasses.replace(s, range=None) for s in l.segments)) for l in g.legs)
-    return G.Genome(g.body, legs)
+    free = [tuple(dataclasses.replace(s, range=None) for s in leg.segments) for leg in g.legs]
+    return G.Genome(g.body, tuple(G.Leg(leg.attach, segs) for leg, segs in zip(g.legs, free)))
 
 
 # tests/test_env.py's mixed population (genome.examples()), the five- and six-legged examples
@@ -283,16 +252,14 @@ def run_cpu_padded(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, lift: float
     d.qpos[:] = init_qpos(m)
     d.qpos[2] += lift
     mujoco.mj_forward(m, d)
-    slot_act = {}
-    for i, leg in enumerate(g.legs):
-        for j, seg in enumerate(leg.segments):
-            name = f"leg{i}_seg{j}_{'hinge' if seg.joint == 'hinge' else 'ball'}"
-            slot_act[i * cfg.capacity.max_segments + j] = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+    names = {i * cfg.capacity.max_segments + j: f"leg{i}_seg{j}_{'hinge' if seg.joint == 'hinge' else 'ball'}"
+             for i, leg in enumerate(g.legs) for j, seg in enumerate(leg.segments)}  # slot: its actuator
+    slot = np.array(list(names), dtype=int)
+    actuator = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, x) for x in names.values()], int)
     pos, ok = [d.qpos[:3].copy()], True
     for a in actions:
         d.ctrl[:] = 0.0
-        for s, aid in slot_act.items():
-            d.ctrl[aid] = np.clip(a[s], -1, 1)
+        d.ctrl[actuator] = np.clip(a[slot], -1, 1)
         for _ in range(cfg.frame_skip):
             mujoco.mj_step(m, d)
         pos.append(d.qpos[:3].copy())
@@ -307,12 +274,9 @@ def build(task: str, recipe: str, template: str, seeds: list[int], knobs: dict):
     """(env, trainer, bodies, keys, cfg) of one Ant per seed; ``knobs``: TD3Config fields and
     the env's episode_length, only to check the script at tiny sizes."""
     env_cfg, cfg = configs(task, recipe, knobs)
-    ant = G.ant()
     env = em.MorphEnv(env_cfg, ant_template(env_cfg, template))
-    trainer = em.make_population_train(env, cfg)
-    bodies = env.bodies([ant] * len(seeds))
     keys = jax.numpy.stack([jax.random.key(s) for s in seeds])
-    return env, trainer, bodies, keys, cfg
+    return env, em.make_population_train(env, cfg), env.bodies([G.ant()] * len(seeds)), keys, cfg
 
 
 def body_fan_in(state, bodies):
@@ -371,7 +335,7 @@ def build_cohort(preset: str, side: str, recipe: str, knobs: dict):
     from evojax_morph.body import template as T
 
     run_cfg, genomes = first_cohort(preset)
-    if not {"num_envs", "td3.num_envs"} & set(knobs):  # the preset's envs a body (paper: 256), not the recipe's
+    if not {"num_envs", "td3.num_envs"} & set(knobs):  # the preset's envs a body (paper: 256), not recipe's
         knobs = {**knobs, "td3.num_envs": run_cfg.td3.num_envs}
     env_cfg, cfg = configs(run_cfg.env.task, recipe, knobs, base_env=run_cfg.env)
     if side == "mixed":
@@ -394,8 +358,8 @@ def configs(task: str, recipe: str, knobs: dict, base_env: EnvConfig | None = No
     if "episode_length" in knobs:
         env_fields["episode_length"] = knobs.pop("episode_length")
     # nested fields (env.physics.integrator) through the config's own reader, its errors included
-    env_cfg = fields.from_dict(EnvConfig, fields.nest(env_fields), base_env or tasks.get(task).default_config(),
-                              "env")
+    base_env = base_env or tasks.get(task).default_config()
+    env_cfg = fields.from_dict(EnvConfig, fields.nest(env_fields), base_env, "env")
     knobs = {k.removeprefix("td3."): v for k, v in knobs.items()}
     if isinstance(knobs.get("hidden"), list):
         knobs["hidden"] = tuple(knobs["hidden"])
@@ -415,11 +379,8 @@ def parse_sets(parser, items: list[str]) -> dict:
         name, eq, text = item.partition("=")
         section, depth = name.split(".")[0], name.count(".")
         if not eq or not ((section == "td3" and depth == 1) or (section == "env" and depth >= 1)):
-            parser.error(f"--set {item!r}: expected td3.FIELD=VALUE or env.FIELD=VALUE (env.physics.FIELD=VALUE)")
-        try:
-            out[name] = json.loads(text)
-        except json.JSONDecodeError:
-            out[name] = text
+            parser.error(f"--set {item!r}: expected td3.FIELD=VALUE or env.FIELD=VALUE (env.physics.X=VALUE)")
+        out[name] = json_or_text(text)
     return out
 
 
@@ -441,7 +402,7 @@ class PaddedAnt:
         self.env.model = padded.compile_padded(G.ant(), self.layout)
         self.env.data = mujoco.MjData(self.env.model)
         self.env.index = self.layout
-        self.used = np.array([i * spec.max_segments + j for i in range(4) for j in range(2)])  # the Ant's slots
+        self.used = np.array([i * spec.max_segments + j for i in range(4) for j in range(2)])  # the Ant's
         labels = self.env.task.observation_labels(cfg, spec)
         own = self.env.task.observation_labels(cfg, ant_template(cfg, "fit"))
         self.own_obs = np.array([labels.index(label) for label in own])  # its 27 entries in this layout
@@ -480,10 +441,12 @@ def numpy_actor(actor: dict):
     """(27,) -> (8,): a run directory's actor ({``params/mlp/hidden_K/kernel``, ..., ``obs_stats/
     mean``, ``/std``}: (1, ...) arrays, parity.saved_actor's) in numpy: ReLU layers, tanh out."""
     get = lambda name: np.asarray(actor[f"params/mlp/{name}"][0], np.float64)  # noqa: E731
-    hidden = sorted({k.split("/")[2] for k in actor if k.startswith("params/mlp/hidden_")}, key=lambda s: int(s[7:]))
+    hidden = sorted({k.split("/")[2] for k in actor if k.startswith("params/mlp/hidden_")},
+                    key=lambda h: int(h[7:]))
     layers = [(get(f"{h}/kernel"), get(f"{h}/bias")) for h in hidden]
     out = (get("out/kernel"), get("out/bias"))
-    mean, std = (np.asarray(actor.get(f"obs_stats/{k}", [d])[0], np.float64) for k, d in (("mean", 0.0), ("std", 1.0)))
+    mean, std = (np.asarray(actor.get(f"obs_stats/{k}", [d])[0], np.float64)
+                 for k, d in (("mean", 0.0), ("std", 1.0)))
 
     def act(obs):
         x = (obs - mean) / std
