@@ -317,6 +317,7 @@ def run_script(argv: list[str], log_path: str, timeout: float) -> int | None:
         p = subprocess.Popen([sys.executable, os.path.join(HERE, argv[0]), *argv[1:]], cwd=ROOT, env=env,
                              text=True, errors="replace", stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                              start_new_session=True)
+
         def copy():
             for line in p.stdout:
                 sys.stdout.write(line)
