@@ -14,8 +14,8 @@ from the files the scripts wrote. Options after ``--`` go to the first script an
 is given S less a margin; one still running at S is stopped, and its row says ``timeout``. Exit 0: done;
 3: stopped by the budget; 1: a script failed; 2: bad input. ``add`` appends the row of a script's --json
 (learn: of a folder of its curves) that ran outside the suite; ``list`` prints each benchmark's commands
-(``--readme``: into benchmarks/README.md). This module imports no script (tests/test_layers.py holds it)
-and no JAX: rows are written with the standard library alone.
+(``--readme``: into benchmarks/README.md, by results_doc.py). This module imports no script
+(tests/test_layers.py holds it) and no JAX: rows are written with the standard library alone.
 """
 
 from __future__ import annotations
@@ -153,7 +153,7 @@ LEARN_SIZES = {"tiny": ("walk", "--steps 300 --seeds 0 1 --warmup-steps 50 --eva
                "paper": ("walk", "--steps 200000 --seeds 0 1 2"),
                "large": ("walk-ant-v4", "--recipe parallel --steps 20000000 --seeds 0 1 2 3 4 5 6 7")}
 BENCHMARKS = {
-    "physics": ("MJX physics steps/s: padded mixed bodies against the plain Ant, and the env step (physics.py)", {
+    "physics": ("MJX physics steps/s: padded mixed bodies against the plain Ant, the env step (physics.py)", {
         "tiny": ["physics.py --pop 2 --envs 2 --steps 5 --repeats 2 --no-step-compile"],
         "paper": ["physics.py --plain-only --template fit --pop 256 --envs 32 --steps 20"],
         "large": ["physics.py --plain-ant --pop 256 --envs 4 32 --steps 20"]}),
@@ -200,20 +200,6 @@ def listing() -> str:
     for name, (line, sizes) in BENCHMARKS.items():
         out += [f"{name}: {line}"] + [f"  {s:<5}  benchmarks/{c}" for s in sizes for c in commands(name, s)]
     return "\n".join(out) + "\n"
-
-
-def write_readme() -> int:
-    begin, end = "<!-- python -m benchmarks list --readme -->\n```text\n", "```\n<!-- end of the list -->"
-    with open(README, encoding="utf-8") as f:
-        text = f.read()
-    if begin not in text or end not in text:
-        return fail(f"{README} has no {begin.splitlines()[0]} ... {end.splitlines()[-1]} block", 1)
-    new = text.split(begin)[0] + begin + listing() + end + text.split(end, 1)[1]
-    if new != text:
-        with open(README, "w", encoding="utf-8") as f:
-            f.write(new)
-        print(f"rewrote the list in {README}")
-    return 0
 
 
 # -- a row: provenance, then figures; written whole under a lock ---------------------------------------
@@ -458,9 +444,10 @@ def main(argv: list[str] | None = None) -> int:
     ours, extra = (argv[:argv.index("--")], argv[argv.index("--") + 1:]) if "--" in argv else (argv, [])
     if ours[:1] == ["list"]:
         lp = Parser(prog="python -m benchmarks list", description="each benchmark's commands, per size")
-        lp.add_argument("--readme", action="store_true", help="write them into benchmarks/README.md")
-        if lp.parse_args(ours[1:]).readme:
-            return write_readme()
+        lp.add_argument("--readme", action="store_true", help="write them into benchmarks/README.md "
+                        "(python benchmarks/results_doc.py: every generated block)")
+        if lp.parse_args(ours[1:]).readme:  # its block there, with the other generated ones
+            return subprocess.call([sys.executable, os.path.join(HERE, "results_doc.py")])
         print(listing(), end="")
         return 0
     if ours[:1] == ["add"]:

@@ -26,19 +26,21 @@ import json
 import os
 import re
 import shlex
+import subprocess
 import sys
 
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS, README = os.path.join(HERE, "RESULTS.md"), os.path.join(os.path.dirname(HERE), "README.md")
+BENCH_README = os.path.join(HERE, "README.md")  # its block: python -m benchmarks list
 RESULTS_DIR = os.path.join(HERE, "results")  # python -m benchmarks's rows
 PLOT, SPEED_PLOT = os.path.join(HERE, "learning.png"), os.path.join(HERE, "speed.png")
 FIRST_HOUR = os.path.join(HERE, "first_hour.csv")
 # a block: its marker (group 1), the name it is made from, its body, its end (group 4)
 BLOCK = re.compile(r"(<!-- results_doc: (?P<name>[^\n]*?) -->\n```text\n)(?P<body>.*?)(```\n)", re.S)
-README_BLOCK = re.compile(r"(<!-- readme_figures: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /readme_figures -->)",
-                          re.S)
+README_BLOCK = re.compile(r"(<!-- readme_figures: (?P<name>[\w-]+) -->\n)(?P<body>.*?)"
+                          r"(<!-- /readme_figures -->)", re.S)
 
 
 def read_csv(path: str) -> list[dict]:
@@ -87,8 +89,9 @@ def number(x: str | None) -> float | None:
 def speed_points() -> dict[str, list[tuple[float, float, str]]]:
     """(envs, steps/s, device) per series, from the rows: bare physics (padded mixed bodies and
     the plain Ant, at P x E envs) and training agent-steps/s (at P x E)."""
-    series = {"physics: padded mixed": ("physics", "padded_phys_s"),
-              "physics: plain Ant": ("physics", "plain_phys_s"), "train: agent-steps/s": ("train", "agent_steps_s")}
+    series = {"physics: padded mixed": ("physics", "padded_phys_s"), 
+              "physics: plain Ant": ("physics", "plain_phys_s"),
+              "train: agent-steps/s": ("train", "agent_steps_s")}
     out = {label: [] for label in series}
     for label, (name, column) in series.items():
         for r in latest(os.path.join(RESULTS_DIR, f"{name}.csv")):
@@ -99,13 +102,17 @@ def speed_points() -> dict[str, list[tuple[float, float, str]]]:
 
 
 def output(cmd: str) -> str:
-    """What ``cmd`` (``parity.py compare ...`` or ``rows NAME FIGURE ...``) prints, run in this process."""
+    """What ``cmd`` (``parity.py compare ...``, ``rows NAME FIGURE ...`` or ``python -m benchmarks
+    list``) prints: the first two run in this process."""
     argv = shlex.split(cmd)
     if argv[:1] == ["rows"] and len(argv) >= 2:
         return rows_table(argv[1], argv[2:])
+    if argv == ["python", "-m", "benchmarks", "list"]:  # the entry point's table of commands
+        return subprocess.run([sys.executable, *argv[1:]], cwd=os.path.dirname(HERE), capture_output=True,
+                              text=True, check=True).stdout
     if argv[:2] != ["parity.py", "compare"]:
-        raise SystemExit(f"error: {RESULTS}: results_doc runs only 'parity.py compare ...' and 'rows NAME ...', "
-                         f"got {cmd!r}")
+        raise SystemExit(f"error: results_doc runs only 'parity.py compare ...', 'rows NAME ...' and "
+                         f"'python -m benchmarks list', got {cmd!r}")
     import parity  # a sibling, on sys.path as this script's folder (tests/test_results_doc.py puts it there)
 
     buf = io.StringIO()
@@ -213,9 +220,9 @@ def learning_block() -> str:
             if a.task == run.task and (at := at_step(a, steps[-1])) is not None:
                 where = "" if abs(at[0] - steps[-1]) <= steps[-1] * 0.01 else f" at {steps_text(at[0])}"
                 peers.append(f"{a.label} {num(at[1])}{where} ({at[2]})")
+        ours = f"**{num(end.mean())}** ({num(end.min())} to {num(end.max())})"
         lines.append(f"| {TASK_NAMES[run.task]} | {run.label}, {seeds_text(v.shape[0])} | "
-                     f"{steps_text(steps[-1])} | **{num(end.mean())}** ({num(end.min())} to {num(end.max())}) | "
-                     f"{num(v[:, 0].mean())} | {'; '.join(peers)} |")
+                     f"{steps_text(steps[-1])} | {ours} | {num(v[:, 0].mean())} | {'; '.join(peers)} |")
     return table(["task", "run", "env steps", "ours at the end: seed-mean (range)", "untrained (t = 0)",
                   "outside TD3s on the task (seeds)"], lines)
 
@@ -232,8 +239,9 @@ def speed_block() -> str:
         lines.append(f"| {g['bodies']} bodies, {how} | {device}, {day} | {g['wall_s']:.0f} s ({done}) | "
                      f"**{g['bodies'] * g['steps'] / g['wall_s']:,.0f}** | "
                      f"**{row['full_ours_s_extrapolated'] / 3600:.1f} h** |")
-    return table(["`paper-fast`, generation 0", "GPU, date", "its wall", "agent-steps/s over it, compile included",
-                  "the preset's 9 generations, extrapolated"], lines)
+    head = ["`paper-fast`, generation 0", "GPU, date", "its wall", "agent-steps/s over it, compile included",
+            "the preset's 9 generations, extrapolated"]
+    return table(head, lines)
 
 
 def first_hour_block() -> str:
@@ -253,11 +261,11 @@ def headline_block() -> str:
         return f"{num(v.mean())} ({num(v.min())} to {num(v.max())})"
 
     fit = c["fitness_return"]
-    return (f"Under Ant-v4's weights ours walks now: the parallel recipe took {c['step'].shape[0]} Ants to "
-            f"**{at('eval_return', i)}** in {trained[i]:.0f} s of an H100 after compilation ({steps[i]:,.0f} env "
-            f"steps each), and to {at('eval_return', -1)} by {trained[-1]:.0f} s. Under the paper's return the "
-            f"same episodes score {num(fit[:, i].mean())} and {num(fit[:, -1].mean())} (the paper's Ant: about "
-            "3,000).\n")
+    return (f"Under Ant-v4's weights ours walks now: the parallel recipe took {c['step'].shape[0]} Ants "
+            f"to **{at('eval_return', i)}** in {trained[i]:.0f} s of an H100 after compilation "
+            f"({steps[i]:,.0f} env steps each), and to {at('eval_return', -1)} by {trained[-1]:.0f} s. Under "
+            f"the paper's return the same episodes score {num(fit[:, i].mean())} and "
+            f"{num(fit[:, -1].mean())} (the paper's Ant: about 3,000).\n")
 
 
 BLOCKS = {"headline": headline_block, "learning": learning_block, "speed": speed_block,
@@ -272,7 +280,8 @@ def readme_body(name: str) -> str:
 
 # -- both files: check, rewrite, plot ---------------------------------------------------------------
 
-DOCS = {RESULTS: (BLOCK, output), README: (README_BLOCK, readme_body)}  # a file: its blocks, what makes one
+# a file: its blocks, and what makes one from its name
+DOCS = {RESULTS: (BLOCK, output), README: (README_BLOCK, readme_body), BENCH_README: (BLOCK, output)}
 
 
 def stale(text: str, doc: str = RESULTS) -> list[str]:
@@ -304,7 +313,8 @@ def plot() -> None:
             if len(steps) == 1:  # a published figure: one point per seed
                 ax.plot([steps[0]] * v.shape[0], v[:, 0], "o", color=f"C{i}", label=label)
                 continue
-            ax.plot(steps, v.mean(0), label=label, color=f"C{i}", ls="-" if ours else "--", lw=1.6 if ours else 1.2)
+            ax.plot(steps, v.mean(0), label=label, color=f"C{i}", ls="-" if ours else "--",
+                    lw=1.6 if ours else 1.2)
             if v.shape[0] > 1:
                 ax.fill_between(steps, v.min(0), v.max(0), color=f"C{i}", alpha=0.15)
         ax.set(title=f"the Ant, task {task}", xlabel="env steps", ylabel="evaluation return (10 episodes)")
@@ -337,13 +347,14 @@ def save(fig, path: str) -> None:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--check", action="store_true", help="exit 1 if a block differs from its data (writes nothing)")
+    p.add_argument("--check", action="store_true", help="exit 1 if a block differs from its data (no writes)")
     check, rc = p.parse_args(argv).check, 0
     for doc in DOCS:
         with open(doc, encoding="utf-8") as f:
             text = f.read()
         for name in stale(text, doc) if check else []:
-            print(f"{doc}: the block '{name}' differs from its data (python benchmarks/results_doc.py rewrites it)")
+            print(f"{doc}: the block '{name}' differs from its data (python benchmarks/results_doc.py "
+                  "rewrites it)")
             rc = 1
         if not check and (new := rewrite(text, doc)) != text:
             with open(doc, "w", encoding="utf-8") as f:

@@ -16,7 +16,8 @@ warp_carry() {
   local f i missing="" want got
   mkdir -p "$parts" || return 1
   for f in .warp/slim.* .warp/SHA256.slim; do [ -f "$f" ] && mv -f "$f" "$parts/"; done
-  count=$(awk '$1 == "parts" {print $2}' "$parts/SHA256.slim" 2>/dev/null); count=${count:-${WARP_PART_COUNT:-6}}
+  count=$(awk '$1 == "parts" {print $2}' "$parts/SHA256.slim" 2>/dev/null)
+  count=${count:-${WARP_PART_COUNT:-6}}
   if [ ! -d "$site/warp" ]; then
     for (( i = 0; i < count; i++ )); do
       f=$(printf 'slim.%02d' "$i"); [ -f "$parts/$f" ] || missing="$missing $f"
@@ -40,7 +41,8 @@ warp_carry() {
       echo "warp_carry: error: the parts in $parts did not unpack to a warp/ folder" >&2
       rm -rf "$site.tmp"; return 1
     fi
-    rm -rf "$site" && mv "$site.tmp" "$site" || return 1  # whole or not at all: a killed call leaves no half site
+    # whole or not at all: a killed call leaves no half site
+    rm -rf "$site" && mv "$site.tmp" "$site" || return 1
   fi
   export WARP_CACHE_PATH=${WARP_CACHE_PATH:-/tmp/warp-cache}
   case ":$PYTHONPATH:" in *":$site:"*) ;; *) export PYTHONPATH=${PYTHONPATH:+$PYTHONPATH:}$site ;; esac
