@@ -5,17 +5,13 @@
     python -m benchmarks add NAME JSON --date YYYY-MM-DD [--size S] [--commit C] [--note TEXT]
     python -m benchmarks add learn FOLDER --task TASK --device D --date YYYY-MM-DD [--commit C]
 
-NAME runs its scripts with the flags of its size (BENCHMARKS; ``tiny``: minutes on 2 CPU cores, what the
-tests run; ``paper``: one GPU call; ``large``: the largest), each as ``python benchmarks/X.py`` in a process
-of its own, into a run folder (``--out``, default runs/bench/NAME-SIZE-DATE: the scripts' log and files);
-then it appends one row to benchmarks/results/NAME.csv: when, where and how it ran, then the figures read
-from the files the scripts wrote. Options after ``--`` go to the first script and into the row.
-``--max-wall S`` is the run's budget (default 900 s tiny, 540 s otherwise): a script that stops itself
-is given S less a margin; one still running at S is stopped, and its row says ``timeout``. Exit 0: done;
-3: stopped by the budget; 1: a script failed; 2: bad input. ``add`` appends the row of a script's --json
-(learn: of a folder of its curves) that ran outside the suite; ``list`` prints each benchmark's commands
-(``--readme``: into benchmarks/README.md, by results_doc.py). This module imports no script
-(tests/test_layers.py holds it) and no JAX: rows are written with the standard library alone.
+NAME runs the commands of its size (BENCHMARKS), each ``python benchmarks/X.py`` in a process of its own,
+into a run folder, then appends one row to benchmarks/results/NAME.csv: when, where and how it ran, then
+the figures read from the files the scripts wrote (NAME_figures). ``--max-wall S`` is the run's budget: a
+script that stops itself is given S less a margin; one still running at S is stopped (its row says
+``timeout``). Exit 0: done; 3: stopped by the budget; 1: a script failed; 2: bad input. ``add`` appends
+the row of a script's --json (learn: of a folder of its curves) that ran outside the suite. This module
+imports no script (tests/test_layers.py holds it) and no JAX: rows are written with the standard library.
 """
 
 from __future__ import annotations
@@ -54,6 +50,7 @@ def load(run: str, name: str) -> dict:
 
 
 def r(x, digits: int = 1):
+    """``x`` rounded for the row (None, a figure the run did not make, stays None)."""
     return None if x is None else round(float(x), digits)
 
 
