@@ -107,7 +107,6 @@ INTERNAL = {
     "benchmarks/parity.py": "body.mjx_warp store.generation store.paused store.run_config store.rundir",
     "benchmarks/physics.py": "body.mjx_warp body.padded body.template",
     "benchmarks/peers.py": "sim.cpu",
-    "benchmarks/scaling_devices.py": "td3.sharding",
     "benchmarks/train_throughput.py": "td3.learner td3.networks td3.replay",
     "notebooks/explore_batched_run.ipynb": "view.draw view.gl view.query view.render",
 }
