@@ -102,7 +102,7 @@ def test_the_pages_example_runs(tmp_path, monkeypatch, capsys):
 # list. A file that starts importing another module fails (use the public names, or add it here
 # and say why in the commit); one that stops fails until its entry goes, so the list stays true.
 INTERNAL = {
-    "benchmarks/common.py": "body.genome body.padded body.template fields sim.cpu tasks",
+    "benchmarks/common.py": "body.genome body.template fields sim.cpu tasks",
     "benchmarks/fidelity.py": "evolve.operators sim.cpu",
     "benchmarks/parity.py": "body.mjx_warp store.generation store.paused store.run_config store.rundir",
     "benchmarks/physics.py": "body.mjx_warp body.padded body.template",
