@@ -104,7 +104,7 @@ def test_the_pages_example_runs(tmp_path, monkeypatch, capsys):
 INTERNAL = {
     "benchmarks/common.py": "body.genome body.padded body.template fields sim.cpu tasks",
     "benchmarks/end_to_end.py": "cli.train loop.progress",
-    "benchmarks/fidelity.py": "evolve.operators sim.cpu",
+    "benchmarks/fidelity.py": "body.template",
     "benchmarks/parity.py": "body.mjx_warp cli.command cli.xla_cache store.generation store.paused store.run_config "
                             "store.rundir view.gl view.render",
     "benchmarks/physics.py": "body.mjx_warp body.padded body.template",

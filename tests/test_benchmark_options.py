@@ -1,9 +1,8 @@
-"""The options of the physics and fidelity benchmarks that their --size tiny runs do not take:
-physics.py --cost and --stages, fidelity.py --padding (each at a size of seconds on CPU)."""
+"""The options of the physics benchmark that its --size tiny run does not take: physics.py --cost
+and --programs (each at a size of seconds on CPU)."""
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import subprocess
@@ -32,39 +31,6 @@ def test_physics_cost_prices_the_templates_and_programs(tmp_path):
     assert rows["full"]["nv"] == 102 and rows["full"]["flops"] > rows["kinds"]["flops"] >= rows["fit"]["flops"]
     assert rows["1 programs"]["flops"] == rows["fit"]["flops"] >= rows["2 programs"]["flops"] > rows["plain"]["flops"]
     assert script("physics.py", "--lowered").returncode == 2  # --lowered goes with --cost
-
-
-def test_physics_stages_time_each_stage_and_the_step(monkeypatch, capsys):
-    """--stages on the plain Ant, two stages of the twelve to keep it seconds: each stage and the
-    whole step get a time on the state after the warm-up, and the table prints."""
-    monkeypatch.syspath_prepend(BENCHMARKS)
-    import physics
-    from mujoco import mjx
-    import evojax_morph as em
-
-    stages = physics._stages()  # every stage of MJX's step imports
-    assert [n for n, _ in stages][:1] == ["kinematics"] and len(stages) == 12
-    monkeypatch.setattr(physics, "_stages", lambda: [stages[0], stages[-1]])
-    row = physics.stage_row(mjx.put_model(em.compile_model(em.ant())), None, 1, 2, argparse.Namespace(steps=1, repeats=1), 1)
-    assert list(row["stages_ms"]) == ["kinematics", "integrate"] and min(row["stages_ms"].values()) > 0, row
-    assert row["step_ms"] > 0 and row["nv"] == 14 and row["nonfinite_envs_after_warm"] == 0, row
-    physics.print_stages([dict(row, config="default", P=1, E=2, template="own", population=side)
-                          for side in ("mixed-padded", "plain-ant")])
-    assert "whole step" in capsys.readouterr().out
-
-
-def test_fidelity_padding_runs_cpu_mujoco_alone(tmp_path):
-    """--padding: C-pad vs C beside C-nudged vs C, no MJX side; a nudge of 0 moves nothing."""
-    out = tmp_path / "pad.json"
-    p = script("fidelity.py", "--padding", "0", "--physics", "default", "--genomes", "ant", "--seconds", "0.5",
-               "--sequences", "2", "--json", str(out))
-    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
-    rows = json.loads(out.read_text())["rows"]
-    assert [r["seed"] for r in rows] == [0, 1] and "MJX compile" not in p.stdout
-    for r in rows:
-        assert list(r["comparisons"]) == ["C-pad vs C", "C-nudged vs C"], r["comparisons"]
-        assert r["comparisons"]["C-nudged vs C"]["max_mm"] == 0.0 and r["comparisons"]["C-pad vs C"]["max_mm"] > 0
-    assert "padding > 1 mm at 0.5s on" in p.stdout
 
 
 def test_physics_programs_time_the_groups_one_after_another(monkeypatch, tmp_path):
