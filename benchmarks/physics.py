@@ -134,7 +134,7 @@ def bare(mjs: list, pop: int, envs: int, frame_skip: int, args, impl: str, name:
     bad = lambda d: jnp.sum(~jnp.all(jnp.isfinite(d.qvel), axis=-1))  # noqa: E731
     step, shape = over_batch(step_env, axis, envs, warp), (pop, envs, d0.ctrl.shape[-1])
     t = scans(step, bad, shape, {name: (model, d0)}, args, False, pop * envs * frame_skip * args.steps)[name]
-    return {**t, "nv": int(mjs[0].nv), "nonfinite_envs_at_end": t.pop("bad")}
+    return {"nv": int(mjs[0].nv), "nonfinite_envs_at_end": t.pop("bad"), **t}
 
 
 def plain_rows(env, label, genomes, envs, args, impl) -> list[dict]:
