@@ -9,7 +9,6 @@ from __future__ import annotations
 import csv
 import os
 import re
-import shutil
 import subprocess
 import sys
 
@@ -53,7 +52,7 @@ def test_list_prints_every_commands_and_the_readme_shows_them():
             sizes.setdefault(name, set()).add(line.split()[0])
     assert sizes == {name: {"tiny", "paper", "large"} for name in NAMES}, p.stdout
     with open(os.path.join(BENCHMARKS, "README.md"), encoding="utf-8") as f:
-        assert p.stdout in f.read(), "benchmarks/README.md's list is stale: python -m benchmarks list --readme"
+        assert p.stdout in f.read(), "benchmarks/README.md's list is stale: python benchmarks/results_doc.py"
 
 
 def test_every_script_is_run_by_a_benchmark_or_said_in_the_readme():
@@ -110,9 +109,7 @@ FIGURES = {"physics": ("padded_over_plain", "mixed_over_ant"), "learn": ("return
 
 
 def test_tiny_runs_append_a_row_each(tmp_path):
-    """Each of FAST at --size tiny appends one row of provenance and figures to its CSV. The
-    first one run again past its budget (--max-wall 3: stopped while it starts, its process
-    group ended) appends a second row: status timeout, the option, no figures, exit 3."""
+    """Each of FAST at --size tiny appends one row of provenance and the figures its script wrote."""
     results = tmp_path / "results"
     for name in FAST:
         p = bench(name, "--size", "tiny", "--out", str(tmp_path / name), "--results", str(results), timeout=900)
@@ -122,48 +119,31 @@ def test_tiny_runs_append_a_row_each(tmp_path):
         assert row["size"] == "tiny" and row["status"] == "ok" and row["options"] == "", row
         for figure in FIGURES[name]:
             assert row[figure] not in ("", None), (figure, row)
-    p = bench(FAST[0], "--max-wall", "3", "--out", str(tmp_path / "again"), "--results", str(results))
-    assert p.returncode == 3, p.stdout[-2000:] + p.stderr[-2000:]
-    first, second = suite_module().read(str(results / f"{FAST[0]}.csv"))
-    assert second["status"] == "timeout" and second["options"] == "--max-wall 3", second
-    assert float(second["wall_s"]) < 30 and second["date"] >= first["date"], (first, second)
-    assert all(second[f] == "" for f in FIGURES[FAST[0]]), second
 
 
-@pytest.mark.parametrize("name, saved, want", [
-    # the bare-physics row RESULTS.md quotes: 166,406 against 1,300,074 physics steps/s, 0.128x
-    ("physics", "2026-12-22-h100/physics_fit.json", {"batch": 8192, "padded_phys_s": 166406.0,
-                                                     "plain_phys_s": 1300074.0, "padded_over_plain": 0.128}),
-    ("train", "2026-12-21-h100-four/ant_n1_rejax.json", {"P": 256, "E": 1, "agent_steps_s": 27336.0,
-                                                         "rejax_agent_steps_s": 39785.0, "x_rejax": 0.69}),
-    ("e2e", "2026-12-24-h200/e2e_fast.json", {"preset": "paper-fast", "generations": "1/9", "stopped": True,
-                                              "total_s": 431.4, "full_h_extrapolated": 3.281}),
-])
-def test_the_figures_of_a_gpu_run(tmp_path, name, saved, want):
-    """The paper sizes' readers on JSON files the scripts wrote on a GPU (benchmarks/gpu_results/):
-    the plain side of physics, the rejax side of train, a stopped e2e extrapolated."""
+FAKE = """import json, sys, time
+if "--sleep" in sys.argv:
+    time.sleep(60)
+json.dump({"meta": {}, "figures": {"x": 1.5, "preset": "smoke"}}, open(sys.argv[sys.argv.index("--json") + 1], "w"))
+"""
+
+
+def test_a_run_copies_its_scripts_figures_and_stops_at_its_budget(tmp_path, monkeypatch):
+    """The generic rule: the row's figures are the ``figures`` of the first script's --json, as the
+    script names them; a script still running at --max-wall is stopped (exit 3, status timeout, no
+    figures), its row kept. A stand-in script, so that this takes a second."""
     suite = suite_module()
-    shutil.copy(os.path.join(BENCHMARKS, "gpu_results", saved), tmp_path / f"{name}.json")
-    got = getattr(suite, f"{name}_figures")(str(tmp_path))
-    assert {k: got[k] for k in want} == want, got
-
-
-
-def test_add_makes_a_row_of_a_gpu_calls_json(tmp_path):
-    """``add``: a script's --json from a GPU call becomes a row: its meta's device and versions, its
-    flags less the other machine's paths, the figures as a run reads them; bad input is exit 2."""
-    saved = os.path.join(BENCHMARKS, "gpu_results", "2026-12-22-h100", "physics_fit.json")
-    p = bench("add", "physics", saved, "--date", "2026-12-22", "--size", "paper", "--results", str(tmp_path))
-    assert p.returncode == 0, p.stderr
-    (row,) = suite_module().read(str(tmp_path / "physics.csv"))
-    assert tuple(row)[:len(PROVENANCE)] == PROVENANCE, row
-    assert (row["date"], row["device"], row["jax"], row["size"]) == ("2026-12-22", "NVIDIA H100 80GB HBM3", "0.11.2", "paper")
-    assert row["options"].startswith("physics.py --plain-only --template fit --pop 256") and "/root/out" not in row["options"]
-    assert row["padded_over_plain"] == "0.128", row
-    for args in (["nope", saved, "--date", "2026-12-22"], ["physics", saved, "--date", "22 Dec"],
-                 ["physics", str(tmp_path / "none.json"), "--date", "2026-12-22"]):
-        p = bench("add", *args, "--results", str(tmp_path))
-        assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1, (args, p.stderr)
+    (script := tmp_path / "fake.py").write_text(FAKE)
+    sizes = {"tiny": [str(script)], "paper": [f"{script} --sleep"], "large": [str(script)]}
+    monkeypatch.setitem(suite.BENCHMARKS, "fake", ("a stand-in", sizes))
+    results = str(tmp_path / "results")
+    assert suite.main(["fake", "--out", str(tmp_path / "a"), "--results", results]) == 0
+    assert suite.main(["fake", "--size", "paper", "--max-wall", "2", "--out", str(tmp_path / "b"),
+                       "--results", results]) == 3
+    first, second = suite.read(os.path.join(results, "fake.csv"))
+    assert tuple(first)[:len(PROVENANCE)] == PROVENANCE and (first["x"], first["preset"]) == ("1.5", "smoke"), first
+    assert (second["status"], second["options"], second["x"]) == ("timeout", "--max-wall 2", ""), second
+    assert float(second["wall_s"]) < 30, second
 
 
 HELP = {}
@@ -205,19 +185,3 @@ def test_every_queue_line_runs_as_written():
             first = suite.BENCHMARKS[a.name][1][a.size][0].split()  # the script the options go to
             command = [w for w in first[1:2] if not w.startswith("-")]  # parity.py's ours
             assert not undefined(first[0], command + extra), (name, words)
-
-
-def test_add_learn_makes_a_row_of_a_folder_of_curves(tmp_path):
-    """``add learn``: a GPU call's per-seed CSVs of one side (benchmarks/parity/) become a row of
-    learn's figures; a folder of two sides, or no --task, is exit 2."""
-    folder = os.path.join(BENCHMARKS, "parity", "h100-2026-12-23", "walk-ant-v5")
-    p = bench("add", "learn", folder, "--task", "walk-ant-v5", "--date", "2026-12-23", "--device", "NVIDIA H100",
-              "--results", str(tmp_path))
-    assert p.returncode == 0, p.stderr
-    (row,) = suite_module().read(str(tmp_path / "learn.csv"))
-    want = {"device": "NVIDIA H100", "task": "walk-ant-v5", "side": "ours-fast", "seeds": "8", "env_steps": "975936",
-            "return_mean": "1958.6", "return_min": "1632.7", "return_max": "2683.2"}  # its README's row
-    assert {k: row[k] for k in want} == want, row
-    for args in ([os.path.join(BENCHMARKS, "parity", "walk"), "--task", "walk"], [folder]):
-        p = bench("add", "learn", *args, "--date", "2026-12-23", "--results", str(tmp_path))
-        assert p.returncode == 2 and "one side" in p.stderr, p.stderr
