@@ -1,26 +1,27 @@
-"""The generated blocks of ``benchmarks/RESULTS.md`` and ``README.md`` and their plots, written from the
-data committed beside this script, so that no figure is typed by hand or drifts from its data:
+"""The generated blocks of ``benchmarks/RESULTS.md``, ``benchmarks/README.md`` and ``README.md`` and
+their plots, written from the data committed beside this script, so that no figure is typed by hand or
+drifts from its data:
 
-    python benchmarks/results_doc.py            # rewrite both files' blocks, speed.png and learning.png
+    python benchmarks/results_doc.py            # rewrite every block and learning.png
     python benchmarks/results_doc.py --check    # exit 1 naming each block that differs (writes nothing)
 
-RESULTS.md's block is ``<!-- results_doc: COMMAND -->`` and a ``text`` fence of the command's output:
-``parity.py compare ...`` (on ``parity/<task>/*.csv``) or ``rows NAME FIGURE ...`` (the latest row of each
+A benchmarks/ block is ``<!-- results_doc: COMMAND -->`` and a ``text`` fence of what COMMAND prints:
+``parity.py compare ...`` (on ``parity/<task>/*.csv``), ``rows NAME FIGURE ...`` (the latest row of each
 configuration, device, size and options, of ``results/NAME.csv``: its day, commit and device, then the
-figures named). README.md's is ``<!-- readme_figures: NAME -->`` ... ``<!-- /readme_figures -->``, NAME
-one of BLOCKS: ``learning``, the runs of ``curves.csv`` (our TD3 on the Ant, per-seed CSVs: a new run is
-a line there) beside the outside TD3s of the same task, and learning.png; ``speed``, ``paper-fast``'s
-generation 0 per GPU call (SPEED); ``first-hour`` (``first_hour.csv``); ``headline``, the prose sentence of
-what the learner reaches in about 10 minutes. The paper's experiment's block is the package's
-(``python -m evojax_morph experiment``). tests/test_results_doc.py and test_readme_figures.py check them.
+figures named) or ``python -m benchmarks list``. README.md's is ``<!-- readme_figures: NAME -->`` ...
+``<!-- /readme_figures -->``, NAME one of BLOCKS: ``learning``, the runs of ``curves.csv`` (our TD3 on
+the Ant: a new run is a line there) beside the outside TD3s of the same task, and learning.png;
+``speed``, ``paper-fast``'s generation 0 per GPU call (SPEED); ``first-hour`` (``first_hour.csv``);
+``headline``, the sentence of what the learner reaches in about 10 minutes. (The paper's experiment's
+block is the package's: ``python -m evojax_morph experiment``.)
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import contextlib
 import csv
-import dataclasses
 import io
 import json
 import os
@@ -35,8 +36,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS, README = os.path.join(HERE, "RESULTS.md"), os.path.join(os.path.dirname(HERE), "README.md")
 BENCH_README = os.path.join(HERE, "README.md")  # its block: python -m benchmarks list
 RESULTS_DIR = os.path.join(HERE, "results")  # python -m benchmarks's rows
-PLOT, SPEED_PLOT = os.path.join(HERE, "learning.png"), os.path.join(HERE, "speed.png")
-FIRST_HOUR = os.path.join(HERE, "first_hour.csv")
+PLOT = os.path.join(HERE, "learning.png")
 # a block: its marker (group 1), the name it is made from, its body, its end (group 4)
 BLOCK = re.compile(r"(<!-- results_doc: (?P<name>[^\n]*?) -->\n```text\n)(?P<body>.*?)(```\n)", re.S)
 README_BLOCK = re.compile(r"(<!-- readme_figures: (?P<name>[\w-]+) -->\n)(?P<body>.*?)"
@@ -79,28 +79,6 @@ def rows_table(name: str, figures: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def number(x: str | None) -> float | None:
-    try:
-        return float(x)
-    except (TypeError, ValueError):
-        return None
-
-
-def speed_points() -> dict[str, list[tuple[float, float, str]]]:
-    """(envs, steps/s, device) per series, from the rows: bare physics (padded mixed bodies and
-    the plain Ant, at P x E envs) and training agent-steps/s (at P x E)."""
-    series = {"physics: padded mixed": ("physics", "padded_phys_s"), 
-              "physics: plain Ant": ("physics", "plain_phys_s"),
-              "train: agent-steps/s": ("train", "agent_steps_s")}
-    out = {label: [] for label in series}
-    for label, (name, column) in series.items():
-        for r in latest(os.path.join(RESULTS_DIR, f"{name}.csv")):
-            envs = number(r.get("batch")) or (number(r.get("P")) or 0) * (number(r.get("E")) or 0)
-            if envs and (y := number(r.get(column))):
-                out[label].append((envs, y, r["device"].removeprefix("NVIDIA ")))
-    return out
-
-
 def output(cmd: str) -> str:
     """What ``cmd`` (``parity.py compare ...``, ``rows NAME FIGURE ...`` or ``python -m benchmarks
     list``) prints: the first two run in this process."""
@@ -127,16 +105,9 @@ def output(cmd: str) -> str:
 # -- README.md: the learning curves, paper-fast's speed, the first hour --------------------------------
 
 
-@dataclasses.dataclass(frozen=True)
-class Curves:
-    """The learning curves of one learner on one task: ``benchmarks/<folder>/<side>_ant_seedS.csv``."""
-
-    task: str  # the reward (``--env.task``); one panel of the plot
-    folder: str  # under benchmarks/
-    side: str
-    label: str
-
-
+# The learning curves of one learner on one task, benchmarks/FOLDER/SIDE_ant_seedS.csv; a task is a panel
+# of the plot.
+Curves = collections.namedtuple("Curves", "task folder side label")
 # Our TD3 on the Ant (role "run": the table's rows, the plot's solid lines) and outside TD3s on the same
 # tasks ("anchor": dashed; provenance: benchmarks/anchors/README.md)
 CURVES = [(r.pop("role"), Curves(**r)) for r in read_csv(os.path.join(HERE, "curves.csv"))]
@@ -156,30 +127,18 @@ HEADLINE = RUNS[-1]
 HEADLINE_S = 600
 
 
-def seed_rows(c: Curves) -> list[list[dict]]:
-    """Per seed, by seed, the rows of ``c``'s CSV; SystemExit naming the folder when it has none."""
+def curves(c: Curves, column: str = "eval_return") -> tuple[list[int], np.ndarray]:
+    """(the steps every seed has, ``column`` at them (seeds, steps), by seed) of ``c``'s CSVs;
+    SystemExit naming the folder when it has none."""
     folder = os.path.join(HERE, c.folder)
     names = sorted(os.listdir(folder)) if os.path.isdir(folder) else []
     pattern = rf"{re.escape(c.side)}_ant_seed(\d+)\.csv"
     seeds = sorted((int(m[1]), n) for n in names if (m := re.fullmatch(pattern, n)))
     if not seeds:
         raise SystemExit(f"error: benchmarks/{c.folder}: no {c.side}_ant_seed*.csv")
-    return [read_csv(os.path.join(folder, n)) for _, n in seeds]
-
-
-def curves(c: Curves) -> tuple[list[int], np.ndarray]:
-    """(the steps every seed has, returns (seeds, steps)) of ``c``."""
-    per_seed = [{int(r["step"]): float(r["eval_return"]) for r in rs} for rs in seed_rows(c)]
+    per_seed = [{int(r["step"]): float(r[column]) for r in read_csv(os.path.join(folder, n))} for _, n in seeds]
     steps = sorted(set.intersection(*(set(x) for x in per_seed)))
     return steps, np.array([[x[t] for t in steps] for x in per_seed])
-
-
-def columns(c: Curves) -> dict[str, np.ndarray]:
-    """{column: (seeds, evaluations)} of ``c``'s CSVs (step, eval_return, fitness_return, wall_s),
-    to the evaluations every seed has."""
-    per_seed = seed_rows(c)
-    n = min(len(r) for r in per_seed)
-    return {k: np.array([[float(r[i][k]) for i in range(n)] for r in per_seed]) for k in per_seed[0][0]}
 
 
 def num(x: float) -> str:
@@ -247,23 +206,21 @@ def speed_block() -> str:
 def first_hour_block() -> str:
     return table(["on 2 CPU cores", "wall", "machine, date"],
                  [f"| {r['what']} | {float(r['seconds']):.0f} s | {r['machine']}, {r['date']} |"
-                  for r in read_csv(FIRST_HOUR)])
+                  for r in read_csv(os.path.join(HERE, "first_hour.csv"))])
 
 
 def headline_block() -> str:
-    c = columns(HEADLINE)
-    steps, wall = c["step"][0], c["wall_s"][0]
+    steps, ret = curves(HEADLINE)
+    wall, fit = curves(HEADLINE, "wall_s")[1][0], curves(HEADLINE, "fitness_return")[1]
     trained = np.arange(len(steps)) * float(np.median(np.diff(wall)))  # the policy of evaluation i: i chunks
     i = int(np.flatnonzero(trained <= HEADLINE_S)[-1])
 
-    def at(k: str, j: int) -> str:
-        v = c[k][:, j]
-        return f"{num(v.mean())} ({num(v.min())} to {num(v.max())})"
+    def at(j: int) -> str:
+        return f"{num(ret[:, j].mean())} ({num(ret[:, j].min())} to {num(ret[:, j].max())})"
 
-    fit = c["fitness_return"]
-    return (f"Under Ant-v4's weights ours walks now: the parallel recipe took {c['step'].shape[0]} Ants "
-            f"to **{at('eval_return', i)}** in {trained[i]:.0f} s of an H100 after compilation "
-            f"({steps[i]:,.0f} env steps each), and to {at('eval_return', -1)} by {trained[-1]:.0f} s. Under "
+    return (f"Under Ant-v4's weights ours walks now: the parallel recipe took {ret.shape[0]} Ants "
+            f"to **{at(i)}** in {trained[i]:.0f} s of an H100 after compilation "
+            f"({steps[i]:,.0f} env steps each), and to {at(-1)} by {trained[-1]:.0f} s. Under "
             f"the paper's return the same episodes score {num(fit[:, i].mean())} and "
             f"{num(fit[:, -1].mean())} (the paper's Ant: about 3,000).\n")
 
@@ -297,8 +254,7 @@ def rewrite(text: str, doc: str = RESULTS) -> str:
 
 def plot() -> None:
     """learning.png: a panel per task, each run's seed-mean (solid) and range (band), each anchor's
-    (dashed); speed.png: steps/s against envs, log axes, physics (padded and plain) and training side
-    by side, one marker per series and one colour per device."""
+    (dashed; a published figure: a point per seed)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -310,7 +266,7 @@ def plot() -> None:
         for i, c in enumerate(x for x in RUNS + ANCHORS if x.task == task):
             steps, v = curves(c)
             label, ours = f"{c.label} ({seeds_text(v.shape[0])})", c in RUNS
-            if len(steps) == 1:  # a published figure: one point per seed
+            if len(steps) == 1:
                 ax.plot([steps[0]] * v.shape[0], v[:, 0], "o", color=f"C{i}", label=label)
                 continue
             ax.plot(steps, v.mean(0), label=label, color=f"C{i}", ls="-" if ours else "--",
@@ -319,30 +275,11 @@ def plot() -> None:
                 ax.fill_between(steps, v.min(0), v.max(0), color=f"C{i}", alpha=0.15)
         ax.set(title=f"the Ant, task {task}", xlabel="env steps", ylabel="evaluation return (10 episodes)")
         ax.grid(alpha=0.3)
-    save(fig, PLOT)
-    series = speed_points()
-    devices = sorted({d for points in series.values() for _, _, d in points})
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.0))
-    for ax, bench, ylabel in zip(axes, ("physics", "train"), ("physics steps/s", "agent-steps/s (training)")):
-        for (label, points), marker in zip(series.items(), "os^"):
-            for d in devices if label.startswith(bench) else ():
-                if xy := [(x, y) for x, y, dev in points if dev == d]:
-                    ax.scatter(*zip(*xy), marker=marker, color=f"C{devices.index(d)}", alpha=0.8,
-                               label=f"{label.split(': ')[1]} ({d})")
-        ax.set(xscale="log", yscale="log", xlabel="envs (bodies x envs a body)", ylabel=ylabel,
-               title=f"{bench}.csv, the latest row of each configuration")
-    save(fig, SPEED_PLOT)
-
-
-def save(fig, path: str) -> None:
-    import matplotlib.pyplot as plt
-
-    for ax in fig.axes:
         ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=80, metadata={"Software": None})
+    fig.savefig(PLOT, dpi=80, metadata={"Software": None})
     plt.close(fig)
-    print(f"wrote {path}")
+    print(f"wrote {PLOT}")
 
 
 def main(argv=None) -> int:

@@ -73,17 +73,3 @@ def test_a_rows_block_is_the_latest_row_of_each_configuration(tmp_path, monkeypa
     for cmd, says in [("rows physics nope", "no column nope"), ("rows train x", "no rows")]:
         with pytest.raises(SystemExit, match=says):
             results_doc.output(cmd)
-
-
-def test_the_speed_plot_reads_envs_and_steps_from_the_rows(tmp_path, monkeypatch):
-    """speed.png's points: physics at its batch, padded and plain; train at P x E; a row without the
-    figure (a run stopped early) gives none."""
-    base = {"date": "2026-12-25T00:00:00Z", "commit": "-", "device": "NVIDIA H100", "size": "paper", "status": "ok"}
-    append(str(tmp_path / "physics.csv"), {**base, "options": "a", "batch": 8192, "padded_phys_s": 1e5,
-                                                "plain_phys_s": 1e6})
-    append(str(tmp_path / "train.csv"), {**base, "options": "a", "P": 11, "E": 32, "agent_steps_s": 17861})
-    append(str(tmp_path / "train.csv"), {**base, "options": "b", "P": 10, "E": 1, "agent_steps_s": None})
-    monkeypatch.setattr(results_doc, "RESULTS_DIR", str(tmp_path))
-    assert results_doc.speed_points() == {"physics: padded mixed": [(8192.0, 1e5, "H100")],
-                                          "physics: plain Ant": [(8192.0, 1e6, "H100")],
-                                          "train: agent-steps/s": [(352.0, 17861.0, "H100")]}
