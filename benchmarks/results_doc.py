@@ -136,7 +136,8 @@ def curves(c: Curves, column: str = "eval_return") -> tuple[list[int], np.ndarra
     seeds = sorted((int(m[1]), n) for n in names if (m := re.fullmatch(pattern, n)))
     if not seeds:
         raise SystemExit(f"error: benchmarks/{c.folder}: no {c.side}_ant_seed*.csv")
-    per_seed = [{int(r["step"]): float(r[column]) for r in read_csv(os.path.join(folder, n))} for _, n in seeds]
+    per_seed = [{int(r["step"]): float(r[column]) for r in read_csv(os.path.join(folder, n))}
+                for _, n in seeds]
     steps = sorted(set.intersection(*(set(x) for x in per_seed)))
     return steps, np.array([[x[t] for t in steps] for x in per_seed])
 

@@ -124,7 +124,8 @@ def test_tiny_runs_append_a_row_each(tmp_path):
 FAKE = """import json, sys, time
 if "--sleep" in sys.argv:
     time.sleep(60)
-json.dump({"meta": {}, "figures": {"x": 1.5, "preset": "smoke"}}, open(sys.argv[sys.argv.index("--json") + 1], "w"))
+with open(sys.argv[sys.argv.index("--json") + 1], "w") as f:
+    json.dump({"meta": {}, "figures": {"x": 1.5, "preset": "smoke"}}, f)
 """
 
 
@@ -141,7 +142,8 @@ def test_a_run_copies_its_scripts_figures_and_stops_at_its_budget(tmp_path, monk
     assert suite.main(["fake", "--size", "paper", "--max-wall", "2", "--out", str(tmp_path / "b"),
                        "--results", results]) == 3
     first, second = suite.read(os.path.join(results, "fake.csv"))
-    assert tuple(first)[:len(PROVENANCE)] == PROVENANCE and (first["x"], first["preset"]) == ("1.5", "smoke"), first
+    assert tuple(first)[:len(PROVENANCE)] == PROVENANCE, first
+    assert (first["status"], first["x"], first["preset"]) == ("ok", "1.5", "smoke"), first
     assert (second["status"], second["options"], second["x"]) == ("timeout", "--max-wall 2", ""), second
     assert float(second["wall_s"]) < 30, second
 
