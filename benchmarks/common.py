@@ -9,7 +9,6 @@ parity (parity.py, eval_share.py) and a preset's first cohort against as many An
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import importlib.metadata
 import itertools
@@ -30,10 +29,10 @@ from evojax_morph.sim.cpu import CpuEnv, init_qpos
 # -- the device, a --json, timing ---------------------------------------------------------
 
 
+
 def versions() -> str:
-    v = {p: importlib.metadata.version(p) for p in ("jaxlib", "mujoco-mjx")}  # installed with jax and mujoco
-    return (f"jax {jax.__version__}  jaxlib {v['jaxlib']}  mujoco {mujoco.__version__}  "
-            f"mujoco-mjx {v['mujoco-mjx']}  numpy {np.__version__}")
+    """``jax 0.11.2  jaxlib 0.11.2  mujoco ...``: the installed distributions' versions."""
+    return "  ".join(f"{p} {importlib.metadata.version(p)}" for p in ("jax", "jaxlib", "mujoco", "mujoco-mjx", "numpy"))
 
 
 def device_line() -> str:
@@ -53,7 +52,6 @@ def write_json(path: str, argv: list[str] | None, data: dict, **meta) -> None:
     print(f"wrote {path}")
 
 
-
 def timed(run, carry, repeats: int):
     """``run(carry) -> carry`` once untimed (compiles, warms), then ``repeats`` times, each to the
     end of its device work: (median wall s, walls, last carry, first call s)."""
@@ -67,14 +65,6 @@ def timed(run, carry, repeats: int):
     return statistics.median(walls), walls, carry, first
 
 
-def json_or_text(text: str):
-    """A command line's VALUE: JSON where it parses (numbers, booleans, lists), else the string."""
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
-
-
 # -- physics presets ------------------------------------------------------------------------
 
 # Each preset is a set of evojax_morph.Physics overrides on top of EnvConfig's default physics.
@@ -86,39 +76,26 @@ PRESETS: dict[str, dict] = {
     "cg4": {"solver": "CG", "iterations": 4, "ls_iterations": 8},
 }
 
-def parse_preset(spec: str) -> tuple[str, dict]:
-    """``NAME`` (a known preset) or ``NAME=k=v,k=v`` (a custom one: evojax_morph.Physics fields, each
-    value JSON or else a string; ``make_physics`` checks them as the config does)."""
-    if "=" not in spec:
-        if spec not in PRESETS:
-            raise argparse.ArgumentTypeError(f"no preset {spec!r} (known: {', '.join(PRESETS)}, or NAME=k=v)")
-        return spec, dict(PRESETS[spec])
-    name, body = spec.split("=", 1)
-    knobs = {}
-    for item in filter(None, body.split(",")):
-        if "=" not in item:
-            raise argparse.ArgumentTypeError(f"preset {name!r}: expected k=v, got {item!r}")
-        k, v = item.split("=", 1)
-        knobs[k.strip()] = json_or_text(v.strip())
-    return name, knobs
-
-
-def make_physics(knobs: dict, self_collision: bool = False, cone: str | None = None,
-                 impl: str | None = None) -> em.Physics:
-    """EnvConfig's default physics with a preset's knobs (and the command-line overrides), read by
-    the config's own reader: ConfigError (a ValueError, one line) for an unknown knob or a bad value."""
-    extra = {**knobs, **({"self_collision": True} if self_collision else {})}
-    extra |= {k: v for k, v in (("cone", cone), ("impl", impl)) if v is not None}
-    return fields.from_dict(em.Physics, extra, EnvConfig().physics, "physics")
-
 
 def unique_physics(specs: list[str], impl: str | None = None) -> list[tuple[str, em.Physics]]:
-    """[(name, Physics)] of the presets ``specs`` (``parse_preset``'s), each physics once: a preset
-    identical to an earlier one is said and left out. ArgumentTypeError or ValueError: a bad one."""
+    """[(name, Physics)] of ``specs``, each physics once (a preset identical to an earlier one is said
+    and left out): a PRESETS name, or ``NAME=k=v,k=v`` of evojax_morph.Physics fields over EnvConfig's
+    physics, each value read as the train command reads ``--env.physics.k v``; ``impl`` over each.
+    ValueError, one line (the config's ConfigError among them): an unknown preset or a bad knob."""
+    default = EnvConfig().physics
+    hints = {path: hint for path, _, hint in fields.leaf_fields(default)}
     out, seen = [], {}
     for spec in specs:
-        name, knobs = parse_preset(spec)
-        physics = make_physics(knobs, impl=impl)
+        name, custom, body = spec.partition("=")
+        if not custom and name not in PRESETS:
+            raise ValueError(f"no preset {name!r} (known: {', '.join(PRESETS)}, or NAME=k=v)")
+        knobs = {} if custom else dict(PRESETS[name])
+        for k, eq, v in (item.partition("=") for item in body.split(",") if item.strip()):
+            if not eq:
+                raise ValueError(f"preset {name!r}: expected k=v, got {k!r}")
+            k, v = k.strip(), v.strip()
+            knobs[k] = fields.parse_cli_value(v, hints.get(k), f"physics.{k}")
+        physics = fields.from_dict(em.Physics, knobs | ({"impl": impl} if impl else {}), default, "physics")
         if physics in seen:
             print(f"note: {name} is the same physics as {seen[physics]}; not run twice")
             continue
@@ -131,8 +108,7 @@ def physics_label(p: em.Physics) -> str:
     s = f"{p.integrator} {p.solver} {p.iterations}/{p.ls_iterations}"
     if p.integrator == "Euler" and not p.eulerdamp:
         s += " nodamp"
-    cone = getattr(p, "cone", "pyramidal")
-    return s + (" ell" if cone == "elliptic" else " pyr")
+    return s + (" ell" if p.cone == "elliptic" else " pyr")
 
 
 # -- XLA's cost -----------------------------------------------------------------------------
@@ -179,92 +155,52 @@ def without_limits(g: G.Genome) -> G.Genome:
     return G.Genome(g.body, tuple(G.Leg(leg.attach, segs) for leg, segs in zip(g.legs, free)))
 
 
-# tests/test_env.py's mixed population (genome.examples()), the five- and six-legged examples
-GENOMES = {
-    "ant": lambda: G.examples()[0],
-    "capsule-ball": lambda: G.examples()[1],
-    "sphere-hinge": lambda: G.examples()[2],
-    "ball-only": lambda: G.examples()[3],
-    "five-legs": lambda: G.examples_many_legs()[0],
-    "six-legs": lambda: G.examples_many_legs()[1],
-    "ant-nolimits": lambda: without_limits(G.ant()),  # diagnostic: are the Ant's joint limits the cause?
-}
+# tests/test_env.py's mixed population (genome.examples()), the five- and six-legged examples, and
+# the Ant without its joint limits (a diagnostic: are they the cause?)
+GENOMES = dict(zip(("ant", "capsule-ball", "sphere-hinge", "ball-only", "five-legs", "six-legs"),
+                   G.examples() + G.examples_many_legs())) | {"ant-nolimits": without_limits(G.ant())}
 
 
-def at_limits(legs: int, segments: int, ball: bool = False, seed: int = 0) -> G.Genome:
-    """A random initial body (``operators.random_genome``, ``default_rng(seed)``) with exactly
-    ``legs`` legs of ``segments`` segments, each segment at the initial draw's longest length
-    (``segment_length_max``); ``ball``: every joint a ball joint (its drawn cone kept, none for a
-    hinge's unrestricted range)."""
-    cfg = em.EvolveConfig(init_legs=(legs, legs), init_segments=(segments, segments))
-    g = em.init_population(np.random.default_rng(seed), cfg)[0]  # its first draw: random_genome's
-
-    def seg(s: G.Segment) -> G.Segment:
-        s = dataclasses.replace(s, length=cfg.segment_length_max)
-        if ball and s.joint == "hinge":
-            cone = None if s.range is None else (0.0, max(cfg.ball_cone_min, min(abs(s.range[0]), 180.0)))
-            s = dataclasses.replace(s, joint="ball", axis=None, range=cone)
-        return s
-
-    return G.Genome(g.body, tuple(G.Leg(l.attach, tuple(seg(s) for s in l.segments)) for l in g.legs))
-
-
-# Bodies at the initial draw's limits (issue 41's fidelity list): not in fidelity.py's default set
-LIMIT_GENOMES = {
-    "limit-5x4": lambda: at_limits(5, 4),
-    "limit-5x4-ball": lambda: at_limits(5, 4, ball=True),
-    "limit-1x4": lambda: at_limits(1, 4),  # a single long leg (2 m)
-}
-
-
-def limit_active(m, d) -> bool:
-    return bool(np.any(d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT))
-
-
-def went_bad(m, d) -> bool:
-    """Non-finite, or MuJoCo C reset a bad acceleration."""
-    return (not np.all(np.isfinite(d.qpos))) or d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
-
-
-def run_cpu(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, qpos_eps: dict | None = None):
-    """The per-genome model via CpuEnv, qpos[i] moved by eps for each {i: eps} at t = 0.
-    actions (T, slots) -> (T+1, 3), ok, first limit time."""
-    w = CpuEnv(g, cfg)
-    w.reset()
-    if qpos_eps:
-        for i, eps in qpos_eps.items():
-            w.data.qpos[i] += eps
-        mujoco.mj_forward(w.model, w.data)
-    pos, ok, t_lim = [w.data.qpos[:3].copy()], True, None
-    for t, a in enumerate(actions):
-        w.step(a)
-        pos.append(w.data.qpos[:3].copy())
-        ok &= not went_bad(w.model, w.data)
-        if t_lim is None and limit_active(w.model, w.data):
-            t_lim = (t + 1) * cfg.dt
-    return np.array(pos), ok, t_lim
-
-
-def run_cpu_padded(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, lift: float = 0.0):
-    """The padded template model of the genome in CPU MuJoCo. actions (T, slots) -> (T+1, 3), ok."""
+def padded_cpu(g: G.Genome, cfg: EnvConfig):
+    """(model, data, step(action)) of the genome in its padded template's MJCF in CPU MuJoCo, from
+    the initial pose; ``step``: the slots' actions (clipped to [-1, 1]) on the motors of the same
+    names, frame_skip mj_step calls."""
     m = em.compile_model(g, cfg.physics, cfg.capacity)
     d = mujoco.MjData(m)
     d.qpos[:] = init_qpos(m)
-    d.qpos[2] += lift
     mujoco.mj_forward(m, d)
     names = {i * cfg.capacity.max_segments + j: f"leg{i}_seg{j}_{'hinge' if seg.joint == 'hinge' else 'ball'}"
              for i, leg in enumerate(g.legs) for j, seg in enumerate(leg.segments)}  # slot: its actuator
     slot = np.array(list(names), dtype=int)
     actuator = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, x) for x in names.values()], int)
-    pos, ok = [d.qpos[:3].copy()], True
-    for a in actions:
+
+    def step(a):
         d.ctrl[:] = 0.0
         d.ctrl[actuator] = np.clip(a[slot], -1, 1)
         for _ in range(cfg.frame_skip):
             mujoco.mj_step(m, d)
+
+    return m, d, step
+
+
+def run_cpu(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, padded: bool = False):
+    """The genome from its initial pose in CPU MuJoCo: its own model via CpuEnv, or (``padded``)
+    ``padded_cpu``'s. actions (T, slots) -> torso positions (T+1, 3), ok (never non-finite nor reset
+    by MuJoCo C for a bad acceleration), the first time a joint limit is active (None: never)."""
+    if padded:
+        m, d, step = padded_cpu(g, cfg)
+    else:
+        w = CpuEnv(g, cfg)
+        w.reset()
+        m, d, step = w.model, w.data, w.step
+    pos, ok, t_lim = [d.qpos[:3].copy()], True, None
+    for t, a in enumerate(actions):
+        step(a)
         pos.append(d.qpos[:3].copy())
-        ok &= not went_bad(m, d)
-    return np.array(pos), ok
+        ok = ok and bool(np.all(np.isfinite(d.qpos))) and d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number == 0
+        if t_lim is None and np.any(d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT):
+            t_lim = (t + 1) * cfg.dt
+    return np.array(pos), ok, t_lim
 
 
 # -- our side of the learning parity --------------------------------------------------------
@@ -332,19 +268,15 @@ def build_cohort(preset: str, side: str, recipe: str, knobs: dict):
     bodies in the template the preset fits to them) or as many Ants in the Ant's own fitted
     template (``side`` "ants"), both under the preset's env and ``recipe``'s TD3 at the preset's
     envs a body (``knobs`` over both, as :func:`configs`); one key per body, seeds 0, 1, ..."""
-    from evojax_morph.body import template as T
-
     run_cfg, genomes = first_cohort(preset)
     if not {"num_envs", "td3.num_envs"} & set(knobs):  # the preset's envs a body (paper: 256), not recipe's
         knobs = {**knobs, "td3.num_envs": run_cfg.td3.num_envs}
     env_cfg, cfg = configs(run_cfg.env.task, recipe, knobs, base_env=run_cfg.env)
-    if side == "mixed":
-        spec = T.grow(None, genomes, env_cfg.capacity, run_cfg.run.template)
-    else:
-        spec, genomes = ant_template(env_cfg, "fit"), [G.ant()] * len(genomes)
-    env = em.MorphEnv(env_cfg, spec)
+    mixed = side == "mixed"
+    env = em.MorphEnv(env_cfg, ant_template(env_cfg, preset if mixed else "fit"))
     keys = jax.numpy.stack([jax.random.key(s) for s in range(len(genomes))])
-    return env, em.make_population_train(env, cfg), env.bodies(genomes), keys, cfg
+    bodies = env.bodies(genomes if mixed else [G.ant()] * len(genomes))
+    return env, em.make_population_train(env, cfg), bodies, keys, cfg
 
 
 def configs(task: str, recipe: str, knobs: dict, base_env: EnvConfig | None = None):
@@ -353,14 +285,11 @@ def configs(task: str, recipe: str, knobs: dict, base_env: EnvConfig | None = No
     field: value}) over them."""
     from evojax_morph import tasks
 
-    knobs = dict(knobs)
-    env_fields = {k[4:]: knobs.pop(k) for k in list(knobs) if k.startswith("env.")}
-    if "episode_length" in knobs:
-        env_fields["episode_length"] = knobs.pop("episode_length")
+    env_keys = [k for k in knobs if k.startswith("env.") or k == "episode_length"]
     # nested fields (env.physics.integrator) through the config's own reader, its errors included
-    base_env = base_env or tasks.get(task).default_config()
-    env_cfg = fields.from_dict(EnvConfig, fields.nest(env_fields), base_env, "env")
-    knobs = {k.removeprefix("td3."): v for k, v in knobs.items()}
+    env_fields = fields.nest({k.removeprefix("env."): knobs[k] for k in env_keys})
+    env_cfg = fields.from_dict(EnvConfig, env_fields, base_env or tasks.get(task).default_config(), "env")
+    knobs = {k.removeprefix("td3."): v for k, v in knobs.items() if k not in env_keys}
     if isinstance(knobs.get("hidden"), list):
         knobs["hidden"] = tuple(knobs["hidden"])
     allowed = [f.name for f in dataclasses.fields(TD3Config)]
@@ -372,14 +301,15 @@ def configs(task: str, recipe: str, knobs: dict, base_env: EnvConfig | None = No
 
 
 def parse_sets(parser, items: list[str]) -> dict:
-    """``["td3.tau=0.005", "env.physics.integrator=RK4"]`` -> {"td3.tau": 0.005, ...}; a VALUE
-    that is not JSON is taken as a string. env fields may nest (env.physics.X); td3's do not."""
+    """``["td3.tau=0.005", "env.physics.integrator=RK4"]`` -> {"td3.tau": 0.005, ...}, each VALUE read
+    as the train command reads ``--td3.tau 0.005`` (JSON where it parses, by the field's type; a name
+    that is no field as JSON or text, for :func:`configs` to refuse). env fields may nest; td3's do not."""
+    hints = {path: hint for path, _, hint in fields.leaf_fields(em.RunConfig())}
     out = {}
     for item in items:
         name, eq, text = item.partition("=")
         section, depth = name.split(".")[0], name.count(".")
         if not eq or not ((section == "td3" and depth == 1) or (section == "env" and depth >= 1)):
             parser.error(f"--set {item!r}: expected td3.FIELD=VALUE or env.FIELD=VALUE (env.physics.X=VALUE)")
-        out[name] = json_or_text(text)
+        out[name] = fields.parse_cli_value(text, hints.get(name), name)
     return out
-

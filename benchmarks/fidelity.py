@@ -1,7 +1,7 @@
 """Fidelity of the padded MJX batch against each genome alone in CPU MuJoCo.
 
-Per physics preset (``common.PRESETS`` or NAME=k=v,...) and genome (``common.GENOMES``, ``LIMIT_GENOMES``;
---random N: N random ones of 5-6 legs; --population PRESET: ``train --preset PRESET``'s generation 0),
+Per physics preset (``common.PRESETS`` or NAME=k=v,...) and genome (``common.GENOMES``; --random N: N
+random ones of 5-6 legs; --population PRESET: ``train --preset PRESET``'s generation 0),
 every genome runs from the noise-free initial pose under the same random slot actions (``default_rng(seed)``,
 uniform [-1, 1] a control step, masked by its slots; --sequences K: seeds --seed .. --seed+K-1) in:
 
@@ -29,8 +29,7 @@ import numpy as np
 from evojax_morph.body import template as T
 import evojax_morph as em
 
-from common import (GENOMES, LIMIT_GENOMES, PRESETS, device_line, first_cohort, physics_label, run_cpu,
-                    run_cpu_padded, unique_physics, write_json)
+from common import GENOMES, PRESETS, device_line, first_cohort, physics_label, run_cpu, unique_physics, write_json
 
 CHECK_TIMES = (0.5, 1.0, 2.0)
 PAIRS = (("mjx-pad", "C"), ("C-pad", "C"), ("mjx-pad", "C-pad"), ("mjx-own", "C"), ("mjx-pad", "mjx-own"))
@@ -112,7 +111,7 @@ def preset_rows(pname, physics, names, genomes, seeds, args) -> list[dict]:
     for i, (gname, g) in enumerate(zip(names, genomes)):
         for k, b in enumerate(range(i, n * K, n)):
             c_pos, c_ok, t_lim = run_cpu(g, cfg, actions[:, b])
-            at = {"C": (c_pos, c_ok), "C-pad": run_cpu_padded(g, cfg, actions[:, b])}
+            at = {"C": (c_pos, c_ok), "C-pad": run_cpu(g, cfg, actions[:, b], padded=True)[:2]}
             at["mjx-pad"] = pad[0][:, b], bool(np.all(pad[1][:, b]))
             if own:
                 at["mjx-own"] = own[i][0][:, k], bool(np.all(own[i][1][:, k]))
@@ -129,8 +128,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--physics", nargs="+", default=list(PRESETS), metavar="PRESET",
                     help=f"presets ({', '.join(PRESETS)}) or NAME=k=v,k=v (default: all)")
-    ap.add_argument("--genomes", nargs="*", default=list(GENOMES), choices=[*GENOMES, *LIMIT_GENOMES],
-                    help=f"default: {' '.join(GENOMES)}")
+    ap.add_argument("--genomes", nargs="*", default=list(GENOMES), choices=GENOMES, help="default: all")
     ap.add_argument("--population", metavar="PRESET", help="add train --preset PRESET's generation 0")
     ap.add_argument("--impl", choices=["jax", "warp"], help="every preset's MJX impl (default: EnvConfig's)")
     ap.add_argument("--seconds", type=float, default=max(CHECK_TIMES), help="simulated time (default 2)")
@@ -146,7 +144,7 @@ def main(argv=None) -> int:
     try:
         presets = unique_physics(args.physics, args.impl)
         population = first_cohort(args.population)[1] if args.population else []
-    except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
+    except ValueError as e:  # the package's ConfigError too
         ap.error(str(e))
     print(device_line())
     seeds = list(range(args.seed, args.seed + args.sequences))
@@ -154,7 +152,7 @@ def main(argv=None) -> int:
     # the random genomes drawn as an initial population of 5-6 legs is (a config's population is >= 8)
     evolve = em.EvolveConfig(init_legs=(5, 6), population=max(args.random, 8))
     randoms = em.init_population(np.random.default_rng(args.random_seed), evolve)[:args.random]
-    genomes = [{**GENOMES, **LIMIT_GENOMES}[n]() for n in args.genomes] + population + randoms
+    genomes = [GENOMES[n] for n in args.genomes] + population + randoms
     names = [*args.genomes, *("gen0-ant" if g == em.ant() else f"gen0-{j}" for j, g in enumerate(population)),
              *(f"rand{args.random_seed}-{j}" for j in range(len(randoms)))]
     results = [r for preset in presets for r in preset_rows(*preset, names, genomes, seeds, args)]
