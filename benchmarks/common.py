@@ -32,7 +32,8 @@ from evojax_morph.sim.cpu import CpuEnv, init_qpos
 
 def versions() -> str:
     """``jax 0.11.2  jaxlib 0.11.2  mujoco ...``: the installed distributions' versions."""
-    return "  ".join(f"{p} {importlib.metadata.version(p)}" for p in ("jax", "jaxlib", "mujoco", "mujoco-mjx", "numpy"))
+    names = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "numpy")
+    return "  ".join(f"{p} {importlib.metadata.version(p)}" for p in names)
 
 
 def device_line() -> str:
@@ -193,11 +194,11 @@ def run_cpu(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, padded: bool = Fal
         w = CpuEnv(g, cfg)
         w.reset()
         m, d, step = w.model, w.data, w.step
-    pos, ok, t_lim = [d.qpos[:3].copy()], True, None
+    pos, ok, t_lim, reset = [d.qpos[:3].copy()], True, None, d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
     for t, a in enumerate(actions):
         step(a)
         pos.append(d.qpos[:3].copy())
-        ok = ok and bool(np.all(np.isfinite(d.qpos))) and d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number == 0
+        ok = ok and bool(np.all(np.isfinite(d.qpos))) and not reset.number
         if t_lim is None and np.any(d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT):
             t_lim = (t + 1) * cfg.dt
     return np.array(pos), ok, t_lim

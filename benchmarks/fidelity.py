@@ -29,7 +29,8 @@ import numpy as np
 from evojax_morph.body import template as T
 import evojax_morph as em
 
-from common import GENOMES, PRESETS, device_line, first_cohort, physics_label, run_cpu, unique_physics, write_json
+from common import (GENOMES, PRESETS, device_line, first_cohort, physics_label, run_cpu, unique_physics,
+                    write_json)
 
 CHECK_TIMES = (0.5, 1.0, 2.0)
 PAIRS = (("mjx-pad", "C"), ("C-pad", "C"), ("mjx-pad", "C-pad"), ("mjx-own", "C"), ("mjx-pad", "mjx-own"))

@@ -6,18 +6,14 @@ P*E*frame_skip*K / wall. Env rows (the default): the env's vmap_step of ``common
 --seed)`` and of the Ant tiled P times. --plain-ant (--plain-only: these alone): bare physics (mjx.step
 alone) of the mixed bodies against the Ant's own MJCF, one model for the batch, under MJX's --impl;
 --programs K ..: the mixed bodies in K programs, one after another, as ``run.programs`` splits them.
---cost (no timing, any backend): sizes and XLA's cost of one mjx.step of one env, of the Ant and of the
-bodies with the Ant in each template and in --programs K (--lowered: before XLA's passes, in seconds);
-XLA counts a loop body once, so the solver's FLOPs are floors. benchmarks/README.md tells each.
-
-    python3 benchmarks/physics.py --plain-only --only ant --pop 256 --envs 32 --programs 1 2 4 8 --impl warp
-    python benchmarks/physics.py --cost --pop 10 --programs 1 2 4 11 --lowered   # paper's first cohort
+--cost (no timing, any backend): those bare sides' sizes and XLA's cost of one mjx.step of one env,
+the Ant among the bodies (--lowered: before XLA's passes, in seconds); XLA counts a loop body once,
+so the solver's FLOPs are floors. benchmarks/README.md tells each, with examples.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import operator
 import sys
 import time
@@ -34,27 +30,7 @@ from common import (PRESETS, compiled_cost, device_line, mixed_genomes, physics_
                     write_json)
 
 SIDES = {"mixed": "mixed-padded", "ant": "plain-ant"}  # --only's names of the bare-physics sides
-
-
-def fitted(genomes, capacity, template: str) -> T.TemplateSpec:
-    """The template ``template`` (full, fit, kinds) of ``genomes`` and the Ant."""
-    if template == "full":
-        return T.TemplateSpec.full(capacity)
-    spec = T.fit(genomes + [em.ant()], capacity)
-    return spec if template == "fit" else dataclasses.replace(spec, pattern=None)
-
-
-def programs(genomes, ks, capacity):
-    """Per K of ``ks``: (``genomes``' indices in groups as ``run.programs`` splits them, their templates)."""
-    for k in ks:
-        groups = T.partition(genomes, k, capacity)
-        yield groups, [T.fit([genomes[i] for i in g], capacity) for g in groups]
-
-
-def _compile(fn, *args):
-    t0 = time.perf_counter()
-    compiled = jax.jit(fn).lower(*args).compile()
-    return compiled, time.perf_counter() - t0
+COSTS = ("flops", "bytes", "hlo_instructions")
 
 
 def scans(step, count, shape, starts: dict, args, total: bool, physics_steps: int) -> dict:
@@ -72,8 +48,9 @@ def scans(step, count, shape, starts: dict, args, total: bool, physics_steps: in
 
         return jax.lax.scan(body, (state, key, bad), None, length=args.steps)[0]
 
-    rest = (jax.random.key(1), jnp.zeros(()))
-    compiled, compile_s = _compile(run, *next(iter(starts.values())), *rest)
+    rest, t0 = (jax.random.key(1), jnp.zeros(())), time.perf_counter()
+    compiled = jax.jit(run).lower(*next(iter(starts.values())), *rest).compile()
+    compile_s = time.perf_counter() - t0
     out = {}
     for name, (p, state) in starts.items():
         wall, walls, carry, first = timed(lambda c, p=p: compiled(p, *c), (state, *rest), args.repeats)
@@ -87,19 +64,15 @@ def scans(step, count, shape, starts: dict, args, total: bool, physics_steps: in
 
 def env_rows(env: em.MorphEnv, populations: dict, pop: int, envs: int, args) -> list[dict]:
     """One row per population {name: bodies}: every genome of a template gives the same model
-    structure, so the reset / step / scan are compiled once, on the first population."""
-    first, fs, shape = next(iter(populations.values())), env.cfg.frame_skip, (pop, envs, env.action_size)
+    structure, so the reset and the scan are compiled once, on the first population."""
+    fs, shape, reset = env.cfg.frame_skip, (pop, envs, env.action_size), jax.jit(env.vmap_reset)
     keys = jax.random.split(jax.random.key(0), pop * envs).reshape(pop, envs)
-    reset, reset_s = _compile(env.vmap_reset, first, keys)
-    step_s = None if args.no_step_compile else _compile(env.vmap_step, first, jax.eval_shape(
-        env.vmap_reset, first, keys), jax.ShapeDtypeStruct(shape, jnp.float32))[1]
     starts = {kind: (bodies, reset(bodies, keys)) for kind, bodies in populations.items()}
     timings = scans(env.vmap_step, lambda s: jnp.sum(s.metrics["nonfinite"]), shape, starts, args, True,
                     pop * envs * fs * args.steps)
     return [{"population": kind, "P": pop, "E": envs, "frame_skip": fs, "steps": args.steps,
-             "template": str(env.spec), "compile_reset_s": reset_s, "compile_step_s": step_s,
-             "compile_scan_s": t.pop("compile_s"), "nonfinite_env_steps": t.pop("bad"), **t,
-             "ctrl_steps_per_s": t["physics_steps_per_s"] / fs} for kind, t in timings.items()]
+             "template": str(env.spec), "compile_scan_s": t.pop("compile_s"),
+             "nonfinite_env_steps": t.pop("bad"), **t} for kind, t in timings.items()]
 
 
 def over_batch(fn, model_axis, envs: int, warp: bool = False):
@@ -116,7 +89,10 @@ def over_batch(fn, model_axis, envs: int, warp: bool = False):
 
 def bare(mjs: list, pop: int, envs: int, frame_skip: int, args, impl: str, name: str) -> dict:
     """Bare physics, ``frame_skip`` mjx.step calls a control step, over a (pop, envs) batch of the
-    MuJoCo models ``mjs``: one a body, or one for the whole batch (``len(mjs) < pop``)."""
+    MuJoCo models ``mjs``: one a body, or one for the whole batch (``len(mjs) < pop``); --cost: their
+    ``step_cost`` instead (the models of one template share it)."""
+    if args.cost:
+        return step_cost(mjs[0], args.lowered, name)
     warp, axis = impl == "warp", 0 if len(mjs) == pop else None
     model = padded.put(mjs, impl) if axis == 0 else (mjx_warp.put_model if warp else mjx.put_model)(mjs[0])
     world = mjx_warp.make_data(mjs[0], pop * envs) if warp else None  # one world's Warp Data
@@ -131,80 +107,63 @@ def bare(mjs: list, pop: int, envs: int, frame_skip: int, args, impl: str, name:
         return d
 
     d0 = jax.jit(over_batch(one_env, axis, envs, warp))(model, jnp.zeros((pop, envs)))
-    bad = lambda d: jnp.sum(~jnp.all(jnp.isfinite(d.qvel), axis=-1))  # noqa: E731
     step, shape = over_batch(step_env, axis, envs, warp), (pop, envs, d0.ctrl.shape[-1])
+    bad = lambda d: jnp.sum(~jnp.all(jnp.isfinite(d.qvel), axis=-1))  # noqa: E731
     t = scans(step, bad, shape, {name: (model, d0)}, args, False, pop * envs * frame_skip * args.steps)[name]
     return {"nv": int(mjs[0].nv), "nonfinite_envs_at_end": t.pop("bad"), **t}
+
+
+def step_cost(mj, lowered: bool, name: str) -> dict:
+    """Sizes of ``mj`` in MJX and XLA's cost of one mjx.step of one env (depends on shapes only)."""
+    m = mjx.put_model(mj)
+    d = mjx.make_data(m)
+    low = jax.jit(mjx.step).lower(m, d)  # --lowered: hlo_instructions counts the lowered module's ops
+    c = {"nv": int(mj.nv), "nu": int(mj.nu), "ncon": int(d._impl.contact.dist.shape[0]),
+         "nefc": int(d._impl.efc_J.shape[0]), **compiled_cost(low if lowered else low.compile())}
+    print(f"  {name}: nv {c['nv']:>3} nu {c['nu']:>2} ncon {c['ncon']:>3} nefc {c['nefc']:>3}: "
+          f"{c['flops'] / 1e6:8.3f} MFLOP {c['bytes'] / 1e6:7.3f} MB", flush=True)
+    return c
 
 
 def plain_rows(env, label, genomes, envs, args, impl) -> list[dict]:
     """The P ``genomes`` padded in ``env``'s template (one model each), then the plain Ant (one model
     for all), or --only one of them; per K of --programs, the genomes in K programs, one after another
-    (compile and walls summed over them)."""
+    (compile and walls summed over them; --cost: the mean cost over the bodies, the largest sizes)."""
     pop, physics, fs = len(genomes), env.cfg.physics, env.cfg.frame_skip
-    row = {"config": label + "/warp" * (impl == "warp"), "impl": impl, "P": pop, "E": envs, "frame_skip": fs}
+    row = {"config": label + "/warp" * (impl == "warp"), "impl": impl, "P": pop, "E": envs, "frame_skip": fs,
+           "template": str(env.spec)}  # a program's row: its templates
     sides = {"mixed-padded": [em.compile_model(g, physics, env.spec) for g in genomes],
              "plain-ant": [em.compile_model(em.ant(), physics)]}
-    rows = []
-    for kind in [SIDES[args.only]] if args.only else sides:
-        rows.append({**row, "population": kind, "template": str(env.spec),
-                     **bare(sides[kind], pop, envs, fs, args, impl, kind)})
-    for groups, specs in programs(genomes, args.programs, env.cfg.capacity):
+    rows = [{**row, "population": k, **bare(sides[k], pop, envs, fs, args, impl, k)}
+            for k in ([SIDES[args.only]] if args.only else sides)]
+    for n in args.programs:  # the genomes' indices in groups as run.programs splits them, their templates
+        groups = T.partition(genomes, n, env.cfg.capacity)
+        specs = [T.fit([genomes[i] for i in g], env.cfg.capacity) for g in groups]
         parts = [bare([em.compile_model(genomes[i], physics, spec) for i in g], len(g), envs, fs, args, impl,
                       f"{len(groups)} programs: {spec}") for g, spec in zip(groups, specs)]
-        summed = ("compile_s", "first_run_s", "wall_s", "nonfinite_envs_at_end")
-        total = {k: sum(r[k] for r in parts) for k in summed}
-        rows.append({**row, "population": "mixed-programs", "programs": len(groups), "groups": groups,
-                     "nv": max(r["nv"] for r in parts), "group_nv": [r["nv"] for r in parts],
-                     "template": "; ".join(map(str, specs)), **total, "walls_s": [r["wall_s"] for r in parts],
-                     "physics_steps_per_s": pop * envs * fs * args.steps / total["wall_s"]})
-    return rows
-
-
-def step_cost(mj, lowered: bool) -> dict:
-    """Sizes of ``mj`` in MJX and XLA's cost of one mjx.step of one env (depends on shapes only)."""
-    m = mjx.put_model(mj)
-    d = mjx.make_data(m)
-    low = jax.jit(mjx.step).lower(m, d)  # --lowered: hlo_instructions counts the lowered module's ops
-    return {"nv": int(mj.nv), "nu": int(mj.nu), "ncon": int(d._impl.contact.dist.shape[0]),
-            "nefc": int(d._impl.efc_J.shape[0]), **compiled_cost(low if lowered else low.compile())}
-
-
-def cost_rows(physics, genomes, args) -> list[dict]:
-    """The plain Ant, the bodies in each template, then in K programs (per program its template's
-    cost, weighted by its bodies; sizes: the largest). ``train --preset paper``'s generation 0 is
-    ``--pop 10``'s bodies and the Ant, ``large``'s ``--pop 256``'s."""
-    capacity, n = em.EnvConfig().capacity, len(genomes)
-    models = {"plain Ant (own MJCF)": [(n, em.ant(), None)]}  # {row: [(bodies, genome, template)]}
-    for template in ("full", "kinds", "fit"):
-        spec = fitted(genomes, capacity, template)
-        models[f"{template} {spec.legs}x{spec.segments}"] = [(n, genomes[0], spec)]
-    for groups, specs in programs(genomes, args.programs, capacity):
-        models[f"{len(groups)} programs"] = [(len(g), genomes[g[0]], s) for g, s in zip(groups, specs)]
-    rows = []
-    for name, parts in models.items():
-        costs = [(w, step_cost(em.compile_model(g, physics, s), args.lowered)) for w, g, s in parts]
-        r = {"model": name, "template": "; ".join(str(s) for *_, s in parts if s),
-             **{k: max(c[k] for _, c in costs) for k in ("nv", "nu", "ncon", "nefc")},
-             **{k: sum(w * c[k] for w, c in costs) / n for k in ("flops", "bytes", "hlo_instructions")}}
-        ant = rows[0] if rows else r
-        r.update(flops_over_ant=r["flops"] / ant["flops"], bytes_over_ant=r["bytes"] / ant["bytes"])
+        r = {**row, "population": "mixed-programs", "programs": len(groups), "groups": groups,
+             "template": "; ".join(map(str, specs)), "group_nv": [p["nv"] for p in parts],
+             **{k: max(p[k] for p in parts) for k in ("nv", "nu", "ncon", "nefc") if k in parts[0]}}
+        if args.cost:
+            r |= {k: sum(len(g) * p[k] for g, p in zip(groups, parts)) / pop for k in COSTS}
+        else:
+            summed = ("compile_s", "first_run_s", "wall_s", "nonfinite_envs_at_end")
+            r |= {k: sum(p[k] for p in parts) for k in summed}
+            r |= {"walls_s": [p["wall_s"] for p in parts],
+                  "physics_steps_per_s": pop * envs * fs * args.steps / r["wall_s"]}
         rows.append(r)
-        print(f"  {name:<20} nv {r['nv']:>3} nu {r['nu']:>2} ncon {r['ncon']:>3} nefc {r['nefc']:>3}: "
-              f"{r['flops'] / 1e6:8.3f} MFLOP {r['bytes'] / 1e6:7.3f} MB, {r['flops_over_ant']:6.2f}x and "
-              f"{r['bytes_over_ant']:5.2f}x the Ant's", flush=True)
     return rows
 
 
-def ratios(rows, num: str, den: str, name: str) -> list[dict]:
-    """Per row of population ``num``, its steps/s over the matching ``den`` row's."""
+def ratios(rows, num: str, den: str, name: str, key: str = "physics_steps_per_s") -> list[dict]:
+    """Per row of population ``num``, its ``key`` over the matching ``den`` row's."""
     out, size = [], operator.itemgetter("config", "P", "E")
     for a in (r for r in rows if r["population"] == num):
         same = [r for r in rows if r["population"] == den and size(r) == size(a)]
         if same:
-            out.append({k: a[k] for k in ("config", "P", "E", "programs") if k in a} |
-                       {name: a["physics_steps_per_s"] / same[0]["physics_steps_per_s"]})
-            print(f"{a['population']} / {den} steps/s  {a['config']:<22} P={a['P']:<5} E={a['E']:<4} "
+            out.append({k: a[k] for k in ("config", "P", "E", "programs") if k in a}
+                       | {name: a[key] / same[0][key]})
+            print(f"{a['population']} / {den} {key}  {a['config']:<22} P={a['P']:<5} E={a['E']:<4} "
                   + (f"K={a['programs']:<3} " if "programs" in a else "") + f"{out[-1][name]:.3f}")
     return out
 
@@ -218,10 +177,10 @@ def parse(argv):
     ap.add_argument("--seed", type=int, default=0, help="numpy seed of the mixed population (default 0)")
     ap.add_argument("--physics", nargs="+", default=["default"], metavar="PRESET",
                     help=f"{', '.join(PRESETS)} or NAME=k=v,k=v of Physics fields (default: default)")
-    ap.add_argument("--template", choices=["full", "fit", "kinds"], default="full",
-                    help="full: the capacity's; fit: fitted to the bodies and the Ant; kinds: fit, no slots")
+    ap.add_argument("--template", choices=["full", "fit"], default="full",
+                    help="full: the capacity's; fit: fitted to the bodies and the Ant")
     ap.add_argument("--only", choices=list(SIDES), help="time one population or bare-physics side alone")
-    ap.add_argument("--no-step-compile", action="store_true", help="skip timing vmap_step's compile alone")
+    ap.add_argument("--no-step-compile", action="store_true", help=argparse.SUPPRESS)  # retired (__main__)
     ap.add_argument("--plain-ant", action="store_true", help="also bare physics against the Ant's own MJCF")
     ap.add_argument("--plain-only", action="store_true", help="only the bare-physics rows")
     ap.add_argument("--impl", nargs="+", choices=["jax", "warp"], default=["jax"],
@@ -232,9 +191,8 @@ def parse(argv):
     ap.add_argument("--lowered", action="store_true", help="--cost: of the HLO before XLA's passes")
     ap.add_argument("--json", metavar="OUT", help="write the rows and the run's metadata as JSON")
     args = ap.parse_args(argv)
-    if args.impl != ["jax"] and not args.plain_only:
-        ap.error("--impl times the bare-physics rows (add --plain-only); env rows under Warp: --physics "
-                 "'w=impl=warp'")
+    if args.impl != ["jax"] and (args.cost or not args.plain_only):
+        ap.error("--impl times bare physics: add --plain-only (env rows under Warp: --physics w=impl=warp)")
     if args.lowered and not args.cost:
         ap.error("--lowered goes with --cost")
     if args.programs and not (args.cost or args.plain_ant or args.plain_only):
@@ -245,45 +203,44 @@ def parse(argv):
         args.configs = unique_physics(args.physics)
         for impl in {*args.impl, *(p.impl for _, p in args.configs)}:  # warp: warp-lang must be here
             mjx_warp.resolve(impl, "RK4")
-    except (argparse.ArgumentTypeError, ValueError, TypeError) as e:  # the package's ConfigError too
+    except ValueError as e:  # the package's ConfigError too
         ap.error(str(e))
     return args
 
 
 def run_size(label, physics, pop, envs, args, out) -> None:
-    """One preset at one P x E: the bare-physics rows, then the env rows, as the flags ask."""
-    cfg, genomes = em.EnvConfig(physics=physics), mixed_genomes(pop, args.seed)
-    env = em.MorphEnv(cfg, fitted(genomes, cfg.capacity, args.template))
-    print(f"  template {env.spec} (nv {env.layout.nv}), P={pop} E={envs}", flush=True)
-    for impl in args.impl if args.plain_ant or args.plain_only else []:
+    """One preset at one P x E: the bare-physics rows, then the env rows, as the flags ask; --cost: the
+    bare sides' cost, of the P bodies and the Ant (--pop 10: paper's generation 0; 256: large's)."""
+    genomes = mixed_genomes(pop, args.seed) + ([em.ant()] if args.cost else [])  # --cost: with the Ant
+    cfg = em.EnvConfig(physics=physics)
+    env = em.MorphEnv(cfg, T.grow(None, genomes + [em.ant()], cfg.capacity, args.template))
+    print(f"  template {env.spec} (nv {env.layout.nv}), P={len(genomes)} E={envs}", flush=True)
+    for impl in args.impl if args.plain_ant or args.plain_only or args.cost else []:
         rows = plain_rows(env, label, genomes, envs, args, impl)
         out["plain_rows"] += [r for r in rows if "programs" not in r]
         out["program_rows"] += [r for r in rows if "programs" in r]
-    if not args.plain_only:
+    if not (args.plain_only or args.cost):
         ant = jax.tree.map(lambda x: jnp.repeat(x, pop, axis=0), env.bodies([em.ant()]))  # tiled P times
         kinds = [args.only] if args.only else SIDES
         pops = {k: env.bodies(genomes) if k == "mixed" else ant for k in kinds}
-        out["rows"] += [{"config": label, "physics": dataclasses.asdict(physics), **r}
+        out["rows"] += [{"config": label, "physics": vars(physics), **r}
                         for r in env_rows(env, pops, pop, envs, args)]
 
 
 def main(argv=None) -> int:
     args = parse(argv)
     print(device_line())
-    out = {k: [] for k in ("rows", "plain_rows", "program_rows", "cost_rows")}
+    out = {k: [] for k in ("rows", "plain_rows", "program_rows", "plain_ratios", "program_ratios")}
     for label, physics in args.configs:
         print(f"{label}: {physics_label(physics)}", flush=True)
-        if args.cost:
-            genomes = mixed_genomes(args.pop[0], args.seed) + [em.ant()]
-            out["cost_rows"] += [dict(r, config=label) for r in cost_rows(physics, genomes, args)]
-            continue
-        for pop, envs in [(p, e) for p in args.pop for e in args.envs]:
+        for pop, envs in [(p, e) for p in args.pop for e in (args.envs[:1] if args.cost else args.envs)]:
             run_size(label, physics, pop, envs, args, out)
-    print()
     out["ratios"] = ratios(out["rows"], "mixed", "ant", "throughput_ratio")
-    out["plain_ratios"] = ratios(out["plain_rows"], "mixed-padded", "plain-ant", "ratio")
-    out["program_ratios"] = ratios(out["program_rows"] + out["plain_rows"], "mixed-programs", "plain-ant",
-                                   "ratio")
+    plain = out["plain_rows"]
+    for key in ("flops", "bytes") if args.cost else ["physics_steps_per_s"]:  # over the plain Ant's
+        name = f"{key}_over_ant" if args.cost else "ratio"
+        out["plain_ratios"] += ratios(plain, "mixed-padded", "plain-ant", name, key)
+        out["program_ratios"] += ratios(out["program_rows"] + plain, "mixed-programs", "plain-ant", name, key)
     if args.json:
         write_json(args.json, argv, out)
     return 0

@@ -19,17 +19,28 @@ def script(name: str, *args: str) -> subprocess.CompletedProcess:
 
 
 def test_physics_cost_prices_the_templates_and_programs(tmp_path):
-    """--cost: the plain Ant first (the ratios' 1), the full template the dearest, the fitted one
-    smaller; one program is the fitted template, two programs cost no more."""
-    out = tmp_path / "cost.json"
-    p = script("physics.py", "--cost", "--lowered", "--pop", "3", "--programs", "1", "2", "--json", str(out))
-    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
-    rows = {r["model"].split()[0] if "programs" not in r["model"] else r["model"]: r
-            for r in json.loads(out.read_text())["cost_rows"]}
-    assert list(rows) == ["plain", "full", "kinds", "fit", "1 programs", "2 programs"], list(rows)
-    assert rows["plain"]["nv"] == 14 and rows["plain"]["flops_over_ant"] == 1.0
-    assert rows["full"]["nv"] == 102 and rows["full"]["flops"] > rows["kinds"]["flops"] >= rows["fit"]["flops"]
-    assert rows["1 programs"]["flops"] == rows["fit"]["flops"] >= rows["2 programs"]["flops"] > rows["plain"]["flops"]
+    """--cost: the bare sides priced, the plain Ant the ratios' 1, the full template dearer than
+    the fitted one; one program is the fitted template, two programs cost no more."""
+    rows = {}
+    for template in ("full", "fit"):
+        out = tmp_path / f"{template}.json"
+        p = script("physics.py", "--cost", "--lowered", "--pop", "3", "--programs", "1", "2",
+                   "--template", template, "--json", str(out))
+        assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+        d = json.loads(out.read_text())
+        rows |= {(template, r["population"], r.get("programs")): r
+                 for r in d["plain_rows"] + d["program_rows"]}
+        ratios = {(q.get("programs"), *(k for k in q if k.endswith("_over_ant"))) for q in
+                  d["plain_ratios"] + d["program_ratios"]}
+        assert ratios == {(k, f"{c}_over_ant") for k in (None, 1, 2) for c in ("flops", "bytes")}, ratios
+    assert list(rows)[:4] == [("full", "mixed-padded", None), ("full", "plain-ant", None),
+                              ("full", "mixed-programs", 1), ("full", "mixed-programs", 2)], list(rows)
+    ant, full = rows["fit", "plain-ant", None], rows["full", "mixed-padded", None]
+    fit = rows["fit", "mixed-padded", None]
+    assert ant == {**rows["full", "plain-ant", None], "template": ant["template"]} and ant["nv"] == 14
+    assert full["nv"] == 102 and full["flops"] > fit["flops"] > ant["flops"]
+    one, two = rows["fit", "mixed-programs", 1], rows["fit", "mixed-programs", 2]
+    assert one["flops"] == fit["flops"] >= two["flops"] > ant["flops"] and one["P"] == 4  # 3 and the Ant
     assert script("physics.py", "--lowered").returncode == 2  # --lowered goes with --cost
 
 
