@@ -1,10 +1,9 @@
 """What the benchmark scripts share: the one module of ``benchmarks/`` that the others import
 (``from common import ...``: a script's own folder is on ``sys.path`` when it runs as ``python
-benchmarks/X.py``), never another script's names; the package comes installed or from ``PYTHONPATH``.
-Every name here is public, and it imports no script (``tests/test_layers.py`` holds both). Sections:
-the device line and a --json; the timing loop; physics presets; XLA's cost of a program; a mixed
-population; one genome in CPU MuJoCo, own or padded model (fidelity.py); our side of the learning
-parity (parity.py, eval_share.py) and a preset's first cohort against as many Ants (parity.py cohort).
+benchmarks/X.py``), never another script's names. Every name here is public, and it imports no script
+(``tests/test_layers.py`` holds both). Sections: the device line, a --json and timing; physics presets;
+XLA's cost; mixed populations; one genome in CPU MuJoCo (fidelity.py); our side of the learning parity
+(parity.py, eval_share.py) and a preset's first cohort against as many Ants (build_cohort).
 """
 
 from __future__ import annotations
@@ -22,17 +21,14 @@ import mujoco
 import numpy as np
 
 import evojax_morph as em
-from evojax_morph import EnvConfig, TD3Config, fields
+from evojax_morph import EnvConfig, TD3Config, fields, tasks
 from evojax_morph.body import genome as G
+from evojax_morph.body import template as T
 from evojax_morph.sim.cpu import CpuEnv, init_qpos
-
-# -- the device, a --json, timing ---------------------------------------------------------
-
 
 
 def versions() -> str:
-    """``jax 0.11.2  jaxlib 0.11.2  mujoco ...``: the installed distributions' versions."""
-    names = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "numpy")
+    names = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "numpy")  # "jax 0.10.2  jaxlib 0.10.2  mujoco ..."
     return "  ".join(f"{p} {importlib.metadata.version(p)}" for p in names)
 
 
@@ -66,8 +62,6 @@ def timed(run, carry, repeats: int):
     return statistics.median(walls), walls, carry, first
 
 
-# -- physics presets ------------------------------------------------------------------------
-
 # Each preset is a set of evojax_morph.Physics overrides on top of EnvConfig's default physics.
 PRESETS: dict[str, dict] = {
     "default": {},  # EnvConfig's (at the time of writing: Euler, Newton 4/8, elliptic cones)
@@ -91,10 +85,9 @@ def unique_physics(specs: list[str], impl: str | None = None) -> list[tuple[str,
         if not custom and name not in PRESETS:
             raise ValueError(f"no preset {name!r} (known: {', '.join(PRESETS)}, or NAME=k=v)")
         knobs = {} if custom else dict(PRESETS[name])
-        for k, eq, v in (item.partition("=") for item in body.split(",") if item.strip()):
+        for k, eq, v in (map(str.strip, item.partition("=")) for item in body.split(",") if item.strip()):
             if not eq:
                 raise ValueError(f"preset {name!r}: expected k=v, got {k!r}")
-            k, v = k.strip(), v.strip()
             knobs[k] = fields.parse_cli_value(v, hints.get(k), f"physics.{k}")
         physics = fields.from_dict(em.Physics, knobs | ({"impl": impl} if impl else {}), default, "physics")
         if physics in seen:
@@ -112,9 +105,6 @@ def physics_label(p: em.Physics) -> str:
     return s + (" ell" if p.cone == "elliptic" else " pyr")
 
 
-# -- XLA's cost -----------------------------------------------------------------------------
-
-
 def compiled_cost(compiled) -> dict:
     """XLA's cost analysis (FLOPs, bytes accessed) and the optimised HLO's instruction count."""
     ca = compiled.cost_analysis()
@@ -123,9 +113,6 @@ def compiled_cost(compiled) -> dict:
     n = sum(1 for x in hlo.splitlines() if " = " in x and not x.lstrip().startswith(("//", "HloModule")))
     return {"flops": float(ca.get("flops", "nan")), "bytes": float(ca.get("bytes accessed", "nan")),
             "hlo_instructions": n}
-
-
-# -- a mixed population ---------------------------------------------------------------------
 
 
 def mixed_genomes(pop: int, seed: int) -> list[G.Genome]:
@@ -141,37 +128,25 @@ def seeded_genomes(n: int, cfg: em.EvolveConfig | None = None) -> list[G.Genome]
 
 def drawn(rngs, n: int, cfg: em.EvolveConfig | None = None) -> list[G.Genome]:
     """The first ``n`` genomes of init_population on each generator of ``rngs`` in turn."""
-    out: list[G.Genome] = []
-    for rng in rngs:
-        if len(out) >= n:
-            return out[:n]
-        out += em.init_population(rng, cfg or em.EvolveConfig())
+    populations = (em.init_population(rng, cfg or em.EvolveConfig()) for rng in rngs)  # drawn as needed
+    return list(itertools.islice(itertools.chain.from_iterable(populations), n))
 
 
-# -- one genome in CPU MuJoCo ---------------------------------------------------------------
-
-
-def without_limits(g: G.Genome) -> G.Genome:
-    free = [tuple(dataclasses.replace(s, range=None) for s in leg.segments) for leg in g.legs]
-    return G.Genome(g.body, tuple(G.Leg(leg.attach, segs) for leg, segs in zip(g.legs, free)))
-
-
-# tests/test_env.py's mixed population (genome.examples()), the five- and six-legged examples, and
-# the Ant without its joint limits (a diagnostic: are they the cause?)
+# tests/test_env.py's mixed population (genome.examples()), the five- and six-legged examples
 GENOMES = dict(zip(("ant", "capsule-ball", "sphere-hinge", "ball-only", "five-legs", "six-legs"),
-                   G.examples() + G.examples_many_legs())) | {"ant-nolimits": without_limits(G.ant())}
+                   G.examples() + G.examples_many_legs()))
 
 
 def padded_cpu(g: G.Genome, cfg: EnvConfig):
-    """(model, data, step(action)) of the genome in its padded template's MJCF in CPU MuJoCo, from
+    """(data, step(action)) of the genome in its padded template's MJCF in CPU MuJoCo, from
     the initial pose; ``step``: the slots' actions (clipped to [-1, 1]) on the motors of the same
     names, frame_skip mj_step calls."""
     m = em.compile_model(g, cfg.physics, cfg.capacity)
     d = mujoco.MjData(m)
     d.qpos[:] = init_qpos(m)
     mujoco.mj_forward(m, d)
-    names = {i * cfg.capacity.max_segments + j: f"leg{i}_seg{j}_{'hinge' if seg.joint == 'hinge' else 'ball'}"
-             for i, leg in enumerate(g.legs) for j, seg in enumerate(leg.segments)}  # slot: its actuator
+    names = {i * cfg.capacity.max_segments + j: f"leg{i}_seg{j}_{seg.joint}"  # slot: its actuator
+             for i, leg in enumerate(g.legs) for j, seg in enumerate(leg.segments)}
     slot = np.array(list(names), dtype=int)
     actuator = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, x) for x in names.values()], int)
 
@@ -181,30 +156,25 @@ def padded_cpu(g: G.Genome, cfg: EnvConfig):
         for _ in range(cfg.frame_skip):
             mujoco.mj_step(m, d)
 
-    return m, d, step
+    return d, step
 
 
 def run_cpu(g: G.Genome, cfg: EnvConfig, actions: np.ndarray, padded: bool = False):
     """The genome from its initial pose in CPU MuJoCo: its own model via CpuEnv, or (``padded``)
     ``padded_cpu``'s. actions (T, slots) -> torso positions (T+1, 3), ok (never non-finite nor reset
-    by MuJoCo C for a bad acceleration), the first time a joint limit is active (None: never)."""
+    by MuJoCo C for a bad acceleration)."""
     if padded:
-        m, d, step = padded_cpu(g, cfg)
+        d, step = padded_cpu(g, cfg)
     else:
         w = CpuEnv(g, cfg)
         w.reset()
-        m, d, step = w.model, w.data, w.step
-    pos, ok, t_lim, reset = [d.qpos[:3].copy()], True, None, d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
-    for t, a in enumerate(actions):
+        d, step = w.data, w.step
+    pos, ok, reset = [d.qpos[:3].copy()], True, d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+    for a in actions:
         step(a)
         pos.append(d.qpos[:3].copy())
         ok = ok and bool(np.all(np.isfinite(d.qpos))) and not reset.number
-        if t_lim is None and np.any(d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT):
-            t_lim = (t + 1) * cfg.dt
-    return np.array(pos), ok, t_lim
-
-
-# -- our side of the learning parity --------------------------------------------------------
+    return np.array(pos), ok
 
 
 def build(task: str, recipe: str, template: str, seeds: list[int], knobs: dict):
@@ -223,11 +193,9 @@ def body_fan_in(state, bodies):
     27 and 35), so a padded body's real inputs start with weights sqrt(191/27) = 2.7 times
     smaller. Scaling by sqrt(width / the body's real inputs) gives its own template's
     distribution; the weights of padded inputs see only zeros, so their scale never matters."""
-    import jax.numpy as jnp
-
     obs, act = bodies.obs_mask.sum(-1), bodies.action_mask.sum(-1)  # (pop,) the body's real inputs
     width_o, width_a = bodies.obs_mask.shape[-1], bodies.action_mask.shape[-1]
-    s_actor, s_critic = jnp.sqrt(width_o / obs), jnp.sqrt((width_o + width_a) / (obs + act))
+    s_actor, s_critic = jax.numpy.sqrt(width_o / obs), jax.numpy.sqrt((width_o + width_a) / (obs + act))
 
     def first(params, path, s):  # path: the first layer's dict; s (pop,) over its leading axis
         if not path:
@@ -248,8 +216,6 @@ def ant_template(env_cfg, template: str):
     preset's name (``paper``): the template that preset fits to its generation 0, in which its
     Ant trains among the evolved bodies (the Ant alone there, to tell what the template does to
     its learning from what sharing the population does)."""
-    from evojax_morph.body import template as T
-
     if template in ("fit", "full"):
         return T.grow(None, [G.ant()], env_cfg.capacity, template)
     run_cfg, genomes = first_cohort(template)
@@ -284,15 +250,12 @@ def configs(task: str, recipe: str, knobs: dict, base_env: EnvConfig | None = No
     """(EnvConfig, TD3Config) of a run of :func:`build`: the task's env (or ``base_env``, e.g.
     a preset's) and the recipe's TD3 with ``knobs`` ({"td3.FIELD" or "env.FIELD" or a bare TD3
     field: value}) over them."""
-    from evojax_morph import tasks
-
     env_keys = [k for k in knobs if k.startswith("env.") or k == "episode_length"]
     # nested fields (env.physics.integrator) through the config's own reader, its errors included
     env_fields = fields.nest({k.removeprefix("env."): knobs[k] for k in env_keys})
     env_cfg = fields.from_dict(EnvConfig, env_fields, base_env or tasks.get(task).default_config(), "env")
-    knobs = {k.removeprefix("td3."): v for k, v in knobs.items() if k not in env_keys}
-    if isinstance(knobs.get("hidden"), list):
-        knobs["hidden"] = tuple(knobs["hidden"])
+    knobs = {k.removeprefix("td3."): tuple(v) if isinstance(v, list) else v  # the config's tuples
+             for k, v in knobs.items() if k not in env_keys}
     allowed = [f.name for f in dataclasses.fields(TD3Config)]
     unknown = sorted(set(knobs) - set(allowed))
     if unknown:  # the recipes take **overrides: a TypeError, not the config's one-line error, otherwise

@@ -1,9 +1,9 @@
 """Fidelity of the padded MJX batch against each genome alone in CPU MuJoCo.
 
 Per physics preset (``common.PRESETS`` or NAME=k=v,...) and genome (``common.GENOMES``; --random N: N
-random ones of 5-6 legs; --population PRESET: ``train --preset PRESET``'s generation 0),
-every genome runs from the noise-free initial pose under the same random slot actions (``default_rng(seed)``,
-uniform [-1, 1] a control step, masked by its slots; --sequences K: seeds --seed .. --seed+K-1) in:
+random ones of 5-6 legs; --population PRESET: ``train --preset PRESET``'s generation 0), every genome
+runs from the noise-free initial pose under the same random slot actions (``default_rng(seed)``, uniform
+[-1, 1] a control step, masked by its slots; --sequences K: seeds --seed .. --seed+K-1) in:
 
 * mjx-pad: in the padded batch of them all, through the env's reset and step (--impl: MJX's);
 * C:       its own MJCF in CPU MuJoCo (``CpuEnv``);
@@ -11,8 +11,7 @@ uniform [-1, 1] a control step, masked by its slots; --sequences K: seeds --seed
 * mjx-own (--mjx-own): alone in the env, in the template it needs: its own MJCF (one compile a genome).
 
 Printed: the torso gap in mm at 0.5, 1, 2 s (several sequences: median (max)), the first time it passes
-1 mm, runs gone non-finite (MuJoCo C: or reset for a bad acceleration), and the first time C has an
-active joint limit (lim). MJX in float64: JAX's own switch, ``JAX_ENABLE_X64=1``.
+1 mm and runs gone non-finite (or, MuJoCo C, reset for a bad acceleration). Float64: ``JAX_ENABLE_X64=1``.
 """
 
 from __future__ import annotations
@@ -34,7 +33,6 @@ from common import (GENOMES, PRESETS, device_line, first_cohort, physics_label, 
 
 CHECK_TIMES = (0.5, 1.0, 2.0)
 PAIRS = (("mjx-pad", "C"), ("C-pad", "C"), ("mjx-pad", "C-pad"), ("mjx-own", "C"), ("mjx-pad", "mjx-own"))
-DTYPE = jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
 
 
 def run_mjx(env: em.MorphEnv, bodies, actions: np.ndarray):
@@ -51,7 +49,7 @@ def run_mjx(env: em.MorphEnv, bodies, actions: np.ndarray):
         return jnp.concatenate([state.pipeline_state.qpos[None, :, 0, :3], pos]), nonfinite == 0
 
     t0 = time.perf_counter()
-    pos, finite = jax.jit(rollout)(bodies, jnp.asarray(actions, DTYPE))
+    pos, finite = jax.jit(rollout)(bodies, jnp.asarray(actions))  # float64 under JAX_ENABLE_X64, else 32
     return np.asarray(pos), np.asarray(finite), time.perf_counter() - t0
 
 
@@ -77,14 +75,12 @@ def summarize(gap: np.ndarray, dt: float) -> dict:
 def print_genome(name: str, rows: list[dict]) -> None:
     """A genome's lines, one per comparison; a cell: its one sequence's mm, or median (max) over them."""
     bad = ",".join(sorted({n for r in rows for n in r["nonfinite"]})) or "no"
-    t_lim = min((r["first_limit_s"] for r in rows if r["first_limit_s"] is not None), default=None)
     for comp in rows[0]["comparisons"]:
         per = [r["comparisons"][comp] for r in rows]
         mm = [[s["mm"][t] for s in per] for t in per[0]["mm"]]  # the check times within --seconds
         cells = [f"{v[0]:.3g}" if len(v) == 1 else f"{np.median(v):.3g} ({max(v):.3g})" for v in mm]
         firsts = [s["first_over_1mm_s"] for s in per if s["first_over_1mm_s"] is not None]
-        cells += [f"{min(firsts):.2f}s" if firsts else "-", f"{max(s['max_mm'] for s in per):.3g}", bad,
-                  "-" if t_lim is None else f"{t_lim:.2f}"]
+        cells += [f"{min(firsts):.2f}s" if firsts else "-", f"{max(s['max_mm'] for s in per):.3g}", bad]
         print(f"{name:<13} {comp:<18} " + " ".join(f"{x:>17}" for x in cells))
 
 
@@ -105,14 +101,13 @@ def preset_rows(pname, physics, names, genomes, seeds, args) -> list[dict]:
     walls = f"{pad[2]:.0f} s" + (f"; own models {sum(o[2] for o in own):.0f} s" if own else "")
     print(f"(MJX compile + run {walls})")
     cols = [f"{t:g}s mm" for t in CHECK_TIMES if round(t / cfg.dt) <= steps]
-    cols += [">1mm at", "max mm", "nonfinite", "lim"]
+    cols += [">1mm at", "max mm", "nonfinite"]
     hdr = f"{'genome':<13} {'comparison':<18} " + " ".join(f"{c:>17}" for c in cols)
     print(f"{hdr}\n{'-' * len(hdr)}")
     rows = []
     for i, (gname, g) in enumerate(zip(names, genomes)):
         for k, b in enumerate(range(i, n * K, n)):
-            c_pos, c_ok, t_lim = run_cpu(g, cfg, actions[:, b])
-            at = {"C": (c_pos, c_ok), "C-pad": run_cpu(g, cfg, actions[:, b], padded=True)[:2]}
+            at = {"C": run_cpu(g, cfg, actions[:, b]), "C-pad": run_cpu(g, cfg, actions[:, b], padded=True)}
             at["mjx-pad"] = pad[0][:, b], bool(np.all(pad[1][:, b]))
             if own:
                 at["mjx-own"] = own[i][0][:, k], bool(np.all(own[i][1][:, k]))
@@ -120,7 +115,7 @@ def preset_rows(pname, physics, names, genomes, seeds, args) -> list[dict]:
                      for x, y in PAIRS if x in at and y in at}
             rows.append({"preset": pname, "physics": vars(physics), "genome": gname,
                          "seed": seeds[k], "nonfinite": sorted(r for r, (_, ok) in at.items() if not ok),
-                         "first_limit_s": t_lim, "comparisons": comps})
+                         "comparisons": comps})
         print_genome(gname, rows[-K:])
     return rows
 
@@ -149,7 +144,7 @@ def main(argv=None) -> int:
         ap.error(str(e))
     print(device_line())
     seeds = list(range(args.seed, args.seed + args.sequences))
-    print(f"MJX dtype: {DTYPE.__name__}; action sequences: default_rng(seed), seeds {seeds[0]}..{seeds[-1]}")
+    print(f"MJX in {jnp.asarray(0.0).dtype}; action sequences: default_rng of seeds {seeds[0]}..{seeds[-1]}")
     # the random genomes drawn as an initial population of 5-6 legs is (a config's population is >= 8)
     evolve = em.EvolveConfig(init_legs=(5, 6), population=max(args.random, 8))
     randoms = em.init_population(np.random.default_rng(args.random_seed), evolve)[:args.random]
