@@ -131,7 +131,7 @@ def plain_rows(env, label, genomes, envs, args, impl) -> list[dict]:
     (compile and walls summed over them; --cost: the mean cost over the bodies, the largest sizes)."""
     pop, physics, fs = len(genomes), env.cfg.physics, env.cfg.frame_skip
     row = {"config": label + "/warp" * (impl == "warp"), "impl": impl, "P": pop, "E": envs, "frame_skip": fs,
-           "template": str(env.spec)}  # a program's row: its templates
+           "template": str(env.spec)}  # a programs row: its groups' templates
     sides = {"mixed-padded": [em.compile_model(g, physics, env.spec) for g in genomes],
              "plain-ant": [em.compile_model(em.ant(), physics)]}
     rows = [{**row, "population": k, **bare(sides[k], pop, envs, fs, args, impl, k)}
