@@ -38,6 +38,11 @@ def device_line() -> str:
     return f"device: {d.device_kind} ({d.platform}, {jax.device_count()} device(s), using 1)\n{versions()}"
 
 
+def rounded(x, digits: int = 1):
+    """``x`` rounded for a benchmark row's figures (None, a figure the run did not make, stays None)."""
+    return None if x is None else round(float(x), digits)
+
+
 def write_json(path: str, argv: list[str] | None, data: dict, **meta) -> None:
     """A script's --json: ``{"meta": {device, platform, versions, argv (default sys.argv[1:]), **meta},
     **data}`` (``python -m benchmarks add`` reads the meta); says where it wrote."""

@@ -32,7 +32,7 @@ import jax
 import evojax_morph as em
 
 import peers  # the paper's loop, measured in this process
-from common import device_line, write_json
+from common import device_line, rounded, write_json
 
 # the train command's line after each evaluation chunk when it has no terminal (loop/progress.py)
 CHUNK = re.compile(r"^gen (\d+) \(\d+ of \d+\): evaluation \d+/(\d+), .* best [^,]*, (\d+) s\b")
@@ -98,6 +98,21 @@ def summarize(name: str, run_dir: str, log: list, ref: float | None, stopped: bo
             "full_ours_s_extrapolated": ours}
 
 
+def e2e_figures(d: dict) -> dict:
+    """The first preset: what ran, its wall and throughput, and its full schedule extrapolated."""
+    if not (rows := d["rows"]):
+        return {}
+    x = rows[0]
+    total, ref, done = x["total_s"], x["reference_s"], sum(g["complete"] for g in x["generations"])
+    full = x["full_ours_s_extrapolated"] if x["partial"] else total
+    steps, ref_full = x["env_steps_all"], x["full_reference_s"]
+    return {"preset": x["preset"], "generations": f"{done}/{x['preset_generations']}", "stopped": x["stopped"],
+            "gen0_s": rounded(x["gen0_s"]), "compile_s_est": rounded(x["compile_s_est"]), "total_s": rounded(total),
+            "env_steps_all": steps, "agent_steps_s": rounded(total and steps / total),
+            "full_h_extrapolated": rounded(full and full / 3600, 3), "x_reference": rounded(ref and ref / total, 2),
+            "x_reference_full": rounded(ref_full and full and ref_full / full, 2)}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
                                 allow_abbrev=False)  # what it does not know goes to the train command
@@ -121,7 +136,8 @@ def main(argv=None) -> int:
     shown = {k: v for k, v in row.items() if k != "generations"}  # each generation: the command's log above
     print("\n" + ", ".join(f"{k} {v:,.1f}" if isinstance(v, float) else f"{k} {v}" for k, v in shown.items()))
     if a.json:
-        write_json(a.json, argv, {"rows": [row]}, options=options, reference_steps_per_s=ref,
+        out = {"rows": [row], "figures": e2e_figures({"rows": [row]})}
+        write_json(a.json, argv, out, options=options, reference_steps_per_s=ref,
                    reference_device=a.reference_device)
     return 0
 

@@ -17,6 +17,7 @@ Printed: the torso gap in mm at 0.5, 1, 2 s (several sequences: median (max)), t
 from __future__ import annotations
 
 import argparse
+import statistics
 import dataclasses
 import sys
 import time
@@ -28,8 +29,8 @@ import numpy as np
 from evojax_morph.body import template as T
 import evojax_morph as em
 
-from common import (GENOMES, PRESETS, device_line, first_cohort, physics_label, run_cpu, unique_physics,
-                    write_json)
+from common import (GENOMES, PRESETS, device_line, first_cohort, physics_label, run_cpu, rounded,
+                    unique_physics, write_json)
 
 CHECK_TIMES = (0.5, 1.0, 2.0)
 PAIRS = (("mjx-pad", "C"), ("C-pad", "C"), ("mjx-pad", "C-pad"), ("mjx-own", "C"), ("mjx-pad", "mjx-own"))
@@ -120,6 +121,22 @@ def preset_rows(pname, physics, names, genomes, seeds, args) -> list[dict]:
     return rows
 
 
+def fidelity_figures(d: dict) -> dict:
+    """The first preset, over its genomes and sequences: the torso gap at the last checked time."""
+    if not (rs := [x for x in d["rows"] if x["preset"] == d["rows"][0]["preset"]] if d["rows"] else []):
+        return {}
+    t = max(rs[0]["comparisons"]["mjx-pad vs C"]["mm"], key=lambda k: float(k[:-1]))
+    gap = {c: [x["comparisons"][c]["mm"][t] for x in rs if c in x["comparisons"]]
+           for c in ("mjx-pad vs C", "C-pad vs C", "mjx-pad vs C-pad")}
+    return {"preset": rs[0]["preset"], "genomes": len({x["genome"] for x in rs}),
+            "sequences": len({x["seed"] for x in rs}), "at": t,
+            "mjx_pad_vs_c_mm_median": rounded(statistics.median(gap["mjx-pad vs C"]), 3),
+            "mjx_pad_vs_c_mm_max": rounded(max(gap["mjx-pad vs C"]), 3),
+            "c_pad_vs_c_mm_max": rounded(max(gap["C-pad vs C"]), 3),
+            "mjx_pad_vs_c_pad_mm_max": rounded(max(gap["mjx-pad vs C-pad"]), 3),
+            "nonfinite_runs": sum(bool(x["nonfinite"]) for x in rs)}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--physics", nargs="+", default=list(PRESETS), metavar="PRESET",
@@ -153,7 +170,8 @@ def main(argv=None) -> int:
              *(f"rand{args.random_seed}-{j}" for j in range(len(randoms)))]
     results = [r for preset in presets for r in preset_rows(*preset, names, genomes, seeds, args)]
     if args.json:
-        write_json(args.json, argv, {"rows": results}, x64=bool(jax.config.jax_enable_x64))
+        out = {"rows": results, "figures": fidelity_figures({"rows": results})}
+        write_json(args.json, argv, out, x64=bool(jax.config.jax_enable_x64))
     return 0
 
 

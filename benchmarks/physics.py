@@ -26,8 +26,8 @@ import evojax_morph as em
 from evojax_morph.body import mjx_warp, padded
 from evojax_morph.body import template as T
 
-from common import (PRESETS, compiled_cost, device_line, mixed_genomes, physics_label, timed, unique_physics,
-                    write_json)
+from common import (PRESETS, compiled_cost, device_line, mixed_genomes, physics_label, rounded, timed,
+                    unique_physics, write_json)
 
 SIDES = {"mixed": "mixed-padded", "ant": "plain-ant"}  # --only's names of the bare-physics sides
 COSTS = ("flops", "bytes", "hlo_instructions")
@@ -227,6 +227,27 @@ def run_size(label, physics, pop, envs, args, out) -> None:
                         for r in env_rows(env, pops, pop, envs, args)]
 
 
+def physics_figures(d: dict) -> dict:
+    """The largest batch: bare physics of the padded mixed population against the plain Ant (one side
+    alone under --only, a call's baseline), then the env step, mixed population against the Ant."""
+    out = {}
+    if plain := {x["population"]: x for x in d["plain_rows"][-2:]}:
+        x = next(iter(plain.values()))
+        out.update(P=x["P"], E=x["E"], batch=x["P"] * x["E"])
+        for side, key in (("mixed-padded", "padded_phys_s"), ("plain-ant", "plain_phys_s")):
+            out[key] = rounded(plain[side]["physics_steps_per_s"], 0) if side in plain else None
+        last = d["plain_ratios"][-1] if d["plain_ratios"] else {}
+        out["padded_over_plain"] = rounded(last.get("ratio"), 3)
+    if env := {x["population"]: x for x in d["rows"][-2:]}:
+        m = env.get("mixed") or next(iter(env.values()))
+        out.update(P=m["P"], E=m["E"], batch=m["P"] * m["E"],
+                   env_mixed_phys_s=rounded(m["physics_steps_per_s"], 0),
+                   env_ant_phys_s=rounded(env.get("ant", {}).get("physics_steps_per_s"), 0),
+                   mixed_over_ant=rounded(d["ratios"][-1]["throughput_ratio"], 3) if d["ratios"] else None,
+                   scan_compile_s=rounded(m["compile_scan_s"]))
+    return out
+
+
 def main(argv=None) -> int:
     args = parse(argv)
     print(device_line())
@@ -241,6 +262,7 @@ def main(argv=None) -> int:
         name = f"{key}_over_ant" if args.cost else "ratio"
         out["plain_ratios"] += ratios(plain, "mixed-padded", "plain-ant", name, key)
         out["program_ratios"] += ratios(out["program_rows"] + plain, "mixed-programs", "plain-ant", name, key)
+    out["figures"] = physics_figures(out)  # python -m benchmarks's row
     if args.json:
         write_json(args.json, argv, out)
     return 0

@@ -27,7 +27,7 @@ from evojax_morph.td3 import replay
 from evojax_morph.td3.learner import Updates
 from evojax_morph.td3.networks import init_agent, make_networks
 
-from common import ant_template, compiled_cost, device_line, seeded_genomes, timed, write_json
+from common import ant_template, compiled_cost, device_line, rounded, seeded_genomes, timed, write_json
 
 
 def update_cost(cfg: em.TD3Config, obs_size: int, action_size: int) -> dict:
@@ -154,6 +154,22 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def train_figures(d: dict) -> dict:
+    """Ours (faithful) at the largest P of the first E, with rejax at that P where it ran."""
+    if not (ours := [x for x in d["rows"] if x["recipe"] == "faithful"]):
+        return {}
+    E = ours[0]["envs"]
+    x = max((x for x in ours if x["envs"] == E), key=lambda x: x["pop"])
+    peer = [p["agent_steps_s"] for p in d["rows"] if (p["recipe"], p["pop"]) == ("rejax", x["pop"])]
+    rejax, ref, steps = (peer or [None])[0], d["meta"].get("reference_steps_s"), x["agent_steps_s"]
+    return {"P": x["pop"], "E": E, "agent_steps_s": rounded(steps, 0),
+            "agent_updates_s": rounded(x["agent_updates_s"], 0),
+            "seq_step_ms": rounded(x["seq_step_ms"], 2), "compile_s": rounded(x["compile_s"]),
+            "mib_body": rounded(x.get("mib_body")), "rejax_agent_steps_s": rounded(rejax, 0),
+            "x_rejax": rounded(rejax and steps / rejax, 2), "reference_steps_s": rounded(ref),
+            "x_reference": rounded(ref and steps / ref)}
+
+
 def main(argv=None) -> int:
     a = parser().parse_args(argv)
     import peers  # the peers' sides; their own packages are imported where they run
@@ -173,8 +189,9 @@ def main(argv=None) -> int:
     print(title)
     rows, failed, costs = measure(a, env, peers, ref)
     if a.json:
-        write_json(a.json, argv, {"rows": rows}, reference_steps_s=ref, reference_device=a.reference_device,
-                   title=title, update_cost=costs)
+        out = {"rows": rows, "figures": train_figures({"rows": rows, "meta": {"reference_steps_s": ref}})}
+        write_json(a.json, argv, out, reference_steps_s=ref, reference_device=a.reference_device, title=title,
+                   update_cost=costs)
     if a.plot:
         try:
             plot(rows, a.plot, ref, title)
