@@ -106,10 +106,12 @@ def e2e_figures(d: dict) -> dict:
     total, ref, done = x["total_s"], x["reference_s"], sum(g["complete"] for g in x["generations"])
     full = x["full_ours_s_extrapolated"] if x["partial"] else total
     steps, ref_full = x["env_steps_all"], x["full_reference_s"]
-    return {"preset": x["preset"], "generations": f"{done}/{x['preset_generations']}", "stopped": x["stopped"],
-            "gen0_s": rounded(x["gen0_s"]), "compile_s_est": rounded(x["compile_s_est"]), "total_s": rounded(total),
+    return {"preset": x["preset"], "generations": f"{done}/{x['preset_generations']}",
+            "stopped": x["stopped"], "gen0_s": rounded(x["gen0_s"]),
+            "compile_s_est": rounded(x["compile_s_est"]), "total_s": rounded(total),
             "env_steps_all": steps, "agent_steps_s": rounded(total and steps / total),
-            "full_h_extrapolated": rounded(full and full / 3600, 3), "x_reference": rounded(ref and ref / total, 2),
+            "full_h_extrapolated": rounded(full and full / 3600, 3),
+            "x_reference": rounded(ref and ref / total, 2),
             "x_reference_full": rounded(ref_full and full and ref_full / full, 2)}
 
 
