@@ -692,3 +692,30 @@ def test_evaluation_lanes_give_the_sequential_evaluations(eval_every):
     np.testing.assert_allclose(np.asarray(s.buffer.data.obs)[:, :before_updates],
                                np.asarray(seq.buffer.data.obs)[:, :before_updates], rtol=1e-5, atol=1e-6)
     assert np.all(np.asarray(s.lanes.ordinal) == -1)  # nothing left in flight
+
+
+def test_a_padded_body_starts_as_its_own_inputs_give():
+    """td3.init_fan_in body: the first layers' bound is 1/sqrt(the body's real inputs), the
+    Ant's 27 observations (35 with its 8 actions) in the paper cohort's 191 x 20, not 1/sqrt(191);
+    later layers and a body that uses every entry are as drawn; template keeps PyTorch's."""
+    cfg = tiny_cfg()
+    nets = networks.make_networks(cfg, 20)
+    key = jax.random.PRNGKey(0)
+    drawn = networks.init_agent(key, nets, 191)
+    ant = networks.init_agent(key, nets, 191, (jnp.float32(27), jnp.float32(8)))
+    full = networks.init_agent(key, nets, 191, (jnp.float32(191), jnp.float32(20)))
+    actor, critic = ant.actor_params["params"]["mlp"], ant.critic_params["params"]["ensemble"]["mlp"]
+    for layer, fan_in in ((actor["hidden_0"], 27), (critic["hidden_0"], 35)):
+        for leaf in (layer["kernel"], layer["bias"]):
+            assert abs(float(jnp.abs(leaf).max()) * np.sqrt(fan_in) - 1) < 0.03, fan_in
+    assert jnp.array_equal(actor["hidden_1"]["kernel"], drawn.actor_params["params"]["mlp"]["hidden_1"]["kernel"])
+    assert tree_equal(full, drawn)
+    assert tree_equal(ant.target_critic_params, ant.critic_params)  # the targets start as the online nets
+
+    class Body:  # what real_inputs reads of a padded body
+        obs_mask = jnp.zeros(191).at[:27].set(1.0)
+        action_mask = jnp.zeros(20).at[:8].set(1.0)
+    env = ToyEnv()
+    assert [float(x) for x in learner.Learner(env, cfg).real_inputs(Body)] == [27.0, 8.0]
+    assert learner.Learner(env, tiny_cfg(init_fan_in="template")).real_inputs(Body) is None
+    assert learner.Learner(env, cfg).real_inputs(make_body()) is None  # a toy body: every entry counts

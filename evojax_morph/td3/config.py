@@ -35,6 +35,7 @@ STORAGE_DTYPES = ("float32", "bfloat16")
 MATMUL_PRECISIONS = ("default", "high", "highest")
 CRITICS = ("mse", "c51")
 ACTOR_QS = ("q1", "min", "mean")
+FAN_INS = ("body", "template")
 ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "silu")
 
 
@@ -125,6 +126,10 @@ class TD3Config:
     actor_out_scale: Optional[float] = setting(None, "the actor's last layer drawn as N(0, this^2) with zero "
                                                      "biases (FastTD3: 0.01, so the first actions are near 0); "
                                                      "null = PyTorch's default init, Fujimoto's", gt=0)
+    init_fan_in: str = setting("body", "the first layers' init bound 1/sqrt(fan_in) (PyTorch's): body = the body's "
+                                       "real observations (and actions, for the critics), so it starts as in its "
+                                       "own template whatever its cohort's; template = the padded width (the Ant "
+                                       "in the paper cohort's 5 x 4 then starts 2.7x smaller)", choices=FAN_INS)
     eval_every: int = setting(5_000, "env steps between evaluations (one evaluation chunk; Ctrl-C stops between "
                                      "chunks)", ge=1)
     eval_episodes: int = setting(10, "deterministic episodes per evaluation, run in parallel", ge=1)

@@ -96,7 +96,7 @@ class Learner:
         if cfg.eval_seed is not None:  # same style (typed / raw) as the given key
             typed = jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
             k_eval = (jax.random.key if typed else jax.random.PRNGKey)(cfg.eval_seed)
-        agent = init_agent(k_agent, self.nets, env.observation_size)
+        agent = init_agent(k_agent, self.nets, env.observation_size, self.real_inputs(body))
         if cfg.obs_norm:
             agent = agent.replace(obs_stats=obsnorm.init(env.observation_size))
         if cfg.expl_noise_range is not None:  # the first episodes' stds, from a key of their own
@@ -269,6 +269,14 @@ class Learner:
     def frozen_norm(self, agent):
         """What acting needs of the agent's observation statistics (a copy's mean and std), or None."""
         return None if agent.obs_stats is None else obsnorm.mean_std(agent.obs_stats)
+
+    def real_inputs(self, body):
+        """(observations, actions) that ``body`` really has, its masks' sums, by which
+        ``td3.init_fan_in`` body draws the first layers; None where every entry counts (the
+        option's other value, or a body without an observation mask: the toy envs')."""
+        if self.cfg.init_fan_in != "body" or getattr(body, "obs_mask", None) is None:
+            return None
+        return body.obs_mask.sum(), body.action_mask.sum()
 
     def init_lanes(self, body, eval_key, agent) -> EvalLanes:
         """K free slots (their envs a valid state to step, their actor copies placeholders)."""

@@ -202,15 +202,21 @@ class AgentState:
     #   (``obsnorm.Stats``, leaves (obs,)); here so they travel with the actor; None: raw observations
 
 
-def init_agent(key: jax.Array, nets: Networks, obs_size: int) -> AgentState:
+def init_agent(key: jax.Array, nets: Networks, obs_size: int, real=None) -> AgentState:
     """Fresh agent of the networks ``nets`` for observations of ``obs_size``; targets start
-    as copies of the online networks."""
+    as copies of the online networks. ``real``: (observations, actions) the body really has
+    (its masks' sums; scalars, traced or not), or None for every entry: the first layers are
+    drawn by those counts (:func:`first_layers_by`)."""
     action_size = nets.actor.action_size
     k_actor, k_critic = jax.random.split(key)
     obs = jnp.zeros((1, obs_size), jnp.float32)
     act = jnp.zeros((1, action_size), jnp.float32)
     actor_params = nets.actor.init(k_actor, obs, jnp.ones((action_size,)))
     critic_params = nets.critic.init(k_critic, obs, act)
+    if real is not None:
+        n_obs, n_act = real
+        actor_params = first_layers_by(actor_params, jnp.sqrt(obs_size / n_obs))
+        critic_params = first_layers_by(critic_params, jnp.sqrt((obs_size + action_size) / (n_obs + n_act)))
     return AgentState(
         actor_params=actor_params,
         critic_params=critic_params,
@@ -219,6 +225,18 @@ def init_agent(key: jax.Array, nets: Networks, obs_size: int) -> AgentState:
         actor_opt_state=nets.actor_opt.init(actor_params),
         critic_opt_state=nets.critic_opt.init(critic_params),
     )
+
+
+def first_layers_by(params, scale):
+    """``params`` with the first hidden layer's kernel and bias times ``scale``. PyTorch's init
+    bound 1/sqrt(fan_in) counts a padded template's width, so a body with fewer real inputs would
+    start with weights sqrt(width / real) times smaller than in its own template (the Ant in the
+    paper cohort's 5 x 4: 2.7x), and how a body starts would depend on its cohort. Scaled, it
+    starts as its own inputs give; the weights of padded inputs see only zeros."""
+    def scaled(path, x):
+        first = any(getattr(k, "key", None) == "hidden_0" for k in path)
+        return x * scale.astype(x.dtype) if first else x
+    return jax.tree_util.tree_map_with_path(scaled, params)
 
 
 def param_count(obs_size: int, action_size: int, cfg: TD3Config) -> int:
