@@ -4,7 +4,6 @@
     python benchmarks/parity.py ours --task walk-ant-v4 --recipe parallel --seeds 0 1 2 3 4 5 6 7 \
         --steps 20000000 --max-wall 480 --save-every 0                           # 1024 envs a body (issue 39)
     python benchmarks/parity.py compare --task walk                               # the table + verdicts
-    python benchmarks/parity.py cohort --preset paper --episode-length 100 --max-wall 480  # issue 41's ratio
 
 ``ours`` trains every seed's Ant in one batch (side ``ours``, ``ours-fast`` or ``ours-parallel``)
 and writes into ``--out`` (default ``benchmarks/parity/<task>``) after every chunk the curves,
@@ -14,8 +13,7 @@ that ``python -m evojax_morph render`` draws and replays; every ``--save-every``
 whole TrainState (``<side>_state.npz``), which a later call with a larger ``--steps`` continues.
 ``compare`` prints each side's seed-mean and range at every evaluation step, then per peer the
 verdict by a rule fixed in advance (:func:`verdict`); the blocks of ``benchmarks/RESULTS.md`` that
-quote it are written by ``benchmarks/results_doc.py``. ``cohort`` times a preset's generation 0
-against as many Ants (:func:`run_cohort`, issue 41). benchmarks/README.md, "parity.py", says more.
+quote it are written by ``benchmarks/results_doc.py``. benchmarks/README.md, "parity.py", says more.
 """
 
 from __future__ import annotations
@@ -194,67 +192,6 @@ def run_ours(a, knobs: dict) -> int:
 
 
 # ---------------------------------------------------------------------------------------
-# A preset's first cohort against as many Ants (issue 41): ms per training vector step
-
-
-COHORT_SIDES = ("ants", "mixed")  # the Ants first: their compile is short, the padded one is not
-
-
-def time_side(preset: str, side: str, recipe: str, knobs: dict, chunks: int, deadline: float | None) -> dict:
-    """One side of :func:`run_cohort`: generation 0 of ``train --preset P`` (side "mixed": its
-    evolved bodies and the Ant in the template fitted to them) or as many Ants in their own
-    template ("ants"), both under the preset's env, ``recipe``'s TD3 and the preset's envs a body
-    (common.build_cohort); ``trainer.init`` then up to ``chunks`` calls of ``trainer.step``, each
-    timed to the end of its device work. The first holds the compile; a later chunk starts only
-    while it would end by ``deadline`` (time.time()), judged by the last one. -> the side's row."""
-    import jax
-    from common import build_cohort
-
-    t0 = time.time()
-    env, trainer, bodies, keys, cfg = build_cohort(preset, side, recipe, knobs)
-    n, vsteps = int(keys.shape[0]), cfg.vector_steps_per_eval
-    print(f"{side}: {n} bodies in template {env.spec} (nv {env.layout.nv}, observation "
-          f"{env.observation_size}, action {env.action_size}), {cfg.num_envs} envs a body, "
-          f"chunks of {vsteps} vector steps", flush=True)
-    state = jax.block_until_ready(trainer.init(keys, bodies))
-    walls = []
-    for i in range(chunks):
-        if i >= 2 and deadline is not None and time.time() + walls[-1] > deadline:
-            print(f"{side}: stopped by --max-wall after {i} chunks", flush=True)
-            break
-        t = time.perf_counter()
-        state = jax.block_until_ready(trainer.step(state, bodies)[0])
-        walls.append(time.perf_counter() - t)
-        print(f"{side} chunk {i + 1}: {walls[-1]:.2f} s ({time.time() - t0:.0f} s since the build)",
-              flush=True)
-    steady = float(np.median(walls[1:])) if len(walls) > 1 else float("nan")  # a call cut short keeps it
-    row = {"side": side, "bodies": n, "envs": cfg.num_envs, "spec": str(env.spec), "nv": int(env.layout.nv),
-           "vsteps": vsteps, "first_s": walls[0], "chunks_s": walls, "ms_vstep": 1e3 * steady / vsteps,
-           "agent_steps_s": n * cfg.num_envs * vsteps / steady}
-    print(f"{side}: {row['ms_vstep']:.1f} ms a vector step, {row['agent_steps_s']:.0f} agent-steps/s "
-          f"(the median of chunks 2..{len(walls)})", flush=True)
-    return row
-
-
-def run_cohort(a, knobs: dict) -> int:
-    """Both sides (``a``: cohort's options), the table and the ratio of agent-steps/s mixed / Ants
-    (issue 41: >= 0.5); 0 when both have a steady chunk, 3 when --max-wall left one without."""
-    deadline = None if a.max_wall is None else time.time() + a.max_wall
-    rows = [time_side(a.preset, side, a.recipe, knobs, a.chunks, deadline) for side in COHORT_SIDES]
-    print(f"{'side':6} {'bodies':>6} {'envs':>5} {'nv':>4} {'first chunk s':>13} {'steady chunks':>13} "
-          f"{'ms/vstep':>9} {'agent-steps/s':>14}  template")
-    for r in rows:
-        print(f"{r['side']:6} {r['bodies']:6d} {r['envs']:5d} {r['nv']:4d} {r['first_s']:13.1f} "
-              f"{len(r['chunks_s']) - 1:13d} {r['ms_vstep']:9.1f} {r['agent_steps_s']:14.0f}  {r['spec']}")
-    ratio = rows[1]["agent_steps_s"] / rows[0]["agent_steps_s"]  # nan without a steady chunk on both
-    print(f"ratio mixed / ants agent-steps/s: {ratio:.3f} (issue 41: >= 0.5)", flush=True)
-    if a.json:
-        from common import write_json
-
-        write_json(a.json, None, {"preset": a.preset, "recipe": a.recipe, "knobs": knobs, "rows": rows,
-                                  "ratio": ratio})
-    return 0 if np.isfinite(ratio) else 3
-# ---------------------------------------------------------------------------------------
 # Comparing the sides' curves
 
 
@@ -420,7 +357,7 @@ def knob_options(sub, set_help: str) -> None:
 
 
 def parser() -> argparse.ArgumentParser:
-    """The three commands and their options (the module docstring says what each does)."""
+    """The two commands and their options (the module docstring says what each does)."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
     o = sub.add_parser("ours", help="train (or continue) our side, one Ant per seed at once")
@@ -443,15 +380,6 @@ def parser() -> argparse.ArgumentParser:
                    help="save the state every K evaluations and at the end (0: never)")
     knob_options(o, "override a td3.* or env.* field of the recipe (VALUE as JSON), e.g. "
                     "--set td3.updates_per_env_step=0.5 --set env.physics.integrator=RK4; repeatable")
-    h = sub.add_parser("cohort", help="ms a training vector step of a preset's first cohort and as many Ants")
-    h.add_argument("--preset", default="paper", help="the train preset whose generation 0 is timed")
-    h.add_argument("--recipe", choices=RECIPES, default="parallel")
-    h.add_argument("--envs", type=int, help="envs a body on both sides (default: the preset's td3.num_envs)")
-    h.add_argument("--chunks", type=int, default=3, help="chunks a side, the first the compile's (default 3)")
-    h.add_argument("--max-wall", type=float, metavar="S",
-                   help="no chunk past the second of a side that would end after S s")
-    h.add_argument("--json", metavar="PATH", help="write both rows and the ratio")
-    knob_options(h, "as ours' --set, on both sides (e.g. --set td3.num_envs=256)")
     c = sub.add_parser("compare", help="print every side and the verdicts")
     c.add_argument("--task", choices=TASKS, default="walk")
     c.add_argument("--dir", help="default benchmarks/parity/TASK")
@@ -473,13 +401,9 @@ def main(argv=None) -> int:
 
     knobs = {k: getattr(a, k) for k in CHECK_KNOBS if getattr(a, k) is not None} | parse_sets(p, a.set)
     try:
-        if a.cmd == "ours":
-            return run_ours(a, knobs)
-        if a.chunks < 2:
-            p.error("--chunks: at least 2 (the first holds the compile)")
-        return run_cohort(a, knobs | ({} if a.envs is None else {"td3.num_envs": a.envs}))
-    except ConfigError as e:  # an unknown preset, a --set of a field that is not one or a value it refuses
-        p.error(f"--set: {e}" if a.cmd == "ours" else str(e))
+        return run_ours(a, knobs)
+    except ConfigError as e:  # a --set of a field that is not one or a value it refuses
+        p.error(f"--set: {e}")
 
 
 if __name__ == "__main__":

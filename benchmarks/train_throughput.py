@@ -2,6 +2,7 @@
 
     python benchmarks/train_throughput.py --pop 1 2 --steps 5 --reference-steps 0 --flops   # CPU, tiny
     python benchmarks/train_throughput.py --pop 1 10 64 256 --steps 200 --rejax --json train.json
+    python benchmarks/train_throughput.py --cohort paper --envs 256 --steps 100 --max-wall 500  # issue 41
 
 For every P bodies x E envs (the faithful recipe; ``--fast`` adds the fast one's rows) it times the
 trainer's chunk of ``--steps`` vector steps (``make_population_train``, as the train command runs
@@ -9,6 +10,7 @@ it) after a compile call: agent-steps/s, one sequential step's ms, compile s, de
 (:func:`memory_per_body`). The peers are rows of the same ``--json`` at the same P and E
 (``--reference-steps N``, ``--rejax``: peers.py; "x reference", "x rejax": ours over them). A
 configuration that fails (out of memory at the largest P) keeps the rows before it, then raises.
+``--cohort PRESET`` times instead a preset's generation 0 against as many Ants (:func:`cohort`).
 """
 
 from __future__ import annotations
@@ -27,7 +29,8 @@ from evojax_morph.td3 import replay
 from evojax_morph.td3.learner import Updates
 from evojax_morph.td3.networks import init_agent, make_networks
 
-from common import ant_template, compiled_cost, device_line, seeded_genomes, timed, write_json
+from common import ant_template, build_cohort, compiled_cost, device_line, parse_sets, seeded_genomes, \
+    write_json
 
 
 def update_cost(cfg: em.TD3Config, obs_size: int, action_size: int) -> dict:
@@ -58,23 +61,29 @@ def memory_per_body(compiled, pop: int, before: dict | None) -> dict:
     return {"mib_body": used / pop / 2**20, "mem_source": "peak" if peak else "compiled"}
 
 
-def measure_train(env, cfg: em.TD3Config, pop: int, steps: int, kind: str = "mixed") -> dict:
-    """One row of ours: the trainer's chunk of ``steps`` vector steps over ``pop`` Ants or mixed bodies
-    (``kind``; the seed's initial distribution, seeds 0, 1, ...), timed after a compile call (the faster
-    of two; the state donated off CPU, each call taking the last one's). Compile s: init, first call."""
-    before = jax.devices()[0].memory_stats()
+def measure_train(env, cfg: em.TD3Config, bodies, steps: int, deadline: float | None = None) -> dict:
+    """One row of ours: the trainer's chunk of ``steps`` vector steps over ``bodies`` (``env.bodies``'s,
+    one key each, seeds 0, 1, ...), timed after a compile call: the faster of two, the second only
+    where it would end by ``deadline`` (time.time()); the state donated off CPU, each call taking the
+    last one's. Compile s: init, first call."""
+    before, pop = jax.devices()[0].memory_stats(), int(bodies.action_mask.shape[0])
     cfg = dataclasses.replace(cfg, eval_every=steps * cfg.num_envs)  # one chunk: ``steps`` vector steps
     trainer = em.make_population_train(env, cfg, memory_check=False)
-    bodies = env.bodies([em.ant()] * pop if kind == "ant" else seeded_genomes(pop))
     t = time.perf_counter()
-    state = trainer.init_fn(jax.random.split(jax.random.key(0), pop), bodies)
+    state, walls = trainer.init_fn(jax.random.split(jax.random.key(0), pop), bodies), []
     init_s = time.perf_counter() - t
-    _, walls, state, first_s = timed(lambda s: trainer.step_fn(s, bodies)[0], state, 2)
-    E, U, wall = cfg.num_envs, cfg.updates_per_vector_step, min(walls)
+    for i in range(3):  # a call to compile, then two timed: the second only where it would end in time
+        if i == 2 and deadline is not None and time.time() + walls[-1] > deadline:
+            break
+        t = time.perf_counter()
+        state = jax.block_until_ready(trainer.step_fn(state, bodies)[0])
+        walls.append(time.perf_counter() - t)
+    E, U, wall = cfg.num_envs, cfg.updates_per_vector_step, min(walls[1:])
     compiled = trainer.step_fn.lower(state, bodies).compile()  # cached from the timed calls: no compile
-    return {"pop": pop, "envs": E, "batch": cfg.batch_size, "updates/vstep": U, "compile_s": init_s + first_s,
-            "seq_step_ms": 1e3 * wall / steps, "agent_steps_s": pop * E * steps / wall,
-            "agent_updates_s": pop * U * steps / wall, **memory_per_body(compiled, pop, before)}
+    return {"pop": pop, "envs": E, "batch": cfg.batch_size, "updates/vstep": U,
+            "compile_s": init_s + walls[0], "seq_step_ms": 1e3 * wall / steps,
+            "agent_steps_s": pop * E * steps / wall, "agent_updates_s": pop * U * steps / wall,
+            **memory_per_body(compiled, pop, before)}
 
 
 COLUMNS = (  # what a row's line shows, where the row has it: label, key, format
@@ -85,16 +94,18 @@ COLUMNS = (  # what a row's line shows, where the row has it: label, key, format
     ("TFLOP/s", "tflops", ".3f"))
 
 
+def show(row: dict) -> dict:
+    print(f"{row['recipe']:9}", ", ".join(f"{h} {row[k]:{f}}" for h, k, f in COLUMNS if k in row), flush=True)
+    return row
+
+
 def measure(a, env, peers, ref: float | None) -> tuple[list[dict], Exception | None, dict]:
     """Every row, side by side as they are measured (a line each, so a run cut short keeps whole
     sets); ``ref``: the paper's loop's steps/s (for "x reference")."""
     rows, costs = [], {}
-
-    def add(row):
-        rows.append(row)
-        print(f"{row['recipe']:9}", ", ".join(f"{h} {row[k]:{f}}" for h, k, f in COLUMNS if k in row))
-
-    recipes = [("faithful", em.TD3Config(warmup_steps=0, num_envs=E, buffer_size=a.buffer)) for E in a.envs]
+    add = lambda row: rows.append(show(row))  # noqa: E731
+    faithful = (em.TD3Config(warmup_steps=0, num_envs=E, buffer_size=a.buffer) for E in a.envs or [1])
+    recipes = [("faithful", cfg) for cfg in faithful]
     recipes += [("fast", em.TD3Config.fast(warmup_steps=0, buffer_size=a.buffer))] if a.fast else []
     try:
         for recipe, cfg in recipes:
@@ -104,10 +115,11 @@ def measure(a, env, peers, ref: float | None) -> tuple[list[dict], Exception | N
                 print(f"{recipe}: one update of one agent (XLA's cost analysis): {c['flops'] / 1e6:.1f} "
                       f"MFLOP, {c['bytes'] / 1e6:.1f} MB, {c['hlo_instructions']} HLO instructions")
             for P in a.pop:
-                row = {"recipe": recipe, **measure_train(env, cfg, P, a.steps, a.bodies)}
+                bodies = env.bodies([em.ant()] * P if a.bodies == "ant" else seeded_genomes(P))
+                row = {"recipe": recipe, **measure_train(env, cfg, bodies, a.steps)}
                 row.update({"x_reference": row["agent_steps_s"] / ref} if ref else {})
                 add({**row, "tflops": row["agent_updates_s"] * c["flops"] / 1e12} if a.flops else row)
-                if a.rejax and recipe == "faithful" and E == a.envs[0]:
+                if a.rejax and recipe == "faithful" and E == recipes[0][1].num_envs:
                     peer = peers.rejax_measure(P, a.rejax_steps or a.steps * E, E, a.buffer)
                     rows[-1]["x_rejax"] = rows[-1]["agent_steps_s"] / peer["agent_steps_s"]  # ours over rejax
                     add({"recipe": "rejax", **peer, "x_rejax": rows[-1]["x_rejax"]})
@@ -116,6 +128,23 @@ def measure(a, env, peers, ref: float | None) -> tuple[list[dict], Exception | N
         failed = e
         print(f"stopped: {type(e).__name__}: {' '.join(str(e).split())[:400]}", flush=True)
     return rows, failed, costs
+
+
+def cohort(a, knobs: dict) -> tuple[list[dict], float]:
+    """``--cohort PRESET`` (issue 41): generation 0 of ``train --preset PRESET`` (row "mixed": its evolved
+    bodies and the Ant in the template fitted to them) and as many Ants in their own template ("ants"),
+    both under the preset's env, TD3Config.parallel and the preset's envs a body (common.build_cohort;
+    ``knobs`` over both), each chunk with its evaluation in lanes. -> (rows, mixed / Ants agent-steps/s)."""
+    deadline, rows = None if a.max_wall is None else time.time() + a.max_wall, []
+    for side in ("ants", "mixed"):  # the Ants first: their compile is short, the padded one is not
+        env, _, bodies, _, cfg = build_cohort(a.cohort, side, "parallel", knobs)
+        print(f"{side}: template {env.spec} (nv {env.layout.nv}, observation {env.observation_size}, action "
+              f"{env.action_size}), {cfg.num_envs} envs a body", flush=True)
+        row = measure_train(env, cfg, bodies, a.steps, deadline)
+        rows.append(show({"recipe": side, "spec": str(env.spec), "nv": int(env.layout.nv), **row}))
+    ratio = rows[1]["agent_steps_s"] / rows[0]["agent_steps_s"]
+    print(f"ratio mixed / ants agent-steps/s: {ratio:.3f} (issue 41: >= 0.5)", flush=True)
+    return rows, ratio
 
 
 def plot(rows: list[dict], path: str, ref: float | None, title: str) -> None:
@@ -139,7 +168,7 @@ def plot(rows: list[dict], path: str, ref: float | None, title: str) -> None:
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--pop", type=int, nargs="+", default=[1, 4])
-    p.add_argument("--envs", type=int, nargs="+", default=[1])
+    p.add_argument("--envs", type=int, nargs="+", help="envs a body (default 1; --cohort: the preset's)")
     p.add_argument("--steps", type=int, default=20, help="vector steps per timed chunk")
     p.add_argument("--bodies", choices=("mixed", "ant"), default="mixed", help="the seed's bodies or the Ant")
     p.add_argument("--buffer", type=int, default=100_000, help="replay size per body")
@@ -151,11 +180,28 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--flops", action="store_true", help="XLA's cost of an update, and the TFLOP/s achieved")
     p.add_argument("--json", metavar="PATH", help="write the rows and the run's metadata")
     p.add_argument("--plot", metavar="PATH.png", help="plot agent-steps/s against P")
+    p.add_argument("--cohort", metavar="PRESET", help="time PRESET's gen 0 against as many Ants instead")
+    p.add_argument("--max-wall", type=float, metavar="S", help="--cohort: no second timed chunk past S s")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="--cohort: a td3.* or env.* field on both sides (VALUE as JSON); repeatable")
     return p
 
 
 def main(argv=None) -> int:
-    a = parser().parse_args(argv)
+    p = parser()
+    a = p.parse_args(argv)
+    if a.cohort:
+        knobs = parse_sets(p, a.set) | ({"td3.num_envs": a.envs[0]} if a.envs else {})
+        print(device_line())
+        try:
+            rows, ratio = cohort(a, knobs)
+        except em.ConfigError as e:  # an unknown preset, a --set of no field or of a value it refuses
+            p.error(str(e))
+        if a.json:
+            write_json(a.json, argv, {"rows": rows, "ratio": ratio}, preset=a.cohort, knobs=knobs)
+        return 0
+    if a.set or a.max_wall is not None:
+        p.error("--set and --max-wall go with --cohort")
     import peers  # the peers' sides; their own packages are imported where they run
 
     for flag, package, extra in (("reference_steps", "torch", "bench"), ("rejax", "rejax", "peer")):

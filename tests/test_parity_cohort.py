@@ -1,6 +1,7 @@
-"""benchmarks/parity.py cohort (issue 41): a preset's first cohort against as many Ants, at the
-same bodies x envs under the same env, and the table's ratio. The timed run itself compiles both
-templates (minutes on CPU), so here the sides are built but not run, and the table is fed rows."""
+"""train_throughput.py --cohort (issue 41; parity.py cohort until 2026-12-25): a preset's first cohort
+against as many Ants, at the same bodies x envs under the same env, and the rows' ratio. The timed run
+itself compiles both templates (minutes on CPU), so here the sides are built but not run, and the
+ratio is fed rows; parity.py ours --template paper and --fan-in body."""
 
 import json
 import os
@@ -11,6 +12,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
 import common  # noqa: E402
 import parity  # noqa: E402
+import train_throughput as tt  # noqa: E402
 
 
 def test_both_sides_train_the_paper_cohort_s_bodies_x_envs_under_one_env():
@@ -34,48 +36,38 @@ def test_both_sides_train_the_paper_cohort_s_bodies_x_envs_under_one_env():
     assert common.build_cohort("paper", "ants", "parallel", {"td3.num_envs": 64})[4].num_envs == 64
 
 
-def _row(side, n, envs, ms, chunks=3):
-    s = ms * 100 / 1e3
-    return {"side": side, "bodies": n, "envs": envs, "spec": f"{side} spec", "nv": 14, "vsteps": 100,
-            "first_s": 60.0, "chunks_s": [60.0] + [s] * (chunks - 1), "ms_vstep": ms,
-            "agent_steps_s": n * envs * 100 / s if chunks > 1 else float("nan")}
-
-
-def test_the_table_has_both_rows_ants_first_and_their_quotient(monkeypatch, tmp_path, capsys):
+def test_the_rows_are_ants_then_mixed_and_their_quotient(monkeypatch, tmp_path, capsys):
     calls = []
 
-    def fake(preset, side, recipe, knobs, chunks, deadline):
-        calls.append(side)
-        return _row(side, 11, 256, {"ants": 150.0, "mixed": 510.0}[side])
+    def fake(env, cfg, bodies, steps, deadline):
+        calls.append((int(env.layout.nv), cfg.num_envs, steps, deadline is not None))
+        s = {14: 15.0, 70: 51.0}.get(int(env.layout.nv), 30.0)  # s a chunk: the Ants' faster
+        return {"pop": 11, "envs": cfg.num_envs, "seq_step_ms": 1e3 * s / steps,
+                "agent_steps_s": 11 * cfg.num_envs * steps / s}
 
-    monkeypatch.setattr(parity, "time_side", fake)
+    monkeypatch.setattr(tt, "measure_train", fake)
     path = str(tmp_path / "cohort.json")
-    assert parity.main(["cohort", "--max-wall", "480", "--json", path]) == 0
-    assert calls == ["ants", "mixed"]
+    argv = ["--cohort", "paper", "--envs", "64", "--steps", "100", "--max-wall", "480", "--json", path]
+    assert tt.main(argv) == 0
+    assert calls == [(14, 64, 100, True), (70, 64, 100, True)]  # the Ants first, --envs on both sides
     out = capsys.readouterr().out
-    lines = out.splitlines()
-    assert [l.split()[0] for l in lines if l.startswith(("ants ", "mixed "))] == ["ants", "mixed"]
+    assert [line.split()[0] for line in out.splitlines() if line.startswith(("ants ", "mixed "))] == ["ants", "mixed"]
     with open(path) as f:
         saved = json.load(f)
-    by = {r["side"]: r["agent_steps_s"] for r in saved["rows"]}
-    assert all(v > 0 for v in by.values())
-    assert abs(saved["ratio"] - by["mixed"] / by["ants"]) < 1e-12 and abs(saved["ratio"] - 150 / 510) < 1e-9
+    by = {r["recipe"]: r["agent_steps_s"] for r in saved["rows"]}
+    assert abs(saved["ratio"] - by["mixed"] / by["ants"]) < 1e-12 and abs(saved["ratio"] - 15 / 51) < 1e-9
     assert f"ratio mixed / ants agent-steps/s: {saved['ratio']:.3f}" in out
 
 
-def test_a_side_without_a_steady_chunk_has_no_ratio(monkeypatch):
-    monkeypatch.setattr(parity, "time_side", lambda p, side, *a: _row(side, 2, 4, 10.0, 1 if side == "mixed" else 3))
-    assert parity.main(["cohort", "--preset", "smoke"]) == 3
-
-
-def test_cohort_refuses_a_single_chunk_and_an_unknown_preset(capsys):
+def test_cohort_refuses_an_unknown_preset_and_its_options_alone(capsys):
     import pytest
 
-    for argv in (["cohort", "--chunks", "1"], ["cohort", "--preset", "nope"]):
+    for argv in (["--cohort", "nope"], ["--set", "td3.tau=0.01"], ["--max-wall", "10"]):
         with pytest.raises(SystemExit) as e:
-            parity.main(argv)
+            tt.main(argv)
         assert e.value.code == 2
-    assert "--preset" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--preset: must be one of" in err and "go with --cohort" in err
 
 
 def test_the_ant_alone_in_the_paper_cohort_s_template():
