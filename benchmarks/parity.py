@@ -43,12 +43,10 @@ EQUIV = 0.2
 # compare --column: the return a curve is read from. The fitness return is on the paper's
 # reward's scale (no healthy term: about 0 untrained), so it takes walk's margin.
 COLUMNS = ("eval_return", "fitness_return")
-ALIASES = {"fitness_return": ("fitness_return", "paper_return")}  # the SB3 anchors' name for it
 CHECK_KNOBS = ("warmup_steps", "eval_every", "eval_episodes", "episode_length", "buffer_size")
 
 
-# ---------------------------------------------------------------------------------------
-# Our side (its env, trainer, bodies and keys: common.build)
+# -- our side (its env, trainer, bodies and keys: common.build) ---------------------------
 
 
 def write_curves(out_dir: str, side: str, seeds: list[int], h, walls: list[float]) -> None:
@@ -114,10 +112,9 @@ def progress(h, m: dict) -> str:
     policy at the chunk's start), and the chunk's own learning without the lanes' lag: Q1 of the
     sampled batches beside the return of the training episodes that ended in it (``m``: the
     chunk's metrics, one per seed)."""
-    last = int(h.count[0]) - 1
+    last, (q1, ret) = int(h.count[0]) - 1, (np.round(np.asarray(m[k]), 0) for k in ("q1", "train_return"))
     latest = (f"return at step {int(h.steps[0, last])} {np.round(h.returns[:, last], 1)}" if last >= 0
               else "no evaluation ended yet")
-    q1, ret = (np.round(np.asarray(m[k]), 0) for k in ("q1", "train_return"))
     return f"env steps {int(np.asarray(m['env_steps']).max())}, {latest}; Q1 {q1}, training return {ret}"
 
 
@@ -139,7 +136,7 @@ def run_ours(a, knobs: dict) -> int:
     path = os.path.join(out_dir, f"{side}_state.npz")
     meta = {"task": a.task, "recipe": a.recipe, "template": a.template, "seeds": a.seeds, "knobs": knobs,
             "spec": str(env.spec), "nv": int(env.layout.nv)}
-    meta |= {"fan_in": a.fan_in} if a.fan_in != "template" else {}
+    meta |= {"fan_in": "body"} if a.fan_in == "body" else {}
     evals = -(-a.steps // cfg.eval_every)
     if evals > cfg.history_length:
         raise SystemExit(f"error: --steps {a.steps} needs {evals} evaluations, more than td3.history_length "
@@ -169,43 +166,38 @@ def run_ours(a, knobs: dict) -> int:
             # the first chunk's time holds the compile: judge by the later ones once there are some
             late = max(chunk_s[1:] or chunk_s, default=0.0)
             if a.max_wall is not None and chunk_s and time.time() - t_start + late > a.max_wall:
-                if a.save_every and (i - done) % a.save_every:
-                    paused.save(path, state, {**meta, "walls": walls})
-                print(f"stopped by --max-wall {a.max_wall:g}: {i}/{evals} evaluations; run again to continue",
-                      flush=True)
-                return 3
+                print(f"stopped by --max-wall {a.max_wall:g}: {i}/{evals} evaluations; run again to continue")
+                break
             t = time.time()
             state, m = trainer.step(state, bodies)
             if i + 1 == evals:  # eval_lanes: the evaluation after the last chunk (a no-op otherwise)
                 state = trainer.finish(state, bodies)
             walls.append(time.time() - t_start + offset)
             h = write(state)
-            if a.save_every and ((i + 1 - done) % a.save_every == 0 or i + 1 == evals):
+            if a.save_every and (i + 1 - done) % a.save_every == 0:
                 paused.save(path, state, {**meta, "walls": walls})
             chunk_s.append(time.time() - t)
             print(f"chunk {i + 1}/{evals}: {progress(h, m)} ({walls[-1]:.0f} s)", flush=True)
             gc_pause.between(m)
+    if a.save_every and (len(walls) - 1 - done) % a.save_every:  # the last chunks, not saved yet
+        paused.save(path, state, {**meta, "walls": walls})
     if done >= evals:
-        write(state)
         print(f"{side}: already at {done * cfg.eval_every} env steps", flush=True)
-    return 0
+    return 3 if len(walls) - 1 < evals else 0
 
 
-# ---------------------------------------------------------------------------------------
-# Comparing the sides' curves
+# -- comparing the sides' curves ----------------------------------------------------------
 
 
 def read(side: str, directory: str, column: str = "eval_return") -> dict[int, dict[int, float]]:
-    """{seed: {step: return}} from ``{side}_ant_seed*.csv``'s ``column`` (or its ``ALIASES``);
-    a file with none of them is left out."""
+    """{seed: {step: return}} from ``{side}_ant_seed*.csv``'s ``column``; a file without it is left out."""
     out = {}
     for path in sorted(glob.glob(os.path.join(directory, f"{side}_ant_seed*.csv"))):
-        seed = int(path.rsplit("seed", 1)[1].split(".")[0])
         with open(path) as f:
             rows = csv.DictReader(f)
-            name = next((c for c in ALIASES.get(column, (column,)) if c in (rows.fieldnames or ())), None)
-            if name is not None:
-                out[seed] = {int(r["step"]): float(r[name]) for r in rows}
+            seed = int(path.rsplit("seed", 1)[1].split(".")[0])
+            if column in (rows.fieldnames or ()):
+                out[seed] = {int(r["step"]): float(r[column]) for r in rows}
     return out
 
 
@@ -313,20 +305,14 @@ def compare(directory: str, task: str = "walk", table: bool = True, rows=None,
             column: str = "eval_return") -> int:
     """Print the sides' extents, the table (every common step, or ``rows``) and the verdicts, every
     curve read from ``column`` (``fitness_return``: judged by walk's margin)."""
-    names = sides_in(directory)
-    if not names:
-        print(f"error: no *_ant_seed*.csv in {directory}", file=sys.stderr)
+    data = {n: d for n in sides_in(directory) if (d := read(n, directory, column))}  # sides with the column
+    if not data:
+        print(f"error: no *_ant_seed*.csv with a {column} column in {directory}", file=sys.stderr)
         return 2
-    data = {n: read(n, directory, column) for n in names}
+    names = list(data)
     if column != "eval_return":
-        gone = [n for n in names if not data[n]]
-        names = [n for n in names if data[n]]
-        if not names:
-            print(f"error: no curve in {directory} has a {column} column", file=sys.stderr)
-            return 2
-        data = {n: data[n] for n in names}
         task = "walk"  # the fitness return is on the paper's reward's scale: walk's margin
-        print(f"{column}" + (f" (left out, without the column: {', '.join(gone)})" if gone else ""))
+        print(column)
     print(f"{shown_path(directory)}: " + ", ".join(f"{n} {extent(d)}" for n, d in data.items()))
     # every side on the first side's evaluation steps (the nearest within half an interval)
     grid = sorted(set().union(*(set(c) for c in data[names[0]].values())))
@@ -347,13 +333,6 @@ def compare(directory: str, task: str = "walk", table: bool = True, rows=None,
         word, why = verdict(data["ours-fast"], data["ours"], task, window)
         print(f"ours-fast vs ours (faithful): {word} ({why})")
     return 0
-
-
-def knob_options(sub, set_help: str) -> None:
-    """The options that only check the script at tiny sizes (default: the recipe's), and --set."""
-    for name in CHECK_KNOBS:
-        sub.add_argument(f"--{name.replace('_', '-')}", type=int, dest=name)
-    sub.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help=set_help)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -378,16 +357,19 @@ def parser() -> argparse.ArgumentParser:
     o.add_argument("--fresh", action="store_true", help="ignore a saved state and start over")
     o.add_argument("--save-every", type=int, default=1, metavar="K",
                    help="save the state every K evaluations and at the end (0: never)")
-    knob_options(o, "override a td3.* or env.* field of the recipe (VALUE as JSON), e.g. "
-                    "--set td3.updates_per_env_step=0.5 --set env.physics.integrator=RK4; repeatable")
+    for name in CHECK_KNOBS:  # default: the recipe's (they check the script at tiny sizes)
+        o.add_argument(f"--{name.replace('_', '-')}", type=int, dest=name)
+    o.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="override a td3.* or env.* field of the recipe (VALUE as JSON), e.g. --set "
+                        "td3.updates_per_env_step=0.5 --set env.physics.integrator=RK4; repeatable")
     c = sub.add_parser("compare", help="print every side and the verdicts")
     c.add_argument("--task", choices=TASKS, default="walk")
     c.add_argument("--dir", help="default benchmarks/parity/TASK")
     c.add_argument("--no-table", dest="table", action="store_false", help="leave out the table")
     c.add_argument("--rows", type=int, nargs="+", metavar="STEP", help="the table at these steps only")
     c.add_argument("--column", choices=COLUMNS, default="eval_return",
-                   help="the return compared: the training one, or the fitness one (env.fitness; a peer's "
-                        "paper_return), judged by walk's margin")
+                   help="the return compared: the training one, or the fitness one (env.fitness), judged "
+                        "by walk's margin; a side without the column is left out")
     return p
 
 

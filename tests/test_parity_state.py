@@ -171,8 +171,8 @@ def test_the_actors_make_a_run_directory_that_the_package_renders(tmp_path):
 
 def test_both_returns_are_written_and_compared_by_column(tmp_path, capsys):
     """Issue 40: ours' CSVs hold the training return (eval_return) and the fitness return;
-    compare --column fitness_return reads them, a peer's paper_return (the SB3 anchors'), and
-    leaves out a side with neither."""
+    compare --column fitness_return reads them and leaves out a side without the column (a peer's
+    paper_return is not read as it since 2026-12-25: no committed curve has one)."""
     h = _History(returns=np.asarray([[0.4, 30.0]]), steps=np.asarray([[0, 5000]]), count=np.asarray([2]),
                  train_returns=np.asarray([[990.0, 700.0]]))
     parity.write_curves(str(tmp_path), "ours", [0], h, [1.0, 2.0])
@@ -182,11 +182,13 @@ def test_both_returns_are_written_and_compared_by_column(tmp_path, capsys):
     (tmp_path / "reference_ant_seed0.csv").write_text("step,eval_return,wall_s\n0,-7,1\n5000,-100,2\n")
     assert parity.read("ours", str(tmp_path)) == {0: {0: 990.0, 5000: 700.0}}
     assert parity.read("ours", str(tmp_path), "fitness_return") == {0: {0: 0.4, 5000: 30.0}}
-    assert parity.read("sb3", str(tmp_path), "fitness_return") == {0: {0: 0.5, 5000: -20.0}}
+    assert parity.read("sb3", str(tmp_path), "fitness_return") == {}
     assert parity.read("reference", str(tmp_path), "fitness_return") == {}
     assert parity.compare(str(tmp_path), "walk-ant-v4", column="fitness_return") == 0
     out = capsys.readouterr().out
-    assert "left out, without the column: reference" in out and "more than 25 over" in out
+    assert out.startswith("fitness_return\n") and "ours seeds [0]" in out and "more than 25 over" in out
+    assert "sb3" not in out and "reference" not in out
+    assert parity.compare(str(tmp_path / "none"), column="fitness_return") == 2
 
 
 def test_a_set_of_no_td3_field_is_one_line_and_exit_2(capsys):
