@@ -4,6 +4,7 @@
     python benchmarks/parity.py ours --task walk-ant-v4 --recipe parallel --seeds 0 1 2 3 4 5 6 7 \
         --steps 20000000 --max-wall 480 --save-every 0                           # 1024 envs a body (issue 39)
     python benchmarks/parity.py compare --task walk                               # the table + verdicts
+    python benchmarks/parity.py share --seeds 0 1 2 3 4 5 6 7 8 9 10 --recipe fast  # evaluations' share
 
 ``ours`` trains every seed's Ant in one batch (side ``ours``, ``ours-fast`` or ``ours-parallel``)
 and writes into ``--out`` (default ``benchmarks/parity/<task>``) after every chunk the curves,
@@ -13,7 +14,8 @@ that ``python -m evojax_morph render`` draws and replays; every ``--save-every``
 whole TrainState (``<side>_state.npz``), which a later call with a larger ``--steps`` continues.
 ``compare`` prints each side's seed-mean and range at every evaluation step, then per peer the
 verdict by a rule fixed in advance (:func:`verdict`); the blocks of ``benchmarks/RESULTS.md`` that
-quote it are written by ``benchmarks/results_doc.py``. benchmarks/README.md, "parity.py", says more.
+quote it are written by ``benchmarks/results_doc.py``. ``share`` times what the evaluations cost of
+the wall, sequential against in lanes (:func:`run_share`). benchmarks/README.md, "parity.py", says more.
 """
 
 from __future__ import annotations
@@ -186,6 +188,46 @@ def run_ours(a, knobs: dict) -> int:
     return 3 if len(walls) - 1 < evals else 0
 
 
+# -- the evaluations' share of the wall (issues 32, 41; eval_share.py until 2026-12-25) -------------
+
+
+def run_share(a, knobs: dict) -> int:
+    """``share``: the seeds' Ants as ``ours`` builds them, an evaluation every td3.eval_every env
+    steps, each program timed past td3.warmup_steps after a call to compile (the median of 3):
+    ``train`` a chunk, ``eval`` the sequential evaluation after it, ``lanes`` a chunk whose
+    evaluation rides along, ``finish`` the lanes' tail (once a generation). Prints (and --json
+    writes) the row: the evaluations' share and a chunk's speed-up in lanes."""
+    import jax
+    from common import build, device_line, timed, write_json
+
+    print(f"{device_line()}\n{a.recipe} recipe, {a.task}, {len(a.seeds)} Ants, {knobs}", flush=True)
+    row = {"pop": len(a.seeds)}
+    for lanes in (False, True):
+        lanes_knobs = knobs | {"eval_lanes": lanes}
+        _, trainer, bodies, keys, cfg = build(a.task, a.recipe, a.template, a.seeds, lanes_knobs)
+        state = trainer.init(keys, bodies)
+        while int(np.asarray(state.env_steps).min()) <= cfg.warmup_steps:  # the timed chunks make updates
+            state, _ = trainer.step_fn(state, bodies)
+        # a chunk donates its input state (on a GPU): each call takes the last one's
+        step = lambda c: trainer.step_fn(c[0], bodies)  # noqa: E731
+        row["lanes_s" if lanes else "train_s"], _, (state, _), _ = timed(step, (state, None), 3)
+        if not lanes:
+            row["eval_s"] = timed(lambda _: trainer.evaluate_fn(state, bodies), None, 3)[0]
+    # the lanes' tail (finish donates the state too): compiled on one chunk's state, timed on the next's
+    state, _ = jax.block_until_ready(trainer.step_fn(trainer.finish_fn(state, bodies), bodies))
+    t = time.perf_counter()
+    jax.block_until_ready(trainer.finish_fn(state, bodies))
+    row["finish_s"], seq, lane = time.perf_counter() - t, row["train_s"] + row["eval_s"], row["lanes_s"]
+    pop, chunk = row["pop"], cfg.vector_steps_per_eval * cfg.num_envs  # a chunk's env steps a body
+    row |= {"envs": cfg.num_envs, "chunk_steps": chunk, "share_sequential": row["eval_s"] / seq,
+            "share_lanes": max(0.0, lane - row["train_s"]) / lane, "speedup": seq / lane,
+            "agent_steps_per_s_sequential": pop * chunk / seq, "agent_steps_per_s_lanes": pop * chunk / lane}
+    print(", ".join(f"{k} {v:.4g}" for k, v in row.items()), flush=True)  # shares as fractions
+    if a.json:
+        write_json(a.json, None, {"knobs": knobs, "rows": [row]})
+    return 0
+
+
 # -- comparing the sides' curves ----------------------------------------------------------
 
 
@@ -211,22 +253,6 @@ def sides_in(directory: str) -> list[str]:
 def common_steps(curves: list[dict[int, dict[int, float]]]) -> list[int]:
     sets = [set(c) for d in curves for c in d.values()]
     return sorted(set.intersection(*sets)) if sets else []
-
-
-def snap(side: dict[int, dict[int, float]], grid: list[int]) -> dict[int, dict[int, float]]:
-    """``side`` read at the steps of ``grid``: each grid step takes the side's evaluation at the
-    nearest step within half the grid's spacing, or none. The fast recipe evaluates every 157
-    vector steps of 32 envs (5,024 env steps), the others every 5,000: by 200k the two grids are
-    960 steps apart, a fifth of an interval, so its evaluations are compared at the nearest 5k."""
-    if len(grid) < 2:
-        return side
-    tol = np.min(np.diff(grid)) / 2
-    out = {}
-    for seed, curve in side.items():
-        steps = np.array(sorted(curve))
-        near = steps[np.abs(steps[None, :] - np.array(grid)[:, None]).argmin(axis=1)]
-        out[seed] = {t: curve[int(s)] for t, s in zip(grid, near) if abs(int(s) - t) <= tol}
-    return out
 
 
 def window_of(data: dict[str, dict]) -> list[int]:
@@ -314,9 +340,6 @@ def compare(directory: str, task: str = "walk", table: bool = True, rows=None,
         task = "walk"  # the fitness return is on the paper's reward's scale: walk's margin
         print(column)
     print(f"{shown_path(directory)}: " + ", ".join(f"{n} {extent(d)}" for n, d in data.items()))
-    # every side on the first side's evaluation steps (the nearest within half an interval)
-    grid = sorted(set().union(*(set(c) for c in data[names[0]].values())))
-    data = {n: snap(d, grid) for n, d in data.items()}
     if table:
         print(f"{'step':>7} " + " ".join(f"{n + ' mean':>16} {'[min, max]':>24}" for n in names))
         for t in common_steps([data[names[0]]]):
@@ -329,9 +352,6 @@ def compare(directory: str, task: str = "walk", table: bool = True, rows=None,
         for peer in (n for n in names if not n.startswith("ours")):
             word, why = verdict(data[ours], data[peer], task, window)
             print(f"{ours} vs {peer}: {word} ({why})")
-    if "ours" in data and "ours-fast" in data:
-        word, why = verdict(data["ours-fast"], data["ours"], task, window)
-        print(f"ours-fast vs ours (faithful): {word} ({why})")
     return 0
 
 
@@ -339,29 +359,32 @@ def parser() -> argparse.ArgumentParser:
     """The two commands and their options (the module docstring says what each does)."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
-    o = sub.add_parser("ours", help="train (or continue) our side, one Ant per seed at once")
-    o.add_argument("--task", choices=TASKS, default="walk")
-    o.add_argument("--recipe", choices=RECIPES, default="faithful",
-                   help="TD3Config(), .fast() or .parallel() (FastTD3's massively parallel recipe)")
-    o.add_argument("--template", choices=("fit", "full", "paper"), default="fit",
-                   help="fit: the Ant's own 4x2 template (default); full: the 6x4 capacity template; paper: "
-                        "the template the paper preset fits to its generation 0 (5x4, nv 70)")
+    ants = argparse.ArgumentParser(add_help=False)  # what ours and share build by (common.build)
+    ants.add_argument("--task", choices=TASKS, default="walk")
+    ants.add_argument("--recipe", choices=RECIPES, default="faithful",
+                      help="TD3Config(), .fast() or .parallel() (FastTD3's massively parallel recipe)")
+    ants.add_argument("--template", choices=("fit", "full", "paper"), default="fit",
+                      help="fit: the Ant's own 4x2 template (default); full: the 6x4 capacity template; "
+                           "paper: the template the paper preset fits to its generation 0 (5x4, nv 70)")
+    ants.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="one Ant each")
+    for name in CHECK_KNOBS:  # default: the recipe's (they check the script at tiny sizes)
+        ants.add_argument(f"--{name.replace('_', '-')}", type=int, dest=name)
+    ants.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                      help="override a td3.* or env.* field of the recipe (VALUE as JSON), e.g. --set "
+                           "td3.updates_per_env_step=0.5 --set env.physics.integrator=RK4; repeatable")
+    o = sub.add_parser("ours", parents=[ants], help="train (or continue) our side, one Ant per seed at once")
     o.add_argument("--fan-in", choices=("template", "body"), default="template",
                    help="the first layers' init bound 1/sqrt(fan_in) by the template's width (the "
                         "package's) or by the Ant's own inputs (as in its own template)")
     o.add_argument("--steps", type=int, default=200_000)
-    o.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     o.add_argument("--out", help="directory of the CSVs, the run directory and the state (default "
                                  "benchmarks/parity/TASK)")
     o.add_argument("--max-wall", type=float, metavar="S", help="stop after the last chunk that ends in S s")
     o.add_argument("--fresh", action="store_true", help="ignore a saved state and start over")
     o.add_argument("--save-every", type=int, default=1, metavar="K",
                    help="save the state every K evaluations and at the end (0: never)")
-    for name in CHECK_KNOBS:  # default: the recipe's (they check the script at tiny sizes)
-        o.add_argument(f"--{name.replace('_', '-')}", type=int, dest=name)
-    o.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                   help="override a td3.* or env.* field of the recipe (VALUE as JSON), e.g. --set "
-                        "td3.updates_per_env_step=0.5 --set env.physics.integrator=RK4; repeatable")
+    e = sub.add_parser("share", parents=[ants], help="the evaluations' share of the wall: sequential, lanes")
+    e.add_argument("--json", metavar="PATH", help="write the row")
     c = sub.add_parser("compare", help="print every side and the verdicts")
     c.add_argument("--task", choices=TASKS, default="walk")
     c.add_argument("--dir", help="default benchmarks/parity/TASK")
@@ -383,7 +406,7 @@ def main(argv=None) -> int:
 
     knobs = {k: getattr(a, k) for k in CHECK_KNOBS if getattr(a, k) is not None} | parse_sets(p, a.set)
     try:
-        return run_ours(a, knobs)
+        return run_ours(a, knobs) if a.cmd == "ours" else run_share(a, knobs)
     except ConfigError as e:  # a --set of a field that is not one or a value it refuses
         p.error(f"--set: {e}")
 

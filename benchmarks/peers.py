@@ -41,35 +41,32 @@ class SeedAnt:
         self.mj.mj_resetData(m, d)
         d.qpos[:] = init_qpos(m) + self.rng.uniform(-0.1, 0.1, m.nq)  # joints in their ranges, as the batch's
         d.qvel[:] = 0.1 * self.rng.standard_normal(m.nv)
-        self._forward()
         self.t = 0
-        return self._obs()
+        return self._forward()
 
     def step(self, action: np.ndarray):
         d = self.data
         x, bad = d.xpos[self.torso, 0], self._bad()
         d.ctrl[:] = action
         self.mj.mj_step(self.model, d, nstep=self.frame_skip)
-        self._forward()
-        self.t += 1
+        obs, self.t = self._forward(), self.t + 1
         unstable = self._bad() > bad
         velocity = 0.0 if unstable else (d.xpos[self.torso, 0] - x) / self.dt
         reward = velocity - 0.05 * np.sum(action**2) - 5e-4 * np.sum(np.clip(d.cfrc_ext, -1, 1) ** 2)
         ok = np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all() and 0.0 <= d.xpos[self.torso, 2] <= 2.0
-        return self._obs(), float(reward), bool(unstable or not ok), self.t >= 1000
+        return obs, float(reward), bool(unstable or not ok), self.t >= 1000
 
-    def _forward(self) -> None:
-        self.mj.mj_forward(self.model, self.data)
-        self.mj.mj_rnePostConstraint(self.model, self.data)
+    def _forward(self) -> np.ndarray:
+        """The state's positions and contact forces (cfrc_ext: mj_rnePostConstraint) -> the observation."""
+        m, d = self.model, self.data
+        self.mj.mj_forward(m, d)
+        self.mj.mj_rnePostConstraint(m, d)
+        return np.concatenate([d.qpos[2:], d.qvel, np.clip(d.cfrc_ext[1:], -1, 1).ravel()])
 
     def _bad(self) -> int:
         W = self.mj.mjtWarning
         return sum(int(self.data.warning[k].number) for k in (W.mjWARN_BADQPOS, W.mjWARN_BADQVEL,
                                                               W.mjWARN_BADQACC))
-
-    def _obs(self) -> np.ndarray:
-        d = self.data
-        return np.concatenate([d.qpos[2:], d.qvel, np.clip(d.cfrc_ext[1:], -1, 1).ravel()])
 
 
 class TD3:

@@ -218,6 +218,6 @@ def test_add_learn_makes_a_row_of_a_folder_of_curves(tmp_path):
     want = {"device": "NVIDIA H100", "task": "walk-ant-v5", "side": "ours-fast", "seeds": "8", "env_steps": "975936",
             "return_mean": "1958.6", "return_min": "1632.7", "return_max": "2683.2"}  # its README's row
     assert {k: row[k] for k in want} == want, row
-    for args in ([os.path.join(BENCHMARKS, "parity", "walk"), "--task", "walk"], [folder]):
+    for args in ([os.path.join(BENCHMARKS, "parity", "walk-ant-v4"), "--task", "walk-ant-v4"], [folder]):
         p = bench("add", "learn", *args, "--date", "2026-12-23", "--results", str(tmp_path))
         assert p.returncode == 2 and "one side" in p.stderr, p.stderr

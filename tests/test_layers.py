@@ -260,9 +260,10 @@ def test_the_benchmarks_rule_names_what_breaks_it(tmp_path):
 def test_a_benchmark_starts_from_the_repository_root():
     """`python benchmarks/X.py` as documented: the script's folder gives it common.py, the
     package comes from PYTHONPATH (as benchmarks/gpu_env.sh sets it) or an install."""
-    out = subprocess.run([sys.executable, os.path.join("benchmarks", "eval_share.py"), "--help"], cwd=ROOT,
-                         capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": ROOT})
-    assert out.returncode == 0 and "--pops" in out.stdout, out.stdout + out.stderr
+    script = os.path.join("benchmarks", "parity.py")
+    out = subprocess.run([sys.executable, script, "share", "--help"], cwd=ROOT, capture_output=True, text=True,
+                         timeout=300, env={**os.environ, "PYTHONPATH": ROOT})
+    assert out.returncode == 0 and "--seeds" in out.stdout, out.stdout + out.stderr
 
 
 def test_no_tracked_text_file_holds_a_merge_conflict():

@@ -51,7 +51,8 @@ def test_the_rows_are_ants_then_mixed_and_their_quotient(monkeypatch, tmp_path, 
     assert tt.main(argv) == 0
     assert calls == [(14, 64, 100, True), (70, 64, 100, True)]  # the Ants first, --envs on both sides
     out = capsys.readouterr().out
-    assert [line.split()[0] for line in out.splitlines() if line.startswith(("ants ", "mixed "))] == ["ants", "mixed"]
+    rows = [line.split()[0] for line in out.splitlines() if line.startswith(("ants ", "mixed "))]
+    assert rows == ["ants", "mixed"]
     with open(path) as f:
         saved = json.load(f)
     by = {r["recipe"]: r["agent_steps_s"] for r in saved["rows"]}

@@ -56,18 +56,15 @@ def test_a_bfloat16_replay_and_keys_round_trip(tmp_path):
     np.testing.assert_array_equal(jax.random.key_data(back.key), jax.random.key_data(saved.key))
 
 
-def test_the_fast_recipe_s_evaluations_meet_the_5k_grid():
-    """The fast recipe evaluates every 5,024 env steps, the others every 5,000: compare reads
-    each side at the first side's steps, the nearest evaluation within half an interval, so
-    the verdict has common steps; a step with no evaluation near it stays out."""
+def test_sides_on_other_grids_have_no_common_window():
+    """The fast recipe evaluates every 5,024 env steps, the others every 5,000: compare reads every
+    side at its own steps (the nearest-step alignment went on 2026-12-25), so the two share only
+    t = 0 and the verdict is "too short" rather than a window of steps one side never evaluated."""
     grid = [0, 5000, 10000, 15000, 20000]
     fast = {0: {0: 1.0, 5024: 2.0, 10048: 3.0, 15072: 4.0}, 1: {0: 0.0, 5024: 1.0, 10048: 2.0, 15072: 9.0}}
-    snapped = parity.snap(fast, grid)
-    assert snapped[0] == {0: 1.0, 5000: 2.0, 10000: 3.0, 15000: 4.0}  # nothing near 20000
-    assert parity.common_steps([snapped]) == [0, 5000, 10000, 15000]
     faithful = {0: {t: 2.0 for t in grid}, 1: {t: 5.0 for t in grid}}
-    assert parity.verdict(fast, faithful)[0] == "too short"  # unaligned: one common step
-    assert parity.snap(fast, [0]) is fast  # one step: no spacing to snap within
+    assert parity.common_steps([fast, faithful]) == [0]
+    assert parity.verdict(fast, faithful)[0] == "too short"
 
 
 def _curve(untrained: float, end: float, steps=range(0, 200_001, 5000)) -> dict[int, float]:
