@@ -10,7 +10,8 @@ it) after a compile call: agent-steps/s, one sequential step's ms, compile s, de
 (:func:`memory_per_body`). The peers are rows of the same ``--json`` at the same P and E
 (``--reference-steps N``, ``--rejax``: peers.py; "x reference", "x rejax": ours over them). A
 configuration that fails (out of memory at the largest P) keeps the rows before it, then raises.
-``--cohort PRESET`` times instead a preset's generation 0 against as many Ants (:func:`cohort`).
+``--cohort PRESET`` times instead a preset's generation 0 against as many Ants (:func:`cohort`; of the
+other options it reads ``--envs``, ``--steps``, ``--set``, ``--max-wall`` and ``--json``).
 """
 
 from __future__ import annotations
