@@ -3,7 +3,7 @@
 benchmarks/X.py``), never another script's names. Every name here is public, and it imports no script
 (``tests/test_layers.py`` holds both). Sections: the device line, a --json and timing; physics presets;
 XLA's cost; mixed populations; one genome in CPU MuJoCo (fidelity.py); our side of the learning parity
-(parity.py, eval_share.py) and a preset's first cohort against as many Ants (build_cohort).
+(parity.py ours and share) and a preset's first cohort against as many Ants (build_cohort).
 """
 
 from __future__ import annotations
@@ -189,31 +189,6 @@ def build(task: str, recipe: str, template: str, seeds: list[int], knobs: dict):
     env = em.MorphEnv(env_cfg, ant_template(env_cfg, template))
     keys = jax.numpy.stack([jax.random.key(s) for s in seeds])
     return env, em.make_population_train(env, cfg), env.bodies([G.ant()] * len(seeds)), keys, cfg
-
-
-def body_fan_in(state, bodies):
-    """``state`` (a fresh population TrainState) with every body's first actor and critic layers
-    drawn as in its own template: PyTorch's U(+-1/sqrt(fan_in)) has fan_in the template's width
-    (the Ant in the paper cohort's 5x4: 191 observations, 211 with the actions, against its own
-    27 and 35), so a padded body's real inputs start with weights sqrt(191/27) = 2.7 times
-    smaller. Scaling by sqrt(width / the body's real inputs) gives its own template's
-    distribution; the weights of padded inputs see only zeros, so their scale never matters."""
-    obs, act = bodies.obs_mask.sum(-1), bodies.action_mask.sum(-1)  # (pop,) the body's real inputs
-    width_o, width_a = bodies.obs_mask.shape[-1], bodies.action_mask.shape[-1]
-    s_actor, s_critic = jax.numpy.sqrt(width_o / obs), jax.numpy.sqrt((width_o + width_a) / (obs + act))
-
-    def first(params, path, s):  # path: the first layer's dict; s (pop,) over its leading axis
-        if not path:
-            return {k: v * s.reshape((-1,) + (1,) * (v.ndim - 1)) for k, v in params.items()}
-        return {**params, path[0]: first(params[path[0]], path[1:], s)}  # a copy along the path
-
-    a_path, c_path = ("params", "mlp", "hidden_0"), ("params", "ensemble", "mlp", "hidden_0")
-    ag = state.agent
-    ag = ag.replace(actor_params=first(ag.actor_params, a_path, s_actor),
-                    target_actor_params=first(ag.target_actor_params, a_path, s_actor),
-                    critic_params=first(ag.critic_params, c_path, s_critic),
-                    target_critic_params=first(ag.target_critic_params, c_path, s_critic))
-    return state.replace(agent=ag)
 
 
 def ant_template(env_cfg, template: str):

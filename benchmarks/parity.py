@@ -4,7 +4,7 @@
     python benchmarks/parity.py ours --task walk-ant-v4 --recipe parallel --seeds 0 1 2 3 4 5 6 7 \
         --steps 20000000 --max-wall 480 --save-every 0                           # 1024 envs a body (issue 39)
     python benchmarks/parity.py compare --task walk                               # the table + verdicts
-    python benchmarks/parity.py cohort --preset paper --episode-length 100 --max-wall 480  # issue 41's ratio
+    python benchmarks/parity.py share --seeds 0 1 2 3 4 5 6 7 8 9 10 --recipe fast  # evaluations' share
 
 ``ours`` trains every seed's Ant in one batch (side ``ours``, ``ours-fast`` or ``ours-parallel``)
 and writes into ``--out`` (default ``benchmarks/parity/<task>``) after every chunk the curves,
@@ -14,8 +14,8 @@ that ``python -m evojax_morph render`` draws and replays; every ``--save-every``
 whole TrainState (``<side>_state.npz``), which a later call with a larger ``--steps`` continues.
 ``compare`` prints each side's seed-mean and range at every evaluation step, then per peer the
 verdict by a rule fixed in advance (:func:`verdict`); the blocks of ``benchmarks/RESULTS.md`` that
-quote it are written by ``benchmarks/results_doc.py``. ``cohort`` times a preset's generation 0
-against as many Ants (:func:`run_cohort`, issue 41). benchmarks/README.md, "parity.py", says more.
+quote it are written by ``benchmarks/results_doc.py``. ``share`` times what the evaluations cost of
+the wall, sequential against in lanes (:func:`run_share`). benchmarks/README.md, "parity.py", says more.
 """
 
 from __future__ import annotations
@@ -45,12 +45,10 @@ EQUIV = 0.2
 # compare --column: the return a curve is read from. The fitness return is on the paper's
 # reward's scale (no healthy term: about 0 untrained), so it takes walk's margin.
 COLUMNS = ("eval_return", "fitness_return")
-ALIASES = {"fitness_return": ("fitness_return", "paper_return")}  # the SB3 anchors' name for it
 CHECK_KNOBS = ("warmup_steps", "eval_every", "eval_episodes", "episode_length", "buffer_size")
 
 
-# ---------------------------------------------------------------------------------------
-# Our side (its env, trainer, bodies and keys: common.build)
+# -- our side (its env, trainer, bodies and keys: common.build) ---------------------------
 
 
 def write_curves(out_dir: str, side: str, seeds: list[int], h, walls: list[float]) -> None:
@@ -116,10 +114,9 @@ def progress(h, m: dict) -> str:
     policy at the chunk's start), and the chunk's own learning without the lanes' lag: Q1 of the
     sampled batches beside the return of the training episodes that ended in it (``m``: the
     chunk's metrics, one per seed)."""
-    last = int(h.count[0]) - 1
+    last, (q1, ret) = int(h.count[0]) - 1, (np.round(np.asarray(m[k]), 0) for k in ("q1", "train_return"))
     latest = (f"return at step {int(h.steps[0, last])} {np.round(h.returns[:, last], 1)}" if last >= 0
               else "no evaluation ended yet")
-    q1, ret = (np.round(np.asarray(m[k]), 0) for k in ("q1", "train_return"))
     return f"env steps {int(np.asarray(m['env_steps']).max())}, {latest}; Q1 {q1}, training return {ret}"
 
 
@@ -127,9 +124,9 @@ def run_ours(a, knobs: dict) -> int:
     """Train (or continue) our side to ``a.steps`` env steps per seed (``a``: ours' options); 0 when
     it got there, 3 when ``--max-wall`` stopped it first (run it again to continue). The state is
     saved every ``--save-every`` evaluations and at the end (0: never, e.g. a GPU call whose disk is
-    gone after). ``--fan-in body``: the first layers drawn by the Ant's own inputs (common.body_fan_in)."""
+    gone after)."""
     import jax
-    from common import body_fan_in, build, configs  # JAX and the package: not imported by compare
+    from common import build, configs  # JAX and the package: not imported by compare
 
     from evojax_morph.body import mjx_warp
     from evojax_morph.store import paused
@@ -141,13 +138,11 @@ def run_ours(a, knobs: dict) -> int:
     path = os.path.join(out_dir, f"{side}_state.npz")
     meta = {"task": a.task, "recipe": a.recipe, "template": a.template, "seeds": a.seeds, "knobs": knobs,
             "spec": str(env.spec), "nv": int(env.layout.nv)}
-    meta |= {"fan_in": a.fan_in} if a.fan_in != "template" else {}
     evals = -(-a.steps // cfg.eval_every)
     if evals > cfg.history_length:
         raise SystemExit(f"error: --steps {a.steps} needs {evals} evaluations, more than td3.history_length "
                          f"{cfg.history_length}")
     state = trainer.init(keys, bodies)  # evaluates at t = 0 (with lanes: in the first chunk, of this state)
-    state = body_fan_in(state, bodies) if a.fan_in == "body" else state
     walls = [time.time() - t_start]
     if os.path.exists(path) and not a.fresh:
         state, walls = resume(path, state, meta, cfg.eval_every)
@@ -171,104 +166,78 @@ def run_ours(a, knobs: dict) -> int:
             # the first chunk's time holds the compile: judge by the later ones once there are some
             late = max(chunk_s[1:] or chunk_s, default=0.0)
             if a.max_wall is not None and chunk_s and time.time() - t_start + late > a.max_wall:
-                if a.save_every and (i - done) % a.save_every:
-                    paused.save(path, state, {**meta, "walls": walls})
-                print(f"stopped by --max-wall {a.max_wall:g}: {i}/{evals} evaluations; run again to continue",
-                      flush=True)
-                return 3
+                print(f"stopped by --max-wall {a.max_wall:g}: {i}/{evals} evaluations; run again to continue")
+                break
             t = time.time()
             state, m = trainer.step(state, bodies)
             if i + 1 == evals:  # eval_lanes: the evaluation after the last chunk (a no-op otherwise)
                 state = trainer.finish(state, bodies)
             walls.append(time.time() - t_start + offset)
             h = write(state)
-            if a.save_every and ((i + 1 - done) % a.save_every == 0 or i + 1 == evals):
+            if a.save_every and (i + 1 - done) % a.save_every == 0:
                 paused.save(path, state, {**meta, "walls": walls})
             chunk_s.append(time.time() - t)
             print(f"chunk {i + 1}/{evals}: {progress(h, m)} ({walls[-1]:.0f} s)", flush=True)
             gc_pause.between(m)
+    if a.save_every and (len(walls) - 1 - done) % a.save_every:  # the last chunks, not saved yet
+        paused.save(path, state, {**meta, "walls": walls})
     if done >= evals:
-        write(state)
         print(f"{side}: already at {done * cfg.eval_every} env steps", flush=True)
+    return 3 if len(walls) - 1 < evals else 0
+
+
+# -- the evaluations' share of the wall (issues 32, 41; eval_share.py until 2026-12-25) -------------
+
+
+def run_share(a, knobs: dict) -> int:
+    """``share``: the seeds' Ants as ``ours`` builds them, an evaluation every td3.eval_every env
+    steps, each program timed past td3.warmup_steps after a call to compile (the median of 3):
+    ``train`` a chunk, ``eval`` the sequential evaluation after it, ``lanes`` a chunk whose
+    evaluation rides along, ``finish`` the lanes' tail (once a generation). Prints (and --json
+    writes) the row: the evaluations' share and a chunk's speed-up in lanes."""
+    import jax
+    from common import build, device_line, timed, write_json
+
+    print(f"{device_line()}\n{a.recipe} recipe, {a.task}, {len(a.seeds)} Ants, {knobs}", flush=True)
+    row = {"pop": len(a.seeds)}
+    for lanes in (False, True):
+        lanes_knobs = knobs | {"eval_lanes": lanes}
+        _, trainer, bodies, keys, cfg = build(a.task, a.recipe, a.template, a.seeds, lanes_knobs)
+        state = trainer.init(keys, bodies)
+        while int(np.asarray(state.env_steps).min()) <= cfg.warmup_steps:  # the timed chunks make updates
+            state, _ = trainer.step_fn(state, bodies)
+        # a chunk donates its input state (on a GPU): each call takes the last one's
+        step = lambda c: trainer.step_fn(c[0], bodies)  # noqa: E731
+        row["lanes_s" if lanes else "train_s"], _, (state, _), _ = timed(step, (state, None), 3)
+        if not lanes:
+            row["eval_s"] = timed(lambda _: trainer.evaluate_fn(state, bodies), None, 3)[0]
+    # the lanes' tail (finish donates the state too): compiled on one chunk's state, timed on the next's
+    state, _ = jax.block_until_ready(trainer.step_fn(trainer.finish_fn(state, bodies), bodies))
+    t = time.perf_counter()
+    jax.block_until_ready(trainer.finish_fn(state, bodies))
+    row["finish_s"], seq, lane = time.perf_counter() - t, row["train_s"] + row["eval_s"], row["lanes_s"]
+    pop, chunk = row["pop"], cfg.vector_steps_per_eval * cfg.num_envs  # a chunk's env steps a body
+    row |= {"envs": cfg.num_envs, "chunk_steps": chunk, "share_sequential": row["eval_s"] / seq,
+            "share_lanes": max(0.0, lane - row["train_s"]) / lane, "speedup": seq / lane,
+            "agent_steps_per_s_sequential": pop * chunk / seq, "agent_steps_per_s_lanes": pop * chunk / lane}
+    print(", ".join(f"{k} {v:.4g}" for k, v in row.items()), flush=True)  # shares as fractions
+    if a.json:
+        write_json(a.json, None, {"knobs": knobs, "rows": [row]})
     return 0
 
 
-# ---------------------------------------------------------------------------------------
-# A preset's first cohort against as many Ants (issue 41): ms per training vector step
-
-
-COHORT_SIDES = ("ants", "mixed")  # the Ants first: their compile is short, the padded one is not
-
-
-def time_side(preset: str, side: str, recipe: str, knobs: dict, chunks: int, deadline: float | None) -> dict:
-    """One side of :func:`run_cohort`: generation 0 of ``train --preset P`` (side "mixed": its
-    evolved bodies and the Ant in the template fitted to them) or as many Ants in their own
-    template ("ants"), both under the preset's env, ``recipe``'s TD3 and the preset's envs a body
-    (common.build_cohort); ``trainer.init`` then up to ``chunks`` calls of ``trainer.step``, each
-    timed to the end of its device work. The first holds the compile; a later chunk starts only
-    while it would end by ``deadline`` (time.time()), judged by the last one. -> the side's row."""
-    import jax
-    from common import build_cohort
-
-    t0 = time.time()
-    env, trainer, bodies, keys, cfg = build_cohort(preset, side, recipe, knobs)
-    n, vsteps = int(keys.shape[0]), cfg.vector_steps_per_eval
-    print(f"{side}: {n} bodies in template {env.spec} (nv {env.layout.nv}, observation "
-          f"{env.observation_size}, action {env.action_size}), {cfg.num_envs} envs a body, "
-          f"chunks of {vsteps} vector steps", flush=True)
-    state = jax.block_until_ready(trainer.init(keys, bodies))
-    walls = []
-    for i in range(chunks):
-        if i >= 2 and deadline is not None and time.time() + walls[-1] > deadline:
-            print(f"{side}: stopped by --max-wall after {i} chunks", flush=True)
-            break
-        t = time.perf_counter()
-        state = jax.block_until_ready(trainer.step(state, bodies)[0])
-        walls.append(time.perf_counter() - t)
-        print(f"{side} chunk {i + 1}: {walls[-1]:.2f} s ({time.time() - t0:.0f} s since the build)",
-              flush=True)
-    steady = float(np.median(walls[1:])) if len(walls) > 1 else float("nan")  # a call cut short keeps it
-    row = {"side": side, "bodies": n, "envs": cfg.num_envs, "spec": str(env.spec), "nv": int(env.layout.nv),
-           "vsteps": vsteps, "first_s": walls[0], "chunks_s": walls, "ms_vstep": 1e3 * steady / vsteps,
-           "agent_steps_s": n * cfg.num_envs * vsteps / steady}
-    print(f"{side}: {row['ms_vstep']:.1f} ms a vector step, {row['agent_steps_s']:.0f} agent-steps/s "
-          f"(the median of chunks 2..{len(walls)})", flush=True)
-    return row
-
-
-def run_cohort(a, knobs: dict) -> int:
-    """Both sides (``a``: cohort's options), the table and the ratio of agent-steps/s mixed / Ants
-    (issue 41: >= 0.5); 0 when both have a steady chunk, 3 when --max-wall left one without."""
-    deadline = None if a.max_wall is None else time.time() + a.max_wall
-    rows = [time_side(a.preset, side, a.recipe, knobs, a.chunks, deadline) for side in COHORT_SIDES]
-    print(f"{'side':6} {'bodies':>6} {'envs':>5} {'nv':>4} {'first chunk s':>13} {'steady chunks':>13} "
-          f"{'ms/vstep':>9} {'agent-steps/s':>14}  template")
-    for r in rows:
-        print(f"{r['side']:6} {r['bodies']:6d} {r['envs']:5d} {r['nv']:4d} {r['first_s']:13.1f} "
-              f"{len(r['chunks_s']) - 1:13d} {r['ms_vstep']:9.1f} {r['agent_steps_s']:14.0f}  {r['spec']}")
-    ratio = rows[1]["agent_steps_s"] / rows[0]["agent_steps_s"]  # nan without a steady chunk on both
-    print(f"ratio mixed / ants agent-steps/s: {ratio:.3f} (issue 41: >= 0.5)", flush=True)
-    if a.json:
-        from common import write_json
-
-        write_json(a.json, None, {"preset": a.preset, "recipe": a.recipe, "knobs": knobs, "rows": rows,
-                                  "ratio": ratio})
-    return 0 if np.isfinite(ratio) else 3
-# ---------------------------------------------------------------------------------------
-# Comparing the sides' curves
+# -- comparing the sides' curves ----------------------------------------------------------
 
 
 def read(side: str, directory: str, column: str = "eval_return") -> dict[int, dict[int, float]]:
-    """{seed: {step: return}} from ``{side}_ant_seed*.csv``'s ``column`` (or its ``ALIASES``);
-    a file with none of them is left out."""
+    """{seed: {step: return}} from ``{side}_ant_seed*.csv``'s ``column``; a file without it is left out."""
     out = {}
     for path in sorted(glob.glob(os.path.join(directory, f"{side}_ant_seed*.csv"))):
-        seed = int(path.rsplit("seed", 1)[1].split(".")[0])
         with open(path) as f:
             rows = csv.DictReader(f)
-            name = next((c for c in ALIASES.get(column, (column,)) if c in (rows.fieldnames or ())), None)
-            if name is not None:
-                out[seed] = {int(r["step"]): float(r[name]) for r in rows}
+            seed = int(path.rsplit("seed", 1)[1].split(".")[0])
+            if column in (rows.fieldnames or ()):
+                out[seed] = {int(r["step"]): float(r[column]) for r in rows}
     return out
 
 
@@ -282,22 +251,6 @@ def sides_in(directory: str) -> list[str]:
 def common_steps(curves: list[dict[int, dict[int, float]]]) -> list[int]:
     sets = [set(c) for d in curves for c in d.values()]
     return sorted(set.intersection(*sets)) if sets else []
-
-
-def snap(side: dict[int, dict[int, float]], grid: list[int]) -> dict[int, dict[int, float]]:
-    """``side`` read at the steps of ``grid``: each grid step takes the side's evaluation at the
-    nearest step within half the grid's spacing, or none. The fast recipe evaluates every 157
-    vector steps of 32 envs (5,024 env steps), the others every 5,000: by 200k the two grids are
-    960 steps apart, a fifth of an interval, so its evaluations are compared at the nearest 5k."""
-    if len(grid) < 2:
-        return side
-    tol = np.min(np.diff(grid)) / 2
-    out = {}
-    for seed, curve in side.items():
-        steps = np.array(sorted(curve))
-        near = steps[np.abs(steps[None, :] - np.array(grid)[:, None]).argmin(axis=1)]
-        out[seed] = {t: curve[int(s)] for t, s in zip(grid, near) if abs(int(s) - t) <= tol}
-    return out
 
 
 def window_of(data: dict[str, dict]) -> list[int]:
@@ -376,24 +329,15 @@ def compare(directory: str, task: str = "walk", table: bool = True, rows=None,
             column: str = "eval_return") -> int:
     """Print the sides' extents, the table (every common step, or ``rows``) and the verdicts, every
     curve read from ``column`` (``fitness_return``: judged by walk's margin)."""
-    names = sides_in(directory)
-    if not names:
-        print(f"error: no *_ant_seed*.csv in {directory}", file=sys.stderr)
+    data = {n: d for n in sides_in(directory) if (d := read(n, directory, column))}  # sides with the column
+    if not data:
+        print(f"error: no *_ant_seed*.csv with a {column} column in {directory}", file=sys.stderr)
         return 2
-    data = {n: read(n, directory, column) for n in names}
+    names = list(data)
     if column != "eval_return":
-        gone = [n for n in names if not data[n]]
-        names = [n for n in names if data[n]]
-        if not names:
-            print(f"error: no curve in {directory} has a {column} column", file=sys.stderr)
-            return 2
-        data = {n: data[n] for n in names}
         task = "walk"  # the fitness return is on the paper's reward's scale: walk's margin
-        print(f"{column}" + (f" (left out, without the column: {', '.join(gone)})" if gone else ""))
+        print(column)
     print(f"{shown_path(directory)}: " + ", ".join(f"{n} {extent(d)}" for n, d in data.items()))
-    # every side on the first side's evaluation steps (the nearest within half an interval)
-    grid = sorted(set().union(*(set(c) for c in data[names[0]].values())))
-    data = {n: snap(d, grid) for n, d in data.items()}
     if table:
         print(f"{'step':>7} " + " ".join(f"{n + ' mean':>16} {'[min, max]':>24}" for n in names))
         for t in common_steps([data[names[0]]]):
@@ -406,60 +350,44 @@ def compare(directory: str, task: str = "walk", table: bool = True, rows=None,
         for peer in (n for n in names if not n.startswith("ours")):
             word, why = verdict(data[ours], data[peer], task, window)
             print(f"{ours} vs {peer}: {word} ({why})")
-    if "ours" in data and "ours-fast" in data:
-        word, why = verdict(data["ours-fast"], data["ours"], task, window)
-        print(f"ours-fast vs ours (faithful): {word} ({why})")
     return 0
 
 
-def knob_options(sub, set_help: str) -> None:
-    """The options that only check the script at tiny sizes (default: the recipe's), and --set."""
-    for name in CHECK_KNOBS:
-        sub.add_argument(f"--{name.replace('_', '-')}", type=int, dest=name)
-    sub.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help=set_help)
-
-
 def parser() -> argparse.ArgumentParser:
-    """The three commands and their options (the module docstring says what each does)."""
+    """The two commands and their options (the module docstring says what each does)."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
-    o = sub.add_parser("ours", help="train (or continue) our side, one Ant per seed at once")
-    o.add_argument("--task", choices=TASKS, default="walk")
-    o.add_argument("--recipe", choices=RECIPES, default="faithful",
-                   help="TD3Config(), .fast() or .parallel() (FastTD3's massively parallel recipe)")
-    o.add_argument("--template", choices=("fit", "full", "paper"), default="fit",
-                   help="fit: the Ant's own 4x2 template (default); full: the 6x4 capacity template; paper: "
-                        "the template the paper preset fits to its generation 0 (5x4, nv 70)")
-    o.add_argument("--fan-in", choices=("template", "body"), default="template",
-                   help="the first layers' init bound 1/sqrt(fan_in) by the template's width (the "
-                        "package's) or by the Ant's own inputs (as in its own template)")
+    ants = argparse.ArgumentParser(add_help=False)  # what ours and share build by (common.build)
+    ants.add_argument("--task", choices=TASKS, default="walk")
+    ants.add_argument("--recipe", choices=RECIPES, default="faithful",
+                      help="TD3Config(), .fast() or .parallel() (FastTD3's massively parallel recipe)")
+    ants.add_argument("--template", choices=("fit", "full", "paper"), default="fit",
+                      help="fit: the Ant's own 4x2 template (default); full: the 6x4 capacity template; "
+                           "paper: the template the paper preset fits to its generation 0 (5x4, nv 70)")
+    ants.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="one Ant each")
+    for name in CHECK_KNOBS:  # default: the recipe's (they check the script at tiny sizes)
+        ants.add_argument(f"--{name.replace('_', '-')}", type=int, dest=name)
+    ants.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                      help="override a td3.* or env.* field of the recipe (VALUE as JSON), e.g. --set "
+                           "td3.updates_per_env_step=0.5 --set env.physics.integrator=RK4; repeatable")
+    o = sub.add_parser("ours", parents=[ants], help="train (or continue) our side, one Ant per seed at once")
     o.add_argument("--steps", type=int, default=200_000)
-    o.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     o.add_argument("--out", help="directory of the CSVs, the run directory and the state (default "
                                  "benchmarks/parity/TASK)")
     o.add_argument("--max-wall", type=float, metavar="S", help="stop after the last chunk that ends in S s")
     o.add_argument("--fresh", action="store_true", help="ignore a saved state and start over")
     o.add_argument("--save-every", type=int, default=1, metavar="K",
                    help="save the state every K evaluations and at the end (0: never)")
-    knob_options(o, "override a td3.* or env.* field of the recipe (VALUE as JSON), e.g. "
-                    "--set td3.updates_per_env_step=0.5 --set env.physics.integrator=RK4; repeatable")
-    h = sub.add_parser("cohort", help="ms a training vector step of a preset's first cohort and as many Ants")
-    h.add_argument("--preset", default="paper", help="the train preset whose generation 0 is timed")
-    h.add_argument("--recipe", choices=RECIPES, default="parallel")
-    h.add_argument("--envs", type=int, help="envs a body on both sides (default: the preset's td3.num_envs)")
-    h.add_argument("--chunks", type=int, default=3, help="chunks a side, the first the compile's (default 3)")
-    h.add_argument("--max-wall", type=float, metavar="S",
-                   help="no chunk past the second of a side that would end after S s")
-    h.add_argument("--json", metavar="PATH", help="write both rows and the ratio")
-    knob_options(h, "as ours' --set, on both sides (e.g. --set td3.num_envs=256)")
+    e = sub.add_parser("share", parents=[ants], help="the evaluations' share of the wall: sequential, lanes")
+    e.add_argument("--json", metavar="PATH", help="write the row")
     c = sub.add_parser("compare", help="print every side and the verdicts")
     c.add_argument("--task", choices=TASKS, default="walk")
     c.add_argument("--dir", help="default benchmarks/parity/TASK")
     c.add_argument("--no-table", dest="table", action="store_false", help="leave out the table")
     c.add_argument("--rows", type=int, nargs="+", metavar="STEP", help="the table at these steps only")
     c.add_argument("--column", choices=COLUMNS, default="eval_return",
-                   help="the return compared: the training one, or the fitness one (env.fitness; a peer's "
-                        "paper_return), judged by walk's margin")
+                   help="the return compared: the training one, or the fitness one (env.fitness), judged "
+                        "by walk's margin; a side without the column is left out")
     return p
 
 
@@ -473,13 +401,9 @@ def main(argv=None) -> int:
 
     knobs = {k: getattr(a, k) for k in CHECK_KNOBS if getattr(a, k) is not None} | parse_sets(p, a.set)
     try:
-        if a.cmd == "ours":
-            return run_ours(a, knobs)
-        if a.chunks < 2:
-            p.error("--chunks: at least 2 (the first holds the compile)")
-        return run_cohort(a, knobs | ({} if a.envs is None else {"td3.num_envs": a.envs}))
-    except ConfigError as e:  # an unknown preset, a --set of a field that is not one or a value it refuses
-        p.error(f"--set: {e}" if a.cmd == "ours" else str(e))
+        return run_ours(a, knobs) if a.cmd == "ours" else run_share(a, knobs)
+    except ConfigError as e:  # a --set of a field that is not one or a value it refuses
+        p.error(f"--set: {e}")
 
 
 if __name__ == "__main__":

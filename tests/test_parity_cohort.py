@@ -1,6 +1,7 @@
-"""benchmarks/parity.py cohort (issue 41): a preset's first cohort against as many Ants, at the
-same bodies x envs under the same env, and the table's ratio. The timed run itself compiles both
-templates (minutes on CPU), so here the sides are built but not run, and the table is fed rows."""
+"""train_throughput.py --cohort (issue 41; parity.py cohort until 2026-12-25): a preset's first cohort
+against as many Ants, at the same bodies x envs under the same env, and the rows' ratio. The timed run
+itself compiles both templates (minutes on CPU), so here the sides are built but not run, and the
+ratio is fed rows; parity.py ours --template paper."""
 
 import json
 import os
@@ -11,6 +12,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
 import common  # noqa: E402
 import parity  # noqa: E402
+import train_throughput as tt  # noqa: E402
 
 
 def test_both_sides_train_the_paper_cohort_s_bodies_x_envs_under_one_env():
@@ -34,48 +36,39 @@ def test_both_sides_train_the_paper_cohort_s_bodies_x_envs_under_one_env():
     assert common.build_cohort("paper", "ants", "parallel", {"td3.num_envs": 64})[4].num_envs == 64
 
 
-def _row(side, n, envs, ms, chunks=3):
-    s = ms * 100 / 1e3
-    return {"side": side, "bodies": n, "envs": envs, "spec": f"{side} spec", "nv": 14, "vsteps": 100,
-            "first_s": 60.0, "chunks_s": [60.0] + [s] * (chunks - 1), "ms_vstep": ms,
-            "agent_steps_s": n * envs * 100 / s if chunks > 1 else float("nan")}
-
-
-def test_the_table_has_both_rows_ants_first_and_their_quotient(monkeypatch, tmp_path, capsys):
+def test_the_rows_are_ants_then_mixed_and_their_quotient(monkeypatch, tmp_path, capsys):
     calls = []
 
-    def fake(preset, side, recipe, knobs, chunks, deadline):
-        calls.append(side)
-        return _row(side, 11, 256, {"ants": 150.0, "mixed": 510.0}[side])
+    def fake(env, cfg, bodies, steps, deadline):
+        calls.append((int(env.layout.nv), cfg.num_envs, steps, deadline is not None))
+        s = {14: 15.0, 70: 51.0}.get(int(env.layout.nv), 30.0)  # s a chunk: the Ants' faster
+        return {"pop": 11, "envs": cfg.num_envs, "seq_step_ms": 1e3 * s / steps,
+                "agent_steps_s": 11 * cfg.num_envs * steps / s}
 
-    monkeypatch.setattr(parity, "time_side", fake)
+    monkeypatch.setattr(tt, "measure_train", fake)
     path = str(tmp_path / "cohort.json")
-    assert parity.main(["cohort", "--max-wall", "480", "--json", path]) == 0
-    assert calls == ["ants", "mixed"]
+    argv = ["--cohort", "paper", "--envs", "64", "--steps", "100", "--max-wall", "480", "--json", path]
+    assert tt.main(argv) == 0
+    assert calls == [(14, 64, 100, True), (70, 64, 100, True)]  # the Ants first, --envs on both sides
     out = capsys.readouterr().out
-    lines = out.splitlines()
-    assert [l.split()[0] for l in lines if l.startswith(("ants ", "mixed "))] == ["ants", "mixed"]
+    rows = [line.split()[0] for line in out.splitlines() if line.startswith(("ants ", "mixed "))]
+    assert rows == ["ants", "mixed"]
     with open(path) as f:
         saved = json.load(f)
-    by = {r["side"]: r["agent_steps_s"] for r in saved["rows"]}
-    assert all(v > 0 for v in by.values())
-    assert abs(saved["ratio"] - by["mixed"] / by["ants"]) < 1e-12 and abs(saved["ratio"] - 150 / 510) < 1e-9
+    by = {r["recipe"]: r["agent_steps_s"] for r in saved["rows"]}
+    assert abs(saved["ratio"] - by["mixed"] / by["ants"]) < 1e-12 and abs(saved["ratio"] - 15 / 51) < 1e-9
     assert f"ratio mixed / ants agent-steps/s: {saved['ratio']:.3f}" in out
 
 
-def test_a_side_without_a_steady_chunk_has_no_ratio(monkeypatch):
-    monkeypatch.setattr(parity, "time_side", lambda p, side, *a: _row(side, 2, 4, 10.0, 1 if side == "mixed" else 3))
-    assert parity.main(["cohort", "--preset", "smoke"]) == 3
-
-
-def test_cohort_refuses_a_single_chunk_and_an_unknown_preset(capsys):
+def test_cohort_refuses_an_unknown_preset_and_its_options_alone(capsys):
     import pytest
 
-    for argv in (["cohort", "--chunks", "1"], ["cohort", "--preset", "nope"]):
+    for argv in (["--cohort", "nope"], ["--set", "td3.tau=0.01"], ["--max-wall", "10"]):
         with pytest.raises(SystemExit) as e:
-            parity.main(argv)
+            tt.main(argv)
         assert e.value.code == 2
-    assert "--preset" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--preset: must be one of" in err and "go with --cohort" in err
 
 
 def test_the_ant_alone_in_the_paper_cohort_s_template():
@@ -87,41 +80,3 @@ def test_the_ant_alone_in_the_paper_cohort_s_template():
     assert keys.shape == (2,) and np.asarray(bodies.action_mask).sum(1).tolist() == [8, 8]
     assert np.asarray(bodies.obs_mask).sum(1).tolist() == [27, 27]  # the Ant's own 27 entries, the rest 0
     assert parity.parser().parse_args(["ours", "--template", "paper"]).template == "paper"
-
-
-def test_body_fan_in_draws_a_padded_body_s_first_layers_as_its_own_template_does():
-    # PyTorch's init bound 1/sqrt(fan_in) by the template's width: the Ant's 27 observations inside
-    # the paper cohort's 191 start with weights sqrt(191/27) times smaller than in its own template
-    import jax
-    import jax.numpy as jnp
-    from flax import struct
-
-    from evojax_morph import TD3Config
-    from evojax_morph.td3.networks import init_agent, make_networks
-
-    @struct.dataclass
-    class Fake:  # what body_fan_in reads of a TrainState and of the Bodies
-        agent: object = None
-        obs_mask: object = None
-        action_mask: object = None
-
-    nets = make_networks(TD3Config.parallel(num_envs=8), 20)
-    agent = jax.vmap(lambda k: init_agent(k, nets, 191))(jax.random.split(jax.random.key(0), 2))
-    obs_mask = jnp.zeros((2, 191)).at[0, :27].set(1.0).at[1].set(1.0)  # the Ant's 27; a body using every entry
-    act_mask = jnp.zeros((2, 20)).at[0, :8].set(1.0).at[1].set(1.0)
-    out = common.body_fan_in(Fake(agent=agent), Fake(obs_mask=obs_mask, action_mask=act_mask)).agent
-    first = lambda p, *k: p["params"][k[0]]["mlp"]["hidden_0"] if k else p["params"]["mlp"]["hidden_0"]  # noqa: E731
-    for params, was, widths in ((out.actor_params, agent.actor_params, (27, 191)),
-                                (out.critic_params, agent.critic_params, (35, 211))):
-        keys = () if params is out.actor_params else ("ensemble",)
-        w, b = first(params, *keys)["kernel"], first(params, *keys)["bias"]
-        w0, b0 = first(was, *keys)["kernel"], first(was, *keys)["bias"]
-        # the Ant's bound is its own template's 1/sqrt(27) (1/sqrt(35) for the critic), not 1/sqrt(191)
-        assert abs(float(jnp.abs(w[0]).max()) * np.sqrt(widths[0]) - 1) < 0.01
-        assert abs(float(jnp.abs(b[0]).max()) * np.sqrt(widths[0]) - 1) < 0.02
-        assert jnp.array_equal(w[1], w0[1]) and jnp.array_equal(b[1], b0[1])  # every input real: as drawn
-    assert jnp.array_equal(out.actor_params["params"]["mlp"]["hidden_1"]["kernel"],
-                           agent.actor_params["params"]["mlp"]["hidden_1"]["kernel"])
-    assert jax.tree.all(jax.tree.map(jnp.array_equal, out.target_critic_params, out.critic_params))
-    assert jax.tree.all(jax.tree.map(jnp.array_equal, out.target_actor_params, out.actor_params))
-    assert parity.parser().parse_args(["ours", "--fan-in", "body"]).fan_in == "body"
