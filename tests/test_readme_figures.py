@@ -37,7 +37,7 @@ def test_a_block_that_drifted_is_named_and_rewritten():
 
 def test_a_new_run_is_a_row_of_the_table(monkeypatch):
     """What the lead does when new curves land: a line in RUNS, and the table has its row."""
-    run = figures.Curves("walk", "parity/walk", "ours-fast", "ours, fast recipe, CPU")
+    run = figures.Curves("walk", "parity/walk-fast", "ours-fast", "ours, fast recipe, CPU")
     monkeypatch.setattr(figures, "RUNS", figures.RUNS + (run,))
     rows = figures.learning_block().splitlines()
     assert rows[-1].startswith("| `walk` (the paper's reward) | ours, fast recipe, CPU, 3 seeds | 200,960 | **"), rows
