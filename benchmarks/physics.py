@@ -235,16 +235,16 @@ def physics_figures(d: dict) -> dict:
         x = next(iter(plain.values()))
         out.update(P=x["P"], E=x["E"], batch=x["P"] * x["E"])
         for side, key in (("mixed-padded", "padded_phys_s"), ("plain-ant", "plain_phys_s")):
-            out[key] = rounded(plain[side]["physics_steps_per_s"], 0) if side in plain else None
+            out[key] = rounded(plain[side].get("physics_steps_per_s"), 0) if side in plain else None
         last = d["plain_ratios"][-1] if d["plain_ratios"] else {}
         out["padded_over_plain"] = rounded(last.get("ratio"), 3)
     if env := {x["population"]: x for x in d["rows"][-2:]}:
         m = env.get("mixed") or next(iter(env.values()))
         out.update(P=m["P"], E=m["E"], batch=m["P"] * m["E"],
-                   env_mixed_phys_s=rounded(m["physics_steps_per_s"], 0),
+                   env_mixed_phys_s=rounded(m.get("physics_steps_per_s"), 0),
                    env_ant_phys_s=rounded(env.get("ant", {}).get("physics_steps_per_s"), 0),
                    mixed_over_ant=rounded(d["ratios"][-1]["throughput_ratio"], 3) if d["ratios"] else None,
-                   scan_compile_s=rounded(m["compile_scan_s"]))
+                   scan_compile_s=rounded(m.get("compile_scan_s")))
     return out
 
 
