@@ -51,7 +51,7 @@ LEARN_SIZES = {"tiny": ("walk", "--steps 300 --seeds 0 1 --warmup-steps 50 --eva
                "large": ("walk-ant-v4", "--recipe parallel --steps 20000000 --seeds 0 1 2 3 4 5 6 7")}
 BENCHMARKS = {
     "physics": ("MJX physics steps/s: padded mixed bodies against the plain Ant, the env step (physics.py)", {
-        "tiny": ["physics.py --pop 2 --envs 2 --steps 5 --repeats 2 --no-step-compile"],
+        "tiny": ["physics.py --pop 2 --envs 2 --steps 5 --repeats 2"],
         "paper": ["physics.py --plain-only --template fit --pop 256 --envs 32 --steps 20"],
         "large": ["physics.py --plain-ant --pop 256 --envs 4 32 --steps 20"]}),
     "train": ("training agent-steps/s against P, against rejax and the paper's loop (train_throughput.py)", {

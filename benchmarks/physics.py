@@ -180,7 +180,6 @@ def parse(argv):
     ap.add_argument("--template", choices=["full", "fit"], default="full",
                     help="full: the capacity's; fit: fitted to the bodies and the Ant")
     ap.add_argument("--only", choices=list(SIDES), help="time one population or bare-physics side alone")
-    ap.add_argument("--no-step-compile", action="store_true", help=argparse.SUPPRESS)  # retired (__main__)
     ap.add_argument("--plain-ant", action="store_true", help="also bare physics against the Ant's own MJCF")
     ap.add_argument("--plain-only", action="store_true", help="only the bare-physics rows")
     ap.add_argument("--impl", nargs="+", choices=["jax", "warp"], default=["jax"],
